@@ -1,0 +1,54 @@
+//! Argument parsing and dispatch: one file per subcommand.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::process::ExitCode;
+
+/// Which engine trains and evaluates networks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BackendArg {
+    /// A hardware GPU if there is one, else the software adapter (lavapipe), else the CPU engine.
+    Auto,
+    /// A hardware GPU; fails if there is none.
+    Gpu,
+    /// The software Vulkan adapter (Mesa lavapipe); fails if it is not installed.
+    Software,
+    /// The f64 CPU reference engine (multi-threaded).
+    Cpu,
+}
+
+/// vestim builds neural-network virtual sensors for cars.
+///
+/// It simulates a 1988 BMW 325i (E30) through the manoeuvres of Khaled et al.'s paper
+/// "Vehicle Variable Estimation in Diagnostic Context", trains one-hidden-layer MLP estimators
+/// of tire forces, wheel slip, yaw rate and body sideslip with batched BFGS (on the GPU when
+/// there is one), and measures how well and how robustly they estimate.
+#[derive(Debug, Parser)]
+#[command(name = "vestim", version, about, long_about, propagate_version = true)]
+pub struct Cli {
+    /// Engine for training and inference: auto picks a hardware GPU, else lavapipe, else the CPU.
+    #[arg(long, global = true, value_enum, default_value_t = BackendArg::Auto)]
+    pub backend: BackendArg,
+
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {}
+
+/// Parses the command line, runs it, and prints any error with its causes.
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    let result: anyhow::Result<()> = match cli.command {};
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::FAILURE
+        }
+    }
+}
