@@ -7,4 +7,5 @@
 //! and no GPU; file formats and the GPU sit at the edges.
 
 pub mod engine;
+pub mod fsio;
 pub mod nn;
