@@ -9,3 +9,5 @@
 pub mod engine;
 pub mod fsio;
 pub mod nn;
+pub mod optim;
+pub mod rng;

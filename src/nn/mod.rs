@@ -1,5 +1,14 @@
-//! One-hidden-layer perceptrons: the parameter layout shared by every engine.
+//! One-hidden-layer perceptrons: the parameter layout shared by every engine, the network's
+//! forward pass, normalisation, initialisation and the saved model format.
 
+pub mod init;
 pub mod layout;
+pub mod mlp;
+pub mod model;
+pub mod norm;
 
+pub use init::Init;
 pub use layout::{Layout, LayoutError};
+pub use mlp::{Mlp, MlpError};
+pub use model::{Channel, Model, ModelError, TrainingInfo};
+pub use norm::{MinMax, NormError, Normalization};

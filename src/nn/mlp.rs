@@ -1,0 +1,228 @@
+//! The network itself: a one-hidden-layer perceptron with tansig hidden units and a purelin
+//! output, evaluated sample by sample in plain f64 (the reference the engines are tested
+//! against, and the inference path of small jobs).
+//!
+//! `tansig(n) = 2 / (1 + exp(-2n)) - 1` is mathematically `tanh(n)` (MATLAB's documentation of
+//! `tansig`, after Vogl et al. 1988); `std`'s `tanh` is used here.
+
+use super::layout::{Layout, LayoutError};
+
+/// A network that cannot be built from the given parts.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MlpError {
+    /// The shape itself is impossible.
+    #[error(transparent)]
+    Layout(#[from] LayoutError),
+    /// The parameter vector does not fit the shape.
+    #[error("a network with {inputs} inputs and {hidden} hidden units has {expected} parameters, got {got}")]
+    ParamLength {
+        inputs: usize,
+        hidden: usize,
+        expected: usize,
+        got: usize,
+    },
+    /// A parameter is NaN or infinite.
+    #[error("parameter {index} of the network is {value}; every weight must be finite")]
+    NonFinite { index: usize, value: f64 },
+    /// An input row of the wrong width.
+    #[error("the network takes {expected} inputs per sample, got {got}")]
+    InputWidth { expected: usize, got: usize },
+}
+
+/// A one-hidden-layer perceptron: shape plus parameters in [`Layout`] order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mlp {
+    layout: Layout,
+    params: Vec<f64>,
+}
+
+impl Mlp {
+    /// A network from its shape and `layout.len()` finite parameters.
+    pub fn new(layout: Layout, params: Vec<f64>) -> Result<Self, MlpError> {
+        let layout = Layout::new(layout.inputs, layout.hidden)?;
+        if params.len() != layout.len() {
+            return Err(MlpError::ParamLength {
+                inputs: layout.inputs,
+                hidden: layout.hidden,
+                expected: layout.len(),
+                got: params.len(),
+            });
+        }
+        if let Some((index, &value)) = params.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(MlpError::NonFinite { index, value });
+        }
+        Ok(Self { layout, params })
+    }
+
+    /// The shape.
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
+
+    /// The parameters in [`Layout`] order.
+    pub fn params(&self) -> &[f64] {
+        &self.params
+    }
+
+    /// Gives the parameters back.
+    pub fn into_params(self) -> Vec<f64> {
+        self.params
+    }
+
+    /// The output for one input vector (`x.len()` must equal the number of inputs).
+    pub fn output(&self, x: &[f64]) -> Result<f64, MlpError> {
+        if x.len() != self.layout.inputs {
+            return Err(MlpError::InputWidth {
+                expected: self.layout.inputs,
+                got: x.len(),
+            });
+        }
+        Ok(forward(&self.layout, &self.params, x))
+    }
+
+    /// Outputs for sample-major inputs (`x.len()` a multiple of the number of inputs).
+    pub fn outputs(&self, x: &[f64]) -> Result<Vec<f64>, MlpError> {
+        let ni = self.layout.inputs;
+        if !x.len().is_multiple_of(ni) {
+            return Err(MlpError::InputWidth {
+                expected: ni,
+                got: x.len() % ni,
+            });
+        }
+        Ok(x.chunks_exact(ni)
+            .map(|row| forward(&self.layout, &self.params, row))
+            .collect())
+    }
+}
+
+/// `b2 + sum_h w2[h] tanh(b1[h] + sum_i W1[h, i] x[i])` for one sample; the caller guarantees
+/// `params.len() == layout.len()` and `x.len() == layout.inputs`.
+pub fn forward(layout: &Layout, params: &[f64], x: &[f64]) -> f64 {
+    let ni = layout.inputs;
+    let mut out = params[layout.b2()];
+    for h in 0..layout.hidden {
+        let row = &params[layout.w1_at(h, 0)..layout.w1_at(h, 0) + ni];
+        let a = row
+            .iter()
+            .zip(x)
+            .fold(params[layout.b1() + h], |a, (w, v)| a + w * v);
+        out += params[layout.w2() + h] * a.tanh();
+    }
+    out
+}
+
+/// Mean squared error and its gradient, sample by sample with `std` `tanh`: a slow, simple
+/// reference for tests of the engines (`x` sample-major).
+pub fn loss_and_gradient(layout: &Layout, params: &[f64], x: &[f64], y: &[f64]) -> (f64, Vec<f64>) {
+    let ni = layout.inputs;
+    let nh = layout.hidden;
+    let scale = 2.0 / y.len() as f64;
+    let mut loss = 0.0;
+    let mut g = vec![0.0; layout.len()];
+    let mut t = vec![0.0; nh];
+    for (row, &target) in x.chunks_exact(ni).zip(y) {
+        let mut out = params[layout.b2()];
+        for (h, th) in t.iter_mut().enumerate() {
+            let a = (0..ni).fold(params[layout.b1() + h], |a, i| {
+                a + params[layout.w1_at(h, i)] * row[i]
+            });
+            *th = a.tanh();
+            out += params[layout.w2() + h] * *th;
+        }
+        let r = out - target;
+        loss += r * r;
+        let e = scale * r;
+        g[layout.b2()] += e;
+        for (h, &th) in t.iter().enumerate() {
+            g[layout.w2() + h] += e * th;
+            let d = e * params[layout.w2() + h] * (1.0 - th * th);
+            g[layout.b1() + h] += d;
+            for i in 0..ni {
+                g[layout.w1_at(h, i)] += d * row[i];
+            }
+        }
+    }
+    (loss / y.len() as f64, g)
+}
+
+/// Mean squared error alone (see [`loss_and_gradient`]).
+pub fn loss(layout: &Layout, params: &[f64], x: &[f64], y: &[f64]) -> f64 {
+    let sum: f64 = x
+        .chunks_exact(layout.inputs)
+        .zip(y)
+        .map(|(row, &target)| (forward(layout, params, row) - target).powi(2))
+        .sum();
+    sum / y.len() as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn output_is_the_formula_written_out() {
+        let l = Layout::new(2, 2).unwrap();
+        // W1 = [[1, 2], [3, 4]], b1 = [0.1, 0.2], w2 = [0.5, -1], b2 = 0.25
+        let p = vec![1.0, 2.0, 3.0, 4.0, 0.1, 0.2, 0.5, -1.0, 0.25];
+        let net = Mlp::new(l, p).unwrap();
+        let x = [0.3, -0.2];
+        let expected = 0.25 + 0.5 * (0.1 + 0.3 - 0.4f64).tanh() - (0.2 + 0.9 - 0.8f64).tanh();
+        assert!((net.output(&x).unwrap() - expected).abs() < 1e-15);
+        assert_eq!(
+            net.outputs(&[0.3, -0.2, 0.3, -0.2]).unwrap(),
+            vec![net.output(&x).unwrap(); 2]
+        );
+    }
+
+    #[test]
+    fn bad_parts_are_refused() {
+        let l = Layout::new(2, 3).unwrap();
+        assert!(matches!(
+            Mlp::new(l, vec![0.0; 5]),
+            Err(MlpError::ParamLength { .. })
+        ));
+        let mut p = vec![0.0; l.len()];
+        p[4] = f64::NAN;
+        assert!(matches!(
+            Mlp::new(l, p),
+            Err(MlpError::NonFinite { index: 4, .. })
+        ));
+        let net = Mlp::new(l, vec![0.0; l.len()]).unwrap();
+        assert!(matches!(
+            net.output(&[1.0]),
+            Err(MlpError::InputWidth {
+                expected: 2,
+                got: 1
+            })
+        ));
+        assert!(net.outputs(&[1.0, 2.0, 3.0]).is_err());
+    }
+
+    #[test]
+    fn reference_gradient_matches_central_differences() {
+        let l = Layout::new(3, 4).unwrap();
+        let p: Vec<f64> = (0..l.len())
+            .map(|k| ((k * 37 % 11) as f64 - 5.0) * 0.13)
+            .collect();
+        let x: Vec<f64> = (0..30)
+            .map(|k| ((k * 17 % 13) as f64 - 6.0) / 6.0)
+            .collect();
+        let y: Vec<f64> = (0..10).map(|k| (k as f64 * 0.7).sin()).collect();
+        let (f, g) = loss_and_gradient(&l, &p, &x, &y);
+        assert!((f - loss(&l, &p, &x, &y)).abs() <= 1e-14 * f);
+        for k in 0..l.len() {
+            let h = 1e-5;
+            let mut pp = p.clone();
+            pp[k] += h;
+            let fp = loss(&l, &pp, &x, &y);
+            pp[k] -= 2.0 * h;
+            let fm = loss(&l, &pp, &x, &y);
+            let fd = (fp - fm) / (2.0 * h);
+            assert!(
+                (fd - g[k]).abs() <= 1e-7 * (1.0 + g[k].abs()),
+                "param {k}: fd {fd} vs {}",
+                g[k]
+            );
+        }
+    }
+}

@@ -1,0 +1,85 @@
+//! The lock-step driver: every job (one network's optimiser, with its validation checks) says
+//! which evaluations it needs this round; the driver gathers all of them into one
+//! [`GradientEngine::evaluate`] call and hands each job its results. Finished jobs ask for
+//! nothing and so drop out of the batch.
+//!
+//! Because an engine evaluates each request on its own (the trait's contract), a job's
+//! results do not depend on which other jobs share its rounds: a network trained in a batch
+//! follows exactly the path it follows alone.
+
+use crate::engine::{EngineError, Evaluation, GradientEngine, Request};
+
+/// One participant of the lock-step driver.
+pub trait Job {
+    /// Appends the evaluations this job needs in this round (none when it is finished).
+    fn requests<'a>(&'a self, out: &mut Vec<Request<'a>>);
+
+    /// Takes the evaluations of the requests it appended in the same round, in order.
+    fn receive(&mut self, evaluations: Vec<Evaluation>);
+
+    /// Whether the job wants no more evaluations.
+    fn is_finished(&self) -> bool;
+}
+
+/// Runs one round: gathers the requests of every unfinished job, evaluates them in one engine
+/// call and distributes the results. Returns the number of jobs that took part (0: all
+/// finished, nothing was evaluated). On an engine error no job has changed, so the round can be
+/// repeated, on another engine if need be.
+pub fn round<J: Job>(
+    engine: &mut dyn GradientEngine,
+    jobs: &mut [J],
+) -> Result<usize, EngineError> {
+    let mut counts = Vec::with_capacity(jobs.len());
+    let evaluations = {
+        let mut requests = Vec::new();
+        for job in jobs.iter() {
+            let before = requests.len();
+            if !job.is_finished() {
+                job.requests(&mut requests);
+            }
+            counts.push(requests.len() - before);
+        }
+        if requests.is_empty() {
+            return Ok(0);
+        }
+        let evaluations = engine.evaluate(&requests)?;
+        check_shapes(engine, &requests, &evaluations)?;
+        evaluations
+    };
+    let mut it = evaluations.into_iter();
+    let mut active = 0;
+    for (job, &count) in jobs.iter_mut().zip(&counts) {
+        if count > 0 {
+            active += 1;
+            job.receive(it.by_ref().take(count).collect());
+        }
+    }
+    Ok(active)
+}
+
+/// An engine that breaks the trait's contract is reported, not trusted.
+fn check_shapes(
+    engine: &dyn GradientEngine,
+    requests: &[Request<'_>],
+    evaluations: &[Evaluation],
+) -> Result<(), EngineError> {
+    if evaluations.len() != requests.len() {
+        return Err(EngineError::Other(format!(
+            "engine {} returned {} results for {} requests",
+            engine.name(),
+            evaluations.len(),
+            requests.len()
+        )));
+    }
+    for (k, (r, e)) in requests.iter().zip(evaluations).enumerate() {
+        if r.gradient && e.gradient.len() != r.layout.len() {
+            return Err(EngineError::Other(format!(
+                "engine {} returned a gradient of {} values for request {k}, which needs {}",
+                engine.name(),
+                e.gradient.len(),
+                r.layout.len()
+            )));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,286 @@
+//! The CPU reference engine against the plain per-sample formulas and against itself.
+
+use vestim::engine::cpu::{CpuEngine, Isa, CHUNK_SAMPLES};
+use vestim::engine::{EngineError, Evaluation, GradientEngine, Request, Samples, SamplesId};
+use vestim::nn::{mlp, Layout};
+use vestim::rng::Rng;
+
+fn random_samples(rng: &mut Rng, inputs: usize, n: usize) -> Samples {
+    let x: Vec<f64> = (0..inputs * n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+    let y: Vec<f64> = (0..n)
+        .map(|k| (2.0 * x[k * inputs]).sin() + 0.3 * rng.normal())
+        .collect();
+    Samples::new(inputs, x, y).unwrap()
+}
+
+fn random_params(rng: &mut Rng, layout: &Layout) -> Vec<f64> {
+    (0..layout.len()).map(|_| rng.uniform(-1.5, 1.5)).collect()
+}
+
+fn eval(
+    engine: &mut CpuEngine,
+    layout: Layout,
+    id: SamplesId,
+    p: &[f64],
+    gradient: bool,
+) -> Evaluation {
+    engine
+        .evaluate(&[Request {
+            layout,
+            samples: id,
+            params: p,
+            gradient,
+        }])
+        .unwrap()
+        .remove(0)
+}
+
+/// Shapes that exercise every input count, single and many hidden units, and sample counts
+/// below, at and across block and chunk boundaries.
+const CASES: &[(usize, usize, usize)] = &[
+    (1, 1, 1),
+    (1, 3, 7),
+    (2, 19, 100),
+    (3, 5, 33),
+    (4, 8, 64),
+    (5, 2, 31),
+    (6, 7, 1025),
+    (7, 4, 65),
+    (8, 11, 2 * CHUNK_SAMPLES + 3),
+    (2, 60, 250),
+];
+
+#[test]
+fn gradients_match_central_differences() {
+    let mut rng = Rng::seed_from_u64(1);
+    let mut engine = CpuEngine::new();
+    for &(ni, nh, n) in CASES {
+        let layout = Layout::new(ni, nh).unwrap();
+        let s = random_samples(&mut rng, ni, n);
+        let id = engine.add_samples(&s).unwrap();
+        let p = random_params(&mut rng, &layout);
+        let g = eval(&mut engine, layout, id, &p, true).gradient;
+        let gmax = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for k in 0..layout.len() {
+            let h = 1e-5 * (1.0 + p[k].abs());
+            let mut q = p.clone();
+            q[k] = p[k] + h;
+            let fp = mlp::loss(&layout, &q, s.x(), s.y());
+            q[k] = p[k] - h;
+            let fm = mlp::loss(&layout, &q, s.x(), s.y());
+            let fd = (fp - fm) / (2.0 * h);
+            let scale = g[k].abs().max(1e-2 * gmax);
+            assert!(
+                (g[k] - fd).abs() <= 1e-6 * scale,
+                "I={ni} H={nh} N={n} param {k}: engine {} vs central difference {fd}",
+                g[k]
+            );
+        }
+    }
+}
+
+#[test]
+fn loss_and_gradient_agree_with_the_per_sample_reference() {
+    let mut rng = Rng::seed_from_u64(2);
+    let mut engine = CpuEngine::new();
+    for &(ni, nh, n) in CASES {
+        let layout = Layout::new(ni, nh).unwrap();
+        let s = random_samples(&mut rng, ni, n);
+        let id = engine.add_samples(&s).unwrap();
+        let p = random_params(&mut rng, &layout);
+        let e = eval(&mut engine, layout, id, &p, true);
+        let (f, g) = mlp::loss_and_gradient(&layout, &p, s.x(), s.y());
+        assert!(
+            (e.loss - f).abs() <= 1e-13 * f,
+            "I={ni} H={nh} N={n}: loss {} vs {f}",
+            e.loss
+        );
+        let gmax = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for (k, (a, b)) in e.gradient.iter().zip(&g).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-12 * gmax,
+                "I={ni} H={nh} N={n} param {k}: {a} vs {b}"
+            );
+        }
+    }
+}
+
+#[test]
+fn loss_only_requests_give_the_same_loss_bits_and_no_gradient() {
+    let mut rng = Rng::seed_from_u64(3);
+    let mut engine = CpuEngine::new();
+    for &(ni, nh, n) in CASES {
+        let layout = Layout::new(ni, nh).unwrap();
+        let id = engine
+            .add_samples(&random_samples(&mut rng, ni, n))
+            .unwrap();
+        let p = random_params(&mut rng, &layout);
+        let full = eval(&mut engine, layout, id, &p, true);
+        let lone = eval(&mut engine, layout, id, &p, false);
+        assert_eq!(full.loss.to_bits(), lone.loss.to_bits());
+        assert!(lone.gradient.is_empty());
+    }
+}
+
+/// A mixed batch: several sample sets, shapes and request kinds.
+fn mixed_batch(rng: &mut Rng, engine: &mut CpuEngine) -> Vec<(Layout, SamplesId, Vec<f64>, bool)> {
+    let mut sets = Vec::new();
+    for &(ni, n) in &[(2usize, 1000usize), (3, 77), (2, 5)] {
+        sets.push((ni, engine.add_samples(&random_samples(rng, ni, n)).unwrap()));
+    }
+    (0..24)
+        .map(|k| {
+            let (ni, id) = sets[k % sets.len()];
+            let layout = Layout::new(ni, 1 + (k * 7) % 40).unwrap();
+            (layout, id, random_params(rng, &layout), k % 3 != 0)
+        })
+        .collect()
+}
+
+fn requests(batch: &[(Layout, SamplesId, Vec<f64>, bool)]) -> Vec<Request<'_>> {
+    batch
+        .iter()
+        .map(|(l, id, p, g)| Request {
+            layout: *l,
+            samples: *id,
+            params: p,
+            gradient: *g,
+        })
+        .collect()
+}
+
+fn bits(e: &[Evaluation]) -> Vec<(u64, Vec<u64>)> {
+    e.iter()
+        .map(|e| {
+            (
+                e.loss.to_bits(),
+                e.gradient.iter().map(|v| v.to_bits()).collect(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_batch_equals_its_requests_one_by_one() {
+    let mut rng = Rng::seed_from_u64(4);
+    let mut engine = CpuEngine::new();
+    let batch = mixed_batch(&mut rng, &mut engine);
+    let reqs = requests(&batch);
+    let together = engine.evaluate(&reqs).unwrap();
+    assert_eq!(together.len(), reqs.len());
+    let alone: Vec<Evaluation> = reqs
+        .iter()
+        .map(|r| engine.evaluate(&[*r]).unwrap().remove(0))
+        .collect();
+    assert_eq!(bits(&together), bits(&alone));
+}
+
+#[test]
+fn results_are_bit_identical_across_runs_and_thread_counts() {
+    let mut reference = None;
+    for threads in [1, 2, 3, 5] {
+        let mut rng = Rng::seed_from_u64(5);
+        let mut engine = CpuEngine::with_threads(threads).unwrap();
+        let batch = mixed_batch(&mut rng, &mut engine);
+        let reqs = requests(&batch);
+        let a = bits(&engine.evaluate(&reqs).unwrap());
+        let b = bits(&engine.evaluate(&reqs).unwrap());
+        assert_eq!(a, b, "two runs on {threads} threads differ");
+        match &reference {
+            None => reference = Some(a),
+            Some(r) => assert_eq!(r, &a, "{threads} threads differ from 1 thread"),
+        }
+    }
+}
+
+#[test]
+fn instruction_set_paths_agree() {
+    let mut rng = Rng::seed_from_u64(6);
+    let mut engine = CpuEngine::new();
+    let batch = mixed_batch(&mut rng, &mut engine);
+    let reqs = requests(&batch);
+    engine.set_isa(Isa::Portable).unwrap();
+    let portable = engine.evaluate(&reqs).unwrap();
+    for isa in [Isa::Avx2, Isa::Avx512] {
+        if !isa.is_supported() {
+            eprintln!("{} not supported here; skipped", isa.name());
+            continue;
+        }
+        engine.set_isa(isa).unwrap();
+        let other = engine.evaluate(&reqs).unwrap();
+        if isa == Isa::Avx2 {
+            // Same lane arithmetic, wider registers: the same bits.
+            assert_eq!(bits(&portable), bits(&other));
+        } else {
+            // AVX-512 has its own tanh (both within a few 1e-16 of the true value).
+            for (a, b) in portable.iter().zip(&other) {
+                assert!((a.loss - b.loss).abs() <= 1e-13 * a.loss);
+                let gmax = a.gradient.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for (x, y) in a.gradient.iter().zip(&b.gradient) {
+                    assert!((x - y).abs() <= 1e-12 * gmax);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_requests_are_refused_with_their_index() {
+    let mut rng = Rng::seed_from_u64(7);
+    let mut engine = CpuEngine::new();
+    let id = engine
+        .add_samples(&random_samples(&mut rng, 2, 10))
+        .unwrap();
+    let l2 = Layout::new(2, 3).unwrap();
+    let l3 = Layout::new(3, 3).unwrap();
+    let p2 = vec![0.0; l2.len()];
+    let p3 = vec![0.0; l3.len()];
+    let ok = Request {
+        layout: l2,
+        samples: id,
+        params: &p2,
+        gradient: true,
+    };
+    let unknown = Request {
+        samples: SamplesId(99),
+        ..ok
+    };
+    assert!(matches!(
+        engine.evaluate(&[ok, unknown]),
+        Err(EngineError::UnknownSamples { request: 1, .. })
+    ));
+    let mismatch = Request {
+        layout: l3,
+        samples: id,
+        params: &p3,
+        gradient: true,
+    };
+    assert!(matches!(
+        engine.evaluate(&[mismatch]),
+        Err(EngineError::InputMismatch { request: 0, .. })
+    ));
+    let short = Request {
+        params: &p2[1..],
+        ..ok
+    };
+    let err = engine.evaluate(&[ok, ok, short]).unwrap_err();
+    assert!(matches!(err, EngineError::ParamLength { request: 2, .. }));
+    assert!(err.to_string().contains("request 2"), "{err}");
+    assert!(CpuEngine::with_threads(0).is_err());
+    assert!(engine.evaluate(&[]).unwrap().is_empty());
+}
+
+#[test]
+fn a_perfect_network_has_zero_loss_and_gradient() {
+    // Targets generated by the network itself.
+    let mut rng = Rng::seed_from_u64(8);
+    let layout = Layout::new(2, 4).unwrap();
+    let p = random_params(&mut rng, &layout);
+    let x: Vec<f64> = (0..2 * 300).map(|_| rng.uniform(-1.0, 1.0)).collect();
+    let y: Vec<f64> = x.chunks(2).map(|r| mlp::forward(&layout, &p, r)).collect();
+    let mut engine = CpuEngine::new();
+    let id = engine.add_samples(&Samples::new(2, x, y).unwrap()).unwrap();
+    let e = eval(&mut engine, layout, id, &p, true);
+    assert!(e.loss < 1e-28, "loss {}", e.loss);
+    assert!(e.gradient.iter().all(|g| g.abs() < 1e-13));
+}
