@@ -6,6 +6,11 @@
 //! estimators are evaluated against the paper's physical formulas. Pure maths has no I/O
 //! and no GPU; file formats and the GPU sit at the edges.
 
+pub mod data;
 pub mod engine;
+pub mod estimators;
 pub mod fsio;
+pub mod metrics;
 pub mod nn;
+pub mod plot;
+pub mod report;

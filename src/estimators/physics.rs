@@ -1,0 +1,489 @@
+//! The paper's physical formulas as baselines for the networks (Khaled et al., "Vehicle
+//! Variable Estimation in Diagnostic Context", §2; the load transfer as in Kiencke and
+//! Nielsen, "Automotive Control Systems", 2000).
+//!
+//! Signs follow ISO 8855 (x forward, y left, z up): `ax > 0` when accelerating, `ay > 0`
+//! when the acceleration points to the left (a left turn), a positive yaw rate turns left.
+//! Wheels are ordered [`WHEEL_ORDER`]: FL, FR, RL, RR.
+//!
+//! # Eq. 1: quasi-static vertical forces
+//!
+//! With `l` the wheelbase, `l_F` / `l_R` the distances from the CoG to the front / rear axle,
+//! `h` the CoG height and `b_F` / `b_R` the track widths, the axle loads after longitudinal
+//! load transfer are
+//!
+//! ```text
+//! F_R = m (l_F g + h a_x) / l          F_F = m (l_R g - h a_x) / l
+//! ```
+//!
+//! and each axle's load moves to the outer wheel in proportion to `h a_y / (b g)`:
+//!
+//! ```text
+//! F_RL = F_R / 2 - F_R h a_y / (b_R g)     F_RR = F_R / 2 + F_R h a_y / (b_R g)
+//! F_FL = F_F / 2 - F_F h a_y / (b_F g)     F_FR = F_F / 2 + F_F h a_y / (b_F g)
+//! ```
+//!
+//! `F_RL` is exactly the paper's eq. 1; the others follow by symmetry. The four sum to `m g`
+//! for any accelerations (with `l = l_F + l_R`). No clamping: past wheel lift the formula
+//! goes negative, which is where it stops describing the car.
+//!
+//! # Eq. 3: slip with the static radius
+//!
+//! `s = 1 - r_stat w / v = (v - r_stat w) / v` with `v` the CoG longitudinal speed (positive
+//! when the wheel turns slower than the car moves: braking). Near standstill the quotient is
+//! meaningless, so the denominator is `max(|v|, v_floor)` ([`Physics::slip_speed_floor`],
+//! default [`Physics::DEFAULT_SLIP_SPEED_FLOOR`]).
+//!
+//! # Eq. 4: yaw rate from the rear wheel speeds
+//!
+//! Each rear wheel runs on a circle about the turn centre: `dpsi/dt = r_stat w_RL / R_RL =
+//! r_stat w_RR / R_RR`. The two circles differ in radius by the rear track, `R_RR - R_RL =
+//! b_R` (the right wheel is outside in a left turn), so subtracting gives the kinematic
+//! relation used here:
+//!
+//! ```text
+//! dpsi/dt = r_stat,R (w_RR - w_RL) / b_R
+//! ```
+//!
+//! It needs no turn radius; it ignores longitudinal slip of the driven rear wheels.
+
+use serde::{Deserialize, Serialize};
+
+/// The wheel order of every per-wheel array in this module.
+pub const WHEEL_ORDER: [&str; 4] = ["fl", "fr", "rl", "rr"];
+
+/// The vehicle parameters the formulas need (SI units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BaselineParams {
+    /// Vehicle mass [kg].
+    pub mass: f64,
+    /// CoG to front axle [m].
+    pub lf: f64,
+    /// CoG to rear axle [m].
+    pub lr: f64,
+    /// Wheelbase [m]; must equal `lf + lr` (within 1 mm).
+    pub wheelbase: f64,
+    /// CoG height [m].
+    pub h_cog: f64,
+    /// Front track width [m].
+    pub track_front: f64,
+    /// Rear track width [m].
+    pub track_rear: f64,
+    /// Static tire radius, front [m].
+    pub r_stat_front: f64,
+    /// Static tire radius, rear [m].
+    pub r_stat_rear: f64,
+    /// Gravitational acceleration [m/s^2].
+    pub g: f64,
+}
+
+/// Front or rear axle (which static radius a wheel has).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Axle {
+    /// FL and FR.
+    Front,
+    /// RL and RR.
+    Rear,
+}
+
+impl Axle {
+    /// The axle of wheel `i` in [`WHEEL_ORDER`] (0, 1 front; 2, 3 rear); `None` beyond 3.
+    pub fn of_wheel(i: usize) -> Option<Axle> {
+        match i {
+            0 | 1 => Some(Axle::Front),
+            2 | 3 => Some(Axle::Rear),
+            _ => None,
+        }
+    }
+}
+
+/// Parameters or data the formulas cannot use.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PhysicsError {
+    /// A parameter that is not finite and positive.
+    #[error("baseline parameter {name} = {value} must be finite and > 0; check the vehicle file")]
+    BadParameter {
+        /// The field.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// `lf + lr` differs from the wheelbase.
+    #[error("lf + lr = {sum} m but the wheelbase is {wheelbase} m; they must agree within 1 mm")]
+    Wheelbase {
+        /// `lf + lr`.
+        sum: f64,
+        /// The wheelbase given.
+        wheelbase: f64,
+    },
+    /// Input series of different lengths.
+    #[error(
+        "input {name} has {len} samples but {first} has {expected}; pass channels of the same log"
+    )]
+    LengthMismatch {
+        /// The first input's name.
+        first: &'static str,
+        /// Its length.
+        expected: usize,
+        /// The offending input.
+        name: &'static str,
+        /// Its length.
+        len: usize,
+    },
+    /// A NaN or infinite input.
+    #[error("input {name} sample {index} is {value}; clean or drop that sample")]
+    NonFinite {
+        /// The input.
+        name: &'static str,
+        /// Sample index.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+}
+
+/// The three baselines with validated parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Physics {
+    params: BaselineParams,
+    slip_speed_floor: f64,
+}
+
+impl Physics {
+    /// Speed below which slip's denominator is held (0.5 m/s).
+    pub const DEFAULT_SLIP_SPEED_FLOOR: f64 = 0.5;
+
+    /// Checks `params` (all positive and finite, `lf + lr` = wheelbase).
+    pub fn new(params: BaselineParams) -> Result<Self, PhysicsError> {
+        let p = &params;
+        for (name, value) in [
+            ("mass", p.mass),
+            ("lf", p.lf),
+            ("lr", p.lr),
+            ("wheelbase", p.wheelbase),
+            ("h_cog", p.h_cog),
+            ("track_front", p.track_front),
+            ("track_rear", p.track_rear),
+            ("r_stat_front", p.r_stat_front),
+            ("r_stat_rear", p.r_stat_rear),
+            ("g", p.g),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(PhysicsError::BadParameter { name, value });
+            }
+        }
+        if (p.lf + p.lr - p.wheelbase).abs() > 1e-3 {
+            return Err(PhysicsError::Wheelbase {
+                sum: p.lf + p.lr,
+                wheelbase: p.wheelbase,
+            });
+        }
+        Ok(Physics {
+            params,
+            slip_speed_floor: Self::DEFAULT_SLIP_SPEED_FLOOR,
+        })
+    }
+
+    /// The same baselines with another slip speed floor (`> 0` and finite).
+    pub fn with_slip_speed_floor(mut self, v_floor: f64) -> Result<Self, PhysicsError> {
+        if !(v_floor.is_finite() && v_floor > 0.0) {
+            return Err(PhysicsError::BadParameter {
+                name: "slip_speed_floor",
+                value: v_floor,
+            });
+        }
+        self.slip_speed_floor = v_floor;
+        Ok(self)
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &BaselineParams {
+        &self.params
+    }
+
+    /// The slip speed floor [m/s].
+    pub fn slip_speed_floor(&self) -> f64 {
+        self.slip_speed_floor
+    }
+
+    /// The static radius of an axle [m].
+    pub fn r_stat(&self, axle: Axle) -> f64 {
+        match axle {
+            Axle::Front => self.params.r_stat_front,
+            Axle::Rear => self.params.r_stat_rear,
+        }
+    }
+
+    /// Eq. 1: vertical forces [N] of FL, FR, RL, RR from `ax`, `ay` [m/s^2].
+    pub fn fz(&self, ax: f64, ay: f64) -> [f64; 4] {
+        let p = &self.params;
+        let l = p.lf + p.lr;
+        let rear = p.mass * (p.lf * p.g + p.h_cog * ax) / l;
+        let front = p.mass * (p.lr * p.g - p.h_cog * ax) / l;
+        let shift_f = front * p.h_cog * ay / (p.track_front * p.g);
+        let shift_r = rear * p.h_cog * ay / (p.track_rear * p.g);
+        [
+            front / 2.0 - shift_f,
+            front / 2.0 + shift_f,
+            rear / 2.0 - shift_r,
+            rear / 2.0 + shift_r,
+        ]
+    }
+
+    /// Eq. 1 over whole channels: one series per wheel (FL, FR, RL, RR).
+    pub fn fz_series(&self, ax: &[f64], ay: &[f64]) -> Result<[Vec<f64>; 4], PhysicsError> {
+        check(&[("ax", ax), ("ay", ay)])?;
+        let mut out: [Vec<f64>; 4] = Default::default();
+        for (a, b) in ax.iter().zip(ay) {
+            for (o, f) in out.iter_mut().zip(self.fz(*a, *b)) {
+                o.push(f);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Eq. 3: slip [-] of a wheel on `axle` spinning at `omega` [rad/s] while the CoG moves
+    /// at `vx` [m/s]: `(vx - r_stat omega) / max(|vx|, v_floor)`.
+    pub fn slip(&self, axle: Axle, vx: f64, omega: f64) -> f64 {
+        (vx - self.r_stat(axle) * omega) / vx.abs().max(self.slip_speed_floor)
+    }
+
+    /// Eq. 3 over whole channels.
+    pub fn slip_series(
+        &self,
+        axle: Axle,
+        vx: &[f64],
+        omega: &[f64],
+    ) -> Result<Vec<f64>, PhysicsError> {
+        check(&[("vx", vx), ("omega", omega)])?;
+        Ok(vx
+            .iter()
+            .zip(omega)
+            .map(|(v, w)| self.slip(axle, *v, *w))
+            .collect())
+    }
+
+    /// Eq. 4: yaw rate [rad/s] from the rear wheel spin speeds [rad/s]:
+    /// `r_stat,R (omega_rr - omega_rl) / b_R`.
+    pub fn yaw_rate(&self, omega_rl: f64, omega_rr: f64) -> f64 {
+        self.params.r_stat_rear * (omega_rr - omega_rl) / self.params.track_rear
+    }
+
+    /// Eq. 4 over whole channels.
+    pub fn yaw_rate_series(
+        &self,
+        omega_rl: &[f64],
+        omega_rr: &[f64],
+    ) -> Result<Vec<f64>, PhysicsError> {
+        check(&[("omega_rl", omega_rl), ("omega_rr", omega_rr)])?;
+        Ok(omega_rl
+            .iter()
+            .zip(omega_rr)
+            .map(|(l, r)| self.yaw_rate(*l, *r))
+            .collect())
+    }
+}
+
+fn check(inputs: &[(&'static str, &[f64])]) -> Result<(), PhysicsError> {
+    let (first, base) = inputs[0];
+    for &(name, s) in inputs {
+        if s.len() != base.len() {
+            return Err(PhysicsError::LengthMismatch {
+                first,
+                expected: base.len(),
+                name,
+                len: s.len(),
+            });
+        }
+        if let Some((index, &value)) = s.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(PhysicsError::NonFinite { name, index, value });
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// E30-like numbers (not the vehicle file; any valid set must satisfy the identities).
+    fn e30() -> Physics {
+        Physics::new(BaselineParams {
+            mass: 1300.0,
+            lf: 1.2,
+            lr: 1.37,
+            wheelbase: 2.57,
+            h_cog: 0.52,
+            track_front: 1.407,
+            track_rear: 1.415,
+            r_stat_front: 0.295,
+            r_stat_rear: 0.297,
+            g: 9.81,
+        })
+        .unwrap()
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
+    }
+
+    proptest! {
+        #[test]
+        fn the_four_loads_sum_to_the_weight(ax in -12.0..12.0_f64, ay in -12.0..12.0_f64) {
+            let p = e30();
+            let f = p.fz(ax, ay);
+            prop_assert!(close(f.iter().sum::<f64>(), 1300.0 * 9.81));
+        }
+
+        #[test]
+        fn loads_are_left_right_symmetric(ax in -12.0..12.0_f64, ay in -12.0..12.0_f64) {
+            let p = e30();
+            let [fl, fr, rl, rr] = p.fz(ax, ay);
+            let [ml_fl, ml_fr, ml_rl, ml_rr] = p.fz(ax, -ay);
+            prop_assert!(close(fl, ml_fr) && close(fr, ml_fl) && close(rl, ml_rr) && close(rr, ml_rl));
+        }
+
+        #[test]
+        fn load_transfer_matches_moment_balance(ax in -12.0..12.0_f64, ay in -12.0..12.0_f64) {
+            // Pitch: the rear axle gains m h ax / l. Roll: each axle's right-minus-left
+            // difference times half its track sums to m h ay (the roll moment) when the
+            // tracks are equal; with unequal tracks each axle carries its share.
+            let p = e30();
+            let q = p.params;
+            let [fl, fr, rl, rr] = p.fz(ax, ay);
+            let [sfl, sfr, srl, srr] = p.fz(0.0, 0.0);
+            let l = q.lf + q.lr;
+            prop_assert!(close(rl + rr - (srl + srr), q.mass * q.h_cog * ax / l));
+            let front = fl + fr;
+            let rear = rl + rr;
+            prop_assert!(close((fr - fl) * q.track_front, 2.0 * front * q.h_cog * ay / q.g));
+            prop_assert!(close((rr - rl) * q.track_rear, 2.0 * rear * q.h_cog * ay / q.g));
+            prop_assert!(close(sfl, sfr) && close(srl, srr));
+        }
+
+        #[test]
+        fn pure_rolling_has_no_slip(v in 0.5..60.0_f64) {
+            let p = e30();
+            for axle in [Axle::Front, Axle::Rear] {
+                let omega = v / p.r_stat(axle);
+                prop_assert!(p.slip(axle, v, omega).abs() < 1e-12);
+                // A locked wheel slides fully, a wheel spinning twice too fast has slip -1.
+                prop_assert!(close(p.slip(axle, v, 0.0), 1.0));
+                prop_assert!(close(p.slip(axle, v, 2.0 * omega), -1.0));
+            }
+        }
+
+        #[test]
+        fn yaw_rate_recovers_a_kinematic_circle(radius in 5.0..500.0_f64, r_dot in -1.5..1.5_f64) {
+            // Rear axle centre on a circle of `radius` (positive: left turn); each rear
+            // wheel runs on radius R -/+ b_R / 2 at yaw rate r_dot.
+            let p = e30();
+            let b = p.params.track_rear;
+            let r = p.r_stat(Axle::Rear);
+            let w_rl = r_dot * (radius - b / 2.0) / r;
+            let w_rr = r_dot * (radius + b / 2.0) / r;
+            prop_assert!(close(p.yaw_rate(w_rl, w_rr), r_dot));
+        }
+    }
+
+    #[test]
+    fn static_loads_follow_the_axle_distances() {
+        let p = e30();
+        let q = p.params;
+        let [fl, fr, rl, rr] = p.fz(0.0, 0.0);
+        assert!(close(fl + fr, q.mass * q.g * q.lr / q.wheelbase));
+        assert!(close(rl + rr, q.mass * q.g * q.lf / q.wheelbase));
+        // Accelerating loads the rear; a left turn loads the right wheels.
+        let acc = p.fz(3.0, 0.0);
+        assert!(acc[2] > rl && acc[0] < fl);
+        let left = p.fz(0.0, 4.0);
+        assert!(left[1] > left[0] && left[3] > left[2]);
+    }
+
+    #[test]
+    fn a_straight_line_has_no_yaw_rate() {
+        let p = e30();
+        let w = [50.0, 60.0, 70.0];
+        assert_eq!(p.yaw_rate_series(&w, &w).unwrap(), vec![0.0; 3]);
+    }
+
+    #[test]
+    fn slip_stays_finite_at_standstill() {
+        let p = e30();
+        assert_eq!(p.slip(Axle::Rear, 0.0, 0.0), 0.0);
+        let s = p.slip(Axle::Rear, 0.0, 1.0);
+        assert!(s.is_finite());
+        assert!(close(s, -p.r_stat(Axle::Rear) / 0.5));
+        let p2 = p.with_slip_speed_floor(2.0).unwrap();
+        assert!(close(p2.slip(Axle::Rear, 1.0, 0.0), 0.5));
+        assert!(p.with_slip_speed_floor(0.0).is_err());
+    }
+
+    #[test]
+    fn series_match_the_pointwise_formulas() {
+        let p = e30();
+        let ax = [0.0, 1.0, -2.0];
+        let ay = [0.5, -3.0, 2.0];
+        let f = p.fz_series(&ax, &ay).unwrap();
+        for i in 0..3 {
+            let one = p.fz(ax[i], ay[i]);
+            for w in 0..4 {
+                assert_eq!(f[w][i], one[w]);
+            }
+        }
+        let s = p
+            .slip_series(Axle::Front, &[10.0, 20.0], &[33.0, 60.0])
+            .unwrap();
+        assert_eq!(
+            s,
+            vec![
+                p.slip(Axle::Front, 10.0, 33.0),
+                p.slip(Axle::Front, 20.0, 60.0)
+            ]
+        );
+    }
+
+    #[test]
+    fn bad_parameters_and_inputs_are_refused() {
+        let good = *e30().params();
+        let e = Physics::new(BaselineParams { mass: -1.0, ..good }).unwrap_err();
+        assert_eq!(
+            e,
+            PhysicsError::BadParameter {
+                name: "mass",
+                value: -1.0
+            }
+        );
+        assert!(matches!(
+            Physics::new(BaselineParams {
+                h_cog: f64::NAN,
+                ..good
+            }),
+            Err(PhysicsError::BadParameter { name: "h_cog", .. })
+        ));
+        assert!(matches!(
+            Physics::new(BaselineParams {
+                wheelbase: 2.7,
+                ..good
+            }),
+            Err(PhysicsError::Wheelbase { .. })
+        ));
+        let p = e30();
+        assert_eq!(
+            p.fz_series(&[1.0, 2.0], &[1.0]).unwrap_err().to_string(),
+            "input ay has 1 samples but ax has 2; pass channels of the same log"
+        );
+        assert!(matches!(
+            p.yaw_rate_series(&[1.0], &[f64::NAN]),
+            Err(PhysicsError::NonFinite {
+                name: "omega_rr",
+                index: 0,
+                ..
+            })
+        ));
+        assert_eq!(Axle::of_wheel(2), Some(Axle::Rear));
+        assert_eq!(Axle::of_wheel(4), None);
+    }
+}
