@@ -6,6 +6,9 @@
 //! estimators are evaluated against the paper's physical formulas. Pure maths has no I/O
 //! and no GPU; file formats and the GPU sit at the edges.
 
+pub mod backend;
 pub mod engine;
 pub mod fsio;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 pub mod nn;

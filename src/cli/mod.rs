@@ -3,6 +3,8 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
+mod adapters;
+
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum BackendArg {
@@ -35,12 +37,30 @@ pub struct Cli {
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// List the GPU adapters wgpu finds, their compute limits, and which one --backend picks.
+    ///
+    /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
+    Adapters(adapters::Args),
+}
+
+impl From<BackendArg> for vestim::backend::Backend {
+    fn from(b: BackendArg) -> Self {
+        match b {
+            BackendArg::Auto => Self::Auto,
+            BackendArg::Gpu => Self::Gpu,
+            BackendArg::Software => Self::Software,
+            BackendArg::Cpu => Self::Cpu,
+        }
+    }
+}
 
 /// Parses the command line, runs it, and prints any error with its causes.
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
-    let result: anyhow::Result<()> = match cli.command {};
+    let result: anyhow::Result<()> = match &cli.command {
+        Command::Adapters(args) => adapters::run(args, cli.backend),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
