@@ -8,4 +8,5 @@
 
 pub mod engine;
 pub mod fsio;
+pub mod log;
 pub mod nn;

@@ -42,7 +42,11 @@ pub enum SamplesError {
     NoInputs,
     /// `x.len()` is not `inputs * y.len()`.
     #[error("{x_len} input values do not make {n} samples of {inputs} inputs")]
-    Shape { x_len: usize, n: usize, inputs: usize },
+    Shape {
+        x_len: usize,
+        n: usize,
+        inputs: usize,
+    },
     /// A NaN or infinite value.
     #[error("sample {sample} has a non-finite {what}; clean or drop that row before training")]
     NonFinite { sample: usize, what: &'static str },
@@ -58,13 +62,23 @@ impl Samples {
             return Err(SamplesError::Empty);
         }
         if x.len() != inputs * y.len() {
-            return Err(SamplesError::Shape { x_len: x.len(), n: y.len(), inputs });
+            return Err(SamplesError::Shape {
+                x_len: x.len(),
+                n: y.len(),
+                inputs,
+            });
         }
         if let Some(k) = x.iter().position(|v| !v.is_finite()) {
-            return Err(SamplesError::NonFinite { sample: k / inputs, what: "input" });
+            return Err(SamplesError::NonFinite {
+                sample: k / inputs,
+                what: "input",
+            });
         }
         if let Some(n) = y.iter().position(|v| !v.is_finite()) {
-            return Err(SamplesError::NonFinite { sample: n, what: "target" });
+            return Err(SamplesError::NonFinite {
+                sample: n,
+                what: "target",
+            });
         }
         Ok(Self { inputs, x, y })
     }
@@ -126,14 +140,25 @@ pub struct Evaluation {
 #[derive(Debug, thiserror::Error)]
 pub enum EngineError {
     /// A request names a sample set this engine does not hold.
-    #[error("request {request} names sample set {samples:?}, which was never added to this engine")]
+    #[error(
+        "request {request} names sample set {samples:?}, which was never added to this engine"
+    )]
     UnknownSamples { request: usize, samples: SamplesId },
     /// Inputs of network and samples differ.
     #[error("request {request}: the network has {network} inputs but its samples have {samples}")]
-    InputMismatch { request: usize, network: usize, samples: usize },
+    InputMismatch {
+        request: usize,
+        network: usize,
+        samples: usize,
+    },
     /// Parameter vector of the wrong length.
     #[error("request {request}: expected {expected} parameters for {layout:?}, got {got}")]
-    ParamLength { request: usize, layout: Layout, expected: usize, got: usize },
+    ParamLength {
+        request: usize,
+        layout: Layout,
+        expected: usize,
+        got: usize,
+    },
     /// The device failed (lost, out of memory, validation); the caller may fall back to the CPU.
     #[error("the GPU failed: {0}. Re-run with `--backend cpu` to train on the CPU engine")]
     Device(String),
@@ -163,8 +188,10 @@ pub fn validate_requests(
     inputs_of: impl Fn(SamplesId) -> Option<usize>,
 ) -> Result<(), EngineError> {
     for (k, r) in requests.iter().enumerate() {
-        let inputs = inputs_of(r.samples)
-            .ok_or(EngineError::UnknownSamples { request: k, samples: r.samples })?;
+        let inputs = inputs_of(r.samples).ok_or(EngineError::UnknownSamples {
+            request: k,
+            samples: r.samples,
+        })?;
         if inputs != r.layout.inputs {
             return Err(EngineError::InputMismatch {
                 request: k,

@@ -120,7 +120,10 @@ mod tests {
     #[test]
     fn impossible_shapes_are_refused() {
         assert_eq!(Layout::new(0, 3), Err(LayoutError::Inputs(0)));
-        assert_eq!(Layout::new(MAX_INPUTS + 1, 3), Err(LayoutError::Inputs(MAX_INPUTS + 1)));
+        assert_eq!(
+            Layout::new(MAX_INPUTS + 1, 3),
+            Err(LayoutError::Inputs(MAX_INPUTS + 1))
+        );
         assert_eq!(Layout::new(2, 0), Err(LayoutError::Hidden(0)));
     }
 }
