@@ -18,118 +18,118 @@
 
 use super::ChannelInfo;
 
-/// Time since the start of the manoeuvre [s].
+/// Time since the start of the manoeuvre \[s\].
 pub const T: &str = "t";
-/// CoG position, ground frame, forward at the start [m].
+/// CoG position, ground frame, forward at the start \[m\].
 pub const X: &str = "x";
-/// CoG position, ground frame, left of the start [m].
+/// CoG position, ground frame, left of the start \[m\].
 pub const Y: &str = "y";
-/// Vertical displacement of the sprung body at the CoG from its static height [m].
+/// Vertical displacement of the sprung body at the CoG from its static height \[m\].
 pub const Z: &str = "z";
-/// Distance travelled by the CoG along its path [m].
+/// Distance travelled by the CoG along its path \[m\].
 pub const DISTANCE: &str = "distance";
-/// Yaw angle (heading), ground frame [rad].
+/// Yaw angle (heading), ground frame \[rad\].
 pub const PSI: &str = "psi";
-/// Yaw rate [rad/s].
+/// Yaw rate \[rad/s\].
 pub const YAW_RATE: &str = "yaw_rate";
-/// Roll angle of the sprung body [rad].
+/// Roll angle of the sprung body \[rad\].
 pub const ROLL: &str = "roll";
-/// Pitch angle of the sprung body [rad].
+/// Pitch angle of the sprung body \[rad\].
 pub const PITCH: &str = "pitch";
-/// Roll rate of the sprung body [rad/s].
+/// Roll rate of the sprung body \[rad/s\].
 pub const ROLL_RATE: &str = "roll_rate";
-/// Pitch rate of the sprung body [rad/s].
+/// Pitch rate of the sprung body \[rad/s\].
 pub const PITCH_RATE: &str = "pitch_rate";
-/// Longitudinal CoG velocity in the heading frame [m/s].
+/// Longitudinal CoG velocity in the heading frame \[m/s\].
 pub const VX: &str = "vx";
-/// Lateral CoG velocity in the heading frame [m/s].
+/// Lateral CoG velocity in the heading frame \[m/s\].
 pub const VY: &str = "vy";
-/// CoG speed over ground [m/s].
+/// CoG speed over ground \[m/s\].
 pub const SPEED: &str = "speed";
-/// Longitudinal accelerometer reading at the CoG, body frame [m/s^2].
+/// Longitudinal accelerometer reading at the CoG, body frame \[m/s^2\].
 pub const AX: &str = "ax";
-/// Lateral accelerometer reading at the CoG, body frame [m/s^2].
+/// Lateral accelerometer reading at the CoG, body frame \[m/s^2\].
 pub const AY: &str = "ay";
-/// Vertical accelerometer reading at the CoG, body frame (+9.81 at rest) [m/s^2].
+/// Vertical accelerometer reading at the CoG, body frame (+9.81 at rest) \[m/s^2\].
 pub const AZ: &str = "az";
-/// Kinematic longitudinal CoG acceleration in the road plane, heading frame [m/s^2].
+/// Kinematic longitudinal CoG acceleration in the road plane, heading frame \[m/s^2\].
 pub const AX_ROAD: &str = "ax_road";
-/// Kinematic lateral CoG acceleration in the road plane, heading frame [m/s^2].
+/// Kinematic lateral CoG acceleration in the road plane, heading frame \[m/s^2\].
 pub const AY_ROAD: &str = "ay_road";
-/// Body sideslip angle atan2(vy, vx) [rad].
+/// Body sideslip angle atan2(vy, vx) \[rad\].
 pub const BETA: &str = "beta";
-/// Steering-wheel angle [rad].
+/// Steering-wheel angle \[rad\].
 pub const DELTA_SW: &str = "delta_sw";
-/// Road-wheel steering angle, front left [rad].
+/// Road-wheel steering angle, front left \[rad\].
 pub const DELTA_FL: &str = "delta_fl";
-/// Road-wheel steering angle, front right [rad].
+/// Road-wheel steering angle, front right \[rad\].
 pub const DELTA_FR: &str = "delta_fr";
-/// Accelerator pedal position, 0..1 [-].
+/// Accelerator pedal position, 0..1 \[-\].
 pub const THROTTLE: &str = "throttle";
-/// Brake pedal position, 0..1 [-].
+/// Brake pedal position, 0..1 \[-\].
 pub const BRAKE: &str = "brake";
-/// Engaged gear, 0 = neutral, 1..5 [-].
+/// Engaged gear, 0 = neutral, 1..5 \[-\].
 pub const GEAR: &str = "gear";
-/// Engine speed [rad/s].
+/// Engine speed \[rad/s\].
 pub const ENGINE_SPEED: &str = "engine_speed";
-/// Engine brake torque at the crankshaft [N m].
+/// Engine brake torque at the crankshaft \[N m\].
 pub const ENGINE_TORQUE: &str = "engine_torque";
 
-/// Longitudinal tire force, wheel frame [N].
+/// Longitudinal tire force, wheel frame \[N\].
 pub const FX_FL: &str = "fx_fl";
-/// Longitudinal tire force, wheel frame [N].
+/// Longitudinal tire force, wheel frame \[N\].
 pub const FX_FR: &str = "fx_fr";
-/// Longitudinal tire force, wheel frame [N].
+/// Longitudinal tire force, wheel frame \[N\].
 pub const FX_RL: &str = "fx_rl";
-/// Longitudinal tire force, wheel frame [N].
+/// Longitudinal tire force, wheel frame \[N\].
 pub const FX_RR: &str = "fx_rr";
-/// Lateral tire force, wheel frame [N].
+/// Lateral tire force, wheel frame \[N\].
 pub const FY_FL: &str = "fy_fl";
-/// Lateral tire force, wheel frame [N].
+/// Lateral tire force, wheel frame \[N\].
 pub const FY_FR: &str = "fy_fr";
-/// Lateral tire force, wheel frame [N].
+/// Lateral tire force, wheel frame \[N\].
 pub const FY_RL: &str = "fy_rl";
-/// Lateral tire force, wheel frame [N].
+/// Lateral tire force, wheel frame \[N\].
 pub const FY_RR: &str = "fy_rr";
-/// Vertical tire force [N].
+/// Vertical tire force \[N\].
 pub const FZ_FL: &str = "fz_fl";
-/// Vertical tire force [N].
+/// Vertical tire force \[N\].
 pub const FZ_FR: &str = "fz_fr";
-/// Vertical tire force [N].
+/// Vertical tire force \[N\].
 pub const FZ_RL: &str = "fz_rl";
-/// Vertical tire force [N].
+/// Vertical tire force \[N\].
 pub const FZ_RR: &str = "fz_rr";
-/// Wheel slip, paper eq. 3 [-].
+/// Wheel slip, paper eq. 3 \[-\].
 pub const SLIP_FL: &str = "slip_fl";
-/// Wheel slip, paper eq. 3 [-].
+/// Wheel slip, paper eq. 3 \[-\].
 pub const SLIP_FR: &str = "slip_fr";
-/// Wheel slip, paper eq. 3 [-].
+/// Wheel slip, paper eq. 3 \[-\].
 pub const SLIP_RL: &str = "slip_rl";
-/// Wheel slip, paper eq. 3 [-].
+/// Wheel slip, paper eq. 3 \[-\].
 pub const SLIP_RR: &str = "slip_rr";
-/// Tire slip angle [rad].
+/// Tire slip angle \[rad\].
 pub const ALPHA_FL: &str = "alpha_fl";
-/// Tire slip angle [rad].
+/// Tire slip angle \[rad\].
 pub const ALPHA_FR: &str = "alpha_fr";
-/// Tire slip angle [rad].
+/// Tire slip angle \[rad\].
 pub const ALPHA_RL: &str = "alpha_rl";
-/// Tire slip angle [rad].
+/// Tire slip angle \[rad\].
 pub const ALPHA_RR: &str = "alpha_rr";
-/// Wheel spin speed [rad/s].
+/// Wheel spin speed \[rad/s\].
 pub const OMEGA_FL: &str = "omega_fl";
-/// Wheel spin speed [rad/s].
+/// Wheel spin speed \[rad/s\].
 pub const OMEGA_FR: &str = "omega_fr";
-/// Wheel spin speed [rad/s].
+/// Wheel spin speed \[rad/s\].
 pub const OMEGA_RL: &str = "omega_rl";
-/// Wheel spin speed [rad/s].
+/// Wheel spin speed \[rad/s\].
 pub const OMEGA_RR: &str = "omega_rr";
-/// Effective rolling radius [m].
+/// Effective rolling radius \[m\].
 pub const R_EFF_FL: &str = "r_eff_fl";
-/// Effective rolling radius [m].
+/// Effective rolling radius \[m\].
 pub const R_EFF_FR: &str = "r_eff_fr";
-/// Effective rolling radius [m].
+/// Effective rolling radius \[m\].
 pub const R_EFF_RL: &str = "r_eff_rl";
-/// Effective rolling radius [m].
+/// Effective rolling radius \[m\].
 pub const R_EFF_RR: &str = "r_eff_rr";
 
 /// One of the four wheels.
@@ -185,19 +185,19 @@ impl Wheel {
 /// A per-wheel logged quantity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Quantity {
-    /// Longitudinal tire force in the wheel frame [N].
+    /// Longitudinal tire force in the wheel frame \[N\].
     Fx,
-    /// Lateral tire force in the wheel frame [N].
+    /// Lateral tire force in the wheel frame \[N\].
     Fy,
-    /// Vertical tire force [N].
+    /// Vertical tire force \[N\].
     Fz,
-    /// Wheel slip, paper eq. 3 [-].
+    /// Wheel slip, paper eq. 3 \[-\].
     Slip,
-    /// Tire slip angle [rad].
+    /// Tire slip angle \[rad\].
     Alpha,
-    /// Wheel spin speed [rad/s].
+    /// Wheel spin speed \[rad/s\].
     Omega,
-    /// Effective rolling radius [m].
+    /// Effective rolling radius \[m\].
     REff,
 }
 
