@@ -11,4 +11,5 @@ pub mod engine;
 pub mod fsio;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod log;
 pub mod nn;
