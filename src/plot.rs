@@ -440,6 +440,30 @@ fn segments<'a>(x: &'a [f64], y: &'a [f64]) -> impl Iterator<Item = Vec<(f64, f6
     })
 }
 
+/// An axis tick: at most 6 decimals without trailing zeros (`3800`, `0.25`), scientific
+/// notation for tiny and huge values (`1e-5`).
+fn tick(v: &f64) -> String {
+    let a = v.abs();
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    if a < 1e-12 {
+        "0".into()
+    } else if (1e-3..1e7).contains(&a) {
+        trim(format!("{v:.6}"))
+    } else {
+        let s = format!("{v:.3e}");
+        match s.split_once('e') {
+            Some((m, e)) => format!("{}e{e}", trim(m.to_string())),
+            None => s,
+        }
+    }
+}
+
 fn color(k: usize) -> RGBColor {
     PALETTE[k % PALETTE.len()]
 }
@@ -463,6 +487,8 @@ fn draw_time_series<DB: DrawingBackend>(
         .label_style((FAMILY, 14))
         .axis_desc_style((FAMILY, 16))
         .light_line_style(RGBColor(235, 235, 235))
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .draw()?;
     for (k, line) in f.lines.iter().enumerate() {
         let style = color(k).stroke_width(if k == 0 { 3 } else { 2 });
@@ -556,6 +582,8 @@ where
         .label_style((FAMILY, 14))
         .axis_desc_style((FAMILY, 16))
         .light_line_style(RGBColor(235, 235, 235))
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .draw()?;
     type Pick = fn(&ScanPoint) -> &[f64];
     let sets: [(&str, RGBColor, Pick); 2] = [
@@ -635,6 +663,8 @@ fn draw_bars<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Bars) -> Dra
         .label_style((FAMILY, 14))
         .axis_desc_style((FAMILY, 16))
         .light_line_style(RGBColor(235, 235, 235))
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .draw()?;
     let ns = f.series.len().max(1) as f64;
     let width = 0.8 / ns;
@@ -861,6 +891,16 @@ mod tests {
             .collect();
         assert!(leftovers.is_empty());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn ticks_are_short() {
+        assert_eq!(tick(&3800.0), "3800");
+        assert_eq!(tick(&0.30000000000000004), "0.3");
+        assert_eq!(tick(&-2.5), "-2.5");
+        assert_eq!(tick(&1e-5), "1e-5");
+        assert_eq!(tick(&1.5e-12), "1.5e-12");
+        assert_eq!(tick(&0.0), "0");
     }
 
     #[test]
