@@ -14,9 +14,11 @@
 //! onto each model, with `level = 0` the identity for every kind.
 //!
 //! Every random draw comes from a seeded [`UniformSource`]; use
-//! [`super::random::stream_seed`] to give each channel its own stream.
+//! [`super::random::stream_seed`] to give each channel its own stream, as
+//! [`apply_to_log`] does.
 
-use super::random::{standard_normal, SplitMix64, UniformSource};
+use super::random::{standard_normal, stream_seed, SplitMix64, UniformSource};
+use crate::log::{Log, LogError};
 use serde::{Deserialize, Serialize};
 
 /// The unit of an additive model's size.
@@ -250,6 +252,53 @@ impl std::fmt::Display for NoiseModel {
     }
 }
 
+/// Noise that cannot be added to a log's channels.
+#[derive(Debug, thiserror::Error)]
+pub enum NoiseLogError {
+    /// A channel the log does not have.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// The model refused a channel's values.
+    #[error("channel `{channel}`: {source}")]
+    Noise {
+        /// The channel.
+        channel: String,
+        /// Why.
+        #[source]
+        source: NoiseError,
+    },
+}
+
+/// A copy of `log` whose `channels` carry `model`'s noise, each channel drawing from its own
+/// stream [`stream_seed`]`(seed, name)` (so the noise on `ay` is the same whether or not
+/// `ax` is noised too); the other channels are copied unchanged.
+pub fn apply_to_log(
+    log: &Log,
+    channels: &[&str],
+    model: &NoiseModel,
+    seed: u64,
+) -> Result<Log, NoiseLogError> {
+    for name in channels {
+        log.column(name)?;
+    }
+    let mut columns = Vec::with_capacity(log.channels().len());
+    for (i, info) in log.channels().iter().enumerate() {
+        let clean = log.column_at(i);
+        if channels.contains(&info.name.as_str()) {
+            let noisy = model
+                .apply_seeded(clean, stream_seed(seed, &info.name))
+                .map_err(|source| NoiseLogError::Noise {
+                    channel: info.name.clone(),
+                    source,
+                })?;
+            columns.push(noisy);
+        } else {
+            columns.push(clean.to_vec());
+        }
+    }
+    Ok(Log::from_columns(log.channels().to_vec(), columns)?)
+}
+
 /// Up to 4 significant digits without trailing zeros.
 fn fmt_num(v: f64) -> String {
     let s = format!("{:.4}", v);
@@ -458,6 +507,40 @@ mod tests {
             err.to_string(),
             "input sample 1 is NaN; noise can only be added to finite values"
         );
+    }
+
+    #[test]
+    fn a_log_gets_independent_noise_per_channel() {
+        use crate::log::{channels, ChannelInfo};
+        let info = [channels::T, channels::AX, channels::AY]
+            .iter()
+            .map(|n| ChannelInfo::new(n, "", ""))
+            .collect();
+        let x = signal(400);
+        let log = Log::from_columns(info, vec![x.clone(), x.clone(), x.clone()]).unwrap();
+        let both = apply_to_log(
+            &log,
+            &[channels::AX, channels::AY],
+            &NoiseModel::PAPER_EQ5,
+            3,
+        )
+        .unwrap();
+        let only_ay = apply_to_log(&log, &[channels::AY], &NoiseModel::PAPER_EQ5, 3).unwrap();
+        assert_eq!(both.column(channels::T).unwrap(), &x[..]);
+        assert_ne!(
+            both.column(channels::AX).unwrap(),
+            both.column(channels::AY).unwrap()
+        );
+        assert_eq!(
+            both.column(channels::AY).unwrap(),
+            only_ay.column(channels::AY).unwrap()
+        );
+        assert_eq!(only_ay.column(channels::AX).unwrap(), &x[..]);
+        let err = apply_to_log(&log, &["nope"], &NoiseModel::PAPER_EQ5, 3).unwrap_err();
+        assert!(err.to_string().contains("nope"), "{err}");
+        let bad = NoiseModel::UniformFactor { level: 2.0 };
+        let err = apply_to_log(&log, &[channels::AX], &bad, 3).unwrap_err();
+        assert!(err.to_string().starts_with("channel `ax`"), "{err}");
     }
 
     #[test]

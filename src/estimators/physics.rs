@@ -4,7 +4,9 @@
 //!
 //! Signs follow ISO 8855 (x forward, y left, z up): `ax > 0` when accelerating, `ay > 0`
 //! when the acceleration points to the left (a left turn), a positive yaw rate turns left.
-//! Wheels are ordered [`WHEEL_ORDER`]: FL, FR, RL, RR.
+//! Per-wheel arrays are in [`Wheel::ALL`] order: FL, FR, RL, RR.
+//! [`Physics::baseline_for`] maps a target channel of a [`Log`] (`fz_*`, `slip_*`,
+//! `yaw_rate`) to its formula evaluated on the log's own input channels.
 //!
 //! # Eq. 1: quasi-static vertical forces
 //!
@@ -32,7 +34,9 @@
 //! `s = 1 - r_stat w / v = (v - r_stat w) / v` with `v` the CoG longitudinal speed (positive
 //! when the wheel turns slower than the car moves: braking). Near standstill the quotient is
 //! meaningless, so the denominator is `max(|v|, v_floor)` ([`Physics::slip_speed_floor`],
-//! default [`Physics::DEFAULT_SLIP_SPEED_FLOOR`]).
+//! default [`Physics::DEFAULT_SLIP_SPEED_FLOOR`], the floor of the logged slip channels,
+//! [`channels::slip_definition`]). The logged slip uses each wheel's own centre speed; the
+//! baseline, like the paper, only knows the CoG speed, so it errs in turns.
 //!
 //! # Eq. 4: yaw rate from the rear wheel speeds
 //!
@@ -47,10 +51,9 @@
 //!
 //! It needs no turn radius; it ignores longitudinal slip of the driven rear wheels.
 
+use crate::log::channels::{self, Quantity, Wheel};
+use crate::log::{Log, LogError};
 use serde::{Deserialize, Serialize};
-
-/// The wheel order of every per-wheel array in this module.
-pub const WHEEL_ORDER: [&str; 4] = ["fl", "fr", "rl", "rr"];
 
 /// The vehicle parameters the formulas need (SI units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -75,27 +78,6 @@ pub struct BaselineParams {
     pub r_stat_rear: f64,
     /// Gravitational acceleration [m/s^2].
     pub g: f64,
-}
-
-/// Front or rear axle (which static radius a wheel has).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Axle {
-    /// FL and FR.
-    Front,
-    /// RL and RR.
-    Rear,
-}
-
-impl Axle {
-    /// The axle of wheel `i` in [`WHEEL_ORDER`] (0, 1 front; 2, 3 rear); `None` beyond 3.
-    pub fn of_wheel(i: usize) -> Option<Axle> {
-        match i {
-            0 | 1 => Some(Axle::Front),
-            2 | 3 => Some(Axle::Rear),
-            _ => None,
-        }
-    }
 }
 
 /// Parameters or data the formulas cannot use.
@@ -151,8 +133,8 @@ pub struct Physics {
 }
 
 impl Physics {
-    /// Speed below which slip's denominator is held (0.5 m/s).
-    pub const DEFAULT_SLIP_SPEED_FLOOR: f64 = 0.5;
+    /// Speed below which slip's denominator is held (0.1 m/s, as the logged slip).
+    pub const DEFAULT_SLIP_SPEED_FLOOR: f64 = 0.1;
 
     /// Checks `params` (all positive and finite, `lf + lr` = wheelbase).
     pub fn new(params: BaselineParams) -> Result<Self, PhysicsError> {
@@ -207,11 +189,12 @@ impl Physics {
         self.slip_speed_floor
     }
 
-    /// The static radius of an axle [m].
-    pub fn r_stat(&self, axle: Axle) -> f64 {
-        match axle {
-            Axle::Front => self.params.r_stat_front,
-            Axle::Rear => self.params.r_stat_rear,
+    /// The static radius of a wheel's axle [m].
+    pub fn r_stat(&self, wheel: Wheel) -> f64 {
+        if wheel.is_front() {
+            self.params.r_stat_front
+        } else {
+            self.params.r_stat_rear
         }
     }
 
@@ -243,16 +226,16 @@ impl Physics {
         Ok(out)
     }
 
-    /// Eq. 3: slip [-] of a wheel on `axle` spinning at `omega` [rad/s] while the CoG moves
-    /// at `vx` [m/s]: `(vx - r_stat omega) / max(|vx|, v_floor)`.
-    pub fn slip(&self, axle: Axle, vx: f64, omega: f64) -> f64 {
-        (vx - self.r_stat(axle) * omega) / vx.abs().max(self.slip_speed_floor)
+    /// Eq. 3: slip [-] of `wheel` spinning at `omega` [rad/s] while the CoG moves at `vx`
+    /// [m/s]: `(vx - r_stat omega) / max(|vx|, v_floor)`.
+    pub fn slip(&self, wheel: Wheel, vx: f64, omega: f64) -> f64 {
+        (vx - self.r_stat(wheel) * omega) / vx.abs().max(self.slip_speed_floor)
     }
 
     /// Eq. 3 over whole channels.
     pub fn slip_series(
         &self,
-        axle: Axle,
+        wheel: Wheel,
         vx: &[f64],
         omega: &[f64],
     ) -> Result<Vec<f64>, PhysicsError> {
@@ -260,7 +243,7 @@ impl Physics {
         Ok(vx
             .iter()
             .zip(omega)
-            .map(|(v, w)| self.slip(axle, *v, *w))
+            .map(|(v, w)| self.slip(wheel, *v, *w))
             .collect())
     }
 
@@ -283,6 +266,42 @@ impl Physics {
             .map(|(l, r)| self.yaw_rate(*l, *r))
             .collect())
     }
+
+    /// The physical baseline for target channel `target` evaluated on `log`'s channels:
+    /// `fz_<w>` by eq. 1 from `ax`, `ay`; `slip_<w>` by eq. 3 from `vx`, `omega_<w>`;
+    /// `yaw_rate` by eq. 4 from `omega_rl`, `omega_rr`. `Ok(None)` for a target without a
+    /// formula (lateral forces, sideslip).
+    pub fn baseline_for(&self, target: &str, log: &Log) -> Result<Option<Vec<f64>>, BaselineError> {
+        if target == channels::YAW_RATE {
+            let l = log.column(channels::OMEGA_RL)?;
+            let r = log.column(channels::OMEGA_RR)?;
+            return Ok(Some(self.yaw_rate_series(l, r)?));
+        }
+        for w in Wheel::ALL {
+            if target == channels::wheel(Quantity::Fz, w) {
+                let (ax, ay) = (log.column(channels::AX)?, log.column(channels::AY)?);
+                let mut all = self.fz_series(ax, ay)?;
+                return Ok(Some(std::mem::take(&mut all[w.index()])));
+            }
+            if target == channels::wheel(Quantity::Slip, w) {
+                let vx = log.column(channels::VX)?;
+                let omega = log.column(channels::wheel(Quantity::Omega, w))?;
+                return Ok(Some(self.slip_series(w, vx, omega)?));
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// A baseline that cannot be evaluated on a log.
+#[derive(Debug, thiserror::Error)]
+pub enum BaselineError {
+    /// An input channel is missing from the log.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// The formula refused its inputs.
+    #[error(transparent)]
+    Physics(#[from] PhysicsError),
 }
 
 fn check(inputs: &[(&'static str, &[f64])]) -> Result<(), PhysicsError> {
@@ -366,12 +385,12 @@ mod tests {
         #[test]
         fn pure_rolling_has_no_slip(v in 0.5..60.0_f64) {
             let p = e30();
-            for axle in [Axle::Front, Axle::Rear] {
-                let omega = v / p.r_stat(axle);
-                prop_assert!(p.slip(axle, v, omega).abs() < 1e-12);
+            for w in Wheel::ALL {
+                let omega = v / p.r_stat(w);
+                prop_assert!(p.slip(w, v, omega).abs() < 1e-12);
                 // A locked wheel slides fully, a wheel spinning twice too fast has slip -1.
-                prop_assert!(close(p.slip(axle, v, 0.0), 1.0));
-                prop_assert!(close(p.slip(axle, v, 2.0 * omega), -1.0));
+                prop_assert!(close(p.slip(w, v, 0.0), 1.0));
+                prop_assert!(close(p.slip(w, v, 2.0 * omega), -1.0));
             }
         }
 
@@ -381,7 +400,7 @@ mod tests {
             // wheel runs on radius R -/+ b_R / 2 at yaw rate r_dot.
             let p = e30();
             let b = p.params.track_rear;
-            let r = p.r_stat(Axle::Rear);
+            let r = p.r_stat(Wheel::RL);
             let w_rl = r_dot * (radius - b / 2.0) / r;
             let w_rr = r_dot * (radius + b / 2.0) / r;
             prop_assert!(close(p.yaw_rate(w_rl, w_rr), r_dot));
@@ -412,12 +431,15 @@ mod tests {
     #[test]
     fn slip_stays_finite_at_standstill() {
         let p = e30();
-        assert_eq!(p.slip(Axle::Rear, 0.0, 0.0), 0.0);
-        let s = p.slip(Axle::Rear, 0.0, 1.0);
+        assert_eq!(p.slip(Wheel::RR, 0.0, 0.0), 0.0);
+        let s = p.slip(Wheel::RR, 0.0, 1.0);
         assert!(s.is_finite());
-        assert!(close(s, -p.r_stat(Axle::Rear) / 0.5));
+        assert!(close(
+            s,
+            -p.r_stat(Wheel::RR) / Physics::DEFAULT_SLIP_SPEED_FLOOR
+        ));
         let p2 = p.with_slip_speed_floor(2.0).unwrap();
-        assert!(close(p2.slip(Axle::Rear, 1.0, 0.0), 0.5));
+        assert!(close(p2.slip(Wheel::RR, 1.0, 0.0), 0.5));
         assert!(p.with_slip_speed_floor(0.0).is_err());
     }
 
@@ -434,14 +456,11 @@ mod tests {
             }
         }
         let s = p
-            .slip_series(Axle::Front, &[10.0, 20.0], &[33.0, 60.0])
+            .slip_series(Wheel::FL, &[10.0, 20.0], &[33.0, 60.0])
             .unwrap();
         assert_eq!(
             s,
-            vec![
-                p.slip(Axle::Front, 10.0, 33.0),
-                p.slip(Axle::Front, 20.0, 60.0)
-            ]
+            vec![p.slip(Wheel::FL, 10.0, 33.0), p.slip(Wheel::FL, 20.0, 60.0)]
         );
     }
 
@@ -483,7 +502,58 @@ mod tests {
                 ..
             })
         ));
-        assert_eq!(Axle::of_wheel(2), Some(Axle::Rear));
-        assert_eq!(Axle::of_wheel(4), None);
+        assert_eq!(p.r_stat(Wheel::FR), p.params().r_stat_front);
+        assert_eq!(p.r_stat(Wheel::RL), p.params().r_stat_rear);
+    }
+
+    #[test]
+    fn baselines_are_found_by_target_channel() {
+        use crate::log::ChannelInfo;
+        let p = e30();
+        let names = [
+            channels::AX,
+            channels::AY,
+            channels::VX,
+            channels::OMEGA_FL,
+            channels::OMEGA_FR,
+            channels::OMEGA_RL,
+            channels::OMEGA_RR,
+        ];
+        let info = names.iter().map(|n| ChannelInfo::new(n, "", "")).collect();
+        let cols = vec![
+            vec![1.0, -2.0],
+            vec![3.0, 0.5],
+            vec![20.0, 25.0],
+            vec![67.0, 84.0],
+            vec![68.0, 85.0],
+            vec![66.0, 83.0],
+            vec![69.0, 86.0],
+        ];
+        let log = Log::from_columns(info, cols.clone()).unwrap();
+        for w in Wheel::ALL {
+            let fz = p
+                .baseline_for(channels::wheel(Quantity::Fz, w), &log)
+                .unwrap()
+                .unwrap();
+            assert_eq!(
+                fz,
+                vec![p.fz(1.0, 3.0)[w.index()], p.fz(-2.0, 0.5)[w.index()]]
+            );
+            let s = p
+                .baseline_for(channels::wheel(Quantity::Slip, w), &log)
+                .unwrap()
+                .unwrap();
+            assert_eq!(s[1], p.slip(w, 25.0, cols[3 + w.index()][1]));
+        }
+        let yaw = p.baseline_for(channels::YAW_RATE, &log).unwrap().unwrap();
+        assert_eq!(yaw[0], p.yaw_rate(66.0, 69.0));
+        assert!(p.baseline_for(channels::FY_FL, &log).unwrap().is_none());
+        let without_ax = Log::from_columns(
+            vec![ChannelInfo::new(channels::AY, "", "")],
+            vec![vec![0.0, 1.0]],
+        )
+        .unwrap();
+        let err = p.baseline_for(channels::FZ_RL, &without_ax).unwrap_err();
+        assert!(err.to_string().contains("`ax`"), "{err}");
     }
 }
