@@ -486,7 +486,8 @@ fn draw_time_series<DB: DrawingBackend>(
         .y_desc(&f.y_label)
         .label_style((FAMILY, 14))
         .axis_desc_style((FAMILY, 16))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(240, 240, 240))
+        .max_light_lines(4)
         .x_label_formatter(&tick)
         .y_label_formatter(&tick)
         .draw()?;
@@ -578,10 +579,12 @@ where
     chart
         .configure_mesh()
         .x_desc("hidden neurons H")
+        .y_labels(8)
         .y_desc(&f.y_label)
         .label_style((FAMILY, 14))
         .axis_desc_style((FAMILY, 16))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(240, 240, 240))
+        .max_light_lines(4)
         .x_label_formatter(&tick)
         .y_label_formatter(&tick)
         .draw()?;
@@ -662,7 +665,8 @@ fn draw_bars<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Bars) -> Dra
         .y_desc(&f.y_label)
         .label_style((FAMILY, 14))
         .axis_desc_style((FAMILY, 16))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(240, 240, 240))
+        .max_light_lines(4)
         .x_label_formatter(&tick)
         .y_label_formatter(&tick)
         .draw()?;
