@@ -10,3 +10,4 @@ pub mod engine;
 pub mod fsio;
 pub mod log;
 pub mod nn;
+pub mod vehicle;

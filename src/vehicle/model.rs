@@ -1,0 +1,927 @@
+//! The full-vehicle model: a sprung body in six degrees of freedom on four unsprung masses,
+//! four spinning wheels with relaxed Magic Formula tires, a rear-wheel-drive driveline with a
+//! clutch, brakes, aerodynamic drag and rolling resistance.
+//!
+//! # Degrees of freedom and state (all SI, ISO 8855 axes: x forward, y left, z up)
+//! - Planar motion of the whole car, shared by body and wheels: position `x, y` of the static
+//!   CoG in the ground frame, heading `psi`, and in the heading frame the velocities `vx, vy`
+//!   and the yaw rate `r` (3 DOF).
+//! - The sprung body relative to the heading frame: heave `z` of its CoG, roll `phi` (right
+//!   side down positive) about the roll axis through the front and rear roll centres, pitch
+//!   `theta` (nose down positive) about a lateral axis at `pitch_centre_height` (3 DOF); with
+//!   the planar motion that makes the body's 6 DOF.
+//! - Four unsprung masses moving vertically, `zu[i]` from static (4 DOF); each sits on a
+//!   vertical tire spring and damper (the tire compliance).
+//! - Four wheel spins `omega[i]` (4 DOF).
+//! - Eight tire relaxation states (longitudinal slip `kappa'` and `tan(alpha')` per wheel), the
+//!   engine speed while the clutch slips, and the brake pressure lag.
+//!
+//! 14 mechanical DOF in all, the structure of the 14-DOF handling models of Shim and Ghike
+//! (2007, "Understanding the limitations of different vehicle models for roll dynamics
+//! studies", Vehicle System Dynamics 45(3)) and Kiencke and Nielsen (2005, "Automotive Control
+//! Systems", ch. 7).
+//!
+//! # Equations
+//! With `M` the total mass, `ms` the sprung mass, `mu_i` the unsprung corner masses, `ax, ay`
+//! the heading-frame accelerations of the static CoG (`ax = vx' - vy r`, `ay = vy' + vx r`),
+//! `ex` and `ey` the heights of the sprung CoG above the pitch and roll axes and
+//! `hs` its height above the ground:
+//! - planar: `M ax + ms ex (theta'' cos(theta) - theta'^2 sin(theta)) = sum Fx - F_drag`,
+//!   `M ay - ms ey (phi'' cos(phi) - phi'^2 sin(phi)) = sum Fy`, `Iz r' = sum (x_i Fy_i - y_i Fx_i)`;
+//! - sprung body about its own CoG, loaded at each corner by the suspension force (spring with
+//!   preload, damper, anti-roll bar, bump and rebound stops) and by the link forces: the
+//!   horizontal tire force less the unsprung inertia, `L_i = F_i - mu_i a`, acts at the
+//!   ground with a vertical "jacking" component fixed by the suspension geometry (a line to the
+//!   roll centre in front view, `-side * 2 h_rc / track * L_y`; a line whose slope carries the
+//!   `anti_pitch` fraction of the axle's pitch moment in side view). The lever arms follow the
+//!   CoG as it shifts by `-ey sin(phi)` and `ex sin(theta)`, which produces the destabilising
+//!   `ms g ey sin(phi)` and `ms g ex sin(theta)` moments. Roll, pitch and the planar
+//!   accelerations are solved together (two 2x2 systems: lateral-roll and longitudinal-pitch);
+//! - heave `ms z'' = sum(suspension + jacking) - ms g`;
+//! - unsprung `mu_i zu_i'' = Fz_i - (suspension + jacking)_i - mu_i g + (unsprung inertia couple)`,
+//!   with `Fz_i = max(0, kz (d0_i - zu_i) - cz zu_i')` (lift-off guard);
+//! - wheels `Iw omega' = T_drive - r_e Fx - T_brake - T_roll`, with the rear wheels coupled
+//!   to each other and to the engine inertia through the open differential when the clutch is
+//!   locked;
+//! - tire relaxation (Pacejka 2006, "Tire and Vehicle Dynamics", §7.2 and §8.3):
+//!   `sigma_k kappa'' + |vx_w| kappa' = omega r_e - vx_w`, `sigma_a t' + |vx_w| t' = -vy_w`, and
+//!   the Magic Formula is evaluated at the relaxed slips plus a carcass-damping term on the
+//!   deflection rate, `kappa' + (c_x / C_kappa) (omega r_e - vx_w - |vx_w| kappa')`, which
+//!   damps the tire at standstill and vanishes in steady state.
+//!
+//! The steering wheel turns the front wheels through the steering ratio, with the kinematic
+//! Ackermann angles blended by `steering.ackermann`, plus the static toe of each wheel. Not
+//! modelled (documented simplifications): camber, aligning torque, steering compliance,
+//! roll steer, aerodynamic lift, road unevenness (the road is flat), differential friction.
+//! The effective rolling radius is `r0 - delta/3` with `delta` the tire deflection (Jazar 2008,
+//! "Vehicle Dynamics: Theory and Application", §3.3).
+//!
+//! # Integration
+//! Fixed step [`DT`] = 1 ms, semi-implicit (symplectic) Euler: forces from the state at `t`,
+//! velocities updated first, positions with the new velocities. The stiff parts are implicit:
+//! the relaxation decay `|vx| / sigma` (exact for a first-order lag), the carcass damping in
+//! the wheel-spin equation (linearised), and brake and rolling-resistance torques, which are
+//! Coulomb friction: a wheel whose speed would change sign within a step sticks at zero
+//! (no chatter at standstill). With relaxation the wheel-spin mode has a finite frequency
+//! (about 35-50 Hz), so the 4650/v stiffness of the slip equation never appears and the model
+//! runs from standstill to top speed at the same step.
+
+use super::drivetrain::{total_ratio, Engine};
+use super::params::{VehicleError, VehicleParams};
+use super::tire::TireModel;
+
+/// The fixed integration step \[s\].
+pub const DT: f64 = 1e-3;
+
+/// Largest magnitude of the relaxed slip states (100 % slip plus margin; bounds the stored
+/// tire deflection at standstill).
+const SLIP_STATE_LIMIT: f64 = 1.5;
+/// Speed below which slip and slip angle are logged with this floor in the denominator \[m/s\].
+pub const SLIP_SPEED_FLOOR: f64 = 0.1;
+
+/// Driver inputs for one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Inputs {
+    /// Steering-wheel angle, positive to the left \[rad\].
+    pub steering_wheel: f64,
+    /// Accelerator pedal 0..1 \[-\].
+    pub throttle: f64,
+    /// Brake pedal 0..1 \[-\].
+    pub brake: f64,
+    /// Selected gear: 0 neutral, 1.. forward.
+    pub gear: u8,
+    /// Clutch engagement 0 (pedal down, open) .. 1 (released, full capacity) \[-\].
+    pub clutch: f64,
+}
+
+/// The state vector (see the module documentation).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct State {
+    /// Time \[s\].
+    pub t: f64,
+    /// Static-CoG position, ground frame \[m\].
+    pub x: f64,
+    /// Static-CoG position, ground frame \[m\].
+    pub y: f64,
+    /// Heading \[rad\].
+    pub psi: f64,
+    /// Longitudinal velocity, heading frame \[m/s\].
+    pub vx: f64,
+    /// Lateral velocity, heading frame \[m/s\].
+    pub vy: f64,
+    /// Yaw rate \[rad/s\].
+    pub yaw_rate: f64,
+    /// Sprung-CoG heave from static \[m\].
+    pub z: f64,
+    /// Roll angle \[rad\].
+    pub roll: f64,
+    /// Pitch angle \[rad\].
+    pub pitch: f64,
+    /// Heave velocity \[m/s\].
+    pub vz: f64,
+    /// Roll rate \[rad/s\].
+    pub roll_rate: f64,
+    /// Pitch rate \[rad/s\].
+    pub pitch_rate: f64,
+    /// Unsprung vertical displacements from static, FL FR RL RR \[m\].
+    pub zu: [f64; 4],
+    /// Unsprung vertical velocities \[m/s\].
+    pub vzu: [f64; 4],
+    /// Wheel spin speeds \[rad/s\].
+    pub omega: [f64; 4],
+    /// Relaxed longitudinal slips (positive driving) \[-\].
+    pub kappa: [f64; 4],
+    /// Relaxed lateral slips, tan of the slip angle \[-\].
+    pub tan_alpha: [f64; 4],
+    /// Engine speed \[rad/s\].
+    pub engine_speed: f64,
+    /// True while the clutch is locked (engine rigidly coupled to the rear wheels).
+    pub clutch_locked: bool,
+    /// Brake pressure as a fraction of the full-pedal pressure \[-\].
+    pub brake_level: f64,
+    /// Distance travelled \[m\].
+    pub distance: f64,
+}
+
+impl State {
+    /// True when every number in the state is finite.
+    pub fn is_finite(&self) -> bool {
+        let scalars = [
+            self.t,
+            self.x,
+            self.y,
+            self.psi,
+            self.vx,
+            self.vy,
+            self.yaw_rate,
+            self.z,
+            self.roll,
+            self.pitch,
+            self.vz,
+            self.roll_rate,
+            self.pitch_rate,
+            self.engine_speed,
+            self.brake_level,
+            self.distance,
+        ];
+        scalars.iter().all(|v| v.is_finite())
+            && [self.zu, self.vzu, self.omega, self.kappa, self.tan_alpha]
+                .iter()
+                .flatten()
+                .all(|v| v.is_finite())
+    }
+}
+
+/// Everything observable at one instant: the state plus forces, accelerations and inputs,
+/// evaluated consistently at the start of a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Outputs {
+    /// Time \[s\].
+    pub t: f64,
+    /// CoG position \[m\].
+    pub x: f64,
+    /// CoG position \[m\].
+    pub y: f64,
+    /// Sprung heave \[m\].
+    pub z: f64,
+    /// Distance travelled \[m\].
+    pub distance: f64,
+    /// Heading \[rad\].
+    pub psi: f64,
+    /// Yaw rate \[rad/s\].
+    pub yaw_rate: f64,
+    /// Roll angle \[rad\].
+    pub roll: f64,
+    /// Pitch angle \[rad\].
+    pub pitch: f64,
+    /// Roll rate \[rad/s\].
+    pub roll_rate: f64,
+    /// Pitch rate \[rad/s\].
+    pub pitch_rate: f64,
+    /// Longitudinal velocity \[m/s\].
+    pub vx: f64,
+    /// Lateral velocity \[m/s\].
+    pub vy: f64,
+    /// Speed over ground \[m/s\].
+    pub speed: f64,
+    /// Accelerometer, body x \[m/s^2\].
+    pub ax: f64,
+    /// Accelerometer, body y \[m/s^2\].
+    pub ay: f64,
+    /// Accelerometer, body z \[m/s^2\].
+    pub az: f64,
+    /// Kinematic road-plane acceleration, heading x \[m/s^2\].
+    pub ax_road: f64,
+    /// Kinematic road-plane acceleration, heading y \[m/s^2\].
+    pub ay_road: f64,
+    /// Body sideslip angle \[rad\].
+    pub beta: f64,
+    /// Steering-wheel angle \[rad\].
+    pub delta_sw: f64,
+    /// Road-wheel angles FL FR RL RR \[rad\].
+    pub delta: [f64; 4],
+    /// Accelerator pedal \[-\].
+    pub throttle: f64,
+    /// Brake pedal \[-\].
+    pub brake: f64,
+    /// Selected gear \[-\].
+    pub gear: f64,
+    /// Engine speed \[rad/s\].
+    pub engine_speed: f64,
+    /// Engine torque \[N m\].
+    pub engine_torque: f64,
+    /// Tire longitudinal forces, wheel frame \[N\].
+    pub fx: [f64; 4],
+    /// Tire lateral forces, wheel frame \[N\].
+    pub fy: [f64; 4],
+    /// Tire vertical forces \[N\].
+    pub fz: [f64; 4],
+    /// Wheel slip, paper eq. 3 \[-\].
+    pub slip: [f64; 4],
+    /// Slip angles \[rad\].
+    pub alpha: [f64; 4],
+    /// Wheel spin speeds \[rad/s\].
+    pub omega: [f64; 4],
+    /// Effective rolling radii \[m\].
+    pub r_eff: [f64; 4],
+}
+
+/// Quantities derived once from the parameters.
+#[derive(Debug, Clone)]
+struct Consts {
+    m: f64,
+    ms: f64,
+    g: f64,
+    mu_c: [f64; 4],
+    mu_tot: f64,
+    xw: [f64; 4],
+    yw: [f64; 4],
+    side: [f64; 4],
+    xs: f64,
+    hs0: f64,
+    ex: f64,
+    ey: f64,
+    acc_hx: f64,
+    acc_hy: f64,
+    ixs: f64,
+    iys: f64,
+    iz: f64,
+    ks: [f64; 4],
+    cs: [f64; 4],
+    karb: [f64; 2],
+    bump: [f64; 4],
+    rebound: [f64; 4],
+    stop: [f64; 4],
+    f0: [f64; 4],
+    defl0: [f64; 4],
+    rw: [f64; 4],
+    track: [f64; 2],
+    jr: [f64; 4],
+    jp: [f64; 4],
+    kz: f64,
+    cz: f64,
+    r0: f64,
+    iw: [f64; 4],
+    sigma_x: f64,
+    sigma_y: f64,
+    cdx: f64,
+    cdy: f64,
+    rr0: f64,
+    rr2: f64,
+    toe: [f64; 4],
+    brake_max: [f64; 4],
+    tau_brake: f64,
+    aero: f64,
+    steer_ratio: f64,
+    steer_max: f64,
+    ackermann: f64,
+    wheelbase: f64,
+    final_eff: f64,
+    clutch_cap: f64,
+    rear_sc: [(f64, f64); 2],
+}
+
+/// One simulated car: parameters, derived constants, tire and engine lookups and the state.
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    params: VehicleParams,
+    k: Consts,
+    tire: TireModel,
+    engine: Engine,
+    mu: f64,
+    state: State,
+}
+
+impl Vehicle {
+    /// A car at rest on level ground in static equilibrium, on a road of friction scale `mu`
+    /// (1 = the dry road of the tire data). Validates the parameters.
+    pub fn new(params: &VehicleParams, mu: f64) -> Result<Self, VehicleError> {
+        params.validate()?;
+        if !(mu.is_finite() && (0.05..=1.5).contains(&mu)) {
+            return Err(VehicleError::Invalid {
+                origin: "road".into(),
+                key: "friction".into(),
+                value: mu,
+                unit: "-".into(),
+                expected: "a road friction scale from 0.05 to 1.5 (1 = dry asphalt)".into(),
+            });
+        }
+        let p = params;
+        let l = p.wheelbase;
+        let muf = p.front.unsprung_mass;
+        let mur = p.rear.unsprung_mass;
+        let ms = p.sprung_mass();
+        let fz0 = p.static_wheel_loads();
+        let kz = p.tire.vertical_stiffness;
+        let defl0 = fz0.map(|f| f / kz);
+        let r0 = p.tire.radius;
+        let rw = defl0.map(|d| r0 - d);
+        let mu_c = [muf, muf, mur, mur];
+        let xw = [p.lf, p.lf, -p.lr, -p.lr];
+        let yw = [
+            p.track_front / 2.0,
+            -p.track_front / 2.0,
+            p.track_rear / 2.0,
+            -p.track_rear / 2.0,
+        ];
+        let side = [1.0, -1.0, 1.0, -1.0];
+        // Sprung CoG: the total CoG is the origin.
+        let xs = -(2.0 * muf * p.lf - 2.0 * mur * p.lr) / ms;
+        let hs0 = (p.mass * p.h_cog - (0..4).map(|i| mu_c[i] * rw[i]).sum::<f64>()) / ms;
+        let hrc = [p.front.roll_centre_height, p.rear.roll_centre_height];
+        let roll_axis = |x: f64| hrc[1] + (hrc[0] - hrc[1]) * (x + p.lr) / l;
+        let track = [p.track_front, p.track_rear];
+        let axles = [&p.front, &p.rear];
+        let ax_of = |i: usize| i / 2;
+        let jr = std::array::from_fn(|i| -side[i] * 2.0 * hrc[ax_of(i)] / track[ax_of(i)]);
+        let jp = [
+            -p.front.anti_pitch * hs0 / (p.lf - xs),
+            -p.front.anti_pitch * hs0 / (p.lf - xs),
+            p.rear.anti_pitch * hs0 / (p.lr + xs),
+            p.rear.anti_pitch * hs0 / (p.lr + xs),
+        ];
+        let bs = p.brakes.front_share;
+        let bmax = p.brakes.max_torque;
+        let toe = [
+            -p.front.toe_in,
+            p.front.toe_in,
+            -p.rear.toe_in,
+            p.rear.toe_in,
+        ];
+        let k = Consts {
+            m: p.mass,
+            ms,
+            g: p.g,
+            mu_c,
+            mu_tot: 2.0 * (muf + mur),
+            xw,
+            yw,
+            side,
+            xs,
+            hs0,
+            ex: hs0 - p.pitch_centre_height,
+            ey: hs0 - roll_axis(xs),
+            acc_hx: p.h_cog - p.pitch_centre_height,
+            acc_hy: p.h_cog - roll_axis(0.0),
+            ixs: p.inertia_roll,
+            iys: p.inertia_pitch,
+            iz: p.inertia_yaw,
+            ks: std::array::from_fn(|i| axles[ax_of(i)].spring_rate),
+            cs: std::array::from_fn(|i| axles[ax_of(i)].damping),
+            karb: [p.front.anti_roll_rate, p.rear.anti_roll_rate],
+            bump: std::array::from_fn(|i| axles[ax_of(i)].bump_travel),
+            rebound: std::array::from_fn(|i| axles[ax_of(i)].rebound_travel),
+            stop: std::array::from_fn(|i| axles[ax_of(i)].stop_rate),
+            f0: std::array::from_fn(|i| fz0[i] - mu_c[i] * p.g),
+            defl0,
+            rw,
+            track,
+            jr,
+            jp,
+            kz,
+            cz: p.tire.vertical_damping,
+            r0,
+            iw: [
+                p.front.wheel_inertia,
+                p.front.wheel_inertia,
+                p.rear.wheel_inertia,
+                p.rear.wheel_inertia,
+            ],
+            sigma_x: p.tire.relaxation_long,
+            sigma_y: p.tire.relaxation_lat,
+            cdx: p.tire.carcass_damping_long,
+            cdy: p.tire.carcass_damping_lat,
+            rr0: p.tire.rolling_resistance,
+            rr2: p.tire.rolling_resistance_v2,
+            toe,
+            brake_max: [
+                bmax * bs / 2.0,
+                bmax * bs / 2.0,
+                bmax * (1.0 - bs) / 2.0,
+                bmax * (1.0 - bs) / 2.0,
+            ],
+            tau_brake: p.brakes.time_constant,
+            aero: 0.5 * p.aero.air_density * p.aero.drag_coefficient * p.aero.frontal_area,
+            steer_ratio: p.steering.ratio,
+            steer_max: p.steering.max_road_wheel_angle,
+            ackermann: p.steering.ackermann,
+            wheelbase: l,
+            final_eff: p.driveline.efficiency,
+            clutch_cap: p.driveline.clutch_capacity,
+            rear_sc: [toe[2].sin_cos(), toe[3].sin_cos()],
+        };
+        let engine = Engine::new(&p.engine);
+        let state = State {
+            engine_speed: engine.idle_speed(),
+            ..State::default()
+        };
+        Ok(Vehicle {
+            params: p.clone(),
+            k,
+            tire: TireModel::new(p.tire.pacejka),
+            engine,
+            mu,
+            state,
+        })
+    }
+
+    /// The parameters this car was built from.
+    pub fn params(&self) -> &VehicleParams {
+        &self.params
+    }
+
+    /// The current state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Mutable access to the state (for initial conditions; keep it physical).
+    pub fn state_mut(&mut self) -> &mut State {
+        &mut self.state
+    }
+
+    /// The road friction scale.
+    pub fn friction(&self) -> f64 {
+        self.mu
+    }
+
+    /// The tire model.
+    pub fn tire(&self) -> &TireModel {
+        &self.tire
+    }
+
+    /// The engine model.
+    pub fn engine(&self) -> &Engine {
+        &self.engine
+    }
+
+    /// Static effective rolling radius of wheel `i` \[m\].
+    pub fn static_rolling_radius(&self, i: usize) -> f64 {
+        self.k.r0 - self.k.defl0[i] / 3.0
+    }
+
+    /// Puts the car in steady straight-line motion at `speed` \[m/s\] in `gear` (0 for
+    /// neutral): wheels rolling freely, clutch locked when the engine turns above idle.
+    pub fn set_rolling(&mut self, speed: f64, gear: u8) {
+        let s = &mut self.state;
+        s.vx = speed;
+        for i in 0..4 {
+            s.omega[i] = speed / (self.k.r0 - self.k.defl0[i] / 3.0);
+            s.kappa[i] = 0.0;
+            s.tan_alpha[i] = 0.0;
+        }
+        let it = total_ratio(&self.params.driveline, gear);
+        let we = it * 0.5 * (s.omega[2] + s.omega[3]);
+        if it > 0.0 && we >= self.engine.idle_speed() {
+            s.engine_speed = we;
+            s.clutch_locked = true;
+        } else {
+            s.engine_speed = self.engine.idle_speed();
+            s.clutch_locked = false;
+        }
+    }
+
+    /// Mean road-wheel angle and the four wheel angles (Ackermann blend plus toe) for a
+    /// steering-wheel angle \[rad\].
+    pub fn wheel_angles(&self, steering_wheel: f64) -> [f64; 4] {
+        let k = &self.k;
+        let dm = (steering_wheel / k.steer_ratio).clamp(-k.steer_max, k.steer_max);
+        let (dl, dr) = if dm.abs() < 1e-9 || k.ackermann == 0.0 {
+            (dm, dm)
+        } else {
+            let t = dm.tan();
+            let l = k.wheelbase;
+            let h = 0.5 * k.track[0] * t;
+            let al = (l * t / (l - h)).atan();
+            let ar = (l * t / (l + h)).atan();
+            (dm + k.ackermann * (al - dm), dm + k.ackermann * (ar - dm))
+        };
+        [dl + k.toe[0], dr + k.toe[1], k.toe[2], k.toe[3]]
+    }
+
+    /// Advances the car by one step [`DT`] under `inp`. When `out` is given it receives the
+    /// observables at the start of the step (state, forces and accelerations at the same time).
+    #[inline]
+    pub fn step(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
+        let k = &self.k;
+        let dt = DT;
+        let s = &mut self.state;
+        let mu = self.mu;
+
+        // --- Steering -------------------------------------------------------------------
+        let delta = {
+            let dm = (inp.steering_wheel / k.steer_ratio).clamp(-k.steer_max, k.steer_max);
+            let (dl, dr) = if dm.abs() < 1e-9 || k.ackermann == 0.0 {
+                (dm, dm)
+            } else {
+                let t = dm.tan();
+                let h = 0.5 * k.track[0] * t;
+                let al = (k.wheelbase * t / (k.wheelbase - h)).atan();
+                let ar = (k.wheelbase * t / (k.wheelbase + h)).atan();
+                (dm + k.ackermann * (al - dm), dm + k.ackermann * (ar - dm))
+            };
+            [dl + k.toe[0], dr + k.toe[1], k.toe[2], k.toe[3]]
+        };
+        let sc = [
+            delta[0].sin_cos(),
+            delta[1].sin_cos(),
+            k.rear_sc[0],
+            k.rear_sc[1],
+        ];
+
+        let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
+        let speed = (u * u + v * v).sqrt();
+
+        // --- Tires ----------------------------------------------------------------------
+        let mut fz = [0.0; 4];
+        let mut re = [0.0; 4];
+        let mut fxw = [0.0; 4];
+        let mut fyw = [0.0; 4];
+        let mut fxv = [0.0; 4];
+        let mut fyv = [0.0; 4];
+        let mut hdamp = [0.0; 4];
+        let mut vxw_a = [0.0; 4];
+        let mut vyw_a = [0.0; 4];
+        for i in 0..4 {
+            let defl = k.defl0[i] - s.zu[i];
+            let load = if defl > 0.0 {
+                (k.kz * defl - k.cz * s.vzu[i]).max(0.0)
+            } else {
+                0.0
+            };
+            fz[i] = load;
+            let r_e = k.r0 - defl.max(0.0) / 3.0;
+            re[i] = r_e;
+            let (sn, cs) = sc[i];
+            let vxc = u - r * k.yw[i];
+            let vyc = v + r * k.xw[i];
+            let vxw = vxc * cs + vyc * sn;
+            let vyw = -vxc * sn + vyc * cs;
+            vxw_a[i] = vxw;
+            vyw_a[i] = vyw;
+            if load > 0.0 {
+                let co = self.tire.coefficients(load);
+                let avx = vxw.abs();
+                let kx = co.kx.max(1.0);
+                let ky = co.ky.max(1.0);
+                let k_eff = s.kappa[i] + k.cdx / kx * (s.omega[i] * r_e - vxw - avx * s.kappa[i]);
+                let a_eff = s.tan_alpha[i] + k.cdy / ky * (-vyw - avx * s.tan_alpha[i]);
+                let f = self.tire.force_with(&co, k_eff, a_eff, mu);
+                fxw[i] = f.fx;
+                fyw[i] = f.fy;
+                let secant = if k_eff.abs() > 1e-6 {
+                    (f.fx / (k_eff * kx)).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                hdamp[i] = dt * k.cdx * r_e * r_e * secant;
+            }
+            fxv[i] = fxw[i] * cs - fyw[i] * sn;
+            fyv[i] = fxw[i] * sn + fyw[i] * cs;
+        }
+
+        // --- Suspension -----------------------------------------------------------------
+        let (sphi, cphi) = s.roll.sin_cos();
+        let (sth, cth) = s.pitch.sin_cos();
+        let mut ext = [0.0; 4];
+        let mut fs = [0.0; 4];
+        for i in 0..4 {
+            let lx = k.xw[i] - k.xs;
+            let zc = s.z + k.yw[i] * sphi - lx * sth;
+            let vzc = s.vz + k.yw[i] * cphi * s.roll_rate - lx * cth * s.pitch_rate;
+            let e = zc - s.zu[i];
+            ext[i] = e;
+            let mut f = k.f0[i] - k.ks[i] * e - k.cs[i] * (vzc - s.vzu[i]);
+            if e < -k.bump[i] {
+                f += k.stop[i] * (-k.bump[i] - e);
+            } else if e > k.rebound[i] {
+                f -= k.stop[i] * (e - k.rebound[i]);
+            }
+            fs[i] = f;
+        }
+        for a in 0..2 {
+            let d = k.karb[a] * (ext[2 * a] - ext[2 * a + 1]);
+            fs[2 * a] -= d;
+            fs[2 * a + 1] += d;
+        }
+
+        // --- Body accelerations -----------------------------------------------------------
+        let drag = k.aero * u * u.abs();
+        let sum_fxv: f64 = fxv.iter().sum();
+        let sum_fyv: f64 = fyv.iter().sum();
+        let mut mz = 0.0;
+        let mut fv_tire = [0.0; 4];
+        let mut sum_fv = 0.0;
+        let mut pitch_rhs = 0.0;
+        let mut roll_rhs = 0.0;
+        let mut cp = 0.0;
+        let mut cr = 0.0;
+        for i in 0..4 {
+            mz += k.xw[i] * fyv[i] - k.yw[i] * fxv[i];
+            let fv = fs[i] + k.jr[i] * fyv[i] + k.jp[i] * fxv[i];
+            fv_tire[i] = fv;
+            sum_fv += fv;
+            let lx = k.xw[i] - k.xs;
+            pitch_rhs -= lx * fv;
+            roll_rhs += k.yw[i] * fv;
+            cp += lx * k.jp[i] * k.mu_c[i];
+            cr += k.yw[i] * k.jr[i] * k.mu_c[i];
+        }
+        let hs = k.hs0 + s.z;
+        cp += hs * k.mu_tot;
+        cr += hs * k.mu_tot;
+        pitch_rhs += k.ex * sth * sum_fv - hs * sum_fxv;
+        roll_rhs += k.ey * sphi * sum_fv + hs * sum_fyv;
+        // Longitudinal-pitch: [M, ms ex cth; -cp, Iy] [ax, thdd] = [b1, pitch_rhs].
+        let b1 = sum_fxv - drag + k.ms * k.ex * s.pitch_rate * s.pitch_rate * sth;
+        let a12 = k.ms * k.ex * cth;
+        let det_x = k.m * k.iys + a12 * cp;
+        let ax = (b1 * k.iys - a12 * pitch_rhs) / det_x;
+        let thdd = (k.m * pitch_rhs + cp * b1) / det_x;
+        // Lateral-roll: [M, -ms ey cphi; cr, Ix] [ay, phdd] = [b3, roll_rhs].
+        let b3 = sum_fyv - k.ms * k.ey * s.roll_rate * s.roll_rate * sphi;
+        let a12y = -k.ms * k.ey * cphi;
+        let det_y = k.m * k.ixs - a12y * cr;
+        let ay = (b3 * k.ixs - a12y * roll_rhs) / det_y;
+        let phdd = (k.m * roll_rhs - cr * b3) / det_y;
+        let rdot = mz / k.iz;
+        let mut fv = [0.0; 4];
+        let mut sum_fv_full = 0.0;
+        for i in 0..4 {
+            fv[i] = fv_tire[i] - k.mu_c[i] * (k.jr[i] * ay + k.jp[i] * ax);
+            sum_fv_full += fv[i];
+        }
+        let zdd = (sum_fv_full - k.ms * k.g) / k.ms;
+        let mut zudd = [0.0; 4];
+        let long_couple = 0.5 * k.mu_tot * ax / k.wheelbase;
+        for i in 0..4 {
+            let a = i / 2;
+            let lat = k.side[i] * 2.0 * k.mu_c[i] * ay * k.rw[i] / k.track[a];
+            let lon = if a == 0 {
+                long_couple * k.rw[i]
+            } else {
+                -long_couple * k.rw[i]
+            };
+            zudd[i] = (fz[i] - fv[i] - k.mu_c[i] * k.g + lat + lon) / k.mu_c[i];
+        }
+
+        // --- Engine torque, clutch, wheels ------------------------------------------------
+        let it = total_ratio(&self.params.driveline, inp.gear);
+        let cap = inp.clutch.clamp(0.0, 1.0) * k.clutch_cap;
+        let te = self.engine.torque(s.engine_speed, inp.throttle);
+
+        if let Some(o) = out {
+            let fxv_acc = ax + k.acc_hx * (thdd * cth - s.pitch_rate * s.pitch_rate * sth);
+            let fyv_acc = ay - k.acc_hy * (phdd * cphi - s.roll_rate * s.roll_rate * sphi);
+            let fzv_acc = zdd + k.xs * thdd + k.g;
+            let tmp = sth * fxv_acc + cth * fzv_acc;
+            *o = Outputs {
+                t: s.t,
+                x: s.x,
+                y: s.y,
+                z: s.z,
+                distance: s.distance,
+                psi: s.psi,
+                yaw_rate: r,
+                roll: s.roll,
+                pitch: s.pitch,
+                roll_rate: s.roll_rate,
+                pitch_rate: s.pitch_rate,
+                vx: u,
+                vy: v,
+                speed,
+                ax: cth * fxv_acc - sth * fzv_acc,
+                ay: cphi * fyv_acc + sphi * tmp,
+                az: -sphi * fyv_acc + cphi * tmp,
+                ax_road: ax,
+                ay_road: ay,
+                beta: if speed > 1e-9 { v.atan2(u) } else { 0.0 },
+                delta_sw: inp.steering_wheel,
+                delta,
+                throttle: inp.throttle,
+                brake: inp.brake,
+                gear: inp.gear as f64,
+                engine_speed: s.engine_speed,
+                engine_torque: te,
+                fx: fxw,
+                fy: fyw,
+                fz,
+                slip: std::array::from_fn(|i| {
+                    (vxw_a[i] - re[i] * s.omega[i]) / vxw_a[i].abs().max(SLIP_SPEED_FLOOR)
+                }),
+                alpha: std::array::from_fn(|i| {
+                    (-vyw_a[i]).atan2(vxw_a[i].abs().max(SLIP_SPEED_FLOOR))
+                }),
+                omega: s.omega,
+                r_eff: re,
+            };
+        }
+
+        s.brake_level += dt / (k.tau_brake + dt) * (inp.brake.clamp(0.0, 1.0) - s.brake_level);
+        let mut tf = [0.0; 4];
+        let fr = k.rr0 + k.rr2 * speed * speed;
+        for i in 0..4 {
+            tf[i] = s.brake_level * k.brake_max[i] + fr * fz[i] * re[i];
+        }
+        // Front wheels: free.
+        for i in 0..2 {
+            s.omega[i] = wheel_update(s.omega[i], -re[i] * fxw[i], tf[i], k.iw[i] + hdamp[i], dt);
+        }
+        let engaged = it > 0.0 && cap > 0.0;
+        if s.clutch_locked {
+            let wc = 0.5 * (s.omega[2] + s.omega[3]);
+            let stall = it * wc < 0.5 * self.engine.idle_speed();
+            if !engaged || te.abs() > cap || stall {
+                s.clutch_locked = false;
+            }
+        }
+        if s.clutch_locked {
+            // Engine, open differential and both rear wheels move together.
+            let j4 = 0.25 * self.engine.inertia * it * it;
+            let td = 0.5 * k.final_eff * it * te;
+            let (w2, w3) = (s.omega[2], s.omega[3]);
+            let t2 = td - re[2] * fxw[2] - tf[2] * w2.signum();
+            let t3 = td - re[3] * fxw[3] - tf[3] * w3.signum();
+            let a = k.iw[2] + hdamp[2] + j4;
+            let d = k.iw[3] + hdamp[3] + j4;
+            let det = a * d - j4 * j4;
+            let mut n2 = w2 + dt * (d * t2 - j4 * t3) / det;
+            let mut n3 = w3 + dt * (a * t3 - j4 * t2) / det;
+            if n2 * w2 < 0.0 {
+                n2 = 0.0;
+            }
+            if n3 * w3 < 0.0 {
+                n3 = 0.0;
+            }
+            s.omega[2] = n2;
+            s.omega[3] = n3;
+            s.engine_speed = it * 0.5 * (n2 + n3);
+        } else {
+            let slip_old = s.engine_speed - it * 0.5 * (s.omega[2] + s.omega[3]);
+            let tc = if !engaged {
+                0.0
+            } else if slip_old.abs() > 0.1 {
+                cap * slip_old.signum()
+            } else {
+                te.clamp(-cap, cap)
+            };
+            let tw = 0.5 * k.final_eff * it * tc;
+            for i in 2..4 {
+                s.omega[i] = wheel_update(
+                    s.omega[i],
+                    tw - re[i] * fxw[i],
+                    tf[i],
+                    k.iw[i] + hdamp[i],
+                    dt,
+                );
+            }
+            s.engine_speed = (s.engine_speed + dt * (te - tc) / self.engine.inertia).max(0.0);
+            if engaged {
+                let wc = it * 0.5 * (s.omega[2] + s.omega[3]);
+                let slip_new = s.engine_speed - wc;
+                let synced = slip_new * slip_old <= 0.0 || slip_new.abs() < 0.1;
+                if synced && wc >= 0.5 * self.engine.idle_speed() {
+                    s.engine_speed = wc;
+                    s.clutch_locked = cap >= te.abs();
+                }
+            }
+        }
+
+        // --- Integrate the body (semi-implicit Euler) --------------------------------------
+        let (spsi, cpsi) = s.psi.sin_cos();
+        s.vx = u + dt * (ax + v * r);
+        s.vy = v + dt * (ay - u * r);
+        s.yaw_rate = r + dt * rdot;
+        s.pitch_rate += dt * thdd;
+        s.roll_rate += dt * phdd;
+        s.vz += dt * zdd;
+        for i in 0..4 {
+            s.vzu[i] += dt * zudd[i];
+            s.zu[i] += dt * s.vzu[i];
+        }
+        s.pitch += dt * s.pitch_rate;
+        s.roll += dt * s.roll_rate;
+        s.z += dt * s.vz;
+        s.psi += dt * s.yaw_rate;
+        s.x += dt * (s.vx * cpsi - s.vy * spsi);
+        s.y += dt * (s.vx * spsi + s.vy * cpsi);
+        s.distance += dt * (s.vx * s.vx + s.vy * s.vy).sqrt();
+        s.t += dt;
+
+        // --- Tire relaxation with the new velocities and wheel speeds -----------------------
+        let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
+        for i in 0..4 {
+            let (sn, cs) = sc[i];
+            let vxc = u - r * k.yw[i];
+            let vyc = v + r * k.xw[i];
+            let vxw = vxc * cs + vyc * sn;
+            let vyw = -vxc * sn + vyc * cs;
+            let avx = vxw.abs();
+            let kn = (s.kappa[i] + dt / k.sigma_x * (s.omega[i] * re[i] - vxw))
+                / (1.0 + dt * avx / k.sigma_x);
+            let an = (s.tan_alpha[i] - dt / k.sigma_y * vyw) / (1.0 + dt * avx / k.sigma_y);
+            s.kappa[i] = kn.clamp(-SLIP_STATE_LIMIT, SLIP_STATE_LIMIT);
+            s.tan_alpha[i] = an.clamp(-SLIP_STATE_LIMIT, SLIP_STATE_LIMIT);
+        }
+    }
+}
+
+/// One wheel's spin update under a smooth torque `torque` and a Coulomb friction torque of
+/// magnitude `friction` (brake and rolling resistance), with effective inertia `inertia`:
+/// the wheel sticks at zero when friction can stop it within the step.
+#[inline]
+fn wheel_update(omega: f64, torque: f64, friction: f64, inertia: f64, dt: f64) -> f64 {
+    let free = omega + dt * torque / inertia;
+    let stop = dt * friction / inertia;
+    if free.abs() <= stop {
+        0.0
+    } else {
+        free - stop * free.signum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn car() -> Vehicle {
+        Vehicle::new(&VehicleParams::e30_325i(), 1.0).unwrap()
+    }
+
+    #[test]
+    fn static_equilibrium_has_zero_accelerations() {
+        let mut v = car();
+        let mut o = Outputs::default();
+        v.step(&Inputs::default(), Some(&mut o));
+        assert!(
+            o.ax_road.abs() < 1e-9 && o.ay_road.abs() < 1e-9,
+            "{} {}",
+            o.ax_road,
+            o.ay_road
+        );
+        assert!((o.az - 9.81).abs() < 1e-9, "az {}", o.az);
+        let st = v.params().static_wheel_loads();
+        for i in 0..4 {
+            assert!(
+                (o.fz[i] - st[i]).abs() < 1e-6,
+                "wheel {i}: {} vs {}",
+                o.fz[i],
+                st[i]
+            );
+        }
+        let s = v.state();
+        assert!(s.vz.abs() < 1e-12 && s.pitch_rate.abs() < 1e-12 && s.roll_rate.abs() < 1e-12);
+        assert!(s.vzu.iter().all(|w| w.abs() < 1e-12));
+    }
+
+    #[test]
+    fn ackermann_turns_the_inner_wheel_more() {
+        let v = car();
+        let a = v.wheel_angles(5.0);
+        assert!(a[0] > a[1] && a[1] > 0.0, "{a:?}");
+        let b = v.wheel_angles(-5.0);
+        assert!(
+            (a[0] + b[1]).abs() < 1e-12 && (a[1] + b[0]).abs() < 1e-12,
+            "mirror symmetry"
+        );
+        // Full lock clamps the mean angle.
+        let c = v.wheel_angles(100.0);
+        assert!(0.5 * (c[0] + c[1]) <= 0.62 && c.iter().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn wheel_update_sticks_and_never_reverses_under_friction() {
+        assert_eq!(wheel_update(0.5, 0.0, 1000.0, 1.0, 1e-3), 0.0);
+        assert_eq!(wheel_update(0.0, 10.0, 1000.0, 1.0, 1e-3), 0.0);
+        let w = wheel_update(10.0, 0.0, 100.0, 1.0, 1e-3);
+        assert!((w - 9.9).abs() < 1e-12);
+        let w = wheel_update(-10.0, 0.0, 100.0, 1.0, 1e-3);
+        assert!((w + 9.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn invalid_friction_is_an_error() {
+        assert!(Vehicle::new(&VehicleParams::e30_325i(), f64::NAN).is_err());
+        assert!(Vehicle::new(&VehicleParams::e30_325i(), 0.0).is_err());
+    }
+}

@@ -1,0 +1,369 @@
+//! Tire forces: the Magic Formula of Bakker, Nyborg and Pacejka (1987) with its load
+//! sensitivity, combined slip by normalised slips, and the helpers for first-order relaxation.
+//!
+//! # Pure slip (Bakker, Nyborg, Pacejka 1987)
+//! `F = D sin(C atan(B x - E (B x - atan(B x))))` with, for a vertical load `Fz` in kN,
+//! - lateral (`x` = slip angle in degrees): `D = a1 Fz^2 + a2 Fz`,
+//!   `BCD = a3 sin(a4 atan(a5 Fz))`, `E = a6 Fz^2 + a7 Fz + a8`;
+//! - longitudinal (`x` = slip in percent): `D = b1 Fz^2 + b2 Fz`,
+//!   `BCD = (b3 Fz^2 + b4 Fz) exp(-b5 Fz)`, `E = b6 Fz^2 + b7 Fz + b8`.
+//!
+//! The camber terms and the curve shifts are zero (the model has no camber). Because
+//! `D` grows less than linearly with `Fz`, the friction coefficient falls as the load rises
+//! (about 0.95 at 3 kN, 0.90 at 5 kN): that is the load sensitivity that makes lateral load
+//! transfer cost grip. Internally the slips are SI (`kappa` as a fraction, `tan(alpha)` for
+//! the slip angle as MF-Tyre does, Pacejka 2006 §4.3), so `B` is rescaled by 100 and 180/pi.
+//! A road friction scale `mu` multiplies `D` and divides `B`: peak force scales with `mu`
+//! while the slip stiffness `BCD` is unchanged (the MF `lambda_mu` scaling, Pacejka 2006 §4.3.2).
+//!
+//! # Combined slip
+//! Normalised slips `kn = kappa / kappa_peak`, `an = tan(alpha) / tan(alpha_peak)` and
+//! `rho = hypot(kn, an)`; `Fx = kn/rho * Fx0(rho kappa_peak)`, `Fy = an/rho * Fy0(rho alpha_peak)`
+//! (the similarity method with normalised slips, Pacejka 2006 §4.3.2; Brach and Brach 2000).
+//! It reproduces the pure-slip curves when the other slip is zero, and the combined force
+//! never leaves the friction ellipse `(Fx/Dx)^2 + (Fy/Dy)^2 <= 1`.
+//!
+//! # Sign conventions (ISO 8855 / Pacejka 2006)
+//! `kappa = (omega r_e - vx) / |vx|` is positive when driving (the paper's eq. 3 slip is
+//! `s = -kappa`); `tan(alpha) = -vy / |vx|` so that a positive slip angle gives a positive
+//! (leftward) lateral force.
+//!
+//! The load-dependent coefficients are tabulated once per tire over 0..20 kN at 50 N steps and
+//! interpolated linearly (error below 0.1 N), so one force evaluation costs four `atan`, two
+//! `sin` and a square root.
+
+use std::f64::consts::PI;
+
+/// Magic Formula coefficients of Bakker, Nyborg and Pacejka (1987), in their units
+/// (Fz in kN, slip angle in degrees, longitudinal slip in percent, forces in N).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pacejka87 {
+    /// Lateral shape factor C.
+    pub cy: f64,
+    /// Lateral a1..a8 (a1 [N/kN^2], a2 [N/kN], a3 [N/deg], a4 [-], a5 [1/kN], a6 [1/kN^2], a7 [1/kN], a8 [-]).
+    pub a: [f64; 8],
+    /// Longitudinal shape factor C.
+    pub cx: f64,
+    /// Longitudinal b1..b8 (b1 [N/kN^2], b2 [N/kN], b3 [N/%/kN^2], b4 [N/%/kN], b5 [1/kN], b6 [1/kN^2], b7 [1/kN], b8 [-]).
+    pub b: [f64; 8],
+}
+
+impl Pacejka87 {
+    /// The passenger-car tire published with the 1987 paper (reproduced in
+    /// /work/shared/reference/vehicle-data.md).
+    pub const BAKKER_1987: Pacejka87 = Pacejka87 {
+        cy: 1.30,
+        a: [-22.1, 1011.0, 1078.0, 1.82, 0.208, 0.000, -0.354, 0.707],
+        cx: 1.65,
+        b: [-21.3, 1144.0, 49.6, 226.0, 0.069, -0.006, 0.056, 0.486],
+    };
+
+    /// Load-dependent coefficients at `fz` newtons (in SI slip units, `mu` = 1).
+    pub fn coefficients(&self, fz: f64) -> Coeffs {
+        let z = (fz * 1e-3).max(1e-4); // kN; the limit Fz -> 0 is finite for B
+        let a = &self.a;
+        let b = &self.b;
+        let dy = a[0] * z * z + a[1] * z;
+        let ky = a[2] * (a[3] * (a[4] * z).atan()).sin() * (180.0 / PI); // N/rad
+        let ey = (a[5] * z * z + a[6] * z + a[7]).min(0.99);
+        let dx = b[0] * z * z + b[1] * z;
+        let kx = (b[2] * z * z + b[3] * z) * (-b[4] * z).exp() * 100.0; // N per unit slip
+        let ex = (b[5] * z * z + b[6] * z + b[7]).min(0.99);
+        Coeffs {
+            dx,
+            kx,
+            ex,
+            xpx: peak_argument(self.cx, ex),
+            dy,
+            ky,
+            ey,
+            xpy: peak_argument(self.cy, ey),
+        }
+    }
+}
+
+/// The load-dependent Magic Formula coefficients of one tire at one load (SI slip units).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Coeffs {
+    /// Longitudinal peak force D [N].
+    pub dx: f64,
+    /// Longitudinal slip stiffness BCD [N per unit slip].
+    pub kx: f64,
+    /// Longitudinal curvature factor E [-].
+    pub ex: f64,
+    /// `B x` at the longitudinal force peak [-] (depends on E and C only).
+    pub xpx: f64,
+    /// Lateral peak force D [N].
+    pub dy: f64,
+    /// Cornering stiffness BCD [N/rad].
+    pub ky: f64,
+    /// Lateral curvature factor E [-].
+    pub ey: f64,
+    /// `B x` at the lateral force peak [-].
+    pub xpy: f64,
+}
+
+impl Coeffs {
+    #[inline]
+    fn lerp(a: &Coeffs, b: &Coeffs, w: f64) -> Coeffs {
+        let l = |x: f64, y: f64| x + (y - x) * w;
+        Coeffs {
+            dx: l(a.dx, b.dx),
+            kx: l(a.kx, b.kx),
+            ex: l(a.ex, b.ex),
+            xpx: l(a.xpx, b.xpx),
+            dy: l(a.dy, b.dy),
+            ky: l(a.ky, b.ky),
+            ey: l(a.ey, b.ey),
+            xpy: l(a.xpy, b.xpy),
+        }
+    }
+}
+
+/// Solves `X - E (X - atan X) = tan(pi / (2C))` for `X = B x` at the peak of the Magic
+/// Formula (Newton's method; the left side is increasing for `E < 1`).
+fn peak_argument(c: f64, e: f64) -> f64 {
+    let target = (PI / (2.0 * c)).tan();
+    let mut x = target;
+    for _ in 0..50 {
+        let f = x - e * (x - x.atan()) - target;
+        let df = 1.0 - e * (1.0 - 1.0 / (1.0 + x * x));
+        let step = f / df;
+        x -= step;
+        if step.abs() < 1e-13 * x.abs().max(1.0) {
+            break;
+        }
+    }
+    x
+}
+
+/// The Magic Formula `D sin(C atan(B x - E (B x - atan(B x))))`.
+#[inline]
+pub fn magic_formula(b: f64, c: f64, d: f64, e: f64, x: f64) -> f64 {
+    let bx = b * x;
+    d * (c * (bx - e * (bx - bx.atan())).atan()).sin()
+}
+
+/// Forces of one tire: longitudinal and lateral, wheel frame [N].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TireForce {
+    /// Longitudinal force [N].
+    pub fx: f64,
+    /// Lateral force [N].
+    pub fy: f64,
+}
+
+/// A tire ready for fast evaluation: its coefficients tabulated against the load.
+#[derive(Debug, Clone)]
+pub struct TireModel {
+    coeffs: Pacejka87,
+    table: Box<[Coeffs]>,
+}
+
+const TABLE_STEP: f64 = 50.0; // N
+const TABLE_MAX: f64 = 20_000.0; // N
+
+impl TireModel {
+    /// Tabulates the coefficients of `coeffs` over 0..20 kN.
+    pub fn new(coeffs: Pacejka87) -> Self {
+        let n = (TABLE_MAX / TABLE_STEP) as usize + 1;
+        let table = (0..n)
+            .map(|i| coeffs.coefficients(i as f64 * TABLE_STEP))
+            .collect();
+        TireModel { coeffs, table }
+    }
+
+    /// The Magic Formula coefficients this model was built from.
+    pub fn pacejka(&self) -> &Pacejka87 {
+        &self.coeffs
+    }
+
+    /// Load-dependent coefficients at `fz` newtons (interpolated; exact formulas above 20 kN).
+    #[inline]
+    pub fn coefficients(&self, fz: f64) -> Coeffs {
+        let u = fz.max(0.0) / TABLE_STEP;
+        let i = u as usize;
+        if i + 1 >= self.table.len() {
+            return self.coeffs.coefficients(fz);
+        }
+        Coeffs::lerp(&self.table[i], &self.table[i + 1], u - i as f64)
+    }
+
+    /// Combined-slip forces at load `fz` [N], longitudinal slip `kappa` (positive driving),
+    /// lateral slip `tan_alpha` (positive gives positive Fy) and road friction scale `mu`.
+    /// Zero when `fz <= 0` (the lift-off guard).
+    #[inline]
+    pub fn force(&self, fz: f64, kappa: f64, tan_alpha: f64, mu: f64) -> TireForce {
+        if fz <= 0.0 || mu <= 0.0 {
+            return TireForce::default();
+        }
+        let c = self.coefficients(fz);
+        self.force_with(&c, kappa, tan_alpha, mu)
+    }
+
+    /// [`TireModel::force`] with coefficients already looked up.
+    #[inline]
+    pub fn force_with(&self, c: &Coeffs, kappa: f64, tan_alpha: f64, mu: f64) -> TireForce {
+        let (cx, cy) = (self.coeffs.cx, self.coeffs.cy);
+        let dx = mu * c.dx;
+        let dy = mu * c.dy;
+        let bx = c.kx / (cx * dx);
+        let by = c.ky / (cy * dy);
+        // Peak slips in SI units.
+        let kp = c.xpx / bx;
+        let ap = c.xpy / by;
+        let kn = kappa / kp;
+        let an = tan_alpha / ap;
+        let rho = (kn * kn + an * an).sqrt();
+        if rho < 1e-9 {
+            return TireForce {
+                fx: c.kx * kappa,
+                fy: c.ky * tan_alpha,
+            };
+        }
+        let fx0 = magic_formula(bx, cx, dx, c.ex, rho * kp);
+        let fy0 = magic_formula(by, cy, dy, c.ey, rho * ap);
+        TireForce {
+            fx: kn / rho * fx0,
+            fy: an / rho * fy0,
+        }
+    }
+
+    /// Slip at the longitudinal force peak, `kappa_peak` [-], at load `fz` and friction `mu`.
+    pub fn peak_slip(&self, fz: f64, mu: f64) -> f64 {
+        let c = self.coefficients(fz);
+        c.xpx * self.coeffs.cx * mu * c.dx / c.kx
+    }
+
+    /// `tan(alpha)` at the lateral force peak at load `fz` and friction `mu`.
+    pub fn peak_slip_angle(&self, fz: f64, mu: f64) -> f64 {
+        let c = self.coefficients(fz);
+        c.xpy * self.coeffs.cy * mu * c.dy / c.ky
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tire() -> TireModel {
+        TireModel::new(Pacejka87::BAKKER_1987)
+    }
+
+    #[test]
+    fn reference_values_at_3_kn() {
+        let c = Pacejka87::BAKKER_1987.coefficients(3000.0);
+        // Friction coefficient near 0.95 at 3 kN, cornering stiffness near 52 kN/rad.
+        assert!(
+            (c.dy / 3000.0 - 0.945).abs() < 0.005,
+            "mu_y {}",
+            c.dy / 3000.0
+        );
+        assert!((c.ky - 52_500.0).abs() < 1000.0, "C_alpha {}", c.ky);
+        // ... and the friction coefficient falls with load (load sensitivity).
+        let c5 = Pacejka87::BAKKER_1987.coefficients(5000.0);
+        assert!(c5.dy / 5000.0 < c.dy / 3000.0 - 0.03);
+        assert!((c5.dy / 5000.0 - 0.90).abs() < 0.02);
+    }
+
+    #[test]
+    fn peak_argument_is_the_maximum() {
+        for &(c, e) in &[(1.3, -0.35), (1.65, 0.6), (1.65, -2.0), (1.3, 0.9)] {
+            let xp = peak_argument(c, e);
+            let f = |x: f64| magic_formula(1.0, c, 1.0, e, x);
+            assert!((f(xp) - 1.0).abs() < 1e-12, "peak value {}", f(xp));
+            assert!(f(xp * 0.99) < f(xp) && f(xp * 1.01) < f(xp));
+        }
+    }
+
+    #[test]
+    fn table_matches_the_formulas() {
+        let t = tire();
+        for fz in [10.0, 777.0, 3123.4, 6400.0, 11_111.0, 19_990.0, 25_000.0] {
+            let a = t.coefficients(fz);
+            let b = Pacejka87::BAKKER_1987.coefficients(fz);
+            assert!(
+                (a.dy - b.dy).abs() < 0.1 && (a.dx - b.dx).abs() < 0.1,
+                "fz {fz}"
+            );
+            assert!(
+                (a.ky - b.ky).abs() < 0.05 * 180.0 / PI && (a.kx - b.kx).abs() < 5.0,
+                "fz {fz}"
+            );
+        }
+    }
+
+    #[test]
+    fn slopes_at_zero_slip_equal_the_stiffnesses() {
+        let t = tire();
+        let fz = 3500.0;
+        let c = t.coefficients(fz);
+        let h = 1e-6;
+        let dfx = (t.force(fz, h, 0.0, 1.0).fx - t.force(fz, -h, 0.0, 1.0).fx) / (2.0 * h);
+        let dfy = (t.force(fz, 0.0, h, 1.0).fy - t.force(fz, 0.0, -h, 1.0).fy) / (2.0 * h);
+        assert!((dfx / c.kx - 1.0).abs() < 1e-6, "{dfx} vs {}", c.kx);
+        assert!((dfy / c.ky - 1.0).abs() < 1e-6, "{dfy} vs {}", c.ky);
+        // The friction scale keeps the slip stiffness.
+        let dfy_low = (t.force(fz, 0.0, h, 0.5).fy - t.force(fz, 0.0, -h, 0.5).fy) / (2.0 * h);
+        assert!((dfy_low / c.ky - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn pure_slip_is_recovered_and_forces_are_odd() {
+        let t = tire();
+        let fz = 4000.0;
+        let c = t.coefficients(fz);
+        let bx = c.kx / (1.65 * c.dx);
+        for k in [-0.5, -0.1, -0.02, 0.03, 0.15, 1.0] {
+            let f = t.force(fz, k, 0.0, 1.0);
+            assert!((f.fx - magic_formula(bx, 1.65, c.dx, c.ex, k)).abs() < 1e-9);
+            assert_eq!(f.fy, 0.0);
+            assert!((t.force(fz, -k, 0.0, 1.0).fx + f.fx).abs() < 1e-9);
+        }
+        let f = t.force(fz, 0.0, 0.05, 1.0);
+        assert!(f.fx == 0.0 && f.fy > 0.0);
+    }
+
+    #[test]
+    fn combined_force_stays_in_the_friction_ellipse_and_trades_off() {
+        let t = tire();
+        let fz = 4200.0;
+        let c = t.coefficients(fz);
+        let mut worst: f64 = 0.0;
+        for i in -20..=20 {
+            for j in -20..=20 {
+                let k = i as f64 * 0.05;
+                let a = j as f64 * 0.05;
+                let f = t.force(fz, k, a, 0.8);
+                let r = (f.fx / (0.8 * c.dx)).powi(2) + (f.fy / (0.8 * c.dy)).powi(2);
+                worst = worst.max(r);
+                assert!(f.fx.is_finite() && f.fy.is_finite());
+            }
+        }
+        assert!(worst <= 1.0 + 1e-12, "ellipse exceeded: {worst}");
+        // Adding braking slip reduces the lateral force at a fixed slip angle.
+        let pure = t.force(fz, 0.0, 0.06, 1.0).fy;
+        let comb = t.force(fz, -0.08, 0.06, 1.0).fy;
+        assert!(comb < 0.8 * pure, "{comb} vs {pure}");
+    }
+
+    #[test]
+    fn lift_off_gives_no_force() {
+        let t = tire();
+        assert_eq!(t.force(0.0, 0.1, 0.1, 1.0), TireForce::default());
+        assert_eq!(t.force(-50.0, 0.1, 0.1, 1.0), TireForce::default());
+        let tiny = t.force(1e-3, 0.1, 0.1, 1.0);
+        assert!(tiny.fx.is_finite() && tiny.fy.is_finite() && tiny.fx.abs() < 1.0);
+    }
+
+    #[test]
+    fn peak_slips_are_plausible() {
+        let t = tire();
+        let kp = t.peak_slip(3500.0, 1.0);
+        let ap = t.peak_slip_angle(3500.0, 1.0).atan().to_degrees();
+        assert!((0.05..0.25).contains(&kp), "kappa_peak {kp}");
+        assert!((3.0..12.0).contains(&ap), "alpha_peak {ap} deg");
+        // Lower friction: the peak comes earlier.
+        assert!(t.peak_slip(3500.0, 0.5) < kp);
+    }
+}
