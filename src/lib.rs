@@ -6,8 +6,18 @@
 //! estimators are evaluated against the paper's physical formulas. Pure maths has no I/O
 //! and no GPU; file formats and the GPU sit at the edges.
 
+pub mod backend;
+pub mod data;
 pub mod engine;
+pub mod estimators;
 pub mod fsio;
+#[cfg(feature = "gpu")]
+pub mod gpu;
+pub mod log;
+pub mod metrics;
 pub mod nn;
 pub mod optim;
+pub mod plot;
+pub mod report;
 pub mod rng;
+pub mod vehicle;
