@@ -4,6 +4,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
 mod adapters;
+mod predict;
+mod train;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -42,6 +44,16 @@ pub enum Command {
     ///
     /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
     Adapters(adapters::Args),
+    /// Train one network on columns of a CSV (70/15/15 split, BFGS, early stopping) and save it.
+    ///
+    /// Example: `vestim train --data log.csv --inputs ax,ay --target fz_fl --hidden 19
+    /// --out fz_fl.json`. Header cells may carry units (`ax [m/s^2]`) or be plain names.
+    Train(train::Args),
+    /// Apply a saved model to a CSV and write its estimates as CSV.
+    ///
+    /// Example: `vestim predict --model fz_fl.json --data test.csv --out estimates.csv`.
+    /// If the data holds the target column too, its RMSE is printed.
+    Predict(predict::Args),
 }
 
 impl From<BackendArg> for vestim::backend::Backend {
@@ -60,6 +72,8 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match &cli.command {
         Command::Adapters(args) => adapters::run(args, cli.backend),
+        Command::Train(args) => train::run(args, cli.backend),
+        Command::Predict(args) => predict::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -43,29 +43,11 @@ pub struct Channel {
 }
 
 impl Channel {
-    /// A channel from a CSV header cell: `name [unit]` or a plain `name`.
-    pub fn from_header(cell: &str) -> Self {
-        let cell = cell.trim();
-        if let Some(open) = cell.rfind('[') {
-            if cell.ends_with(']') && open > 0 {
-                return Self {
-                    name: cell[..open].trim().to_string(),
-                    unit: cell[open + 1..cell.len() - 1].trim().to_string(),
-                };
-            }
-        }
+    /// A channel.
+    pub fn new(name: &str, unit: &str) -> Self {
         Self {
-            name: cell.to_string(),
-            unit: String::new(),
-        }
-    }
-
-    /// The header cell: `name [unit]`, or `name` without a unit.
-    pub fn header(&self) -> String {
-        if self.unit.is_empty() {
-            self.name.clone()
-        } else {
-            format!("{} [{}]", self.name, self.unit)
+            name: name.to_string(),
+            unit: unit.to_string(),
         }
     }
 }
@@ -534,32 +516,6 @@ mod tests {
             None,
         )
         .unwrap()
-    }
-
-    #[test]
-    fn header_cells_split_into_name_and_unit() {
-        assert_eq!(
-            Channel::from_header("t [s]"),
-            Channel {
-                name: "t".into(),
-                unit: "s".into()
-            }
-        );
-        assert_eq!(
-            Channel::from_header(" speed "),
-            Channel {
-                name: "speed".into(),
-                unit: "".into()
-            }
-        );
-        assert_eq!(
-            Channel::from_header("[x]"),
-            Channel {
-                name: "[x]".into(),
-                unit: "".into()
-            }
-        );
-        assert_eq!(Channel::from_header("ax [m/s^2]").header(), "ax [m/s^2]");
     }
 
     #[test]

@@ -1,0 +1,101 @@
+//! `vestim predict`: apply a saved model to a CSV and write its estimates as CSV.
+
+use crate::cli::train::columns;
+use anyhow::{bail, Context, Result};
+use std::io::Write;
+use std::path::PathBuf;
+use vestim::log::{ChannelInfo, Log};
+use vestim::nn::Model;
+
+/// Arguments of `vestim predict`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Model written by `vestim train`.
+    #[arg(long, value_name = "FILE")]
+    pub model: PathBuf,
+    /// CSV with (at least) the model's input columns; `name [unit]` or plain header names.
+    #[arg(long, value_name = "FILE")]
+    pub data: PathBuf,
+    /// Where to write the estimates (CSV); standard output if absent.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    let model = Model::load(&args.model)?;
+    let log =
+        Log::read_csv(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    let names: Vec<String> = model.inputs.iter().map(|c| c.name.clone()).collect();
+    let (_, x) = columns(&log, &names, &args.data)?;
+    for (c, info) in model.inputs.iter().zip(&names) {
+        let unit = &log.channels()[log.index_of(info).expect("column exists")].unit;
+        if !unit.is_empty() && !c.unit.is_empty() && unit != &c.unit {
+            bail!(
+                "column `{}` of {} is in [{unit}] but the model was trained on [{}]",
+                c.name,
+                args.data.display(),
+                c.unit
+            );
+        }
+    }
+    let estimate = model.predict(&x)?;
+
+    // The output: a time column if the data has one, the inputs, the estimate and, when the
+    // data holds it, the measured target.
+    let est_name = format!("{}_est", model.output.name);
+    let mut channels = Vec::new();
+    let mut cols: Vec<Vec<f64>> = Vec::new();
+    if let (Some(i), false) = (log.index_of("t"), names.iter().any(|n| n == "t")) {
+        channels.push(log.channels()[i].clone());
+        cols.push(log.column_at(i).to_vec());
+    }
+    for name in &names {
+        let i = log.index_of(name).expect("column exists");
+        channels.push(log.channels()[i].clone());
+        cols.push(log.column_at(i).to_vec());
+    }
+    channels.push(ChannelInfo::new(
+        &est_name,
+        &model.output.unit,
+        &format!(
+            "estimate of {} by {}",
+            model.output.name,
+            args.model.display()
+        ),
+    ));
+    cols.push(estimate.clone());
+    if let Some(i) = log.index_of(&model.output.name) {
+        channels.push(log.channels()[i].clone());
+        let target = log.column_at(i).to_vec();
+        let n = target.len() as f64;
+        let mse = estimate
+            .iter()
+            .zip(&target)
+            .map(|(e, y)| (e - y).powi(2))
+            .sum::<f64>()
+            / n;
+        eprintln!(
+            "RMSE against the `{}` column: {:.4e} {}",
+            model.output.name,
+            mse.sqrt(),
+            model.output.unit
+        );
+        cols.push(target);
+    }
+    let out = Log::from_columns(channels, cols).context("assembling the output table")?;
+    match &args.out {
+        Some(path) => {
+            out.write_csv(path)
+                .with_context(|| format!("writing {}", path.display()))?;
+            eprintln!("{} estimates written to {}", out.len(), path.display());
+        }
+        None => {
+            let stdout = std::io::stdout();
+            let mut w = stdout.lock();
+            out.write_csv_to(&mut w)
+                .context("writing to standard output")?;
+            w.flush()?;
+        }
+    }
+    Ok(())
+}

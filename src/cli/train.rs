@@ -1,0 +1,215 @@
+//! `vestim train`: fit one network to columns of any CSV and save the model.
+
+use crate::cli::BackendArg;
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::path::{Path, PathBuf};
+use vestim::engine::cpu::CpuEngine;
+use vestim::engine::GradientEngine;
+use vestim::log::Log;
+use vestim::nn::{Channel, Init};
+use vestim::optim::{fit, Data, Division, FitSettings, TrainSettings};
+
+/// Arguments of `vestim train`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// CSV file with a header line; columns may be `name [unit]` (as vestim's logs) or plain names.
+    #[arg(long, value_name = "FILE")]
+    pub data: PathBuf,
+    /// Input columns, comma-separated (1 to 8), e.g. `ax,ay`.
+    #[arg(long, value_delimiter = ',', required = true, value_name = "NAMES")]
+    pub inputs: Vec<String>,
+    /// The column to estimate.
+    #[arg(long, value_name = "NAME")]
+    pub target: String,
+    /// Hidden tanh units (the paper uses 19 for Fz, 40 for Fy, 53 for slip, 37 for yaw rate).
+    #[arg(long, value_name = "H")]
+    pub hidden: usize,
+    /// Seed of the 70/15/15 split and the initial weights; the same seed gives the same model.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Most BFGS iterations (trainbfg's `epochs`).
+    #[arg(long, default_value_t = 1000)]
+    pub epochs: usize,
+    /// Stop when the training MSE (on outputs normalised to [-1, 1]) falls to this value.
+    #[arg(long, default_value_t = 0.0)]
+    pub goal: f64,
+    /// Stop when the gradient's 2-norm falls to this value.
+    #[arg(long, default_value_t = 1e-6)]
+    pub min_grad: f64,
+    /// Stop after this many validation checks in a row without improvement.
+    #[arg(long, default_value_t = 6)]
+    pub max_fail: usize,
+    /// Percentages for training, validation and test, e.g. `70,15,15`; `100,0,0` trains on all
+    /// rows without early stopping.
+    #[arg(long, value_delimiter = ',', num_args = 3, default_values_t = [70.0, 15.0, 15.0], value_name = "T,V,E")]
+    pub split: Vec<f64>,
+    /// Initial weights: Nguyen-Widrow (as MATLAB's initnw) or uniform in [-0.5, 0.5].
+    #[arg(long, value_enum, default_value_t = InitArg::NguyenWidrow)]
+    pub init: InitArg,
+    /// Train on raw values instead of normalising inputs and target to [-1, 1] (mapminmax).
+    #[arg(long)]
+    pub no_normalize: bool,
+    /// Where to write the model (JSON).
+    #[arg(long, default_value = "model.json", value_name = "FILE")]
+    pub out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Initialisation choices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum InitArg {
+    /// Nguyen-Widrow hidden layer, uniform [-1, 1] output layer.
+    NguyenWidrow,
+    /// Every weight uniform in [-0.5, 0.5].
+    Uniform,
+}
+
+/// The engine `vestim train` and `vestim predict` use for `backend`.
+pub fn engine_for(backend: BackendArg) -> Result<CpuEngine> {
+    match backend {
+        BackendArg::Cpu | BackendArg::Auto => Ok(CpuEngine::new()),
+        BackendArg::Gpu | BackendArg::Software => bail!(
+            "`vestim train` does not run on the GPU engine yet; use `--backend cpu` (or `auto`)"
+        ),
+    }
+}
+
+/// Sample-major inputs and the target column of `log`, with their channels.
+pub fn columns(log: &Log, names: &[String], path: &Path) -> Result<(Vec<Channel>, Vec<f64>)> {
+    let mut cols = Vec::with_capacity(names.len());
+    let mut channels = Vec::with_capacity(names.len());
+    for name in names {
+        let col = log
+            .column(name)
+            .with_context(|| format!("reading column `{name}` of {}", path.display()))?;
+        let info = &log.channels()[log.index_of(name).expect("the column exists")];
+        channels.push(Channel {
+            name: info.name.clone(),
+            unit: info.unit.clone(),
+        });
+        cols.push(col);
+    }
+    let n = log.len();
+    let mut x = Vec::with_capacity(n * names.len());
+    for k in 0..n {
+        x.extend(cols.iter().map(|c| c[k]));
+    }
+    Ok((channels, x))
+}
+
+pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
+    if args.inputs.is_empty() || args.inputs.iter().any(|s| s.trim().is_empty()) {
+        bail!("--inputs needs one or more column names separated by commas, e.g. `--inputs ax,ay`");
+    }
+    if args.inputs.contains(&args.target) {
+        bail!("the target `{}` is also listed as an input", args.target);
+    }
+    let log =
+        Log::read_csv(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    if log.is_empty() {
+        bail!("{} has a header but no data rows", args.data.display());
+    }
+    let (inputs, x) = columns(&log, &args.inputs, &args.data)?;
+    let (mut out, y) = columns(&log, std::slice::from_ref(&args.target), &args.data)?;
+    let output = out.remove(0);
+
+    let train = TrainSettings::default()
+        .with_epochs(args.epochs)
+        .with_goal(args.goal)?
+        .with_min_grad(args.min_grad)?
+        .with_max_fail(args.max_fail)?;
+    let init = match args.init {
+        InitArg::NguyenWidrow => Init::NguyenWidrow,
+        InitArg::Uniform => Init::Uniform { scale: 0.5 },
+    };
+    let settings = FitSettings::new(args.hidden)
+        .context("--hidden")?
+        .with_seed(args.seed)
+        .with_init(init)?
+        .with_division(
+            Division::new(args.split[0], args.split[1], args.split[2]).context("--split")?,
+        )
+        .with_normalization(!args.no_normalize)
+        .with_train(train);
+
+    let mut engine = engine_for(backend)?;
+    if !args.quiet {
+        eprintln!(
+            "training a {}-{}-1 network on {} rows of {} with the {} engine",
+            inputs.len(),
+            args.hidden,
+            log.len(),
+            args.data.display(),
+            engine.name()
+        );
+    }
+    let bar = progress_bar(args.epochs, args.quiet);
+    let data = Data {
+        inputs: &inputs,
+        output: &output,
+        x: &x,
+        y: &y,
+    };
+    let fitted = fit(&mut engine, &data, &settings, &mut |p| {
+        let n = &p.networks[0];
+        bar.set_position(n.epoch as u64);
+        let val = n
+            .validation_loss
+            .map_or_else(|| "-".to_string(), |v| format!("{v:.3e}"));
+        bar.set_message(format!("loss {:.3e}  val {val}", n.loss));
+    })
+    .context("training failed")?;
+    bar.finish_and_clear();
+
+    fitted
+        .model
+        .save(&args.out)
+        .with_context(|| format!("saving the model to {}", args.out.display()))?;
+    let r = &fitted.result;
+    let scale = fitted
+        .model
+        .normalization
+        .as_ref()
+        .map_or(1.0, |n| n.mse_scale());
+    let unit = if output.unit.is_empty() {
+        String::new()
+    } else {
+        format!(" {}", output.unit)
+    };
+    eprintln!(
+        "stopped after {} epochs ({}); kept epoch {}",
+        r.epochs, r.stop, r.best_epoch
+    );
+    eprintln!(
+        "training RMSE {:.4e}{unit}{}{}",
+        (r.loss_at_best() * scale).sqrt(),
+        r.validation_loss
+            .get(r.best_epoch)
+            .map_or(String::new(), |v| format!(
+                ", validation RMSE {:.4e}{unit}",
+                (v * scale).sqrt()
+            )),
+        fitted.test_loss.map_or(String::new(), |v| format!(
+            ", test RMSE {:.4e}{unit}",
+            (v * scale).sqrt()
+        )),
+    );
+    eprintln!("model written to {}", args.out.display());
+    Ok(())
+}
+
+fn progress_bar(epochs: usize, quiet: bool) -> ProgressBar {
+    let bar = ProgressBar::new(epochs as u64);
+    if quiet {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("epoch {pos:>5}/{len} [{bar:30}] {msg} ({elapsed})")
+            .expect("the template is valid")
+            .progress_chars("=> "),
+    );
+    bar
+}
