@@ -42,7 +42,7 @@ pub struct Args {
     pub max_fail: usize,
     /// Percentages for training, validation and test, e.g. `70,15,15`; `100,0,0` trains on all
     /// rows without early stopping.
-    #[arg(long, value_delimiter = ',', num_args = 3, default_values_t = [70.0, 15.0, 15.0], value_name = "T,V,E")]
+    #[arg(long, value_delimiter = ',', default_values_t = [70.0, 15.0, 15.0], value_name = "T,V,E")]
     pub split: Vec<f64>,
     /// Initial weights: Nguyen-Widrow (as MATLAB's initnw) or uniform in [-0.5, 0.5].
     #[arg(long, value_enum, default_value_t = InitArg::NguyenWidrow)]
@@ -103,6 +103,11 @@ pub fn columns(log: &Log, names: &[String], path: &Path) -> Result<(Vec<Channel>
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     if args.inputs.is_empty() || args.inputs.iter().any(|s| s.trim().is_empty()) {
         bail!("--inputs needs one or more column names separated by commas, e.g. `--inputs ax,ay`");
+    }
+    if args.split.len() != 3 {
+        bail!(
+            "--split needs three percentages (training, validation, test), e.g. `--split 70,15,15`"
+        );
     }
     if args.inputs.contains(&args.target) {
         bail!("the target `{}` is also listed as an input", args.target);

@@ -391,7 +391,12 @@ mod x86 {
 
 impl GradientEngine for CpuEngine {
     fn name(&self) -> String {
-        format!("cpu ({} threads, {})", self.threads(), self.isa.name())
+        let t = self.threads();
+        format!(
+            "cpu ({t} thread{}, {})",
+            if t == 1 { "" } else { "s" },
+            self.isa.name()
+        )
     }
 
     fn add_samples(&mut self, samples: &Samples) -> Result<SamplesId, EngineError> {

@@ -491,10 +491,7 @@ mod tests {
             .map(|k| (k as f64 * 0.37).sin() / 3.0)
             .collect();
         Model::new(
-            vec![
-                Channel::from_header("ax [m/s^2]"),
-                Channel::from_header("ay"),
-            ],
+            vec![Channel::new("ax", "m/s^2"), Channel::new("ay", "")],
             Channel {
                 name: "fz_fl".into(),
                 unit: "N".into(),
