@@ -12,7 +12,9 @@
 //! ```
 //!
 //! Guards, each counted in [`BfgsStats`]:
-//! - `H0 = I`, rescaled to `(y's / y'y) I` just before the first update (N&W eq. 6.20).
+//! - `H0 = I`, rescaled to `(y's / y'y) I` just before the first update (N&W eq. 6.20) unless
+//!   [`BfgsSettings::with_initial_scaling`] turns that off (the trainer does; see
+//!   [`crate::optim::train::TrainSettings`]).
 //! - An update whose curvature is too small, `y's <= eps |s| |y|` (eps = 1e-8 by default), is
 //!   skipped (N&W section 6.1 "skipping"), so `H` stays symmetric positive definite.
 //! - A direction that is not clearly downhill, `g'd >= -eps |g| |d|`, resets `H` to the scaled
@@ -34,18 +36,21 @@ pub struct BfgsSettings {
     max_iterations: usize,
     curvature_eps: f64,
     descent_eps: f64,
+    initial_scaling: bool,
     line_search: LineSearchSettings,
 }
 
 impl Default for BfgsSettings {
     /// Stop when `|g|_2 <= 1e-6` (trainbfg's `min_grad`) or after 1000 iterations (its
-    /// `epochs`); skip updates with `y's <= 1e-8 |s||y|`; the default line search.
+    /// `epochs`); skip updates with `y's <= 1e-8 |s||y|`; scale `H0` before the first update;
+    /// the default line search.
     fn default() -> Self {
         Self {
             gtol: 1e-6,
             max_iterations: 1000,
             curvature_eps: 1e-8,
             descent_eps: 1e-12,
+            initial_scaling: true,
             line_search: LineSearchSettings::default(),
         }
     }
@@ -76,6 +81,15 @@ impl BfgsSettings {
         Ok(self)
     }
 
+    /// Whether to replace `H0 = I` by `(y's / y'y) I` before the first update (N&W eq. 6.20;
+    /// Shanno and Phua 1978). It makes the run invariant to a scaling of `f`, but on problems
+    /// whose Hessian spectrum is wide it shrinks `H0` along the many flat directions the first
+    /// step barely sees, and BFGS then needs more iterations to grow them back.
+    pub fn with_initial_scaling(mut self, on: bool) -> Self {
+        self.initial_scaling = on;
+        self
+    }
+
     /// Line search settings.
     pub fn with_line_search(mut self, ls: LineSearchSettings) -> Self {
         self.line_search = ls;
@@ -90,6 +104,11 @@ impl BfgsSettings {
     /// The iteration limit.
     pub fn max_iterations(&self) -> usize {
         self.max_iterations
+    }
+
+    /// Whether `H0` is scaled before the first update.
+    pub fn initial_scaling(&self) -> bool {
+        self.initial_scaling
     }
 
     /// The line search settings.
@@ -426,7 +445,7 @@ impl Bfgs {
             return;
         }
         let gamma = sy / yy;
-        if self.gamma.is_none() {
+        if self.gamma.is_none() && self.settings.initial_scaling {
             // N&W (6.20): scale H0 before the first update.
             self.h.fill(0.0);
             self.h.fill_diagonal(gamma);

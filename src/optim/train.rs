@@ -17,9 +17,17 @@
 //! and returns the parameters of the epoch with the lowest validation loss (the last epoch
 //! without a validation set). The validation loss of an epoch is evaluated (loss only) in the
 //! same engine call as the first line-search trial of the next epoch.
+//!
+//! The optimiser starts from `H0 = I` and, unlike [`BfgsSettings::default`], does not rescale
+//! it to `(y's / y'y) I` after the first step: on the trainer benchmark (BENCHMARKS.md,
+//! "Trainer") the rescaled runs needed 25-40% more evaluations to reach the same loss, because
+//! the first (steepest-descent) step measures the stiff directions of the network's Hessian and
+//! the rescaling shrinks `H0` along all the flat ones. Networks are trained on inputs and
+//! outputs normalised to `[-1, 1]`, where the identity has the right scale.
+//! [`TrainSettings::with_initial_scaling`] turns the rescaling back on.
 
 use super::batch::{self, Job};
-use super::bfgs::{Bfgs, BfgsSettings, BfgsStatus, BfgsStop};
+use super::bfgs::{Bfgs, BfgsSettings, BfgsStats, BfgsStatus, BfgsStop};
 use super::line_search::{LineSearchSettings, SettingError};
 use crate::engine::{EngineError, Evaluation, GradientEngine, Request, SamplesId};
 use crate::nn::Layout;
@@ -36,14 +44,14 @@ pub struct TrainSettings {
 
 impl Default for TrainSettings {
     /// trainbfg's defaults: 1000 epochs, goal 0, min_grad 1e-6, max_fail 6; the Moré-Thuente
-    /// line search with c1 = 1e-4, c2 = 0.9.
+    /// line search with c1 = 1e-4, c2 = 0.9; `H0 = I` without rescaling (see the module docs).
     fn default() -> Self {
         Self {
             epochs: 1000,
             goal: 0.0,
             min_grad: 1e-6,
             max_fail: 6,
-            bfgs: BfgsSettings::default(),
+            bfgs: BfgsSettings::default().with_initial_scaling(false),
         }
     }
 }
@@ -89,6 +97,13 @@ impl TrainSettings {
     /// Line search settings.
     pub fn with_line_search(mut self, ls: LineSearchSettings) -> Self {
         self.bfgs = self.bfgs.with_line_search(ls);
+        self
+    }
+
+    /// Rescale `H0` to `(y's / y'y) I` before the first BFGS update (off by default; see the
+    /// module docs).
+    pub fn with_initial_scaling(mut self, on: bool) -> Self {
+        self.bfgs = self.bfgs.with_initial_scaling(on);
         self
     }
 
@@ -188,6 +203,8 @@ pub struct TrainResult {
     pub evaluations: usize,
     /// Gradient 2-norm at the last epoch.
     pub gradient_norm: f64,
+    /// The optimiser's counters (skipped updates, resets, line-search warnings).
+    pub stats: BfgsStats,
 }
 
 impl TrainResult {
@@ -335,6 +352,7 @@ impl Member {
             validation_loss: self.validation_loss,
             evaluations: self.bfgs.stats().evaluations,
             gradient_norm: self.bfgs.gradient_norm(),
+            stats: self.bfgs.stats(),
         }
     }
 }

@@ -1,0 +1,108 @@
+//! Exports the trainer benchmark problem (data and starting point) for `scripts/scipy_compare.py`
+//! and trains vestim's BFGS on exactly the same problem, timing it.
+//!
+//! ```text
+//! cargo run --release --no-default-features --example scipy_problem -- \
+//!     --inputs 2 --hidden 19 --seed 1 --out out/scipy [--goal 6.3e-7] [--epochs 1000] [--repeat 5]
+//! ```
+//!
+//! Writes `problem.json` (inputs, hidden, x sample-major, y, start) and `vestim.json` (final
+//! loss, iterations, loss-and-gradient evaluations, best wall time over `--repeat` runs, stop
+//! reason, loss history) into `--out`.
+
+#[path = "../benches/common/problem.rs"]
+mod problem;
+
+use clap::Parser;
+use std::path::PathBuf;
+use std::time::Instant;
+use vestim::engine::cpu::CpuEngine;
+use vestim::engine::GradientEngine;
+use vestim::nn::Layout;
+use vestim::optim::train::{train, TrainJob, TrainSettings};
+
+#[derive(Parser)]
+struct Args {
+    #[arg(long, default_value_t = 2)]
+    inputs: usize,
+    #[arg(long, default_value_t = 19)]
+    hidden: usize,
+    #[arg(long, default_value_t = 10_000)]
+    samples: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Stop when the loss reaches this value (0: never).
+    #[arg(long, default_value_t = 0.0)]
+    goal: f64,
+    #[arg(long, default_value_t = 1000)]
+    epochs: usize,
+    /// Gradient 2-norm tolerance.
+    #[arg(long, default_value_t = 1e-6)]
+    min_grad: f64,
+    /// Runs to time (the best is reported; all give identical results).
+    #[arg(long, default_value_t = 3)]
+    repeat: usize,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn main() -> anyhow::Result<()> {
+    let a = Args::parse();
+    let layout = Layout::new(a.inputs, a.hidden)?;
+    let samples = problem::samples(a.inputs, a.samples, a.seed);
+    let start = problem::start(&layout, a.seed);
+    std::fs::create_dir_all(&a.out)?;
+    let problem = serde_json::json!({
+        "inputs": a.inputs, "hidden": a.hidden, "seed": a.seed,
+        "x": samples.x(), "y": samples.y(), "start": start,
+        "layout": "W1 (H x I, row-major), b1 (H), w2 (H), b2 (1)",
+    });
+    vestim::fsio::atomic_write_bytes(&a.out.join("problem.json"), problem.to_string().as_bytes())?;
+
+    let mut engine = CpuEngine::new();
+    let id = engine.add_samples(&samples)?;
+    let settings = TrainSettings::default()
+        .with_epochs(a.epochs)
+        .with_goal(a.goal)?
+        .with_min_grad(a.min_grad)?;
+    let job = TrainJob {
+        layout,
+        params: start,
+        train: id,
+        validation: None,
+    };
+    let mut best = f64::INFINITY;
+    let mut result = None;
+    for _ in 0..a.repeat.max(1) {
+        let t0 = Instant::now();
+        let r = train(&mut engine, vec![job.clone()], &settings, &mut |_| {})?.remove(0);
+        best = best.min(t0.elapsed().as_secs_f64());
+        result = Some(r);
+    }
+    let r = result.expect("at least one run");
+    let report = serde_json::json!({
+        "engine": engine.name(),
+        "final_loss": r.loss[r.epochs],
+        "iterations": r.epochs,
+        "evaluations": r.evaluations,
+        "gradient_norm": r.gradient_norm,
+        "seconds": best,
+        "stop": r.stop.to_string(),
+        "resets": r.stats.resets,
+        "skipped_updates": r.stats.skipped_updates,
+        "line_search_warnings": r.stats.line_search_warnings,
+        "loss": r.loss,
+    });
+    vestim::fsio::atomic_write_bytes(&a.out.join("vestim.json"), report.to_string().as_bytes())?;
+    println!(
+        "vestim: loss {:.4e} after {} iterations, {} evaluations, {:.4} s ({}), engine {}; {:?}",
+        r.loss[r.epochs],
+        r.epochs,
+        r.evaluations,
+        best,
+        r.stop,
+        engine.name(),
+        r.stats
+    );
+    Ok(())
+}

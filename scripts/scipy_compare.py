@@ -1,0 +1,133 @@
+#!/usr/bin/env python3
+"""scipy's BFGS against vestim's on the same network, data and starting point.
+
+The problem (data and Nguyen-Widrow start) comes from vestim's `examples/scipy_problem.rs`, which
+also trains vestim's BFGS (Moré-Thuente line search, CPU engine) on it. scipy minimises the same
+mean squared error with `scipy.optimize.minimize(method="BFGS", jac=True)` (its defaults:
+gtol 1e-5 on the gradient's max-norm, the MINPACK line search with c1 = 1e-4, c2 = 0.9); the
+loss and gradient are vectorised numpy. Then vestim is run again with scipy's final loss as its
+goal, to count the evaluations it needs to match it.
+
+    python3 scripts/scipy_compare.py --inputs 2 --hidden 19 [--seed 1] [--out out/scipy]
+
+Prints one table row per run; writes `compare.json` into the output folder.
+"""
+import argparse, json, os, subprocess, sys, time
+
+import numpy as np
+from scipy.optimize import minimize
+
+
+def unpack(p, ni, nh):
+    w1 = p[: nh * ni].reshape(nh, ni)
+    b1 = p[nh * ni : nh * ni + nh]
+    w2 = p[nh * ni + nh : nh * ni + 2 * nh]
+    b2 = p[nh * ni + 2 * nh]
+    return w1, b1, w2, b2
+
+
+def make_fg(x, y, ni, nh):
+    n = len(y)
+
+    def fg(p):
+        w1, b1, w2, b2 = unpack(p, ni, nh)
+        a = x @ w1.T + b1  # (n, H)
+        t = np.tanh(a)
+        r = t @ w2 + b2 - y
+        loss = r @ r / n
+        e = (2.0 / n) * r
+        gw2 = t.T @ e
+        d = (e[:, None] * w2) * (1.0 - t * t)
+        gw1 = d.T @ x
+        gb1 = d.sum(axis=0)
+        return loss, np.concatenate([gw1.ravel(), gb1, gw2, [e.sum()]])
+
+    return fg
+
+
+def run_vestim(args, goal, out, epochs, min_grad):
+    cmd = [args.example, "--inputs", str(args.inputs), "--hidden", str(args.hidden),
+           "--seed", str(args.seed), "--out", out, "--goal", repr(goal), "--epochs", str(epochs),
+           "--min-grad", repr(min_grad), "--repeat", str(args.repeat)]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    with open(os.path.join(out, "vestim.json")) as f:
+        return json.load(f)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--inputs", type=int, default=2)
+    ap.add_argument("--hidden", type=int, default=19)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=3, help="timed repetitions (best kept)")
+    ap.add_argument("--target", type=float, default=6.3e-7, help="loss for the time-to-target runs")
+    ap.add_argument("--out", default="out/scipy")
+    ap.add_argument("--example", default="target/release/examples/scipy_problem",
+                    help="built with: cargo build --release --no-default-features --example scipy_problem")
+    args = ap.parse_args()
+    out = os.path.join(args.out, f"I{args.inputs}_H{args.hidden}_s{args.seed}")
+    os.makedirs(out, exist_ok=True)
+
+    # vestim's own run (trainbfg-like: gradient 2-norm 1e-6 or 5000 iterations); writes problem.json.
+    free = run_vestim(args, 0.0, out, 5000, 1e-6)
+    with open(os.path.join(out, "problem.json")) as f:
+        prob = json.load(f)
+    ni, nh = prob["inputs"], prob["hidden"]
+    x = np.array(prob["x"]).reshape(-1, ni)
+    y = np.array(prob["y"])
+    p0 = np.array(prob["start"])
+    fg = make_fg(x, y, ni, nh)
+
+    # numpy's loss + gradient, the per-evaluation baseline.
+    reps = 200
+    fg(p0)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        fg(p0)
+    numpy_eval = (time.perf_counter() - t0) / reps
+
+    # scipy BFGS with its defaults, timed (best of --repeat) and with the time to reach --target.
+    best = None
+    for _ in range(args.repeat):
+        hit = {"t": None, "nfev": None}
+        count = {"nfev": 0}
+        def f_counted(p):
+            count["nfev"] += 1
+            return fg(p)
+        t0 = time.perf_counter()
+        def cb(intermediate_result):
+            if hit["t"] is None and intermediate_result.fun <= args.target:
+                hit["t"] = time.perf_counter() - t0
+                hit["nfev"] = count["nfev"]
+        res = minimize(f_counted, p0, jac=True, method="BFGS", callback=cb, options={"maxiter": 5000})
+        dt = time.perf_counter() - t0
+        if best is None or dt < best["seconds"]:
+            best = {"seconds": dt, "final_loss": float(res.fun), "nfev": int(res.nfev), "nit": int(res.nit),
+                    "message": res.message, "target_seconds": hit["t"], "target_nfev": hit["nfev"]}
+
+    # vestim with scipy's final loss as its goal, and with --target as its goal.
+    match = run_vestim(args, best["final_loss"], os.path.join(out, "match"), 5000, 0.0)
+    to_target = run_vestim(args, args.target, os.path.join(out, "target"), 5000, 0.0)
+
+    report = {"problem": {"inputs": ni, "hidden": nh, "samples": len(y), "seed": args.seed},
+              "numpy_loss_grad_seconds": numpy_eval, "scipy": best, "vestim_free": free,
+              "vestim_match_scipy": match, "vestim_to_target": to_target, "target": args.target}
+    for k in ("vestim_free", "vestim_match_scipy", "vestim_to_target"):
+        report[k].pop("loss", None)
+    with open(os.path.join(out, "compare.json"), "w") as f:
+        json.dump(report, f, indent=1)
+
+    print(f"problem I={ni} H={nh} N={len(y)} seed={args.seed}; numpy loss+grad {numpy_eval*1e3:.3f} ms")
+    print(f"{'run':<28}{'final loss':>12}{'iters':>7}{'evals':>7}{'seconds':>10}  stop")
+    print(f"{'scipy BFGS (defaults)':<28}{best['final_loss']:>12.4e}{best['nit']:>7}{best['nfev']:>7}{best['seconds']:>10.4f}  {best['message']}")
+    for name, r in (("vestim (min_grad 1e-6)", free), ("vestim (goal = scipy loss)", match),
+                    (f"vestim (goal = {args.target:g})", to_target)):
+        print(f"{name:<28}{r['final_loss']:>12.4e}{r['iterations']:>7}{r['evaluations']:>7}{r['seconds']:>10.4f}  {r['stop']}")
+    if best["target_seconds"] is not None:
+        print(f"scipy reached {args.target:g} after {best['target_nfev']} evaluations, {best['target_seconds']:.4f} s")
+    else:
+        print(f"scipy never reached {args.target:g}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
