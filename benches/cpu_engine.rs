@@ -1,8 +1,10 @@
 //! CPU engine benchmarks: one loss-and-gradient evaluation (and a loss-only one) for the
 //! trainer issue's cases, and the whole 60-network scan trained for 500 iterations.
 //!
-//! `cargo bench --no-default-features --bench cpu_engine`; each case prints its GFLOP/s
-//! (by `Layout::flops_per_sample_gradient`) next to criterion's timings.
+//! `cargo bench --no-default-features --bench cpu_engine [-- gradient|scan]`. Each case also
+//! prints its mean wall time, the process CPU time per run (Linux, `/proc/self/stat`; on a
+//! shared machine wall time includes waiting for a core) and GFLOP/s by
+//! `Layout::flops_per_sample_gradient`.
 
 #[path = "common/problem.rs"]
 mod problem;
@@ -16,6 +18,41 @@ use vestim::optim::train::{train, TrainJob, TrainSettings};
 
 const N: usize = 10_000;
 
+/// User plus system CPU seconds of this process so far (0 where `/proc` is missing).
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // Fields after the parenthesised command name; utime and stime are the 12th and 13th.
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11).and_then(|v| v.parse().ok()).unwrap_or(0.0)
+        + f.get(12).and_then(|v| v.parse().ok()).unwrap_or(0.0);
+    ticks / 100.0
+}
+
+/// Times `iters` runs of `run`, prints wall, CPU and GFLOP/s (`flops` per run) once per
+/// criterion sample batch of at least `min_print` seconds, and returns the wall time.
+fn timed(name: &str, iters: u64, flops: f64, mut run: impl FnMut()) -> Duration {
+    let c0 = cpu_seconds();
+    let t0 = Instant::now();
+    for _ in 0..iters {
+        run();
+    }
+    let wall = t0.elapsed();
+    let cpu = cpu_seconds() - c0;
+    let per = wall.as_secs_f64() / iters as f64;
+    if wall.as_secs_f64() > 0.5 {
+        println!(
+            "{name}: {:.1} us wall per run, {:.1} us CPU per run, {:.1} GFLOP/s (gradient-flop count)",
+            per * 1e6,
+            cpu / iters as f64 * 1e6,
+            flops / per / 1e9
+        );
+    }
+    wall
+}
+
 fn gradient(c: &mut Criterion) {
     let mut group = c.benchmark_group("gradient");
     group.measurement_time(Duration::from_secs(4));
@@ -24,6 +61,7 @@ fn gradient(c: &mut Criterion) {
         let id = engine.add_samples(&problem::samples(ni, N, 1)).unwrap();
         let layout = Layout::new(ni, nh).unwrap();
         let p = problem::start(&layout, 1);
+        let flops = (layout.flops_per_sample_gradient() * N) as f64;
         for gradient in [true, false] {
             let req = [Request {
                 layout,
@@ -35,28 +73,26 @@ fn gradient(c: &mut Criterion) {
                 "I{ni}_H{nh}_{}",
                 if gradient { "loss_grad" } else { "loss_only" }
             );
-            group.bench_function(&name, |b| b.iter(|| engine.evaluate(&req).unwrap()));
-            // A separate timing for the GFLOP/s line (criterion keeps its estimates to itself).
-            let reps = 200;
-            let t0 = Instant::now();
-            for _ in 0..reps {
-                std::hint::black_box(engine.evaluate(&req).unwrap());
-            }
-            let dt = t0.elapsed().as_secs_f64() / reps as f64;
-            let flops = (layout.flops_per_sample_gradient() * N) as f64;
-            println!(
-                "{name}: {:.1} us per evaluation, {:.1} GFLOP/s (gradient-flop count)",
-                dt * 1e6,
-                flops / dt / 1e9
-            );
+            group.bench_function(&name, |b| {
+                b.iter_custom(|iters| {
+                    timed(&name, iters, flops, || {
+                        std::hint::black_box(engine.evaluate(&req).unwrap());
+                    })
+                })
+            });
         }
     }
     group.finish();
 }
 
-fn scan_jobs(engine: &mut CpuEngine) -> Vec<TrainJob> {
+fn scan(c: &mut Criterion) {
+    let settings = TrainSettings::default()
+        .with_epochs(500)
+        .with_min_grad(0.0)
+        .unwrap();
+    let mut engine = CpuEngine::new();
     let id = engine.add_samples(&problem::samples(2, N, 1)).unwrap();
-    (1..=60)
+    let jobs: Vec<TrainJob> = (1..=60)
         .map(|h| {
             let layout = Layout::new(2, h).unwrap();
             TrainJob {
@@ -66,38 +102,40 @@ fn scan_jobs(engine: &mut CpuEngine) -> Vec<TrainJob> {
                 validation: None,
             }
         })
-        .collect()
-}
-
-fn scan(c: &mut Criterion) {
-    let settings = TrainSettings::default()
-        .with_epochs(500)
-        .with_min_grad(0.0)
-        .unwrap();
-    let mut engine = CpuEngine::new();
-    let jobs = scan_jobs(&mut engine);
+        .collect();
     let mut group = c.benchmark_group("scan");
     group
         .sample_size(10)
         .measurement_time(Duration::from_secs(30));
     group.bench_function("I2_H1-60_500_iterations", |b| {
-        b.iter(|| train(&mut engine, jobs.clone(), &settings, &mut |_| {}).unwrap())
+        b.iter_custom(|iters| {
+            let c0 = cpu_seconds();
+            let t0 = Instant::now();
+            let mut results = Vec::new();
+            for _ in 0..iters {
+                results = train(&mut engine, jobs.clone(), &settings, &mut |_| {}).unwrap();
+            }
+            let wall = t0.elapsed();
+            let per = wall.as_secs_f64() / iters as f64;
+            // The work of one scan: every network's evaluations times its flops.
+            let flops: f64 = results
+                .iter()
+                .zip(&jobs)
+                .map(|(r, j)| (r.evaluations * j.layout.flops_per_sample_gradient() * N) as f64)
+                .sum();
+            let evaluations: usize = results.iter().map(|r| r.evaluations).sum();
+            let rounds = results.iter().map(|r| r.evaluations).max().unwrap_or(0);
+            println!(
+                "scan: {per:.2} s wall, {:.2} s CPU per scan; {evaluations} network evaluations in {rounds} rounds, \
+                 {:.1} GFLOP, {:.1} GFLOP/s (gradient-flop count)",
+                (cpu_seconds() - c0) / iters as f64,
+                flops / 1e9,
+                flops / per / 1e9
+            );
+            wall
+        })
     });
     group.finish();
-    let t0 = Instant::now();
-    let results = train(&mut engine, jobs.clone(), &settings, &mut |_| {}).unwrap();
-    let dt = t0.elapsed().as_secs_f64();
-    let evals: usize = results.iter().map(|r| r.evaluations).sum();
-    let flops: f64 = results
-        .iter()
-        .zip(&jobs)
-        .map(|(r, j)| (r.evaluations * j.layout.flops_per_sample_gradient() * N) as f64)
-        .sum();
-    let rounds = results.iter().map(|r| r.evaluations).max().unwrap_or(0);
-    println!(
-        "scan: {dt:.2} s, {evals} network evaluations in about {rounds} rounds, {:.1} GFLOP/s (gradient-flop count)",
-        flops / dt / 1e9
-    );
 }
 
 criterion_group!(benches, gradient, scan);

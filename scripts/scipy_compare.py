@@ -6,7 +6,8 @@ also trains vestim's BFGS (Moré-Thuente line search, CPU engine) on it. scipy m
 mean squared error with `scipy.optimize.minimize(method="BFGS", jac=True)` (its defaults:
 gtol 1e-5 on the gradient's max-norm, the MINPACK line search with c1 = 1e-4, c2 = 0.9); the
 loss and gradient are vectorised numpy. Then vestim is run again with scipy's final loss as its
-goal, to count the evaluations it needs to match it.
+goal, to count the evaluations it needs to match it, and both run until the loss reaches
+--target (scipy with gtol 1e-12 and a callback that stops it there) to compare times.
 
     python3 scripts/scipy_compare.py --inputs 2 --hidden 19 [--seed 1] [--out out/scipy]
 
@@ -86,31 +87,40 @@ def main():
         fg(p0)
     numpy_eval = (time.perf_counter() - t0) / reps
 
-    # scipy BFGS with its defaults, timed (best of --repeat) and with the time to reach --target.
-    best = None
-    for _ in range(args.repeat):
-        hit = {"t": None, "nfev": None}
-        count = {"nfev": 0}
-        def f_counted(p):
-            count["nfev"] += 1
-            return fg(p)
-        t0 = time.perf_counter()
-        def cb(intermediate_result):
-            if hit["t"] is None and intermediate_result.fun <= args.target:
-                hit["t"] = time.perf_counter() - t0
-                hit["nfev"] = count["nfev"]
-        res = minimize(f_counted, p0, jac=True, method="BFGS", callback=cb, options={"maxiter": 5000})
-        dt = time.perf_counter() - t0
-        if best is None or dt < best["seconds"]:
-            best = {"seconds": dt, "final_loss": float(res.fun), "nfev": int(res.nfev), "nit": int(res.nit),
-                    "message": res.message, "target_seconds": hit["t"], "target_nfev": hit["nfev"]}
+    def scipy_run(gtol, stop_at):
+        """Best of --repeat scipy BFGS runs; with `stop_at` the run ends when f <= stop_at."""
+        best = None
+        for _ in range(args.repeat):
+            count = {"nfev": 0}
+
+            def f_counted(p):
+                count["nfev"] += 1
+                return fg(p)
+
+            def cb(intermediate_result):
+                if stop_at is not None and intermediate_result.fun <= stop_at:
+                    raise StopIteration
+
+            t0 = time.perf_counter()
+            res = minimize(f_counted, p0, jac=True, method="BFGS", callback=cb,
+                           options={"maxiter": 20000, "gtol": gtol})
+            dt = time.perf_counter() - t0
+            if best is None or dt < best["seconds"]:
+                best = {"seconds": dt, "final_loss": float(res.fun), "nfev": count["nfev"],
+                        "nit": int(res.nit), "message": str(res.message)}
+        return best
+
+    # scipy BFGS with its defaults (gtol 1e-5), and run on (gtol 1e-12) until --target.
+    best = scipy_run(1e-5, None)
+    to_target_scipy = scipy_run(1e-12, args.target)
 
     # vestim with scipy's final loss as its goal, and with --target as its goal.
     match = run_vestim(args, best["final_loss"], os.path.join(out, "match"), 5000, 0.0)
     to_target = run_vestim(args, args.target, os.path.join(out, "target"), 5000, 0.0)
 
     report = {"problem": {"inputs": ni, "hidden": nh, "samples": len(y), "seed": args.seed},
-              "numpy_loss_grad_seconds": numpy_eval, "scipy": best, "vestim_free": free,
+              "numpy_loss_grad_seconds": numpy_eval, "scipy": best, "scipy_to_target": to_target_scipy,
+              "vestim_free": free,
               "vestim_match_scipy": match, "vestim_to_target": to_target, "target": args.target}
     for k in ("vestim_free", "vestim_match_scipy", "vestim_to_target"):
         report[k].pop("loss", None)
@@ -123,10 +133,12 @@ def main():
     for name, r in (("vestim (min_grad 1e-6)", free), ("vestim (goal = scipy loss)", match),
                     (f"vestim (goal = {args.target:g})", to_target)):
         print(f"{name:<28}{r['final_loss']:>12.4e}{r['iterations']:>7}{r['evaluations']:>7}{r['seconds']:>10.4f}  {r['stop']}")
-    if best["target_seconds"] is not None:
-        print(f"scipy reached {args.target:g} after {best['target_nfev']} evaluations, {best['target_seconds']:.4f} s")
-    else:
-        print(f"scipy never reached {args.target:g}")
+    t = to_target_scipy
+    print(f"{'scipy BFGS (to ' + format(args.target, 'g') + ')':<28}{t['final_loss']:>12.4e}{t['nit']:>7}{t['nfev']:>7}{t['seconds']:>10.4f}  {t['message']}")
+    per = to_target["seconds"] / max(to_target["evaluations"], 1)
+    print(f"vestim per evaluation {per*1e3:.3f} ms (numpy {numpy_eval*1e3:.3f} ms: {numpy_eval/per:.1f}x); "
+          f"time to {args.target:g}: scipy/vestim = {t['seconds']/to_target['seconds']:.1f}x; "
+          f"evaluations to scipy's final loss: vestim {match['evaluations']} vs scipy {best['nfev']}")
 
 
 if __name__ == "__main__":
