@@ -16,17 +16,31 @@ pub enum MlpError {
     /// The parameter vector does not fit the shape.
     #[error("a network with {inputs} inputs and {hidden} hidden units has {expected} parameters, got {got}")]
     ParamLength {
+        /// Inputs of the shape.
         inputs: usize,
+        /// Hidden units of the shape.
         hidden: usize,
+        /// Parameters the shape has.
         expected: usize,
+        /// Parameters given.
         got: usize,
     },
     /// A parameter is NaN or infinite.
     #[error("parameter {index} of the network is {value}; every weight must be finite")]
-    NonFinite { index: usize, value: f64 },
+    NonFinite {
+        /// Position in [`Layout`] order.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
     /// An input row of the wrong width.
     #[error("the network takes {expected} inputs per sample, got {got}")]
-    InputWidth { expected: usize, got: usize },
+    InputWidth {
+        /// Inputs of the network.
+        expected: usize,
+        /// Values given (or left over).
+        got: usize,
+    },
 }
 
 /// A one-hidden-layer perceptron: shape plus parameters in [`Layout`] order.

@@ -17,22 +17,40 @@ use serde::{Deserialize, Serialize};
 pub enum NormError {
     /// No values to fit.
     #[error("cannot fit a normalisation to {what}: it has no values")]
-    Empty { what: String },
+    Empty {
+        /// The column.
+        what: String,
+    },
     /// A NaN or infinite value.
     #[error(
         "cannot fit a normalisation to {what}: value {index} is {value}; drop or fix that row"
     )]
     NonFinite {
+        /// The column.
         what: String,
+        /// Position of the value in the column.
         index: usize,
+        /// The value.
         value: f64,
     },
     /// A range with `min > max` or non-finite bounds (from a damaged model file).
     #[error("normalisation range [{min}, {max}] of {what} is not a finite range with min <= max")]
-    BadRange { what: String, min: f64, max: f64 },
+    BadRange {
+        /// The column.
+        what: String,
+        /// Stored minimum.
+        min: f64,
+        /// Stored maximum.
+        max: f64,
+    },
     /// Inputs whose count does not match.
     #[error("the normalisation has {expected} inputs, the data has {got}")]
-    Width { expected: usize, got: usize },
+    Width {
+        /// Inputs of the normalisation.
+        expected: usize,
+        /// Inputs found (or values left over).
+        got: usize,
+    },
 }
 
 /// The range of one column and the affine map that takes it to `[-1, 1]`.
