@@ -327,21 +327,47 @@ pub fn compute(y: &[f64], e: &[f64]) -> Result<Metrics, MetricsError> {
 /// sample), a target that is zero everywhere, or a malformed band.
 pub fn compute_with(y: &[f64], e: &[f64], tolerance: Tolerance) -> Result<Metrics, MetricsError> {
     check(y, e)?;
+    tolerance.validate()?;
     let n = y.len();
-    let max_abs_error = y
-        .iter()
-        .zip(e)
-        .fold(0.0_f64, |m, (a, b)| m.max((b - a).abs()));
-    let bias = y.iter().zip(e).map(|(a, b)| b - a).sum::<f64>() / n as f64;
+    // Pass 1: the peaks (also the scales of the overflow-safe 2-norms) and the plain sums.
+    let (mut peak_y, mut peak_err, mut sum_abs_y, mut sum_abs_err, mut sum_err) =
+        (0.0_f64, 0.0_f64, 0.0, 0.0, 0.0);
+    for (a, b) in y.iter().zip(e) {
+        let d = b - a;
+        peak_y = peak_y.max(a.abs());
+        peak_err = peak_err.max(d.abs());
+        sum_abs_y += a.abs();
+        sum_abs_err += d.abs();
+        sum_err += d;
+    }
+    let peak_y = nonzero(y, peak_y)?;
+    // Pass 2: scaled squares and the band count.
+    let inv_y = 1.0 / peak_y;
+    let inv_err = if peak_err > 0.0 { 1.0 / peak_err } else { 0.0 };
+    let (mut sq_y, mut sq_err, mut inside) = (0.0, 0.0, 0usize);
+    for (a, b) in y.iter().zip(e) {
+        let d = b - a;
+        sq_y += (a * inv_y) * (a * inv_y);
+        sq_err += (d * inv_err) * (d * inv_err);
+        let band = match tolerance {
+            Tolerance::Relative {
+                fraction,
+                floor_fraction,
+            } => fraction * a.abs().max(floor_fraction * peak_y),
+            Tolerance::Absolute { band } => band,
+        };
+        inside += usize::from(d.abs() <= band);
+    }
+    let norm_err = peak_err * sq_err.sqrt();
     Ok(Metrics {
         n,
-        max_error_pct: max_error_pct(y, e)?,
-        mean_error_pct: mean_error_pct(y, e)?,
-        total_error_pct: total_error_pct(y, e)?,
-        rmse: rmse(y, e)?,
-        max_abs_error,
-        bias,
-        within_pct: within_pct(y, e, tolerance)?,
+        max_error_pct: 100.0 * peak_err / peak_y,
+        mean_error_pct: 100.0 * sum_abs_err / sum_abs_y,
+        total_error_pct: 100.0 * norm_err / (peak_y * sq_y.sqrt()),
+        rmse: norm_err / (n as f64).sqrt(),
+        max_abs_error: peak_err,
+        bias: sum_err / n as f64,
+        within_pct: 100.0 * inside as f64 / n as f64,
         tolerance,
     })
 }
@@ -408,6 +434,26 @@ mod tests {
             prop_assert!(close(m.rmse, c.abs(), 1e-9));
             prop_assert!(close(m.max_abs_error, c.abs(), 1e-9));
             prop_assert!(close(m.bias, c, 1e-9));
+        }
+
+        #[test]
+        fn the_one_pass_metrics_match_the_single_definitions(
+            y in target(),
+            noise in prop::collection::vec(-1.0..1.0_f64, 200),
+            tol in prop_oneof![
+                (0.0..0.3_f64, 0.0..1.0_f64).prop_map(|(f, fl)| Tolerance::Relative { fraction: f, floor_fraction: fl }),
+                (0.0..300.0_f64).prop_map(Tolerance::absolute),
+            ],
+        ) {
+            let e: Vec<f64> = y.iter().zip(&noise).map(|(a, d)| a + 200.0 * d).collect();
+            let m = compute_with(&y, &e, tol).unwrap();
+            prop_assert!(close(m.max_error_pct, max_error_pct(&y, &e).unwrap(), 1e-12));
+            prop_assert!(close(m.mean_error_pct, mean_error_pct(&y, &e).unwrap(), 1e-12));
+            prop_assert!(close(m.total_error_pct, total_error_pct(&y, &e).unwrap(), 1e-12));
+            prop_assert!(close(m.rmse, rmse(&y, &e).unwrap(), 1e-12));
+            // The band test may flip a sample sitting exactly on the edge by rounding.
+            let w = within_pct(&y, &e, tol).unwrap();
+            prop_assert!((m.within_pct - w).abs() <= 100.0 / y.len() as f64 + 1e-9);
         }
 
         #[test]
