@@ -53,6 +53,7 @@
 
 use crate::log::channels::{self, Quantity, Wheel};
 use crate::log::{Log, LogError};
+use crate::vehicle::VehicleParams;
 use serde::{Deserialize, Serialize};
 
 /// The vehicle parameters the formulas need (SI units).
@@ -78,6 +79,26 @@ pub struct BaselineParams {
     pub r_stat_rear: f64,
     /// Gravitational acceleration [m/s^2].
     pub g: f64,
+}
+
+impl From<&VehicleParams> for BaselineParams {
+    /// The formulas' view of a vehicle: its geometry and mass, and the static loaded tire
+    /// radius of each axle ([`VehicleParams::r_stat_front`], [`VehicleParams::r_stat_rear`]:
+    /// free radius minus the static deflection), as the paper's eq. 3 and 4 use it.
+    fn from(v: &VehicleParams) -> Self {
+        BaselineParams {
+            mass: v.mass,
+            lf: v.lf,
+            lr: v.lr,
+            wheelbase: v.wheelbase,
+            h_cog: v.h_cog,
+            track_front: v.track_front,
+            track_rear: v.track_rear,
+            r_stat_front: v.r_stat_front(),
+            r_stat_rear: v.r_stat_rear(),
+            g: v.g,
+        }
+    }
 }
 
 /// Parameters or data the formulas cannot use.
@@ -405,6 +426,18 @@ mod tests {
             let w_rr = r_dot * (radius + b / 2.0) / r;
             prop_assert!(close(p.yaw_rate(w_rl, w_rr), r_dot));
         }
+    }
+
+    #[test]
+    fn the_built_in_e30_gives_valid_baselines() {
+        let v = VehicleParams::e30_325i();
+        let p = Physics::new(BaselineParams::from(&v)).unwrap();
+        let f = p.fz(0.0, 0.0);
+        assert!(close(f.iter().sum::<f64>(), v.mass * v.g));
+        for (a, b) in f.iter().zip(v.static_wheel_loads()) {
+            assert!(close(*a, b));
+        }
+        assert!(p.r_stat(Wheel::FL) < v.tire.radius && p.r_stat(Wheel::RR) < v.tire.radius);
     }
 
     #[test]
