@@ -6,8 +6,11 @@
 //! runnable on a headless machine.
 
 pub mod context;
+pub mod engine;
+pub mod kernels;
 pub mod roundtrip;
 
 pub use context::{
     AdapterClass, AdapterSummary, ComputeLimits, GpuContext, GpuError, GpuInstance, Want,
 };
+pub use engine::GpuEngine;

@@ -1,0 +1,291 @@
+//! The compute pipelines of the GPU engine: the shapes they are specialised to, their bind-group
+//! layouts, and their creation (once per engine, per input count on first use).
+//!
+//! `shaders/mlp_train.wgsl` has three entry points (`grad`, `loss`, `predict`) that share one
+//! forward pass; `shaders/mlp_reduce.wgsl` adds the per-chunk partial sums. Every pipeline is
+//! specialised through WGSL `override` constants: the input count `I` (so the inner loops over
+//! inputs have a constant trip count and the driver can unroll them into registers), the
+//! workgroup size `WG`, the sample groups per invocation `G` and the backward block `B`.
+
+use crate::gpu::context::AdapterSummary;
+use crate::nn::layout::MAX_INPUTS;
+
+/// Samples each invocation holds in registers at a time (`R` in the shader).
+pub const SAMPLES_PER_GROUP: u32 = 4;
+/// Gradient components one backward block reduces (`C_MAX` in the shader).
+pub const BLOCK_COMPONENTS: u32 = 40;
+/// Sample groups per invocation when workgroup memory allows (`G`).
+const MAX_GROUPS: u32 = 4;
+
+/// How the kernels are shaped on one adapter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Geometry {
+    /// Invocations per workgroup (`WG`): a multiple of 8 (the reduction's chains) and of the
+    /// adapter's largest subgroup, at least 64, at most 256.
+    pub workgroup: u32,
+    /// Sample groups per invocation (`G`).
+    pub groups: u32,
+}
+
+impl Geometry {
+    /// The shape for an adapter: `WG` from its subgroup size (never assumed: lavapipe has 8,
+    /// NVIDIA 32, AMD 64), `G` as large as its workgroup memory allows (at most 4).
+    ///
+    /// Workgroup memory holds the residuals (`WG * R * G` f32) and the reduction rows
+    /// (`(WG + 1) * C_MAX` f32): with `WG = 64` that is 4 KiB + 10.2 KiB, within the 16352 bytes
+    /// of `Limits::downlevel_defaults()`.
+    pub fn for_adapter(summary: &AdapterSummary) -> Result<Self, String> {
+        let sub = summary
+            .subgroup_max_size
+            .max(summary.subgroup_min_size)
+            .max(1);
+        let mut workgroup = 64u32;
+        while workgroup % sub != 0 || workgroup % 8 != 0 {
+            workgroup += 8;
+        }
+        let limits = &summary.limits;
+        if workgroup > 256 || workgroup > limits.max_compute_invocations_per_workgroup {
+            return Err(format!(
+                "the adapter's subgroup size {sub} needs workgroups of {workgroup} invocations, \
+                 more than the kernels support (256) or the adapter allows ({})",
+                limits.max_compute_invocations_per_workgroup
+            ));
+        }
+        let memory = limits.max_compute_workgroup_storage_size;
+        let reduction = (workgroup + 1) * BLOCK_COMPONENTS * 4;
+        let per_group = workgroup * SAMPLES_PER_GROUP * 4;
+        let groups = (memory.saturating_sub(reduction) / per_group).min(MAX_GROUPS);
+        if groups == 0 {
+            return Err(format!(
+                "workgroups of {workgroup} invocations need {} bytes of workgroup memory, \
+                 the adapter has {memory}",
+                reduction + per_group
+            ));
+        }
+        Ok(Self { workgroup, groups })
+    }
+
+    /// Samples per chunk (one workgroup's share of a sample set): `WG * R * G`.
+    pub fn chunk(&self) -> u32 {
+        self.workgroup * SAMPLES_PER_GROUP * self.groups
+    }
+
+    /// Hidden units per backward block for `inputs` inputs: a multiple of 4 (the kernel
+    /// handles four units per vec4) with `B (I + 2) <= C_MAX`.
+    pub fn block(inputs: usize) -> u32 {
+        (BLOCK_COMPONENTS / (4 * (inputs as u32 + 2))).max(1) * 4
+    }
+}
+
+/// The training/inference pipelines for one input count.
+pub struct TrainPipelines {
+    /// Loss and gradient.
+    pub grad: wgpu::ComputePipeline,
+    /// Loss only.
+    pub loss: wgpu::ComputePipeline,
+    /// Outputs per sample.
+    pub predict: wgpu::ComputePipeline,
+}
+
+/// Shader modules, layouts and pipelines, built once per engine.
+pub struct Kernels {
+    /// The shape every pipeline is specialised to.
+    pub geometry: Geometry,
+    train_module: wgpu::ShaderModule,
+    /// Layout of `mlp_train.wgsl`'s bindings: dispatch uniform, table, params, data, partials.
+    pub train_layout: wgpu::BindGroupLayout,
+    train_pipeline_layout: wgpu::PipelineLayout,
+    /// Layout of `mlp_reduce.wgsl`'s bindings: dispatch uniform, table, partials, sums.
+    pub reduce_layout: wgpu::BindGroupLayout,
+    /// The reduction pipeline.
+    pub reduce: wgpu::ComputePipeline,
+    per_inputs: Vec<Option<TrainPipelines>>,
+}
+
+/// Size of the dispatch uniform (`Dispatch` in the shaders).
+pub const DISPATCH_BYTES: u64 = 16;
+
+fn layout_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
+    let uniform = matches!(ty, wgpu::BufferBindingType::Uniform);
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: uniform,
+            min_binding_size: if uniform {
+                wgpu::BufferSize::new(DISPATCH_BYTES)
+            } else {
+                None
+            },
+        },
+        count: None,
+    }
+}
+
+fn storage(read_only: bool) -> wgpu::BufferBindingType {
+    wgpu::BufferBindingType::Storage { read_only }
+}
+
+impl Kernels {
+    /// Compiles both shader modules and the reduction pipeline; the per-input pipelines follow
+    /// on first use ([`Kernels::train`]).
+    pub fn new(device: &wgpu::Device, geometry: Geometry) -> Self {
+        let train_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("mlp_train.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/mlp_train.wgsl").into()),
+        });
+        let reduce_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("mlp_reduce.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/mlp_reduce.wgsl").into()),
+        });
+        let uniform = wgpu::BufferBindingType::Uniform;
+        let train_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("mlp train bindings"),
+            entries: &[
+                layout_entry(0, uniform),
+                layout_entry(1, storage(true)),
+                layout_entry(2, storage(true)),
+                layout_entry(3, storage(true)),
+                layout_entry(4, storage(false)),
+            ],
+        });
+        let reduce_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("mlp reduce bindings"),
+            entries: &[
+                layout_entry(0, uniform),
+                layout_entry(1, storage(true)),
+                layout_entry(2, storage(true)),
+                layout_entry(3, storage(false)),
+            ],
+        });
+        let train_pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("mlp train"),
+                bind_group_layouts: &[Some(&train_layout)],
+                immediate_size: 0,
+            });
+        let reduce_pipeline_layout =
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("mlp reduce"),
+                bind_group_layouts: &[Some(&reduce_layout)],
+                immediate_size: 0,
+            });
+        let chunk = f64::from(geometry.chunk());
+        let reduce = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("mlp reduce"),
+            layout: Some(&reduce_pipeline_layout),
+            module: &reduce_module,
+            entry_point: Some("reduce"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &[("CHUNK", chunk)],
+                zero_initialize_workgroup_memory: false,
+            },
+            cache: None,
+        });
+        Self {
+            geometry,
+            train_module,
+            train_layout,
+            train_pipeline_layout,
+            reduce_layout,
+            reduce,
+            per_inputs: (0..MAX_INPUTS).map(|_| None).collect(),
+        }
+    }
+
+    /// The pipelines for networks with `inputs` inputs (1..=8), compiled on first use.
+    pub fn train(&mut self, device: &wgpu::Device, inputs: usize) -> &TrainPipelines {
+        let slot = &mut self.per_inputs[inputs - 1];
+        if slot.is_none() {
+            let g = self.geometry;
+            let constants = [
+                ("I", inputs as f64),
+                ("WG", f64::from(g.workgroup)),
+                ("G", f64::from(g.groups)),
+                ("B", f64::from(Geometry::block(inputs))),
+            ];
+            let make = |entry: &str| {
+                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some(&format!("mlp {entry} I={inputs}")),
+                    layout: Some(&self.train_pipeline_layout),
+                    module: &self.train_module,
+                    entry_point: Some(entry),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &constants,
+                        // Every workgroup variable is written before it is read.
+                        zero_initialize_workgroup_memory: false,
+                    },
+                    cache: None,
+                })
+            };
+            *slot = Some(TrainPipelines {
+                grad: make("grad"),
+                loss: make("loss"),
+                predict: make("predict"),
+            });
+        }
+        slot.as_ref().expect("filled above")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gpu::context::{AdapterClass, ComputeLimits};
+
+    fn summary(sub: u32, memory: u32) -> AdapterSummary {
+        AdapterSummary {
+            index: 0,
+            name: "test".into(),
+            backend: "Vulkan".into(),
+            device_type: "Cpu".into(),
+            class: AdapterClass::Software,
+            driver: String::new(),
+            driver_info: String::new(),
+            subgroup_min_size: sub,
+            subgroup_max_size: sub,
+            limits: ComputeLimits {
+                max_storage_buffers_per_shader_stage: 4,
+                max_storage_buffer_binding_size: 128 << 20,
+                max_buffer_size: 256 << 20,
+                max_compute_workgroup_storage_size: memory,
+                max_compute_invocations_per_workgroup: 256,
+                max_compute_workgroups_per_dimension: 65535,
+            },
+        }
+    }
+
+    #[test]
+    fn downlevel_limits_fit_for_every_subgroup_size_seen() {
+        for sub in [1, 4, 8, 16, 32, 64] {
+            let g = Geometry::for_adapter(&summary(sub, 16352)).unwrap();
+            assert_eq!(g.workgroup % sub, 0);
+            assert_eq!(g.workgroup % 8, 0);
+            let bytes = (g.workgroup * SAMPLES_PER_GROUP * g.groups
+                + (g.workgroup + 1) * BLOCK_COMPONENTS)
+                * 4;
+            assert!(bytes <= 16352, "{bytes} bytes for subgroup {sub}");
+            assert!(g.groups >= 1 && g.chunk() >= 256);
+        }
+    }
+
+    #[test]
+    fn too_little_workgroup_memory_is_refused_with_the_reason() {
+        let e = Geometry::for_adapter(&summary(32, 8192)).unwrap_err();
+        assert!(e.contains("workgroup memory"), "{e}");
+        let e = Geometry::for_adapter(&summary(512, 65536)).unwrap_err();
+        assert!(e.contains("subgroup size 512"), "{e}");
+    }
+
+    #[test]
+    fn backward_blocks_fit_the_reduction_rows() {
+        for inputs in 1..=MAX_INPUTS {
+            let b = Geometry::block(inputs);
+            assert!(b >= 4 && b % 4 == 0);
+            assert!(b * (inputs as u32 + 2) <= BLOCK_COMPONENTS);
+            // The reduction needs one invocation per component.
+            assert!(b * (inputs as u32 + 2) <= 64);
+        }
+    }
+}
