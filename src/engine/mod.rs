@@ -14,6 +14,10 @@
 //!
 //! and the gradient is `dL/dp` in the same layout as `p`.
 
+pub mod fallback;
+
+pub use fallback::FallbackEngine;
+
 use crate::nn::Layout;
 
 /// Handle of a sample set made resident in an engine by [`GradientEngine::add_samples`].

@@ -65,7 +65,7 @@ use std::sync::Arc;
 use bytemuck::{Pod, Zeroable};
 
 use super::context::GpuContext;
-use super::kernels::{Geometry, Kernels, DISPATCH_BYTES};
+use super::kernels::{Entry, Geometry, Kernels, DISPATCH_BYTES};
 use crate::engine::{
     validate_requests, EngineError, Evaluation, GradientEngine, Request, Samples, SamplesId,
 };
@@ -210,6 +210,8 @@ pub struct GpuEngine {
     params_host: Vec<f32>,
     /// Largest storage binding, bytes.
     binding_limit: u64,
+    /// Largest buffer of partial sums, bytes (at most `binding_limit`).
+    partials_limit: u64,
     /// Distance of the dispatch uniforms in their buffer, bytes.
     uniform_stride: u64,
     max_groups_per_dim: u32,
@@ -264,10 +266,12 @@ impl GpuEngine {
             table_now: Vec::new(),
             uniforms_now: Vec::new(),
             params_host: Vec::new(),
-            binding_limit: u64::from(limits.max_storage_buffer_binding_size)
+            binding_limit: limits
+                .max_storage_buffer_binding_size
                 .min(limits.max_buffer_size)
                 / 4
                 * 4,
+            partials_limit: u64::MAX,
             uniform_stride: u64::from(limits.min_uniform_buffer_offset_alignment)
                 .max(DISPATCH_BYTES),
             max_groups_per_dim: limits.max_compute_workgroups_per_dimension.max(1),
@@ -277,7 +281,18 @@ impl GpuEngine {
         if let Some(e) = scopes.pop(&engine.ctx) {
             return Err(EngineError::Device(e));
         }
+        let mut engine = engine;
+        engine.partials_limit = engine.binding_limit;
         Ok(engine)
+    }
+
+    /// Caps the buffer of per-chunk partial sums at `bytes` (default and maximum: the adapter's
+    /// largest storage binding). A round whose partial sums do not fit runs in several passes
+    /// that reuse the buffer, still in one submit; a single network whose partial sums exceed
+    /// the cap is refused with [`EngineError::Device`].
+    pub fn with_partial_sums_limit(mut self, bytes: u64) -> Self {
+        self.partials_limit = bytes.clamp(4, self.binding_limit) / 4 * 4;
+        self
     }
 
     /// The context this engine runs on.
@@ -423,7 +438,10 @@ impl GpuEngine {
         queue.write_buffer(&self.params.buffer, 0, bytemuck::cast_slice(p32));
         queue.write_buffer(&self.inputs.buffer, 0, bytemuck::cast_slice(soa));
         let bind = self.bind_predict();
-        let pipeline = self.kernels.train(&device, layout.inputs).predict.clone();
+        let pipeline = self
+            .kernels
+            .train(&device, layout.inputs, Entry::Predict)
+            .clone();
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("mlp predict"),
         });
@@ -618,6 +636,7 @@ impl Plan {
         sets: &[SampleSet],
         chunk: u64,
         budget: u64,
+        binding_words: u64,
     ) -> Result<Self, EngineError> {
         let mut order: Vec<usize> = (0..requests.len()).collect();
         order.sort_by_key(|&k| (!requests[k].gradient, requests[k].layout.inputs));
@@ -634,12 +653,12 @@ impl Plan {
         let mut pass_words = 0u64;
         // The train dispatch being filled: (step, first row, workgroups).
         let mut open: Option<(Step, usize, u64)> = None;
-        let too_big = |what: &str, words: u64| {
+        let too_big = |what: &str, words: u64, limit: u64| {
             EngineError::Device(format!(
-                "{what} needs {} MiB of GPU memory in one storage binding, more than this \
-                 adapter allows ({} MiB); use fewer samples per set or `--backend cpu`",
-                words * 4 >> 20,
-                budget * 4 >> 20
+                "{what} need {:.1} MiB of GPU memory in one buffer, more than the engine may \
+                 use ({:.1} MiB); use fewer samples per set or `--backend cpu`",
+                (words * 4) as f64 / 1048576.0,
+                (limit * 4) as f64 / 1048576.0
             ))
         };
         for &k in &order {
@@ -653,7 +672,11 @@ impl Plan {
             };
             let words = chunks * comps;
             if words > budget {
-                return Err(too_big(&format!("request {k}'s partial sums"), words));
+                return Err(too_big(
+                    &format!("request {k}'s partial sums"),
+                    words,
+                    budget,
+                ));
             }
             let step = Step::Train {
                 gradient: r.gradient,
@@ -677,7 +700,9 @@ impl Plan {
             let first_wg = *wgs;
             *wgs += chunks;
             if *wgs > u64::from(u32::MAX) {
-                return Err(too_big("the batch's workgroup count", *wgs));
+                return Err(EngineError::Device(format!(
+                    "the batch needs {wgs} workgroups in one dispatch, more than 2^32; split it"
+                )));
             }
             plan.table.push(NetEntry {
                 params: plan.param_words as u32,
@@ -698,11 +723,15 @@ impl Plan {
         let rows = plan.table.len();
         plan.close_dispatch(open.take(), rows);
         plan.close_pass(pass_begin, rows);
-        if plan.sum_words > budget {
-            return Err(too_big("the batch's sums", plan.sum_words));
+        if plan.sum_words > binding_words {
+            return Err(too_big("the batch's sums", plan.sum_words, binding_words));
         }
-        if plan.param_words > budget {
-            return Err(too_big("the batch's parameters", plan.param_words));
+        if plan.param_words > binding_words {
+            return Err(too_big(
+                "the batch's parameters",
+                plan.param_words,
+                binding_words,
+            ));
         }
         Ok(plan)
     }
@@ -810,6 +839,7 @@ impl GradientEngine for GpuEngine {
             requests,
             &self.sets,
             self.chunk() as u64,
+            self.partials_limit / 4,
             self.binding_limit / 4,
         )?;
         // Trial parameters, in table order.
@@ -885,8 +915,8 @@ impl GpuEngine {
                 let offset = (k as u64 * self.uniform_stride) as u32;
                 match *step {
                     Step::Train { gradient, inputs } => {
-                        let p = self.kernels.train(&device, inputs);
-                        pass.set_pipeline(if gradient { &p.grad } else { &p.loss });
+                        let entry = if gradient { Entry::Grad } else { Entry::Loss };
+                        pass.set_pipeline(self.kernels.train(&device, inputs, entry));
                         pass.set_bind_group(0, &train, &[offset]);
                     }
                     Step::Reduce => {
@@ -999,7 +1029,7 @@ mod tests {
             req(l2, &p2[..], 1, true),
             req(l2, &p2[..], 0, true),
         ];
-        let plan = Plan::build(&requests, &sets, 1024, 1 << 20).unwrap();
+        let plan = Plan::build(&requests, &sets, 1024, 1 << 20, 1 << 20).unwrap();
         // Gradient requests first (I = 2 before I = 3), loss-only last.
         assert_eq!(plan.row_of, vec![2, 3, 0, 1]);
         assert_eq!(
@@ -1053,14 +1083,16 @@ mod tests {
                 gradient: true,
             })
             .collect();
-        let plan = Plan::build(&requests, &sets, 1024, 100).unwrap();
+        let plan = Plan::build(&requests, &sets, 1024, 100, 1 << 20).unwrap();
         // Two requests per pass: train, reduce, train, reduce, train, reduce.
         assert_eq!(plan.steps.len(), 6);
         assert_eq!(plan.partial_words, 84);
         assert_eq!(plan.table[2].partials, 0);
         assert_eq!(plan.table[2].first_wg, 0);
         assert_eq!(plan.dispatches[3].net_begin, 2);
-        let e = Plan::build(&requests, &sets, 1024, 40).err().unwrap();
+        let e = Plan::build(&requests, &sets, 1024, 40, 1 << 20)
+            .err()
+            .unwrap();
         assert!(matches!(e, EngineError::Device(_)), "{e}");
     }
 

@@ -77,14 +77,29 @@ impl Geometry {
     }
 }
 
-/// The training/inference pipelines for one input count.
-pub struct TrainPipelines {
-    /// Loss and gradient.
-    pub grad: wgpu::ComputePipeline,
-    /// Loss only.
-    pub loss: wgpu::ComputePipeline,
+/// The entry points of `shaders/mlp_train.wgsl`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Entry {
+    /// Loss and gradient partial sums.
+    Grad,
+    /// Loss partial sums only.
+    Loss,
     /// Outputs per sample.
-    pub predict: wgpu::ComputePipeline,
+    Predict,
+}
+
+impl Entry {
+    fn name(self) -> &'static str {
+        match self {
+            Entry::Grad => "grad",
+            Entry::Loss => "loss",
+            Entry::Predict => "predict",
+        }
+    }
+
+    fn index(self) -> usize {
+        self as usize
+    }
 }
 
 /// Shader modules, layouts and pipelines, built once per engine.
@@ -99,7 +114,8 @@ pub struct Kernels {
     pub reduce_layout: wgpu::BindGroupLayout,
     /// The reduction pipeline.
     pub reduce: wgpu::ComputePipeline,
-    per_inputs: Vec<Option<TrainPipelines>>,
+    /// `per_inputs[I - 1][entry]`, compiled on first use.
+    per_inputs: Vec<[Option<wgpu::ComputePipeline>; 3]>,
 }
 
 /// Size of the dispatch uniform (`Dispatch` in the shaders).
@@ -190,42 +206,40 @@ impl Kernels {
             train_pipeline_layout,
             reduce_layout,
             reduce,
-            per_inputs: (0..MAX_INPUTS).map(|_| None).collect(),
+            per_inputs: (0..MAX_INPUTS).map(|_| [None, None, None]).collect(),
         }
     }
 
-    /// The pipelines for networks with `inputs` inputs (1..=8), compiled on first use.
-    pub fn train(&mut self, device: &wgpu::Device, inputs: usize) -> &TrainPipelines {
-        let slot = &mut self.per_inputs[inputs - 1];
-        if slot.is_none() {
-            let g = self.geometry;
+    /// The pipeline of `entry` for networks with `inputs` inputs (1..=8), compiled on first
+    /// use (a lavapipe compile takes seconds, so unused ones are never built).
+    pub fn train(
+        &mut self,
+        device: &wgpu::Device,
+        inputs: usize,
+        entry: Entry,
+    ) -> &wgpu::ComputePipeline {
+        let g = self.geometry;
+        let slot = &mut self.per_inputs[inputs - 1][entry.index()];
+        slot.get_or_insert_with(|| {
             let constants = [
                 ("I", inputs as f64),
                 ("WG", f64::from(g.workgroup)),
                 ("G", f64::from(g.groups)),
                 ("B", f64::from(Geometry::block(inputs))),
             ];
-            let make = |entry: &str| {
-                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(&format!("mlp {entry} I={inputs}")),
-                    layout: Some(&self.train_pipeline_layout),
-                    module: &self.train_module,
-                    entry_point: Some(entry),
-                    compilation_options: wgpu::PipelineCompilationOptions {
-                        constants: &constants,
-                        // Every workgroup variable is written before it is read.
-                        zero_initialize_workgroup_memory: false,
-                    },
-                    cache: None,
-                })
-            };
-            *slot = Some(TrainPipelines {
-                grad: make("grad"),
-                loss: make("loss"),
-                predict: make("predict"),
-            });
-        }
-        slot.as_ref().expect("filled above")
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(&format!("mlp {} I={inputs}", entry.name())),
+                layout: Some(&self.train_pipeline_layout),
+                module: &self.train_module,
+                entry_point: Some(entry.name()),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    // Every workgroup variable is written before it is read.
+                    zero_initialize_workgroup_memory: false,
+                },
+                cache: None,
+            })
+        })
     }
 }
 
