@@ -7,9 +7,6 @@
 // of a binary counter). The rounding error grows with log2(chunks), not with chunks, and the
 // result does not depend on timing: there are no atomics.
 
-// Samples per chunk of the training kernels (WG * R * G there).
-override CHUNK: u32 = 1024u;
-
 struct Net {
     params: u32,
     hidden: u32,
@@ -19,6 +16,7 @@ struct Net {
     partials: u32,
     comps: u32,
     out: u32,
+    chunks: u32,
 }
 
 struct Dispatch {
@@ -44,7 +42,7 @@ fn reduce(
         return;
     }
     let net = nets[k];
-    let chunks = (net.n + CHUNK - 1u) / CHUNK;
+    let chunks = net.chunks;
     for (var c = lane; c < net.comps; c += 64u) {
         // stack[d] holds the sum of 2^(levels below) chunks; `count` counts chunks pushed.
         var stack: array<f32, 33>;

@@ -2,22 +2,27 @@
 //
 // The host side and the reasoning behind this mapping are in src/gpu/engine.rs. In short:
 //
-// * A workgroup evaluates one network on one chunk of CHUNK = WG * R * G consecutive samples.
+// * A workgroup evaluates one network on one chunk of WG * 4 * G consecutive samples.
 //   Workgroup `w` of a dispatch finds its network by a binary search over the networks'
 //   first workgroups in the table `nets` (every invocation does the same search: uniform).
-// * Samples run across invocations: invocation `lane` owns the samples
-//   `(g * R + r) * WG + lane` of its chunk, for `g < G` groups of `r < R` samples held in
-//   registers. The forward pass needs no communication between invocations: each invocation
-//   computes its samples' outputs over all H hidden units, reading the parameters at the same
-//   address in every invocation (a broadcast).
+// * Samples run across invocations: invocation `lane` owns the 4 * G samples
+//   `(4 g + r) * WG + lane` of its chunk (r < 4, g < G), held in registers as G groups of four
+//   (the lanes of a vec4): inputs x0..x3 and residuals e0..e3. The groups are written out one by
+//   one instead of as a loop over an array, so no driver has to unroll anything to keep them in
+//   registers (llvmpipe pays a loop of per-lane branches for every indexed memory access).
+// * The forward pass needs no communication between invocations: each invocation computes its
+//   samples' outputs over all H hidden units, loading each parameter once for all its samples,
+//   at the same address in every invocation (a broadcast).
 // * The gradient is a sum over samples. Each invocation accumulates its own samples'
-//   contributions in registers, block by block of B hidden units (the pre-activations are
-//   recomputed per block: H * CHUNK activations do not fit in 16 KB of workgroup memory),
-//   then the workgroup adds the WG per-invocation sums of each component in a fixed order
-//   (chains of 8, then a pairwise tree) and writes one partial sum per chunk. No atomics:
-//   `mlp_reduce.wgsl` adds the chunks' partials pairwise in a fixed order.
-// * Every multiply-add is an explicit fma(), so the compiler cannot choose differently in
-//   different entry points: the loss of `loss` is bit-identical to the loss of `grad`.
+//   contributions in registers, four hidden units at a time (the lanes of a vec4), and
+//   recomputes the pre-activations for that (H * chunk activations do not fit in 16 KB of
+//   workgroup memory). After a block of B units the workgroup adds the WG per-invocation sums
+//   of each component in a fixed order (chains of 8, then a pairwise tree) and writes one
+//   partial sum per chunk. No atomics: `mlp_reduce.wgsl` adds the chunks' partials pairwise in
+//   a fixed order.
+// * Every multiply-add of the forward pass is an explicit fma(), so the compiler cannot choose
+//   differently in different entry points: the loss of `loss` is bit-identical to the loss of
+//   `grad`.
 // * tanh's argument is clamped to [-9, 9] (tanh(9) rounds to 1 in f32) and the residual to
 //   +-1e15, so exp() never overflows and no inf or NaN can appear.
 //
@@ -32,13 +37,11 @@
 override I: u32 = 2u;
 // Invocations per workgroup: a multiple of 8 and of the adapter's subgroup size.
 override WG: u32 = 64u;
-// Sample groups per invocation.
+// Groups of four samples per invocation: 2 or 4 (fewer registers for large I).
 override G: u32 = 4u;
-// Hidden units per backward block: B * (I + 2) <= C_MAX accumulators per invocation.
-override B: u32 = 10u;
+// Hidden units per backward block, a multiple of 4 with B * (I + 2) <= C_MAX.
+override B: u32 = 8u;
 
-// Samples per group, held in registers by every invocation as the four lanes of a vec4.
-const R: u32 = 4u;
 const I_MAX: u32 = 8u;
 // Components reduced per backward block (B * (I + 2) <= C_MAX <= WG).
 const C_MAX: u32 = 40u;
@@ -48,7 +51,7 @@ const FB: u32 = 16u;
 const TANH_CLAMP: f32 = 9.0;
 const E_CLAMP: f32 = 1e15;
 
-// One network of the batch (8 x u32, mirrored by `NetEntry` in src/gpu/engine.rs).
+// One network of the batch (9 x u32, mirrored by `NetEntry` in src/gpu/engine.rs).
 struct Net {
     params: u32,    // offset of its parameters in `params`
     hidden: u32,    // H
@@ -58,6 +61,7 @@ struct Net {
     partials: u32,  // offset of its partial sums in `partials` (chunk-major, `comps` per chunk)
     comps: u32,     // values per chunk: 1 + P with the gradient, 1 for the loss only
     out: u32,       // offset of its reduced sums (reduce pass) or of its predictions (predict)
+    chunks: u32,    // number of chunks (workgroups) of this network
 }
 
 // Which networks and how many workgroups one dispatch covers.
@@ -75,13 +79,12 @@ struct Dispatch {
 // Partial sums (grad, loss) or predictions (predict).
 @group(0) @binding(4) var<storage, read_write> partials: array<f32>;
 
-// Residuals of the invocation's own samples (group g at g * WG + lane), kept between the
-// forward and the backward sweep. Only the invocation that wrote a slot reads it, so no barrier
-// is needed for it.
-var<workgroup> e_s: array<vec4<f32>, WG * G>;
 // Per-invocation sums of up to C_MAX components, one padded row per component, so that the
 // column read of one component by one invocation is free of bank conflicts.
 var<workgroup> red: array<f32, (WG + 1u) * C_MAX>;
+
+// Inputs of four samples, one vec4 per input.
+alias Inputs = array<vec4<f32>, I_MAX>;
 
 fn tanh4(a: vec4<f32>) -> vec4<f32> {
     let z = exp(2.0 * clamp(a, vec4(-TANH_CLAMP), vec4(TANH_CLAMP)));
@@ -106,16 +109,21 @@ fn find_net(w: u32) -> u32 {
     return lo;
 }
 
-// Sample indices of the four lanes of a group starting at sample s0 (stride WG).
+// Workgroup index within the dispatch (2-D when there are more than 65535 workgroups).
+fn flat_workgroup(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return wid.y * nwg.x + wid.x;
+}
+
+// Sample indices of the four lanes of the group starting at sample s0 (stride WG).
 fn lanes(s0: u32) -> vec4<u32> {
     return vec4(s0, s0 + WG, s0 + 2u * WG, s0 + 3u * WG);
 }
 
-// Inputs of the four samples `lanes(s0)`, one vec4 per input; indices past the end are clamped
-// to the last sample so every load stays in bounds (their residual is set to 0).
-fn load_x(net: Net, s0: u32) -> array<vec4<f32>, I_MAX> {
+// Inputs of the four samples `lanes(s0)`; indices past the end are clamped to the last sample
+// so every load stays in bounds (their residual is set to 0).
+fn load_x(net: Net, s0: u32) -> Inputs {
     let s = min(lanes(s0), vec4(net.n - 1u));
-    var x: array<vec4<f32>, I_MAX>;
+    var x: Inputs;
     for (var i = 0u; i < I; i++) {
         let b = net.samples + i * net.n;
         x[i] = vec4(data[b + s.x], data[b + s.y], data[b + s.z], data[b + s.w]);
@@ -123,40 +131,61 @@ fn load_x(net: Net, s0: u32) -> array<vec4<f32>, I_MAX> {
     return x;
 }
 
-// Outputs of the network for four samples: b2 + sum_h w2[h] tanh(b1[h] + W1[h, :] x).
-// Hidden units are summed in blocks of FB and the block sums are added to the total, which
-// keeps the f32 rounding of the output sum about FB times smaller than a plain running sum.
-fn net_out(net: Net, x: array<vec4<f32>, I_MAX>) -> vec4<f32> {
+// Pre-activation b1 + W1[h, :] x of one hidden unit for four samples.
+fn pre(w: array<f32, I_MAX>, b1: f32, x: Inputs) -> vec4<f32> {
+    var a = vec4(b1);
+    for (var i = 0u; i < I; i++) {
+        a = fma(vec4(w[i]), x[i], a);
+    }
+    return a;
+}
+
+// Outputs b2 + sum_h w2[h] tanh(b1[h] + W1[h, :] x) of the G groups x0..x3 (x2, x3 unused when
+// G = 2). Hidden units are summed in blocks of FB and the block sums are added to the total,
+// which keeps the f32 rounding of the output sum about FB times smaller than a running sum.
+fn net_out(net: Net, x0: Inputs, x1: Inputs, x2: Inputs, x3: Inputs) -> array<vec4<f32>, 4> {
     let h_n = net.hidden;
     let p = net.params;
     let ob1 = p + h_n * I;
     let ow2 = ob1 + h_n;
-    var total = vec4(0.0);
+    var total: array<vec4<f32>, 4>;
     for (var h0 = 0u; h0 < h_n; h0 += FB) {
         let h1 = min(h0 + FB, h_n);
-        var part = vec4(0.0);
+        var s0 = vec4(0.0);
+        var s1 = vec4(0.0);
+        var s2 = vec4(0.0);
+        var s3 = vec4(0.0);
         for (var h = h0; h < h1; h++) {
-            var a = vec4(params[ob1 + h]);
+            var w: array<f32, I_MAX>;
             for (var i = 0u; i < I; i++) {
-                a = fma(vec4(params[p + h * I + i]), x[i], a);
+                w[i] = params[p + h * I + i];
             }
-            part = fma(vec4(params[ow2 + h]), tanh4(a), part);
+            let b1 = params[ob1 + h];
+            let w2 = vec4(params[ow2 + h]);
+            s0 = fma(w2, tanh4(pre(w, b1, x0)), s0);
+            s1 = fma(w2, tanh4(pre(w, b1, x1)), s1);
+            if (G > 2u) {
+                s2 = fma(w2, tanh4(pre(w, b1, x2)), s2);
+                s3 = fma(w2, tanh4(pre(w, b1, x3)), s3);
+            }
         }
-        total += part;
+        total[0] += s0;
+        total[1] += s1;
+        total[2] += s2;
+        total[3] += s3;
     }
-    return total + params[ow2 + h_n];
+    let b2 = params[ow2 + h_n];
+    return array(total[0] + b2, total[1] + b2, total[2] + b2, total[3] + b2);
 }
 
-// Residuals net(x) - y of four samples; 0 for slots past the end of the sample set.
-fn residuals(net: Net, s0: u32, x: array<vec4<f32>, I_MAX>) -> vec4<f32> {
-    let out = net_out(net, x);
+// Residuals out - y of the four samples `lanes(s0)`; 0 for slots past the end of the set.
+fn residuals(net: Net, s0: u32, out: vec4<f32>) -> vec4<f32> {
     let s = lanes(s0);
-    let valid = s < vec4(net.n);
     let c = min(s, vec4(net.n - 1u));
     let b = net.samples + I * net.n;
     let y = vec4(data[b + c.x], data[b + c.y], data[b + c.z], data[b + c.w]);
     let e = clamp(out - y, vec4(-E_CLAMP), vec4(E_CLAMP));
-    return select(vec4(0.0), e, valid);
+    return select(vec4(0.0), e, s < vec4(net.n));
 }
 
 // Adds the squares of four residuals to `acc`, one lane after the other.
@@ -164,52 +193,36 @@ fn add_squares(e: vec4<f32>, acc: f32) -> f32 {
     return fma(e.w, e.w, fma(e.z, e.z, fma(e.y, e.y, fma(e.x, e.x, acc))));
 }
 
-// Parameters of four consecutive hidden units (units past H repeat the last one; their sums
-// are computed but never written).
-struct Quad {
-    w1: array<vec4<f32>, I_MAX>,  // w1[i][j] = W1[h + j, i]
-    b1: vec4<f32>,
-    w2: vec4<f32>,
+// The forward sweep of a workgroup's chunk for invocation `lane`: its inputs, residuals and the
+// sum of its squared residuals. `grad` and `loss` both call it, so their losses are the same.
+struct Forward {
+    x0: Inputs,
+    x1: Inputs,
+    x2: Inputs,
+    x3: Inputs,
+    e: array<vec4<f32>, 4>,
+    loss: f32,
 }
 
-// Gradient sums of four hidden units over the invocation's samples.
-struct QuadSums {
-    w1: array<vec4<f32>, I_MAX>,
-    b1: vec4<f32>,
-    w2: vec4<f32>,
-}
-
-fn load_quad(net: Net, h: u32) -> Quad {
-    let last = net.hidden - 1u;
-    let hs = min(vec4(h, h + 1u, h + 2u, h + 3u), vec4(last));
-    let ob1 = net.params + net.hidden * I;
-    let ow2 = ob1 + net.hidden;
-    var q: Quad;
-    for (var i = 0u; i < I; i++) {
-        let p = net.params + i;
-        q.w1[i] = vec4(params[p + hs.x * I], params[p + hs.y * I], params[p + hs.z * I], params[p + hs.w * I]);
+fn forward(net: Net, first: u32, lane: u32) -> Forward {
+    var f: Forward;
+    let s0 = first + lane;
+    f.x0 = load_x(net, s0);
+    f.x1 = load_x(net, s0 + 4u * WG);
+    if (G > 2u) {
+        f.x2 = load_x(net, s0 + 8u * WG);
+        f.x3 = load_x(net, s0 + 12u * WG);
     }
-    q.b1 = vec4(params[ob1 + hs.x], params[ob1 + hs.y], params[ob1 + hs.z], params[ob1 + hs.w]);
-    q.w2 = vec4(params[ow2 + hs.x], params[ow2 + hs.y], params[ow2 + hs.z], params[ow2 + hs.w]);
-    return q;
-}
-
-// Adds sample r of a group (inputs x[i][r], residual e) to the sums of four hidden units:
-// t = tanh(b1 + W1 x), dL/dw2 += e t, d = e w2 (1 - t^2), dL/db1 += d, dL/dW1[., i] += d x_i
-// (all halved: the host multiplies by 2 / N). `r` is a constant at every call, so after
-// inlining every index below is a constant.
-fn accumulate(acc: ptr<function, QuadSums>, q: Quad, x: array<vec4<f32>, I_MAX>, r: u32, e: f32) {
-    var a = q.b1;
-    for (var i = 0u; i < I; i++) {
-        a = fma(q.w1[i], vec4(x[i][r]), a);
+    let out = net_out(net, f.x0, f.x1, f.x2, f.x3);
+    f.e[0] = residuals(net, s0, out[0]);
+    f.e[1] = residuals(net, s0 + 4u * WG, out[1]);
+    f.loss = add_squares(f.e[1], add_squares(f.e[0], 0.0));
+    if (G > 2u) {
+        f.e[2] = residuals(net, s0 + 8u * WG, out[2]);
+        f.e[3] = residuals(net, s0 + 12u * WG, out[3]);
+        f.loss = add_squares(f.e[3], add_squares(f.e[2], f.loss));
     }
-    let t = tanh4(a);
-    (*acc).w2 = fma(vec4(e), t, (*acc).w2);
-    let d = (e * q.w2) * fma(-t, t, vec4(1.0));
-    (*acc).b1 += d;
-    for (var i = 0u; i < I; i++) {
-        (*acc).w1[i] = fma(d, vec4(x[i][r]), (*acc).w1[i]);
-    }
+    return f;
 }
 
 // Sum over the WG invocations of component `c` in `red`, in a fixed order: WG / 8 chains of 8
@@ -233,9 +246,59 @@ fn column_sum(c: u32) -> f32 {
     return s[0];
 }
 
-// Workgroup index within the dispatch (2-D when there are more than 65535 workgroups).
-fn flat_workgroup(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
-    return wid.y * nwg.x + wid.x;
+// Parameters of four consecutive hidden units (units past H repeat the last one; their sums
+// are computed but never written).
+struct Quad {
+    w1: array<vec4<f32>, I_MAX>,  // w1[i][j] = W1[h + j, i]
+    b1: vec4<f32>,
+    w2: vec4<f32>,
+}
+
+// Gradient sums of four hidden units over the invocation's samples.
+struct QuadSums {
+    w1: array<vec4<f32>, I_MAX>,
+    b1: vec4<f32>,
+    w2: vec4<f32>,
+}
+
+fn load_quad(net: Net, h: u32) -> Quad {
+    let hs = min(vec4(h, h + 1u, h + 2u, h + 3u), vec4(net.hidden - 1u));
+    let ob1 = net.params + net.hidden * I;
+    let ow2 = ob1 + net.hidden;
+    var q: Quad;
+    for (var i = 0u; i < I; i++) {
+        let p = net.params + i;
+        q.w1[i] = vec4(params[p + hs.x * I], params[p + hs.y * I], params[p + hs.z * I], params[p + hs.w * I]);
+    }
+    q.b1 = vec4(params[ob1 + hs.x], params[ob1 + hs.y], params[ob1 + hs.z], params[ob1 + hs.w]);
+    q.w2 = vec4(params[ow2 + hs.x], params[ow2 + hs.y], params[ow2 + hs.z], params[ow2 + hs.w]);
+    return q;
+}
+
+// Adds sample r of a group (inputs x[i][r], residual e) to the sums of four hidden units:
+// t = tanh(b1 + W1 x), dL/dw2 += e t, d = e w2 (1 - t^2), dL/db1 += d, dL/dW1[., i] += d x_i
+// (all halved: the host multiplies by 2 / N). `r` is a constant at every call, so after
+// inlining every index below is a constant.
+fn accumulate(acc: ptr<function, QuadSums>, q: Quad, x: Inputs, r: u32, e: f32) {
+    var a = q.b1;
+    for (var i = 0u; i < I; i++) {
+        a = fma(q.w1[i], vec4(x[i][r]), a);
+    }
+    let t = tanh4(a);
+    (*acc).w2 = fma(vec4(e), t, (*acc).w2);
+    let d = (e * q.w2) * fma(-t, t, vec4(1.0));
+    (*acc).b1 += d;
+    for (var i = 0u; i < I; i++) {
+        (*acc).w1[i] = fma(d, vec4(x[i][r]), (*acc).w1[i]);
+    }
+}
+
+// The four samples of one group.
+fn accumulate_group(acc: ptr<function, QuadSums>, q: Quad, x: Inputs, e: vec4<f32>) {
+    accumulate(acc, q, x, 0u, e.x);
+    accumulate(acc, q, x, 1u, e.y);
+    accumulate(acc, q, x, 2u, e.z);
+    accumulate(acc, q, x, 3u, e.w);
 }
 
 // Loss and gradient: one partial sum per chunk of every component.
@@ -251,20 +314,15 @@ fn grad(
     }
     let net = nets[find_net(w)];
     let chunk = w - net.first_wg;
-    let first = chunk * (WG * R * G);
     let out = net.partials + chunk * net.comps;
+    let f = forward(net, chunk * (WG * 4u * G), lane);
 
-    // Forward sweep: residuals of all own samples, the loss and the gradient of b2.
-    var loss = 0.0;
-    var gb2 = 0.0;
-    for (var g = 0u; g < G; g++) {
-        let s0 = first + g * R * WG + lane;
-        let e = residuals(net, s0, load_x(net, s0));
-        e_s[g * WG + lane] = e;
-        loss = add_squares(e, loss);
-        gb2 += (e.x + e.y) + (e.z + e.w);
+    // The loss and the gradient of b2 (the sum of the residuals).
+    red[lane] = f.loss;
+    var gb2 = ((f.e[0].x + f.e[0].y) + (f.e[0].z + f.e[0].w)) + ((f.e[1].x + f.e[1].y) + (f.e[1].z + f.e[1].w));
+    if (G > 2u) {
+        gb2 += ((f.e[2].x + f.e[2].y) + (f.e[2].z + f.e[2].w)) + ((f.e[3].x + f.e[3].y) + (f.e[3].z + f.e[3].w));
     }
-    red[lane] = loss;
     red[(WG + 1u) + lane] = gb2;
     workgroupBarrier();
     if (lane == 0u) {
@@ -274,21 +332,18 @@ fn grad(
     }
     workgroupBarrier();
 
-    // Backward sweep over blocks of B hidden units, four units at a time as the lanes of
-    // vec4s (the residuals and inputs of a group are loaded once per four units).
+    // Backward sweep over blocks of B hidden units, four units at a time.
     let h_n = net.hidden;
     for (var h0 = 0u; h0 < h_n; h0 += B) {
         let units = min(B, h_n - h0);
         for (var q0 = 0u; q0 < units; q0 += 4u) {
             let q = load_quad(net, h0 + q0);
             var acc: QuadSums;
-            for (var g = 0u; g < G; g++) {
-                let x = load_x(net, first + g * R * WG + lane);
-                let e = e_s[g * WG + lane];
-                accumulate(&acc, q, x, 0u, e.x);
-                accumulate(&acc, q, x, 1u, e.y);
-                accumulate(&acc, q, x, 2u, e.z);
-                accumulate(&acc, q, x, 3u, e.w);
+            accumulate_group(&acc, q, f.x0, f.e[0]);
+            accumulate_group(&acc, q, f.x1, f.e[1]);
+            if (G > 2u) {
+                accumulate_group(&acc, q, f.x2, f.e[2]);
+                accumulate_group(&acc, q, f.x3, f.e[3]);
             }
             // Row of component k of unit q0 + j: (q0 + j) * (I + 2) + k.
             for (var j = 0u; j < 4u; j++) {
@@ -333,16 +388,20 @@ fn loss(
     }
     let net = nets[find_net(w)];
     let chunk = w - net.first_wg;
-    let first = chunk * (WG * R * G);
-    var l = 0.0;
-    for (var g = 0u; g < G; g++) {
-        let s0 = first + g * R * WG + lane;
-        l = add_squares(residuals(net, s0, load_x(net, s0)), l);
-    }
-    red[lane] = l;
+    red[lane] = forward(net, chunk * (WG * 4u * G), lane).loss;
     workgroupBarrier();
     if (lane == 0u) {
         partials[net.partials + chunk * net.comps] = column_sum(0u);
+    }
+}
+
+// Writes the outputs of the four samples `lanes(s0)` that exist.
+fn store_outputs(net: Net, s0: u32, y: vec4<f32>) {
+    let s = lanes(s0);
+    for (var r = 0u; r < 4u; r++) {
+        if (s[r] < net.n) {
+            partials[net.out + s[r]] = y[r];
+        }
     }
 }
 
@@ -359,15 +418,20 @@ fn predict(
         return;
     }
     let net = nets[find_net(w)];
-    let first = (w - net.first_wg) * (WG * R * G);
-    for (var g = 0u; g < G; g++) {
-        let s0 = first + g * R * WG + lane;
-        let y = net_out(net, load_x(net, s0));
-        let s = lanes(s0);
-        for (var r = 0u; r < R; r++) {
-            if (s[r] < net.n) {
-                partials[net.out + s[r]] = y[r];
-            }
-        }
+    let s0 = (w - net.first_wg) * (WG * 4u * G) + lane;
+    let x0 = load_x(net, s0);
+    let x1 = load_x(net, s0 + 4u * WG);
+    var x2: Inputs;
+    var x3: Inputs;
+    if (G > 2u) {
+        x2 = load_x(net, s0 + 8u * WG);
+        x3 = load_x(net, s0 + 12u * WG);
+    }
+    let y = net_out(net, x0, x1, x2, x3);
+    store_outputs(net, s0, y[0]);
+    store_outputs(net, s0 + 4u * WG, y[1]);
+    if (G > 2u) {
+        store_outputs(net, s0 + 8u * WG, y[2]);
+        store_outputs(net, s0 + 12u * WG, y[3]);
     }
 }

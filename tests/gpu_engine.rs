@@ -176,13 +176,15 @@ fn bits(evals: &[Evaluation]) -> Vec<Vec<u64>> {
 
 /// Sample sets of every awkward size: 1 sample, just below and above a chunk, several chunks
 /// that are not a power of two (the pairwise cascade), for I = 1, 2, 3 and 8.
-fn sample_sets(rng: &mut Rng, chunk: usize) -> Vec<Samples> {
+fn sample_sets(rng: &mut Rng, gpu: &GpuEngine) -> Vec<Samples> {
+    let chunk = |inputs| gpu.chunk(inputs);
     vec![
         samples(rng, 1, 1),
-        samples(rng, 2, chunk - 1),
-        samples(rng, 2, 5 * chunk + 3),
-        samples(rng, 3, chunk + 1),
-        samples(rng, 8, 777),
+        samples(rng, 2, chunk(2) - 1),
+        samples(rng, 2, 5 * chunk(2) + 3),
+        samples(rng, 3, chunk(3) + 1),
+        samples(rng, 8, chunk(8) + 7),
+        samples(rng, 5, 2 * chunk(5) - 3),
         samples(rng, 2, 1),
     ]
 }
@@ -207,7 +209,7 @@ fn random_batches_agree_with_f64_within_1e_4() {
         return;
     };
     let mut rng = Rng(5);
-    let sets = sample_sets(&mut rng, gpu.chunk());
+    let sets = sample_sets(&mut rng, &gpu);
     let ids: Vec<SamplesId> = sets.iter().map(|s| gpu.add_samples(s).unwrap()).collect();
     for round in 0..2 {
         let nets = batch(&mut rng, &sets);
@@ -299,7 +301,7 @@ fn the_loss_only_kernel_gives_the_gradient_kernels_loss_bit_for_bit() {
     };
     let mut rng = Rng(23);
     let sets = [
-        samples(&mut rng, 3, 2 * gpu.chunk() + 5),
+        samples(&mut rng, 3, 2 * gpu.chunk(3) + 5),
         samples(&mut rng, 3, 1),
     ];
     let ids: Vec<SamplesId> = sets.iter().map(|s| gpu.add_samples(s).unwrap()).collect();
@@ -348,7 +350,7 @@ fn predict_agrees_with_the_f64_forward_pass() {
         return;
     };
     let mut rng = Rng(31);
-    for (inputs, hidden, n) in [(1, 1, 1), (3, 37, 2 * gpu.chunk() + 1), (8, 256, 300)] {
+    for (inputs, hidden, n) in [(1, 1, 1), (3, 37, 2 * gpu.chunk(3) + 1), (8, 256, 300)] {
         let layout = Layout::new(inputs, hidden).unwrap();
         let p = params(&mut rng, layout);
         let x: Vec<f64> = (0..n * inputs).map(|_| rng.uniform(-1.5, 1.5)).collect();

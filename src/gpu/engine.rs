@@ -83,6 +83,7 @@ struct NetEntry {
     partials: u32,
     comps: u32,
     out: u32,
+    chunks: u32,
 }
 
 /// The uniform of one dispatch (`struct Dispatch` in the shaders).
@@ -300,10 +301,10 @@ impl GpuEngine {
         &self.ctx
     }
 
-    /// Samples per chunk: one workgroup's share of a sample set, and the granularity of the
-    /// partial sums.
-    pub fn chunk(&self) -> usize {
-        self.kernels.geometry.chunk() as usize
+    /// Samples per chunk for networks with `inputs` inputs: one workgroup's share of a sample
+    /// set, and the granularity of the partial sums.
+    pub fn chunk(&self, inputs: usize) -> usize {
+        self.kernels.geometry.chunk(inputs) as usize
     }
 
     /// Invocations per workgroup the kernels were specialised to.
@@ -352,7 +353,8 @@ impl GpuEngine {
         }
         // Batches that fit one storage binding of inputs and one of outputs.
         let per_batch = (self.binding_limit / 4 / inputs as u64).min(u64::from(u32::MAX / 2));
-        let per_batch = (per_batch as usize / self.chunk()).max(1) * self.chunk();
+        let chunk = self.chunk(inputs);
+        let per_batch = (per_batch as usize / chunk).max(1) * chunk;
         let mut out = Vec::with_capacity(n_total);
         let mut soa = Vec::new();
         for first in (0..n_total).step_by(per_batch.max(1)) {
@@ -408,7 +410,7 @@ impl GpuEngine {
         n: usize,
     ) -> Result<Vec<f32>, EngineError> {
         let device = self.ctx.device().clone();
-        let chunks = n.div_ceil(self.chunk()) as u32;
+        let chunks = n.div_ceil(self.chunk(layout.inputs)) as u32;
         let entry = NetEntry {
             params: 0,
             hidden: layout.hidden as u32,
@@ -418,6 +420,7 @@ impl GpuEngine {
             partials: 0,
             comps: 0,
             out: 0,
+            chunks,
         };
         let dispatch = DispatchEntry {
             net_begin: 0,
@@ -634,7 +637,7 @@ impl Plan {
     fn build(
         requests: &[Request<'_>],
         sets: &[SampleSet],
-        chunk: u64,
+        chunk: impl Fn(usize) -> u64,
         budget: u64,
         binding_words: u64,
     ) -> Result<Self, EngineError> {
@@ -664,7 +667,7 @@ impl Plan {
         for &k in &order {
             let r = &requests[k];
             let set = sets[r.samples.0];
-            let chunks = (set.n as u64).div_ceil(chunk);
+            let chunks = (set.n as u64).div_ceil(chunk(r.layout.inputs));
             let comps = if r.gradient {
                 r.layout.len() as u64 + 1
             } else {
@@ -713,6 +716,7 @@ impl Plan {
                 partials: pass_words as u32,
                 comps: comps as u32,
                 out: plan.sum_words as u32,
+                chunks: chunks as u32,
             });
             plan.row_of[k] = row;
             pass_words += words;
@@ -835,10 +839,11 @@ impl GradientEngine for GpuEngine {
         if requests.is_empty() {
             return Ok(Vec::new());
         }
+        let geometry = self.kernels.geometry;
         let plan = Plan::build(
             requests,
             &self.sets,
-            self.chunk() as u64,
+            |inputs| u64::from(geometry.chunk(inputs)),
             self.partials_limit / 4,
             self.binding_limit / 4,
         )?;
@@ -1029,7 +1034,7 @@ mod tests {
             req(l2, &p2[..], 1, true),
             req(l2, &p2[..], 0, true),
         ];
-        let plan = Plan::build(&requests, &sets, 1024, 1 << 20, 1 << 20).unwrap();
+        let plan = Plan::build(&requests, &sets, |_| 1024, 1 << 20, 1 << 20).unwrap();
         // Gradient requests first (I = 2 before I = 3), loss-only last.
         assert_eq!(plan.row_of, vec![2, 3, 0, 1]);
         assert_eq!(
@@ -1083,14 +1088,14 @@ mod tests {
                 gradient: true,
             })
             .collect();
-        let plan = Plan::build(&requests, &sets, 1024, 100, 1 << 20).unwrap();
+        let plan = Plan::build(&requests, &sets, |_| 1024, 100, 1 << 20).unwrap();
         // Two requests per pass: train, reduce, train, reduce, train, reduce.
         assert_eq!(plan.steps.len(), 6);
         assert_eq!(plan.partial_words, 84);
         assert_eq!(plan.table[2].partials, 0);
         assert_eq!(plan.table[2].first_wg, 0);
         assert_eq!(plan.dispatches[3].net_begin, 2);
-        let e = Plan::build(&requests, &sets, 1024, 40, 1 << 20)
+        let e = Plan::build(&requests, &sets, |_| 1024, 40, 1 << 20)
             .err()
             .unwrap();
         assert!(matches!(e, EngineError::Device(_)), "{e}");

@@ -10,12 +10,10 @@
 use crate::gpu::context::AdapterSummary;
 use crate::nn::layout::MAX_INPUTS;
 
-/// Samples each invocation holds in registers at a time (`R` in the shader).
-pub const SAMPLES_PER_GROUP: u32 = 4;
+/// Samples in one group: the four lanes of a vec4.
+pub const GROUP: u32 = 4;
 /// Gradient components one backward block reduces (`C_MAX` in the shader).
 pub const BLOCK_COMPONENTS: u32 = 40;
-/// Sample groups per invocation when workgroup memory allows (`G`).
-const MAX_GROUPS: u32 = 4;
 
 /// How the kernels are shaped on one adapter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -23,17 +21,14 @@ pub struct Geometry {
     /// Invocations per workgroup (`WG`): a multiple of 8 (the reduction's chains) and of the
     /// adapter's largest subgroup, at least 64, at most 256.
     pub workgroup: u32,
-    /// Sample groups per invocation (`G`).
-    pub groups: u32,
 }
 
 impl Geometry {
     /// The shape for an adapter: `WG` from its subgroup size (never assumed: lavapipe has 8,
-    /// NVIDIA 32, AMD 64), `G` as large as its workgroup memory allows (at most 4).
+    /// NVIDIA 32, AMD 32 or 64).
     ///
-    /// Workgroup memory holds the residuals (`WG * R * G` f32) and the reduction rows
-    /// (`(WG + 1) * C_MAX` f32): with `WG = 64` that is 4 KiB + 10.2 KiB, within the 16352 bytes
-    /// of `Limits::downlevel_defaults()`.
+    /// Workgroup memory holds only the reduction rows, `(WG + 1) * C_MAX` f32: 10.2 KiB with
+    /// `WG = 64`, within the 16352 bytes of `Limits::downlevel_defaults()`.
     pub fn for_adapter(summary: &AdapterSummary) -> Result<Self, String> {
         let sub = summary
             .subgroup_max_size
@@ -52,22 +47,30 @@ impl Geometry {
             ));
         }
         let memory = limits.max_compute_workgroup_storage_size;
-        let reduction = (workgroup + 1) * BLOCK_COMPONENTS * 4;
-        let per_group = workgroup * SAMPLES_PER_GROUP * 4;
-        let groups = (memory.saturating_sub(reduction) / per_group).min(MAX_GROUPS);
-        if groups == 0 {
+        let needed = (workgroup + 1) * BLOCK_COMPONENTS * 4;
+        if needed > memory {
             return Err(format!(
-                "workgroups of {workgroup} invocations need {} bytes of workgroup memory, \
-                 the adapter has {memory}",
-                reduction + per_group
+                "workgroups of {workgroup} invocations need {needed} bytes of workgroup memory, \
+                 the adapter has {memory}"
             ));
         }
-        Ok(Self { workgroup, groups })
+        Ok(Self { workgroup })
     }
 
-    /// Samples per chunk (one workgroup's share of a sample set): `WG * R * G`.
-    pub fn chunk(&self) -> u32 {
-        self.workgroup * SAMPLES_PER_GROUP * self.groups
+    /// Groups of four samples each invocation holds in registers (`G`): 4, or 2 for more than
+    /// four inputs, where 16 samples' inputs would take 16 I registers.
+    pub fn groups(inputs: usize) -> u32 {
+        if inputs <= 4 {
+            4
+        } else {
+            2
+        }
+    }
+
+    /// Samples per chunk (one workgroup's share of a sample set) for networks with `inputs`
+    /// inputs: `WG * 4 * G`.
+    pub fn chunk(&self, inputs: usize) -> u32 {
+        self.workgroup * GROUP * Self::groups(inputs)
     }
 
     /// Hidden units per backward block for `inputs` inputs: a multiple of 4 (the kernel
@@ -187,14 +190,13 @@ impl Kernels {
                 bind_group_layouts: &[Some(&reduce_layout)],
                 immediate_size: 0,
             });
-        let chunk = f64::from(geometry.chunk());
         let reduce = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("mlp reduce"),
             layout: Some(&reduce_pipeline_layout),
             module: &reduce_module,
             entry_point: Some("reduce"),
             compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &[("CHUNK", chunk)],
+                constants: &[],
                 zero_initialize_workgroup_memory: false,
             },
             cache: None,
@@ -224,7 +226,7 @@ impl Kernels {
             let constants = [
                 ("I", inputs as f64),
                 ("WG", f64::from(g.workgroup)),
-                ("G", f64::from(g.groups)),
+                ("G", f64::from(Geometry::groups(inputs))),
                 ("B", f64::from(Geometry::block(inputs))),
             ];
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -276,11 +278,13 @@ mod tests {
             let g = Geometry::for_adapter(&summary(sub, 16352)).unwrap();
             assert_eq!(g.workgroup % sub, 0);
             assert_eq!(g.workgroup % 8, 0);
-            let bytes = (g.workgroup * SAMPLES_PER_GROUP * g.groups
-                + (g.workgroup + 1) * BLOCK_COMPONENTS)
-                * 4;
-            assert!(bytes <= 16352, "{bytes} bytes for subgroup {sub}");
-            assert!(g.groups >= 1 && g.chunk() >= 256);
+            assert!((g.workgroup + 1) * BLOCK_COMPONENTS * 4 <= 16352);
+            for inputs in 1..=MAX_INPUTS {
+                assert_eq!(
+                    g.chunk(inputs),
+                    g.workgroup * GROUP * Geometry::groups(inputs)
+                );
+            }
         }
     }
 
