@@ -18,7 +18,7 @@
 //!    when they differ from the last round (a training round usually repeats the previous
 //!    one's shapes); the trial parameters are written every round.
 //! 4. One command buffer: the `grad`/`loss` dispatches write one partial sum per chunk of
-//!    `WG * R * G` samples and component; the `reduce` dispatch adds them per network; one
+//!    `WG * 4 * G` samples and component; the `reduce` dispatch adds them per network; one
 //!    copy moves the sums to a pooled staging buffer. One submit, one map, one read: only
 //!    the losses and gradients come back (`1 + P` floats per gradient request, 1 per loss
 //!    request). The host scales them by `1/N` and `2/N` in f64.
@@ -38,17 +38,39 @@
 //!   for small H: in the H = 1..60 scan half the lanes would idle, for H = 1 all but one.
 //! * *Samples across invocations* (chosen): every invocation owns whole samples, so the forward
 //!   pass needs no communication at all and the lanes are busy whatever H is. All invocations
-//!   read the same parameter at the same time (a broadcast load, cached). The price is the
-//!   reduction of the gradient over samples, which either mapping pays: here each invocation
-//!   first sums its own `R * G = 16` samples in registers, and the workgroup adds the 64
-//!   invocations' sums once per block of `B` hidden units per chunk of 1024 samples
-//!   (about 5 % of the arithmetic). Because `H * chunk` activations do not fit in 16 KB of
-//!   workgroup memory, the backward sweep recomputes `tanh` per block instead of storing it.
+//!   read the same parameter at the same time (a broadcast load, cached), once for all 16 of
+//!   their samples. The price is the reduction of the gradient over samples, which either
+//!   mapping pays: each invocation first sums its own 16 samples in registers, and the
+//!   workgroup adds the 64 invocations' sums once per block of `B` hidden units per chunk of
+//!   1024 samples.
 //!
-//! With `WG = 64`, `R = 4` samples in registers, `G = 4` groups, `B = floor(40 / (I + 2))`
-//! units per backward block, the kernels use 14.4 KB of workgroup memory, 4 storage buffers
+//! Step by step, one workgroup of `grad` (one network, one chunk of `WG * 4 * G` samples):
+//! 1. every invocation loads the inputs of its `4 G` samples into registers (`G` groups of a
+//!    `vec4` per input, written out as separate variables so that no driver has to unroll a
+//!    loop to keep them there);
+//! 2. the forward pass runs over all hidden units, loading each unit's `I + 2` parameters once
+//!    for all `4 G` samples; it leaves the residuals `e = net(x) - y` in registers too;
+//! 3. the workgroup reduces the loss `sum e^2` and the b2 gradient `sum e` (component rows in
+//!    workgroup memory, one barrier, then one invocation per component adds the 64 values of
+//!    its row in a fixed order) and writes them as the chunk's partial sums;
+//! 4. the backward pass takes the hidden units four at a time as the lanes of a `vec4`,
+//!    recomputes their pre-activations for the invocation's samples (H * chunk activations
+//!    do not fit in 16 KB of workgroup memory, so they are recomputed, not stored) and
+//!    accumulates the `4 (I + 2)` gradient sums in registers; after `B` units the workgroup
+//!    reduces them as in step 3.
+//!
+//! `loss` runs steps 1 to 3 with the same code (so its loss is bit-identical to `grad`'s),
+//! `predict` steps 1 and 2 and writes the outputs. With `WG = 64`, `G = 4` (2 for more than 4
+//! inputs, to bound the registers a real GPU needs for 16 samples' inputs) and
+//! `B = 4 floor(10 / (I + 2))`, the kernels use 10.2 KB of workgroup memory, 4 storage buffers
 //! (table, parameters, samples, partial sums) and 1 uniform, within
 //! `Limits::downlevel_defaults()`.
+//!
+//! On lavapipe (Mesa 22.3) every indexed load or store inside a loop costs a loop of per-lane
+//! branches, about 13 cycles per lane and value, while arithmetic is cheap; keeping the
+//! samples in registers (steps 1, 2 and 4) halved the round time there. Real GPUs gain from the
+//! same choice: the only per-sample memory traffic is one coalesced load of each input and
+//! target.
 //!
 //! # Numerics
 //!
@@ -57,8 +79,8 @@
 //! kept small by summing in levels: hidden units in blocks of 16 for the output; 16 samples per
 //! invocation, chains of 8 invocations and a pairwise tree for a chunk; a pairwise cascade over
 //! chunks. tanh arguments are clamped to [-9, 9] and residuals to ±1e15, so no inf or NaN can
-//! appear. Against the f64 CPU engine the relative error `|g - g_cpu|_inf / |g_cpu|_inf` is
-//! about 1e-6 at random parameters (tests/gpu_engine.rs asserts < 1e-4).
+//! appear. Against an f64 reference the relative error `|g - g_f64|_inf / |g_f64|_inf` is
+//! below 1e-6 at random parameters (tests/gpu_engine.rs asserts < 1e-4).
 
 use std::sync::Arc;
 
@@ -818,15 +840,14 @@ impl GradientEngine for GpuEngine {
             let keep = bytes_of_f32(e.data_words);
             e.data
                 .ensure(&device, Some(&mut encoder), end, e.binding_limit, keep);
-            // The copy of the old contents (if the buffer grew) must run before the new set's
-            // write lands in the new buffer, so submit it first.
-            e.ctx.queue().submit([encoder.finish()]);
+            // The copy of the old contents (recorded above if the buffer grew) and this write
+            // touch disjoint bytes, so their order does not matter.
             e.ctx.queue().write_buffer(
                 &e.data.buffer,
                 bytes_of_f32(offset),
                 bytemuck::cast_slice(&soa),
             );
-            e.ctx.queue().submit([]);
+            e.ctx.queue().submit([encoder.finish()]);
             e.ctx.wait().map_err(device_error)
         })?;
         self.data_words += words;
