@@ -7,9 +7,10 @@
 //   first workgroups in the table `nets` (every invocation does the same search: uniform).
 // * Samples run across invocations: invocation `lane` owns the 4 * G samples
 //   `(4 g + r) * WG + lane` of its chunk (r < 4, g < G), held in registers as G groups of four
-//   (the lanes of a vec4): inputs x0..x3 and residuals e0..e3. The groups are written out one by
-//   one instead of as a loop over an array, so no driver has to unroll anything to keep them in
-//   registers (llvmpipe pays a loop of per-lane branches for every indexed memory access).
+//   (the lanes of a vec4): inputs x[g] and residuals e[g]. Every index into these arrays is a
+//   constant once small loops are unrolled; where a loop body is too large for drivers to
+//   unroll (the backward pass), the groups are written out one by one. An indexed access
+//   would move them to memory (llvmpipe pays a loop of per-lane branches for each).
 // * The forward pass needs no communication between invocations: each invocation computes its
 //   samples' outputs over all H hidden units, loading each parameter once for all its samples,
 //   at the same address in every invocation (a broadcast).
@@ -37,12 +38,13 @@
 override I: u32 = 2u;
 // Invocations per workgroup: a multiple of 8 and of the adapter's subgroup size.
 override WG: u32 = 64u;
-// Groups of four samples per invocation: 2 or 4 (fewer registers for large I).
+// Groups of four samples per invocation (2, 4 or 8: fewer registers for large I).
 override G: u32 = 4u;
 // Hidden units per backward block, a multiple of 4 with B * (I + 2) <= C_MAX.
 override B: u32 = 8u;
 
 const I_MAX: u32 = 8u;
+const G_MAX: u32 = 8u;
 // Components reduced per backward block (B * (I + 2) <= C_MAX <= WG).
 const C_MAX: u32 = 40u;
 // Hidden units summed into one partial output before it is added to the total (two-level sum).
@@ -140,21 +142,18 @@ fn pre(w: array<f32, I_MAX>, b1: f32, x: Inputs) -> vec4<f32> {
     return a;
 }
 
-// Outputs b2 + sum_h w2[h] tanh(b1[h] + W1[h, :] x) of the G groups x0..x3 (x2, x3 unused when
-// G = 2). Hidden units are summed in blocks of FB and the block sums are added to the total,
-// which keeps the f32 rounding of the output sum about FB times smaller than a running sum.
-fn net_out(net: Net, x0: Inputs, x1: Inputs, x2: Inputs, x3: Inputs) -> array<vec4<f32>, 4> {
+// Outputs b2 + sum_h w2[h] tanh(b1[h] + W1[h, :] x) of the G groups of four samples in `x`.
+// Hidden units are summed in blocks of FB and the block sums are added to the total, which
+// keeps the f32 rounding of the output sum about FB times smaller than a running sum.
+fn net_out(net: Net, x: array<Inputs, G_MAX>) -> array<vec4<f32>, G_MAX> {
     let h_n = net.hidden;
     let p = net.params;
     let ob1 = p + h_n * I;
     let ow2 = ob1 + h_n;
-    var total: array<vec4<f32>, 4>;
+    var total: array<vec4<f32>, G_MAX>;
     for (var h0 = 0u; h0 < h_n; h0 += FB) {
         let h1 = min(h0 + FB, h_n);
-        var s0 = vec4(0.0);
-        var s1 = vec4(0.0);
-        var s2 = vec4(0.0);
-        var s3 = vec4(0.0);
+        var s: array<vec4<f32>, G_MAX>;
         for (var h = h0; h < h1; h++) {
             var w: array<f32, I_MAX>;
             for (var i = 0u; i < I; i++) {
@@ -162,20 +161,19 @@ fn net_out(net: Net, x0: Inputs, x1: Inputs, x2: Inputs, x3: Inputs) -> array<ve
             }
             let b1 = params[ob1 + h];
             let w2 = vec4(params[ow2 + h]);
-            s0 = fma(w2, tanh4(pre(w, b1, x0)), s0);
-            s1 = fma(w2, tanh4(pre(w, b1, x1)), s1);
-            if (G > 2u) {
-                s2 = fma(w2, tanh4(pre(w, b1, x2)), s2);
-                s3 = fma(w2, tanh4(pre(w, b1, x3)), s3);
+            for (var g = 0u; g < G; g++) {
+                s[g] = fma(w2, tanh4(pre(w, b1, x[g])), s[g]);
             }
         }
-        total[0] += s0;
-        total[1] += s1;
-        total[2] += s2;
-        total[3] += s3;
+        for (var g = 0u; g < G; g++) {
+            total[g] += s[g];
+        }
     }
     let b2 = params[ow2 + h_n];
-    return array(total[0] + b2, total[1] + b2, total[2] + b2, total[3] + b2);
+    for (var g = 0u; g < G; g++) {
+        total[g] += b2;
+    }
+    return total;
 }
 
 // Residuals out - y of the four samples `lanes(s0)`; 0 for slots past the end of the set.
@@ -193,34 +191,29 @@ fn add_squares(e: vec4<f32>, acc: f32) -> f32 {
     return fma(e.w, e.w, fma(e.z, e.z, fma(e.y, e.y, fma(e.x, e.x, acc))));
 }
 
-// The forward sweep of a workgroup's chunk for invocation `lane`: its inputs, residuals and the
-// sum of its squared residuals. `grad` and `loss` both call it, so their losses are the same.
+// The forward sweep of a workgroup's chunk for invocation `lane`: the inputs and residuals of
+// its G groups of four samples and the sum of its squared residuals. `grad` and `loss` both
+// call it, so their losses are the same.
 struct Forward {
-    x0: Inputs,
-    x1: Inputs,
-    x2: Inputs,
-    x3: Inputs,
-    e: array<vec4<f32>, 4>,
+    x: array<Inputs, G_MAX>,
+    e: array<vec4<f32>, G_MAX>,
     loss: f32,
+}
+
+// First sample of group g of invocation `lane` in the chunk starting at `first`.
+fn group_start(first: u32, lane: u32, g: u32) -> u32 {
+    return first + g * 4u * WG + lane;
 }
 
 fn forward(net: Net, first: u32, lane: u32) -> Forward {
     var f: Forward;
-    let s0 = first + lane;
-    f.x0 = load_x(net, s0);
-    f.x1 = load_x(net, s0 + 4u * WG);
-    if (G > 2u) {
-        f.x2 = load_x(net, s0 + 8u * WG);
-        f.x3 = load_x(net, s0 + 12u * WG);
+    for (var g = 0u; g < G; g++) {
+        f.x[g] = load_x(net, group_start(first, lane, g));
     }
-    let out = net_out(net, f.x0, f.x1, f.x2, f.x3);
-    f.e[0] = residuals(net, s0, out[0]);
-    f.e[1] = residuals(net, s0 + 4u * WG, out[1]);
-    f.loss = add_squares(f.e[1], add_squares(f.e[0], 0.0));
-    if (G > 2u) {
-        f.e[2] = residuals(net, s0 + 8u * WG, out[2]);
-        f.e[3] = residuals(net, s0 + 12u * WG, out[3]);
-        f.loss = add_squares(f.e[3], add_squares(f.e[2], f.loss));
+    let out = net_out(net, f.x);
+    for (var g = 0u; g < G; g++) {
+        f.e[g] = residuals(net, group_start(first, lane, g), out[g]);
+        f.loss = add_squares(f.e[g], f.loss);
     }
     return f;
 }
@@ -319,9 +312,9 @@ fn grad(
 
     // The loss and the gradient of b2 (the sum of the residuals).
     red[lane] = f.loss;
-    var gb2 = ((f.e[0].x + f.e[0].y) + (f.e[0].z + f.e[0].w)) + ((f.e[1].x + f.e[1].y) + (f.e[1].z + f.e[1].w));
-    if (G > 2u) {
-        gb2 += ((f.e[2].x + f.e[2].y) + (f.e[2].z + f.e[2].w)) + ((f.e[3].x + f.e[3].y) + (f.e[3].z + f.e[3].w));
+    var gb2 = 0.0;
+    for (var g = 0u; g < G; g++) {
+        gb2 += (f.e[g].x + f.e[g].y) + (f.e[g].z + f.e[g].w);
     }
     red[(WG + 1u) + lane] = gb2;
     workgroupBarrier();
@@ -338,12 +331,20 @@ fn grad(
         let units = min(B, h_n - h0);
         for (var q0 = 0u; q0 < units; q0 += 4u) {
             let q = load_quad(net, h0 + q0);
+            // One call per group with a constant index: a loop here is too large for some
+            // drivers to unroll, and an indexed f.x[g] would leave the registers.
             var acc: QuadSums;
-            accumulate_group(&acc, q, f.x0, f.e[0]);
-            accumulate_group(&acc, q, f.x1, f.e[1]);
+            accumulate_group(&acc, q, f.x[0], f.e[0]);
+            accumulate_group(&acc, q, f.x[1], f.e[1]);
             if (G > 2u) {
-                accumulate_group(&acc, q, f.x2, f.e[2]);
-                accumulate_group(&acc, q, f.x3, f.e[3]);
+                accumulate_group(&acc, q, f.x[2], f.e[2]);
+                accumulate_group(&acc, q, f.x[3], f.e[3]);
+            }
+            if (G > 4u) {
+                accumulate_group(&acc, q, f.x[4], f.e[4]);
+                accumulate_group(&acc, q, f.x[5], f.e[5]);
+                accumulate_group(&acc, q, f.x[6], f.e[6]);
+                accumulate_group(&acc, q, f.x[7], f.e[7]);
             }
             // Row of component k of unit q0 + j: (q0 + j) * (I + 2) + k.
             for (var j = 0u; j < 4u; j++) {
@@ -418,20 +419,13 @@ fn predict(
         return;
     }
     let net = nets[find_net(w)];
-    let s0 = (w - net.first_wg) * (WG * 4u * G) + lane;
-    let x0 = load_x(net, s0);
-    let x1 = load_x(net, s0 + 4u * WG);
-    var x2: Inputs;
-    var x3: Inputs;
-    if (G > 2u) {
-        x2 = load_x(net, s0 + 8u * WG);
-        x3 = load_x(net, s0 + 12u * WG);
+    let first = (w - net.first_wg) * (WG * 4u * G);
+    var x: array<Inputs, G_MAX>;
+    for (var g = 0u; g < G; g++) {
+        x[g] = load_x(net, group_start(first, lane, g));
     }
-    let y = net_out(net, x0, x1, x2, x3);
-    store_outputs(net, s0, y[0]);
-    store_outputs(net, s0 + 4u * WG, y[1]);
-    if (G > 2u) {
-        store_outputs(net, s0 + 8u * WG, y[2]);
-        store_outputs(net, s0 + 12u * WG, y[3]);
+    let y = net_out(net, x);
+    for (var g = 0u; g < G; g++) {
+        store_outputs(net, group_start(first, lane, g), y[g]);
     }
 }

@@ -181,7 +181,7 @@ fn sample_sets(rng: &mut Rng, gpu: &GpuEngine) -> Vec<Samples> {
     vec![
         samples(rng, 1, 1),
         samples(rng, 2, chunk(2) - 1),
-        samples(rng, 2, 5 * chunk(2) + 3),
+        samples(rng, 2, 4 * chunk(2) + 3),
         samples(rng, 3, chunk(3) + 1),
         samples(rng, 8, chunk(8) + 7),
         samples(rng, 5, 2 * chunk(5) - 3),

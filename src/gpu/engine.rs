@@ -46,8 +46,7 @@
 //!
 //! Step by step, one workgroup of `grad` (one network, one chunk of `WG * 4 * G` samples):
 //! 1. every invocation loads the inputs of its `4 G` samples into registers (`G` groups of a
-//!    `vec4` per input, written out as separate variables so that no driver has to unroll a
-//!    loop to keep them there);
+//!    `vec4` per input, indexed only by constants after unrolling, so that they stay there);
 //! 2. the forward pass runs over all hidden units, loading each unit's `I + 2` parameters once
 //!    for all `4 G` samples; it leaves the residuals `e = net(x) - y` in registers too;
 //! 3. the workgroup reduces the loss `sum e^2` and the b2 gradient `sum e` (component rows in
@@ -60,11 +59,13 @@
 //!    reduces them as in step 3.
 //!
 //! `loss` runs steps 1 to 3 with the same code (so its loss is bit-identical to `grad`'s),
-//! `predict` steps 1 and 2 and writes the outputs. With `WG = 64`, `G = 4` (2 for more than 4
-//! inputs, to bound the registers a real GPU needs for 16 samples' inputs) and
-//! `B = 4 floor(10 / (I + 2))`, the kernels use 10.2 KB of workgroup memory, 4 storage buffers
-//! (table, parameters, samples, partial sums) and 1 uniform, within
-//! `Limits::downlevel_defaults()`.
+//! `predict` steps 1 and 2 and writes the outputs. With `WG = 64` and `B = 4 floor(10 / (I + 2))`
+//! the kernels use 10.2 KB of workgroup memory, 4 storage buffers (table, parameters, samples,
+//! partial sums) and 1 uniform, within `Limits::downlevel_defaults()`. `G` is chosen per
+//! adapter ([`Geometry::for_adapter`]): on a hardware GPU 4 (2 above four inputs, to bound the
+//! registers), so that even a 60-network round has hundreds of workgroups in flight; on a
+//! software adapter up to 8, since there a workgroup is one CPU thread with registers to spare
+//! and the reduction is what costs.
 //!
 //! On lavapipe (Mesa 22.3) every indexed load or store inside a loop costs a loop of per-lane
 //! branches, about 13 cycles per lane and value, while arithmetic is cheap; keeping the

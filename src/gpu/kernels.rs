@@ -7,7 +7,7 @@
 //! inputs have a constant trip count and the driver can unroll them into registers), the
 //! workgroup size `WG`, the sample groups per invocation `G` and the backward block `B`.
 
-use crate::gpu::context::AdapterSummary;
+use crate::gpu::context::{AdapterClass, AdapterSummary};
 use crate::nn::layout::MAX_INPUTS;
 
 /// Samples in one group: the four lanes of a vec4.
@@ -21,6 +21,8 @@ pub struct Geometry {
     /// Invocations per workgroup (`WG`): a multiple of 8 (the reduction's chains) and of the
     /// adapter's largest subgroup, at least 64, at most 256.
     pub workgroup: u32,
+    /// Groups of four samples per invocation (`G`) for networks with `I` inputs, at `[I - 1]`.
+    pub groups: [u32; MAX_INPUTS],
 }
 
 impl Geometry {
@@ -54,23 +56,30 @@ impl Geometry {
                  the adapter has {memory}"
             ));
         }
-        Ok(Self { workgroup })
+        // Samples per invocation: each one holds 4 G samples' inputs in registers (16 G I
+        // floats with the residuals) and pays the workgroup reduction once per 4 G samples.
+        // A real GPU has few registers per invocation and wants many workgroups in flight:
+        // G = 4, or 2 above four inputs. A software adapter runs a workgroup as one thread
+        // with spare registers and a costly reduction: twice as many samples.
+        let wide = summary.class != AdapterClass::Hardware;
+        let groups = std::array::from_fn(|k| match (k + 1, wide) {
+            (1..=2, true) => 8,
+            (1..=4, _) => 4,
+            (_, true) => 4,
+            _ => 2,
+        });
+        Ok(Self { workgroup, groups })
     }
 
-    /// Groups of four samples each invocation holds in registers (`G`): 4, or 2 for more than
-    /// four inputs, where 16 samples' inputs would take 16 I registers.
-    pub fn groups(inputs: usize) -> u32 {
-        if inputs <= 4 {
-            4
-        } else {
-            2
-        }
+    /// Groups of four samples each invocation holds in registers (`G`) for `inputs` inputs.
+    pub fn groups(&self, inputs: usize) -> u32 {
+        self.groups[inputs - 1]
     }
 
     /// Samples per chunk (one workgroup's share of a sample set) for networks with `inputs`
     /// inputs: `WG * 4 * G`.
     pub fn chunk(&self, inputs: usize) -> u32 {
-        self.workgroup * GROUP * Self::groups(inputs)
+        self.workgroup * GROUP * self.groups(inputs)
     }
 
     /// Hidden units per backward block for `inputs` inputs: a multiple of 4 (the kernel
@@ -226,7 +235,7 @@ impl Kernels {
             let constants = [
                 ("I", inputs as f64),
                 ("WG", f64::from(g.workgroup)),
-                ("G", f64::from(Geometry::groups(inputs))),
+                ("G", f64::from(g.groups(inputs))),
                 ("B", f64::from(Geometry::block(inputs))),
             ];
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -280,11 +289,22 @@ mod tests {
             assert_eq!(g.workgroup % 8, 0);
             assert!((g.workgroup + 1) * BLOCK_COMPONENTS * 4 <= 16352);
             for inputs in 1..=MAX_INPUTS {
-                assert_eq!(
-                    g.chunk(inputs),
-                    g.workgroup * GROUP * Geometry::groups(inputs)
-                );
+                assert!([2, 4, 8].contains(&g.groups(inputs)));
+                assert_eq!(g.chunk(inputs), g.workgroup * GROUP * g.groups(inputs));
             }
+        }
+    }
+
+    #[test]
+    fn hardware_gets_more_workgroups_and_software_more_samples_per_invocation() {
+        let software = Geometry::for_adapter(&summary(8, 16352)).unwrap();
+        let mut hw = summary(32, 16352);
+        hw.class = AdapterClass::Hardware;
+        let hardware = Geometry::for_adapter(&hw).unwrap();
+        for inputs in 1..=MAX_INPUTS {
+            assert!(hardware.groups(inputs) <= software.groups(inputs));
+            // Registers for inputs stay bounded on hardware: 16 G I / 4 floats per group.
+            assert!(hardware.groups(inputs) * inputs as u32 <= 16);
         }
     }
 
