@@ -264,6 +264,11 @@ impl GpuEngine {
         let limits = device.limits();
         let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
         let copy_src = wgpu::BufferUsages::COPY_SRC;
+        let binding_limit = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size)
+            / 4
+            * 4;
         let engine = Self {
             kernels: Kernels::new(&device, geometry),
             sets: Vec::new(),
@@ -290,12 +295,8 @@ impl GpuEngine {
             table_now: Vec::new(),
             uniforms_now: Vec::new(),
             params_host: Vec::new(),
-            binding_limit: limits
-                .max_storage_buffer_binding_size
-                .min(limits.max_buffer_size)
-                / 4
-                * 4,
-            partials_limit: u64::MAX,
+            binding_limit,
+            partials_limit: binding_limit,
             uniform_stride: u64::from(limits.min_uniform_buffer_offset_alignment)
                 .max(DISPATCH_BYTES),
             max_groups_per_dim: limits.max_compute_workgroups_per_dimension.max(1),
@@ -305,8 +306,6 @@ impl GpuEngine {
         if let Some(e) = scopes.pop(&engine.ctx) {
             return Err(EngineError::Device(e));
         }
-        let mut engine = engine;
-        engine.partials_limit = engine.binding_limit;
         Ok(engine)
     }
 
