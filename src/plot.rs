@@ -4,7 +4,7 @@
 //! Drawing uses plotters with its pure-Rust `ab_glyph` text renderer and the DejaVu Sans font
 //! shipped in `assets/fonts` (embedded in the binary, registered once), so figures look the
 //! same on every machine and need no system fonts. A figure is rendered to memory
-//! ([`render`]) and written with [`crate::fsio::atomic_write_bytes`] ([`write`]), so a file
+//! ([`render`]) and written with [`crate::fsio::atomic_write_bytes`] ([`write()`]), so a file
 //! on disk is always complete.
 //!
 //! Series values may contain NaN: a NaN `y` breaks the line (a gap, e.g. the lateral-force
@@ -132,7 +132,7 @@ pub enum PlotError {
 pub struct Line<'a> {
     /// Legend text.
     pub label: String,
-    /// x values (time [s]).
+    /// x values (time \[s\]).
     pub x: &'a [f64],
     /// y values; NaN leaves a gap.
     pub y: &'a [f64],

@@ -59,25 +59,25 @@ use serde::{Deserialize, Serialize};
 /// The vehicle parameters the formulas need (SI units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BaselineParams {
-    /// Vehicle mass [kg].
+    /// Vehicle mass \[kg\].
     pub mass: f64,
-    /// CoG to front axle [m].
+    /// CoG to front axle \[m\].
     pub lf: f64,
-    /// CoG to rear axle [m].
+    /// CoG to rear axle \[m\].
     pub lr: f64,
-    /// Wheelbase [m]; must equal `lf + lr` (within 1 mm).
+    /// Wheelbase \[m\]; must equal `lf + lr` (within 1 mm).
     pub wheelbase: f64,
-    /// CoG height [m].
+    /// CoG height \[m\].
     pub h_cog: f64,
-    /// Front track width [m].
+    /// Front track width \[m\].
     pub track_front: f64,
-    /// Rear track width [m].
+    /// Rear track width \[m\].
     pub track_rear: f64,
-    /// Static tire radius, front [m].
+    /// Static tire radius, front \[m\].
     pub r_stat_front: f64,
-    /// Static tire radius, rear [m].
+    /// Static tire radius, rear \[m\].
     pub r_stat_rear: f64,
-    /// Gravitational acceleration [m/s^2].
+    /// Gravitational acceleration \[m/s^2\].
     pub g: f64,
 }
 
@@ -205,12 +205,12 @@ impl Physics {
         &self.params
     }
 
-    /// The slip speed floor [m/s].
+    /// The slip speed floor \[m/s\].
     pub fn slip_speed_floor(&self) -> f64 {
         self.slip_speed_floor
     }
 
-    /// The static radius of a wheel's axle [m].
+    /// The static radius of a wheel's axle \[m\].
     pub fn r_stat(&self, wheel: Wheel) -> f64 {
         if wheel.is_front() {
             self.params.r_stat_front
@@ -219,7 +219,7 @@ impl Physics {
         }
     }
 
-    /// Eq. 1: vertical forces [N] of FL, FR, RL, RR from `ax`, `ay` [m/s^2].
+    /// Eq. 1: vertical forces \[N\] of FL, FR, RL, RR from `ax`, `ay` \[m/s^2\].
     pub fn fz(&self, ax: f64, ay: f64) -> [f64; 4] {
         let p = &self.params;
         let l = p.lf + p.lr;
@@ -247,8 +247,8 @@ impl Physics {
         Ok(out)
     }
 
-    /// Eq. 3: slip [-] of `wheel` spinning at `omega` [rad/s] while the CoG moves at `vx`
-    /// [m/s]: `(vx - r_stat omega) / max(|vx|, v_floor)`.
+    /// Eq. 3: slip \[-\] of `wheel` spinning at `omega` \[rad/s\] while the CoG moves at `vx`
+    /// \[m/s\]: `(vx - r_stat omega) / max(|vx|, v_floor)`.
     pub fn slip(&self, wheel: Wheel, vx: f64, omega: f64) -> f64 {
         (vx - self.r_stat(wheel) * omega) / vx.abs().max(self.slip_speed_floor)
     }
@@ -268,7 +268,7 @@ impl Physics {
             .collect())
     }
 
-    /// Eq. 4: yaw rate [rad/s] from the rear wheel spin speeds [rad/s]:
+    /// Eq. 4: yaw rate \[rad/s\] from the rear wheel spin speeds \[rad/s\]:
     /// `r_stat,R (omega_rr - omega_rl) / b_R`.
     pub fn yaw_rate(&self, omega_rl: f64, omega_rr: f64) -> f64 {
         self.params.r_stat_rear * (omega_rr - omega_rl) / self.params.track_rear
