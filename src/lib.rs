@@ -16,6 +16,8 @@ pub mod gpu;
 pub mod log;
 pub mod metrics;
 pub mod nn;
+pub mod optim;
 pub mod plot;
 pub mod report;
+pub mod rng;
 pub mod vehicle;

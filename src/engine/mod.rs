@@ -14,6 +14,8 @@
 //!
 //! and the gradient is `dL/dp` in the same layout as `p`.
 
+pub mod cpu;
+
 use crate::nn::Layout;
 
 /// Handle of a sample set made resident in an engine by [`GradientEngine::add_samples`].
