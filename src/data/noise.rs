@@ -13,12 +13,11 @@
 //! maps one dimensionless `level` (0 to 0.5 for the sweep the paper leaves for future work)
 //! onto each model, with `level = 0` the identity for every kind.
 //!
-//! Every random draw comes from a seeded [`UniformSource`]; use
-//! [`super::random::stream_seed`] to give each channel its own stream, as
-//! [`apply_to_log`] does.
+//! Every random draw comes from the crate's seeded generator [`Rng`]; [`channel_rng`] gives
+//! each channel its own stream, as [`apply_to_log`] does.
 
-use super::random::{standard_normal, stream_seed, SplitMix64, UniformSource};
 use crate::log::{Log, LogError};
+use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 
 /// The unit of an additive model's size.
@@ -187,9 +186,9 @@ impl NoiseModel {
         }
     }
 
-    /// The noisy copy of `x`, drawing from `src` (one draw per value for the uniform factor,
-    /// two per value for the Gaussian, none for bias and quantisation).
-    pub fn apply(&self, x: &[f64], src: &mut dyn UniformSource) -> Result<Vec<f64>, NoiseError> {
+    /// The noisy copy of `x`, drawing from `rng` (one uniform draw per value for the uniform
+    /// factor, one normal draw per value for the Gaussian, none for bias and quantisation).
+    pub fn apply(&self, x: &[f64], rng: &mut Rng) -> Result<Vec<f64>, NoiseError> {
         self.validate()?;
         if let Some((index, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(NoiseError::NonFinite { index, value });
@@ -201,11 +200,11 @@ impl NoiseModel {
         Ok(match *self {
             NoiseModel::UniformFactor { level } => x
                 .iter()
-                .map(|v| v * (1.0 - level + 2.0 * level * src.next_f64()))
+                .map(|v| v * (1.0 - level + 2.0 * level * rng.next_f64()))
                 .collect(),
             NoiseModel::Gaussian { sigma, scale } => {
                 let s = size(sigma, scale);
-                x.iter().map(|v| v + s * standard_normal(src)).collect()
+                x.iter().map(|v| v + s * rng.normal()).collect()
             }
             NoiseModel::Bias { offset, scale } => {
                 let b = size(offset, scale);
@@ -222,9 +221,9 @@ impl NoiseModel {
         })
     }
 
-    /// [`NoiseModel::apply`] with a fresh [`SplitMix64`] seeded by `seed`.
+    /// [`NoiseModel::apply`] with a fresh [`Rng`] seeded by `seed`.
     pub fn apply_seeded(&self, x: &[f64], seed: u64) -> Result<Vec<f64>, NoiseError> {
-        self.apply(x, &mut SplitMix64::new(seed))
+        self.apply(x, &mut Rng::seed_from_u64(seed))
     }
 }
 
@@ -252,6 +251,19 @@ impl std::fmt::Display for NoiseModel {
     }
 }
 
+/// The generator of channel `name`'s noise under a master `seed`:
+/// [`Rng::for_stream`]`(seed, fnv1a(name))`, with the name hashed by FNV-1a (Fowler, Noll,
+/// Vo). The noise on `ay` is then the same in every experiment with that seed, whichever
+/// other channels are noised and in whatever order.
+pub fn channel_rng(seed: u64, name: &str) -> Rng {
+    let mut h: u64 = 0xCBF2_9CE4_8422_2325;
+    for b in name.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01B3);
+    }
+    Rng::for_stream(seed, h)
+}
+
 /// Noise that cannot be added to a log's channels.
 #[derive(Debug, thiserror::Error)]
 pub enum NoiseLogError {
@@ -270,7 +282,7 @@ pub enum NoiseLogError {
 }
 
 /// A copy of `log` whose `channels` carry `model`'s noise, each channel drawing from its own
-/// stream [`stream_seed`]`(seed, name)` (so the noise on `ay` is the same whether or not
+/// stream [`channel_rng`]`(seed, name)` (so the noise on `ay` is the same whether or not
 /// `ax` is noised too); the other channels are copied unchanged.
 pub fn apply_to_log(
     log: &Log,
@@ -286,7 +298,7 @@ pub fn apply_to_log(
         let clean = log.column_at(i);
         if channels.contains(&info.name.as_str()) {
             let noisy = model
-                .apply_seeded(clean, stream_seed(seed, &info.name))
+                .apply(clean, &mut channel_rng(seed, &info.name))
                 .map_err(|source| NoiseLogError::Noise {
                     channel: info.name.clone(),
                     source,
@@ -507,6 +519,14 @@ mod tests {
             err.to_string(),
             "input sample 1 is NaN; noise can only be added to finite values"
         );
+    }
+
+    #[test]
+    fn channel_streams_depend_on_seed_and_name() {
+        let draw = |seed, name| channel_rng(seed, name).next_u64();
+        assert_eq!(draw(1, "ax"), draw(1, "ax"));
+        assert_ne!(draw(1, "ax"), draw(1, "ay"));
+        assert_ne!(draw(1, "ax"), draw(2, "ax"));
     }
 
     #[test]

@@ -18,7 +18,7 @@
 //! Split each training manoeuvre separately. The test manoeuvres (double lane change, cease)
 //! never enter a split.
 
-use super::random::SplitMix64;
+use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 
 /// How to split one manoeuvre.
@@ -127,7 +127,7 @@ pub fn split(n: usize, spec: &SplitSpec) -> Result<Split, SplitError> {
             fraction,
         });
     }
-    let mut rng = SplitMix64::new(spec.seed);
+    let mut rng = Rng::seed_from_u64(spec.seed);
     for g in 0..nv {
         let (first, last) = (g * blocks / nv, (g + 1) * blocks / nv);
         let b = first + rng.below((last - first) as u64) as usize;

@@ -288,7 +288,7 @@ pub fn turning_points(x: &[f64], delta: f64) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::data::random::{SplitMix64, UniformSource};
+    use crate::rng::Rng;
     use proptest::prelude::*;
 
     #[test]
@@ -326,7 +326,7 @@ mod tests {
 
     #[test]
     fn a_rich_signal_keeps_most_samples() {
-        let mut g = SplitMix64::new(4);
+        let mut g = Rng::seed_from_u64(4);
         let n = 2000;
         let a: Vec<f64> = (0..n).map(|_| g.next_f64()).collect();
         let b: Vec<f64> = (0..n).map(|_| g.next_f64()).collect();
