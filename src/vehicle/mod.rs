@@ -5,6 +5,7 @@
 //! closed-loop drivers and manoeuvres live in [`crate::sim`].
 
 pub mod drivetrain;
+pub mod fastmath;
 pub mod model;
 pub mod params;
 pub mod tire;

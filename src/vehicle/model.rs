@@ -45,12 +45,15 @@
 //!   locked;
 //! - tire relaxation (Pacejka 2006, "Tire and Vehicle Dynamics", §7.2 and §8.3):
 //!   `sigma_k kappa'' + |vx_w| kappa' = omega r_e - vx_w`, `sigma_a t' + |vx_w| t' = -vy_w`, and
-//!   the Magic Formula is evaluated at the relaxed slips plus a carcass-damping term on the
-//!   deflection rate, `kappa' + (c_x / C_kappa) (omega r_e - vx_w - |vx_w| kappa')`, which
-//!   damps the tire at standstill and vanishes in steady state.
+//!   the Magic Formula is evaluated at the relaxed slips plus a low-speed damping term on the
+//!   carcass deflection rate, `kappa' + w(v) (c_x / C_kappa) (omega r_e - vx_w - |vx_w| kappa')`
+//!   (MF-Tyre's low-speed damping, Pacejka 2006 §8.7), which damps the tire springs at
+//!   standstill, vanishes in steady state, and is faded out by [`LOW_SPEED`] with
+//!   `w(v) = (1 - (v / LOW_SPEED)^2)^2` so that it never speeds up the relaxation at speed.
 //!
 //! The steering wheel turns the front wheels through the steering ratio, with the kinematic
-//! Ackermann angles blended by `steering.ackermann`, plus the static toe of each wheel. Not
+//! Ackermann angles blended by `steering.ackermann`, plus the static toe of each wheel and the
+//! roll steer of each axle (`roll_understeer`, Gillespie 1992 §8). Not
 //! modelled (documented simplifications): camber, aligning torque, steering compliance,
 //! roll steer, aerodynamic lift, road unevenness (the road is flat), differential friction.
 //! The effective rolling radius is `r0 - delta/3` with `delta` the tire deflection (Jazar 2008,
@@ -67,6 +70,7 @@
 //! runs from standstill to top speed at the same step.
 
 use super::drivetrain::{total_ratio, Engine};
+use super::fastmath;
 use super::params::{VehicleError, VehicleParams};
 use super::tire::TireModel;
 
@@ -76,6 +80,8 @@ pub const DT: f64 = 1e-3;
 /// Largest magnitude of the relaxed slip states (100 % slip plus margin; bounds the stored
 /// tire deflection at standstill).
 const SLIP_STATE_LIMIT: f64 = 1.5;
+/// Speed by which the tire's low-speed damping has faded out \[m/s\].
+pub const LOW_SPEED: f64 = 4.0;
 /// Speed below which slip and slip angle are logged with this floor in the denominator \[m/s\].
 pub const SLIP_SPEED_FLOOR: f64 = 0.1;
 
@@ -298,7 +304,7 @@ struct Consts {
     wheelbase: f64,
     final_eff: f64,
     clutch_cap: f64,
-    rear_sc: [(f64, f64); 2],
+    roll_steer: [f64; 4],
 }
 
 /// One simulated car: parameters, derived constants, tire and engine lookups and the state.
@@ -310,6 +316,8 @@ pub struct Vehicle {
     engine: Engine,
     mu: f64,
     state: State,
+    /// Last steering-wheel input and its two front Ackermann angles (recomputed on change).
+    steer_cache: (f64, f64, f64),
 }
 
 impl Vehicle {
@@ -409,8 +417,8 @@ impl Vehicle {
             ],
             sigma_x: p.tire.relaxation_long,
             sigma_y: p.tire.relaxation_lat,
-            cdx: p.tire.carcass_damping_long,
-            cdy: p.tire.carcass_damping_lat,
+            cdx: p.tire.low_speed_damping_long,
+            cdy: p.tire.low_speed_damping_lat,
             rr0: p.tire.rolling_resistance,
             rr2: p.tire.rolling_resistance_v2,
             toe,
@@ -428,21 +436,30 @@ impl Vehicle {
             wheelbase: l,
             final_eff: p.driveline.efficiency,
             clutch_cap: p.driveline.clutch_capacity,
-            rear_sc: [toe[2].sin_cos(), toe[3].sin_cos()],
+            roll_steer: [
+                -p.front.roll_understeer,
+                -p.front.roll_understeer,
+                p.rear.roll_understeer,
+                p.rear.roll_understeer,
+            ],
         };
         let engine = Engine::new(&p.engine);
         let state = State {
             engine_speed: engine.idle_speed(),
             ..State::default()
         };
-        Ok(Vehicle {
+        let mut v = Vehicle {
             params: p.clone(),
             k,
             tire: TireModel::new(p.tire.pacejka),
             engine,
             mu,
             state,
-        })
+            steer_cache: (0.0, 0.0, 0.0),
+        };
+        let (dl, dr) = v.ackermann(0.0);
+        v.steer_cache = (0.0, dl, dr);
+        Ok(v)
     }
 
     /// The parameters this car was built from.
@@ -501,53 +518,45 @@ impl Vehicle {
         }
     }
 
-    /// Mean road-wheel angle and the four wheel angles (Ackermann blend plus toe) for a
-    /// steering-wheel angle \[rad\].
-    pub fn wheel_angles(&self, steering_wheel: f64) -> [f64; 4] {
+    /// Front-left and front-right steer angles from the steering system alone (ratio, full-lock
+    /// clamp, Ackermann blend) for a steering-wheel angle \[rad\].
+    pub fn ackermann(&self, steering_wheel: f64) -> (f64, f64) {
         let k = &self.k;
         let dm = (steering_wheel / k.steer_ratio).clamp(-k.steer_max, k.steer_max);
-        let (dl, dr) = if dm.abs() < 1e-9 || k.ackermann == 0.0 {
-            (dm, dm)
-        } else {
-            let t = dm.tan();
-            let l = k.wheelbase;
-            let h = 0.5 * k.track[0] * t;
-            let al = (l * t / (l - h)).atan();
-            let ar = (l * t / (l + h)).atan();
-            (dm + k.ackermann * (al - dm), dm + k.ackermann * (ar - dm))
-        };
-        [dl + k.toe[0], dr + k.toe[1], k.toe[2], k.toe[3]]
+        if dm.abs() < 1e-9 || k.ackermann == 0.0 {
+            return (dm, dm);
+        }
+        let t = dm.tan();
+        let l = k.wheelbase;
+        let h = 0.5 * k.track[0] * t;
+        let al = (l * t / (l - h)).atan();
+        let ar = (l * t / (l + h)).atan();
+        (dm + k.ackermann * (al - dm), dm + k.ackermann * (ar - dm))
+    }
+
+    /// The four road-wheel angles FL, FR, RL, RR \[rad\] for a steering-wheel angle at the
+    /// current body roll: Ackermann, static toe and roll steer.
+    pub fn wheel_angles(&self, steering_wheel: f64) -> [f64; 4] {
+        let (dl, dr) = self.ackermann(steering_wheel);
+        wheel_angles(&self.k, dl, dr, self.state.roll)
     }
 
     /// Advances the car by one step [`DT`] under `inp`. When `out` is given it receives the
     /// observables at the start of the step (state, forces and accelerations at the same time).
     #[inline]
     pub fn step(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
+        if inp.steering_wheel != self.steer_cache.0 {
+            let (dl, dr) = self.ackermann(inp.steering_wheel);
+            self.steer_cache = (inp.steering_wheel, dl, dr);
+        }
         let k = &self.k;
         let dt = DT;
         let s = &mut self.state;
         let mu = self.mu;
 
         // --- Steering -------------------------------------------------------------------
-        let delta = {
-            let dm = (inp.steering_wheel / k.steer_ratio).clamp(-k.steer_max, k.steer_max);
-            let (dl, dr) = if dm.abs() < 1e-9 || k.ackermann == 0.0 {
-                (dm, dm)
-            } else {
-                let t = dm.tan();
-                let h = 0.5 * k.track[0] * t;
-                let al = (k.wheelbase * t / (k.wheelbase - h)).atan();
-                let ar = (k.wheelbase * t / (k.wheelbase + h)).atan();
-                (dm + k.ackermann * (al - dm), dm + k.ackermann * (ar - dm))
-            };
-            [dl + k.toe[0], dr + k.toe[1], k.toe[2], k.toe[3]]
-        };
-        let sc = [
-            delta[0].sin_cos(),
-            delta[1].sin_cos(),
-            k.rear_sc[0],
-            k.rear_sc[1],
-        ];
+        let delta = wheel_angles(k, self.steer_cache.1, self.steer_cache.2, s.roll);
+        let sc = delta.map(fastmath::sin_cos);
 
         let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
         let speed = (u * u + v * v).sqrt();
@@ -584,25 +593,35 @@ impl Vehicle {
                 let avx = vxw.abs();
                 let kx = co.kx.max(1.0);
                 let ky = co.ky.max(1.0);
-                let k_eff = s.kappa[i] + k.cdx / kx * (s.omega[i] * r_e - vxw - avx * s.kappa[i]);
-                let a_eff = s.tan_alpha[i] + k.cdy / ky * (-vyw - avx * s.tan_alpha[i]);
+                // Low-speed damping, faded out by LOW_SPEED.
+                let w = if avx < LOW_SPEED {
+                    let q = avx / LOW_SPEED;
+                    (1.0 - q * q) * (1.0 - q * q)
+                } else {
+                    0.0
+                };
+                let (cdx, cdy) = (w * k.cdx, w * k.cdy);
+                let k_eff = s.kappa[i] + cdx / kx * (s.omega[i] * r_e - vxw - avx * s.kappa[i]);
+                let a_eff = s.tan_alpha[i] + cdy / ky * (-vyw - avx * s.tan_alpha[i]);
                 let f = self.tire.force_with(&co, k_eff, a_eff, mu);
                 fxw[i] = f.fx;
                 fyw[i] = f.fy;
-                let secant = if k_eff.abs() > 1e-6 {
-                    (f.fx / (k_eff * kx)).clamp(0.0, 1.0)
-                } else {
-                    1.0
-                };
-                hdamp[i] = dt * k.cdx * r_e * r_e * secant;
+                if cdx > 0.0 {
+                    let secant = if k_eff.abs() > 1e-6 {
+                        (f.fx / (k_eff * kx)).clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    };
+                    hdamp[i] = dt * cdx * r_e * r_e * secant;
+                }
             }
             fxv[i] = fxw[i] * cs - fyw[i] * sn;
             fyv[i] = fxw[i] * sn + fyw[i] * cs;
         }
 
         // --- Suspension -----------------------------------------------------------------
-        let (sphi, cphi) = s.roll.sin_cos();
-        let (sth, cth) = s.pitch.sin_cos();
+        let (sphi, cphi) = fastmath::sin_cos(s.roll);
+        let (sth, cth) = fastmath::sin_cos(s.pitch);
         let mut ext = [0.0; 4];
         let mut fs = [0.0; 4];
         for i in 0..4 {
@@ -808,7 +827,7 @@ impl Vehicle {
         }
 
         // --- Integrate the body (semi-implicit Euler) --------------------------------------
-        let (spsi, cpsi) = s.psi.sin_cos();
+        let (spsi, cpsi) = fastmath::sin_cos(s.psi);
         s.vx = u + dt * (ax + v * r);
         s.vy = v + dt * (ay - u * r);
         s.yaw_rate = r + dt * rdot;
@@ -844,6 +863,17 @@ impl Vehicle {
             s.tan_alpha[i] = an.clamp(-SLIP_STATE_LIMIT, SLIP_STATE_LIMIT);
         }
     }
+}
+
+/// Road-wheel angles FL, FR, RL, RR: the front steer angles plus toe and roll steer.
+#[inline]
+fn wheel_angles(k: &Consts, dl: f64, dr: f64, roll: f64) -> [f64; 4] {
+    [
+        dl + k.toe[0] + k.roll_steer[0] * roll,
+        dr + k.toe[1] + k.roll_steer[1] * roll,
+        k.toe[2] + k.roll_steer[2] * roll,
+        k.toe[3] + k.roll_steer[3] * roll,
+    ]
 }
 
 /// One wheel's spin update under a smooth torque `torque` and a Coulomb friction torque of

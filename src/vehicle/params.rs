@@ -78,6 +78,10 @@ pub struct AxleParams {
     pub anti_pitch: f64,
     /// Static toe-in per wheel (positive points the wheel's front inwards) \[rad\].
     pub toe_in: f64,
+    /// Roll steer: road-wheel steer angle per radian of body roll, positive in the
+    /// understeering direction (front wheels steer out of the turn, rear wheels into it;
+    /// Gillespie 1992, §8 "roll steer") \[rad/rad\].
+    pub roll_understeer: f64,
     /// Compression travel from static before the bump stop \[m\].
     pub bump_travel: f64,
     /// Extension travel from static before the rebound stop \[m\].
@@ -99,10 +103,11 @@ pub struct TireParams {
     pub relaxation_long: f64,
     /// Lateral relaxation length \[m\].
     pub relaxation_lat: f64,
-    /// Longitudinal carcass damping on the deflection rate \[N s/m\].
-    pub carcass_damping_long: f64,
-    /// Lateral carcass damping on the deflection rate \[N s/m\].
-    pub carcass_damping_lat: f64,
+    /// Longitudinal tire damping on the carcass deflection rate at standstill, faded out
+    /// by 4 m/s (Pacejka 2006 §8.7, the MF-Tyre low-speed damping) \[N s/m\].
+    pub low_speed_damping_long: f64,
+    /// Lateral tire damping on the carcass deflection rate at standstill, faded out by 4 m/s \[N s/m\].
+    pub low_speed_damping_lat: f64,
     /// Rolling-resistance coefficient at zero speed \[-\].
     pub rolling_resistance: f64,
     /// Speed-squared term of the rolling-resistance coefficient \[s^2/m^2\].
@@ -378,6 +383,13 @@ impl VehicleParams {
             )?;
             c.range(&k("anti_pitch"), a.anti_pitch, 0.0, 1.0, "-")?;
             c.range(&k("toe_in"), a.toe_in, -0.02, 0.02, "rad")?;
+            c.range(
+                &k("roll_understeer"),
+                a.roll_understeer,
+                -0.3,
+                0.3,
+                "rad/rad",
+            )?;
             c.range(&k("bump_travel"), a.bump_travel, 0.02, 0.3, "m")?;
             c.range(&k("rebound_travel"), a.rebound_travel, 0.02, 0.3, "m")?;
             c.range(&k("stop_rate"), a.stop_rate, 0.0, 1e7, "N/m")?;
@@ -411,15 +423,15 @@ impl VehicleParams {
         c.range("tire.relaxation_long", t.relaxation_long, 0.02, 2.0, "m")?;
         c.range("tire.relaxation_lat", t.relaxation_lat, 0.02, 2.0, "m")?;
         c.range(
-            "tire.carcass_damping_long",
-            t.carcass_damping_long,
+            "tire.low_speed_damping_long",
+            t.low_speed_damping_long,
             0.0,
             5e4,
             "N s/m",
         )?;
         c.range(
-            "tire.carcass_damping_lat",
-            t.carcass_damping_lat,
+            "tire.low_speed_damping_lat",
+            t.low_speed_damping_lat,
             0.0,
             5e4,
             "N s/m",
@@ -739,8 +751,8 @@ struct FileTire {
     vertical_damping: f64,
     relaxation_long: f64,
     relaxation_lat: f64,
-    carcass_damping_long: f64,
-    carcass_damping_lat: f64,
+    low_speed_damping_long: f64,
+    low_speed_damping_lat: f64,
     rolling_resistance: f64,
     rolling_resistance_v2: f64,
     pacejka: FilePacejka,
@@ -805,8 +817,8 @@ impl FileParams {
                 vertical_damping: t.vertical_damping,
                 relaxation_long: t.relaxation_long,
                 relaxation_lat: t.relaxation_lat,
-                carcass_damping_long: t.carcass_damping_long,
-                carcass_damping_lat: t.carcass_damping_lat,
+                low_speed_damping_long: t.low_speed_damping_long,
+                low_speed_damping_lat: t.low_speed_damping_lat,
                 rolling_resistance: t.rolling_resistance,
                 rolling_resistance_v2: t.rolling_resistance_v2,
                 pacejka: Pacejka87 {

@@ -30,8 +30,9 @@
 //!
 //! The load-dependent coefficients are tabulated once per tire over 0..20 kN at 50 N steps and
 //! interpolated linearly (error below 0.1 N), so one force evaluation costs four `atan`, two
-//! `sin` and a square root.
+//! `sin` (the polynomial versions of [`super::fastmath`]) and a square root.
 
+use super::fastmath;
 use std::f64::consts::PI;
 
 /// Magic Formula coefficients of Bakker, Nyborg and Pacejka (1987), in their units
@@ -69,15 +70,19 @@ impl Pacejka87 {
         let dx = b[0] * z * z + b[1] * z;
         let kx = (b[2] * z * z + b[3] * z) * (-b[4] * z).exp() * 100.0; // N per unit slip
         let ex = (b[5] * z * z + b[6] * z + b[7]).min(0.99);
+        let xpx = peak_argument(self.cx, ex);
+        let xpy = peak_argument(self.cy, ey);
         Coeffs {
             dx,
             kx,
             ex,
-            xpx: peak_argument(self.cx, ex),
+            xpx,
+            inv_kpx: kx / (xpx * self.cx * dx),
             dy,
             ky,
             ey,
-            xpy: peak_argument(self.cy, ey),
+            xpy,
+            inv_kpy: ky / (xpy * self.cy * dy),
         }
     }
 }
@@ -93,6 +98,8 @@ pub struct Coeffs {
     pub ex: f64,
     /// `B x` at the longitudinal force peak [-] (depends on E and C only).
     pub xpx: f64,
+    /// Inverse of the slip at the longitudinal force peak at `mu` = 1, `B / xpx` [-].
+    pub inv_kpx: f64,
     /// Lateral peak force D [N].
     pub dy: f64,
     /// Cornering stiffness BCD [N/rad].
@@ -101,6 +108,8 @@ pub struct Coeffs {
     pub ey: f64,
     /// `B x` at the lateral force peak [-].
     pub xpy: f64,
+    /// Inverse of `tan(alpha)` at the lateral force peak at `mu` = 1 [-].
+    pub inv_kpy: f64,
 }
 
 impl Coeffs {
@@ -112,10 +121,12 @@ impl Coeffs {
             kx: l(a.kx, b.kx),
             ex: l(a.ex, b.ex),
             xpx: l(a.xpx, b.xpx),
+            inv_kpx: l(a.inv_kpx, b.inv_kpx),
             dy: l(a.dy, b.dy),
             ky: l(a.ky, b.ky),
             ey: l(a.ey, b.ey),
             xpy: l(a.xpy, b.xpy),
+            inv_kpy: l(a.inv_kpy, b.inv_kpy),
         }
     }
 }
@@ -141,7 +152,7 @@ fn peak_argument(c: f64, e: f64) -> f64 {
 #[inline]
 pub fn magic_formula(b: f64, c: f64, d: f64, e: f64, x: f64) -> f64 {
     let bx = b * x;
-    d * (c * (bx - e * (bx - bx.atan())).atan()).sin()
+    d * fastmath::sin(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
 }
 
 /// Forces of one tire: longitudinal and lateral, wheel frame [N].
@@ -202,44 +213,47 @@ impl TireModel {
     }
 
     /// [`TireModel::force`] with coefficients already looked up.
+    ///
+    /// With normalised slips `kn = kappa / kappa_peak` (and `an`), `rho = hypot(kn, an)`, the
+    /// Magic Formula argument `B rho kappa_peak` is simply `xpx rho`, because
+    /// `B kappa_peak = xpx`: one square root and two divisions per call.
     #[inline]
     pub fn force_with(&self, c: &Coeffs, kappa: f64, tan_alpha: f64, mu: f64) -> TireForce {
-        let (cx, cy) = (self.coeffs.cx, self.coeffs.cy);
-        let dx = mu * c.dx;
-        let dy = mu * c.dy;
-        let bx = c.kx / (cx * dx);
-        let by = c.ky / (cy * dy);
-        // Peak slips in SI units.
-        let kp = c.xpx / bx;
-        let ap = c.xpy / by;
-        let kn = kappa / kp;
-        let an = tan_alpha / ap;
-        let rho = (kn * kn + an * an).sqrt();
-        if rho < 1e-9 {
+        let inv_mu = 1.0 / mu;
+        let kn = kappa * c.inv_kpx * inv_mu;
+        let an = tan_alpha * c.inv_kpy * inv_mu;
+        let rho2 = kn * kn + an * an;
+        if rho2 < 1e-18 {
             return TireForce {
                 fx: c.kx * kappa,
                 fy: c.ky * tan_alpha,
             };
         }
-        let fx0 = magic_formula(bx, cx, dx, c.ex, rho * kp);
-        let fy0 = magic_formula(by, cy, dy, c.ey, rho * ap);
+        let rho = rho2.sqrt();
+        let inv_rho = 1.0 / rho;
+        let fx0 = mu * c.dx * shape(self.coeffs.cx, c.ex, c.xpx * rho);
+        let fy0 = mu * c.dy * shape(self.coeffs.cy, c.ey, c.xpy * rho);
         TireForce {
-            fx: kn / rho * fx0,
-            fy: an / rho * fy0,
+            fx: kn * inv_rho * fx0,
+            fy: an * inv_rho * fy0,
         }
     }
 
     /// Slip at the longitudinal force peak, `kappa_peak` [-], at load `fz` and friction `mu`.
     pub fn peak_slip(&self, fz: f64, mu: f64) -> f64 {
-        let c = self.coefficients(fz);
-        c.xpx * self.coeffs.cx * mu * c.dx / c.kx
+        mu / self.coefficients(fz).inv_kpx
     }
 
     /// `tan(alpha)` at the lateral force peak at load `fz` and friction `mu`.
     pub fn peak_slip_angle(&self, fz: f64, mu: f64) -> f64 {
-        let c = self.coefficients(fz);
-        c.xpy * self.coeffs.cy * mu * c.dy / c.ky
+        mu / self.coefficients(fz).inv_kpy
     }
+}
+
+/// The normalised Magic Formula `sin(C atan(X - E (X - atan X)))` at `X = B x`.
+#[inline]
+fn shape(c: f64, e: f64, bx: f64) -> f64 {
+    fastmath::sin(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
 }
 
 #[cfg(test)]

@@ -1,0 +1,149 @@
+//! Fast `atan` and `sin` for the tire hot path, accurate to about 1e-13.
+//!
+//! The Magic Formula needs two `atan` and one `sin` per force component, 24 calls per
+//! simulation step; the C library's versions cost 30-40 ns each on the development machine,
+//! more than the rest of the step. These are polynomial approximations fitted (least squares
+//! on Chebyshev nodes, coefficients from a 40-digit reference) after the usual range
+//! reductions (Muller 2016, "Elementary Functions: Algorithms and Implementation", ch. 11):
+//! - `atan`: `atan(x) = pi/2 - atan(1/x)` for `|x| > tan(3 pi/8)`, `pi/4 + atan((x-1)/(x+1))`
+//!   for `tan(pi/8) < |x| <= tan(3 pi/8)`, then `z P(z^2)` on `|z| <= tan(pi/8)` (degree 8 in z^2);
+//! - `sin` on `[-pi, pi]`: `x P(x^2)` (degree 8 in x^2).
+//!
+//! The unit tests bound the error against the standard library over the whole range.
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
+
+const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
+const TAN_3PI_8: f64 = 2.414_213_562_373_095;
+
+const ATAN_P: [f64; 9] = [
+    0.999999999999974,
+    -0.33333333330872433,
+    0.1999999961325208,
+    -0.14285690811043392,
+    0.11110393866186004,
+    -0.09078501282127951,
+    0.0756445319408363,
+    -0.058771865371222726,
+    0.03070140692901174,
+];
+
+const SIN_P: [f64; 9] = [
+    0.9999999999999504,
+    -0.16666666666584895,
+    0.008333333331118785,
+    -0.00019841269610347567,
+    2.7557307153129663e-06,
+    -2.505175352043578e-08,
+    1.605290270531706e-10,
+    -7.584964387899058e-13,
+    2.46817645309439e-15,
+];
+
+/// Degree-8 polynomial in `t` by Estrin's scheme (Knuth, TAOCP vol. 2, §4.6.4): the same
+/// value as Horner's rule, but a dependency chain of four multiply-adds instead of eight,
+/// which matters because the tire evaluates 24 of these per step.
+#[inline(always)]
+fn poly8(c: &[f64; 9], t: f64) -> f64 {
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let p01 = c[0] + c[1] * t;
+    let p23 = c[2] + c[3] * t;
+    let p45 = c[4] + c[5] * t;
+    let p67 = c[6] + c[7] * t;
+    let p0123 = p01 + p23 * t2;
+    let p4567 = p45 + p67 * t2;
+    p0123 + (p4567 + c[8] * t4) * t4
+}
+
+/// Arc tangent, absolute error below 1e-13 for every finite `x` (NaN propagates).
+#[inline]
+pub fn atan(x: f64) -> f64 {
+    let a = x.abs();
+    let (z, offset) = if a <= TAN_PI_8 {
+        (a, 0.0)
+    } else if a <= TAN_3PI_8 {
+        ((a - 1.0) / (a + 1.0), FRAC_PI_4)
+    } else {
+        (-1.0 / a, FRAC_PI_2)
+    };
+    let r = offset + z * poly8(&ATAN_P, z * z);
+    r.copysign(x)
+}
+
+/// Sine for `|x| <= pi`, absolute error below 1e-12; outside that range it falls back to the
+/// standard library.
+#[inline]
+pub fn sin(x: f64) -> f64 {
+    if x.abs() <= PI {
+        x * poly8(&SIN_P, x * x)
+    } else {
+        x.sin()
+    }
+}
+
+/// `(sin x, cos x)` for any finite `x`, absolute error below 1e-12: the argument is reduced
+/// to `[-pi, pi]` and `cos x = sin(pi/2 - |x|)`; below 0.1 rad a short Taylor series.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() < 0.1 {
+        // Small angles (toe, roll, pitch): Taylor series, next terms below 3e-15.
+        let t = x * x;
+        let s = x * (1.0 - t / 6.0 * (1.0 - t / 20.0 * (1.0 - t / 42.0)));
+        let c = 1.0 - t / 2.0 * (1.0 - t / 12.0 * (1.0 - t / 30.0 * (1.0 - t / 56.0)));
+        return (s, c);
+    }
+    let r = if x.abs() <= PI {
+        x
+    } else {
+        x - TAU * (x / TAU).round()
+    };
+    (sin(r), sin(FRAC_PI_2 - r.abs()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atan_matches_std_everywhere() {
+        let mut worst: f64 = 0.0;
+        let mut x = 1e-12;
+        while x < 1e12 {
+            for s in [x, -x, x * 1.37, x * 2.414, x * 0.4142] {
+                worst = worst.max((atan(s) - s.atan()).abs());
+            }
+            x *= 1.01;
+        }
+        for i in 0..=200_000 {
+            let s = -10.0 + i as f64 * 1e-4;
+            worst = worst.max((atan(s) - s.atan()).abs());
+        }
+        assert!(worst < 1e-13, "worst atan error {worst:e}");
+        assert_eq!(atan(0.0), 0.0);
+        assert!((atan(f64::INFINITY) - FRAC_PI_2).abs() < 1e-15);
+        assert!(atan(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn sin_matches_std_on_its_range() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=400_000 {
+            let s = -PI + i as f64 * (2.0 * PI / 400_000.0);
+            worst = worst.max((sin(s) - s.sin()).abs());
+        }
+        assert!(worst < 1e-12, "worst sin error {worst:e}");
+        assert_eq!(sin(10.0), 10.0f64.sin());
+    }
+
+    #[test]
+    fn sin_cos_matches_std_for_any_angle() {
+        let mut worst: f64 = 0.0;
+        for i in 0..=200_000 {
+            let x = if i % 2 == 0 { -40.0 + i as f64 * 4e-4 } else { -0.2 + i as f64 * 2e-6 };
+            let (s, c) = sin_cos(x);
+            worst = worst.max((s - x.sin()).abs()).max((c - x.cos()).abs());
+        }
+        assert!(worst < 1e-11, "worst sin_cos error {worst:e}");
+    }
+}
