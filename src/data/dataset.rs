@@ -1,0 +1,435 @@
+//! Each estimator's inputs and target, assembled from logs.
+//!
+//! For one [`EstimatorSpec`] and one log (a simulated manoeuvre or any CSV with vestim's channel
+//! names), [`extract`] computes the input features, reads the target, and keeps the rows that
+//! pass the spec's [`SampleFilter`] (e.g. the lateral-force networks only while turning).
+//! [`build`] does this for every training manoeuvre and then, per manoeuvre:
+//!
+//! 1. trims monotone or redundant stretches ([`crate::data::trim`], the paper's §3.1) among the
+//!    filtered rows;
+//! 2. splits the manoeuvre into training and validation blocks ([`crate::data::split`]) and
+//!    sorts the kept rows into them;
+//!
+//! and concatenates the manoeuvres into one training and one validation set with a
+//! [`DatasetReport`] of how many samples survived each step. Test manoeuvres (double lane
+//! change, cease) are never passed to [`build`]; they go through [`extract`] alone.
+//!
+//! Pure: no files, no printing. The label of a log (its file path or e.g. "simulated slalom")
+//! is carried only to name it in errors.
+
+use crate::data::features::{self, FeatureError};
+use crate::data::split::{self, SplitError, SplitSpec};
+use crate::data::trim::{self, TrimError, TrimRule};
+use crate::estimators::spec::EstimatorSpec;
+use crate::log::Log;
+use serde::{Deserialize, Serialize};
+
+/// A log and what to call it in messages.
+#[derive(Debug, Clone, Copy)]
+pub struct LabelledLog<'a> {
+    /// A file path or a description ("simulated slalom").
+    pub label: &'a str,
+    /// The log.
+    pub log: &'a Log,
+}
+
+/// An estimator's data that cannot be assembled.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DatasetError {
+    /// A channel is missing, or a difference mixes units.
+    #[error("estimator {estimator}: {source}")]
+    Feature {
+        /// The estimator.
+        estimator: String,
+        /// What went wrong.
+        #[source]
+        source: FeatureError,
+    },
+    /// A NaN or infinite value in a channel the estimator reads.
+    #[error("{source_label}: estimator {estimator}: {what} is {value} in row {row} (t = {t}); clean or drop that row")]
+    NonFinite {
+        /// The log.
+        source_label: String,
+        /// The estimator.
+        estimator: String,
+        /// The input or target.
+        what: String,
+        /// Row index (0-based, after the header).
+        row: usize,
+        /// The time of that row, NaN if the log has no `t`.
+        t: f64,
+        /// The value.
+        value: f64,
+    },
+    /// No row passes the estimator's sample filter.
+    #[error("{source_label}: estimator {estimator} keeps no sample of {total}: it uses {filter}; the manoeuvre never meets that condition")]
+    NoSamples {
+        /// The log.
+        source_label: String,
+        /// The estimator.
+        estimator: String,
+        /// Rows in the log.
+        total: usize,
+        /// The filter, described.
+        filter: String,
+    },
+    /// Trimming refused the data or the rule.
+    #[error("{source_label}: estimator {estimator}: trimming failed: {source}")]
+    Trim {
+        /// The log.
+        source_label: String,
+        /// The estimator.
+        estimator: String,
+        /// Why.
+        #[source]
+        source: TrimError,
+    },
+    /// The validation split could not be made.
+    #[error("{source_label}: estimator {estimator}: validation split failed: {source}")]
+    Split {
+        /// The log.
+        source_label: String,
+        /// The estimator.
+        estimator: String,
+        /// Why.
+        #[source]
+        source: SplitError,
+    },
+    /// No training manoeuvre given.
+    #[error("estimator {estimator}: no training logs given")]
+    NoLogs {
+        /// The estimator.
+        estimator: String,
+    },
+    /// Trimming and splitting left no training or no validation sample.
+    #[error("estimator {estimator}: after trimming and splitting {train} training and {validation} validation samples remain; lower the trim thresholds or the validation fraction, or use longer manoeuvres")]
+    TooFew {
+        /// The estimator.
+        estimator: String,
+        /// Training samples left.
+        train: usize,
+        /// Validation samples left.
+        validation: usize,
+    },
+}
+
+/// An estimator's rows of one log: the filtered inputs and target.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Extracted {
+    /// One column per input feature (the spec's order), one value per kept row.
+    pub inputs: Vec<Vec<f64>>,
+    /// The target, one value per kept row.
+    pub target: Vec<f64>,
+    /// Indices of the kept rows in the log, ascending.
+    pub rows: Vec<usize>,
+    /// Rows in the log.
+    pub total: usize,
+}
+
+impl Extracted {
+    /// Number of kept rows.
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Whether no row was kept.
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+
+    /// The kept rows' inputs, sample-major (`x[n * inputs + i]`), as the engines take them.
+    pub fn sample_major(&self) -> Vec<f64> {
+        sample_major(&self.inputs)
+    }
+}
+
+/// Columns (one per input) to a sample-major vector.
+pub fn sample_major(columns: &[Vec<f64>]) -> Vec<f64> {
+    let n = columns.first().map_or(0, Vec::len);
+    let mut x = Vec::with_capacity(n * columns.len());
+    for r in 0..n {
+        for c in columns {
+            x.push(c[r]);
+        }
+    }
+    x
+}
+
+/// The rows of `log` that `filter` keeps (all rows for [`SampleFilter::All`]).
+pub fn filter_rows(
+    spec: &EstimatorSpec,
+    log: LabelledLog<'_>,
+) -> Result<Vec<usize>, DatasetError> {
+    let total = log.log.len();
+    let Some(channel) = spec.filter.channel() else {
+        return Ok((0..total).collect());
+    };
+    let feature = features::Feature::channel(channel);
+    let col = features::column(log.log, channel, &feature, log.label).map_err(|source| {
+        DatasetError::Feature {
+            estimator: spec.name.clone(),
+            source,
+        }
+    })?;
+    Ok((0..total).filter(|&r| spec.filter.keeps(col[r])).collect())
+}
+
+/// The estimator's inputs and target over the rows of `log` that its filter keeps.
+///
+/// Errors name the estimator, the log and the channel (missing) or row (non-finite).
+pub fn extract(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Extracted, DatasetError> {
+    let total = log.log.len();
+    let feature_err = |source| DatasetError::Feature {
+        estimator: spec.name.clone(),
+        source,
+    };
+    // Read every column first, so a missing channel is reported before anything else.
+    let full: Vec<Vec<f64>> = spec
+        .inputs
+        .iter()
+        .map(|f| f.evaluate(log.log, log.label))
+        .collect::<Result<_, _>>()
+        .map_err(feature_err)?;
+    let target_feature = features::Feature::channel(&spec.target);
+    let target =
+        features::column(log.log, &spec.target, &target_feature, log.label).map_err(feature_err)?;
+    let rows = filter_rows(spec, log)?;
+    if rows.is_empty() {
+        return Err(DatasetError::NoSamples {
+            source_label: log.label.into(),
+            estimator: spec.name.clone(),
+            total,
+            filter: spec.filter.describe(),
+        });
+    }
+    let time = log.log.column("t").ok();
+    let non_finite = |what: String, row: usize, value: f64| DatasetError::NonFinite {
+        source_label: log.label.into(),
+        estimator: spec.name.clone(),
+        what,
+        row,
+        t: time.map_or(f64::NAN, |t| t[row]),
+        value,
+    };
+    let mut inputs: Vec<Vec<f64>> = vec![Vec::with_capacity(rows.len()); full.len()];
+    let mut y = Vec::with_capacity(rows.len());
+    for &r in &rows {
+        for (k, col) in full.iter().enumerate() {
+            let v = col[r];
+            if !v.is_finite() {
+                return Err(non_finite(format!("input {}", spec.inputs[k]), r, v));
+            }
+            inputs[k].push(v);
+        }
+        let v = target[r];
+        if !v.is_finite() {
+            return Err(non_finite(format!("target {}", spec.target), r, v));
+        }
+        y.push(v);
+    }
+    Ok(Extracted {
+        inputs,
+        target: y,
+        rows,
+        total,
+    })
+}
+
+/// How training data is trimmed and split.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DatasetConfig {
+    /// The trimming rule; `None` keeps every filtered sample.
+    pub trim: Option<TrimRule>,
+    /// The validation split of each training manoeuvre (its seed is mixed with the
+    /// manoeuvre's position so that manoeuvres get different blocks).
+    pub split: SplitSpec,
+}
+
+impl DatasetConfig {
+    /// The data module's default trim rule and a 15 % split in 1 s blocks, seeded.
+    pub fn new(seed: u64) -> Self {
+        DatasetConfig {
+            trim: Some(TrimRule::default()),
+            split: SplitSpec::new(seed),
+        }
+    }
+}
+
+/// What happened to one manoeuvre's samples on the way into the training data.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ManoeuvreReport {
+    /// The log's label.
+    pub label: String,
+    /// Rows in the log.
+    pub total: usize,
+    /// Rows that passed the estimator's sample filter.
+    pub filtered: usize,
+    /// Of those, kept by trimming.
+    pub kept: usize,
+    /// Of those, in training blocks.
+    pub train: usize,
+    /// Of those, in validation blocks.
+    pub validation: usize,
+}
+
+/// Sample counts of one estimator's training data, per manoeuvre.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DatasetReport {
+    /// The estimator.
+    pub estimator: String,
+    /// One entry per training manoeuvre, in the order given.
+    pub manoeuvres: Vec<ManoeuvreReport>,
+}
+
+impl DatasetReport {
+    /// Sum over manoeuvres of `(total, filtered, kept, train, validation)`.
+    pub fn totals(&self) -> (usize, usize, usize, usize, usize) {
+        self.manoeuvres.iter().fold((0, 0, 0, 0, 0), |a, m| {
+            (
+                a.0 + m.total,
+                a.1 + m.filtered,
+                a.2 + m.kept,
+                a.3 + m.train,
+                a.4 + m.validation,
+            )
+        })
+    }
+}
+
+impl std::fmt::Display for DatasetReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (total, filtered, kept, train, val) = self.totals();
+        write!(
+            f,
+            "{}: kept {kept} of {total} samples ({filtered} pass the filter; {train} train, {val} validation)",
+            self.estimator
+        )
+    }
+}
+
+/// An estimator's training and validation samples in physical units (not yet normalised).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainingData {
+    /// Inputs per sample.
+    pub inputs: usize,
+    /// Training inputs, sample-major.
+    pub train_x: Vec<f64>,
+    /// Training targets.
+    pub train_y: Vec<f64>,
+    /// Validation inputs, sample-major.
+    pub val_x: Vec<f64>,
+    /// Validation targets.
+    pub val_y: Vec<f64>,
+    /// Input names, in order (e.g. `omega_fl-omega_fr`).
+    pub input_names: Vec<String>,
+    /// Input units, from the first log's channel catalogue.
+    pub input_units: Vec<String>,
+    /// The target's unit.
+    pub target_unit: String,
+    /// The sample counts.
+    pub report: DatasetReport,
+}
+
+/// Assembles an estimator's training and validation data from the training manoeuvres (each
+/// filtered, trimmed and split on its own; see the module documentation).
+pub fn build(
+    spec: &EstimatorSpec,
+    logs: &[LabelledLog<'_>],
+    cfg: &DatasetConfig,
+) -> Result<TrainingData, DatasetError> {
+    let first = logs.first().ok_or_else(|| DatasetError::NoLogs {
+        estimator: spec.name.clone(),
+    })?;
+    let feature_err = |source| DatasetError::Feature {
+        estimator: spec.name.clone(),
+        source,
+    };
+    let input_units = spec
+        .inputs
+        .iter()
+        .map(|f| f.unit(first.log, first.label))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(feature_err)?;
+    let target_unit = features::Feature::channel(&spec.target)
+        .unit(first.log, first.label)
+        .map_err(feature_err)?;
+    let mut data = TrainingData {
+        inputs: spec.inputs.len(),
+        train_x: Vec::new(),
+        train_y: Vec::new(),
+        val_x: Vec::new(),
+        val_y: Vec::new(),
+        input_names: spec.inputs.iter().map(|f| f.name()).collect(),
+        input_units,
+        target_unit,
+        report: DatasetReport {
+            estimator: spec.name.clone(),
+            manoeuvres: Vec::new(),
+        },
+    };
+    for (m, log) in logs.iter().enumerate() {
+        let ex = extract(spec, *log)?;
+        let kept: Vec<usize> = match &cfg.trim {
+            Some(rule) => {
+                let cols: Vec<&[f64]> = ex.inputs.iter().map(Vec::as_slice).collect();
+                trim::trim(&cols, &ex.target, rule)
+                    .map_err(|source| DatasetError::Trim {
+                        source_label: log.label.into(),
+                        estimator: spec.name.clone(),
+                        source,
+                    })?
+                    .kept
+            }
+            None => (0..ex.len()).collect(),
+        };
+        // Split on the log's own row numbers, so validation blocks are stretches of time.
+        let spec_m = SplitSpec {
+            seed: cfg.split.seed ^ (m as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            ..cfg.split
+        };
+        let split_err = |source| DatasetError::Split {
+            source_label: log.label.into(),
+            estimator: spec.name.clone(),
+            source,
+        };
+        let s = split::split(ex.total, &spec_m).map_err(split_err)?;
+        let kept_rows: Vec<usize> = kept.iter().map(|&k| ex.rows[k]).collect();
+        let (train_rows, val_rows) = s.partition(&kept_rows).map_err(split_err)?;
+        // Map log rows back to positions in `ex` (both ascending).
+        let pos = |rows: &[usize]| -> Vec<usize> {
+            rows.iter()
+                .map(|r| ex.rows.binary_search(r).expect("row from ex.rows"))
+                .collect()
+        };
+        for (k, x, y) in [
+            (pos(&train_rows), &mut data.train_x, &mut data.train_y),
+            (pos(&val_rows), &mut data.val_x, &mut data.val_y),
+        ] {
+            for i in k {
+                x.extend(ex.inputs.iter().map(|c| c[i]));
+                y.push(ex.target[i]);
+            }
+        }
+        data.report.manoeuvres.push(ManoeuvreReport {
+            label: log.label.into(),
+            total: ex.total,
+            filtered: ex.len(),
+            kept: kept.len(),
+            train: train_rows.len(),
+            validation: val_rows.len(),
+        });
+    }
+    if data.train_y.is_empty() || (cfg.split.validation_fraction > 0.0 && data.val_y.is_empty()) {
+        return Err(DatasetError::TooFew {
+            estimator: spec.name.clone(),
+            train: data.train_y.len(),
+            validation: data.val_y.len(),
+        });
+    }
+    Ok(data)
+}
+
+/// The values of a whole-log series at `rows` (as [`Extracted::rows`] lists them).
+pub fn select_rows(values: &[f64], rows: &[usize]) -> Vec<f64> {
+    rows.iter().map(|&r| values[r]).collect()
+}

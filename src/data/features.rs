@@ -1,0 +1,223 @@
+//! Network inputs computed from a log's channels.
+//!
+//! A [`Feature`] names where one network input comes from: a channel as logged, the difference
+//! of two channels (the paper's §4.4 feeds the yaw-rate network `omega_fl - omega_fr` and
+//! `omega_fl - omega_rl` "instead of giving them in raw format"), or a quantity that another
+//! estimator provides at run time (the vertical force that the slip networks read, the paper's
+//! Fig. 8). Features read their channels by name, so they work on simulated logs and on any
+//! measured CSV with the same channel names alike.
+//!
+//! Pure functions over columns: no I/O.
+
+use crate::log::Log;
+use serde::{Deserialize, Serialize};
+
+/// Where one network input comes from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Feature {
+    /// A channel as logged, e.g. `ax`.
+    Channel {
+        /// The channel name (see `vestim::log::channels`).
+        name: String,
+    },
+    /// The difference `minuend - subtrahend` of two channels of the same unit, e.g.
+    /// `omega_fl - omega_fr`.
+    Difference {
+        /// The channel subtracted from.
+        minuend: String,
+        /// The channel subtracted.
+        subtrahend: String,
+    },
+    /// A quantity that the estimator `estimator` outputs when the integrated estimator runs,
+    /// read from the channel `channel` of a log when the network is trained (and when it is
+    /// evaluated alone). The slip networks read the vertical force this way.
+    Estimated {
+        /// Name of the estimator that provides it at run time (e.g. `fz_fl`).
+        estimator: String,
+        /// The logged channel holding the true value (e.g. `fz_fl`).
+        channel: String,
+    },
+}
+
+/// A feature that cannot be computed from a log.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FeatureError {
+    /// A channel the feature needs is not in the log.
+    #[error("{source_label} has no channel `{channel}` (needed for input {feature}); its channels are: {available}. Add that column (header `{channel} [unit]`) or simulate with a vestim log")]
+    MissingChannel {
+        /// What the log is (a file path, or e.g. "simulated slalom").
+        source_label: String,
+        /// The missing channel.
+        channel: String,
+        /// The feature that needs it.
+        feature: String,
+        /// The channels the log has, comma-separated.
+        available: String,
+    },
+    /// The two channels of a difference have different units.
+    #[error("{source_label}: input {feature} subtracts `{subtrahend}` [{unit_b}] from `{minuend}` [{unit_a}]; both must have the same unit")]
+    UnitMismatch {
+        /// What the log is.
+        source_label: String,
+        /// The feature.
+        feature: String,
+        /// First channel.
+        minuend: String,
+        /// Its unit.
+        unit_a: String,
+        /// Second channel.
+        subtrahend: String,
+        /// Its unit.
+        unit_b: String,
+    },
+}
+
+impl Feature {
+    /// A plain channel.
+    pub fn channel(name: &str) -> Self {
+        Feature::Channel { name: name.into() }
+    }
+
+    /// The difference `a - b`.
+    pub fn difference(a: &str, b: &str) -> Self {
+        Feature::Difference {
+            minuend: a.into(),
+            subtrahend: b.into(),
+        }
+    }
+
+    /// A value read from `channel` in training, from `estimator`'s output at run time.
+    pub fn estimated(estimator: &str, channel: &str) -> Self {
+        Feature::Estimated {
+            estimator: estimator.into(),
+            channel: channel.into(),
+        }
+    }
+
+    /// The feature's name as shown in model files and tables: `ax`, `omega_fl-omega_fr`.
+    pub fn name(&self) -> String {
+        match self {
+            Feature::Channel { name } => name.clone(),
+            Feature::Difference {
+                minuend,
+                subtrahend,
+            } => format!("{minuend}-{subtrahend}"),
+            Feature::Estimated { channel, .. } => channel.clone(),
+        }
+    }
+
+    /// The log channels it reads (at training time).
+    pub fn channels(&self) -> Vec<&str> {
+        match self {
+            Feature::Channel { name } => vec![name],
+            Feature::Difference {
+                minuend,
+                subtrahend,
+            } => vec![minuend, subtrahend],
+            Feature::Estimated { channel, .. } => vec![channel],
+        }
+    }
+
+    /// The estimator whose output replaces this input in the integrated estimator, if any.
+    pub fn run_time_estimator(&self) -> Option<&str> {
+        match self {
+            Feature::Estimated { estimator, .. } => Some(estimator),
+            _ => None,
+        }
+    }
+
+    /// The feature's unit, taken from the log's channel catalogue.
+    pub fn unit(&self, log: &Log, source_label: &str) -> Result<String, FeatureError> {
+        let units: Vec<String> = self
+            .channels()
+            .into_iter()
+            .map(|c| unit_of(log, c, self, source_label))
+            .collect::<Result<_, _>>()?;
+        if let Feature::Difference {
+            minuend,
+            subtrahend,
+        } = self
+        {
+            if units[0] != units[1] {
+                return Err(FeatureError::UnitMismatch {
+                    source_label: source_label.into(),
+                    feature: self.name(),
+                    minuend: minuend.clone(),
+                    unit_a: units[0].clone(),
+                    subtrahend: subtrahend.clone(),
+                    unit_b: units[1].clone(),
+                });
+            }
+        }
+        Ok(units[0].clone())
+    }
+
+    /// The feature's values over the whole log (one per row). `source_label` names the log in
+    /// errors (a file path or "simulated slalom").
+    pub fn evaluate(&self, log: &Log, source_label: &str) -> Result<Vec<f64>, FeatureError> {
+        let col = |c: &str| column(log, c, self, source_label);
+        match self {
+            Feature::Channel { name } | Feature::Estimated { channel: name, .. } => {
+                Ok(col(name)?.to_vec())
+            }
+            Feature::Difference {
+                minuend,
+                subtrahend,
+            } => {
+                self.unit(log, source_label)?;
+                let (a, b) = (col(minuend)?, col(subtrahend)?);
+                Ok(a.iter().zip(b).map(|(p, q)| p - q).collect())
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for Feature {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
+/// The channel names of a log, comma-separated (for error messages).
+pub fn channel_list(log: &Log) -> String {
+    log.channels()
+        .iter()
+        .map(|c| c.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Column `name` of `log`, or an error naming the channel, the feature and the log.
+pub fn column<'a>(
+    log: &'a Log,
+    name: &str,
+    feature: &Feature,
+    source_label: &str,
+) -> Result<&'a [f64], FeatureError> {
+    log.column(name)
+        .map_err(|_| FeatureError::MissingChannel {
+            source_label: source_label.into(),
+            channel: name.into(),
+            feature: feature.name(),
+            available: channel_list(log),
+        })
+}
+
+fn unit_of(
+    log: &Log,
+    name: &str,
+    feature: &Feature,
+    source_label: &str,
+) -> Result<String, FeatureError> {
+    log.channels()
+        .iter()
+        .find(|c| c.name == name)
+        .map(|c| c.unit.clone())
+        .ok_or_else(|| FeatureError::MissingChannel {
+            source_label: source_label.into(),
+            channel: name.into(),
+            feature: feature.name(),
+            available: channel_list(log),
+        })
+}

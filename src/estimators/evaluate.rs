@@ -1,0 +1,449 @@
+//! Judging the estimators on a manoeuvre they never saw: every metric of
+//! [`crate::metrics`] for every network and its physical baseline, as one table.
+//!
+//! For each estimator of an [`IntegratedModel`] and one test log (the double lane change, the
+//! cease manoeuvre, or a measured CSV with vestim's channel names), [`evaluate`] computes on the
+//! samples that the estimator's [`SampleFilter`](super::spec::SampleFilter) keeps:
+//!
+//! - the network run as the integrated estimator (the slip networks read the estimated vertical
+//!   forces, the paper's Fig. 8);
+//! - for the slip networks also the network alone, reading the simulated vertical force (what it
+//!   saw in training), so the cost of chaining shows;
+//! - the physical baseline: eq. 1 for Fz, eq. 3 for slip, eq. 4 for the yaw rate (paper §2,
+//!   [`super::physics`]), the quasi-static axle split for Fy and the linear single-track
+//!   sideslip ([`super::reference`]), which the paper does not have;
+//!
+//! each over all filtered samples ([`Segment::All`]) and over the transients
+//! ([`Segment::Transient`]: samples where the jerk `sqrt(dax/dt^2 + day/dt^2)` exceeds a
+//! threshold), where the quasi-static baselines' assumptions break.
+//!
+//! Pure: the table and the plotted series come back as values; the CLI prints and writes them.
+
+use super::integrated::{FzSource, IntegratedError, IntegratedModel};
+use super::physics::{Axle, PhysicsError};
+use super::reference::Reference;
+use super::spec::{EstimatorSpec, Variable};
+use crate::data::dataset::{self, DatasetError, LabelledLog};
+use crate::metrics::{self, Metrics, MetricsError};
+use serde::{Deserialize, Serialize};
+
+/// Which samples a row's metrics cover.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Segment {
+    /// Every sample the estimator's filter keeps.
+    All,
+    /// Of those, the ones where the jerk exceeds [`EvalOptions::transient_jerk`].
+    Transient,
+}
+
+impl Segment {
+    /// `all` or `transient`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Segment::All => "all",
+            Segment::Transient => "transient",
+        }
+    }
+}
+
+/// What produced an estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// The network inside the integrated estimator (slip reads estimated Fz).
+    Network,
+    /// The slip network alone, reading the simulated Fz it was trained on.
+    NetworkSimulatedFz,
+    /// The physical baseline or reference.
+    Baseline,
+}
+
+impl Method {
+    /// Short name for tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Network => "network",
+            Method::NetworkSimulatedFz => "network (simulated Fz in)",
+            Method::Baseline => "baseline",
+        }
+    }
+}
+
+/// The physical baseline of a variable, as named in tables.
+pub fn baseline_name(variable: Variable) -> &'static str {
+    match variable {
+        Variable::Fz => "eq. 1 (quasi-static load transfer)",
+        Variable::Fy => "axle split by load (eq. 2, not in the paper)",
+        Variable::Slip => "eq. 3 (static radius)",
+        Variable::YawRate => "eq. 4 (rear wheel speeds)",
+        Variable::Beta => "linear single-track, steady state (not in the paper)",
+    }
+}
+
+/// One line of the evaluation table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalRow {
+    /// The manoeuvre (log label).
+    pub manoeuvre: String,
+    /// The estimator, e.g. `fz_rl`.
+    pub estimator: String,
+    /// Its variable.
+    pub variable: Variable,
+    /// What produced the estimate.
+    pub method: Method,
+    /// The method in words (for baselines, which formula).
+    pub method_detail: String,
+    /// Which samples.
+    pub segment: Segment,
+    /// The target's unit.
+    pub unit: String,
+    /// Every metric; `None` when the segment has no sample (or a zero target).
+    pub metrics: Option<Metrics>,
+}
+
+/// Every row of one or more evaluations.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EvalTable {
+    /// The rows, grouped by manoeuvre and estimator.
+    pub rows: Vec<EvalRow>,
+}
+
+impl EvalTable {
+    /// Column names of [`EvalTable::cells`].
+    pub fn headers() -> Vec<&'static str> {
+        let mut h = vec![
+            "manoeuvre",
+            "estimator",
+            "method",
+            "segment",
+            "unit",
+            "tolerance",
+        ];
+        h.extend(Metrics::COLUMNS);
+        h
+    }
+
+    /// Each row as text cells (numbers with full precision; missing metrics empty).
+    pub fn cells(&self) -> Vec<Vec<String>> {
+        self.rows
+            .iter()
+            .map(|r| {
+                let mut c = vec![
+                    r.manoeuvre.clone(),
+                    r.estimator.clone(),
+                    r.method.name().to_string(),
+                    r.segment.name().to_string(),
+                    r.unit.clone(),
+                ];
+                match &r.metrics {
+                    Some(m) => {
+                        c.push(describe_tolerance(&m.tolerance));
+                        c.extend(m.values().iter().map(|v| format!("{v}")));
+                    }
+                    None => c.extend((0..=Metrics::COLUMNS.len()).map(|_| String::new())),
+                }
+                c
+            })
+            .collect()
+    }
+
+    /// The row for one estimator, method and segment of a manoeuvre.
+    pub fn find(
+        &self,
+        manoeuvre: &str,
+        estimator: &str,
+        method: Method,
+        segment: Segment,
+    ) -> Option<&EvalRow> {
+        self.rows.iter().find(|r| {
+            r.manoeuvre == manoeuvre
+                && r.estimator == estimator
+                && r.method == method
+                && r.segment == segment
+        })
+    }
+}
+
+/// A tolerance band in words: `+-5% (floor 10% of peak)`.
+pub fn describe_tolerance(t: &metrics::Tolerance) -> String {
+    match *t {
+        metrics::Tolerance::Relative {
+            fraction,
+            floor_fraction,
+        } => format!(
+            "+-{}% (floor {}% of peak)",
+            100.0 * fraction,
+            100.0 * floor_fraction
+        ),
+        metrics::Tolerance::Absolute { band } => format!("+-{band}"),
+    }
+}
+
+/// An estimator's series over its filtered samples, for figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimateSeries {
+    /// The estimator.
+    pub estimator: String,
+    /// The target's unit.
+    pub unit: String,
+    /// Time of each sample [s] (row index * 0.01 when the log has no `t`).
+    pub t: Vec<f64>,
+    /// The logged target.
+    pub target: Vec<f64>,
+    /// The integrated estimator's output.
+    pub network: Vec<f64>,
+    /// The baseline.
+    pub baseline: Vec<f64>,
+    /// Whether each sample is a transient.
+    pub transient: Vec<bool>,
+}
+
+/// The result of [`evaluate`] on one log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// The metric rows.
+    pub table: EvalTable,
+    /// The plotted series, one per estimator.
+    pub series: Vec<EstimateSeries>,
+}
+
+/// Knobs of an evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EvalOptions {
+    /// Jerk above which a sample counts as transient [m/s^3].
+    pub transient_jerk: f64,
+}
+
+impl Default for EvalOptions {
+    /// 5 m/s^3: well above the jerk of steady driving and slow speed changes, below that of a
+    /// lane-change steer or a pedal stab.
+    fn default() -> Self {
+        EvalOptions {
+            transient_jerk: 5.0,
+        }
+    }
+}
+
+/// An evaluation that cannot be done.
+#[derive(Debug, thiserror::Error)]
+pub enum EvaluateError {
+    /// The model could not run on the log.
+    #[error(transparent)]
+    Model(#[from] IntegratedError),
+    /// A target or filter channel is missing or broken.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// The baselines could not run.
+    #[error("{label}: physical baseline: {source}")]
+    Physics {
+        /// The log.
+        label: String,
+        /// Why.
+        #[source]
+        source: PhysicsError,
+    },
+    /// A channel the baselines or the transient detector read is missing.
+    #[error("{label} has no channel `{channel}`, which {needed_by} needs; its channels are: {available}")]
+    MissingChannel {
+        /// The log.
+        label: String,
+        /// The channel.
+        channel: String,
+        /// Who needs it.
+        needed_by: String,
+        /// The channels it has.
+        available: String,
+    },
+    /// Metrics failed (a NaN estimate, say).
+    #[error("{label}: estimator {estimator} ({method}): {source}")]
+    Metrics {
+        /// The log.
+        label: String,
+        /// The estimator.
+        estimator: String,
+        /// The method.
+        method: &'static str,
+        /// Why.
+        #[source]
+        source: MetricsError,
+    },
+}
+
+/// Jerk magnitude `sqrt(dax/dt^2 + day/dt^2)` by central differences (one-sided at the ends).
+pub fn jerk(t: &[f64], ax: &[f64], ay: &[f64]) -> Vec<f64> {
+    let n = t.len();
+    (0..n)
+        .map(|i| {
+            if n < 2 {
+                return 0.0;
+            }
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            let dt = t[b] - t[a];
+            if dt <= 0.0 {
+                return 0.0;
+            }
+            ((ax[b] - ax[a]) / dt).hypot((ay[b] - ay[a]) / dt)
+        })
+        .collect()
+}
+
+/// Evaluates every estimator of `model` and its baseline on `log` (see the module docs).
+pub fn evaluate(
+    model: &IntegratedModel,
+    reference: &Reference,
+    log: LabelledLog<'_>,
+    opts: &EvalOptions,
+) -> Result<Evaluation, EvaluateError> {
+    let chained = model.run(log, FzSource::Estimated)?;
+    let alone = model.run(log, FzSource::Logged)?;
+    let col = |name: &str, needed_by: &str| -> Result<&[f64], EvaluateError> {
+        log.log
+            .column(name)
+            .map_err(|_| EvaluateError::MissingChannel {
+                label: log.label.into(),
+                channel: name.into(),
+                needed_by: needed_by.into(),
+                available: crate::data::features::channel_list(log.log),
+            })
+    };
+    let n = log.log.len();
+    let t: Vec<f64> = match log.log.column("t") {
+        Ok(t) => t.to_vec(),
+        Err(_) => (0..n).map(|i| i as f64 * 0.01).collect(),
+    };
+    let ax = col("ax", "eq. 1 and the transient detector")?;
+    let ay = col("ay", "eq. 1 and the transient detector")?;
+    let transient: Vec<bool> = jerk(&t, ax, ay)
+        .into_iter()
+        .map(|j| j > opts.transient_jerk)
+        .collect();
+    let mut table = EvalTable::default();
+    let mut series = Vec::new();
+    for spec in model.specs() {
+        let ex = dataset::extract(spec, log)?;
+        let baseline = baseline_series(spec, reference, log, &col)?;
+        let unit = log
+            .log
+            .channels()
+            .iter()
+            .find(|c| c.name == spec.target)
+            .map(|c| c.unit.clone())
+            .unwrap_or_default();
+        let pick = |v: &[f64]| dataset::select_rows(v, &ex.rows);
+        let net = pick(chained.get(&spec.name).expect("every spec has an output"));
+        let base = pick(&baseline);
+        let tr = pick_bool(&transient, &ex.rows);
+        let mut methods: Vec<(Method, String, Vec<f64>)> = vec![(
+            Method::Network,
+            format!("MLP {}-{}-1", spec.inputs.len(), spec.hidden),
+            net.clone(),
+        )];
+        if spec.variable == Variable::Slip {
+            methods.push((
+                Method::NetworkSimulatedFz,
+                format!("MLP {}-{}-1 fed the logged Fz", spec.inputs.len(), spec.hidden),
+                pick(alone.get(&spec.name).expect("every spec has an output")),
+            ));
+        }
+        methods.push((
+            Method::Baseline,
+            baseline_name(spec.variable).to_string(),
+            base.clone(),
+        ));
+        for (method, detail, est) in &methods {
+            for segment in [Segment::All, Segment::Transient] {
+                let keep: Vec<usize> = (0..ex.len())
+                    .filter(|&i| segment == Segment::All || tr[i])
+                    .collect();
+                let y: Vec<f64> = keep.iter().map(|&i| ex.target[i]).collect();
+                let e: Vec<f64> = keep.iter().map(|&i| est[i]).collect();
+                let m = match metrics::compute_with(&y, &e, spec.tolerance) {
+                    Ok(m) => Some(m),
+                    Err(MetricsError::Empty | MetricsError::ZeroTarget { .. }) => None,
+                    Err(source) => {
+                        return Err(EvaluateError::Metrics {
+                            label: log.label.into(),
+                            estimator: spec.name.clone(),
+                            method: method.name(),
+                            source,
+                        })
+                    }
+                };
+                table.rows.push(EvalRow {
+                    manoeuvre: log.label.into(),
+                    estimator: spec.name.clone(),
+                    variable: spec.variable,
+                    method: *method,
+                    method_detail: detail.clone(),
+                    segment,
+                    unit: unit.clone(),
+                    metrics: m,
+                });
+            }
+        }
+        series.push(EstimateSeries {
+            estimator: spec.name.clone(),
+            unit,
+            t: pick(&t),
+            target: ex.target.clone(),
+            network: net,
+            baseline: base,
+            transient: tr,
+        });
+    }
+    Ok(Evaluation { table, series })
+}
+
+fn pick_bool(v: &[bool], rows: &[usize]) -> Vec<bool> {
+    rows.iter().map(|&r| v[r]).collect()
+}
+
+/// The baseline of `spec` over the whole log.
+fn baseline_series<'a>(
+    spec: &EstimatorSpec,
+    reference: &Reference,
+    log: LabelledLog<'a>,
+    col: &dyn Fn(&str, &str) -> Result<&'a [f64], EvaluateError>,
+) -> Result<Vec<f64>, EvaluateError> {
+    let who = baseline_name(spec.variable);
+    let physics = reference.physics();
+    let phys_err = |source| EvaluateError::Physics {
+        label: log.label.into(),
+        source,
+    };
+    let wheel = spec.wheel_index();
+    Ok(match spec.variable {
+        Variable::Fz => {
+            let f = physics
+                .fz_series(col("ax", who)?, col("ay", who)?)
+                .map_err(phys_err)?;
+            f[wheel.expect("per-wheel")].clone()
+        }
+        Variable::Fy => {
+            let (ax, ay) = (col("ax", who)?, col("ay", who)?);
+            let w = wheel.expect("per-wheel");
+            ax.iter()
+                .zip(ay)
+                .map(|(a, b)| reference.fy(*a, *b)[w])
+                .collect()
+        }
+        Variable::Slip => {
+            let w = wheel.expect("per-wheel");
+            let axle = Axle::of_wheel(w).expect("wheel index below 4");
+            let omega = format!("omega_{}", spec.wheel.as_deref().unwrap_or_default());
+            physics
+                .slip_series(axle, col("vx", who)?, col(&omega, who)?)
+                .map_err(phys_err)?
+        }
+        Variable::YawRate => physics
+            .yaw_rate_series(col("omega_rl", who)?, col("omega_rr", who)?)
+            .map_err(phys_err)?,
+        Variable::Beta => {
+            let (ay, r, vx) = (col("ay", who)?, col("yaw_rate", who)?, col("vx", who)?);
+            (0..ay.len())
+                .map(|i| reference.beta(ay[i], r[i], vx[i]))
+                .collect()
+        }
+    })
+}

@@ -1,0 +1,486 @@
+//! The integrated estimator of the paper's Fig. 8: every trained network in one structure that
+//! reads the shared inputs once and returns every output, saved as one versioned JSON file.
+//!
+//! # How the networks are chained
+//!
+//! The inputs that several networks share (`ax` and `ay` for the four Fz networks and the yaw
+//! rate, `ay` and `delta_sw` for the four Fy networks, `vx` for the slip networks and the
+//! sideslip) are computed once per log. The networks then run in dependency order: the four Fz
+//! networks first, then the slip networks, whose third input is their wheel's *estimated*
+//! vertical force ([`Feature::Estimated`]), as the paper's model implies: a car has no Fz
+//! sensor, so at run time the only Fz there is comes from the Fz networks.
+//!
+//! # Trained on simulated Fz, run on estimated Fz (a deliberate choice)
+//!
+//! The slip networks are trained on the *simulated* vertical force, in the same lock-step batch
+//! as every other network ([`super::train`]). At run time they read the Fz networks' output.
+//! Training them on estimated Fz instead would need a second, sequential training stage after
+//! the Fz networks, and would buy little: on the training manoeuvres the Fz networks reproduce
+//! the simulated Fz to within their training error (about 1 % of the wheel load), so a second
+//! stage would train on nearly the same inputs. What differs is the Fz error on unseen
+//! manoeuvres, which no training on the training manoeuvres can anticipate. The cost of the
+//! chaining is measured instead of assumed: [`super::evaluate`] reports every slip network both
+//! ways (estimated and logged Fz in).
+//!
+//! # The file
+//!
+//! One JSON document: [`FORMAT`], [`VERSION`], training metadata, and per estimator its spec
+//! (inputs, target, filter, tolerance), its network (with normalisation, names and units, as
+//! [`crate::nn`] saves one) and its dataset report. Loading checks the format, the version,
+//! every network's shape against its spec and that every chained input names an estimator
+//! that exists and is not itself chained.
+
+use super::spec::EstimatorSpec;
+use crate::data::dataset::{DatasetReport, LabelledLog};
+use crate::data::features::{self, Feature, FeatureError};
+use crate::log::{ChannelInfo, Log};
+use crate::nn::Model;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// The `format` field of an integrated-estimator file.
+pub const FORMAT: &str = "vestim-integrated-estimator";
+/// The file format version this build reads and writes.
+pub const VERSION: u32 = 1;
+
+/// Where the slip networks' vertical-force input comes from when the model runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FzSource {
+    /// From the Fz networks (the integrated estimator; what a car would do).
+    Estimated,
+    /// From the log's `fz_w` channels (what the slip networks saw in training).
+    Logged,
+}
+
+/// How the model was trained.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingMetadata {
+    /// The vestim version that trained it.
+    pub vestim_version: String,
+    /// The master seed.
+    pub seed: u64,
+    /// The epoch limit.
+    pub epochs: usize,
+    /// The engine that computed the gradients.
+    pub engine: String,
+    /// The training logs' labels.
+    pub trained_on: Vec<String>,
+    /// The vehicle the logs were simulated with (name or file), if known.
+    pub vehicle: Option<String>,
+    /// Anything else worth keeping (the dataset config, the trainer options), as JSON.
+    pub settings: serde_json::Value,
+}
+
+/// How one network's training ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingSummary {
+    /// Why it stopped (the trainer's reason).
+    pub stop_reason: String,
+    /// Iterations run.
+    pub epochs: usize,
+    /// Final training loss (MSE on the normalised target).
+    pub train_loss: f64,
+    /// Best validation loss (MSE on the normalised target), if there was validation data.
+    pub validation_loss: Option<f64>,
+    /// Which restart won (of how many).
+    pub restart: usize,
+    /// Restarts trained.
+    pub restarts: usize,
+}
+
+/// One trained estimator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainedEstimator {
+    /// What it is.
+    pub spec: EstimatorSpec,
+    /// The network, with its normalisation, input and output names and units (stored in the
+    /// file exactly as [`crate::nn::Model::to_json`] writes a single network).
+    #[serde(with = "model_json")]
+    pub network: Model,
+    /// The samples it was trained on.
+    pub dataset: DatasetReport,
+    /// How training ended.
+    pub training: TrainingSummary,
+}
+
+impl TrainedEstimator {
+    /// Whether one of its inputs is another estimator's output at run time.
+    pub fn is_chained(&self) -> bool {
+        self.spec
+            .inputs
+            .iter()
+            .any(|f| f.run_time_estimator().is_some())
+    }
+}
+
+/// A model file that cannot be used, or a log it cannot run on.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IntegratedError {
+    /// Not JSON, or not an integrated-estimator document.
+    #[error("{label} is not an integrated-estimator file: {reason}. Train one with `vestim train-estimators`")]
+    Parse {
+        /// The file.
+        label: String,
+        /// What the parser said.
+        reason: String,
+    },
+    /// A `format` other than [`FORMAT`].
+    #[error("{label} has format \"{found}\", expected \"{FORMAT}\" (a single network's file is for `vestim predict`)")]
+    Format {
+        /// The file.
+        label: String,
+        /// Its format field.
+        found: String,
+    },
+    /// A version this build does not read.
+    #[error("{label} is format version {found}; this vestim reads version {VERSION}. Retrain with this vestim")]
+    Version {
+        /// The file.
+        label: String,
+        /// Its version.
+        found: u32,
+    },
+    /// Something inconsistent inside.
+    #[error("{label}: estimator {estimator}: {reason}")]
+    Invalid {
+        /// The file (or "model" when built in memory).
+        label: String,
+        /// The estimator.
+        estimator: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A network failed on the data.
+    #[error("{label}: estimator {estimator}: {reason}")]
+    Network {
+        /// The log.
+        label: String,
+        /// The estimator.
+        estimator: String,
+        /// What the network said.
+        reason: String,
+    },
+    /// A shared input cannot be computed from the log.
+    #[error(transparent)]
+    Feature(#[from] FeatureError),
+    /// A shared input has a NaN or infinity.
+    #[error("{label}: input {input} is {value} in row {row}; clean or drop that row")]
+    NonFinite {
+        /// The log.
+        label: String,
+        /// The input.
+        input: String,
+        /// Row (0-based).
+        row: usize,
+        /// The value.
+        value: f64,
+    },
+}
+
+/// Every estimator's output over a whole log, one column per estimator (catalogue order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outputs {
+    names: Vec<String>,
+    columns: Vec<Vec<f64>>,
+}
+
+impl Outputs {
+    /// The output of estimator `name`.
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
+        let i = self.names.iter().position(|n| n == name)?;
+        Some(&self.columns[i])
+    }
+
+    /// Estimator names, in order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+}
+
+/// The integrated estimator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IntegratedModel {
+    format: String,
+    version: u32,
+    /// How it was trained.
+    pub metadata: TrainingMetadata,
+    estimators: Vec<TrainedEstimator>,
+}
+
+impl IntegratedModel {
+    /// Bundles trained estimators; checks shapes, unique names and the chaining.
+    pub fn new(
+        estimators: Vec<TrainedEstimator>,
+        metadata: TrainingMetadata,
+    ) -> Result<Self, IntegratedError> {
+        let m = IntegratedModel {
+            format: FORMAT.into(),
+            version: VERSION,
+            metadata,
+            estimators,
+        };
+        m.validate("model")?;
+        Ok(m)
+    }
+
+    fn validate(&self, label: &str) -> Result<(), IntegratedError> {
+        let invalid = |estimator: &str, reason: String| IntegratedError::Invalid {
+            label: label.into(),
+            estimator: estimator.into(),
+            reason,
+        };
+        for (k, e) in self.estimators.iter().enumerate() {
+            let name = &e.spec.name;
+            if self.estimators[..k].iter().any(|o| &o.spec.name == name) {
+                return Err(invalid(name, "appears twice".into()));
+            }
+            let layout = e.network.network.layout();
+            if layout.inputs != e.spec.inputs.len() {
+                return Err(invalid(
+                    name,
+                    format!(
+                        "the network has {} inputs but the spec lists {}",
+                        layout.inputs,
+                        e.spec.inputs.len()
+                    ),
+                ));
+            }
+            let names: Vec<String> = e.spec.inputs.iter().map(Feature::name).collect();
+            let model_names: Vec<&str> = e.network.inputs.iter().map(|c| c.name.as_str()).collect();
+            if names != model_names {
+                return Err(invalid(
+                    name,
+                    format!(
+                        "the network's inputs are [{}] but the spec lists [{}]",
+                        model_names.join(", "),
+                        names.join(", ")
+                    ),
+                ));
+            }
+            for f in &e.spec.inputs {
+                if let Some(dep) = f.run_time_estimator() {
+                    let Some(d) = self.estimators.iter().find(|o| o.spec.name == dep) else {
+                        return Err(invalid(
+                            name,
+                            format!("input {f} comes from estimator {dep}, which is not in the file"),
+                        ));
+                    };
+                    if d.is_chained() {
+                        return Err(invalid(
+                            name,
+                            format!("input {f} comes from estimator {dep}, which itself reads another estimator's output; only one level of chaining is supported"),
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the model as pretty JSON text.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a model always serialises")
+    }
+
+    /// Reads a model from JSON text; `label` (the file path) names it in errors.
+    pub fn from_json(text: &str, label: &str) -> Result<Self, IntegratedError> {
+        #[derive(Deserialize)]
+        struct Header {
+            format: String,
+            version: u32,
+        }
+        let parse = |e: serde_json::Error| IntegratedError::Parse {
+            label: label.into(),
+            reason: e.to_string(),
+        };
+        let h: Header = serde_json::from_str(text).map_err(parse)?;
+        if h.format != FORMAT {
+            return Err(IntegratedError::Format {
+                label: label.into(),
+                found: h.format,
+            });
+        }
+        if h.version != VERSION {
+            return Err(IntegratedError::Version {
+                label: label.into(),
+                found: h.version,
+            });
+        }
+        let m: IntegratedModel = serde_json::from_str(text).map_err(parse)?;
+        m.validate(label)?;
+        Ok(m)
+    }
+
+    /// The estimators, in catalogue order.
+    pub fn estimators(&self) -> &[TrainedEstimator] {
+        &self.estimators
+    }
+
+    /// The estimators' specs, in catalogue order.
+    pub fn specs(&self) -> impl Iterator<Item = &EstimatorSpec> {
+        self.estimators.iter().map(|e| &e.spec)
+    }
+
+    /// The distinct measured inputs of all networks, each computed once per log (the left
+    /// column of the paper's Fig. 8).
+    pub fn shared_inputs(&self) -> Vec<Feature> {
+        let mut out: Vec<Feature> = Vec::new();
+        for f in self.estimators.iter().flat_map(|e| &e.spec.inputs) {
+            if f.run_time_estimator().is_none() && !out.contains(f) {
+                out.push(f.clone());
+            }
+        }
+        out
+    }
+
+    /// Runs every network over every row of `log`.
+    pub fn run(&self, log: LabelledLog<'_>, fz: FzSource) -> Result<Outputs, IntegratedError> {
+        let mut values: HashMap<String, Vec<f64>> = HashMap::new();
+        for f in self.shared_inputs() {
+            let v = f.evaluate(log.log, log.label)?;
+            if let Some((row, &value)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+                return Err(IntegratedError::NonFinite {
+                    label: log.label.into(),
+                    input: f.name(),
+                    row,
+                    value,
+                });
+            }
+            values.insert(f.name(), v);
+        }
+        if fz == FzSource::Logged {
+            for f in self.estimators.iter().flat_map(|e| &e.spec.inputs) {
+                if f.run_time_estimator().is_some() && !values.contains_key(&f.name()) {
+                    values.insert(f.name(), f.evaluate(log.log, log.label)?);
+                }
+            }
+        }
+        let n = log.log.len();
+        let mut columns: Vec<Option<Vec<f64>>> = vec![None; self.estimators.len()];
+        // Unchained networks first, then the ones reading their outputs.
+        for chained in [false, true] {
+            for (k, e) in self.estimators.iter().enumerate() {
+                if e.is_chained() != chained {
+                    continue;
+                }
+                let out = {
+                    let inputs: Vec<&[f64]> = e
+                        .spec
+                        .inputs
+                        .iter()
+                        .map(|f| match (f.run_time_estimator(), fz) {
+                            (Some(dep), FzSource::Estimated) => {
+                                let d = self
+                                    .estimators
+                                    .iter()
+                                    .position(|o| o.spec.name == dep)
+                                    .expect("validated: the estimator exists");
+                                columns[d].as_deref().expect("unchained networks ran first")
+                            }
+                            _ => values[&f.name()].as_slice(),
+                        })
+                        .collect();
+                    let mut x = Vec::with_capacity(n * inputs.len());
+                    for r in 0..n {
+                        x.extend(inputs.iter().map(|c| c[r]));
+                    }
+                    e.network
+                        .predict(&x)
+                        .map_err(|err| IntegratedError::Network {
+                            label: log.label.into(),
+                            estimator: e.spec.name.clone(),
+                            reason: err.to_string(),
+                        })?
+                };
+                columns[k] = Some(out);
+            }
+        }
+        Ok(Outputs {
+            names: self.estimators.iter().map(|e| e.spec.name.clone()).collect(),
+            columns: columns
+                .into_iter()
+                .map(|c| c.expect("every network ran"))
+                .collect(),
+        })
+    }
+
+    /// The integrated estimator on a log: one channel per estimator, named
+    /// `<target>_est` with the target's unit, plus `t` (when the log has it) and 0/1 flags
+    /// `turning` and `moving` saying where the filtered estimators (Fy; slip and sideslip)
+    /// are valid.
+    pub fn estimate(&self, log: LabelledLog<'_>) -> Result<Log, IntegratedError> {
+        let out = self.run(log, FzSource::Estimated)?;
+        let mut infos = Vec::new();
+        let mut cols: Vec<Vec<f64>> = Vec::new();
+        if let Ok(t) = log.log.column("t") {
+            infos.push(ChannelInfo {
+                name: "t".into(),
+                unit: "s".into(),
+                description: "time".into(),
+            });
+            cols.push(t.to_vec());
+        }
+        for e in &self.estimators {
+            infos.push(ChannelInfo {
+                name: format!("{}_est", e.spec.target),
+                unit: e.network.output.unit.clone(),
+                description: format!(
+                    "{} estimated by an MLP {}-{}-1 from {}",
+                    e.spec.target,
+                    e.spec.inputs.len(),
+                    e.spec.hidden,
+                    e.spec
+                        .inputs
+                        .iter()
+                        .map(|f| f.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            });
+            cols.push(out.get(&e.spec.name).expect("ran").to_vec());
+        }
+        let mut flags: Vec<(String, &super::spec::SampleFilter)> = Vec::new();
+        for e in &self.estimators {
+            let name = match e.spec.filter {
+                super::spec::SampleFilter::All => continue,
+                super::spec::SampleFilter::Turning { .. } => "turning",
+                super::spec::SampleFilter::Moving { .. } => "moving",
+            };
+            if !flags.iter().any(|(n, _)| n == name) {
+                flags.push((name.into(), &e.spec.filter));
+            }
+        }
+        for (name, filter) in flags {
+            let channel = filter.channel().expect("filtered");
+            let feature = Feature::channel(channel);
+            let c = features::column(log.log, channel, &feature, log.label)?;
+            infos.push(ChannelInfo {
+                name: name.clone(),
+                unit: "-".into(),
+                description: format!("1 where {}, else 0", filter.describe()),
+            });
+            cols.push(c.iter().map(|v| f64::from(u8::from(filter.keeps(*v)))).collect());
+        }
+        Ok(Log::from_columns(infos, cols).expect("columns of equal length"))
+    }
+}
+
+/// (De)serialises a [`Model`] as the JSON object [`Model::to_json`] writes, so an integrated
+/// file embeds each network in the single-network format.
+mod model_json {
+    use crate::nn::Model;
+    use serde::{de::Error as _, ser::Error as _, Deserialize, Deserializer, Serialize, Serializer};
+    use std::path::Path;
+
+    pub fn serialize<S: Serializer>(m: &Model, s: S) -> Result<S::Ok, S::Error> {
+        let text = m.to_json().map_err(S::Error::custom)?;
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(S::Error::custom)?;
+        v.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Model, D::Error> {
+        let v = serde_json::Value::deserialize(d)?;
+        Model::from_json(&v.to_string(), Path::new("network")).map_err(D::Error::custom)
+    }
+}

@@ -1,0 +1,391 @@
+//! The estimator catalogue: which networks vestim trains, what each reads, what it estimates,
+//! how big it is and which samples it is trained and judged on.
+//!
+//! Inputs and hidden sizes follow Khaled et al., "Vehicle Variable Estimation in Diagnostic
+//! Context" (§4):
+//!
+//! | estimator | inputs | hidden | samples |
+//! |---|---|---|---|
+//! | `fz_w` (one per wheel) | `ax`, `ay` | 19 (§4.1) | all |
+//! | `fy_w` (one per wheel) | `ay`, `delta_sw` | 40 (§4.2) | only while `abs(delta_sw)` exceeds a minimum |
+//! | `slip_w` (one per wheel) | `vx`, `omega_w`, `fz_w` | 53 (§4.3) | only above a minimum speed |
+//! | `yaw_rate` | `omega_fl-omega_fr`, `omega_fl-omega_rl`, `ay` | 37 (§4.4) | all |
+//! | `beta` | `ay`, `yaw_rate`, `vx`, `delta_sw` | chosen by a scan | only above a minimum speed |
+//!
+//! The slip networks' `fz_w` input is [`Feature::Estimated`]: the simulated force when they are
+//! trained, the `fz_w` network's output when the integrated estimator runs (the paper's Fig. 8).
+//!
+//! # Why these inputs for the body sideslip angle
+//!
+//! The paper promises `beta` in its abstract but never reports it. Its inputs here are signals
+//! an ESP-equipped car measures: the lateral accelerometer `ay`, the yaw-rate gyro `yaw_rate`,
+//! the longitudinal speed `vx` (from the wheel speeds, as the slip networks already assume) and
+//! the steering-wheel angle `delta_sw`. The physics says why these four:
+//! - the kinematic relation `d(beta)/dt = ay / vx - yaw_rate` (for small `beta`) ties `beta` to
+//!   the mismatch between the path curvature `ay / vx^2` and the body's rotation
+//!   `yaw_rate / vx`;
+//! - the linear single-track model in steady state gives
+//!   `beta = l_R yaw_rate / vx - m l_F ay / (l c_R)` (Mitschke and Wallentowitz, "Dynamik der
+//!   Kraftfahrzeuge", 2004; Rajamani, "Vehicle Dynamics and Control", 2012, §3.3): a
+//!   geometric part that needs `yaw_rate / vx` and a tire part that needs `ay`;
+//! - `delta_sw` adds the driver's command, which leads `ay` and `yaw_rate` in transients, so a
+//!   static map can tell a turn-in from a steady turn of the same `ay`.
+//!
+//! Wheel speeds are left out: their left-right difference is another yaw-rate measurement
+//! (the yaw-rate network's inputs), which the gyro already gives. The hidden size is not the
+//! paper's (it has none); [`CatalogueConfig::beta_hidden`] has a default that a hidden-size
+//! scan (`vestim scan --estimator beta`) should replace.
+
+use crate::data::features::Feature;
+use crate::metrics::Tolerance;
+use serde::{Deserialize, Serialize};
+
+/// The wheels in the order used everywhere in the catalogue (FL, FR, RL, RR), as the suffixes
+/// of their channel names (`fz_fl`, ...); the same order as the baselines'
+/// [`crate::estimators::physics::WHEEL_ORDER`].
+pub const WHEELS: [&str; 4] = ["fl", "fr", "rl", "rr"];
+
+/// What an estimator estimates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Variable {
+    /// Vertical tire force of one wheel [N].
+    Fz,
+    /// Lateral tire force of one wheel, wheel frame [N].
+    Fy,
+    /// Longitudinal wheel slip of one wheel, paper eq. 3 [-].
+    Slip,
+    /// Yaw rate [rad/s].
+    YawRate,
+    /// Body sideslip angle [rad].
+    Beta,
+}
+
+impl Variable {
+    /// All variables, in catalogue order.
+    pub const ALL: [Variable; 5] = [
+        Variable::Fz,
+        Variable::Fy,
+        Variable::Slip,
+        Variable::YawRate,
+        Variable::Beta,
+    ];
+
+    /// Short name as used in estimator names and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variable::Fz => "fz",
+            Variable::Fy => "fy",
+            Variable::Slip => "slip",
+            Variable::YawRate => "yaw_rate",
+            Variable::Beta => "beta",
+        }
+    }
+
+    /// Whether there is one estimator per wheel.
+    pub fn per_wheel(self) -> bool {
+        matches!(self, Variable::Fz | Variable::Fy | Variable::Slip)
+    }
+
+    /// The hidden size the paper chose (§4), `None` for `beta` (not reported).
+    pub fn paper_hidden(self) -> Option<usize> {
+        match self {
+            Variable::Fz => Some(19),
+            Variable::Fy => Some(40),
+            Variable::Slip => Some(53),
+            Variable::YawRate => Some(37),
+            Variable::Beta => None,
+        }
+    }
+}
+
+/// Which samples of a log an estimator is trained and judged on.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SampleFilter {
+    /// Every sample.
+    All,
+    /// Only while the car is turning: `abs(delta_sw) >= min_abs_rad` (the paper's §2.2: "limited
+    /// to the cases when the vehicle is actually making a turn, represented by a steering
+    /// angle larger than a given minimum").
+    Turning {
+        /// Smallest steering-wheel angle magnitude kept [rad].
+        min_abs_rad: f64,
+    },
+    /// Only while `abs(vx) >= min_speed`: slip (eq. 3 divides by `v`) and `beta = atan2(vy, vx)`
+    /// are not defined at standstill.
+    Moving {
+        /// Smallest longitudinal speed magnitude kept [m/s].
+        min_speed: f64,
+    },
+}
+
+impl SampleFilter {
+    /// The channel the filter reads, if any.
+    pub fn channel(&self) -> Option<&'static str> {
+        match self {
+            SampleFilter::All => None,
+            SampleFilter::Turning { .. } => Some("delta_sw"),
+            SampleFilter::Moving { .. } => Some("vx"),
+        }
+    }
+
+    /// Whether a sample whose filter channel has value `v` is kept (always for [`All`]).
+    ///
+    /// [`All`]: SampleFilter::All
+    pub fn keeps(&self, v: f64) -> bool {
+        match *self {
+            SampleFilter::All => true,
+            SampleFilter::Turning { min_abs_rad } => v.abs() >= min_abs_rad,
+            SampleFilter::Moving { min_speed } => v.abs() >= min_speed,
+        }
+    }
+
+    /// A sentence for reports: "abs(delta_sw) >= 0.0175 rad".
+    pub fn describe(&self) -> String {
+        match *self {
+            SampleFilter::All => "all samples".into(),
+            SampleFilter::Turning { min_abs_rad } => {
+                format!("abs(delta_sw) >= {min_abs_rad} rad (turning)")
+            }
+            SampleFilter::Moving { min_speed } => format!("abs(vx) >= {min_speed} m/s (moving)"),
+        }
+    }
+}
+
+/// One estimator: a network's inputs, target, size and sample filter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimatorSpec {
+    /// Unique name, e.g. `fz_rl`, `yaw_rate`.
+    pub name: String,
+    /// What it estimates.
+    pub variable: Variable,
+    /// The wheel, for per-wheel estimators ("fl", "fr", "rl", "rr").
+    pub wheel: Option<String>,
+    /// Its inputs, in order.
+    pub inputs: Vec<Feature>,
+    /// The logged channel it estimates.
+    pub target: String,
+    /// Hidden units.
+    pub hidden: usize,
+    /// Which samples it is trained and judged on.
+    pub filter: SampleFilter,
+    /// The band for "share of samples within tolerance".
+    pub tolerance: Tolerance,
+}
+
+impl EstimatorSpec {
+    /// Index of the wheel in [`WHEELS`], for per-wheel estimators.
+    pub fn wheel_index(&self) -> Option<usize> {
+        let w = self.wheel.as_deref()?;
+        WHEELS.iter().position(|s| *s == w)
+    }
+
+    /// Every log channel the estimator reads to train (inputs, target, filter), without
+    /// repeats.
+    pub fn channels(&self) -> Vec<String> {
+        let mut out: Vec<String> = Vec::new();
+        let mut add = |c: &str| {
+            if !out.iter().any(|o| o == c) {
+                out.push(c.to_string());
+            }
+        };
+        for f in &self.inputs {
+            for c in f.channels() {
+                add(c);
+            }
+        }
+        add(&self.target);
+        if let Some(c) = self.filter.channel() {
+            add(c);
+        }
+        out
+    }
+}
+
+/// The knobs of the catalogue that the paper leaves open.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CatalogueConfig {
+    /// Smallest steering-wheel angle at which the lateral-force networks are trained and judged
+    /// [rad]. The paper states "a given minimum" without a value.
+    pub fy_min_steering: f64,
+    /// Smallest speed at which slip and sideslip are trained and judged [m/s].
+    pub min_speed: f64,
+    /// Hidden units of the sideslip network.
+    pub beta_hidden: usize,
+}
+
+impl CatalogueConfig {
+    /// 2 degrees at the steering wheel: well above the straight-ahead corrections of a driver
+    /// (and, at a steering ratio near 16, about 0.13 degrees at the road wheels, where the
+    /// toe-in's remnant force of the paper's §2.2 still dominates the tire force).
+    pub const DEFAULT_FY_MIN_STEERING: f64 = 2.0 * std::f64::consts::PI / 180.0;
+    /// 2 m/s (7.2 km/h), below which ABS-style slip control also ignores slip.
+    pub const DEFAULT_MIN_SPEED: f64 = 2.0;
+    /// Default sideslip hidden size until a scan picks one.
+    pub const DEFAULT_BETA_HIDDEN: usize = 20;
+}
+
+impl Default for CatalogueConfig {
+    fn default() -> Self {
+        CatalogueConfig {
+            fy_min_steering: Self::DEFAULT_FY_MIN_STEERING,
+            min_speed: Self::DEFAULT_MIN_SPEED,
+            beta_hidden: Self::DEFAULT_BETA_HIDDEN,
+        }
+    }
+}
+
+/// The tolerance band of each variable: the paper's where it gives one (slip +-6 %, yaw rate
+/// +-5 %), +-10 % otherwise (the paper's Fz maximum error); relative to the sample's magnitude
+/// with a floor of 10 % of the target's peak ([`Tolerance::relative`]).
+pub fn tolerance_of(variable: Variable) -> Tolerance {
+    match variable {
+        Variable::Slip => Tolerance::relative(0.06),
+        Variable::YawRate => Tolerance::relative(0.05),
+        Variable::Fz | Variable::Fy | Variable::Beta => Tolerance::relative(0.10),
+    }
+}
+
+/// The full catalogue: 4 Fz, 4 Fy, 4 slip, yaw rate, sideslip (14 networks), in that order.
+pub fn catalogue(cfg: &CatalogueConfig) -> Vec<EstimatorSpec> {
+    let mut out = Vec::with_capacity(14);
+    for variable in [Variable::Fz, Variable::Fy, Variable::Slip] {
+        for w in WHEELS {
+            out.push(wheel_spec(variable, w, cfg));
+        }
+    }
+    out.push(EstimatorSpec {
+        name: "yaw_rate".into(),
+        variable: Variable::YawRate,
+        wheel: None,
+        inputs: vec![
+            Feature::difference("omega_fl", "omega_fr"),
+            Feature::difference("omega_fl", "omega_rl"),
+            Feature::channel("ay"),
+        ],
+        target: "yaw_rate".into(),
+        hidden: 37,
+        filter: SampleFilter::All,
+        tolerance: tolerance_of(Variable::YawRate),
+    });
+    out.push(EstimatorSpec {
+        name: "beta".into(),
+        variable: Variable::Beta,
+        wheel: None,
+        inputs: ["ay", "yaw_rate", "vx", "delta_sw"]
+            .into_iter()
+            .map(Feature::channel)
+            .collect(),
+        target: "beta".into(),
+        hidden: cfg.beta_hidden,
+        filter: SampleFilter::Moving {
+            min_speed: cfg.min_speed,
+        },
+        tolerance: tolerance_of(Variable::Beta),
+    });
+    out
+}
+
+fn wheel_spec(variable: Variable, w: &str, cfg: &CatalogueConfig) -> EstimatorSpec {
+    let name = format!("{}_{w}", variable.name());
+    let (inputs, filter) = match variable {
+        Variable::Fz => (
+            vec![Feature::channel("ax"), Feature::channel("ay")],
+            SampleFilter::All,
+        ),
+        Variable::Fy => (
+            vec![Feature::channel("ay"), Feature::channel("delta_sw")],
+            SampleFilter::Turning {
+                min_abs_rad: cfg.fy_min_steering,
+            },
+        ),
+        _ => (
+            vec![
+                Feature::channel("vx"),
+                Feature::channel(&format!("omega_{w}")),
+                Feature::estimated(&format!("fz_{w}"), &format!("fz_{w}")),
+            ],
+            SampleFilter::Moving {
+                min_speed: cfg.min_speed,
+            },
+        ),
+    };
+    EstimatorSpec {
+        target: name.clone(),
+        name,
+        variable,
+        wheel: Some(w.into()),
+        inputs,
+        hidden: variable.paper_hidden().unwrap_or(cfg.beta_hidden),
+        filter,
+        tolerance: tolerance_of(variable),
+    }
+}
+
+/// The estimator named `name` in `specs`.
+pub fn find<'a>(specs: &'a [EstimatorSpec], name: &str) -> Option<&'a EstimatorSpec> {
+    specs.iter().find(|s| s.name == name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_catalogue_has_the_papers_networks() {
+        let specs = catalogue(&CatalogueConfig::default());
+        assert_eq!(specs.len(), 14);
+        let mut names: Vec<&str> = specs.iter().map(|s| s.name.as_str()).collect();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), 14, "names are unique");
+        for s in &specs {
+            if let Some(h) = s.variable.paper_hidden() {
+                assert_eq!(s.hidden, h, "{}", s.name);
+            }
+            assert_eq!(s.variable.per_wheel(), s.wheel.is_some());
+            assert_eq!(s.wheel_index().is_some(), s.wheel.is_some());
+        }
+        let fz = find(&specs, "fz_rl").unwrap();
+        assert_eq!(fz.inputs.len(), 2);
+        let fy = find(&specs, "fy_fr").unwrap();
+        assert!(matches!(fy.filter, SampleFilter::Turning { .. }));
+        let yaw = find(&specs, "yaw_rate").unwrap();
+        assert_eq!(yaw.inputs[0].name(), "omega_fl-omega_fr");
+        assert_eq!(yaw.inputs[1].name(), "omega_fl-omega_rl");
+    }
+
+    #[test]
+    fn slip_networks_read_their_wheels_estimated_vertical_force() {
+        let specs = catalogue(&CatalogueConfig::default());
+        for w in WHEELS {
+            let slip = find(&specs, &format!("slip_{w}")).unwrap();
+            let fz = slip.inputs[2].run_time_estimator().unwrap();
+            assert_eq!(fz, format!("fz_{w}"));
+            assert!(find(&specs, fz).is_some());
+            assert_eq!(slip.inputs[1].name(), format!("omega_{w}"));
+        }
+    }
+
+    #[test]
+    fn filters_keep_what_they_say() {
+        let t = SampleFilter::Turning { min_abs_rad: 0.1 };
+        assert!(t.keeps(-0.2) && t.keeps(0.1) && !t.keeps(0.05));
+        let m = SampleFilter::Moving { min_speed: 2.0 };
+        assert!(m.keeps(-3.0) && !m.keeps(1.0));
+        assert!(SampleFilter::All.keeps(f64::NAN));
+    }
+
+    #[test]
+    fn channels_list_inputs_target_and_filter_once() {
+        let specs = catalogue(&CatalogueConfig::default());
+        let slip = find(&specs, "slip_fl").unwrap();
+        assert_eq!(slip.channels(), vec!["vx", "omega_fl", "fz_fl", "slip_fl"]);
+        let yaw = find(&specs, "yaw_rate").unwrap();
+        assert_eq!(
+            yaw.channels(),
+            vec!["omega_fl", "omega_fr", "omega_rl", "ay", "yaw_rate"]
+        );
+    }
+}
