@@ -7,9 +7,14 @@
 //! and no GPU; file formats and the GPU sit at the edges.
 
 pub mod backend;
+pub mod data;
 pub mod engine;
+pub mod estimators;
 pub mod fsio;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod log;
+pub mod metrics;
 pub mod nn;
+pub mod plot;
+pub mod report;
