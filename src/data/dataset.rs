@@ -156,10 +156,7 @@ pub fn sample_major(columns: &[Vec<f64>]) -> Vec<f64> {
 }
 
 /// The rows of `log` that `filter` keeps (all rows for [`SampleFilter::All`]).
-pub fn filter_rows(
-    spec: &EstimatorSpec,
-    log: LabelledLog<'_>,
-) -> Result<Vec<usize>, DatasetError> {
+pub fn filter_rows(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Vec<usize>, DatasetError> {
     let total = log.log.len();
     let Some(channel) = spec.filter.channel() else {
         return Ok((0..total).collect());
@@ -432,4 +429,215 @@ pub fn build(
 /// The values of a whole-log series at `rows` (as [`Extracted::rows`] lists them).
 pub fn select_rows(values: &[f64], rows: &[usize]) -> Vec<f64> {
     rows.iter().map(|&r| values[r]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimators::spec::{catalogue, find, CatalogueConfig};
+    use crate::log::{channels, ChannelInfo};
+
+    /// A 20 s log at 10 ms with every catalogue channel: a weave on `delta_sw`, an accelerating
+    /// `vx` that starts at rest, and a few channels as functions of them.
+    fn synthetic(n: usize) -> Log {
+        let infos = channels::catalogue();
+        let cols: Vec<Vec<f64>> = infos
+            .iter()
+            .map(|c| {
+                (0..n)
+                    .map(|i| {
+                        let t = i as f64 * 0.01;
+                        match c.name.as_str() {
+                            "t" => t,
+                            "delta_sw" => 0.3 * (0.8 * t).sin(),
+                            "vx" => 0.9 * t,
+                            "ay" => 3.0 * (0.8 * t).sin(),
+                            "ax" => 0.9,
+                            _ => (i % 97) as f64 * 0.5 + c.name.len() as f64,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        Log::from_columns(infos, cols).unwrap()
+    }
+
+    fn specs() -> Vec<EstimatorSpec> {
+        catalogue(&CatalogueConfig::default())
+    }
+
+    fn spec(name: &str) -> EstimatorSpec {
+        find(&specs(), name).unwrap().clone()
+    }
+
+    #[test]
+    fn extraction_keeps_exactly_the_filtered_rows() {
+        let log = synthetic(2000);
+        let l = LabelledLog {
+            label: "synthetic",
+            log: &log,
+        };
+        let fy = &spec("fy_fl");
+        let ex = extract(&fy, l).unwrap();
+        let d = log.column("delta_sw").unwrap();
+        let want: Vec<usize> = (0..log.len())
+            .filter(|&r| d[r].abs() >= CatalogueConfig::DEFAULT_FY_MIN_STEERING)
+            .collect();
+        assert_eq!(ex.rows, want);
+        assert!(ex.len() < log.len() && !ex.is_empty());
+        for (k, &r) in ex.rows.iter().enumerate() {
+            assert_eq!(ex.inputs[0][k], log.column("ay").unwrap()[r]);
+            assert_eq!(ex.inputs[1][k], d[r]);
+            assert_eq!(ex.target[k], log.column("fy_fl").unwrap()[r]);
+        }
+        let x = ex.sample_major();
+        assert_eq!(x.len(), 2 * ex.len());
+        assert_eq!(&x[2..4], &[ex.inputs[0][1], ex.inputs[1][1]]);
+
+        let yaw = &spec("yaw_rate");
+        let ex = extract(yaw, l).unwrap();
+        assert_eq!(ex.len(), log.len());
+        let (fl, fr) = (
+            log.column("omega_fl").unwrap(),
+            log.column("omega_fr").unwrap(),
+        );
+        assert_eq!(ex.inputs[0][7], fl[7] - fr[7]);
+    }
+
+    #[test]
+    fn a_missing_channel_names_the_channel_the_estimator_and_the_file() {
+        let full = synthetic(300);
+        let keep: Vec<ChannelInfo> = full
+            .channels()
+            .iter()
+            .filter(|c| c.name != "omega_rl")
+            .cloned()
+            .collect();
+        let cols = keep
+            .iter()
+            .map(|c| full.column(&c.name).unwrap().to_vec())
+            .collect();
+        let log = Log::from_columns(keep, cols).unwrap();
+        let yaw = &spec("yaw_rate");
+        let e = extract(
+            yaw,
+            LabelledLog {
+                label: "data/measured.csv",
+                log: &log,
+            },
+        )
+        .unwrap_err();
+        let msg = e.to_string();
+        for part in ["yaw_rate", "`omega_rl`", "data/measured.csv"] {
+            assert!(msg.contains(part), "{part} not in: {msg}");
+        }
+    }
+
+    #[test]
+    fn a_non_finite_value_names_its_row_and_time() {
+        let log = synthetic(300);
+        let mut cols: Vec<Vec<f64>> = log
+            .channels()
+            .iter()
+            .map(|c| log.column(&c.name).unwrap().to_vec())
+            .collect();
+        let ax = log.index_of("ax").unwrap();
+        cols[ax][123] = f64::NAN;
+        let log = Log::from_columns(log.channels().to_vec(), cols).unwrap();
+        let fz = &spec("fz_fl");
+        match extract(
+            fz,
+            LabelledLog {
+                label: "f.csv",
+                log: &log,
+            },
+        )
+        .unwrap_err()
+        {
+            DatasetError::NonFinite { row, t, what, .. } => {
+                assert_eq!(row, 123);
+                assert!((t - 1.23).abs() < 1e-12);
+                assert!(what.contains("ax"));
+            }
+            other => panic!("{other}"),
+        }
+    }
+
+    #[test]
+    fn a_filter_that_keeps_nothing_is_an_error() {
+        let log = synthetic(150); // vx below 2 m/s throughout
+        let slip = &spec("slip_rr");
+        let e = extract(
+            slip,
+            LabelledLog {
+                label: "slow",
+                log: &log,
+            },
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e, DatasetError::NoSamples { total: 150, .. }),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn training_data_counts_add_up_and_validation_is_held_out_in_time_blocks() {
+        let (a, b) = (synthetic(2000), synthetic(1500));
+        let logs = [
+            LabelledLog {
+                label: "a",
+                log: &a,
+            },
+            LabelledLog {
+                label: "b",
+                log: &b,
+            },
+        ];
+        for spec in specs() {
+            let cfg = DatasetConfig::new(7);
+            let d = build(&spec, &logs, &cfg).unwrap();
+            assert_eq!(d.report.manoeuvres.len(), 2);
+            for m in &d.report.manoeuvres {
+                assert!(m.train + m.validation <= m.kept, "{m:?}");
+                assert!(m.kept <= m.filtered && m.filtered <= m.total, "{m:?}");
+                assert!(m.validation > 0 && m.train > m.validation, "{m:?}");
+            }
+            let (_, _, _, train, val) = d.report.totals();
+            assert_eq!(d.train_y.len(), train);
+            assert_eq!(d.val_y.len(), val);
+            assert_eq!(d.train_x.len(), train * spec.inputs.len());
+            assert_eq!(d.input_names.len(), spec.inputs.len());
+            assert_eq!(
+                d.target_unit,
+                channels::describe(&spec.target).unwrap().unit
+            );
+            // Without trimming every filtered sample lands in train, validation or a guard.
+            let all = DatasetConfig { trim: None, ..cfg };
+            let d = build(&spec, &logs, &all).unwrap();
+            for m in &d.report.manoeuvres {
+                assert_eq!(m.kept, m.filtered);
+                assert_eq!(m.train + m.validation, m.kept, "no guard by default");
+            }
+        }
+    }
+
+    #[test]
+    fn the_split_seed_changes_the_validation_blocks_reproducibly() {
+        let a = synthetic(3000);
+        let logs = [LabelledLog {
+            label: "a",
+            log: &a,
+        }];
+        let fz = &spec("fz_fl");
+        let one = build(fz, &logs, &DatasetConfig::new(1)).unwrap();
+        assert_eq!(one, build(fz, &logs, &DatasetConfig::new(1)).unwrap());
+        let differs =
+            (2..10).any(|s| build(fz, &logs, &DatasetConfig::new(s)).unwrap().val_y != one.val_y);
+        assert!(differs);
+        assert!(matches!(
+            build(fz, &[], &DatasetConfig::new(1)),
+            Err(DatasetError::NoLogs { .. })
+        ));
+    }
 }

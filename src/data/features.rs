@@ -195,13 +195,12 @@ pub fn column<'a>(
     feature: &Feature,
     source_label: &str,
 ) -> Result<&'a [f64], FeatureError> {
-    log.column(name)
-        .map_err(|_| FeatureError::MissingChannel {
-            source_label: source_label.into(),
-            channel: name.into(),
-            feature: feature.name(),
-            available: channel_list(log),
-        })
+    log.column(name).map_err(|_| FeatureError::MissingChannel {
+        source_label: source_label.into(),
+        channel: name.into(),
+        feature: feature.name(),
+        available: channel_list(log),
+    })
 }
 
 fn unit_of(
@@ -220,4 +219,77 @@ fn unit_of(
             feature: feature.name(),
             available: channel_list(log),
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::log::ChannelInfo;
+
+    fn log() -> Log {
+        Log::from_columns(
+            vec![
+                ChannelInfo::new("omega_fl", "rad/s", ""),
+                ChannelInfo::new("omega_fr", "rad/s", ""),
+                ChannelInfo::new("ay", "m/s^2", ""),
+            ],
+            vec![
+                vec![10.0, 11.0, 12.5],
+                vec![9.0, 11.5, 12.0],
+                vec![0.1, 0.2, 0.3],
+            ],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_difference_subtracts_its_channels() {
+        let l = log();
+        let f = Feature::difference("omega_fl", "omega_fr");
+        assert_eq!(f.name(), "omega_fl-omega_fr");
+        assert_eq!(f.evaluate(&l, "x").unwrap(), vec![1.0, -0.5, 0.5]);
+        assert_eq!(f.unit(&l, "x").unwrap(), "rad/s");
+        assert_eq!(f.channels(), vec!["omega_fl", "omega_fr"]);
+        assert_eq!(f.run_time_estimator(), None);
+    }
+
+    #[test]
+    fn an_estimated_feature_reads_its_channel_in_training() {
+        let l = log();
+        let f = Feature::estimated("ay_net", "ay");
+        assert_eq!(f.evaluate(&l, "x").unwrap(), l.column("ay").unwrap());
+        assert_eq!(f.run_time_estimator(), Some("ay_net"));
+    }
+
+    #[test]
+    fn a_missing_channel_is_named_with_the_file_and_what_exists() {
+        let l = log();
+        let e = Feature::difference("omega_fl", "omega_rl")
+            .evaluate(&l, "runs/dlc.csv")
+            .unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("runs/dlc.csv"), "{msg}");
+        assert!(msg.contains("`omega_rl`"), "{msg}");
+        assert!(msg.contains("omega_fl, omega_fr, ay"), "{msg}");
+    }
+
+    #[test]
+    fn a_difference_of_different_units_is_refused() {
+        let e = Feature::difference("omega_fl", "ay")
+            .evaluate(&log(), "f.csv")
+            .unwrap_err();
+        assert!(matches!(e, FeatureError::UnitMismatch { .. }), "{e}");
+    }
+
+    #[test]
+    fn features_round_trip_through_json() {
+        for f in [
+            Feature::channel("ax"),
+            Feature::difference("a", "b"),
+            Feature::estimated("fz_fl", "fz_fl"),
+        ] {
+            let text = serde_json::to_string(&f).unwrap();
+            assert_eq!(serde_json::from_str::<Feature>(&text).unwrap(), f);
+        }
+    }
 }

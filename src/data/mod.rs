@@ -5,6 +5,8 @@
 //! returns them), so they apply equally to simulated logs and to measured CSVs with the same
 //! channel names.
 
+pub mod dataset;
+pub mod features;
 pub mod noise;
 pub mod random;
 pub mod split;

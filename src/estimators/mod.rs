@@ -2,3 +2,5 @@
 //! baselines ([`physics`]).
 
 pub mod physics;
+pub mod reference;
+pub mod spec;

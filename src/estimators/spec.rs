@@ -369,6 +369,14 @@ mod tests {
     }
 
     #[test]
+    fn the_wheel_order_is_the_baselines_and_the_logs() {
+        assert_eq!(WHEELS, crate::estimators::physics::WHEEL_ORDER);
+        for (w, s) in crate::log::channels::Wheel::ALL.iter().zip(WHEELS) {
+            assert_eq!(w.suffix(), s);
+        }
+    }
+
+    #[test]
     fn filters_keep_what_they_say() {
         let t = SampleFilter::Turning { min_abs_rad: 0.1 };
         assert!(t.keeps(-0.2) && t.keeps(0.1) && !t.keeps(0.05));
