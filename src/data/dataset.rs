@@ -43,7 +43,7 @@ pub enum DatasetError {
         estimator: String,
         /// What went wrong.
         #[source]
-        source: FeatureError,
+        source: Box<FeatureError>,
     },
     /// A NaN or infinite value in a channel the estimator reads.
     #[error("{source_label}: estimator {estimator}: {what} is {value} in row {row} (t = {t}); clean or drop that row")]
@@ -165,7 +165,7 @@ pub fn filter_rows(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Vec<usi
     let col = features::column(log.log, channel, &feature, log.label).map_err(|source| {
         DatasetError::Feature {
             estimator: spec.name.clone(),
-            source,
+            source: Box::new(source),
         }
     })?;
     Ok((0..total).filter(|&r| spec.filter.keeps(col[r])).collect())
@@ -178,7 +178,7 @@ pub fn extract(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Extracted, 
     let total = log.log.len();
     let feature_err = |source| DatasetError::Feature {
         estimator: spec.name.clone(),
-        source,
+        source: Box::new(source),
     };
     // Read every column first, so a missing channel is reported before anything else.
     let full: Vec<Vec<f64>> = spec
@@ -339,7 +339,7 @@ pub fn build(
     })?;
     let feature_err = |source| DatasetError::Feature {
         estimator: spec.name.clone(),
-        source,
+        source: Box::new(source),
     };
     let input_units = spec
         .inputs
@@ -478,7 +478,7 @@ mod tests {
             log: &log,
         };
         let fy = &spec("fy_fl");
-        let ex = extract(&fy, l).unwrap();
+        let ex = extract(fy, l).unwrap();
         let d = log.column("delta_sw").unwrap();
         let want: Vec<usize> = (0..log.len())
             .filter(|&r| d[r].abs() >= CatalogueConfig::DEFAULT_FY_MIN_STEERING)

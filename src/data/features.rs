@@ -56,19 +56,15 @@ pub enum FeatureError {
         available: String,
     },
     /// The two channels of a difference have different units.
-    #[error("{source_label}: input {feature} subtracts `{subtrahend}` [{unit_b}] from `{minuend}` [{unit_a}]; both must have the same unit")]
+    #[error("{source_label}: input {feature} subtracts a channel in [{unit_b}] from one in [{unit_a}]; both must have the same unit")]
     UnitMismatch {
         /// What the log is.
         source_label: String,
-        /// The feature.
+        /// The feature (`minuend-subtrahend`).
         feature: String,
-        /// First channel.
-        minuend: String,
-        /// Its unit.
+        /// The minuend's unit.
         unit_a: String,
-        /// Second channel.
-        subtrahend: String,
-        /// Its unit.
+        /// The subtrahend's unit.
         unit_b: String,
     },
 }
@@ -134,21 +130,13 @@ impl Feature {
             .into_iter()
             .map(|c| unit_of(log, c, self, source_label))
             .collect::<Result<_, _>>()?;
-        if let Feature::Difference {
-            minuend,
-            subtrahend,
-        } = self
-        {
-            if units[0] != units[1] {
-                return Err(FeatureError::UnitMismatch {
-                    source_label: source_label.into(),
-                    feature: self.name(),
-                    minuend: minuend.clone(),
-                    unit_a: units[0].clone(),
-                    subtrahend: subtrahend.clone(),
-                    unit_b: units[1].clone(),
-                });
-            }
+        if units.len() == 2 && units[0] != units[1] {
+            return Err(FeatureError::UnitMismatch {
+                source_label: source_label.into(),
+                feature: self.name(),
+                unit_a: units[0].clone(),
+                unit_b: units[1].clone(),
+            });
         }
         Ok(units[0].clone())
     }

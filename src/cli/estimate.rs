@@ -1,0 +1,59 @@
+//! `vestim estimate`: run the integrated estimator (the paper's Fig. 8) over a log.
+
+use anyhow::{Context, Result};
+use std::path::PathBuf;
+use vestim::data::dataset::LabelledLog;
+use vestim::estimators::integrated::IntegratedModel;
+use vestim::log::Log;
+
+/// Arguments of `vestim estimate`.
+#[derive(Debug, clap::Args)]
+#[command(after_long_help = "\
+The log needs the channels the networks read, with vestim's names: ax, ay, delta_sw, vx,
+yaw_rate and omega_fl, omega_fr, omega_rl, omega_rr (header cells `name [unit]`, SI units;
+see `vestim channels`). Extra columns are ignored; the targets (fz_fl, ...) are not needed.
+The output has one column per estimator, `<target>_est` (fz_fl_est [N], ..., beta_est [rad]),
+`t` when the input has it, and 0/1 columns `turning` and `moving` that mark where the
+lateral-force networks (turning) and the slip and sideslip networks (moving) were trained
+to be valid.
+
+Examples:
+  vestim estimate --model estimators.json --data dlc.csv
+  vestim estimate --model estimators.json --data measured.csv --out measured-est.csv")]
+pub struct Args {
+    /// The integrated-estimator file written by `vestim train-estimators`.
+    #[arg(long, value_name = "FILE")]
+    pub model: PathBuf,
+    /// A CSV log with vestim's channel names: simulated (`vestim simulate`) or measured.
+    #[arg(long, value_name = "FILE")]
+    pub data: PathBuf,
+    /// Where to write the estimates (CSV).
+    #[arg(long, value_name = "FILE", default_value = "estimates.csv")]
+    pub out: PathBuf,
+}
+
+/// Reads an integrated-estimator file.
+pub fn load_model(path: &std::path::Path) -> Result<IntegratedModel> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read model file {}", path.display()))?;
+    Ok(IntegratedModel::from_json(&text, &path.display().to_string())?)
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    let model = load_model(&args.model)?;
+    let log = Log::read_csv(&args.data)?;
+    let label = args.data.display().to_string();
+    let est = model.estimate(LabelledLog {
+        label: &label,
+        log: &log,
+    })?;
+    est.write_csv(&args.out)?;
+    eprintln!(
+        "estimated {} channels over {} rows of {} -> {}",
+        model.estimators().len(),
+        est.len(),
+        args.data.display(),
+        args.out.display()
+    );
+    Ok(())
+}
