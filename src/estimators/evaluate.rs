@@ -20,7 +20,7 @@
 //! Pure: the table and the plotted series come back as values; the CLI prints and writes them.
 
 use super::integrated::{FzSource, IntegratedError, IntegratedModel};
-use super::physics::{Axle, PhysicsError};
+use super::physics::BaselineError;
 use super::reference::Reference;
 use super::spec::{EstimatorSpec, Variable};
 use crate::data::dataset::{self, DatasetError, LabelledLog};
@@ -236,12 +236,20 @@ pub enum EvaluateError {
     Dataset(#[from] DatasetError),
     /// The baselines could not run.
     #[error("{label}: physical baseline: {source}")]
-    Physics {
+    Baseline {
         /// The log.
         label: String,
         /// Why.
         #[source]
-        source: PhysicsError,
+        source: BaselineError,
+    },
+    /// The estimator's target has no physical formula.
+    #[error("estimator {estimator}: no physical baseline for target `{target}` (eq. 1, 3 and 4 cover fz_<wheel>, slip_<wheel> and yaw_rate)")]
+    NoBaseline {
+        /// The estimator.
+        estimator: String,
+        /// Its target.
+        target: String,
     },
     /// A channel the baselines or the transient detector read is missing.
     #[error("{label} has no channel `{channel}`, which {needed_by} needs; its channels are: {available}")]
@@ -407,19 +415,19 @@ fn baseline_series<'a>(
     col: &dyn Fn(&str, &str) -> Result<&'a [f64], EvaluateError>,
 ) -> Result<Vec<f64>, EvaluateError> {
     let who = baseline_name(spec.variable);
-    let physics = reference.physics();
-    let phys_err = |source| EvaluateError::Physics {
-        label: log.label.into(),
-        source,
-    };
     let wheel = spec.wheel_index();
     Ok(match spec.variable {
-        Variable::Fz => {
-            let f = physics
-                .fz_series(col("ax", who)?, col("ay", who)?)
-                .map_err(phys_err)?;
-            f[wheel.expect("per-wheel")].clone()
-        }
+        Variable::Fz | Variable::Slip | Variable::YawRate => reference
+            .physics()
+            .baseline_for(&spec.target, log.log)
+            .map_err(|source| EvaluateError::Baseline {
+                label: log.label.into(),
+                source,
+            })?
+            .ok_or_else(|| EvaluateError::NoBaseline {
+                estimator: spec.name.clone(),
+                target: spec.target.clone(),
+            })?,
         Variable::Fy => {
             let (ax, ay) = (col("ax", who)?, col("ay", who)?);
             let w = wheel.expect("per-wheel");
@@ -428,17 +436,6 @@ fn baseline_series<'a>(
                 .map(|(a, b)| reference.fy(*a, *b)[w])
                 .collect()
         }
-        Variable::Slip => {
-            let w = wheel.expect("per-wheel");
-            let axle = Axle::of_wheel(w).expect("wheel index below 4");
-            let omega = format!("omega_{}", spec.wheel.as_deref().unwrap_or_default());
-            physics
-                .slip_series(axle, col("vx", who)?, col(&omega, who)?)
-                .map_err(phys_err)?
-        }
-        Variable::YawRate => physics
-            .yaw_rate_series(col("omega_rl", who)?, col("omega_rr", who)?)
-            .map_err(phys_err)?,
         Variable::Beta => {
             let (ay, r, vx) = (col("ay", who)?, col("yaw_rate", who)?, col("vx", who)?);
             (0..ay.len())

@@ -484,3 +484,116 @@ mod model_json {
         Model::from_json(&v.to_string(), Path::new("network")).map_err(D::Error::custom)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimators::train::tests::small_model;
+
+    fn lab(log: &Log) -> LabelledLog<'_> {
+        LabelledLog { label: "test.csv", log }
+    }
+
+    #[test]
+    fn the_file_round_trips_exactly() {
+        let (model, test) = small_model(10);
+        let text = model.to_json();
+        let back = IntegratedModel::from_json(&text, "m.json").unwrap();
+        assert_eq!(back, model);
+        let (a, b) = (
+            model.run(lab(&test), FzSource::Estimated).unwrap(),
+            back.run(lab(&test), FzSource::Estimated).unwrap(),
+        );
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn the_slip_networks_read_the_fz_networks_outputs() {
+        let (model, test) = small_model(10);
+        let chained = model.run(lab(&test), FzSource::Estimated).unwrap();
+        let logged = model.run(lab(&test), FzSource::Logged).unwrap();
+        // Only the chained network's output depends on where Fz comes from.
+        for name in ["fz_fl", "yaw_rate", "fy_fr"] {
+            assert_eq!(chained.get(name), logged.get(name), "{name}");
+        }
+        assert_ne!(chained.get("slip_fl"), logged.get("slip_fl"));
+        // Feeding the slip network the Fz network's output by hand gives the chained output.
+        let slip = model.estimators().iter().find(|e| e.spec.name == "slip_fl").unwrap();
+        let fz_est = chained.get("fz_fl").unwrap();
+        let (vx, om) = (test.column("vx").unwrap(), test.column("omega_fl").unwrap());
+        let x: Vec<f64> = (0..test.len()).flat_map(|r| [vx[r], om[r], fz_est[r]]).collect();
+        assert_eq!(slip.network.predict(&x).unwrap(), chained.get("slip_fl").unwrap());
+        let fz_log = test.column("fz_fl").unwrap();
+        let x: Vec<f64> = (0..test.len()).flat_map(|r| [vx[r], om[r], fz_log[r]]).collect();
+        assert_eq!(slip.network.predict(&x).unwrap(), logged.get("slip_fl").unwrap());
+    }
+
+    #[test]
+    fn estimate_writes_named_channels_with_units_and_validity_flags() {
+        let (model, test) = small_model(10);
+        let out = model.estimate(lab(&test)).unwrap();
+        assert_eq!(out.len(), test.len());
+        let names = out.names();
+        assert_eq!(names[0], "t");
+        for n in ["fz_fl_est", "slip_fl_est", "yaw_rate_est", "fy_fr_est", "turning", "moving"] {
+            assert!(names.contains(&n), "{n} missing in {names:?}");
+        }
+        let unit = |n: &str| out.channels().iter().find(|c| c.name == n).unwrap().unit.clone();
+        assert_eq!(unit("fz_fl_est"), "N");
+        assert_eq!(unit("yaw_rate_est"), "rad/s");
+        let turning = out.column("turning").unwrap();
+        let d = test.column("delta_sw").unwrap();
+        for r in 0..test.len() {
+            assert_eq!(turning[r] == 1.0, d[r].abs() >= crate::estimators::spec::CatalogueConfig::DEFAULT_FY_MIN_STEERING);
+        }
+        // Measured data needs only the inputs: drop every target and estimate again.
+        let keep: Vec<_> = test
+            .channels()
+            .iter()
+            .filter(|c| ["t", "ax", "ay", "vx", "delta_sw"].contains(&c.name.as_str()) || c.name.starts_with("omega_"))
+            .cloned()
+            .collect();
+        let cols = keep.iter().map(|c| test.column(&c.name).unwrap().to_vec()).collect();
+        let inputs_only = Log::from_columns(keep, cols).unwrap();
+        assert_eq!(model.estimate(lab(&inputs_only)).unwrap(), out);
+    }
+
+    #[test]
+    fn a_log_without_an_input_names_it() {
+        let (model, test) = small_model(5);
+        let keep: Vec<_> = test.channels().iter().filter(|c| c.name != "omega_rl").cloned().collect();
+        let cols = keep.iter().map(|c| test.column(&c.name).unwrap().to_vec()).collect();
+        let log = Log::from_columns(keep, cols).unwrap();
+        let msg = model.estimate(LabelledLog { label: "drive.csv", log: &log }).unwrap_err().to_string();
+        assert!(msg.contains("drive.csv") && msg.contains("`omega_rl`"), "{msg}");
+    }
+
+    #[test]
+    fn damaged_files_are_refused_with_a_reason() {
+        let (model, _) = small_model(5);
+        let v: serde_json::Value = serde_json::from_str(&model.to_json()).unwrap();
+        let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+            let mut w = v.clone();
+            f(&mut w);
+            IntegratedModel::from_json(&w.to_string(), "m.json").unwrap_err()
+        };
+        assert!(matches!(edit(&|w| w["version"] = 99.into()), IntegratedError::Version { found: 99, .. }));
+        assert!(matches!(edit(&|w| w["format"] = "vestim-mlp".into()), IntegratedError::Format { .. }));
+        // Drop the Fz network the slip network reads.
+        let e = edit(&|w| {
+            let arr = w["estimators"].as_array_mut().unwrap();
+            arr.retain(|e| e["spec"]["name"] != "fz_fl");
+        });
+        assert!(e.to_string().contains("fz_fl"), "{e}");
+        // A network whose inputs disagree with its spec.
+        let e = edit(&|w| w["estimators"][0]["spec"]["inputs"][0]["name"] = "az".into());
+        assert!(matches!(e, IntegratedError::Invalid { .. }), "{e}");
+        // A NaN weight (written as null) is caught by the network loader.
+        let e = edit(&|w| w["estimators"][0]["network"]["weights"]["b2"] = serde_json::Value::Null);
+        assert!(e.to_string().contains("b2"), "{e}");
+        assert!(matches!(
+            IntegratedModel::from_json("not json", "x.json"),
+            Err(IntegratedError::Parse { .. })
+        ));
+    }
+}

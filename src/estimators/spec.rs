@@ -41,8 +41,8 @@ use crate::metrics::Tolerance;
 use serde::{Deserialize, Serialize};
 
 /// The wheels in the order used everywhere in the catalogue (FL, FR, RL, RR), as the suffixes
-/// of their channel names (`fz_fl`, ...); the same order as the baselines'
-/// [`crate::estimators::physics::WHEEL_ORDER`].
+/// of their channel names (`fz_fl`, ...); the order of [`crate::log::channels::Wheel::ALL`],
+/// which the baselines use too.
 pub const WHEELS: [&str; 4] = ["fl", "fr", "rl", "rr"];
 
 /// What an estimator estimates.
@@ -370,7 +370,6 @@ mod tests {
 
     #[test]
     fn the_wheel_order_is_the_baselines_and_the_logs() {
-        assert_eq!(WHEELS, crate::estimators::physics::WHEEL_ORDER);
         for (w, s) in crate::log::channels::Wheel::ALL.iter().zip(WHEELS) {
             assert_eq!(w.suffix(), s);
         }

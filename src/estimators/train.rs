@@ -1,0 +1,445 @@
+//! Training every estimator of the catalogue in one lock-step batch.
+//!
+//! [`train_estimators`] assembles each estimator's data from the training manoeuvres
+//! ([`crate::data::dataset::build`]: sample filter, trimming, validation blocks), fits the
+//! `mapminmax` normalisation of inputs and target on it ([`crate::nn::Normalization`]), makes
+//! the normalised training and validation sets resident in the gradient engine, draws
+//! `restarts` Nguyen-Widrow initialisations per estimator (each from its own seeded stream,
+//! so adding an estimator or a restart changes no other network's start), and trains all
+//! `estimators x restarts` networks together with the trainbfg-style batched BFGS trainer
+//! ([`crate::optim::train`]): one engine call per round for the whole batch, so a GPU engine
+//! sees one large job instead of many small ones. Per estimator the restart with the lowest
+//! validation loss is kept. The result is an [`IntegratedModel`].
+//!
+//! The slip networks train on the simulated vertical force; why, see
+//! [`super::integrated`].
+
+use super::integrated::{
+    IntegratedError, IntegratedModel, TrainedEstimator, TrainingMetadata, TrainingSummary,
+};
+use super::spec::EstimatorSpec;
+use crate::data::dataset::{self, DatasetConfig, DatasetError, DatasetReport, LabelledLog};
+use crate::data::random::stream_seed;
+use crate::engine::{EngineError, GradientEngine, Samples, SamplesError};
+use crate::nn::model::fingerprint;
+use crate::nn::{init, Channel, Layout, Mlp, Model, Normalization, TrainingInfo};
+use crate::optim::train::{self as trainer, TrainJob, TrainResult, TrainSettings};
+use crate::rng::Rng;
+use serde::{Deserialize, Serialize};
+
+/// How to train.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// Master seed: validation blocks and initial weights derive from it.
+    pub seed: u64,
+    /// Most BFGS iterations per network.
+    pub epochs: usize,
+    /// Consecutive validation failures that stop a network (trainbfg's `max_fail`).
+    pub max_fail: usize,
+    /// Gradient 2-norm at which a network stops (trainbfg's `min_grad`).
+    pub min_grad: f64,
+    /// Initialisations per estimator; the best on validation is kept (`>= 1`).
+    pub restarts: usize,
+    /// Trimming and validation split.
+    pub dataset: DatasetConfig,
+    /// The vehicle the logs come from (name or file), recorded in the model.
+    pub vehicle: Option<String>,
+}
+
+impl TrainConfig {
+    /// 1000 epochs (trainbfg's default), `max_fail` 20, `min_grad` 1e-6, 3 restarts, the
+    /// dataset defaults; all seeded by `seed`.
+    pub fn new(seed: u64) -> Self {
+        TrainConfig {
+            seed,
+            epochs: 1000,
+            max_fail: 20,
+            min_grad: 1e-6,
+            restarts: 3,
+            dataset: DatasetConfig::new(seed),
+            vehicle: None,
+        }
+    }
+}
+
+/// Where a training run is, after each engine round.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrainProgress {
+    /// The datasets are assembled: one report per estimator.
+    Datasets(Vec<DatasetReport>),
+    /// One round of the batch is done.
+    Round {
+        /// Engine calls so far.
+        round: usize,
+        /// Networks still training.
+        active: usize,
+        /// Networks in the batch.
+        networks: usize,
+        /// Sum over networks of epochs done (a stopped network counts as `epochs`), for a
+        /// progress bar of length `networks * epochs`.
+        epochs_done: usize,
+        /// `networks * epochs`.
+        epochs_total: usize,
+    },
+}
+
+/// A training run that cannot be done.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// An estimator's data could not be assembled.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// Normalisation or samples could not be built.
+    #[error("estimator {estimator}: {reason}")]
+    Data {
+        /// The estimator.
+        estimator: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// A setting out of range.
+    #[error("training setting: {0}")]
+    Setting(String),
+    /// The engine failed.
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    /// The trainer failed.
+    #[error(transparent)]
+    Trainer(#[from] trainer::TrainError),
+    /// The trained estimators do not form a valid model.
+    #[error(transparent)]
+    Model(#[from] IntegratedError),
+}
+
+/// One estimator's data, ready for the engine.
+struct Prepared {
+    norm: Normalization,
+    train: Samples,
+    validation: Option<Samples>,
+    report: DatasetReport,
+    input_units: Vec<String>,
+    target_unit: String,
+    fingerprint: String,
+}
+
+fn prepare(
+    spec: &EstimatorSpec,
+    logs: &[LabelledLog<'_>],
+    cfg: &DatasetConfig,
+) -> Result<Prepared, TrainError> {
+    let d = dataset::build(spec, logs, cfg)?;
+    let err = |reason: String| TrainError::Data {
+        estimator: spec.name.clone(),
+        reason,
+    };
+    let mut all_x = d.train_x.clone();
+    all_x.extend_from_slice(&d.val_x);
+    let mut all_y = d.train_y.clone();
+    all_y.extend_from_slice(&d.val_y);
+    let norm = Normalization::fit(d.inputs, &all_x, &all_y).map_err(|e| err(e.to_string()))?;
+    let samples = |x: &[f64], y: &[f64]| -> Result<Samples, TrainError> {
+        let nx = norm.apply_inputs(x).map_err(|e| err(e.to_string()))?;
+        Samples::new(d.inputs, nx, norm.apply_output(y))
+            .map_err(|e: SamplesError| err(e.to_string()))
+    };
+    let train = samples(&d.train_x, &d.train_y)?;
+    let validation = if d.val_y.is_empty() {
+        None
+    } else {
+        Some(samples(&d.val_x, &d.val_y)?)
+    };
+    Ok(Prepared {
+        fingerprint: fingerprint(d.inputs, &d.train_x, &d.train_y),
+        norm,
+        train,
+        validation,
+        report: d.report,
+        input_units: d.input_units,
+        target_unit: d.target_unit,
+    })
+}
+
+/// The smallest validation loss of a result (its training loss at the kept epoch without
+/// validation data).
+fn score(r: &TrainResult) -> f64 {
+    let v = r
+        .validation_loss
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(f64::INFINITY, f64::min);
+    if v.is_finite() {
+        v
+    } else {
+        r.loss_at_best()
+    }
+}
+
+/// Trains `specs` on `logs` in one batch on `engine` (see the module documentation).
+pub fn train_estimators(
+    specs: &[EstimatorSpec],
+    logs: &[LabelledLog<'_>],
+    cfg: &TrainConfig,
+    engine: &mut dyn GradientEngine,
+    progress: &mut dyn FnMut(&TrainProgress),
+) -> Result<IntegratedModel, TrainError> {
+    if cfg.restarts == 0 {
+        return Err(TrainError::Setting(
+            "restarts must be at least 1".into(),
+        ));
+    }
+    let settings = TrainSettings::default()
+        .with_epochs(cfg.epochs)
+        .with_max_fail(cfg.max_fail)
+        .and_then(|s| s.with_min_grad(cfg.min_grad))
+        .map_err(|e| TrainError::Setting(e.to_string()))?;
+    let prepared: Vec<Prepared> = specs
+        .iter()
+        .map(|s| prepare(s, logs, &cfg.dataset))
+        .collect::<Result<_, _>>()?;
+    progress(&TrainProgress::Datasets(
+        prepared.iter().map(|p| p.report.clone()).collect(),
+    ));
+
+    let mut jobs = Vec::with_capacity(specs.len() * cfg.restarts);
+    for (spec, p) in specs.iter().zip(&prepared) {
+        let layout = Layout::new(spec.inputs.len(), spec.hidden).map_err(|e| TrainError::Data {
+            estimator: spec.name.clone(),
+            reason: e.to_string(),
+        })?;
+        let train = engine.add_samples(&p.train)?;
+        let validation = match &p.validation {
+            Some(v) => Some(engine.add_samples(v)?),
+            None => None,
+        };
+        let stream = stream_seed(cfg.seed, &spec.name);
+        for r in 0..cfg.restarts {
+            let mut rng = Rng::for_stream(stream, r as u64);
+            jobs.push(TrainJob {
+                layout,
+                params: init::nguyen_widrow(&layout, &mut rng),
+                train,
+                validation,
+            });
+        }
+    }
+    let networks = jobs.len();
+    let epochs_total = networks * cfg.epochs;
+    let results = trainer::train(engine, jobs, &settings, &mut |p| {
+        let epochs_done = p
+            .networks
+            .iter()
+            .map(|n| {
+                if n.stop.is_some() {
+                    cfg.epochs
+                } else {
+                    n.epoch.min(cfg.epochs)
+                }
+            })
+            .sum();
+        progress(&TrainProgress::Round {
+            round: p.round,
+            active: p.active,
+            networks,
+            epochs_done,
+            epochs_total,
+        });
+    })?;
+
+    let engine_name = engine.name();
+    let mut estimators = Vec::with_capacity(specs.len());
+    for (k, (spec, p)) in specs.iter().zip(prepared).enumerate() {
+        let group = &results[k * cfg.restarts..(k + 1) * cfg.restarts];
+        let (restart, best) = group
+            .iter()
+            .enumerate()
+            .min_by(|a, b| score(a.1).total_cmp(&score(b.1)))
+            .expect("restarts >= 1");
+        let err = |reason: String| TrainError::Data {
+            estimator: spec.name.clone(),
+            reason,
+        };
+        let layout = Layout::new(spec.inputs.len(), spec.hidden).map_err(|e| err(e.to_string()))?;
+        let mlp = Mlp::new(layout, best.params.clone()).map_err(|e| err(e.to_string()))?;
+        let (_, _, _, n_train, n_val) = p.report.totals();
+        let info = TrainingInfo {
+            data_fingerprint: p.fingerprint.clone(),
+            seed: cfg.seed,
+            init: format!("nguyen-widrow (restart {restart} of {})", cfg.restarts),
+            engine: engine_name.clone(),
+            samples: [n_train, n_val, 0],
+            epochs: best.epochs,
+            best_epoch: best.best_epoch,
+            evaluations: best.evaluations,
+            stop_reason: best.stop.to_string(),
+            loss: best.loss.clone(),
+            validation_loss: best.validation_loss.clone(),
+            test_loss: None,
+        };
+        let inputs = spec
+            .inputs
+            .iter()
+            .zip(&p.input_units)
+            .map(|(f, u)| Channel {
+                name: f.name(),
+                unit: u.clone(),
+            })
+            .collect();
+        let output = Channel {
+            name: spec.target.clone(),
+            unit: p.target_unit.clone(),
+        };
+        let network = Model::new(inputs, output, Some(p.norm.clone()), mlp, Some(info))
+            .map_err(|e| err(e.to_string()))?;
+        let validation_loss = score(best);
+        estimators.push(TrainedEstimator {
+            spec: spec.clone(),
+            network,
+            dataset: p.report,
+            training: TrainingSummary {
+                stop_reason: best.stop.to_string(),
+                epochs: best.epochs,
+                train_loss: best.loss_at_best(),
+                validation_loss: (!best.validation_loss.is_empty()).then_some(validation_loss),
+                restart,
+                restarts: cfg.restarts,
+            },
+        });
+    }
+    let metadata = TrainingMetadata {
+        vestim_version: env!("CARGO_PKG_VERSION").into(),
+        seed: cfg.seed,
+        epochs: cfg.epochs,
+        engine: engine_name,
+        trained_on: logs.iter().map(|l| l.label.to_string()).collect(),
+        vehicle: cfg.vehicle.clone(),
+        settings: serde_json::to_value(cfg).expect("a config always serialises"),
+    };
+    Ok(IntegratedModel::new(estimators, metadata)?)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::engine::cpu::CpuEngine;
+    use crate::estimators::spec::{catalogue, CatalogueConfig};
+    use crate::log::{channels, Log};
+
+    /// A smooth synthetic drive with every catalogue channel, whose targets are known
+    /// functions of the networks' inputs (no simulator involved): `n` samples at 10 ms.
+    pub(crate) fn synthetic_log(n: usize, phase: f64) -> Log {
+        let infos = channels::catalogue();
+        let mut cols = vec![vec![0.0; n]; infos.len()];
+        let idx = |name: &str| infos.iter().position(|c| c.name == name).unwrap();
+        for i in 0..n {
+            let t = i as f64 * 0.01;
+            let ax = 2.0 * (0.31 * t + phase).sin();
+            let ay = 4.0 * (0.53 * t + 1.0 + phase).sin();
+            let vx = 15.0 + 5.0 * (0.2 * t + phase).sin();
+            let delta_sw = 0.12 * ay + 0.02 * (1.3 * t).sin();
+            let yaw = ay / vx;
+            let mut set = |name: &str, v: f64| cols[idx(name)][i] = v;
+            set("t", t);
+            set("ax", ax);
+            set("ay", ay);
+            set("vx", vx);
+            set("delta_sw", delta_sw);
+            set("yaw_rate", yaw);
+            set("beta", 0.002 * ay - 0.5 * yaw / vx);
+            for (k, w) in ["fl", "fr", "rl", "rr"].into_iter().enumerate() {
+                let (front, left) = (k < 2, k % 2 == 0);
+                let fz = 3200.0 + if front { -250.0 } else { 250.0 } * ax
+                    + if left { -350.0 } else { 350.0 } * ay;
+                let slip = 0.01 * ax * (1.0 + fz / 8000.0);
+                let r = 0.3 - fz * 2e-6;
+                set(&format!("fz_{w}"), fz);
+                set(&format!("fy_{w}"), 0.25 * fz * ay / 4.0 + 30.0 * delta_sw);
+                set(&format!("slip_{w}"), slip);
+                set(&format!("omega_{w}"), vx * (1.0 - slip) / r + if left { -yaw } else { yaw });
+            }
+        }
+        Log::from_columns(infos, cols).unwrap()
+    }
+
+    /// A small catalogue (fz_fl, slip_fl, yaw_rate) with few hidden units, for fast tests.
+    pub(crate) fn small_specs() -> Vec<EstimatorSpec> {
+        catalogue(&CatalogueConfig::default())
+            .into_iter()
+            .filter(|s| ["fz_fl", "slip_fl", "yaw_rate", "fy_fr"].contains(&s.name.as_str()))
+            .map(|mut s| {
+                s.hidden = 6;
+                s
+            })
+            .collect()
+    }
+
+    pub(crate) fn small_model(epochs: usize) -> (IntegratedModel, Log) {
+        let (a, b) = (synthetic_log(3000, 0.0), synthetic_log(2000, 2.0));
+        let logs = [
+            LabelledLog { label: "a", log: &a },
+            LabelledLog { label: "b", log: &b },
+        ];
+        let cfg = TrainConfig {
+            epochs,
+            restarts: 2,
+            ..TrainConfig::new(5)
+        };
+        let mut engine = CpuEngine::new();
+        let mut rounds = 0;
+        let mut saw_datasets = false;
+        let model = train_estimators(&small_specs(), &logs, &cfg, &mut engine, &mut |p| match p {
+            TrainProgress::Datasets(r) => saw_datasets = r.len() == 4,
+            TrainProgress::Round { epochs_done, epochs_total, .. } => {
+                assert!(epochs_done <= epochs_total);
+                rounds += 1;
+            }
+        })
+        .unwrap();
+        assert!(saw_datasets && rounds > 0);
+        (model, synthetic_log(1500, 4.0))
+    }
+
+    #[test]
+    fn every_network_learns_far_better_than_a_constant() {
+        let (model, test) = small_model(150);
+        assert_eq!(model.estimators().len(), 4);
+        let out = model
+            .run(LabelledLog { label: "test", log: &test }, super::super::integrated::FzSource::Logged)
+            .unwrap();
+        for e in model.estimators() {
+            let ex = dataset::extract(&e.spec, LabelledLog { label: "test", log: &test }).unwrap();
+            let est = dataset::select_rows(out.get(&e.spec.name).unwrap(), &ex.rows);
+            let mean = ex.target.iter().sum::<f64>() / ex.len() as f64;
+            let sse = |f: &dyn Fn(usize) -> f64| -> f64 {
+                (0..ex.len()).map(|i| (f(i) - ex.target[i]).powi(2)).sum()
+            };
+            let net = sse(&|i| est[i]);
+            let constant = sse(&|_| mean);
+            assert!(net < 0.05 * constant, "{}: {net} vs constant {constant}", e.spec.name);
+            assert!(e.training.restart < 2 && e.training.restarts == 2);
+            assert!(e.training.validation_loss.is_some());
+        }
+    }
+
+    #[test]
+    fn training_is_reproducible_from_the_seed() {
+        let (a, _) = small_model(20);
+        let (b, _) = small_model(20);
+        assert_eq!(a.to_json(), b.to_json());
+    }
+
+    #[test]
+    fn zero_restarts_are_refused() {
+        let a = synthetic_log(500, 0.0);
+        let cfg = TrainConfig { restarts: 0, ..TrainConfig::new(1) };
+        let e = train_estimators(
+            &small_specs(),
+            &[LabelledLog { label: "a", log: &a }],
+            &cfg,
+            &mut CpuEngine::new(),
+            &mut |_| {},
+        )
+        .unwrap_err();
+        assert!(matches!(e, TrainError::Setting(_)), "{e}");
+    }
+}
