@@ -18,3 +18,4 @@ pub mod metrics;
 pub mod nn;
 pub mod plot;
 pub mod report;
+pub mod vehicle;
