@@ -36,6 +36,7 @@
 //! stiffness is `c_R`; below [`Reference::min_speed`] it returns 0.
 
 use super::physics::{BaselineParams, Physics, PhysicsError};
+use crate::vehicle::VehicleParams;
 use serde::{Deserialize, Serialize};
 
 /// The parameters of the references: the baselines' and the rear axle cornering stiffness.
@@ -45,6 +46,29 @@ pub struct ReferenceParams {
     pub baseline: BaselineParams,
     /// Cornering stiffness of the rear axle, both tires together, at the static load [N/rad].
     pub cornering_stiffness_rear: f64,
+}
+
+impl ReferenceParams {
+    /// The parameters of a vehicle: its mass, geometry and static radii, and the rear axle's
+    /// cornering stiffness `2 BCD_y` of its Magic Formula tire at the static rear wheel load.
+    pub fn from_vehicle(v: &VehicleParams) -> Self {
+        let rear_load = v.static_wheel_loads()[2];
+        ReferenceParams {
+            baseline: BaselineParams {
+                mass: v.mass,
+                lf: v.lf,
+                lr: v.lr,
+                wheelbase: v.wheelbase,
+                h_cog: v.h_cog,
+                track_front: v.track_front,
+                track_rear: v.track_rear,
+                r_stat_front: v.r_stat_front(),
+                r_stat_rear: v.r_stat_rear(),
+                g: v.g,
+            },
+            cornering_stiffness_rear: 2.0 * v.tire.pacejka.coefficients(rear_load).ky,
+        }
+    }
 }
 
 /// The validated references.
@@ -177,6 +201,18 @@ mod tests {
             let beta = r.beta(ay, yaw, v);
             prop_assert!((p.lr * yaw / v - beta - alpha_r).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn the_e30s_parameters_make_a_valid_reference() {
+        let v = VehicleParams::e30_325i();
+        let p = ReferenceParams::from_vehicle(&v);
+        let r = Reference::new(p).unwrap();
+        // Static loads sum to the weight; the rear stiffness is two tires' BCD (about 50 kN/rad
+        // each for the 1987 tire near 3 kN).
+        let fz = r.physics().fz(0.0, 0.0);
+        assert!((fz.iter().sum::<f64>() - v.mass * v.g).abs() < 1e-6);
+        assert!((60_000.0..140_000.0).contains(&p.cornering_stiffness_rear));
     }
 
     #[test]
