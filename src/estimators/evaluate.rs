@@ -444,3 +444,135 @@ fn baseline_series<'a>(
         }
     })
 }
+
+/// Whether a smaller or a larger figure is better.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Better {
+    /// Errors.
+    Lower,
+    /// Shares within tolerance.
+    Higher,
+}
+
+/// Which metric a paper figure is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Figure {
+    /// `max_error_pct`.
+    MaxError,
+    /// `mean_error_pct`.
+    MeanError,
+    /// `total_error_pct`.
+    TotalError,
+    /// `within_pct` (of the estimator's tolerance band).
+    Within,
+}
+
+impl Figure {
+    fn of(self, m: &Metrics) -> f64 {
+        match self {
+            Figure::MaxError => m.max_error_pct,
+            Figure::MeanError => m.mean_error_pct,
+            Figure::TotalError => m.total_error_pct,
+            Figure::Within => m.within_pct,
+        }
+    }
+
+    fn better(self) -> Better {
+        match self {
+            Figure::Within => Better::Higher,
+            _ => Better::Lower,
+        }
+    }
+}
+
+/// One of the paper's reported figures beside vestim's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PaperRow {
+    /// What the paper reports, in words.
+    pub claim: String,
+    /// The manoeuvre (log label).
+    pub manoeuvre: String,
+    /// The variable.
+    pub variable: Variable,
+    /// The metric.
+    pub figure: Figure,
+    /// The paper's value [%]: the error, or for bands the share the paper implies (100 %: "the
+    /// estimate is within the band").
+    pub paper: f64,
+    /// vestim's value on the wheel the paper shows (RL for Fz, as its Figs. 4 and 9), or on the
+    /// single estimator.
+    pub vestim: Option<f64>,
+    /// vestim's worst value over the four wheels (per-wheel variables).
+    pub vestim_worst: Option<f64>,
+    /// The physical baseline's value on the same wheel, if it has one.
+    pub baseline: Option<f64>,
+    /// Whether vestim's shown-wheel value matches or beats the paper's.
+    pub met: Option<bool>,
+}
+
+/// The paper's figures (§4 and §5.1) beside vestim's, from an evaluation table holding the
+/// double lane change (`dlc`) and the cease manoeuvre (`cease`):
+///
+/// | claim | paper |
+/// |---|---|
+/// | Fz max error, DLC (Fig. 4, rear left) | 10 % |
+/// | Fy mean error, DLC (Fig. 5) | 15.8 % |
+/// | slip within +-6 %, DLC (Fig. 6) | all samples |
+/// | yaw rate within +-5 %, DLC (Fig. 7) | all samples |
+/// | Fz total error, cease (Fig. 9) | 3.86 % |
+///
+/// The paper shows one wheel per figure without always saying which; vestim reports the rear
+/// left for Fz (the paper's Fig. 4 and eq. 1), the front left otherwise, and the worst wheel.
+pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperRow> {
+    let claims: [(&str, &str, Variable, Figure, f64, &str); 5] = [
+        ("Fz max error (Fig. 4)", dlc, Variable::Fz, Figure::MaxError, 10.0, "fz_rl"),
+        ("Fy mean error (Fig. 5)", dlc, Variable::Fy, Figure::MeanError, 15.8, "fy_fl"),
+        ("slip within +-6 % (Fig. 6)", dlc, Variable::Slip, Figure::Within, 100.0, "slip_fl"),
+        ("yaw rate within +-5 % (Fig. 7)", dlc, Variable::YawRate, Figure::Within, 100.0, "yaw_rate"),
+        ("Fz total error (Fig. 9)", cease, Variable::Fz, Figure::TotalError, 3.86, "fz_rl"),
+    ];
+    claims
+        .iter()
+        .map(|&(claim, man, variable, figure, paper, shown)| {
+            let value = |estimator: &str, method: Method| {
+                table
+                    .find(man, estimator, method, Segment::All)
+                    .and_then(|r| r.metrics.as_ref())
+                    .map(|m| figure.of(m))
+            };
+            let vestim = value(shown, Method::Network);
+            let wheels: Vec<f64> = table
+                .rows
+                .iter()
+                .filter(|r| {
+                    r.manoeuvre == man
+                        && r.variable == variable
+                        && r.method == Method::Network
+                        && r.segment == Segment::All
+                })
+                .filter_map(|r| r.metrics.as_ref().map(|m| figure.of(m)))
+                .collect();
+            let vestim_worst = match figure.better() {
+                Better::Lower => wheels.iter().copied().reduce(f64::max),
+                Better::Higher => wheels.iter().copied().reduce(f64::min),
+            };
+            let met = vestim.map(|v| match figure.better() {
+                Better::Lower => v <= paper,
+                Better::Higher => v >= paper,
+            });
+            PaperRow {
+                claim: claim.into(),
+                manoeuvre: man.into(),
+                variable,
+                figure,
+                paper,
+                vestim,
+                vestim_worst,
+                baseline: value(shown, Method::Baseline),
+                met,
+            }
+        })
+        .collect()
+}

@@ -237,13 +237,21 @@ impl Default for CatalogueConfig {
 }
 
 /// The tolerance band of each variable: the paper's where it gives one (slip +-6 %, yaw rate
-/// +-5 %), +-10 % otherwise (the paper's Fz maximum error); relative to the sample's magnitude
-/// with a floor of 10 % of the target's peak ([`Tolerance::relative`]).
+/// +-5 %), +-10 % otherwise (the paper's Fz maximum error), as a share of the target's peak
+/// magnitude over the manoeuvre (`floor_fraction = 1` in [`Tolerance::Relative`]): a full-scale
+/// band, which is how a tolerance is read off the paper's figures, and the same normalisation
+/// as the maximum error (`max|e - y| / max|y|`), so "100 % within +-6 %" means "maximum error
+/// at most 6 %". A band relative to each sample's own value would be undefined where slip,
+/// yaw rate, Fy and sideslip cross zero.
 pub fn tolerance_of(variable: Variable) -> Tolerance {
-    match variable {
-        Variable::Slip => Tolerance::relative(0.06),
-        Variable::YawRate => Tolerance::relative(0.05),
-        Variable::Fz | Variable::Fy | Variable::Beta => Tolerance::relative(0.10),
+    let fraction = match variable {
+        Variable::Slip => 0.06,
+        Variable::YawRate => 0.05,
+        Variable::Fz | Variable::Fy | Variable::Beta => 0.10,
+    };
+    Tolerance::Relative {
+        fraction,
+        floor_fraction: 1.0,
     }
 }
 
