@@ -350,7 +350,11 @@ pub fn evaluate(
         if spec.variable == Variable::Slip {
             methods.push((
                 Method::NetworkSimulatedFz,
-                format!("MLP {}-{}-1 fed the logged Fz", spec.inputs.len(), spec.hidden),
+                format!(
+                    "MLP {}-{}-1 fed the logged Fz",
+                    spec.inputs.len(),
+                    spec.hidden
+                ),
                 pick(alone.get(&spec.name).expect("every spec has an output")),
             ));
         }
@@ -407,12 +411,15 @@ fn pick_bool(v: &[bool], rows: &[usize]) -> Vec<bool> {
     rows.iter().map(|&r| v[r]).collect()
 }
 
+/// Looks up a column by name for a named consumer (for error messages).
+type ColumnOf<'a> = dyn Fn(&str, &str) -> Result<&'a [f64], EvaluateError> + 'a;
+
 /// The baseline of `spec` over the whole log.
 fn baseline_series<'a>(
     spec: &EstimatorSpec,
     reference: &Reference,
     log: LabelledLog<'a>,
-    col: &dyn Fn(&str, &str) -> Result<&'a [f64], EvaluateError>,
+    col: &ColumnOf<'a>,
 ) -> Result<Vec<f64>, EvaluateError> {
     let who = baseline_name(spec.variable);
     let wheel = spec.wheel_index();
@@ -527,11 +534,46 @@ pub struct PaperRow {
 /// left for Fz (the paper's Fig. 4 and eq. 1), the front left otherwise, and the worst wheel.
 pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperRow> {
     let claims: [(&str, &str, Variable, Figure, f64, &str); 5] = [
-        ("Fz max error (Fig. 4)", dlc, Variable::Fz, Figure::MaxError, 10.0, "fz_rl"),
-        ("Fy mean error (Fig. 5)", dlc, Variable::Fy, Figure::MeanError, 15.8, "fy_fl"),
-        ("slip within +-6 % (Fig. 6)", dlc, Variable::Slip, Figure::Within, 100.0, "slip_fl"),
-        ("yaw rate within +-5 % (Fig. 7)", dlc, Variable::YawRate, Figure::Within, 100.0, "yaw_rate"),
-        ("Fz total error (Fig. 9)", cease, Variable::Fz, Figure::TotalError, 3.86, "fz_rl"),
+        (
+            "Fz max error (Fig. 4)",
+            dlc,
+            Variable::Fz,
+            Figure::MaxError,
+            10.0,
+            "fz_rl",
+        ),
+        (
+            "Fy mean error (Fig. 5)",
+            dlc,
+            Variable::Fy,
+            Figure::MeanError,
+            15.8,
+            "fy_fl",
+        ),
+        (
+            "slip within +-6 % (Fig. 6)",
+            dlc,
+            Variable::Slip,
+            Figure::Within,
+            100.0,
+            "slip_fl",
+        ),
+        (
+            "yaw rate within +-5 % (Fig. 7)",
+            dlc,
+            Variable::YawRate,
+            Figure::Within,
+            100.0,
+            "yaw_rate",
+        ),
+        (
+            "Fz total error (Fig. 9)",
+            cease,
+            Variable::Fz,
+            Figure::TotalError,
+            3.86,
+            "fz_rl",
+        ),
     ];
     claims
         .iter()

@@ -263,7 +263,9 @@ impl IntegratedModel {
                     let Some(d) = self.estimators.iter().find(|o| o.spec.name == dep) else {
                         return Err(invalid(
                             name,
-                            format!("input {f} comes from estimator {dep}, which is not in the file"),
+                            format!(
+                                "input {f} comes from estimator {dep}, which is not in the file"
+                            ),
                         ));
                     };
                     if d.is_chained() {
@@ -397,7 +399,11 @@ impl IntegratedModel {
             }
         }
         Ok(Outputs {
-            names: self.estimators.iter().map(|e| e.spec.name.clone()).collect(),
+            names: self
+                .estimators
+                .iter()
+                .map(|e| e.spec.name.clone())
+                .collect(),
             columns: columns
                 .into_iter()
                 .map(|c| c.expect("every network ran"))
@@ -460,7 +466,11 @@ impl IntegratedModel {
                 unit: "-".into(),
                 description: format!("1 where {}, else 0", filter.describe()),
             });
-            cols.push(c.iter().map(|v| f64::from(u8::from(filter.keeps(*v)))).collect());
+            cols.push(
+                c.iter()
+                    .map(|v| f64::from(u8::from(filter.keeps(*v))))
+                    .collect(),
+            );
         }
         Ok(Log::from_columns(infos, cols).expect("columns of equal length"))
     }
@@ -470,7 +480,9 @@ impl IntegratedModel {
 /// file embeds each network in the single-network format.
 mod model_json {
     use crate::nn::Model;
-    use serde::{de::Error as _, ser::Error as _, Deserialize, Deserializer, Serialize, Serializer};
+    use serde::{
+        de::Error as _, ser::Error as _, Deserialize, Deserializer, Serialize, Serializer,
+    };
     use std::path::Path;
 
     pub fn serialize<S: Serializer>(m: &Model, s: S) -> Result<S::Ok, S::Error> {
@@ -491,7 +503,10 @@ mod tests {
     use crate::estimators::train::tests::small_model;
 
     fn lab(log: &Log) -> LabelledLog<'_> {
-        LabelledLog { label: "test.csv", log }
+        LabelledLog {
+            label: "test.csv",
+            log,
+        }
     }
 
     #[test]
@@ -518,14 +533,28 @@ mod tests {
         }
         assert_ne!(chained.get("slip_fl"), logged.get("slip_fl"));
         // Feeding the slip network the Fz network's output by hand gives the chained output.
-        let slip = model.estimators().iter().find(|e| e.spec.name == "slip_fl").unwrap();
+        let slip = model
+            .estimators()
+            .iter()
+            .find(|e| e.spec.name == "slip_fl")
+            .unwrap();
         let fz_est = chained.get("fz_fl").unwrap();
         let (vx, om) = (test.column("vx").unwrap(), test.column("omega_fl").unwrap());
-        let x: Vec<f64> = (0..test.len()).flat_map(|r| [vx[r], om[r], fz_est[r]]).collect();
-        assert_eq!(slip.network.predict(&x).unwrap(), chained.get("slip_fl").unwrap());
+        let x: Vec<f64> = (0..test.len())
+            .flat_map(|r| [vx[r], om[r], fz_est[r]])
+            .collect();
+        assert_eq!(
+            slip.network.predict(&x).unwrap(),
+            chained.get("slip_fl").unwrap()
+        );
         let fz_log = test.column("fz_fl").unwrap();
-        let x: Vec<f64> = (0..test.len()).flat_map(|r| [vx[r], om[r], fz_log[r]]).collect();
-        assert_eq!(slip.network.predict(&x).unwrap(), logged.get("slip_fl").unwrap());
+        let x: Vec<f64> = (0..test.len())
+            .flat_map(|r| [vx[r], om[r], fz_log[r]])
+            .collect();
+        assert_eq!(
+            slip.network.predict(&x).unwrap(),
+            logged.get("slip_fl").unwrap()
+        );
     }
 
     #[test]
@@ -535,25 +564,48 @@ mod tests {
         assert_eq!(out.len(), test.len());
         let names = out.names();
         assert_eq!(names[0], "t");
-        for n in ["fz_fl_est", "slip_fl_est", "yaw_rate_est", "fy_fr_est", "turning", "moving"] {
+        for n in [
+            "fz_fl_est",
+            "slip_fl_est",
+            "yaw_rate_est",
+            "fy_fr_est",
+            "turning",
+            "moving",
+        ] {
             assert!(names.contains(&n), "{n} missing in {names:?}");
         }
-        let unit = |n: &str| out.channels().iter().find(|c| c.name == n).unwrap().unit.clone();
+        let unit = |n: &str| {
+            out.channels()
+                .iter()
+                .find(|c| c.name == n)
+                .unwrap()
+                .unit
+                .clone()
+        };
         assert_eq!(unit("fz_fl_est"), "N");
         assert_eq!(unit("yaw_rate_est"), "rad/s");
         let turning = out.column("turning").unwrap();
         let d = test.column("delta_sw").unwrap();
         for r in 0..test.len() {
-            assert_eq!(turning[r] == 1.0, d[r].abs() >= crate::estimators::spec::CatalogueConfig::DEFAULT_FY_MIN_STEERING);
+            assert_eq!(
+                turning[r] == 1.0,
+                d[r].abs() >= crate::estimators::spec::CatalogueConfig::DEFAULT_FY_MIN_STEERING
+            );
         }
         // Measured data needs only the inputs: drop every target and estimate again.
         let keep: Vec<_> = test
             .channels()
             .iter()
-            .filter(|c| ["t", "ax", "ay", "vx", "delta_sw"].contains(&c.name.as_str()) || c.name.starts_with("omega_"))
+            .filter(|c| {
+                ["t", "ax", "ay", "vx", "delta_sw"].contains(&c.name.as_str())
+                    || c.name.starts_with("omega_")
+            })
             .cloned()
             .collect();
-        let cols = keep.iter().map(|c| test.column(&c.name).unwrap().to_vec()).collect();
+        let cols = keep
+            .iter()
+            .map(|c| test.column(&c.name).unwrap().to_vec())
+            .collect();
         let inputs_only = Log::from_columns(keep, cols).unwrap();
         assert_eq!(model.estimate(lab(&inputs_only)).unwrap(), out);
     }
@@ -561,11 +613,28 @@ mod tests {
     #[test]
     fn a_log_without_an_input_names_it() {
         let (model, test) = small_model(5);
-        let keep: Vec<_> = test.channels().iter().filter(|c| c.name != "omega_rl").cloned().collect();
-        let cols = keep.iter().map(|c| test.column(&c.name).unwrap().to_vec()).collect();
+        let keep: Vec<_> = test
+            .channels()
+            .iter()
+            .filter(|c| c.name != "omega_rl")
+            .cloned()
+            .collect();
+        let cols = keep
+            .iter()
+            .map(|c| test.column(&c.name).unwrap().to_vec())
+            .collect();
         let log = Log::from_columns(keep, cols).unwrap();
-        let msg = model.estimate(LabelledLog { label: "drive.csv", log: &log }).unwrap_err().to_string();
-        assert!(msg.contains("drive.csv") && msg.contains("`omega_rl`"), "{msg}");
+        let msg = model
+            .estimate(LabelledLog {
+                label: "drive.csv",
+                log: &log,
+            })
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("drive.csv") && msg.contains("`omega_rl`"),
+            "{msg}"
+        );
     }
 
     #[test]
@@ -577,8 +646,14 @@ mod tests {
             f(&mut w);
             IntegratedModel::from_json(&w.to_string(), "m.json").unwrap_err()
         };
-        assert!(matches!(edit(&|w| w["version"] = 99.into()), IntegratedError::Version { found: 99, .. }));
-        assert!(matches!(edit(&|w| w["format"] = "vestim-mlp".into()), IntegratedError::Format { .. }));
+        assert!(matches!(
+            edit(&|w| w["version"] = 99.into()),
+            IntegratedError::Version { found: 99, .. }
+        ));
+        assert!(matches!(
+            edit(&|w| w["format"] = "vestim-mlp".into()),
+            IntegratedError::Format { .. }
+        ));
         // Drop the Fz network the slip network reads.
         let e = edit(&|w| {
             let arr = w["estimators"].as_array_mut().unwrap();

@@ -1,6 +1,9 @@
 //! Virtual sensors and what they are measured against: the paper's physical formulas as
 //! baselines ([`physics`]).
 
+pub mod evaluate;
+pub mod integrated;
 pub mod physics;
 pub mod reference;
 pub mod spec;
+pub mod train;

@@ -54,18 +54,7 @@ impl ReferenceParams {
     pub fn from_vehicle(v: &VehicleParams) -> Self {
         let rear_load = v.static_wheel_loads()[2];
         ReferenceParams {
-            baseline: BaselineParams {
-                mass: v.mass,
-                lf: v.lf,
-                lr: v.lr,
-                wheelbase: v.wheelbase,
-                h_cog: v.h_cog,
-                track_front: v.track_front,
-                track_rear: v.track_rear,
-                r_stat_front: v.r_stat_front(),
-                r_stat_rear: v.r_stat_rear(),
-                g: v.g,
-            },
+            baseline: BaselineParams::from(v),
             cornering_stiffness_rear: 2.0 * v.tire.pacejka.coefficients(rear_load).ky,
         }
     }

@@ -184,9 +184,7 @@ pub fn train_estimators(
     progress: &mut dyn FnMut(&TrainProgress),
 ) -> Result<IntegratedModel, TrainError> {
     if cfg.restarts == 0 {
-        return Err(TrainError::Setting(
-            "restarts must be at least 1".into(),
-        ));
+        return Err(TrainError::Setting("restarts must be at least 1".into()));
     }
     let settings = TrainSettings::default()
         .with_epochs(cfg.epochs)
@@ -327,6 +325,7 @@ pub(crate) mod tests {
 
     /// A smooth synthetic drive with every catalogue channel, whose targets are known
     /// functions of the networks' inputs (no simulator involved): `n` samples at 10 ms.
+    #[allow(clippy::needless_range_loop)]
     pub(crate) fn synthetic_log(n: usize, phase: f64) -> Log {
         let infos = channels::catalogue();
         let mut cols = vec![vec![0.0; n]; infos.len()];
@@ -348,14 +347,18 @@ pub(crate) mod tests {
             set("beta", 0.002 * ay - 0.5 * yaw / vx);
             for (k, w) in ["fl", "fr", "rl", "rr"].into_iter().enumerate() {
                 let (front, left) = (k < 2, k % 2 == 0);
-                let fz = 3200.0 + if front { -250.0 } else { 250.0 } * ax
+                let fz = 3200.0
+                    + if front { -250.0 } else { 250.0 } * ax
                     + if left { -350.0 } else { 350.0 } * ay;
                 let slip = 0.01 * ax * (1.0 + fz / 8000.0);
                 let r = 0.3 - fz * 2e-6;
                 set(&format!("fz_{w}"), fz);
                 set(&format!("fy_{w}"), 0.25 * fz * ay / 4.0 + 30.0 * delta_sw);
                 set(&format!("slip_{w}"), slip);
-                set(&format!("omega_{w}"), vx * (1.0 - slip) / r + if left { -yaw } else { yaw });
+                set(
+                    &format!("omega_{w}"),
+                    vx * (1.0 - slip) / r + if left { -yaw } else { yaw },
+                );
             }
         }
         Log::from_columns(infos, cols).unwrap()
@@ -376,8 +379,14 @@ pub(crate) mod tests {
     pub(crate) fn small_model(epochs: usize) -> (IntegratedModel, Log) {
         let (a, b) = (synthetic_log(3000, 0.0), synthetic_log(2000, 2.0));
         let logs = [
-            LabelledLog { label: "a", log: &a },
-            LabelledLog { label: "b", log: &b },
+            LabelledLog {
+                label: "a",
+                log: &a,
+            },
+            LabelledLog {
+                label: "b",
+                log: &b,
+            },
         ];
         let cfg = TrainConfig {
             epochs,
@@ -389,7 +398,11 @@ pub(crate) mod tests {
         let mut saw_datasets = false;
         let model = train_estimators(&small_specs(), &logs, &cfg, &mut engine, &mut |p| match p {
             TrainProgress::Datasets(r) => saw_datasets = r.len() == 4,
-            TrainProgress::Round { epochs_done, epochs_total, .. } => {
+            TrainProgress::Round {
+                epochs_done,
+                epochs_total,
+                ..
+            } => {
                 assert!(epochs_done <= epochs_total);
                 rounds += 1;
             }
@@ -404,10 +417,23 @@ pub(crate) mod tests {
         let (model, test) = small_model(150);
         assert_eq!(model.estimators().len(), 4);
         let out = model
-            .run(LabelledLog { label: "test", log: &test }, super::super::integrated::FzSource::Logged)
+            .run(
+                LabelledLog {
+                    label: "test",
+                    log: &test,
+                },
+                super::super::integrated::FzSource::Logged,
+            )
             .unwrap();
         for e in model.estimators() {
-            let ex = dataset::extract(&e.spec, LabelledLog { label: "test", log: &test }).unwrap();
+            let ex = dataset::extract(
+                &e.spec,
+                LabelledLog {
+                    label: "test",
+                    log: &test,
+                },
+            )
+            .unwrap();
             let est = dataset::select_rows(out.get(&e.spec.name).unwrap(), &ex.rows);
             let mean = ex.target.iter().sum::<f64>() / ex.len() as f64;
             let sse = |f: &dyn Fn(usize) -> f64| -> f64 {
@@ -415,7 +441,11 @@ pub(crate) mod tests {
             };
             let net = sse(&|i| est[i]);
             let constant = sse(&|_| mean);
-            assert!(net < 0.05 * constant, "{}: {net} vs constant {constant}", e.spec.name);
+            assert!(
+                net < 0.05 * constant,
+                "{}: {net} vs constant {constant}",
+                e.spec.name
+            );
             assert!(e.training.restart < 2 && e.training.restarts == 2);
             assert!(e.training.validation_loss.is_some());
         }
@@ -431,10 +461,16 @@ pub(crate) mod tests {
     #[test]
     fn zero_restarts_are_refused() {
         let a = synthetic_log(500, 0.0);
-        let cfg = TrainConfig { restarts: 0, ..TrainConfig::new(1) };
+        let cfg = TrainConfig {
+            restarts: 0,
+            ..TrainConfig::new(1)
+        };
         let e = train_estimators(
             &small_specs(),
-            &[LabelledLog { label: "a", log: &a }],
+            &[LabelledLog {
+                label: "a",
+                log: &a,
+            }],
             &cfg,
             &mut CpuEngine::new(),
             &mut |_| {},
