@@ -8,6 +8,7 @@
 
 pub mod backend;
 pub mod engine;
+pub mod experiments;
 pub mod fsio;
 #[cfg(feature = "gpu")]
 pub mod gpu;

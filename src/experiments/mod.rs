@@ -1,0 +1,4 @@
+//! Experiments on trained estimators: hidden-size scans, robustness tests, and the report that
+//! puts vestim's numbers beside the paper's.
+
+pub mod scan;

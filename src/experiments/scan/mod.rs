@@ -1,0 +1,51 @@
+//! Hidden-size scans: train every (estimator, H, restart) as a batch, keep the results safe
+//! from interruptions, split the work into shards and merge them, and condense the results into
+//! the size each estimator needs.
+//!
+//! - [`plan`]: jobs, seeds, shards;
+//! - [`table`]: the results table, its CSV and description files, merging;
+//! - [`run`]: the resumable runner over a batched [`run::ChunkTrainer`];
+//! - [`summary`]: medians and spreads over restarts, and the size rule.
+
+pub mod plan;
+pub mod run;
+pub mod summary;
+pub mod table;
+
+pub use plan::{job_seed, parse_hidden, Job, JobKey, PlanError, ScanPlan, Shard};
+pub use run::{run, ChunkTrainer, RunError, RunOptions, RunReport, ScanProgress, TrainEvent};
+pub use summary::{choose_size, summarise, EstimatorSummary, SizeSummary, Spread};
+pub use table::{
+    merge, read_part, JobOutcome, Part, ScanConfig, ScanRecord, ScanTable, TableError,
+};
+
+/// The hidden sizes the paper chose (Khaled et al., section 4): Fz 19, Fy 40, slip 53, yaw
+/// rate 37, keyed by the estimator family's name prefix.
+pub const PAPER_HIDDEN: [(&str, usize); 4] =
+    [("fz", 19), ("fy", 40), ("slip", 53), ("yaw_rate", 37)];
+
+/// The paper's hidden size for an estimator name (`fz_rl` -> 19), if the paper gives one.
+pub fn paper_hidden(estimator: &str) -> Option<usize> {
+    PAPER_HIDDEN
+        .iter()
+        .find(|(prefix, _)| {
+            estimator == *prefix
+                || estimator
+                    .strip_prefix(prefix)
+                    .is_some_and(|rest| rest.starts_with('_'))
+        })
+        .map(|(_, h)| *h)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn paper_sizes_follow_the_family_prefix() {
+        assert_eq!(super::paper_hidden("fz_rl"), Some(19));
+        assert_eq!(super::paper_hidden("fy"), Some(40));
+        assert_eq!(super::paper_hidden("slip_fr"), Some(53));
+        assert_eq!(super::paper_hidden("yaw_rate"), Some(37));
+        assert_eq!(super::paper_hidden("beta"), None);
+        assert_eq!(super::paper_hidden("fzx"), None);
+    }
+}
