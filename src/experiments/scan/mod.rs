@@ -5,10 +5,12 @@
 //! - [`plan`]: jobs, seeds, shards;
 //! - [`table`]: the results table, its CSV and description files, merging;
 //! - [`run`]: the resumable runner over a batched [`run::ChunkTrainer`];
+//! - [`store`]: file names in the output folder, open-or-resume, the summary CSV;
 //! - [`summary`]: medians and spreads over restarts, and the size rule.
 
 pub mod plan;
 pub mod run;
+pub mod store;
 pub mod summary;
 pub mod table;
 
