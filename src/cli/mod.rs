@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
 mod adapters;
+mod scan_merge;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -42,6 +43,11 @@ pub enum Command {
     ///
     /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
     Adapters(adapters::Args),
+    /// Combine the shard results of a scan (`vestim scan --shard I/N`) into one table.
+    ///
+    /// The merged `scan.csv` equals the table an unsharded run writes. Examples:
+    /// `vestim scan-merge out/scan`, `vestim scan-merge a/scan.shard-1-of-2.csv b/scan.shard-2-of-2.csv --out merged`.
+    ScanMerge(scan_merge::Args),
 }
 
 impl From<BackendArg> for vestim::backend::Backend {
@@ -60,6 +66,7 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match &cli.command {
         Command::Adapters(args) => adapters::run(args, cli.backend),
+        Command::ScanMerge(args) => scan_merge::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -156,6 +156,18 @@ pub fn save_summary(
     Ok(path)
 }
 
+/// Writes what a finished (or merged) scan says: `scan-summary.csv`; returns the paths written.
+/// The paper's sizes come from [`super::paper_hidden`].
+pub fn write_outputs(
+    dir: &Path,
+    table: &ScanTable,
+    tolerance: f64,
+) -> Result<Vec<PathBuf>, WriteError> {
+    let summaries = super::summary::summarise(table, tolerance);
+    let summary = save_summary(dir, &summaries, &super::paper_hidden)?;
+    Ok(vec![summary])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
