@@ -12,4 +12,5 @@ pub mod experiments;
 pub mod fsio;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod log;
 pub mod nn;
