@@ -1,0 +1,31 @@
+//! Ctrl-C for long runs: the first one asks the run to stop at the next safe point (finished
+//! work is saved); a second one exits at once (files are still never torn: every write is
+//! atomic).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
+
+static STOP: AtomicBool = AtomicBool::new(false);
+static INSTALLED: OnceLock<bool> = OnceLock::new();
+
+/// Installs the handler (once per process) and returns the flag it sets.
+pub fn flag() -> &'static AtomicBool {
+    INSTALLED.get_or_init(|| {
+        ctrlc::set_handler(|| {
+            if STOP.swap(true, Ordering::SeqCst) {
+                eprintln!("\ninterrupted again: exiting now; finished work is saved");
+                std::process::exit(130);
+            }
+            eprintln!(
+                "\ninterrupt: stopping at the next safe point and saving finished work (Ctrl-C again to quit now)"
+            );
+        })
+        .is_ok()
+    });
+    &STOP
+}
+
+/// Whether a stop was asked for.
+pub fn requested() -> bool {
+    flag().load(Ordering::SeqCst)
+}
