@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
 mod adapters;
+mod scan;
 mod scan_merge;
 
 /// Which engine trains and evaluates networks.

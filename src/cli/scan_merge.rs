@@ -77,8 +77,9 @@ pub fn run(args: &Args) -> Result<()> {
     let files = store::ScanFiles::new(&out, config.shard);
     table.write_csv(&files.csv)?;
     config.write(&files.json)?;
-    let written =
-        store::write_outputs(&out, &table, args.tolerance).context("writing the scan summary")?;
+    let (summaries, written) = store::write_outputs(&out, &config, &table, args.tolerance)
+        .context("writing the scan summary and plots")?;
+    super::scan::print_summary(&summaries);
     println!("{}", files.csv.display());
     for p in written {
         println!("{}", p.display());

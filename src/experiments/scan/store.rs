@@ -156,16 +156,84 @@ pub fn save_summary(
     Ok(path)
 }
 
-/// Writes what a finished (or merged) scan says: `scan-summary.csv`; returns the paths written.
-/// The paper's sizes come from [`super::paper_hidden`].
+/// Why a scan's summary or plots could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// A file could not be written.
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    /// A plot could not be drawn.
+    #[error("plot of estimator {estimator}: {source}")]
+    Plot {
+        /// Whose plot.
+        estimator: String,
+        /// Why.
+        #[source]
+        source: crate::plot::PlotError,
+    },
+}
+
+/// The scan figure of one estimator: training and validation error against `H` (median and
+/// range over restarts), marking the chosen size and the paper's.
+pub fn scan_figure(
+    config: &ScanConfig,
+    table: &ScanTable,
+    summary: &EstimatorSummary,
+) -> crate::plot::Scan {
+    let points = summary
+        .sizes
+        .iter()
+        .map(|s| {
+            let rows: Vec<_> = table
+                .records()
+                .filter(|r| r.key.estimator == summary.estimator && r.key.hidden == s.hidden)
+                .collect();
+            crate::plot::ScanPoint {
+                hidden: s.hidden,
+                train: rows.iter().map(|r| r.outcome.train_error).collect(),
+                validation: rows.iter().map(|r| r.outcome.validation_error).collect(),
+            }
+        })
+        .collect();
+    crate::plot::Scan {
+        title: format!(
+            "Hidden-size scan of {}: {} restarts per size (chosen H = {})",
+            summary.estimator,
+            config.plan.restarts,
+            summary
+                .chosen
+                .map_or_else(|| "none".to_string(), |h| h.to_string())
+        ),
+        y_label: config.error_metric.clone(),
+        points,
+        chosen: summary.chosen,
+        paper: super::paper_hidden(&summary.estimator),
+        log_y: true,
+    }
+}
+
+/// Writes what a finished (or merged) scan says: `scan-summary.csv` and, per estimator with
+/// results, `scan-ESTIMATOR.png` and `.svg`; returns the summaries and the paths written. The
+/// paper's sizes come from [`super::paper_hidden`].
 pub fn write_outputs(
     dir: &Path,
+    config: &ScanConfig,
     table: &ScanTable,
     tolerance: f64,
-) -> Result<Vec<PathBuf>, WriteError> {
+) -> Result<(Vec<EstimatorSummary>, Vec<PathBuf>), OutputError> {
     let summaries = super::summary::summarise(table, tolerance);
-    let summary = save_summary(dir, &summaries, &super::paper_hidden)?;
-    Ok(vec![summary])
+    let mut written = vec![save_summary(dir, &summaries, &super::paper_hidden)?];
+    for s in summaries.iter().filter(|s| !s.sizes.is_empty()) {
+        let fig = crate::plot::Figure::Scan(scan_figure(config, table, s));
+        let stem = dir.join(format!("scan-{}", s.estimator));
+        let paths =
+            crate::plot::write_png_and_svg(&fig, &stem).map_err(|source| OutputError::Plot {
+                estimator: s.estimator.clone(),
+                source,
+            })?;
+        written.extend(paths);
+    }
+    Ok((summaries, written))
 }
 
 #[cfg(test)]
@@ -281,5 +349,57 @@ mod tests {
             "{text}"
         );
         assert!(lines[1].ends_with(",0,0"), "{text}");
+    }
+
+    #[test]
+    fn outputs_are_a_summary_and_a_png_and_svg_per_estimator() {
+        let dir = scratch("outputs");
+        let plan = ScanPlan::new(
+            vec!["fz_rl".into(), "beta".into()],
+            (1..=30).collect(),
+            3,
+            1,
+        )
+        .unwrap();
+        let c = ScanConfig::new(plan.clone(), Shard::WHOLE, "RMSE [N]", BTreeMap::new());
+        let mut t = ScanTable::new(plan.clone());
+        for j in plan.jobs() {
+            let h = j.key.hidden as f64;
+            let wobble = (j.seed % 100) as f64 / 400.0;
+            let train = 100.0 / h + 5.0 + wobble;
+            t.insert(ScanRecord {
+                key: j.key.clone(),
+                seed: j.seed,
+                parameters: 4 * j.key.hidden + 1,
+                outcome: JobOutcome {
+                    train_error: train,
+                    validation_error: train * (1.05 + 0.002 * h),
+                    test_error: None,
+                    epochs: 10,
+                    stop_reason: "x".into(),
+                },
+            })
+            .unwrap();
+        }
+        let (summaries, written) = write_outputs(&dir, &c, &t, 0.05).unwrap();
+        assert_eq!(summaries.len(), 2);
+        let names: Vec<String> = written
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "scan-summary.csv",
+                "scan-fz_rl.png",
+                "scan-fz_rl.svg",
+                "scan-beta.png",
+                "scan-beta.svg"
+            ]
+        );
+        let png = std::fs::read(dir.join("scan-fz_rl.png")).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        let svg = std::fs::read_to_string(dir.join("scan-beta.svg")).unwrap();
+        assert!(svg.contains("<svg"));
     }
 }
