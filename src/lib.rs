@@ -19,3 +19,4 @@ pub mod metrics;
 pub mod nn;
 pub mod plot;
 pub mod report;
+pub mod vehicle;
