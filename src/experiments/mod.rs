@@ -1,4 +1,5 @@
 //! Experiments on trained estimators: hidden-size scans, robustness tests, and the report that
 //! puts vestim's numbers beside the paper's.
 
+pub mod report;
 pub mod scan;
