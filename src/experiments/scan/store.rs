@@ -204,11 +204,20 @@ pub fn scan_figure(
                 .chosen
                 .map_or_else(|| "none".to_string(), |h| h.to_string())
         ),
-        y_label: config.error_metric.clone(),
+        y_label: error_label(config, &summary.estimator),
         points,
         chosen: summary.chosen,
         paper: super::paper_hidden(&summary.estimator),
         log_y: true,
+    }
+}
+
+/// The y-axis label of an estimator's errors: the metric with the estimator's unit from the
+/// description's `unit:NAME` setting (e.g. `RMSE [N]`).
+pub fn error_label(config: &ScanConfig, estimator: &str) -> String {
+    match config.settings.get(&format!("unit:{estimator}")) {
+        Some(u) if !u.is_empty() => format!("{} [{u}]", config.error_metric),
+        _ => config.error_metric.clone(),
     }
 }
 
@@ -361,7 +370,11 @@ mod tests {
             1,
         )
         .unwrap();
-        let c = ScanConfig::new(plan.clone(), Shard::WHOLE, "RMSE [N]", BTreeMap::new());
+        let mut settings = BTreeMap::new();
+        settings.insert("unit:fz_rl".to_string(), "N".to_string());
+        let c = ScanConfig::new(plan.clone(), Shard::WHOLE, "RMSE", settings);
+        assert_eq!(error_label(&c, "fz_rl"), "RMSE [N]");
+        assert_eq!(error_label(&c, "beta"), "RMSE");
         let mut t = ScanTable::new(plan.clone());
         for j in plan.jobs() {
             let h = j.key.hidden as f64;

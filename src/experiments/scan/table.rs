@@ -55,7 +55,8 @@ pub struct ScanConfig {
     pub plan: ScanPlan,
     /// Which part of the plan this file holds.
     pub shard: Shard,
-    /// What the error columns measure, with the unit, e.g. `RMSE [N]`.
+    /// What the error columns measure, e.g. `RMSE`; each estimator's unit is the setting
+    /// `unit:NAME` (see [`super::store::error_label`]).
     pub error_metric: String,
     /// Everything else that changes the numbers: training settings, data fingerprints.
     pub settings: BTreeMap<String, String>,
