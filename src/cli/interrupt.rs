@@ -1,4 +1,4 @@
-//! Ctrl-C for long runs: the first one asks the run to stop at the next safe point (finished
+//! Ctrl-C (SIGINT) and `kill` (SIGTERM, SIGHUP) for long runs: the first one asks the run to stop at the next safe point (finished
 //! work is saved); a second one exits at once (files are still never torn: every write is
 //! atomic).
 
@@ -23,9 +23,4 @@ pub fn flag() -> &'static AtomicBool {
         .is_ok()
     });
     &STOP
-}
-
-/// Whether a stop was asked for.
-pub fn requested() -> bool {
-    flag().load(Ordering::SeqCst)
 }

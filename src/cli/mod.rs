@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
 mod adapters;
+mod interrupt;
 mod scan;
 mod scan_merge;
 
@@ -44,6 +45,11 @@ pub enum Command {
     ///
     /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
     Adapters(adapters::Args),
+    /// Train a hidden-size scan: every (H, restart) as one batch, resumable, shardable.
+    ///
+    /// Writes scan.csv (one row per network), scan-summary.csv and a plot of training and
+    /// validation error against H marking the chosen size and the paper's.
+    Scan(scan::Args),
     /// Combine the shard results of a scan (`vestim scan --shard I/N`) into one table.
     ///
     /// The merged `scan.csv` equals the table an unsharded run writes. Examples:
@@ -67,6 +73,7 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match &cli.command {
         Command::Adapters(args) => adapters::run(args, cli.backend),
+        Command::Scan(args) => scan::run(args, cli.backend),
         Command::ScanMerge(args) => scan_merge::run(args),
     };
     match result {

@@ -95,9 +95,8 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let name = args.name.clone().unwrap_or_else(|| args.target.clone());
     let inputs: Vec<&str> = args.inputs.iter().map(String::as_str).collect();
     let split = vestim::data::split::SplitSpec::new(args.seed);
-    let dataset =
-        ScanDataset::from_logs(&name, &log, test.as_ref(), &inputs, &args.target, &split)
-            .with_context(|| format!("building the scan data from {}", args.data.display()))?;
+    let dataset = ScanDataset::from_logs(&name, &log, test.as_ref(), &inputs, &args.target, &split)
+        .with_context(|| format!("building the scan data from {}", args.data.display()))?;
     let datasets = vec![dataset];
     let plan = ScanPlan::new(vec![name], hidden, args.restarts, args.seed)?;
     let settings = TrainSettings::default()
@@ -141,7 +140,10 @@ pub fn run_scan(
     let (mut table, opened) = store::open(out, &config)?;
     let files = store::ScanFiles::new(out, shard);
     if let store::Opened::Resumed(n) = opened {
-        eprintln!("resuming {}: {n} networks already trained", files.csv.display());
+        eprintln!(
+            "resuming {}: {n} networks already trained",
+            files.csv.display()
+        );
     }
     let mut trainer = EngineTrainer::new(engine, datasets, settings)?
         .with_init(init)

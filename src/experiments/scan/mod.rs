@@ -6,6 +6,7 @@
 //! - [`table`]: the results table, its CSV and description files, merging;
 //! - [`run`]: the resumable runner over a batched [`run::ChunkTrainer`];
 //! - [`store`]: file names in the output folder, open-or-resume, the summary CSV;
+//! - [`train`]: the trainer over a gradient engine (one lock-step BFGS batch per chunk);
 //! - [`summary`]: medians and spreads over restarts, and the size rule.
 
 pub mod plan;
@@ -13,6 +14,7 @@ pub mod run;
 pub mod store;
 pub mod summary;
 pub mod table;
+pub mod train;
 
 pub use plan::{job_seed, parse_hidden, Job, JobKey, PlanError, ScanPlan, Shard};
 pub use run::{run, ChunkTrainer, RunError, RunOptions, RunReport, ScanProgress, TrainEvent};

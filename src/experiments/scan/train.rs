@@ -122,10 +122,11 @@ impl ScanDataset {
             Ok((x, y))
         };
         let (x, y) = columns(train)?;
-        let s = crate::data::split::split(y.len(), split).map_err(|source| ScanDataError::Split {
-            name: name.into(),
-            source,
-        })?;
+        let s =
+            crate::data::split::split(y.len(), split).map_err(|source| ScanDataError::Split {
+                name: name.into(),
+                source,
+            })?;
         let ni = inputs.len();
         let pick = |rows: &[usize]| -> (Vec<f64>, Vec<f64>) {
             let xs = rows
@@ -226,7 +227,9 @@ impl<'e> EngineTrainer<'e> {
                         d.inputs
                     )));
                 }
-                let xn = norm.apply_inputs(x).map_err(|e| bad(format!("{what}: {e}")))?;
+                let xn = norm
+                    .apply_inputs(x)
+                    .map_err(|e| bad(format!("{what}: {e}")))?;
                 Ok((xn, y.to_vec()))
             };
             let train = normed(&d.train_x, &d.train_y, "training set")?;
@@ -305,7 +308,8 @@ impl<'e> EngineTrainer<'e> {
 
     fn outcome(&self, job: &Job, r: &TrainResult) -> (usize, JobOutcome) {
         let p = &self.data[&job.key.estimator];
-        let layout = Layout::new(p.inputs, job.key.hidden).expect("validated when the job was built");
+        let layout =
+            Layout::new(p.inputs, job.key.hidden).expect("validated when the job was built");
         let rmse = |(x, y): &(Vec<f64>, Vec<f64>)| -> f64 {
             let se: f64 = x
                 .chunks_exact(p.inputs)
@@ -361,10 +365,11 @@ impl ChunkTrainer for EngineTrainer<'_> {
                 .data
                 .get(&job.key.estimator)
                 .ok_or_else(|| ScanTrainError::NoData(job.key.estimator.clone()))?;
-            let layout = Layout::new(p.inputs, job.key.hidden).map_err(|e| ScanTrainError::Data {
-                estimator: job.key.estimator.clone(),
-                why: e.to_string(),
-            })?;
+            let layout =
+                Layout::new(p.inputs, job.key.hidden).map_err(|e| ScanTrainError::Data {
+                    estimator: job.key.estimator.clone(),
+                    why: e.to_string(),
+                })?;
             let params = self.init.draw(&layout, &mut Rng::seed_from_u64(job.seed));
             batch.push(TrainJob {
                 layout,
