@@ -70,16 +70,29 @@ pub struct Args {
     pub tolerance: f64,
 }
 
-/// Makes the engine `--backend` asks for; says on stderr which and why.
+/// Makes the engine `--backend` asks for, saying on stderr which and why. A GPU engine is
+/// wrapped in [`vestim::engine::FallbackEngine`], so a device failure mid-run moves the
+/// training to the CPU engine instead of ending it.
 pub fn engine(backend: BackendArg) -> Result<Box<dyn GradientEngine>> {
     let choice = vestim::backend::choose(backend.into()).context("choosing a compute backend")?;
     eprintln!("{}", choice.reason);
     match choice.target {
         vestim::backend::Target::Cpu => Ok(Box::new(vestim::engine::cpu::CpuEngine::new())),
         #[cfg(feature = "gpu")]
-        vestim::backend::Target::Gpu(_) => {
-            eprintln!("the GPU engine is not in this build yet; training on the f64 CPU engine");
-            Ok(Box::new(vestim::engine::cpu::CpuEngine::new()))
+        vestim::backend::Target::Gpu(ctx) => {
+            let gpu = match vestim::gpu::engine::GpuEngine::new(std::sync::Arc::new(ctx)) {
+                Ok(g) => g,
+                Err(e) if backend == BackendArg::Auto => {
+                    eprintln!("the GPU engine could not start ({e}); using the f64 CPU engine");
+                    return Ok(Box::new(vestim::engine::cpu::CpuEngine::new()));
+                }
+                Err(e) => return Err(e).context("starting the GPU engine"),
+            };
+            let engine = vestim::engine::FallbackEngine::new(Box::new(gpu), || {
+                Ok(Box::new(vestim::engine::cpu::CpuEngine::new()) as Box<dyn GradientEngine>)
+            })
+            .on_switch(|m| eprintln!("{m}"));
+            Ok(Box::new(engine))
         }
     }
 }
