@@ -2,7 +2,7 @@
 //! [`crate::optim::train::Trainer`] on any [`GradientEngine`] (the CPU reference or the GPU).
 //!
 //! Each estimator's data is normalised once (MATLAB `mapminmax` to `[-1, 1]`, fitted on the
-//! training samples) and made resident in the engine; a network's initial weights are drawn
+//! training and validation samples together, as MATLAB does before dividing them) and made resident in the engine; a network's initial weights are drawn
 //! (Nguyen-Widrow by default) from its job seed alone, so a network trains to the same result
 //! whatever else is in its batch. Errors are reported as the RMSE in the target's unit,
 //! recomputed in f64 from the kept parameters (the best validation epoch), so CPU and GPU
@@ -216,8 +216,12 @@ impl<'e> EngineTrainer<'e> {
                         .into(),
                 ));
             }
-            let norm = Normalization::fit(d.inputs, &d.train_x, &d.train_y)
-                .map_err(|e| bad(e.to_string()))?;
+            // MATLAB's convention (and `estimators::train`'s): mapminmax is fitted on all the
+            // data the network learns from, training and validation together.
+            let all_x: Vec<f64> = d.train_x.iter().chain(&d.val_x).copied().collect();
+            let all_y: Vec<f64> = d.train_y.iter().chain(&d.val_y).copied().collect();
+            let norm =
+                Normalization::fit(d.inputs, &all_x, &all_y).map_err(|e| bad(e.to_string()))?;
             let normed = |x: &[f64], y: &[f64], what: &str| {
                 if x.len() != d.inputs * y.len() {
                     return Err(bad(format!(
@@ -294,7 +298,7 @@ impl<'e> EngineTrainer<'e> {
         s.insert("init".into(), format!("{init:?}"));
         s.insert(
             "normalisation".into(),
-            "mapminmax to [-1, 1], fitted on the training set".into(),
+            "mapminmax to [-1, 1], fitted on training and validation".into(),
         );
         for d in datasets {
             s.insert(format!("unit:{}", d.name), d.unit.clone());
