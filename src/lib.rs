@@ -10,6 +10,7 @@ pub mod backend;
 pub mod data;
 pub mod engine;
 pub mod estimators;
+pub mod experiments;
 pub mod fsio;
 #[cfg(feature = "gpu")]
 pub mod gpu;

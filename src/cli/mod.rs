@@ -6,6 +6,9 @@ use std::process::ExitCode;
 mod adapters;
 mod predict;
 mod train;
+mod interrupt;
+mod scan;
+mod scan_merge;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -54,6 +57,14 @@ pub enum Command {
     /// Example: `vestim predict --model fz_fl.json --data test.csv --out estimates.csv`.
     /// If the data holds the target column too, its RMSE is printed.
     Predict(predict::Args),
+    /// Train a hidden-size scan: every (H, restart) as one batch, resumable, shardable.
+    /// Writes scan.csv (one row per network), scan-summary.csv and a plot of training and
+    /// validation error against H marking the chosen size and the paper's.
+    Scan(scan::Args),
+    /// Combine the shard results of a scan (`vestim scan --shard I/N`) into one table.
+    /// The merged `scan.csv` equals the table an unsharded run writes. Examples:
+    /// `vestim scan-merge out/scan`, `vestim scan-merge a/scan.shard-1-of-2.csv b/scan.shard-2-of-2.csv --out merged`.
+    ScanMerge(scan_merge::Args),
 }
 
 impl From<BackendArg> for vestim::backend::Backend {
@@ -74,6 +85,8 @@ pub fn run() -> ExitCode {
         Command::Adapters(args) => adapters::run(args, cli.backend),
         Command::Train(args) => train::run(args, cli.backend),
         Command::Predict(args) => predict::run(args),
+        Command::Scan(args) => scan::run(args, cli.backend),
+        Command::ScanMerge(args) => scan_merge::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
