@@ -31,6 +31,24 @@ impl SplitMix64 {
     }
 }
 
+/// The 64-bit FNV-1a hash of a name (Fowler, Noll, Vo): turns a channel or estimator name
+/// into a stream number for [`Rng::for_stream`], so that a named stream's draws do not depend on
+/// which other streams exist or in which order they are used.
+pub fn name_stream(name: &str) -> u64 {
+    let mut h: u64 = 0xCBF2_9CE4_8422_2325;
+    for b in name.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01B3);
+    }
+    h
+}
+
+/// The seed of an independent task named `name` under a master `seed`: the first output of
+/// [`Rng::for_stream`]`(seed, name_stream(name))`.
+pub fn stream_seed(seed: u64, name: &str) -> u64 {
+    Rng::for_stream(seed, name_stream(name)).next_u64()
+}
+
 /// The seeded generator used everywhere in vestim: xoshiro256** seeded through SplitMix64.
 ///
 /// ```

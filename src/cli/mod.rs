@@ -4,11 +4,11 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
 mod adapters;
-mod predict;
-mod train;
 mod interrupt;
+mod predict;
 mod scan;
 mod scan_merge;
+mod train;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -256,12 +256,7 @@ impl std::fmt::Display for NoiseModel {
 /// Vo). The noise on `ay` is then the same in every experiment with that seed, whichever
 /// other channels are noised and in whatever order.
 pub fn channel_rng(seed: u64, name: &str) -> Rng {
-    let mut h: u64 = 0xCBF2_9CE4_8422_2325;
-    for b in name.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01B3);
-    }
-    Rng::for_stream(seed, h)
+    Rng::for_stream(seed, crate::rng::name_stream(name))
 }
 
 /// Noise that cannot be added to a log's channels.

@@ -19,12 +19,11 @@ use super::integrated::{
 };
 use super::spec::EstimatorSpec;
 use crate::data::dataset::{self, DatasetConfig, DatasetError, DatasetReport, LabelledLog};
-use crate::data::random::stream_seed;
 use crate::engine::{EngineError, GradientEngine, Samples, SamplesError};
 use crate::nn::model::fingerprint;
 use crate::nn::{init, Channel, Layout, Mlp, Model, Normalization, TrainingInfo};
 use crate::optim::train::{self as trainer, TrainJob, TrainResult, TrainSettings};
-use crate::rng::Rng;
+use crate::rng::{stream_seed, Rng};
 use serde::{Deserialize, Serialize};
 
 /// How to train.
