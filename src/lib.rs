@@ -10,4 +10,5 @@ pub mod engine;
 pub mod fsio;
 pub mod log;
 pub mod nn;
+pub mod sim;
 pub mod vehicle;

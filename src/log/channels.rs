@@ -272,7 +272,7 @@ pub const fn wheel(q: Quantity, w: Wheel) -> &'static str {
 
 /// How the logged slip is computed (paper eq. 3), for documentation and tooltips.
 pub const fn slip_definition() -> &'static str {
-    "s = (v - r_eff*omega) / max(|v|, 0.1 m/s), v = wheel-centre speed along the wheel heading"
+    "s = (v - r_eff*omega) / max(|v|, 1 m/s), v = wheel-centre speed along the wheel heading"
 }
 
 /// The vehicle-level channels: (name, unit, description), in log order.
@@ -332,7 +332,7 @@ const GLOBAL: [(&str, &str, &str); 28] = [
         "m/s^2",
         "kinematic CoG acceleration in the road plane, heading y",
     ),
-    (BETA, "rad", "body sideslip angle atan2(vy, vx)"),
+    (BETA, "rad", "body sideslip angle atan2(vy, max(vx, 1 m/s))"),
     (
         DELTA_SW,
         "rad",
@@ -350,7 +350,7 @@ const GLOBAL: [(&str, &str, &str); 28] = [
     ),
     (THROTTLE, "-", "accelerator pedal position 0..1"),
     (BRAKE, "-", "brake pedal position 0..1"),
-    (GEAR, "-", "engaged gear, 0 = neutral or clutch open, 1..5"),
+    (GEAR, "-", "selected gear, 0 = neutral, 1..5"),
     (ENGINE_SPEED, "rad/s", "engine (crankshaft) speed"),
     (ENGINE_TORQUE, "N m", "engine torque at the crankshaft"),
 ];

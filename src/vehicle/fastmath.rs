@@ -140,7 +140,11 @@ mod tests {
     fn sin_cos_matches_std_for_any_angle() {
         let mut worst: f64 = 0.0;
         for i in 0..=200_000 {
-            let x = if i % 2 == 0 { -40.0 + i as f64 * 4e-4 } else { -0.2 + i as f64 * 2e-6 };
+            let x = if i % 2 == 0 {
+                -40.0 + i as f64 * 4e-4
+            } else {
+                -0.2 + i as f64 * 2e-6
+            };
             let (s, c) = sin_cos(x);
             worst = worst.max((s - x.sin()).abs()).max((c - x.cos()).abs());
         }

@@ -51,6 +51,13 @@
 //!   standstill, vanishes in steady state, and is faded out by [`LOW_SPEED`] with
 //!   `w(v) = (1 - (v / LOW_SPEED)^2)^2` so that it never speeds up the relaxation at speed.
 //!
+//! At low speed the relaxed slips are carcass deflections (`u = sigma kappa'`) and cannot
+//! exceed the deflection at which the contact patch slides, `u_max = mu D / (C_kappa / sigma)`
+//! (Bernard and Clover 1995, "Tire modeling for low-speed and high-speed calculations",
+//! SAE 950311): the bound on the slip states rises smoothly from `mu D / C_kappa` at rest to
+//! the full range at [`DEFLECTION_LIMIT_SPEED`], so a spinning or locked wheel near
+//! standstill stores no spurious spring energy.
+//!
 //! The steering wheel turns the front wheels through the steering ratio, with the kinematic
 //! Ackermann angles blended by `steering.ackermann`, plus the static toe of each wheel and the
 //! roll steer of each axle (`roll_understeer`, Gillespie 1992 §8). Not
@@ -77,13 +84,15 @@ use super::tire::TireModel;
 /// The fixed integration step \[s\].
 pub const DT: f64 = 1e-3;
 
-/// Largest magnitude of the relaxed slip states (100 % slip plus margin; bounds the stored
-/// tire deflection at standstill).
+/// Largest magnitude of the relaxed slip states at speed (100 % slip plus margin).
 const SLIP_STATE_LIMIT: f64 = 1.5;
+/// Speed above which the relaxed slips may take any value up to [`SLIP_STATE_LIMIT`]; below
+/// it their bound falls smoothly to the sliding limit of the carcass deflection \[m/s\].
+const DEFLECTION_LIMIT_SPEED: f64 = 5.0;
 /// Speed by which the tire's low-speed damping has faded out \[m/s\].
 pub const LOW_SPEED: f64 = 4.0;
 /// Speed below which slip and slip angle are logged with this floor in the denominator \[m/s\].
-pub const SLIP_SPEED_FLOOR: f64 = 0.1;
+pub const SLIP_SPEED_FLOOR: f64 = 1.0;
 
 /// Driver inputs for one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -492,6 +501,39 @@ impl Vehicle {
         &self.engine
     }
 
+    /// Total roll stiffness of the suspension, springs and anti-roll bars of both axles,
+    /// `sum_axle (k_s t^2 / 2 + k_arb t^2)` \[N m/rad\].
+    pub fn roll_stiffness(&self) -> f64 {
+        let k = &self.k;
+        (0..2)
+            .map(|a| {
+                0.5 * k.ks[2 * a] * k.track[a] * k.track[a] + k.karb[a] * k.track[a] * k.track[a]
+            })
+            .sum()
+    }
+
+    /// Quasi-static roll gradient `d roll / d ay = ms ey / (K_roll - ms g ey)` \[rad per m/s^2\]
+    /// (Gillespie 1992, §8 "roll rate"), with `ey` the sprung CoG height above the roll axis.
+    pub fn roll_gradient(&self) -> f64 {
+        let k = &self.k;
+        k.ms * k.ey / (self.roll_stiffness() - k.ms * k.g * k.ey)
+    }
+
+    /// Understeer gradient of the linear single-track model from the same parameters
+    /// \[rad per m/s^2\]: the tire part `m/l (lr/C_f - lf/C_r)` with the axle cornering
+    /// stiffnesses at the static loads (Milliken and Milliken 1995, ch. 5; Gillespie 1992,
+    /// §6) plus the roll-steer part `(e_f + e_r) d roll / d ay` (Gillespie 1992, §8). Load
+    /// transfer, combined slip and drive forces add to it at higher lateral acceleration.
+    pub fn linear_understeer_gradient(&self) -> f64 {
+        let p = &self.params;
+        let fz = p.static_wheel_loads();
+        let cf = 2.0 * self.tire.coefficients(fz[0]).ky;
+        let cr = 2.0 * self.tire.coefficients(fz[2]).ky;
+        let tires = p.mass / p.wheelbase * (p.lr / cf - p.lf / cr);
+        let roll_steer = (p.front.roll_understeer + p.rear.roll_understeer) * self.roll_gradient();
+        tires + roll_steer
+    }
+
     /// Static effective rolling radius of wheel `i` \[m\].
     pub fn static_rolling_radius(&self, i: usize) -> f64 {
         self.k.r0 - self.k.defl0[i] / 3.0
@@ -571,6 +613,8 @@ impl Vehicle {
         let mut hdamp = [0.0; 4];
         let mut vxw_a = [0.0; 4];
         let mut vyw_a = [0.0; 4];
+        let mut cap_x = [SLIP_STATE_LIMIT; 4];
+        let mut cap_y = [SLIP_STATE_LIMIT; 4];
         for i in 0..4 {
             let defl = k.defl0[i] - s.zu[i];
             let load = if defl > 0.0 {
@@ -613,6 +657,14 @@ impl Vehicle {
                         1.0
                     };
                     hdamp[i] = dt * cdx * r_e * r_e * secant;
+                }
+                if avx < DEFLECTION_LIMIT_SPEED {
+                    let q = avx / DEFLECTION_LIMIT_SPEED;
+                    let blend = q * q * (3.0 - 2.0 * q);
+                    let lx = mu * co.dx / kx;
+                    let ly = mu * co.dy / ky;
+                    cap_x[i] = lx + (SLIP_STATE_LIMIT - lx) * blend;
+                    cap_y[i] = ly + (SLIP_STATE_LIMIT - ly) * blend;
                 }
             }
             fxv[i] = fxw[i] * cs - fyw[i] * sn;
@@ -734,7 +786,7 @@ impl Vehicle {
                 az: -sphi * fyv_acc + cphi * tmp,
                 ax_road: ax,
                 ay_road: ay,
-                beta: if speed > 1e-9 { v.atan2(u) } else { 0.0 },
+                beta: v.atan2(u.max(SLIP_SPEED_FLOOR)),
                 delta_sw: inp.steering_wheel,
                 delta,
                 throttle: inp.throttle,
@@ -859,8 +911,8 @@ impl Vehicle {
             let kn = (s.kappa[i] + dt / k.sigma_x * (s.omega[i] * re[i] - vxw))
                 / (1.0 + dt * avx / k.sigma_x);
             let an = (s.tan_alpha[i] - dt / k.sigma_y * vyw) / (1.0 + dt * avx / k.sigma_y);
-            s.kappa[i] = kn.clamp(-SLIP_STATE_LIMIT, SLIP_STATE_LIMIT);
-            s.tan_alpha[i] = an.clamp(-SLIP_STATE_LIMIT, SLIP_STATE_LIMIT);
+            s.kappa[i] = kn.clamp(-cap_x[i], cap_x[i]);
+            s.tan_alpha[i] = an.clamp(-cap_y[i], cap_y[i]);
         }
     }
 }
