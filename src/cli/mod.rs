@@ -3,6 +3,10 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
+mod channels;
+mod manoeuvres;
+mod simulate;
+
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum BackendArg {
@@ -35,12 +39,25 @@ pub struct Cli {
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Simulate a manoeuvre with the full-vehicle model and write its log as CSV.
+    #[command(long_about = simulate::LONG_ABOUT)]
+    Simulate(simulate::Args),
+    /// List the built-in manoeuvres, or print one (or the built-in car) as editable TOML.
+    #[command(long_about = manoeuvres::LONG_ABOUT)]
+    Manoeuvres(manoeuvres::Args),
+    /// List the channels of a simulated log (name, unit, description).
+    Channels(channels::Args),
+}
 
 /// Parses the command line, runs it, and prints any error with its causes.
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
-    let result: anyhow::Result<()> = match cli.command {};
+    let result: anyhow::Result<()> = match cli.command {
+        Command::Simulate(a) => simulate::run(a),
+        Command::Manoeuvres(a) => manoeuvres::run(a),
+        Command::Channels(a) => channels::run(a),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -10,7 +10,7 @@ pub mod model;
 pub mod params;
 pub mod tire;
 
-pub use model::{Inputs, Outputs, State, Vehicle, DT};
+pub use model::{Inputs, Outputs, State, Vehicle, DT, SLIP_SPEED_FLOOR};
 pub use params::{
     AeroParams, AxleParams, BrakeParams, DrivelineParams, EngineParams, SteeringParams, TireParams,
     VehicleError, VehicleParams,
