@@ -512,11 +512,16 @@ impl Vehicle {
             .sum()
     }
 
-    /// Quasi-static roll gradient `d roll / d ay = ms ey / (K_roll - ms g ey)` \[rad per m/s^2\]
-    /// (Gillespie 1992, §8 "roll rate"), with `ey` the sprung CoG height above the roll axis.
+    /// Quasi-static suspension roll gradient (body relative to the wheels)
+    /// `ms ey (1 + g r_t) / (K_roll - ms g ey)` \[rad per m/s^2\] (Gillespie 1992, §8 "roll
+    /// rate"), with `ey` the sprung CoG height above the roll axis and `r_t = M h / K_t` the
+    /// roll of the tires under the whole lateral transfer (`K_t = sum k_z t^2 / 2`), whose
+    /// gravity moment the suspension carries too.
     pub fn roll_gradient(&self) -> f64 {
         let k = &self.k;
-        k.ms * k.ey / (self.roll_stiffness() - k.ms * k.g * k.ey)
+        let tire_roll =
+            k.m * self.params.h_cog / (0.5 * k.kz * (k.track[0].powi(2) + k.track[1].powi(2)));
+        k.ms * k.ey * (1.0 + k.g * tire_roll) / (self.roll_stiffness() - k.ms * k.g * k.ey)
     }
 
     /// Understeer gradient of the linear single-track model from the same parameters
@@ -530,6 +535,7 @@ impl Vehicle {
         let cf = 2.0 * self.tire.coefficients(fz[0]).ky;
         let cr = 2.0 * self.tire.coefficients(fz[2]).ky;
         let tires = p.mass / p.wheelbase * (p.lr / cf - p.lf / cr);
+        // Roll steer acts on the suspension roll.
         let roll_steer = (p.front.roll_understeer + p.rear.roll_understeer) * self.roll_gradient();
         tires + roll_steer
     }
@@ -577,10 +583,10 @@ impl Vehicle {
     }
 
     /// The four road-wheel angles FL, FR, RL, RR \[rad\] for a steering-wheel angle at the
-    /// current body roll: Ackermann, static toe and roll steer.
+    /// current suspension roll: Ackermann, static toe and roll steer.
     pub fn wheel_angles(&self, steering_wheel: f64) -> [f64; 4] {
         let (dl, dr) = self.ackermann(steering_wheel);
-        wheel_angles(&self.k, dl, dr, self.state.roll)
+        wheel_angles(&self.k, dl, dr, suspension_roll(&self.k, &self.state))
     }
 
     /// Advances the car by one step [`DT`] under `inp`. When `out` is given it receives the
@@ -596,8 +602,37 @@ impl Vehicle {
         let s = &mut self.state;
         let mu = self.mu;
 
-        // --- Steering -------------------------------------------------------------------
-        let delta = wheel_angles(k, self.steer_cache.1, self.steer_cache.2, s.roll);
+        // --- Suspension -----------------------------------------------------------------
+        let (sphi, cphi) = fastmath::sin_cos(s.roll);
+        let (sth, cth) = fastmath::sin_cos(s.pitch);
+        let mut ext = [0.0; 4];
+        let mut fs = [0.0; 4];
+        for i in 0..4 {
+            let lx = k.xw[i] - k.xs;
+            let zc = s.z + k.yw[i] * sphi - lx * sth;
+            let vzc = s.vz + k.yw[i] * cphi * s.roll_rate - lx * cth * s.pitch_rate;
+            let e = zc - s.zu[i];
+            ext[i] = e;
+            let mut f = k.f0[i] - k.ks[i] * e - k.cs[i] * (vzc - s.vzu[i]);
+            if e < -k.bump[i] {
+                f += k.stop[i] * (-k.bump[i] - e);
+            } else if e > k.rebound[i] {
+                f -= k.stop[i] * (e - k.rebound[i]);
+            }
+            fs[i] = f;
+        }
+        for a in 0..2 {
+            let d = k.karb[a] * (ext[2 * a] - ext[2 * a + 1]);
+            fs[2 * a] -= d;
+            fs[2 * a + 1] += d;
+        }
+
+        // --- Steering (Ackermann, toe, roll steer on the suspension roll of each axle) ------
+        let susp_roll = [
+            (ext[0] - ext[1]) / k.track[0],
+            (ext[2] - ext[3]) / k.track[1],
+        ];
+        let delta = wheel_angles(k, self.steer_cache.1, self.steer_cache.2, susp_roll);
         let sc = delta.map(fastmath::sin_cos);
 
         let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
@@ -669,31 +704,6 @@ impl Vehicle {
             }
             fxv[i] = fxw[i] * cs - fyw[i] * sn;
             fyv[i] = fxw[i] * sn + fyw[i] * cs;
-        }
-
-        // --- Suspension -----------------------------------------------------------------
-        let (sphi, cphi) = fastmath::sin_cos(s.roll);
-        let (sth, cth) = fastmath::sin_cos(s.pitch);
-        let mut ext = [0.0; 4];
-        let mut fs = [0.0; 4];
-        for i in 0..4 {
-            let lx = k.xw[i] - k.xs;
-            let zc = s.z + k.yw[i] * sphi - lx * sth;
-            let vzc = s.vz + k.yw[i] * cphi * s.roll_rate - lx * cth * s.pitch_rate;
-            let e = zc - s.zu[i];
-            ext[i] = e;
-            let mut f = k.f0[i] - k.ks[i] * e - k.cs[i] * (vzc - s.vzu[i]);
-            if e < -k.bump[i] {
-                f += k.stop[i] * (-k.bump[i] - e);
-            } else if e > k.rebound[i] {
-                f -= k.stop[i] * (e - k.rebound[i]);
-            }
-            fs[i] = f;
-        }
-        for a in 0..2 {
-            let d = k.karb[a] * (ext[2 * a] - ext[2 * a + 1]);
-            fs[2 * a] -= d;
-            fs[2 * a + 1] += d;
         }
 
         // --- Body accelerations -----------------------------------------------------------
@@ -919,12 +929,22 @@ impl Vehicle {
 
 /// Road-wheel angles FL, FR, RL, RR: the front steer angles plus toe and roll steer.
 #[inline]
-fn wheel_angles(k: &Consts, dl: f64, dr: f64, roll: f64) -> [f64; 4] {
+fn wheel_angles(k: &Consts, dl: f64, dr: f64, susp_roll: [f64; 2]) -> [f64; 4] {
     [
-        dl + k.toe[0] + k.roll_steer[0] * roll,
-        dr + k.toe[1] + k.roll_steer[1] * roll,
-        k.toe[2] + k.roll_steer[2] * roll,
-        k.toe[3] + k.roll_steer[3] * roll,
+        dl + k.toe[0] + k.roll_steer[0] * susp_roll[0],
+        dr + k.toe[1] + k.roll_steer[1] * susp_roll[0],
+        k.toe[2] + k.roll_steer[2] * susp_roll[1],
+        k.toe[3] + k.roll_steer[3] * susp_roll[1],
+    ]
+}
+
+/// Suspension roll of each axle: the left-right difference of the suspension extensions over
+/// the track (body roll relative to the wheels, without the tire deflections).
+fn suspension_roll(k: &Consts, s: &State) -> [f64; 2] {
+    let ext = |i: usize| s.z + k.yw[i] * s.roll.sin() - (k.xw[i] - k.xs) * s.pitch.sin() - s.zu[i];
+    [
+        (ext(0) - ext(1)) / k.track[0],
+        (ext(2) - ext(3)) / k.track[1],
     ]
 }
 

@@ -78,7 +78,8 @@ pub struct AxleParams {
     pub anti_pitch: f64,
     /// Static toe-in per wheel (positive points the wheel's front inwards) \[rad\].
     pub toe_in: f64,
-    /// Roll steer: road-wheel steer angle per radian of body roll, positive in the
+    /// Roll steer: road-wheel steer angle per radian of suspension roll (body relative to
+    /// the axle), positive in the
     /// understeering direction (front wheels steer out of the turn, rear wheels into it;
     /// Gillespie 1992, §8 "roll steer") \[rad/rad\].
     pub roll_understeer: f64,
