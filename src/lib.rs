@@ -21,4 +21,5 @@ pub mod optim;
 pub mod plot;
 pub mod report;
 pub mod rng;
+pub mod sim;
 pub mod vehicle;

@@ -9,6 +9,9 @@ mod predict;
 mod scan;
 mod scan_merge;
 mod train;
+mod channels;
+mod manoeuvres;
+mod simulate;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -76,6 +79,14 @@ impl From<BackendArg> for vestim::backend::Backend {
             BackendArg::Cpu => Self::Cpu,
         }
     }
+    /// Simulate a manoeuvre with the full-vehicle model and write its log as CSV.
+    #[command(long_about = simulate::LONG_ABOUT)]
+    Simulate(simulate::Args),
+    /// List the built-in manoeuvres, or print one (or the built-in car) as editable TOML.
+    #[command(long_about = manoeuvres::LONG_ABOUT)]
+    Manoeuvres(manoeuvres::Args),
+    /// List the channels of a simulated log (name, unit, description).
+    Channels(channels::Args),
 }
 
 /// Parses the command line, runs it, and prints any error with its causes.
@@ -87,6 +98,10 @@ pub fn run() -> ExitCode {
         Command::Predict(args) => predict::run(args),
         Command::Scan(args) => scan::run(args, cli.backend),
         Command::ScanMerge(args) => scan_merge::run(args),
+    let result: anyhow::Result<()> = match cli.command {
+        Command::Simulate(a) => simulate::run(a),
+        Command::Manoeuvres(a) => manoeuvres::run(a),
+        Command::Channels(a) => channels::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
