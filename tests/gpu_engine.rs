@@ -1,5 +1,6 @@
-//! The GPU engine (src/gpu/engine.rs) against a plain f64 reference: a direct loop over samples
-//! written from the definitions in src/engine/mod.rs and src/nn/layout.rs.
+//! The GPU engine (src/gpu/engine.rs) against the f64 CPU engine (src/engine/cpu.rs) and a plain
+//! f64 reference: a direct loop over samples written from the definitions in src/engine/mod.rs
+//! and src/nn/layout.rs.
 //!
 //! Runs on whatever adapter there is (lavapipe in CI); without one every test is skipped,
 //! unless `VESTIM_REQUIRE_ADAPTER=1`. Kept small: lavapipe on two cores is slow and compiles
@@ -9,36 +10,21 @@
 mod common;
 
 use std::sync::Arc;
+use vestim::engine::cpu::CpuEngine;
 use vestim::engine::{
     EngineError, Evaluation, FallbackEngine, GradientEngine, Request, Samples, SamplesId,
 };
 use vestim::gpu::{GpuContext, GpuEngine};
 use vestim::nn::Layout;
+use vestim::rng::Rng;
 
 /// The error bound of the issue: |g - g_f64|_inf / |g_f64|_inf per network, and likewise for
 /// the loss.
 const TOLERANCE: f64 = 1e-4;
 
-/// SplitMix64 (Steele, Lea and Flood 2014): a tiny seeded generator for test data.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [lo, hi).
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
-    }
+/// A uniform index below `n`.
+fn below(rng: &mut Rng, n: usize) -> usize {
+    (rng.next_u64() % n as u64) as usize
 }
 
 /// Outputs of the network for every sample, in f64.
@@ -89,32 +75,6 @@ fn reference(layout: Layout, p: &[f64], s: &Samples) -> (f64, Vec<f64>) {
         }
     }
     (loss, g)
-}
-
-/// The reference as an engine, for the fallback test.
-struct ReferenceEngine(Vec<Samples>);
-
-impl GradientEngine for ReferenceEngine {
-    fn name(&self) -> String {
-        "f64 reference".into()
-    }
-    fn add_samples(&mut self, s: &Samples) -> Result<SamplesId, EngineError> {
-        self.0.push(s.clone());
-        Ok(SamplesId(self.0.len() - 1))
-    }
-    fn evaluate(&mut self, requests: &[Request<'_>]) -> Result<Vec<Evaluation>, EngineError> {
-        vestim::engine::validate_requests(requests, |id| self.0.get(id.0).map(|s| s.inputs()))?;
-        Ok(requests
-            .iter()
-            .map(|r| {
-                let (loss, g) = reference(r.layout, r.params, &self.0[r.samples.0]);
-                Evaluation {
-                    loss,
-                    gradient: if r.gradient { g } else { Vec::new() },
-                }
-            })
-            .collect())
-    }
 }
 
 /// x uniform in [-1, 1]^I, y = sin(2 x0) cos(x1) + 0.3 x0 x1 (the issue's benchmark problem)
@@ -195,7 +155,7 @@ fn batch(rng: &mut Rng, sets: &[Samples]) -> Vec<(Layout, usize, Vec<f64>)> {
     [1, 2, 3, 4, 5, 7, 9, 16, 19, 33, 60, 61, 100, 129, 200, 256]
         .into_iter()
         .map(|h| {
-            let s = rng.below(sets.len());
+            let s = below(rng, sets.len());
             let layout = Layout::new(sets[s].inputs(), h).unwrap();
             let p = params(rng, layout);
             (layout, s, p)
@@ -208,9 +168,11 @@ fn random_batches_agree_with_f64_within_1e_4() {
     let Some(mut gpu) = engine("random_batches_agree_with_f64_within_1e_4") else {
         return;
     };
-    let mut rng = Rng(5);
+    let mut rng = Rng::seed_from_u64(5);
     let sets = sample_sets(&mut rng, &gpu);
     let ids: Vec<SamplesId> = sets.iter().map(|s| gpu.add_samples(s).unwrap()).collect();
+    let mut cpu = CpuEngine::new();
+    let cpu_ids: Vec<SamplesId> = sets.iter().map(|s| cpu.add_samples(s).unwrap()).collect();
     for round in 0..2 {
         let nets = batch(&mut rng, &sets);
         let requests: Vec<Request> = nets
@@ -224,8 +186,26 @@ fn random_batches_agree_with_f64_within_1e_4() {
             .collect();
         let got = gpu.evaluate(&requests).unwrap();
         assert_eq!(got.len(), nets.len());
+        let on_cpu: Vec<Request> = requests
+            .iter()
+            .zip(&nets)
+            .map(|(r, (_, s, _))| Request {
+                samples: cpu_ids[*s],
+                ..*r
+            })
+            .collect();
+        let want = cpu.evaluate(&on_cpu).unwrap();
         let mut worst = (0.0f64, 0.0f64);
-        for ((layout, s, p), ev) in nets.iter().zip(&got) {
+        for (((layout, s, p), ev), c) in nets.iter().zip(&got).zip(&want) {
+            // The f64 CPU engine (src/engine/cpu.rs) ...
+            let el = (ev.loss - c.loss).abs() / c.loss;
+            let eg = rel_inf(&ev.gradient, &c.gradient);
+            assert!(
+                el < TOLERANCE && eg < TOLERANCE,
+                "round {round}, {layout:?}: against the CPU engine loss rel {el:e}, \
+                 gradient rel {eg:e}"
+            );
+            // ... and the plain loop written here from the definitions.
             let (loss, g) = reference(*layout, p, &sets[*s]);
             let el = (ev.loss - loss).abs() / loss.max(1e-300);
             let eg = rel_inf(&ev.gradient, &g);
@@ -250,7 +230,7 @@ fn results_are_bit_identical_run_to_run_and_alone_or_batched() {
     let Some(mut gpu) = engine("results_are_bit_identical") else {
         return;
     };
-    let mut rng = Rng(11);
+    let mut rng = Rng::seed_from_u64(11);
     let sets = [samples(&mut rng, 2, 3001), samples(&mut rng, 2, 17)];
     let ids: Vec<SamplesId> = sets.iter().map(|s| gpu.add_samples(s).unwrap()).collect();
     let nets: Vec<(Layout, usize, Vec<f64>)> = [1, 8, 19, 60, 130]
@@ -299,7 +279,7 @@ fn the_loss_only_kernel_gives_the_gradient_kernels_loss_bit_for_bit() {
     let Some(mut gpu) = engine("the_loss_only_kernel_gives_the_gradient_kernels_loss") else {
         return;
     };
-    let mut rng = Rng(23);
+    let mut rng = Rng::seed_from_u64(23);
     let sets = [
         samples(&mut rng, 3, 2 * gpu.chunk(3) + 5),
         samples(&mut rng, 3, 1),
@@ -349,7 +329,7 @@ fn predict_agrees_with_the_f64_forward_pass() {
     let Some(mut gpu) = engine("predict_agrees_with_the_f64_forward_pass") else {
         return;
     };
-    let mut rng = Rng(31);
+    let mut rng = Rng::seed_from_u64(31);
     for (inputs, hidden, n) in [(1, 1, 1), (3, 37, 2 * gpu.chunk(3) + 1), (8, 256, 300)] {
         let layout = Layout::new(inputs, hidden).unwrap();
         let p = params(&mut rng, layout);
@@ -394,7 +374,7 @@ fn sample_sets_added_later_keep_the_earlier_ones_and_passes_split_large_rounds()
     };
     // Room for the partial sums of only a few networks: the round runs in several passes.
     let mut gpu = gpu.with_partial_sums_limit(4 * 150);
-    let mut rng = Rng(41);
+    let mut rng = Rng::seed_from_u64(41);
     let mut sets = Vec::new();
     let mut ids = Vec::new();
     // Each set is larger than the one before: the resident buffer grows (and copies) often.
@@ -441,7 +421,7 @@ fn bad_requests_are_refused_like_every_engine_refuses_them() {
     let Some(mut gpu) = engine("bad_requests_are_refused") else {
         return;
     };
-    let mut rng = Rng(43);
+    let mut rng = Rng::seed_from_u64(43);
     let id = gpu.add_samples(&samples(&mut rng, 2, 10)).unwrap();
     let l = Layout::new(2, 3).unwrap();
     let p = params(&mut rng, l);
@@ -496,7 +476,8 @@ fn bad_requests_are_refused_like_every_engine_refuses_them() {
 }
 
 /// Destroys the device under a working engine: the next call reports a device error (no panic,
-/// no hang), and the fallback wrapper continues on the f64 engine with the same sample sets.
+/// no hang), and the fallback wrapper (as `backend::open_engine` builds it for `auto`)
+/// continues on the CPU engine with the same sample sets.
 #[test]
 fn a_lost_device_is_an_error_and_the_fallback_continues_the_run() {
     let Some(ctx) = common::gpu_or_skip("a_lost_device_is_an_error") else {
@@ -505,9 +486,9 @@ fn a_lost_device_is_an_error_and_the_fallback_continues_the_run() {
     let ctx: Arc<GpuContext> = Arc::new(ctx);
     let gpu = GpuEngine::new(Arc::clone(&ctx)).unwrap();
     let mut engine = FallbackEngine::new(Box::new(gpu), || {
-        Ok(Box::new(ReferenceEngine(Vec::new())) as Box<dyn GradientEngine>)
+        Ok(Box::new(CpuEngine::new()) as Box<dyn GradientEngine>)
     });
-    let mut rng = Rng(47);
+    let mut rng = Rng::seed_from_u64(47);
     let s = samples(&mut rng, 2, 500);
     let id = engine.add_samples(&s).unwrap();
     let l = Layout::new(2, 7).unwrap();
@@ -523,11 +504,18 @@ fn a_lost_device_is_an_error_and_the_fallback_continues_the_run() {
     ctx.device().destroy();
     let after = engine.evaluate(&round).unwrap();
     let why = engine.switched().expect("switched to the fallback");
-    assert!(why.contains("f64 reference"), "{why}");
-    let (loss, g) = reference(l, &p, &s);
-    assert_eq!(after[0].loss, loss);
-    assert_eq!(after[0].gradient, g);
-    assert!((on_gpu[0].loss - loss).abs() < TOLERANCE * loss);
+    assert!(why.contains(&CpuEngine::new().name()), "{why}");
+    // The failed round came back from the CPU engine: exactly its result.
+    let mut cpu = CpuEngine::new();
+    let cid = cpu.add_samples(&s).unwrap();
+    let want = cpu
+        .evaluate(&[Request {
+            samples: cid,
+            ..round[0]
+        }])
+        .unwrap();
+    assert_eq!(after, want);
+    assert!((on_gpu[0].loss - want[0].loss).abs() < TOLERANCE * want[0].loss);
 
     // The bare engine on a lost device: a clear error, every time.
     let Some(ctx) = common::gpu_or_skip("a_lost_device_is_an_error (bare)") else {

@@ -354,7 +354,7 @@ impl GpuEngine {
                 got: params.len(),
             });
         }
-        if x.len() % inputs != 0 {
+        if !x.len().is_multiple_of(inputs) {
             return Err(EngineError::Other(format!(
                 "prediction inputs: {} values do not make whole samples of {inputs} inputs",
                 x.len()

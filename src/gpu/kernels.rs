@@ -37,7 +37,7 @@ impl Geometry {
             .max(summary.subgroup_min_size)
             .max(1);
         let mut workgroup = 64u32;
-        while workgroup % sub != 0 || workgroup % 8 != 0 {
+        while !workgroup.is_multiple_of(sub) || !workgroup.is_multiple_of(8) {
             workgroup += 8;
         }
         let limits = &summary.limits;
@@ -320,7 +320,7 @@ mod tests {
     fn backward_blocks_fit_the_reduction_rows() {
         for inputs in 1..=MAX_INPUTS {
             let b = Geometry::block(inputs);
-            assert!(b >= 4 && b % 4 == 0);
+            assert!(b >= 4 && b.is_multiple_of(4));
             assert!(b * (inputs as u32 + 2) <= BLOCK_COMPONENTS);
             // The reduction needs one invocation per component.
             assert!(b * (inputs as u32 + 2) <= 64);
