@@ -36,7 +36,10 @@ pub struct Args {
 pub fn load_model(path: &std::path::Path) -> Result<IntegratedModel> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read model file {}", path.display()))?;
-    Ok(IntegratedModel::from_json(&text, &path.display().to_string())?)
+    Ok(IntegratedModel::from_json(
+        &text,
+        &path.display().to_string(),
+    )?)
 }
 
 pub fn run(args: &Args) -> Result<()> {

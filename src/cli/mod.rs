@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
 mod adapters;
+mod estimate;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -42,6 +43,10 @@ pub enum Command {
     ///
     /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
     Adapters(adapters::Args),
+    /// Run the integrated estimator (every trained network) over a log and write the estimates.
+    ///
+    /// Example: `vestim estimate --model estimators.json --data dlc.csv --out dlc-est.csv`.
+    Estimate(estimate::Args),
 }
 
 impl From<BackendArg> for vestim::backend::Backend {
@@ -60,6 +65,7 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match &cli.command {
         Command::Adapters(args) => adapters::run(args, cli.backend),
+        Command::Estimate(args) => estimate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

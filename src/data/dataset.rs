@@ -328,7 +328,9 @@ pub struct TrainingData {
 }
 
 /// Assembles an estimator's training and validation data from the training manoeuvres (each
-/// filtered, trimmed and split on its own; see the module documentation).
+/// filtered, trimmed and split on its own; see the module documentation). A manoeuvre where
+/// no sample passes the estimator's filter contributes nothing (the lateral-force networks
+/// learn nothing from a straight-line run); an error only if no manoeuvre has a sample.
 pub fn build(
     spec: &EstimatorSpec,
     logs: &[LabelledLog<'_>],
@@ -365,7 +367,22 @@ pub fn build(
         },
     };
     for (m, log) in logs.iter().enumerate() {
-        let ex = extract(spec, *log)?;
+        // A manoeuvre that never meets the filter (no turning in a straight-line run)
+        // contributes no samples; only all manoeuvres together must have some.
+        let ex = match extract(spec, *log) {
+            Err(DatasetError::NoSamples { total, .. }) => {
+                data.report.manoeuvres.push(ManoeuvreReport {
+                    label: log.label.into(),
+                    total,
+                    filtered: 0,
+                    kept: 0,
+                    train: 0,
+                    validation: 0,
+                });
+                continue;
+            }
+            other => other?,
+        };
         let kept: Vec<usize> = match &cfg.trim {
             Some(rule) => {
                 let cols: Vec<&[f64]> = ex.inputs.iter().map(Vec::as_slice).collect();
@@ -620,6 +637,34 @@ mod tests {
                 assert_eq!(m.train + m.validation, m.kept, "no guard by default");
             }
         }
+    }
+
+    #[test]
+    fn a_manoeuvre_without_filtered_samples_contributes_none() {
+        let (a, slow) = (synthetic(2000), synthetic(150));
+        let slip = &spec("slip_fl");
+        let logs = [
+            LabelledLog {
+                label: "a",
+                log: &a,
+            },
+            LabelledLog {
+                label: "slow",
+                log: &slow,
+            },
+        ];
+        let d = build(slip, &logs, &DatasetConfig::new(3)).unwrap();
+        assert_eq!(d.report.manoeuvres[1].filtered, 0);
+        assert_eq!(d.report.manoeuvres[1].total, 150);
+        assert!(d.report.manoeuvres[0].train > 0);
+        let only_slow = [LabelledLog {
+            label: "slow",
+            log: &slow,
+        }];
+        assert!(matches!(
+            build(slip, &only_slow, &DatasetConfig::new(3)),
+            Err(DatasetError::TooFew { .. })
+        ));
     }
 
     #[test]

@@ -100,6 +100,18 @@ pub struct EvalRow {
     pub unit: String,
     /// Every metric; `None` when the segment has no sample (or a zero target).
     pub metrics: Option<Metrics>,
+    /// Share of samples within [`absolute_band`] of the variable, in %, where it has one.
+    pub within_abs_pct: Option<f64>,
+}
+
+/// A second, absolute tolerance band for the variables whose paper figure is ambiguous: slip is
+/// itself a percentage, so the paper's "slip within +-6 %" also reads as an error of at most
+/// 6 percentage points of slip (0.06). Reported beside the full-scale band.
+pub fn absolute_band(variable: Variable) -> Option<f64> {
+    match variable {
+        Variable::Slip => Some(0.06),
+        _ => None,
+    }
 }
 
 /// Every row of one or more evaluations.
@@ -121,6 +133,7 @@ impl EvalTable {
             "tolerance",
         ];
         h.extend(Metrics::COLUMNS);
+        h.extend(["abs_band", "within_abs_pct"]);
         h
     }
 
@@ -143,6 +156,8 @@ impl EvalTable {
                     }
                     None => c.extend((0..=Metrics::COLUMNS.len()).map(|_| String::new())),
                 }
+                c.push(absolute_band(r.variable).map_or(String::new(), |b| format!("{b}")));
+                c.push(r.within_abs_pct.map_or(String::new(), |v| format!("{v}")));
                 c
             })
             .collect()
@@ -382,7 +397,15 @@ pub fn evaluate(
                         })
                     }
                 };
+                let within_abs_pct = match (absolute_band(spec.variable), &m) {
+                    (Some(band), Some(_)) => Some(
+                        metrics::within_pct(&y, &e, metrics::Tolerance::absolute(band))
+                            .expect("validated by compute_with"),
+                    ),
+                    _ => None,
+                };
                 table.rows.push(EvalRow {
+                    within_abs_pct,
                     manoeuvre: log.label.into(),
                     estimator: spec.name.clone(),
                     variable: spec.variable,
@@ -474,21 +497,25 @@ pub enum Figure {
     TotalError,
     /// `within_pct` (of the estimator's tolerance band).
     Within,
+    /// `within_abs_pct` (of [`absolute_band`]).
+    WithinAbsolute,
 }
 
 impl Figure {
-    fn of(self, m: &Metrics) -> f64 {
-        match self {
+    fn of(self, r: &EvalRow) -> Option<f64> {
+        let m = r.metrics.as_ref()?;
+        Some(match self {
             Figure::MaxError => m.max_error_pct,
             Figure::MeanError => m.mean_error_pct,
             Figure::TotalError => m.total_error_pct,
             Figure::Within => m.within_pct,
-        }
+            Figure::WithinAbsolute => r.within_abs_pct?,
+        })
     }
 
     fn better(self) -> Better {
         match self {
-            Figure::Within => Better::Higher,
+            Figure::Within | Figure::WithinAbsolute => Better::Higher,
             _ => Better::Lower,
         }
     }
@@ -526,14 +553,15 @@ pub struct PaperRow {
 /// |---|---|
 /// | Fz max error, DLC (Fig. 4, rear left) | 10 % |
 /// | Fy mean error, DLC (Fig. 5) | 15.8 % |
-/// | slip within +-6 %, DLC (Fig. 6) | all samples |
+/// | slip within +-6 % of its peak, DLC (Fig. 6) | all samples |
+/// | slip within +-0.06 (6 % points; the other reading of Fig. 6) | all samples |
 /// | yaw rate within +-5 %, DLC (Fig. 7) | all samples |
 /// | Fz total error, cease (Fig. 9) | 3.86 % |
 ///
 /// The paper shows one wheel per figure without always saying which; vestim reports the rear
 /// left for Fz (the paper's Fig. 4 and eq. 1), the front left otherwise, and the worst wheel.
 pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperRow> {
-    let claims: [(&str, &str, Variable, Figure, f64, &str); 5] = [
+    let claims: [(&str, &str, Variable, Figure, f64, &str); 6] = [
         (
             "Fz max error (Fig. 4)",
             dlc,
@@ -551,10 +579,18 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
             "fy_fl",
         ),
         (
-            "slip within +-6 % (Fig. 6)",
+            "slip within +-6 % of its peak (Fig. 6)",
             dlc,
             Variable::Slip,
             Figure::Within,
+            100.0,
+            "slip_fl",
+        ),
+        (
+            "slip within +-0.06 (Fig. 6 read in % points)",
+            dlc,
+            Variable::Slip,
+            Figure::WithinAbsolute,
             100.0,
             "slip_fl",
         ),
@@ -581,8 +617,7 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
             let value = |estimator: &str, method: Method| {
                 table
                     .find(man, estimator, method, Segment::All)
-                    .and_then(|r| r.metrics.as_ref())
-                    .map(|m| figure.of(m))
+                    .and_then(|r| figure.of(r))
             };
             let vestim = value(shown, Method::Network);
             let wheels: Vec<f64> = table
@@ -594,7 +629,7 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
                         && r.method == Method::Network
                         && r.segment == Segment::All
                 })
-                .filter_map(|r| r.metrics.as_ref().map(|m| figure.of(m)))
+                .filter_map(|r| figure.of(r))
                 .collect();
             let vestim_worst = match figure.better() {
                 Better::Lower => wheels.iter().copied().reduce(f64::max),
@@ -617,4 +652,126 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimators::reference::ReferenceParams;
+    use crate::estimators::train::tests::small_model;
+    use crate::vehicle::VehicleParams;
+
+    fn reference() -> Reference {
+        Reference::new(ReferenceParams::from_vehicle(&VehicleParams::e30_325i())).unwrap()
+    }
+
+    #[test]
+    fn jerk_of_ramps_is_their_slope() {
+        let t: Vec<f64> = (0..50).map(|i| i as f64 * 0.01).collect();
+        let ax: Vec<f64> = t.iter().map(|s| 3.0 * s).collect();
+        let ay: Vec<f64> = t.iter().map(|s| -4.0 * s + 1.0).collect();
+        for j in jerk(&t, &ax, &ay) {
+            assert!((j - 5.0).abs() < 1e-9, "{j}");
+        }
+        assert_eq!(jerk(&t, &vec![2.0; 50], &vec![2.0; 50]), vec![0.0; 50]);
+    }
+
+    #[test]
+    fn every_estimator_gets_network_and_baseline_rows_on_its_own_samples() {
+        let (model, test) = small_model(20);
+        let log = LabelledLog {
+            label: "synthetic",
+            log: &test,
+        };
+        let e = evaluate(&model, &reference(), log, &EvalOptions::default()).unwrap();
+        for spec in model.specs() {
+            let rows: Vec<&EvalRow> = e
+                .table
+                .rows
+                .iter()
+                .filter(|r| r.estimator == spec.name)
+                .collect();
+            let methods = if spec.variable == Variable::Slip {
+                3
+            } else {
+                2
+            };
+            assert_eq!(rows.len(), 2 * methods, "{}", spec.name);
+            let ex = dataset::extract(spec, log).unwrap();
+            let all = e
+                .table
+                .find("synthetic", &spec.name, Method::Network, Segment::All)
+                .unwrap();
+            assert_eq!(all.metrics.unwrap().n, ex.len());
+            let tr = e
+                .table
+                .find("synthetic", &spec.name, Method::Network, Segment::Transient)
+                .unwrap();
+            assert!(tr.metrics.map_or(0, |m| m.n) <= ex.len());
+            assert_eq!(
+                all.within_abs_pct.is_some(),
+                spec.variable == Variable::Slip
+            );
+            let s = e.series.iter().find(|s| s.estimator == spec.name).unwrap();
+            assert_eq!(s.t.len(), ex.len());
+            assert_eq!(s.target, ex.target);
+        }
+        // The eq. 1 row is eq. 1 evaluated on the log.
+        let fz = reference()
+            .physics()
+            .fz_series(test.column("ax").unwrap(), test.column("ay").unwrap())
+            .unwrap();
+        let want = metrics::compute_with(
+            test.column("fz_fl").unwrap(),
+            &fz[0],
+            crate::estimators::spec::tolerance_of(Variable::Fz),
+        )
+        .unwrap();
+        let got = e
+            .table
+            .find("synthetic", "fz_fl", Method::Baseline, Segment::All)
+            .unwrap();
+        assert_eq!(got.metrics.unwrap(), want);
+        assert_eq!(e.table.cells()[0].len(), EvalTable::headers().len());
+    }
+
+    #[test]
+    fn the_paper_comparison_reads_the_shown_wheel_and_the_worst() {
+        let (model, test) = small_model(20);
+        let mut table = EvalTable::default();
+        for label in ["dlc", "cease"] {
+            let e = evaluate(
+                &model,
+                &reference(),
+                LabelledLog { label, log: &test },
+                &EvalOptions::default(),
+            )
+            .unwrap();
+            table.rows.extend(e.table.rows);
+        }
+        let rows = paper_comparison(&table, "dlc", "cease");
+        assert_eq!(rows.len(), 6);
+        let fz = &rows[0];
+        // The small model only has fz_fl, so the rear-left figure is absent but the worst wheel
+        // is fz_fl's.
+        assert_eq!(fz.vestim, None);
+        let fl = table
+            .find("dlc", "fz_fl", Method::Network, Segment::All)
+            .unwrap()
+            .metrics
+            .unwrap();
+        assert_eq!(fz.vestim_worst, Some(fl.max_error_pct));
+        let yaw = rows
+            .iter()
+            .find(|r| r.variable == Variable::YawRate)
+            .unwrap();
+        let y = table
+            .find("dlc", "yaw_rate", Method::Network, Segment::All)
+            .unwrap()
+            .metrics
+            .unwrap();
+        assert_eq!(yaw.vestim, Some(y.within_pct));
+        assert_eq!(yaw.met, Some(y.within_pct >= 100.0));
+        assert_eq!(rows[5].manoeuvre, "cease");
+    }
 }
