@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
 mod adapters;
+mod estimate;
 mod interrupt;
 mod predict;
 mod scan;
@@ -50,6 +51,10 @@ pub enum Command {
     ///
     /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
     Adapters(adapters::Args),
+    /// Run the integrated estimator (every trained network) over a log and write the estimates.
+    ///
+    /// Example: `vestim estimate --model estimators.json --data dlc.csv --out dlc-est.csv`.
+    Estimate(estimate::Args),
     /// Train one network on columns of a CSV (70/15/15 split, BFGS, early stopping) and save it.
     ///
     /// Example: `vestim train --data log.csv --inputs ax,ay --target fz_fl --hidden 19
@@ -94,6 +99,7 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match &cli.command {
         Command::Adapters(args) => adapters::run(args, cli.backend),
+        Command::Estimate(args) => estimate::run(args),
         Command::Train(args) => train::run(args, cli.backend),
         Command::Predict(args) => predict::run(args),
         Command::Scan(args) => scan::run(args, cli.backend),
