@@ -26,10 +26,11 @@ pub enum Item {
         /// The table.
         table: Table,
     },
-    /// A figure: `STEM.png` (and `STEM.svg`) relative to the report's folder.
+    /// A figure: a `.png` (with its `.svg` beside it) or an `.svg`, relative to the report's
+    /// folder.
     Figure {
-        /// Path of the figure without extension, relative to the report's folder.
-        stem: PathBuf,
+        /// The image file, relative to the report's folder.
+        file: PathBuf,
         /// Caption under it.
         caption: String,
     },
@@ -93,26 +94,26 @@ impl Document {
         })
     }
 
-    /// Appends a figure.
-    pub fn figure(&mut self, stem: impl Into<PathBuf>, caption: impl Into<String>) -> &mut Self {
+    /// Appends a figure (`file` relative to the report's folder).
+    pub fn figure(&mut self, file: impl Into<PathBuf>, caption: impl Into<String>) -> &mut Self {
         self.push(Item::Figure {
-            stem: stem.into(),
+            file: file.into(),
             caption: caption.into(),
         })
     }
 
-    /// The figures' stems, in order.
+    /// The figures' files, in order.
     pub fn figures(&self) -> Vec<&Path> {
         self.items
             .iter()
             .filter_map(|i| match i {
-                Item::Figure { stem, .. } => Some(stem.as_path()),
+                Item::Figure { file, .. } => Some(file.as_path()),
                 _ => None,
             })
             .collect()
     }
 
-    /// The Markdown text (GitHub-flavoured); figures link to their PNG, with the SVG beside.
+    /// The Markdown text (GitHub-flavoured); figures link to their file (and a PNG's SVG sibling).
     pub fn to_markdown(&self) -> String {
         let mut out = format!("# {}\n", self.title);
         for item in &self.items {
@@ -140,18 +141,21 @@ impl Document {
                         out.push('\n');
                     }
                 }
-                Item::Figure { stem, caption } => {
-                    let s = slash(stem);
-                    out.push_str(&format!(
-                        "![{caption}]({s}.png)\n\n*{caption}* ([SVG]({s}.svg))\n"
-                    ));
+                Item::Figure { file, caption } => {
+                    let f = slash(file);
+                    out.push_str(&format!("![{caption}]({f})\n\n*{caption}*"));
+                    if file.extension().is_some_and(|e| e == "png") {
+                        let svg = slash(&file.with_extension("svg"));
+                        out.push_str(&format!(" ([SVG]({svg}))"));
+                    }
+                    out.push('\n');
                 }
             }
         }
         out
     }
 
-    /// The HTML page, every figure's PNG read from `dir` and embedded.
+    /// The HTML page, every figure read from `dir` and embedded.
     pub fn to_page(&self, dir: &Path) -> Result<Page, HtmlError> {
         let mut page = Page::new(self.title.clone());
         page.push(Block::Heading {
@@ -182,8 +186,8 @@ impl Document {
                     }
                     page.push(Block::Table(table.clone()));
                 }
-                Item::Figure { stem, caption } => {
-                    let image = Image::read(&dir.join(stem).with_extension("png"))?;
+                Item::Figure { file, caption } => {
+                    let image = Image::read(&dir.join(file))?;
                     page.push(Block::Figure {
                         image,
                         caption: caption.clone(),
@@ -232,7 +236,10 @@ mod tests {
             .paragraph("Fz: max error 10 % in the paper.")
             .push(Item::List(vec!["one".into(), "<two>".into()]))
             .table("Table 1: side by side", t)
-            .figure("figures/fig4", "Fig. 4: Fz RL on the double lane change");
+            .figure(
+                "figures/fig4.png",
+                "Fig. 4: Fz RL on the double lane change",
+            );
         d
     }
 
