@@ -4,6 +4,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
 mod adapters;
+mod predict;
+mod train;
 mod interrupt;
 mod scan;
 mod scan_merge;
@@ -45,13 +47,21 @@ pub enum Command {
     ///
     /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
     Adapters(adapters::Args),
-    /// Train a hidden-size scan: every (H, restart) as one batch, resumable, shardable.
+    /// Train one network on columns of a CSV (70/15/15 split, BFGS, early stopping) and save it.
     ///
+    /// Example: `vestim train --data log.csv --inputs ax,ay --target fz_fl --hidden 19
+    /// --out fz_fl.json`. Header cells may carry units (`ax [m/s^2]`) or be plain names.
+    Train(train::Args),
+    /// Apply a saved model to a CSV and write its estimates as CSV.
+    ///
+    /// Example: `vestim predict --model fz_fl.json --data test.csv --out estimates.csv`.
+    /// If the data holds the target column too, its RMSE is printed.
+    Predict(predict::Args),
+    /// Train a hidden-size scan: every (H, restart) as one batch, resumable, shardable.
     /// Writes scan.csv (one row per network), scan-summary.csv and a plot of training and
     /// validation error against H marking the chosen size and the paper's.
     Scan(scan::Args),
     /// Combine the shard results of a scan (`vestim scan --shard I/N`) into one table.
-    ///
     /// The merged `scan.csv` equals the table an unsharded run writes. Examples:
     /// `vestim scan-merge out/scan`, `vestim scan-merge a/scan.shard-1-of-2.csv b/scan.shard-2-of-2.csv --out merged`.
     ScanMerge(scan_merge::Args),
@@ -73,6 +83,8 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match &cli.command {
         Command::Adapters(args) => adapters::run(args, cli.backend),
+        Command::Train(args) => train::run(args, cli.backend),
+        Command::Predict(args) => predict::run(args),
         Command::Scan(args) => scan::run(args, cli.backend),
         Command::ScanMerge(args) => scan_merge::run(args),
     };
