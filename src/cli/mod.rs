@@ -4,15 +4,15 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
 mod adapters;
+mod channels;
 mod estimate;
 mod interrupt;
+mod manoeuvres;
 mod predict;
 mod scan;
 mod scan_merge;
-mod train;
-mod channels;
-mod manoeuvres;
 mod simulate;
+mod train;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -66,13 +66,23 @@ pub enum Command {
     /// If the data holds the target column too, its RMSE is printed.
     Predict(predict::Args),
     /// Train a hidden-size scan: every (H, restart) as one batch, resumable, shardable.
+    ///
     /// Writes scan.csv (one row per network), scan-summary.csv and a plot of training and
     /// validation error against H marking the chosen size and the paper's.
     Scan(scan::Args),
     /// Combine the shard results of a scan (`vestim scan --shard I/N`) into one table.
+    ///
     /// The merged `scan.csv` equals the table an unsharded run writes. Examples:
     /// `vestim scan-merge out/scan`, `vestim scan-merge a/scan.shard-1-of-2.csv b/scan.shard-2-of-2.csv --out merged`.
     ScanMerge(scan_merge::Args),
+    /// Simulate a manoeuvre with the full-vehicle model and write its log as CSV.
+    #[command(long_about = simulate::LONG_ABOUT)]
+    Simulate(simulate::Args),
+    /// List the built-in manoeuvres, or print one (or the built-in car) as editable TOML.
+    #[command(long_about = manoeuvres::LONG_ABOUT)]
+    Manoeuvres(manoeuvres::Args),
+    /// List the channels of a simulated log (name, unit, description).
+    Channels(channels::Args),
 }
 
 impl From<BackendArg> for vestim::backend::Backend {
@@ -84,27 +94,19 @@ impl From<BackendArg> for vestim::backend::Backend {
             BackendArg::Cpu => Self::Cpu,
         }
     }
-    /// Simulate a manoeuvre with the full-vehicle model and write its log as CSV.
-    #[command(long_about = simulate::LONG_ABOUT)]
-    Simulate(simulate::Args),
-    /// List the built-in manoeuvres, or print one (or the built-in car) as editable TOML.
-    #[command(long_about = manoeuvres::LONG_ABOUT)]
-    Manoeuvres(manoeuvres::Args),
-    /// List the channels of a simulated log (name, unit, description).
-    Channels(channels::Args),
 }
 
 /// Parses the command line, runs it, and prints any error with its causes.
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
-    let result: anyhow::Result<()> = match &cli.command {
-        Command::Adapters(args) => adapters::run(args, cli.backend),
-        Command::Estimate(args) => estimate::run(args),
-        Command::Train(args) => train::run(args, cli.backend),
-        Command::Predict(args) => predict::run(args),
-        Command::Scan(args) => scan::run(args, cli.backend),
-        Command::ScanMerge(args) => scan_merge::run(args),
+    let backend = cli.backend;
     let result: anyhow::Result<()> = match cli.command {
+        Command::Adapters(args) => adapters::run(&args, backend),
+        Command::Estimate(args) => estimate::run(&args),
+        Command::Train(args) => train::run(&args, backend),
+        Command::Predict(args) => predict::run(&args),
+        Command::Scan(args) => scan::run(&args, backend),
+        Command::ScanMerge(args) => scan_merge::run(&args),
         Command::Simulate(a) => simulate::run(a),
         Command::Manoeuvres(a) => manoeuvres::run(a),
         Command::Channels(a) => channels::run(a),
