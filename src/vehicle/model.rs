@@ -51,6 +51,13 @@
 //!   standstill, vanishes in steady state, and is faded out by [`LOW_SPEED`] with
 //!   `w(v) = (1 - (v / LOW_SPEED)^2)^2` so that it never speeds up the relaxation at speed.
 //!
+//! At low speed the relaxed slips are carcass deflections (`u = sigma kappa'`) and cannot
+//! exceed the deflection at which the contact patch slides, `u_max = mu D / (C_kappa / sigma)`
+//! (Bernard and Clover 1995, "Tire modeling for low-speed and high-speed calculations",
+//! SAE 950311): the bound on the slip states rises smoothly from `mu D / C_kappa` at rest to
+//! the full range at [`DEFLECTION_LIMIT_SPEED`], so a spinning or locked wheel near
+//! standstill stores no spurious spring energy.
+//!
 //! The steering wheel turns the front wheels through the steering ratio, with the kinematic
 //! Ackermann angles blended by `steering.ackermann`, plus the static toe of each wheel and the
 //! roll steer of each axle (`roll_understeer`, Gillespie 1992 §8). Not
@@ -77,13 +84,15 @@ use super::tire::TireModel;
 /// The fixed integration step \[s\].
 pub const DT: f64 = 1e-3;
 
-/// Largest magnitude of the relaxed slip states (100 % slip plus margin; bounds the stored
-/// tire deflection at standstill).
+/// Largest magnitude of the relaxed slip states at speed (100 % slip plus margin).
 const SLIP_STATE_LIMIT: f64 = 1.5;
+/// Speed above which the relaxed slips may take any value up to [`SLIP_STATE_LIMIT`]; below
+/// it their bound falls smoothly to the sliding limit of the carcass deflection \[m/s\].
+const DEFLECTION_LIMIT_SPEED: f64 = 5.0;
 /// Speed by which the tire's low-speed damping has faded out \[m/s\].
 pub const LOW_SPEED: f64 = 4.0;
 /// Speed below which slip and slip angle are logged with this floor in the denominator \[m/s\].
-pub const SLIP_SPEED_FLOOR: f64 = 0.1;
+pub const SLIP_SPEED_FLOOR: f64 = 1.0;
 
 /// Driver inputs for one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -492,6 +501,45 @@ impl Vehicle {
         &self.engine
     }
 
+    /// Total roll stiffness of the suspension, springs and anti-roll bars of both axles,
+    /// `sum_axle (k_s t^2 / 2 + k_arb t^2)` \[N m/rad\].
+    pub fn roll_stiffness(&self) -> f64 {
+        let k = &self.k;
+        (0..2)
+            .map(|a| {
+                0.5 * k.ks[2 * a] * k.track[a] * k.track[a] + k.karb[a] * k.track[a] * k.track[a]
+            })
+            .sum()
+    }
+
+    /// Quasi-static suspension roll gradient (body relative to the wheels)
+    /// `ms ey (1 + g r_t) / (K_roll - ms g ey)` \[rad per m/s^2\] (Gillespie 1992, §8 "roll
+    /// rate"), with `ey` the sprung CoG height above the roll axis and `r_t = M h / K_t` the
+    /// roll of the tires under the whole lateral transfer (`K_t = sum k_z t^2 / 2`), whose
+    /// gravity moment the suspension carries too.
+    pub fn roll_gradient(&self) -> f64 {
+        let k = &self.k;
+        let tire_roll =
+            k.m * self.params.h_cog / (0.5 * k.kz * (k.track[0].powi(2) + k.track[1].powi(2)));
+        k.ms * k.ey * (1.0 + k.g * tire_roll) / (self.roll_stiffness() - k.ms * k.g * k.ey)
+    }
+
+    /// Understeer gradient of the linear single-track model from the same parameters
+    /// \[rad per m/s^2\]: the tire part `m/l (lr/C_f - lf/C_r)` with the axle cornering
+    /// stiffnesses at the static loads (Milliken and Milliken 1995, ch. 5; Gillespie 1992,
+    /// §6) plus the roll-steer part `(e_f + e_r) d roll / d ay` (Gillespie 1992, §8). Load
+    /// transfer, combined slip and drive forces add to it at higher lateral acceleration.
+    pub fn linear_understeer_gradient(&self) -> f64 {
+        let p = &self.params;
+        let fz = p.static_wheel_loads();
+        let cf = 2.0 * self.tire.coefficients(fz[0]).ky;
+        let cr = 2.0 * self.tire.coefficients(fz[2]).ky;
+        let tires = p.mass / p.wheelbase * (p.lr / cf - p.lf / cr);
+        // Roll steer acts on the suspension roll.
+        let roll_steer = (p.front.roll_understeer + p.rear.roll_understeer) * self.roll_gradient();
+        tires + roll_steer
+    }
+
     /// Static effective rolling radius of wheel `i` \[m\].
     pub fn static_rolling_radius(&self, i: usize) -> f64 {
         self.k.r0 - self.k.defl0[i] / 3.0
@@ -535,10 +583,10 @@ impl Vehicle {
     }
 
     /// The four road-wheel angles FL, FR, RL, RR \[rad\] for a steering-wheel angle at the
-    /// current body roll: Ackermann, static toe and roll steer.
+    /// current suspension roll: Ackermann, static toe and roll steer.
     pub fn wheel_angles(&self, steering_wheel: f64) -> [f64; 4] {
         let (dl, dr) = self.ackermann(steering_wheel);
-        wheel_angles(&self.k, dl, dr, self.state.roll)
+        wheel_angles(&self.k, dl, dr, suspension_roll(&self.k, &self.state))
     }
 
     /// Advances the car by one step [`DT`] under `inp`. When `out` is given it receives the
@@ -554,8 +602,37 @@ impl Vehicle {
         let s = &mut self.state;
         let mu = self.mu;
 
-        // --- Steering -------------------------------------------------------------------
-        let delta = wheel_angles(k, self.steer_cache.1, self.steer_cache.2, s.roll);
+        // --- Suspension -----------------------------------------------------------------
+        let (sphi, cphi) = fastmath::sin_cos(s.roll);
+        let (sth, cth) = fastmath::sin_cos(s.pitch);
+        let mut ext = [0.0; 4];
+        let mut fs = [0.0; 4];
+        for i in 0..4 {
+            let lx = k.xw[i] - k.xs;
+            let zc = s.z + k.yw[i] * sphi - lx * sth;
+            let vzc = s.vz + k.yw[i] * cphi * s.roll_rate - lx * cth * s.pitch_rate;
+            let e = zc - s.zu[i];
+            ext[i] = e;
+            let mut f = k.f0[i] - k.ks[i] * e - k.cs[i] * (vzc - s.vzu[i]);
+            if e < -k.bump[i] {
+                f += k.stop[i] * (-k.bump[i] - e);
+            } else if e > k.rebound[i] {
+                f -= k.stop[i] * (e - k.rebound[i]);
+            }
+            fs[i] = f;
+        }
+        for a in 0..2 {
+            let d = k.karb[a] * (ext[2 * a] - ext[2 * a + 1]);
+            fs[2 * a] -= d;
+            fs[2 * a + 1] += d;
+        }
+
+        // --- Steering (Ackermann, toe, roll steer on the suspension roll of each axle) ------
+        let susp_roll = [
+            (ext[0] - ext[1]) / k.track[0],
+            (ext[2] - ext[3]) / k.track[1],
+        ];
+        let delta = wheel_angles(k, self.steer_cache.1, self.steer_cache.2, susp_roll);
         let sc = delta.map(fastmath::sin_cos);
 
         let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
@@ -571,6 +648,8 @@ impl Vehicle {
         let mut hdamp = [0.0; 4];
         let mut vxw_a = [0.0; 4];
         let mut vyw_a = [0.0; 4];
+        let mut cap_x = [SLIP_STATE_LIMIT; 4];
+        let mut cap_y = [SLIP_STATE_LIMIT; 4];
         for i in 0..4 {
             let defl = k.defl0[i] - s.zu[i];
             let load = if defl > 0.0 {
@@ -614,34 +693,17 @@ impl Vehicle {
                     };
                     hdamp[i] = dt * cdx * r_e * r_e * secant;
                 }
+                if avx < DEFLECTION_LIMIT_SPEED {
+                    let q = avx / DEFLECTION_LIMIT_SPEED;
+                    let blend = q * q * (3.0 - 2.0 * q);
+                    let lx = mu * co.dx / kx;
+                    let ly = mu * co.dy / ky;
+                    cap_x[i] = lx + (SLIP_STATE_LIMIT - lx) * blend;
+                    cap_y[i] = ly + (SLIP_STATE_LIMIT - ly) * blend;
+                }
             }
             fxv[i] = fxw[i] * cs - fyw[i] * sn;
             fyv[i] = fxw[i] * sn + fyw[i] * cs;
-        }
-
-        // --- Suspension -----------------------------------------------------------------
-        let (sphi, cphi) = fastmath::sin_cos(s.roll);
-        let (sth, cth) = fastmath::sin_cos(s.pitch);
-        let mut ext = [0.0; 4];
-        let mut fs = [0.0; 4];
-        for i in 0..4 {
-            let lx = k.xw[i] - k.xs;
-            let zc = s.z + k.yw[i] * sphi - lx * sth;
-            let vzc = s.vz + k.yw[i] * cphi * s.roll_rate - lx * cth * s.pitch_rate;
-            let e = zc - s.zu[i];
-            ext[i] = e;
-            let mut f = k.f0[i] - k.ks[i] * e - k.cs[i] * (vzc - s.vzu[i]);
-            if e < -k.bump[i] {
-                f += k.stop[i] * (-k.bump[i] - e);
-            } else if e > k.rebound[i] {
-                f -= k.stop[i] * (e - k.rebound[i]);
-            }
-            fs[i] = f;
-        }
-        for a in 0..2 {
-            let d = k.karb[a] * (ext[2 * a] - ext[2 * a + 1]);
-            fs[2 * a] -= d;
-            fs[2 * a + 1] += d;
         }
 
         // --- Body accelerations -----------------------------------------------------------
@@ -734,7 +796,7 @@ impl Vehicle {
                 az: -sphi * fyv_acc + cphi * tmp,
                 ax_road: ax,
                 ay_road: ay,
-                beta: if speed > 1e-9 { v.atan2(u) } else { 0.0 },
+                beta: v.atan2(u.max(SLIP_SPEED_FLOOR)),
                 delta_sw: inp.steering_wheel,
                 delta,
                 throttle: inp.throttle,
@@ -859,20 +921,30 @@ impl Vehicle {
             let kn = (s.kappa[i] + dt / k.sigma_x * (s.omega[i] * re[i] - vxw))
                 / (1.0 + dt * avx / k.sigma_x);
             let an = (s.tan_alpha[i] - dt / k.sigma_y * vyw) / (1.0 + dt * avx / k.sigma_y);
-            s.kappa[i] = kn.clamp(-SLIP_STATE_LIMIT, SLIP_STATE_LIMIT);
-            s.tan_alpha[i] = an.clamp(-SLIP_STATE_LIMIT, SLIP_STATE_LIMIT);
+            s.kappa[i] = kn.clamp(-cap_x[i], cap_x[i]);
+            s.tan_alpha[i] = an.clamp(-cap_y[i], cap_y[i]);
         }
     }
 }
 
 /// Road-wheel angles FL, FR, RL, RR: the front steer angles plus toe and roll steer.
 #[inline]
-fn wheel_angles(k: &Consts, dl: f64, dr: f64, roll: f64) -> [f64; 4] {
+fn wheel_angles(k: &Consts, dl: f64, dr: f64, susp_roll: [f64; 2]) -> [f64; 4] {
     [
-        dl + k.toe[0] + k.roll_steer[0] * roll,
-        dr + k.toe[1] + k.roll_steer[1] * roll,
-        k.toe[2] + k.roll_steer[2] * roll,
-        k.toe[3] + k.roll_steer[3] * roll,
+        dl + k.toe[0] + k.roll_steer[0] * susp_roll[0],
+        dr + k.toe[1] + k.roll_steer[1] * susp_roll[0],
+        k.toe[2] + k.roll_steer[2] * susp_roll[1],
+        k.toe[3] + k.roll_steer[3] * susp_roll[1],
+    ]
+}
+
+/// Suspension roll of each axle: the left-right difference of the suspension extensions over
+/// the track (body roll relative to the wheels, without the tire deflections).
+fn suspension_roll(k: &Consts, s: &State) -> [f64; 2] {
+    let ext = |i: usize| s.z + k.yw[i] * s.roll.sin() - (k.xw[i] - k.xs) * s.pitch.sin() - s.zu[i];
+    [
+        (ext(0) - ext(1)) / k.track[0],
+        (ext(2) - ext(3)) / k.track[1],
     ]
 }
 
