@@ -10,6 +10,7 @@ pub mod backend;
 pub mod data;
 pub mod engine;
 pub mod estimators;
+pub mod experiments;
 pub mod fsio;
 #[cfg(feature = "gpu")]
 pub mod gpu;
@@ -20,4 +21,5 @@ pub mod optim;
 pub mod plot;
 pub mod report;
 pub mod rng;
+pub mod sim;
 pub mod vehicle;

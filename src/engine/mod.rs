@@ -15,6 +15,9 @@
 //! and the gradient is `dL/dp` in the same layout as `p`.
 
 pub mod cpu;
+pub mod fallback;
+
+pub use fallback::FallbackEngine;
 
 use crate::nn::Layout;
 

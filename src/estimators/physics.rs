@@ -53,31 +53,52 @@
 
 use crate::log::channels::{self, Quantity, Wheel};
 use crate::log::{Log, LogError};
+use crate::vehicle::VehicleParams;
 use serde::{Deserialize, Serialize};
 
 /// The vehicle parameters the formulas need (SI units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BaselineParams {
-    /// Vehicle mass [kg].
+    /// Vehicle mass \[kg\].
     pub mass: f64,
-    /// CoG to front axle [m].
+    /// CoG to front axle \[m\].
     pub lf: f64,
-    /// CoG to rear axle [m].
+    /// CoG to rear axle \[m\].
     pub lr: f64,
-    /// Wheelbase [m]; must equal `lf + lr` (within 1 mm).
+    /// Wheelbase \[m\]; must equal `lf + lr` (within 1 mm).
     pub wheelbase: f64,
-    /// CoG height [m].
+    /// CoG height \[m\].
     pub h_cog: f64,
-    /// Front track width [m].
+    /// Front track width \[m\].
     pub track_front: f64,
-    /// Rear track width [m].
+    /// Rear track width \[m\].
     pub track_rear: f64,
-    /// Static tire radius, front [m].
+    /// Static tire radius, front \[m\].
     pub r_stat_front: f64,
-    /// Static tire radius, rear [m].
+    /// Static tire radius, rear \[m\].
     pub r_stat_rear: f64,
-    /// Gravitational acceleration [m/s^2].
+    /// Gravitational acceleration \[m/s^2\].
     pub g: f64,
+}
+
+impl From<&VehicleParams> for BaselineParams {
+    /// The formulas' view of a vehicle: its geometry and mass, and the static loaded tire
+    /// radius of each axle ([`VehicleParams::r_stat_front`], [`VehicleParams::r_stat_rear`]:
+    /// free radius minus the static deflection), as the paper's eq. 3 and 4 use it.
+    fn from(v: &VehicleParams) -> Self {
+        BaselineParams {
+            mass: v.mass,
+            lf: v.lf,
+            lr: v.lr,
+            wheelbase: v.wheelbase,
+            h_cog: v.h_cog,
+            track_front: v.track_front,
+            track_rear: v.track_rear,
+            r_stat_front: v.r_stat_front(),
+            r_stat_rear: v.r_stat_rear(),
+            g: v.g,
+        }
+    }
 }
 
 /// Parameters or data the formulas cannot use.
@@ -184,12 +205,12 @@ impl Physics {
         &self.params
     }
 
-    /// The slip speed floor [m/s].
+    /// The slip speed floor \[m/s\].
     pub fn slip_speed_floor(&self) -> f64 {
         self.slip_speed_floor
     }
 
-    /// The static radius of a wheel's axle [m].
+    /// The static radius of a wheel's axle \[m\].
     pub fn r_stat(&self, wheel: Wheel) -> f64 {
         if wheel.is_front() {
             self.params.r_stat_front
@@ -198,7 +219,7 @@ impl Physics {
         }
     }
 
-    /// Eq. 1: vertical forces [N] of FL, FR, RL, RR from `ax`, `ay` [m/s^2].
+    /// Eq. 1: vertical forces \[N\] of FL, FR, RL, RR from `ax`, `ay` \[m/s^2\].
     pub fn fz(&self, ax: f64, ay: f64) -> [f64; 4] {
         let p = &self.params;
         let l = p.lf + p.lr;
@@ -226,8 +247,8 @@ impl Physics {
         Ok(out)
     }
 
-    /// Eq. 3: slip [-] of `wheel` spinning at `omega` [rad/s] while the CoG moves at `vx`
-    /// [m/s]: `(vx - r_stat omega) / max(|vx|, v_floor)`.
+    /// Eq. 3: slip \[-\] of `wheel` spinning at `omega` \[rad/s\] while the CoG moves at `vx`
+    /// \[m/s\]: `(vx - r_stat omega) / max(|vx|, v_floor)`.
     pub fn slip(&self, wheel: Wheel, vx: f64, omega: f64) -> f64 {
         (vx - self.r_stat(wheel) * omega) / vx.abs().max(self.slip_speed_floor)
     }
@@ -247,7 +268,7 @@ impl Physics {
             .collect())
     }
 
-    /// Eq. 4: yaw rate [rad/s] from the rear wheel spin speeds [rad/s]:
+    /// Eq. 4: yaw rate \[rad/s\] from the rear wheel spin speeds \[rad/s\]:
     /// `r_stat,R (omega_rr - omega_rl) / b_R`.
     pub fn yaw_rate(&self, omega_rl: f64, omega_rr: f64) -> f64 {
         self.params.r_stat_rear * (omega_rr - omega_rl) / self.params.track_rear
@@ -405,6 +426,18 @@ mod tests {
             let w_rr = r_dot * (radius + b / 2.0) / r;
             prop_assert!(close(p.yaw_rate(w_rl, w_rr), r_dot));
         }
+    }
+
+    #[test]
+    fn the_built_in_e30_gives_valid_baselines() {
+        let v = VehicleParams::e30_325i();
+        let p = Physics::new(BaselineParams::from(&v)).unwrap();
+        let f = p.fz(0.0, 0.0);
+        assert!(close(f.iter().sum::<f64>(), v.mass * v.g));
+        for (a, b) in f.iter().zip(v.static_wheel_loads()) {
+            assert!(close(*a, b));
+        }
+        assert!(p.r_stat(Wheel::FL) < v.tire.radius && p.r_stat(Wheel::RR) < v.tire.radius);
     }
 
     #[test]

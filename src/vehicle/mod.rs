@@ -5,11 +5,12 @@
 //! closed-loop drivers and manoeuvres live in [`crate::sim`].
 
 pub mod drivetrain;
+pub mod fastmath;
 pub mod model;
 pub mod params;
 pub mod tire;
 
-pub use model::{Inputs, Outputs, State, Vehicle, DT};
+pub use model::{Inputs, Outputs, State, Vehicle, DT, SLIP_SPEED_FLOOR};
 pub use params::{
     AeroParams, AxleParams, BrakeParams, DrivelineParams, EngineParams, SteeringParams, TireParams,
     VehicleError, VehicleParams,

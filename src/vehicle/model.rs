@@ -45,12 +45,22 @@
 //!   locked;
 //! - tire relaxation (Pacejka 2006, "Tire and Vehicle Dynamics", §7.2 and §8.3):
 //!   `sigma_k kappa'' + |vx_w| kappa' = omega r_e - vx_w`, `sigma_a t' + |vx_w| t' = -vy_w`, and
-//!   the Magic Formula is evaluated at the relaxed slips plus a carcass-damping term on the
-//!   deflection rate, `kappa' + (c_x / C_kappa) (omega r_e - vx_w - |vx_w| kappa')`, which
-//!   damps the tire at standstill and vanishes in steady state.
+//!   the Magic Formula is evaluated at the relaxed slips plus a low-speed damping term on the
+//!   carcass deflection rate, `kappa' + w(v) (c_x / C_kappa) (omega r_e - vx_w - |vx_w| kappa')`
+//!   (MF-Tyre's low-speed damping, Pacejka 2006 §8.7), which damps the tire springs at
+//!   standstill, vanishes in steady state, and is faded out by [`LOW_SPEED`] with
+//!   `w(v) = (1 - (v / LOW_SPEED)^2)^2` so that it never speeds up the relaxation at speed.
+//!
+//! At low speed the relaxed slips are carcass deflections (`u = sigma kappa'`) and cannot
+//! exceed the deflection at which the contact patch slides, `u_max = mu D / (C_kappa / sigma)`
+//! (Bernard and Clover 1995, "Tire modeling for low-speed and high-speed calculations",
+//! SAE 950311): the bound on the slip states rises smoothly from `mu D / C_kappa` at rest to
+//! the full range at [`DEFLECTION_LIMIT_SPEED`], so a spinning or locked wheel near
+//! standstill stores no spurious spring energy.
 //!
 //! The steering wheel turns the front wheels through the steering ratio, with the kinematic
-//! Ackermann angles blended by `steering.ackermann`, plus the static toe of each wheel. Not
+//! Ackermann angles blended by `steering.ackermann`, plus the static toe of each wheel and the
+//! roll steer of each axle (`roll_understeer`, Gillespie 1992 §8). Not
 //! modelled (documented simplifications): camber, aligning torque, steering compliance,
 //! roll steer, aerodynamic lift, road unevenness (the road is flat), differential friction.
 //! The effective rolling radius is `r0 - delta/3` with `delta` the tire deflection (Jazar 2008,
@@ -67,17 +77,22 @@
 //! runs from standstill to top speed at the same step.
 
 use super::drivetrain::{total_ratio, Engine};
+use super::fastmath;
 use super::params::{VehicleError, VehicleParams};
 use super::tire::TireModel;
 
 /// The fixed integration step \[s\].
 pub const DT: f64 = 1e-3;
 
-/// Largest magnitude of the relaxed slip states (100 % slip plus margin; bounds the stored
-/// tire deflection at standstill).
+/// Largest magnitude of the relaxed slip states at speed (100 % slip plus margin).
 const SLIP_STATE_LIMIT: f64 = 1.5;
+/// Speed above which the relaxed slips may take any value up to [`SLIP_STATE_LIMIT`]; below
+/// it their bound falls smoothly to the sliding limit of the carcass deflection \[m/s\].
+const DEFLECTION_LIMIT_SPEED: f64 = 5.0;
+/// Speed by which the tire's low-speed damping has faded out \[m/s\].
+pub const LOW_SPEED: f64 = 4.0;
 /// Speed below which slip and slip angle are logged with this floor in the denominator \[m/s\].
-pub const SLIP_SPEED_FLOOR: f64 = 0.1;
+pub const SLIP_SPEED_FLOOR: f64 = 1.0;
 
 /// Driver inputs for one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -298,7 +313,7 @@ struct Consts {
     wheelbase: f64,
     final_eff: f64,
     clutch_cap: f64,
-    rear_sc: [(f64, f64); 2],
+    roll_steer: [f64; 4],
 }
 
 /// One simulated car: parameters, derived constants, tire and engine lookups and the state.
@@ -310,6 +325,8 @@ pub struct Vehicle {
     engine: Engine,
     mu: f64,
     state: State,
+    /// Last steering-wheel input and its two front Ackermann angles (recomputed on change).
+    steer_cache: (f64, f64, f64),
 }
 
 impl Vehicle {
@@ -409,8 +426,8 @@ impl Vehicle {
             ],
             sigma_x: p.tire.relaxation_long,
             sigma_y: p.tire.relaxation_lat,
-            cdx: p.tire.carcass_damping_long,
-            cdy: p.tire.carcass_damping_lat,
+            cdx: p.tire.low_speed_damping_long,
+            cdy: p.tire.low_speed_damping_lat,
             rr0: p.tire.rolling_resistance,
             rr2: p.tire.rolling_resistance_v2,
             toe,
@@ -428,21 +445,30 @@ impl Vehicle {
             wheelbase: l,
             final_eff: p.driveline.efficiency,
             clutch_cap: p.driveline.clutch_capacity,
-            rear_sc: [toe[2].sin_cos(), toe[3].sin_cos()],
+            roll_steer: [
+                -p.front.roll_understeer,
+                -p.front.roll_understeer,
+                p.rear.roll_understeer,
+                p.rear.roll_understeer,
+            ],
         };
         let engine = Engine::new(&p.engine);
         let state = State {
             engine_speed: engine.idle_speed(),
             ..State::default()
         };
-        Ok(Vehicle {
+        let mut v = Vehicle {
             params: p.clone(),
             k,
             tire: TireModel::new(p.tire.pacejka),
             engine,
             mu,
             state,
-        })
+            steer_cache: (0.0, 0.0, 0.0),
+        };
+        let (dl, dr) = v.ackermann(0.0);
+        v.steer_cache = (0.0, dl, dr);
+        Ok(v)
     }
 
     /// The parameters this car was built from.
@@ -475,6 +501,45 @@ impl Vehicle {
         &self.engine
     }
 
+    /// Total roll stiffness of the suspension, springs and anti-roll bars of both axles,
+    /// `sum_axle (k_s t^2 / 2 + k_arb t^2)` \[N m/rad\].
+    pub fn roll_stiffness(&self) -> f64 {
+        let k = &self.k;
+        (0..2)
+            .map(|a| {
+                0.5 * k.ks[2 * a] * k.track[a] * k.track[a] + k.karb[a] * k.track[a] * k.track[a]
+            })
+            .sum()
+    }
+
+    /// Quasi-static suspension roll gradient (body relative to the wheels)
+    /// `ms ey (1 + g r_t) / (K_roll - ms g ey)` \[rad per m/s^2\] (Gillespie 1992, §8 "roll
+    /// rate"), with `ey` the sprung CoG height above the roll axis and `r_t = M h / K_t` the
+    /// roll of the tires under the whole lateral transfer (`K_t = sum k_z t^2 / 2`), whose
+    /// gravity moment the suspension carries too.
+    pub fn roll_gradient(&self) -> f64 {
+        let k = &self.k;
+        let tire_roll =
+            k.m * self.params.h_cog / (0.5 * k.kz * (k.track[0].powi(2) + k.track[1].powi(2)));
+        k.ms * k.ey * (1.0 + k.g * tire_roll) / (self.roll_stiffness() - k.ms * k.g * k.ey)
+    }
+
+    /// Understeer gradient of the linear single-track model from the same parameters
+    /// \[rad per m/s^2\]: the tire part `m/l (lr/C_f - lf/C_r)` with the axle cornering
+    /// stiffnesses at the static loads (Milliken and Milliken 1995, ch. 5; Gillespie 1992,
+    /// §6) plus the roll-steer part `(e_f + e_r) d roll / d ay` (Gillespie 1992, §8). Load
+    /// transfer, combined slip and drive forces add to it at higher lateral acceleration.
+    pub fn linear_understeer_gradient(&self) -> f64 {
+        let p = &self.params;
+        let fz = p.static_wheel_loads();
+        let cf = 2.0 * self.tire.coefficients(fz[0]).ky;
+        let cr = 2.0 * self.tire.coefficients(fz[2]).ky;
+        let tires = p.mass / p.wheelbase * (p.lr / cf - p.lf / cr);
+        // Roll steer acts on the suspension roll.
+        let roll_steer = (p.front.roll_understeer + p.rear.roll_understeer) * self.roll_gradient();
+        tires + roll_steer
+    }
+
     /// Static effective rolling radius of wheel `i` \[m\].
     pub fn static_rolling_radius(&self, i: usize) -> f64 {
         self.k.r0 - self.k.defl0[i] / 3.0
@@ -501,53 +566,74 @@ impl Vehicle {
         }
     }
 
-    /// Mean road-wheel angle and the four wheel angles (Ackermann blend plus toe) for a
-    /// steering-wheel angle \[rad\].
-    pub fn wheel_angles(&self, steering_wheel: f64) -> [f64; 4] {
+    /// Front-left and front-right steer angles from the steering system alone (ratio, full-lock
+    /// clamp, Ackermann blend) for a steering-wheel angle \[rad\].
+    pub fn ackermann(&self, steering_wheel: f64) -> (f64, f64) {
         let k = &self.k;
         let dm = (steering_wheel / k.steer_ratio).clamp(-k.steer_max, k.steer_max);
-        let (dl, dr) = if dm.abs() < 1e-9 || k.ackermann == 0.0 {
-            (dm, dm)
-        } else {
-            let t = dm.tan();
-            let l = k.wheelbase;
-            let h = 0.5 * k.track[0] * t;
-            let al = (l * t / (l - h)).atan();
-            let ar = (l * t / (l + h)).atan();
-            (dm + k.ackermann * (al - dm), dm + k.ackermann * (ar - dm))
-        };
-        [dl + k.toe[0], dr + k.toe[1], k.toe[2], k.toe[3]]
+        if dm.abs() < 1e-9 || k.ackermann == 0.0 {
+            return (dm, dm);
+        }
+        let t = dm.tan();
+        let l = k.wheelbase;
+        let h = 0.5 * k.track[0] * t;
+        let al = (l * t / (l - h)).atan();
+        let ar = (l * t / (l + h)).atan();
+        (dm + k.ackermann * (al - dm), dm + k.ackermann * (ar - dm))
+    }
+
+    /// The four road-wheel angles FL, FR, RL, RR \[rad\] for a steering-wheel angle at the
+    /// current suspension roll: Ackermann, static toe and roll steer.
+    pub fn wheel_angles(&self, steering_wheel: f64) -> [f64; 4] {
+        let (dl, dr) = self.ackermann(steering_wheel);
+        wheel_angles(&self.k, dl, dr, suspension_roll(&self.k, &self.state))
     }
 
     /// Advances the car by one step [`DT`] under `inp`. When `out` is given it receives the
     /// observables at the start of the step (state, forces and accelerations at the same time).
     #[inline]
     pub fn step(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
+        if inp.steering_wheel != self.steer_cache.0 {
+            let (dl, dr) = self.ackermann(inp.steering_wheel);
+            self.steer_cache = (inp.steering_wheel, dl, dr);
+        }
         let k = &self.k;
         let dt = DT;
         let s = &mut self.state;
         let mu = self.mu;
 
-        // --- Steering -------------------------------------------------------------------
-        let delta = {
-            let dm = (inp.steering_wheel / k.steer_ratio).clamp(-k.steer_max, k.steer_max);
-            let (dl, dr) = if dm.abs() < 1e-9 || k.ackermann == 0.0 {
-                (dm, dm)
-            } else {
-                let t = dm.tan();
-                let h = 0.5 * k.track[0] * t;
-                let al = (k.wheelbase * t / (k.wheelbase - h)).atan();
-                let ar = (k.wheelbase * t / (k.wheelbase + h)).atan();
-                (dm + k.ackermann * (al - dm), dm + k.ackermann * (ar - dm))
-            };
-            [dl + k.toe[0], dr + k.toe[1], k.toe[2], k.toe[3]]
-        };
-        let sc = [
-            delta[0].sin_cos(),
-            delta[1].sin_cos(),
-            k.rear_sc[0],
-            k.rear_sc[1],
+        // --- Suspension -----------------------------------------------------------------
+        let (sphi, cphi) = fastmath::sin_cos(s.roll);
+        let (sth, cth) = fastmath::sin_cos(s.pitch);
+        let mut ext = [0.0; 4];
+        let mut fs = [0.0; 4];
+        for i in 0..4 {
+            let lx = k.xw[i] - k.xs;
+            let zc = s.z + k.yw[i] * sphi - lx * sth;
+            let vzc = s.vz + k.yw[i] * cphi * s.roll_rate - lx * cth * s.pitch_rate;
+            let e = zc - s.zu[i];
+            ext[i] = e;
+            let mut f = k.f0[i] - k.ks[i] * e - k.cs[i] * (vzc - s.vzu[i]);
+            if e < -k.bump[i] {
+                f += k.stop[i] * (-k.bump[i] - e);
+            } else if e > k.rebound[i] {
+                f -= k.stop[i] * (e - k.rebound[i]);
+            }
+            fs[i] = f;
+        }
+        for a in 0..2 {
+            let d = k.karb[a] * (ext[2 * a] - ext[2 * a + 1]);
+            fs[2 * a] -= d;
+            fs[2 * a + 1] += d;
+        }
+
+        // --- Steering (Ackermann, toe, roll steer on the suspension roll of each axle) ------
+        let susp_roll = [
+            (ext[0] - ext[1]) / k.track[0],
+            (ext[2] - ext[3]) / k.track[1],
         ];
+        let delta = wheel_angles(k, self.steer_cache.1, self.steer_cache.2, susp_roll);
+        let sc = delta.map(fastmath::sin_cos);
 
         let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
         let speed = (u * u + v * v).sqrt();
@@ -562,6 +648,8 @@ impl Vehicle {
         let mut hdamp = [0.0; 4];
         let mut vxw_a = [0.0; 4];
         let mut vyw_a = [0.0; 4];
+        let mut cap_x = [SLIP_STATE_LIMIT; 4];
+        let mut cap_y = [SLIP_STATE_LIMIT; 4];
         for i in 0..4 {
             let defl = k.defl0[i] - s.zu[i];
             let load = if defl > 0.0 {
@@ -584,45 +672,38 @@ impl Vehicle {
                 let avx = vxw.abs();
                 let kx = co.kx.max(1.0);
                 let ky = co.ky.max(1.0);
-                let k_eff = s.kappa[i] + k.cdx / kx * (s.omega[i] * r_e - vxw - avx * s.kappa[i]);
-                let a_eff = s.tan_alpha[i] + k.cdy / ky * (-vyw - avx * s.tan_alpha[i]);
+                // Low-speed damping, faded out by LOW_SPEED.
+                let w = if avx < LOW_SPEED {
+                    let q = avx / LOW_SPEED;
+                    (1.0 - q * q) * (1.0 - q * q)
+                } else {
+                    0.0
+                };
+                let (cdx, cdy) = (w * k.cdx, w * k.cdy);
+                let k_eff = s.kappa[i] + cdx / kx * (s.omega[i] * r_e - vxw - avx * s.kappa[i]);
+                let a_eff = s.tan_alpha[i] + cdy / ky * (-vyw - avx * s.tan_alpha[i]);
                 let f = self.tire.force_with(&co, k_eff, a_eff, mu);
                 fxw[i] = f.fx;
                 fyw[i] = f.fy;
-                let secant = if k_eff.abs() > 1e-6 {
-                    (f.fx / (k_eff * kx)).clamp(0.0, 1.0)
-                } else {
-                    1.0
-                };
-                hdamp[i] = dt * k.cdx * r_e * r_e * secant;
+                if cdx > 0.0 {
+                    let secant = if k_eff.abs() > 1e-6 {
+                        (f.fx / (k_eff * kx)).clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    };
+                    hdamp[i] = dt * cdx * r_e * r_e * secant;
+                }
+                if avx < DEFLECTION_LIMIT_SPEED {
+                    let q = avx / DEFLECTION_LIMIT_SPEED;
+                    let blend = q * q * (3.0 - 2.0 * q);
+                    let lx = mu * co.dx / kx;
+                    let ly = mu * co.dy / ky;
+                    cap_x[i] = lx + (SLIP_STATE_LIMIT - lx) * blend;
+                    cap_y[i] = ly + (SLIP_STATE_LIMIT - ly) * blend;
+                }
             }
             fxv[i] = fxw[i] * cs - fyw[i] * sn;
             fyv[i] = fxw[i] * sn + fyw[i] * cs;
-        }
-
-        // --- Suspension -----------------------------------------------------------------
-        let (sphi, cphi) = s.roll.sin_cos();
-        let (sth, cth) = s.pitch.sin_cos();
-        let mut ext = [0.0; 4];
-        let mut fs = [0.0; 4];
-        for i in 0..4 {
-            let lx = k.xw[i] - k.xs;
-            let zc = s.z + k.yw[i] * sphi - lx * sth;
-            let vzc = s.vz + k.yw[i] * cphi * s.roll_rate - lx * cth * s.pitch_rate;
-            let e = zc - s.zu[i];
-            ext[i] = e;
-            let mut f = k.f0[i] - k.ks[i] * e - k.cs[i] * (vzc - s.vzu[i]);
-            if e < -k.bump[i] {
-                f += k.stop[i] * (-k.bump[i] - e);
-            } else if e > k.rebound[i] {
-                f -= k.stop[i] * (e - k.rebound[i]);
-            }
-            fs[i] = f;
-        }
-        for a in 0..2 {
-            let d = k.karb[a] * (ext[2 * a] - ext[2 * a + 1]);
-            fs[2 * a] -= d;
-            fs[2 * a + 1] += d;
         }
 
         // --- Body accelerations -----------------------------------------------------------
@@ -715,7 +796,7 @@ impl Vehicle {
                 az: -sphi * fyv_acc + cphi * tmp,
                 ax_road: ax,
                 ay_road: ay,
-                beta: if speed > 1e-9 { v.atan2(u) } else { 0.0 },
+                beta: v.atan2(u.max(SLIP_SPEED_FLOOR)),
                 delta_sw: inp.steering_wheel,
                 delta,
                 throttle: inp.throttle,
@@ -808,7 +889,7 @@ impl Vehicle {
         }
 
         // --- Integrate the body (semi-implicit Euler) --------------------------------------
-        let (spsi, cpsi) = s.psi.sin_cos();
+        let (spsi, cpsi) = fastmath::sin_cos(s.psi);
         s.vx = u + dt * (ax + v * r);
         s.vy = v + dt * (ay - u * r);
         s.yaw_rate = r + dt * rdot;
@@ -840,10 +921,31 @@ impl Vehicle {
             let kn = (s.kappa[i] + dt / k.sigma_x * (s.omega[i] * re[i] - vxw))
                 / (1.0 + dt * avx / k.sigma_x);
             let an = (s.tan_alpha[i] - dt / k.sigma_y * vyw) / (1.0 + dt * avx / k.sigma_y);
-            s.kappa[i] = kn.clamp(-SLIP_STATE_LIMIT, SLIP_STATE_LIMIT);
-            s.tan_alpha[i] = an.clamp(-SLIP_STATE_LIMIT, SLIP_STATE_LIMIT);
+            s.kappa[i] = kn.clamp(-cap_x[i], cap_x[i]);
+            s.tan_alpha[i] = an.clamp(-cap_y[i], cap_y[i]);
         }
     }
+}
+
+/// Road-wheel angles FL, FR, RL, RR: the front steer angles plus toe and roll steer.
+#[inline]
+fn wheel_angles(k: &Consts, dl: f64, dr: f64, susp_roll: [f64; 2]) -> [f64; 4] {
+    [
+        dl + k.toe[0] + k.roll_steer[0] * susp_roll[0],
+        dr + k.toe[1] + k.roll_steer[1] * susp_roll[0],
+        k.toe[2] + k.roll_steer[2] * susp_roll[1],
+        k.toe[3] + k.roll_steer[3] * susp_roll[1],
+    ]
+}
+
+/// Suspension roll of each axle: the left-right difference of the suspension extensions over
+/// the track (body roll relative to the wheels, without the tire deflections).
+fn suspension_roll(k: &Consts, s: &State) -> [f64; 2] {
+    let ext = |i: usize| s.z + k.yw[i] * s.roll.sin() - (k.xw[i] - k.xs) * s.pitch.sin() - s.zu[i];
+    [
+        (ext(0) - ext(1)) / k.track[0],
+        (ext(2) - ext(3)) / k.track[1],
+    ]
 }
 
 /// One wheel's spin update under a smooth torque `torque` and a Coulomb friction torque of
