@@ -183,14 +183,6 @@ impl Rng {
     }
 }
 
-/// `Rng` feeds the data tools (noise models, validation split), which draw through
-/// [`crate::data::random::UniformSource`].
-impl crate::data::random::UniformSource for Rng {
-    fn next_f64(&mut self) -> f64 {
-        Rng::next_f64(self)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
