@@ -28,6 +28,8 @@ fn trained(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {
     std::fs::write(&data, text).unwrap();
     let model = dir.join("model.json");
     let o = vestim(&[
+        "--backend",
+        "cpu",
         "train",
         "--data",
         data.to_str().unwrap(),

@@ -97,6 +97,8 @@ fn plain_headers_work_too() {
     write_problem(&data, 200, 2, false);
     let out = dir.join("m.json");
     let o = vestim(&[
+        "--backend",
+        "cpu",
         "train",
         "--data",
         data.to_str().unwrap(),
@@ -163,7 +165,16 @@ fn bad_input_fails_with_a_clear_message() {
         ),
     ];
     for (extra, needle) in cases {
-        let mut args = vec!["train", "--data", d, "--quiet", "--out", "/dev/null/x.json"];
+        let mut args = vec![
+            "--backend",
+            "cpu",
+            "train",
+            "--data",
+            d,
+            "--quiet",
+            "--out",
+            "/dev/null/x.json",
+        ];
         args.extend(extra);
         let o = vestim(&args);
         assert!(!o.status.success(), "{args:?} should fail");
@@ -173,6 +184,8 @@ fn bad_input_fails_with_a_clear_message() {
     let broken = dir.join("broken.csv");
     std::fs::write(&broken, "a [m],b,y\n1,2,3\n4,oops,6\n").unwrap();
     let o = vestim(&[
+        "--backend",
+        "cpu",
         "train",
         "--data",
         broken.to_str().unwrap(),
@@ -189,6 +202,8 @@ fn bad_input_fails_with_a_clear_message() {
     let ragged = dir.join("ragged.csv");
     std::fs::write(&ragged, "a,b,y\n1,2,3\n4,5\n").unwrap();
     let o = vestim(&[
+        "--backend",
+        "cpu",
         "train",
         "--data",
         ragged.to_str().unwrap(),
@@ -207,6 +222,8 @@ fn bad_input_fails_with_a_clear_message() {
     );
 
     let o = vestim(&[
+        "--backend",
+        "cpu",
         "train",
         "--data",
         "/nonexistent.csv",

@@ -4,8 +4,6 @@ use crate::cli::BackendArg;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::{Path, PathBuf};
-use vestim::engine::cpu::CpuEngine;
-use vestim::engine::GradientEngine;
 use vestim::log::Log;
 use vestim::nn::{Channel, Init};
 use vestim::optim::{fit, Data, Division, FitSettings, TrainSettings};
@@ -65,16 +63,6 @@ pub enum InitArg {
     NguyenWidrow,
     /// Every weight uniform in [-0.5, 0.5].
     Uniform,
-}
-
-/// The engine `vestim train` and `vestim predict` use for `backend`.
-pub fn engine_for(backend: BackendArg) -> Result<CpuEngine> {
-    match backend {
-        BackendArg::Cpu | BackendArg::Auto => Ok(CpuEngine::new()),
-        BackendArg::Gpu | BackendArg::Software => bail!(
-            "`vestim train` does not run on the GPU engine yet; use `--backend cpu` (or `auto`)"
-        ),
-    }
 }
 
 /// Sample-major inputs and the target column of `log`, with their channels.
@@ -140,7 +128,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         .with_normalization(!args.no_normalize)
         .with_train(train);
 
-    let mut engine = engine_for(backend)?;
+    let mut engine = super::scan::engine(backend)?;
     if !args.quiet {
         eprintln!(
             "training a {}-{}-1 network on {} rows of {} with the {} engine",
@@ -158,7 +146,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         x: &x,
         y: &y,
     };
-    let fitted = fit(&mut engine, &data, &settings, &mut |p| {
+    let fitted = fit(engine.as_mut(), &data, &settings, &mut |p| {
         let n = &p.networks[0];
         bar.set_position(n.epoch as u64);
         let val = n
