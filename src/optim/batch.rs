@@ -8,9 +8,11 @@
 //! follows exactly the path it follows alone.
 
 use crate::engine::{EngineError, Evaluation, GradientEngine, Request};
+use rayon::prelude::*;
 
-/// One participant of the lock-step driver.
-pub trait Job {
+/// One participant of the lock-step driver. Jobs receive their results in parallel (each
+/// job's update, e.g. a BFGS step, depends on its own results only, so this is deterministic).
+pub trait Job: Send {
     /// Appends the evaluations this job needs in this round (none when it is finished).
     fn requests<'a>(&'a self, out: &mut Vec<Request<'a>>);
 
@@ -47,13 +49,18 @@ pub fn round<J: Job>(
         evaluations
     };
     let mut it = evaluations.into_iter();
-    let mut active = 0;
-    for (job, &count) in jobs.iter_mut().zip(&counts) {
-        if count > 0 {
-            active += 1;
-            job.receive(it.by_ref().take(count).collect());
-        }
-    }
+    let per_job: Vec<Vec<Evaluation>> = counts
+        .iter()
+        .map(|&c| it.by_ref().take(c).collect())
+        .collect();
+    let active = counts.iter().filter(|&&c| c > 0).count();
+    jobs.par_iter_mut()
+        .zip(per_job)
+        .for_each(|(job, evaluations)| {
+            if !evaluations.is_empty() {
+                job.receive(evaluations);
+            }
+        });
     Ok(active)
 }
 

@@ -455,14 +455,21 @@ impl Bfgs {
         let hy = &self.h * y;
         let yhy = y.dot(&hy);
         let c = rho + rho * rho * yhy;
-        // H += c s s' - rho (Hy s' + s (Hy)'), written to both triangles so H stays exactly
-        // symmetric.
+        // H += c s s' - rho (Hy s' + s (Hy)') = u s' + s u' with u = (c/2) s - rho Hy, a
+        // symmetric rank-2 update. Each entry gets u_i s_j + s_i u_j, a sum of the same two
+        // products for (i, j) and (j, i), so H stays exactly symmetric; the loop runs down
+        // contiguous columns.
+        let u: DVector<f64> = s * (0.5 * c) - hy * rho;
+        let (u, s) = (u.as_slice(), s.as_slice());
         let n = s.len();
-        for j in 0..n {
-            for i in j..n {
-                let v = self.h[(i, j)] + c * s[i] * s[j] - rho * (hy[i] * s[j] + s[i] * hy[j]);
-                self.h[(i, j)] = v;
-                self.h[(j, i)] = v;
+        for (col, (&sj, &uj)) in self
+            .h
+            .as_mut_slice()
+            .chunks_exact_mut(n)
+            .zip(s.iter().zip(u))
+        {
+            for ((h, &ui), &si) in col.iter_mut().zip(u).zip(s) {
+                *h += ui * sj + si * uj;
             }
         }
         self.h_fresh = false;
