@@ -39,6 +39,9 @@ struct Args {
     /// Gradient 2-norm tolerance.
     #[arg(long, default_value_t = 1e-6)]
     min_grad: f64,
+    /// Rescale H0 to (y's / y'y) I before the first BFGS update (Nocedal and Wright eq. 6.20).
+    #[arg(long)]
+    initial_scaling: bool,
     /// Runs to time (the best is reported; all give identical results).
     #[arg(long, default_value_t = 3)]
     repeat: usize,
@@ -64,7 +67,8 @@ fn main() -> anyhow::Result<()> {
     let settings = TrainSettings::default()
         .with_epochs(a.epochs)
         .with_goal(a.goal)?
-        .with_min_grad(a.min_grad)?;
+        .with_min_grad(a.min_grad)?
+        .with_initial_scaling(a.initial_scaling);
     let job = TrainJob {
         layout,
         params: start,
