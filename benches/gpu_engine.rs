@@ -168,8 +168,9 @@ fn max_relative_error(got: &[Evaluation], want: &[Evaluation]) -> (f64, f64) {
     worst
 }
 
-/// Median wall time of `rounds` calls, after one warm-up call, in seconds.
-fn median_time(rounds: usize, mut f: impl FnMut()) -> f64 {
+/// Median and fastest wall time of `rounds` calls, after one warm-up call, in seconds (the
+/// fastest is the better figure on a shared machine).
+fn round_times(rounds: usize, mut f: impl FnMut()) -> (f64, f64) {
     f();
     let mut t: Vec<f64> = (0..rounds)
         .map(|_| {
@@ -179,7 +180,7 @@ fn median_time(rounds: usize, mut f: impl FnMut()) -> f64 {
         })
         .collect();
     t.sort_by(f64::total_cmp);
-    t[t.len() / 2]
+    (t[t.len() / 2], t[0])
 }
 
 /// FP32 peak of well-known GPUs, GFLOP/s (vendor data sheets, boost clock), by adapter name;
@@ -229,10 +230,10 @@ fn table() {
         let (el, eg) = max_relative_error(&g, &c);
         worst_error = worst_error.max(el.max(eg));
         let gpu_rounds = if hardware { 50 } else { 5 };
-        let tg = median_time(gpu_rounds, || {
+        let (tg, tg_best) = round_times(gpu_rounds, || {
             gpu.evaluate(&greqs).unwrap();
         });
-        let tc = median_time(3, || {
+        let (tc, tc_best) = round_times(3, || {
             cpu.evaluate(&creqs).unwrap();
         });
         let flops = case.flops();
@@ -241,9 +242,12 @@ fn table() {
             case.name,
             case.layouts.len()
         );
-        rows.push((case, flops, tg, tc, el.max(eg)));
+        rows.push((case, flops, (tg, tg_best), (tc, tc_best), el.max(eg)));
     }
     println!();
+    println!(
+        "Times are the median (and the fastest) of the timed rounds; GFLOP/s from the median."
+    );
     println!(
         "| case | networks | N | GFLOP/round | GPU ms | GPU GFLOP/s | {}CPU ms | CPU GFLOP/s | GPU/CPU speed | max rel err |",
         if peak.is_some() { "% FP32 peak | " } else { "" }
@@ -252,19 +256,21 @@ fn table() {
         "|---|---|---|---|---|---|{}---|---|---|---|",
         if peak.is_some() { "---|" } else { "" }
     );
-    for (case, flops, tg, tc, err) in rows {
+    for (case, flops, (tg, tg_best), (tc, tc_best), err) in rows {
         let peak_col = peak
             .map(|p| format!("{:.1} % | ", flops / tg / 1e9 / p * 100.0))
             .unwrap_or_default();
         println!(
-            "| {} | {} | {} | {:.3} | {:.3} | {:.1} | {peak_col}{:.1} | {:.1} | {:.2}x | {:.1e} |",
+            "| {} | {} | {} | {:.3} | {:.3} ({:.3}) | {:.1} | {peak_col}{:.1} ({:.1}) | {:.1} | {:.2}x | {:.1e} |",
             case.name,
             case.layouts.len(),
             case.n,
             flops / 1e9,
             tg * 1e3,
+            tg_best * 1e3,
             flops / tg / 1e9,
             tc * 1e3,
+            tc_best * 1e3,
             flops / tc / 1e9,
             tc / tg,
             err
