@@ -36,10 +36,15 @@ build() {
     echo "== building the release bench and tests"
     mkdir -p "$out"
     local bench tests
-    bench=$(cargo bench --bench gpu_engine --no-run --message-format=json 2>/dev/null |
-        sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1)
+    # The executable of the artifact whose target is `gpu_engine` of kind $1 (cargo's JSON
+    # lists the vestim binary and build scripts too).
+    pick() {
+        grep "\"kind\":\[\"$1\"\]" | grep '"name":"gpu_engine"' |
+            sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1
+    }
+    bench=$(cargo bench --bench gpu_engine --no-run --message-format=json 2>/dev/null | pick bench)
     tests=$(cargo test --release --test gpu_engine --no-run --message-format=json 2>/dev/null |
-        sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n 1)
+        pick test)
     if [ -z "$bench" ] || [ -z "$tests" ]; then
         echo "build failed; rerun 'cargo bench --bench gpu_engine --no-run' to see why" >&2
         exit 1
