@@ -20,12 +20,19 @@
 //!   than `slip_limit` allows and the brake is eased when a wheel starts to lock, as a skilled
 //!   driver (or the ABS of a 1988 325i) would.
 //!
-//! The steering wheel moves at most `steer_rate` and stops at full lock.
+//! The steering wheel moves at most `steer_rate` and stops at full lock. The driver samples
+//! the car and updates its inputs at 100 Hz ([`PERIOD`]); the car runs at 1 ms.
 
 use super::manoeuvre::{Axis, DriverSettings, Lateral, Longitudinal, Segment};
 use super::path::Path;
 use crate::vehicle::drivetrain::total_ratio;
 use crate::vehicle::{Inputs, Vehicle, VehicleParams, DT};
+
+/// The driver looks and acts every this many 1 ms steps (100 Hz, a human's or an ECU's
+/// rate; the inputs are held in between).
+pub const PERIOD_STEPS: usize = 10;
+/// The driver's sampling period \[s\].
+pub const PERIOD: f64 = PERIOD_STEPS as f64 * DT;
 
 const RPM: f64 = std::f64::consts::PI / 30.0;
 /// Clutch open (throttle lifted) during a shift \[s\].
@@ -170,7 +177,7 @@ impl Driver {
     pub fn control(&mut self, vehicle: &Vehicle, seg: &Segment, clock: &SegmentClock) -> Inputs {
         let st = vehicle.state();
         let v = st.vx;
-        let dt = DT;
+        let dt = PERIOD;
 
         // ---- Steering ---------------------------------------------------------------------
         let axis = |by: Axis| match by {
@@ -295,7 +302,7 @@ impl Driver {
             )
         };
         if !saturated && throttle < 1.0 && brake < 1.0 {
-            self.speed_int = (self.speed_int + DT * e).clamp(-20.0, 20.0);
+            self.speed_int = (self.speed_int + PERIOD * e).clamp(-20.0, 20.0);
         }
         (throttle, brake)
     }
@@ -321,7 +328,7 @@ impl Driver {
         err -= std::f64::consts::TAU * (err / std::f64::consts::TAU).round();
         let d_rate = v * err.sin();
         let (wn, zeta) = (self.settings.path_bandwidth, self.settings.path_damping);
-        self.lat_int = (self.lat_int + DT * d).clamp(-10.0, 10.0);
+        self.lat_int = (self.lat_int + PERIOD * d).clamp(-10.0, 10.0);
         let v_eff = v.max(3.0);
         let a = v_eff * v_eff * ahead.curvature
             - wn * wn * d
@@ -336,7 +343,7 @@ impl Driver {
     fn transmission(&mut self, vehicle: &Vehicle, throttle: f64, brake: f64) -> (u8, f64, f64) {
         let st = vehicle.state();
         let c = &self.car;
-        let dt = DT;
+        let dt = PERIOD;
         self.since_shift += dt;
         if self.shifting {
             self.shift_t += dt;

@@ -29,7 +29,7 @@ pub use path::{Iso3888, Lane, OffsetReading, Path};
 pub use table::Table;
 
 use crate::log::{channels, Log};
-use crate::vehicle::{Outputs, Vehicle, VehicleError, VehicleParams, DT};
+use crate::vehicle::{Inputs, Outputs, Vehicle, VehicleError, VehicleParams, DT};
 
 /// Options that change a run without editing the manoeuvre (for robustness studies).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -178,6 +178,8 @@ pub struct Run {
     steps: usize,
     total_steps: Option<usize>,
     done: bool,
+    inputs: Inputs,
+    fresh_segment: bool,
 }
 
 impl Run {
@@ -236,6 +238,8 @@ impl Run {
             steps: 0,
             total_steps,
             done: false,
+            inputs: Inputs::default(),
+            fresh_segment: true,
         })
     }
 
@@ -293,10 +297,13 @@ impl Run {
         if self.finished() {
             return Ok(());
         }
-        let seg = &self.manoeuvre.segments[self.segment];
-        let inputs = self.driver.control(&self.vehicle, seg, &self.clock);
+        if self.fresh_segment || self.steps % driver::PERIOD_STEPS == 0 {
+            let seg = &self.manoeuvre.segments[self.segment];
+            self.inputs = self.driver.control(&self.vehicle, seg, &self.clock);
+            self.fresh_segment = false;
+        }
         let before = self.vehicle.state().distance;
-        self.vehicle.step(&inputs, out);
+        self.vehicle.step(&self.inputs, out);
         let st = self.vehicle.state();
         self.clock.time += DT;
         self.clock.distance += st.distance - before;
@@ -351,6 +358,7 @@ impl Run {
                 distance: 0.0,
                 entry_speed: v,
             };
+            self.fresh_segment = true;
         }
     }
 }

@@ -1,31 +1,34 @@
-//! Fast `atan` and `sin` for the tire hot path, accurate to about 1e-13.
+//! Fast `atan` and `sin` for the tire hot path, accurate to about 1e-12.
 //!
 //! The Magic Formula needs two `atan` and one `sin` per force component, 24 calls per
 //! simulation step; the C library's versions cost 30-40 ns each on the development machine,
 //! more than the rest of the step. These are polynomial approximations fitted (least squares
 //! on Chebyshev nodes, coefficients from a 40-digit reference) after the usual range
 //! reductions (Muller 2016, "Elementary Functions: Algorithms and Implementation", ch. 11):
-//! - `atan`: `atan(x) = pi/2 - atan(1/x)` for `|x| > tan(3 pi/8)`, `pi/4 + atan((x-1)/(x+1))`
-//!   for `tan(pi/8) < |x| <= tan(3 pi/8)`, then `z P(z^2)` on `|z| <= tan(pi/8)` (degree 8 in z^2);
+//! - `atan`: `atan(x) = pi/2 - atan(1/x)` for `|x| > 1`, then `z P(z^2)` on `|z| <= 1`
+//!   (degree 13 in z^2); written without data-dependent branches (selects only) so that the
+//!   eight Magic Formula evaluations of a step can run side by side;
 //! - `sin` on `[-pi, pi]`: `x P(x^2)` (degree 8 in x^2).
 //!
 //! The unit tests bound the error against the standard library over the whole range.
 
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
-const TAN_3PI_8: f64 = 2.414_213_562_373_095;
-
-const ATAN_P: [f64; 9] = [
-    0.999999999999974,
-    -0.33333333330872433,
-    0.1999999961325208,
-    -0.14285690811043392,
-    0.11110393866186004,
-    -0.09078501282127951,
-    0.0756445319408363,
-    -0.058771865371222726,
-    0.03070140692901174,
+const ATAN_P: [f64; 14] = [
+    0.9999999999984467,
+    -0.3333333327068443,
+    0.19999995789130584,
+    -0.14285602071898337,
+    0.11109537094908163,
+    -0.09077527397512533,
+    0.07617388340772224,
+    -0.06375161086322109,
+    0.05063512057178638,
+    -0.035511919383957,
+    0.020161799911918663,
+    -0.008374939174565103,
+    0.0022087570450204097,
+    -0.00027362955626085845,
 ];
 
 const SIN_P: [f64; 9] = [
@@ -56,18 +59,28 @@ fn poly8(c: &[f64; 9], t: f64) -> f64 {
     p0123 + (p4567 + c[8] * t4) * t4
 }
 
-/// Arc tangent, absolute error below 1e-13 for every finite `x` (NaN propagates).
+/// Degree-13 polynomial in `t` by Estrin's scheme.
+#[inline(always)]
+fn poly13(c: &[f64; 14], t: f64) -> f64 {
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let t8 = t4 * t4;
+    let q0 = (c[0] + c[1] * t) + (c[2] + c[3] * t) * t2;
+    let q1 = (c[4] + c[5] * t) + (c[6] + c[7] * t) * t2;
+    let q2 = (c[8] + c[9] * t) + (c[10] + c[11] * t) * t2;
+    let q3 = c[12] + c[13] * t;
+    (q0 + q1 * t4) + (q2 + q3 * t4) * t8
+}
+
+/// Arc tangent, absolute error below 2e-12 for every finite `x` (NaN propagates).
 #[inline]
 pub fn atan(x: f64) -> f64 {
     let a = x.abs();
-    let (z, offset) = if a <= TAN_PI_8 {
-        (a, 0.0)
-    } else if a <= TAN_3PI_8 {
-        ((a - 1.0) / (a + 1.0), FRAC_PI_4)
-    } else {
-        (-1.0 / a, FRAC_PI_2)
-    };
-    let r = offset + z * poly8(&ATAN_P, z * z);
+    let big = a > 1.0;
+    let inv = 1.0 / a.max(1.0);
+    let z = if big { inv } else { a };
+    let r = z * poly13(&ATAN_P, z * z);
+    let r = if big { FRAC_PI_2 - r } else { r };
     r.copysign(x)
 }
 
@@ -119,7 +132,7 @@ mod tests {
             let s = -10.0 + i as f64 * 1e-4;
             worst = worst.max((atan(s) - s.atan()).abs());
         }
-        assert!(worst < 1e-13, "worst atan error {worst:e}");
+        assert!(worst < 2e-12, "worst atan error {worst:e}");
         assert_eq!(atan(0.0), 0.0);
         assert!((atan(f64::INFINITY) - FRAC_PI_2).abs() < 1e-15);
         assert!(atan(f64::NAN).is_nan());

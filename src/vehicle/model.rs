@@ -79,7 +79,7 @@
 use super::drivetrain::{total_ratio, Engine};
 use super::fastmath;
 use super::params::{VehicleError, VehicleParams};
-use super::tire::TireModel;
+use super::tire::{Coeffs, TireModel};
 
 /// The fixed integration step \[s\].
 pub const DT: f64 = 1e-3;
@@ -327,6 +327,8 @@ pub struct Vehicle {
     state: State,
     /// Last steering-wheel input and its two front Ackermann angles (recomputed on change).
     steer_cache: (f64, f64, f64),
+    /// Steps taken (the time is `steps / 1000` s exactly, without accumulated rounding).
+    steps: u64,
 }
 
 impl Vehicle {
@@ -465,6 +467,7 @@ impl Vehicle {
             mu,
             state,
             steer_cache: (0.0, 0.0, 0.0),
+            steps: 0,
         };
         let (dl, dr) = v.ackermann(0.0);
         v.steer_cache = (0.0, dl, dr);
@@ -649,6 +652,10 @@ impl Vehicle {
         let mut vxw_a = [0.0; 4];
         let mut vyw_a = [0.0; 4];
         let mut cap_x = [SLIP_STATE_LIMIT; 4];
+        let mut coeffs = [Coeffs::default(); 4];
+        let mut k_eff = [0.0; 4];
+        let mut a_eff = [0.0; 4];
+        let mut cdx = [0.0; 4];
         let mut cap_y = [SLIP_STATE_LIMIT; 4];
         for i in 0..4 {
             let defl = k.defl0[i] - s.zu[i];
@@ -667,41 +674,46 @@ impl Vehicle {
             let vyw = -vxc * sn + vyc * cs;
             vxw_a[i] = vxw;
             vyw_a[i] = vyw;
-            if load > 0.0 {
-                let co = self.tire.coefficients(load);
-                let avx = vxw.abs();
-                let kx = co.kx.max(1.0);
-                let ky = co.ky.max(1.0);
-                // Low-speed damping, faded out by LOW_SPEED.
-                let w = if avx < LOW_SPEED {
-                    let q = avx / LOW_SPEED;
-                    (1.0 - q * q) * (1.0 - q * q)
-                } else {
-                    0.0
-                };
-                let (cdx, cdy) = (w * k.cdx, w * k.cdy);
-                let k_eff = s.kappa[i] + cdx / kx * (s.omega[i] * r_e - vxw - avx * s.kappa[i]);
-                let a_eff = s.tan_alpha[i] + cdy / ky * (-vyw - avx * s.tan_alpha[i]);
-                let f = self.tire.force_with(&co, k_eff, a_eff, mu);
-                fxw[i] = f.fx;
-                fyw[i] = f.fy;
-                if cdx > 0.0 {
-                    let secant = if k_eff.abs() > 1e-6 {
-                        (f.fx / (k_eff * kx)).clamp(0.0, 1.0)
-                    } else {
-                        1.0
-                    };
-                    hdamp[i] = dt * cdx * r_e * r_e * secant;
-                }
-                if avx < DEFLECTION_LIMIT_SPEED {
-                    let q = avx / DEFLECTION_LIMIT_SPEED;
-                    let blend = q * q * (3.0 - 2.0 * q);
-                    let lx = mu * co.dx / kx;
-                    let ly = mu * co.dy / ky;
-                    cap_x[i] = lx + (SLIP_STATE_LIMIT - lx) * blend;
-                    cap_y[i] = ly + (SLIP_STATE_LIMIT - ly) * blend;
-                }
+            let co = self.tire.coefficients(load);
+            let avx = vxw.abs();
+            k_eff[i] = s.kappa[i];
+            a_eff[i] = s.tan_alpha[i];
+            if avx < LOW_SPEED {
+                // Low-speed damping on the carcass deflection rate, faded out by LOW_SPEED.
+                let q = avx / LOW_SPEED;
+                let w = (1.0 - q * q) * (1.0 - q * q);
+                let (kx, ky) = (co.kx.max(1.0), co.ky.max(1.0));
+                cdx[i] = w * k.cdx / kx;
+                k_eff[i] += cdx[i] * (s.omega[i] * r_e - vxw - avx * s.kappa[i]);
+                a_eff[i] += w * k.cdy / ky * (-vyw - avx * s.tan_alpha[i]);
             }
+            if avx < DEFLECTION_LIMIT_SPEED {
+                let q = avx / DEFLECTION_LIMIT_SPEED;
+                let blend = q * q * (3.0 - 2.0 * q);
+                let lx = mu * co.dx / co.kx.max(1.0);
+                let ly = mu * co.dy / co.ky.max(1.0);
+                cap_x[i] = lx + (SLIP_STATE_LIMIT - lx) * blend;
+                cap_y[i] = ly + (SLIP_STATE_LIMIT - ly) * blend;
+            }
+            coeffs[i] = co;
+        }
+        let forces = self.tire.forces4(&coeffs, &k_eff, &a_eff, mu);
+        for i in 0..4 {
+            // Lift-off guard: no load, no force.
+            let on = if fz[i] > 0.0 { 1.0 } else { 0.0 };
+            fxw[i] = on * forces[i].fx;
+            fyw[i] = on * forces[i].fy;
+            if cdx[i] > 0.0 {
+                // Linearised implicit damping in the wheel-spin equation: d(Fx)/d(omega) r.
+                let kx = coeffs[i].kx.max(1.0);
+                let secant = if k_eff[i].abs() > 1e-6 {
+                    (fxw[i] / (k_eff[i] * kx)).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                hdamp[i] = dt * cdx[i] * kx * re[i] * re[i] * secant;
+            }
+            let (sn, cs) = sc[i];
             fxv[i] = fxw[i] * cs - fyw[i] * sn;
             fyv[i] = fxw[i] * sn + fyw[i] * cs;
         }
@@ -907,7 +919,8 @@ impl Vehicle {
         s.x += dt * (s.vx * cpsi - s.vy * spsi);
         s.y += dt * (s.vx * spsi + s.vy * cpsi);
         s.distance += dt * (s.vx * s.vx + s.vy * s.vy).sqrt();
-        s.t += dt;
+        self.steps += 1;
+        s.t = self.steps as f64 / 1000.0;
 
         // --- Tire relaxation with the new velocities and wheel speeds -----------------------
         let (u, v, r) = (s.vx, s.vy, s.yaw_rate);

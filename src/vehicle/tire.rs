@@ -216,27 +216,50 @@ impl TireModel {
     ///
     /// With normalised slips `kn = kappa / kappa_peak` (and `an`), `rho = hypot(kn, an)`, the
     /// Magic Formula argument `B rho kappa_peak` is simply `xpx rho`, because
-    /// `B kappa_peak = xpx`: one square root and two divisions per call.
+    /// `B kappa_peak = xpx`: one square root and two divisions per call. The formula is
+    /// continuous at `rho -> 0` (it becomes `C_kappa kappa`, `C_alpha tan(alpha)`), so no
+    /// special case is needed.
     #[inline]
     pub fn force_with(&self, c: &Coeffs, kappa: f64, tan_alpha: f64, mu: f64) -> TireForce {
+        let f = self.forces4(&[*c; 4], &[kappa; 4], &[tan_alpha; 4], mu);
+        f[0]
+    }
+
+    /// The forces of four tires at once (the eight Magic Formula evaluations run side by
+    /// side, without data-dependent branches).
+    #[inline]
+    pub fn forces4(
+        &self,
+        c: &[Coeffs; 4],
+        kappa: &[f64; 4],
+        tan_alpha: &[f64; 4],
+        mu: f64,
+    ) -> [TireForce; 4] {
         let inv_mu = 1.0 / mu;
-        let kn = kappa * c.inv_kpx * inv_mu;
-        let an = tan_alpha * c.inv_kpy * inv_mu;
-        let rho2 = kn * kn + an * an;
-        if rho2 < 1e-18 {
-            return TireForce {
-                fx: c.kx * kappa,
-                fy: c.ky * tan_alpha,
-            };
+        let mut kn = [0.0; 4];
+        let mut an = [0.0; 4];
+        let mut inv_rho = [0.0; 4];
+        let mut x = [0.0; 8];
+        let mut e = [0.0; 8];
+        for i in 0..4 {
+            kn[i] = kappa[i] * c[i].inv_kpx * inv_mu;
+            an[i] = tan_alpha[i] * c[i].inv_kpy * inv_mu;
+            let rho = (kn[i] * kn[i] + an[i] * an[i]).sqrt().max(1e-150);
+            inv_rho[i] = 1.0 / rho;
+            x[2 * i] = c[i].xpx * rho;
+            x[2 * i + 1] = c[i].xpy * rho;
+            e[2 * i] = c[i].ex;
+            e[2 * i + 1] = c[i].ey;
         }
-        let rho = rho2.sqrt();
-        let inv_rho = 1.0 / rho;
-        let fx0 = mu * c.dx * shape(self.coeffs.cx, c.ex, c.xpx * rho);
-        let fy0 = mu * c.dy * shape(self.coeffs.cy, c.ey, c.xpy * rho);
-        TireForce {
-            fx: kn * inv_rho * fx0,
-            fy: an * inv_rho * fy0,
+        let (cx, cy) = (self.coeffs.cx, self.coeffs.cy);
+        let mut sh = [0.0; 8];
+        for j in 0..8 {
+            sh[j] = shape(if j % 2 == 0 { cx } else { cy }, e[j], x[j]);
         }
+        std::array::from_fn(|i| TireForce {
+            fx: kn[i] * inv_rho[i] * mu * c[i].dx * sh[2 * i],
+            fy: an[i] * inv_rho[i] * mu * c[i].dy * sh[2 * i + 1],
+        })
     }
 
     /// Slip at the longitudinal force peak, `kappa_peak` [-], at load `fz` and friction `mu`.
