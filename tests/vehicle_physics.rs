@@ -74,13 +74,8 @@ fn standstill_loads_are_the_static_axle_split_and_sum_to_mg() {
     let expect = [front, front, rear, rear];
     let sum: f64 = o.fz.iter().sum();
     assert!((sum - mg).abs() < 1e-6 * mg, "sum Fz {sum} vs m g {mg}");
-    for i in 0..4 {
-        assert!(
-            (o.fz[i] - expect[i]).abs() < 1e-6 * mg,
-            "wheel {i}: {} vs {}",
-            o.fz[i],
-            expect[i]
-        );
+    for (i, (fz, e)) in o.fz.iter().zip(expect).enumerate() {
+        assert!((fz - e).abs() < 1e-6 * mg, "wheel {i}: {fz} vs {e}");
     }
     assert!(
         (o.az - p.g).abs() < 1e-4 && o.ax.abs() < 1e-4 && o.ay.abs() < 1e-4,

@@ -280,7 +280,6 @@ struct Consts {
     acc_hy: f64,
     ixs: f64,
     iys: f64,
-    iz: f64,
     ks: [f64; 4],
     cs: [f64; 4],
     karb: [f64; 2],
@@ -297,15 +296,12 @@ struct Consts {
     cz: f64,
     r0: f64,
     iw: [f64; 4],
-    sigma_x: f64,
-    sigma_y: f64,
     cdx: f64,
     cdy: f64,
     rr0: f64,
     rr2: f64,
     toe: [f64; 4],
     brake_max: [f64; 4],
-    tau_brake: f64,
     aero: f64,
     steer_ratio: f64,
     steer_max: f64,
@@ -314,6 +310,14 @@ struct Consts {
     final_eff: f64,
     clutch_cap: f64,
     roll_steer: [f64; 4],
+    inv_track: [f64; 2],
+    inv_iz: f64,
+    inv_ms: f64,
+    inv_wheelbase: f64,
+    inv_mu_c: [f64; 4],
+    brake_gain: f64,
+    dt_sigma_x: f64,
+    dt_sigma_y: f64,
 }
 
 /// One simulated car: parameters, derived constants, tire and engine lookups and the state.
@@ -404,7 +408,6 @@ impl Vehicle {
             acc_hy: p.h_cog - roll_axis(0.0),
             ixs: p.inertia_roll,
             iys: p.inertia_pitch,
-            iz: p.inertia_yaw,
             ks: std::array::from_fn(|i| axles[ax_of(i)].spring_rate),
             cs: std::array::from_fn(|i| axles[ax_of(i)].damping),
             karb: [p.front.anti_roll_rate, p.rear.anti_roll_rate],
@@ -426,8 +429,6 @@ impl Vehicle {
                 p.rear.wheel_inertia,
                 p.rear.wheel_inertia,
             ],
-            sigma_x: p.tire.relaxation_long,
-            sigma_y: p.tire.relaxation_lat,
             cdx: p.tire.low_speed_damping_long,
             cdy: p.tire.low_speed_damping_lat,
             rr0: p.tire.rolling_resistance,
@@ -439,7 +440,6 @@ impl Vehicle {
                 bmax * (1.0 - bs) / 2.0,
                 bmax * (1.0 - bs) / 2.0,
             ],
-            tau_brake: p.brakes.time_constant,
             aero: 0.5 * p.aero.air_density * p.aero.drag_coefficient * p.aero.frontal_area,
             steer_ratio: p.steering.ratio,
             steer_max: p.steering.max_road_wheel_angle,
@@ -453,6 +453,14 @@ impl Vehicle {
                 p.rear.roll_understeer,
                 p.rear.roll_understeer,
             ],
+            inv_track: [1.0 / p.track_front, 1.0 / p.track_rear],
+            inv_iz: 1.0 / p.inertia_yaw,
+            inv_ms: 1.0 / ms,
+            inv_wheelbase: 1.0 / l,
+            inv_mu_c: mu_c.map(|m| 1.0 / m),
+            brake_gain: DT / (p.brakes.time_constant + DT),
+            dt_sigma_x: DT / p.tire.relaxation_long,
+            dt_sigma_y: DT / p.tire.relaxation_lat,
         };
         let engine = Engine::new(&p.engine);
         let state = State {
@@ -595,6 +603,7 @@ impl Vehicle {
     /// Advances the car by one step [`DT`] under `inp`. When `out` is given it receives the
     /// observables at the start of the step (state, forces and accelerations at the same time).
     #[inline]
+    #[allow(clippy::needless_range_loop)] // per-wheel arrays are indexed side by side
     pub fn step(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
         if inp.steering_wheel != self.steer_cache.0 {
             let (dl, dr) = self.ackermann(inp.steering_wheel);
@@ -632,8 +641,8 @@ impl Vehicle {
 
         // --- Steering (Ackermann, toe, roll steer on the suspension roll of each axle) ------
         let susp_roll = [
-            (ext[0] - ext[1]) / k.track[0],
-            (ext[2] - ext[3]) / k.track[1],
+            (ext[0] - ext[1]) * k.inv_track[0],
+            (ext[2] - ext[3]) * k.inv_track[1],
         ];
         let delta = wheel_angles(k, self.steer_cache.1, self.steer_cache.2, susp_roll);
         let sc = delta.map(fastmath::sin_cos);
@@ -757,25 +766,25 @@ impl Vehicle {
         let det_y = k.m * k.ixs - a12y * cr;
         let ay = (b3 * k.ixs - a12y * roll_rhs) / det_y;
         let phdd = (k.m * roll_rhs - cr * b3) / det_y;
-        let rdot = mz / k.iz;
+        let rdot = mz * k.inv_iz;
         let mut fv = [0.0; 4];
         let mut sum_fv_full = 0.0;
         for i in 0..4 {
             fv[i] = fv_tire[i] - k.mu_c[i] * (k.jr[i] * ay + k.jp[i] * ax);
             sum_fv_full += fv[i];
         }
-        let zdd = (sum_fv_full - k.ms * k.g) / k.ms;
+        let zdd = sum_fv_full * k.inv_ms - k.g;
         let mut zudd = [0.0; 4];
-        let long_couple = 0.5 * k.mu_tot * ax / k.wheelbase;
+        let long_couple = 0.5 * k.mu_tot * ax * k.inv_wheelbase;
         for i in 0..4 {
             let a = i / 2;
-            let lat = k.side[i] * 2.0 * k.mu_c[i] * ay * k.rw[i] / k.track[a];
+            let lat = k.side[i] * 2.0 * k.mu_c[i] * ay * k.rw[i] * k.inv_track[a];
             let lon = if a == 0 {
                 long_couple * k.rw[i]
             } else {
                 -long_couple * k.rw[i]
             };
-            zudd[i] = (fz[i] - fv[i] - k.mu_c[i] * k.g + lat + lon) / k.mu_c[i];
+            zudd[i] = (fz[i] - fv[i] + lat + lon) * k.inv_mu_c[i] - k.g;
         }
 
         // --- Engine torque, clutch, wheels ------------------------------------------------
@@ -830,7 +839,7 @@ impl Vehicle {
             };
         }
 
-        s.brake_level += dt / (k.tau_brake + dt) * (inp.brake.clamp(0.0, 1.0) - s.brake_level);
+        s.brake_level += k.brake_gain * (inp.brake.clamp(0.0, 1.0) - s.brake_level);
         let mut tf = [0.0; 4];
         let fr = k.rr0 + k.rr2 * speed * speed;
         for i in 0..4 {
@@ -931,11 +940,11 @@ impl Vehicle {
             let vxw = vxc * cs + vyc * sn;
             let vyw = -vxc * sn + vyc * cs;
             let avx = vxw.abs();
-            let kn = (s.kappa[i] + dt / k.sigma_x * (s.omega[i] * re[i] - vxw))
-                / (1.0 + dt * avx / k.sigma_x);
-            let an = (s.tan_alpha[i] - dt / k.sigma_y * vyw) / (1.0 + dt * avx / k.sigma_y);
-            s.kappa[i] = kn.clamp(-cap_x[i], cap_x[i]);
-            s.tan_alpha[i] = an.clamp(-cap_y[i], cap_y[i]);
+            let kn = (s.kappa[i] + k.dt_sigma_x * (s.omega[i] * re[i] - vxw))
+                / (1.0 + k.dt_sigma_x * avx);
+            let an = (s.tan_alpha[i] - k.dt_sigma_y * vyw) / (1.0 + k.dt_sigma_y * avx);
+            s.kappa[i] = kn.max(-cap_x[i]).min(cap_x[i]);
+            s.tan_alpha[i] = an.max(-cap_y[i]).min(cap_y[i]);
         }
     }
 }
@@ -966,8 +975,9 @@ fn suspension_roll(k: &Consts, s: &State) -> [f64; 2] {
 /// the wheel sticks at zero when friction can stop it within the step.
 #[inline]
 fn wheel_update(omega: f64, torque: f64, friction: f64, inertia: f64, dt: f64) -> f64 {
-    let free = omega + dt * torque / inertia;
-    let stop = dt * friction / inertia;
+    let step = dt / inertia;
+    let free = omega + step * torque;
+    let stop = step * friction;
     if free.abs() <= stop {
         0.0
     } else {
@@ -996,13 +1006,8 @@ mod tests {
         );
         assert!((o.az - 9.81).abs() < 1e-9, "az {}", o.az);
         let st = v.params().static_wheel_loads();
-        for i in 0..4 {
-            assert!(
-                (o.fz[i] - st[i]).abs() < 1e-6,
-                "wheel {i}: {} vs {}",
-                o.fz[i],
-                st[i]
-            );
+        for (i, (fz, expect)) in o.fz.iter().zip(st).enumerate() {
+            assert!((fz - expect).abs() < 1e-6, "wheel {i}: {fz} vs {expect}");
         }
         let s = v.state();
         assert!(s.vz.abs() < 1e-12 && s.pitch_rate.abs() < 1e-12 && s.roll_rate.abs() < 1e-12);

@@ -192,7 +192,7 @@ impl TireModel {
     /// Load-dependent coefficients at `fz` newtons (interpolated; exact formulas above 20 kN).
     #[inline]
     pub fn coefficients(&self, fz: f64) -> Coeffs {
-        let u = fz.max(0.0) / TABLE_STEP;
+        let u = fz.max(0.0) * (1.0 / TABLE_STEP);
         let i = u as usize;
         if i + 1 >= self.table.len() {
             return self.coeffs.coefficients(fz);
