@@ -55,7 +55,7 @@
 //! exceed the deflection at which the contact patch slides, `u_max = mu D / (C_kappa / sigma)`
 //! (Bernard and Clover 1995, "Tire modeling for low-speed and high-speed calculations",
 //! SAE 950311): the bound on the slip states rises smoothly from `mu D / C_kappa` at rest to
-//! the full range at [`DEFLECTION_LIMIT_SPEED`], so a spinning or locked wheel near
+//! the full range at 5 m/s, so a spinning or locked wheel near
 //! standstill stores no spurious spring energy.
 //!
 //! The steering wheel turns the front wheels through the steering ratio, with the kinematic

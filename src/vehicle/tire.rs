@@ -41,11 +41,11 @@ use std::f64::consts::PI;
 pub struct Pacejka87 {
     /// Lateral shape factor C.
     pub cy: f64,
-    /// Lateral a1..a8 (a1 [N/kN^2], a2 [N/kN], a3 [N/deg], a4 [-], a5 [1/kN], a6 [1/kN^2], a7 [1/kN], a8 [-]).
+    /// Lateral a1..a8 (a1 [N/kN^2], a2 [N/kN], a3 [N/deg], a4 \[-\], a5 [1/kN], a6 [1/kN^2], a7 [1/kN], a8 \[-\]).
     pub a: [f64; 8],
     /// Longitudinal shape factor C.
     pub cx: f64,
-    /// Longitudinal b1..b8 (b1 [N/kN^2], b2 [N/kN], b3 [N/%/kN^2], b4 [N/%/kN], b5 [1/kN], b6 [1/kN^2], b7 [1/kN], b8 [-]).
+    /// Longitudinal b1..b8 (b1 [N/kN^2], b2 [N/kN], b3 [N/%/kN^2], b4 [N/%/kN], b5 [1/kN], b6 [1/kN^2], b7 [1/kN], b8 \[-\]).
     pub b: [f64; 8],
 }
 
@@ -90,25 +90,25 @@ impl Pacejka87 {
 /// The load-dependent Magic Formula coefficients of one tire at one load (SI slip units).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Coeffs {
-    /// Longitudinal peak force D [N].
+    /// Longitudinal peak force D \[N\].
     pub dx: f64,
-    /// Longitudinal slip stiffness BCD [N per unit slip].
+    /// Longitudinal slip stiffness BCD \[N per unit slip\].
     pub kx: f64,
-    /// Longitudinal curvature factor E [-].
+    /// Longitudinal curvature factor E \[-\].
     pub ex: f64,
-    /// `B x` at the longitudinal force peak [-] (depends on E and C only).
+    /// `B x` at the longitudinal force peak \[-\] (depends on E and C only).
     pub xpx: f64,
-    /// Inverse of the slip at the longitudinal force peak at `mu` = 1, `B / xpx` [-].
+    /// Inverse of the slip at the longitudinal force peak at `mu` = 1, `B / xpx` \[-\].
     pub inv_kpx: f64,
-    /// Lateral peak force D [N].
+    /// Lateral peak force D \[N\].
     pub dy: f64,
-    /// Cornering stiffness BCD [N/rad].
+    /// Cornering stiffness BCD \[N/rad\].
     pub ky: f64,
-    /// Lateral curvature factor E [-].
+    /// Lateral curvature factor E \[-\].
     pub ey: f64,
-    /// `B x` at the lateral force peak [-].
+    /// `B x` at the lateral force peak \[-\].
     pub xpy: f64,
-    /// Inverse of `tan(alpha)` at the lateral force peak at `mu` = 1 [-].
+    /// Inverse of `tan(alpha)` at the lateral force peak at `mu` = 1 \[-\].
     pub inv_kpy: f64,
 }
 
@@ -155,12 +155,12 @@ pub fn magic_formula(b: f64, c: f64, d: f64, e: f64, x: f64) -> f64 {
     d * fastmath::sin(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
 }
 
-/// Forces of one tire: longitudinal and lateral, wheel frame [N].
+/// Forces of one tire: longitudinal and lateral, wheel frame \[N\].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TireForce {
-    /// Longitudinal force [N].
+    /// Longitudinal force \[N\].
     pub fx: f64,
-    /// Lateral force [N].
+    /// Lateral force \[N\].
     pub fy: f64,
 }
 
@@ -200,7 +200,7 @@ impl TireModel {
         Coeffs::lerp(&self.table[i], &self.table[i + 1], u - i as f64)
     }
 
-    /// Combined-slip forces at load `fz` [N], longitudinal slip `kappa` (positive driving),
+    /// Combined-slip forces at load `fz` \[N\], longitudinal slip `kappa` (positive driving),
     /// lateral slip `tan_alpha` (positive gives positive Fy) and road friction scale `mu`.
     /// Zero when `fz <= 0` (the lift-off guard).
     #[inline]
@@ -262,7 +262,7 @@ impl TireModel {
         })
     }
 
-    /// Slip at the longitudinal force peak, `kappa_peak` [-], at load `fz` and friction `mu`.
+    /// Slip at the longitudinal force peak, `kappa_peak` \[-\], at load `fz` and friction `mu`.
     pub fn peak_slip(&self, fz: f64, mu: f64) -> f64 {
         mu / self.coefficients(fz).inv_kpx
     }
