@@ -3,9 +3,16 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
+mod adapters;
 mod channels;
+mod estimate;
+mod interrupt;
 mod manoeuvres;
+mod predict;
+mod scan;
+mod scan_merge;
 mod simulate;
+mod train;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -40,6 +47,34 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// List the GPU adapters wgpu finds, their compute limits, and which one --backend picks.
+    ///
+    /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
+    Adapters(adapters::Args),
+    /// Run the integrated estimator (every trained network) over a log and write the estimates.
+    ///
+    /// Example: `vestim estimate --model estimators.json --data dlc.csv --out dlc-est.csv`.
+    Estimate(estimate::Args),
+    /// Train one network on columns of a CSV (70/15/15 split, BFGS, early stopping) and save it.
+    ///
+    /// Example: `vestim train --data log.csv --inputs ax,ay --target fz_fl --hidden 19
+    /// --out fz_fl.json`. Header cells may carry units (`ax [m/s^2]`) or be plain names.
+    Train(train::Args),
+    /// Apply a saved model to a CSV and write its estimates as CSV.
+    ///
+    /// Example: `vestim predict --model fz_fl.json --data test.csv --out estimates.csv`.
+    /// If the data holds the target column too, its RMSE is printed.
+    Predict(predict::Args),
+    /// Train a hidden-size scan: every (H, restart) as one batch, resumable, shardable.
+    ///
+    /// Writes scan.csv (one row per network), scan-summary.csv and a plot of training and
+    /// validation error against H marking the chosen size and the paper's.
+    Scan(scan::Args),
+    /// Combine the shard results of a scan (`vestim scan --shard I/N`) into one table.
+    ///
+    /// The merged `scan.csv` equals the table an unsharded run writes. Examples:
+    /// `vestim scan-merge out/scan`, `vestim scan-merge a/scan.shard-1-of-2.csv b/scan.shard-2-of-2.csv --out merged`.
+    ScanMerge(scan_merge::Args),
     /// Simulate a manoeuvre with the full-vehicle model and write its log as CSV.
     #[command(long_about = simulate::LONG_ABOUT)]
     Simulate(simulate::Args),
@@ -50,10 +85,28 @@ pub enum Command {
     Channels(channels::Args),
 }
 
+impl From<BackendArg> for vestim::backend::Backend {
+    fn from(b: BackendArg) -> Self {
+        match b {
+            BackendArg::Auto => Self::Auto,
+            BackendArg::Gpu => Self::Gpu,
+            BackendArg::Software => Self::Software,
+            BackendArg::Cpu => Self::Cpu,
+        }
+    }
+}
+
 /// Parses the command line, runs it, and prints any error with its causes.
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
+    let backend = cli.backend;
     let result: anyhow::Result<()> = match cli.command {
+        Command::Adapters(args) => adapters::run(&args, backend),
+        Command::Estimate(args) => estimate::run(&args),
+        Command::Train(args) => train::run(&args, backend),
+        Command::Predict(args) => predict::run(&args),
+        Command::Scan(args) => scan::run(&args, backend),
+        Command::ScanMerge(args) => scan_merge::run(&args),
         Command::Simulate(a) => simulate::run(a),
         Command::Manoeuvres(a) => manoeuvres::run(a),
         Command::Channels(a) => channels::run(a),
