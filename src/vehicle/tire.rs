@@ -41,11 +41,11 @@ use std::f64::consts::PI;
 pub struct Pacejka87 {
     /// Lateral shape factor C.
     pub cy: f64,
-    /// Lateral a1..a8 (a1 [N/kN^2], a2 [N/kN], a3 [N/deg], a4 [-], a5 [1/kN], a6 [1/kN^2], a7 [1/kN], a8 [-]).
+    /// Lateral a1..a8 (a1 [N/kN^2], a2 [N/kN], a3 [N/deg], a4 \[-\], a5 [1/kN], a6 [1/kN^2], a7 [1/kN], a8 \[-\]).
     pub a: [f64; 8],
     /// Longitudinal shape factor C.
     pub cx: f64,
-    /// Longitudinal b1..b8 (b1 [N/kN^2], b2 [N/kN], b3 [N/%/kN^2], b4 [N/%/kN], b5 [1/kN], b6 [1/kN^2], b7 [1/kN], b8 [-]).
+    /// Longitudinal b1..b8 (b1 [N/kN^2], b2 [N/kN], b3 [N/%/kN^2], b4 [N/%/kN], b5 [1/kN], b6 [1/kN^2], b7 [1/kN], b8 \[-\]).
     pub b: [f64; 8],
 }
 
@@ -90,25 +90,25 @@ impl Pacejka87 {
 /// The load-dependent Magic Formula coefficients of one tire at one load (SI slip units).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Coeffs {
-    /// Longitudinal peak force D [N].
+    /// Longitudinal peak force D \[N\].
     pub dx: f64,
-    /// Longitudinal slip stiffness BCD [N per unit slip].
+    /// Longitudinal slip stiffness BCD \[N per unit slip\].
     pub kx: f64,
-    /// Longitudinal curvature factor E [-].
+    /// Longitudinal curvature factor E \[-\].
     pub ex: f64,
-    /// `B x` at the longitudinal force peak [-] (depends on E and C only).
+    /// `B x` at the longitudinal force peak \[-\] (depends on E and C only).
     pub xpx: f64,
-    /// Inverse of the slip at the longitudinal force peak at `mu` = 1, `B / xpx` [-].
+    /// Inverse of the slip at the longitudinal force peak at `mu` = 1, `B / xpx` \[-\].
     pub inv_kpx: f64,
-    /// Lateral peak force D [N].
+    /// Lateral peak force D \[N\].
     pub dy: f64,
-    /// Cornering stiffness BCD [N/rad].
+    /// Cornering stiffness BCD \[N/rad\].
     pub ky: f64,
-    /// Lateral curvature factor E [-].
+    /// Lateral curvature factor E \[-\].
     pub ey: f64,
-    /// `B x` at the lateral force peak [-].
+    /// `B x` at the lateral force peak \[-\].
     pub xpy: f64,
-    /// Inverse of `tan(alpha)` at the lateral force peak at `mu` = 1 [-].
+    /// Inverse of `tan(alpha)` at the lateral force peak at `mu` = 1 \[-\].
     pub inv_kpy: f64,
 }
 
@@ -155,12 +155,12 @@ pub fn magic_formula(b: f64, c: f64, d: f64, e: f64, x: f64) -> f64 {
     d * fastmath::sin(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
 }
 
-/// Forces of one tire: longitudinal and lateral, wheel frame [N].
+/// Forces of one tire: longitudinal and lateral, wheel frame \[N\].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TireForce {
-    /// Longitudinal force [N].
+    /// Longitudinal force \[N\].
     pub fx: f64,
-    /// Lateral force [N].
+    /// Lateral force \[N\].
     pub fy: f64,
 }
 
@@ -192,7 +192,7 @@ impl TireModel {
     /// Load-dependent coefficients at `fz` newtons (interpolated; exact formulas above 20 kN).
     #[inline]
     pub fn coefficients(&self, fz: f64) -> Coeffs {
-        let u = fz.max(0.0) / TABLE_STEP;
+        let u = fz.max(0.0) * (1.0 / TABLE_STEP);
         let i = u as usize;
         if i + 1 >= self.table.len() {
             return self.coeffs.coefficients(fz);
@@ -200,7 +200,7 @@ impl TireModel {
         Coeffs::lerp(&self.table[i], &self.table[i + 1], u - i as f64)
     }
 
-    /// Combined-slip forces at load `fz` [N], longitudinal slip `kappa` (positive driving),
+    /// Combined-slip forces at load `fz` \[N\], longitudinal slip `kappa` (positive driving),
     /// lateral slip `tan_alpha` (positive gives positive Fy) and road friction scale `mu`.
     /// Zero when `fz <= 0` (the lift-off guard).
     #[inline]
@@ -216,30 +216,53 @@ impl TireModel {
     ///
     /// With normalised slips `kn = kappa / kappa_peak` (and `an`), `rho = hypot(kn, an)`, the
     /// Magic Formula argument `B rho kappa_peak` is simply `xpx rho`, because
-    /// `B kappa_peak = xpx`: one square root and two divisions per call.
+    /// `B kappa_peak = xpx`: one square root and two divisions per call. The formula is
+    /// continuous at `rho -> 0` (it becomes `C_kappa kappa`, `C_alpha tan(alpha)`), so no
+    /// special case is needed.
     #[inline]
     pub fn force_with(&self, c: &Coeffs, kappa: f64, tan_alpha: f64, mu: f64) -> TireForce {
-        let inv_mu = 1.0 / mu;
-        let kn = kappa * c.inv_kpx * inv_mu;
-        let an = tan_alpha * c.inv_kpy * inv_mu;
-        let rho2 = kn * kn + an * an;
-        if rho2 < 1e-18 {
-            return TireForce {
-                fx: c.kx * kappa,
-                fy: c.ky * tan_alpha,
-            };
-        }
-        let rho = rho2.sqrt();
-        let inv_rho = 1.0 / rho;
-        let fx0 = mu * c.dx * shape(self.coeffs.cx, c.ex, c.xpx * rho);
-        let fy0 = mu * c.dy * shape(self.coeffs.cy, c.ey, c.xpy * rho);
-        TireForce {
-            fx: kn * inv_rho * fx0,
-            fy: an * inv_rho * fy0,
-        }
+        let f = self.forces4(&[*c; 4], &[kappa; 4], &[tan_alpha; 4], mu);
+        f[0]
     }
 
-    /// Slip at the longitudinal force peak, `kappa_peak` [-], at load `fz` and friction `mu`.
+    /// The forces of four tires at once (the eight Magic Formula evaluations run side by
+    /// side, without data-dependent branches).
+    #[inline]
+    pub fn forces4(
+        &self,
+        c: &[Coeffs; 4],
+        kappa: &[f64; 4],
+        tan_alpha: &[f64; 4],
+        mu: f64,
+    ) -> [TireForce; 4] {
+        let inv_mu = 1.0 / mu;
+        let mut kn = [0.0; 4];
+        let mut an = [0.0; 4];
+        let mut inv_rho = [0.0; 4];
+        let mut x = [0.0; 8];
+        let mut e = [0.0; 8];
+        for i in 0..4 {
+            kn[i] = kappa[i] * c[i].inv_kpx * inv_mu;
+            an[i] = tan_alpha[i] * c[i].inv_kpy * inv_mu;
+            let rho = (kn[i] * kn[i] + an[i] * an[i]).sqrt().max(1e-150);
+            inv_rho[i] = 1.0 / rho;
+            x[2 * i] = c[i].xpx * rho;
+            x[2 * i + 1] = c[i].xpy * rho;
+            e[2 * i] = c[i].ex;
+            e[2 * i + 1] = c[i].ey;
+        }
+        let (cx, cy) = (self.coeffs.cx, self.coeffs.cy);
+        let mut sh = [0.0; 8];
+        for j in 0..8 {
+            sh[j] = shape(if j % 2 == 0 { cx } else { cy }, e[j], x[j]);
+        }
+        std::array::from_fn(|i| TireForce {
+            fx: kn[i] * inv_rho[i] * mu * c[i].dx * sh[2 * i],
+            fy: an[i] * inv_rho[i] * mu * c[i].dy * sh[2 * i + 1],
+        })
+    }
+
+    /// Slip at the longitudinal force peak, `kappa_peak` \[-\], at load `fz` and friction `mu`.
     pub fn peak_slip(&self, fz: f64, mu: f64) -> f64 {
         mu / self.coefficients(fz).inv_kpx
     }
