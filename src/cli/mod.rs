@@ -6,6 +6,7 @@ use std::process::ExitCode;
 mod adapters;
 mod channels;
 mod estimate;
+mod evaluate;
 mod interrupt;
 mod manoeuvres;
 mod predict;
@@ -13,6 +14,7 @@ mod scan;
 mod scan_merge;
 mod simulate;
 mod train;
+mod train_estimators;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -55,6 +57,16 @@ pub enum Command {
     ///
     /// Example: `vestim estimate --model estimators.json --data dlc.csv --out dlc-est.csv`.
     Estimate(estimate::Args),
+    /// Train every virtual sensor of the paper (Fz, Fy, slip per wheel, yaw rate, sideslip) in
+    /// one batch on the simulated slalom and velocity profile, and save the integrated estimator.
+    ///
+    /// Example: `vestim train-estimators --out estimators.json`.
+    TrainEstimators(train_estimators::Args),
+    /// Judge a trained integrated estimator and its physical baselines on the double lane change
+    /// and the cease manoeuvre: every metric as a table, CSV and JSON, and figures over time.
+    ///
+    /// Example: `vestim evaluate --model estimators.json --out evaluation`.
+    Evaluate(evaluate::Args),
     /// Train one network on columns of a CSV (70/15/15 split, BFGS, early stopping) and save it.
     ///
     /// Example: `vestim train --data log.csv --inputs ax,ay --target fz_fl --hidden 19
@@ -103,6 +115,8 @@ pub fn run() -> ExitCode {
     let result: anyhow::Result<()> = match cli.command {
         Command::Adapters(args) => adapters::run(&args, backend),
         Command::Estimate(args) => estimate::run(&args),
+        Command::TrainEstimators(args) => train_estimators::run(&args, backend),
+        Command::Evaluate(args) => evaluate::run(&args),
         Command::Train(args) => train::run(&args, backend),
         Command::Predict(args) => predict::run(&args),
         Command::Scan(args) => scan::run(&args, backend),
