@@ -13,7 +13,7 @@ use crate::log::Log;
 use serde::{Deserialize, Serialize};
 
 /// Where one network input comes from.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Feature {
     /// A channel as logged, e.g. `ax`.
@@ -28,6 +28,17 @@ pub enum Feature {
         minuend: String,
         /// The channel subtracted.
         subtrahend: String,
+    },
+    /// The ratio `numerator / max(abs(denominator), floor)`, e.g. `yaw_rate / vx`, the path
+    /// curvature the body turns at: a speed-free measure of how hard the car turns. The floor
+    /// keeps the ratio finite at standstill.
+    Ratio {
+        /// The channel divided.
+        numerator: String,
+        /// The channel divided by.
+        denominator: String,
+        /// Smallest magnitude of the denominator used (in its unit), `> 0`.
+        floor: f64,
     },
     /// A quantity that the estimator `estimator` outputs when the integrated estimator runs,
     /// read from the channel `channel` of a log when the network is trained (and when it is
@@ -83,6 +94,15 @@ impl Feature {
         }
     }
 
+    /// The ratio `a / max(abs(b), floor)`.
+    pub fn ratio(a: &str, b: &str, floor: f64) -> Self {
+        Feature::Ratio {
+            numerator: a.into(),
+            denominator: b.into(),
+            floor,
+        }
+    }
+
     /// A value read from `channel` in training, from `estimator`'s output at run time.
     pub fn estimated(estimator: &str, channel: &str) -> Self {
         Feature::Estimated {
@@ -99,6 +119,11 @@ impl Feature {
                 minuend,
                 subtrahend,
             } => format!("{minuend}-{subtrahend}"),
+            Feature::Ratio {
+                numerator,
+                denominator,
+                ..
+            } => format!("{numerator}/{denominator}"),
             Feature::Estimated { channel, .. } => channel.clone(),
         }
     }
@@ -111,6 +136,11 @@ impl Feature {
                 minuend,
                 subtrahend,
             } => vec![minuend, subtrahend],
+            Feature::Ratio {
+                numerator,
+                denominator,
+                ..
+            } => vec![numerator, denominator],
             Feature::Estimated { channel, .. } => vec![channel],
         }
     }
@@ -130,6 +160,9 @@ impl Feature {
             .into_iter()
             .map(|c| unit_of(log, c, self, source_label))
             .collect::<Result<_, _>>()?;
+        if let Feature::Ratio { .. } = self {
+            return Ok(format!("({})/({})", units[0], units[1]));
+        }
         if units.len() == 2 && units[0] != units[1] {
             return Err(FeatureError::UnitMismatch {
                 source_label: source_label.into(),
@@ -156,6 +189,14 @@ impl Feature {
                 self.unit(log, source_label)?;
                 let (a, b) = (col(minuend)?, col(subtrahend)?);
                 Ok(a.iter().zip(b).map(|(p, q)| p - q).collect())
+            }
+            Feature::Ratio {
+                numerator,
+                denominator,
+                floor,
+            } => {
+                let (a, b) = (col(numerator)?, col(denominator)?);
+                Ok(a.iter().zip(b).map(|(p, q)| p / q.abs().max(*floor)).collect())
             }
         }
     }
@@ -242,6 +283,16 @@ mod tests {
     }
 
     #[test]
+    fn a_ratio_divides_by_the_floored_magnitude() {
+        let l = log();
+        let f = Feature::ratio("ay", "omega_fl", 10.5);
+        assert_eq!(f.name(), "ay/omega_fl");
+        assert_eq!(f.unit(&l, "x").unwrap(), "(m/s^2)/(rad/s)");
+        let v = f.evaluate(&l, "x").unwrap();
+        assert_eq!(v, vec![0.1 / 10.5, 0.2 / 11.0, 0.3 / 12.5]);
+    }
+
+    #[test]
     fn an_estimated_feature_reads_its_channel_in_training() {
         let l = log();
         let f = Feature::estimated("ay_net", "ay");
@@ -274,6 +325,7 @@ mod tests {
         for f in [
             Feature::channel("ax"),
             Feature::difference("a", "b"),
+            Feature::ratio("a", "b", 0.5),
             Feature::estimated("fz_fl", "fz_fl"),
         ] {
             let text = serde_json::to_string(&f).unwrap();

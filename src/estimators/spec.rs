@@ -10,7 +10,7 @@
 //! | `fy_w` (one per wheel) | `ay`, `delta_sw` | 40 (§4.2) | only while `abs(delta_sw)` exceeds a minimum |
 //! | `slip_w` (one per wheel) | `vx`, `omega_w`, `fz_w` | 53 (§4.3) | only above a minimum speed |
 //! | `yaw_rate` | `omega_fl-omega_fr`, `omega_fl-omega_rl`, `ay` | 37 (§4.4) | all |
-//! | `beta` | `ay`, `yaw_rate`, `vx`, `delta_sw` | chosen by a scan | only above a minimum speed |
+//! | `beta` | `ay`, `yaw_rate/vx`, `delta_sw` | chosen by a scan | only above a minimum speed |
 //!
 //! The slip networks' `fz_w` input is [`Feature::Estimated`]: the simulated force when they are
 //! trained, the `fz_w` network's output when the integrated estimator runs (the paper's Fig. 8).
@@ -18,23 +18,28 @@
 //! # Why these inputs for the body sideslip angle
 //!
 //! The paper promises `beta` in its abstract but never reports it. Its inputs here are signals
-//! an ESP-equipped car measures: the lateral accelerometer `ay`, the yaw-rate gyro `yaw_rate`,
-//! the longitudinal speed `vx` (from the wheel speeds, as the slip networks already assume) and
-//! the steering-wheel angle `delta_sw`. The physics says why these four:
-//! - the kinematic relation `d(beta)/dt = ay / vx - yaw_rate` (for small `beta`) ties `beta` to
-//!   the mismatch between the path curvature `ay / vx^2` and the body's rotation
-//!   `yaw_rate / vx`;
+//! an ESP-equipped car measures: the lateral accelerometer `ay`, the yaw-rate gyro `yaw_rate`
+//! divided by the longitudinal speed `vx` (from the wheel speeds, as the slip networks already
+//! assume), and the steering-wheel angle `delta_sw`. The physics says why these:
 //! - the linear single-track model in steady state gives
 //!   `beta = l_R yaw_rate / vx - m l_F ay / (l c_R)` (Mitschke and Wallentowitz, "Dynamik der
-//!   Kraftfahrzeuge", 2004; Rajamani, "Vehicle Dynamics and Control", 2012, §3.3): a
-//!   geometric part that needs `yaw_rate / vx` and a tire part that needs `ay`;
-//! - `delta_sw` adds the driver's command, which leads `ay` and `yaw_rate` in transients, so a
-//!   static map can tell a turn-in from a steady turn of the same `ay`.
+//!   Kraftfahrzeuge", 2004; Rajamani, "Vehicle Dynamics and Control", 2012, §3.3): a geometric
+//!   part in the body's turning curvature `yaw_rate / vx` and a tire part in `ay`. With these
+//!   two as inputs the steady-state map is the same at every speed, so a network trained on a
+//!   slalom at one speed still applies at another; fed `yaw_rate` and `vx` separately it has to
+//!   learn the division from a training set whose turns are all at one speed, and it does not
+//!   (on the double lane change its total error was 2 to 4 times larger, see the report);
+//! - the kinematic relation `d(beta)/dt = ay / vx - yaw_rate` (small `beta`) says `beta` builds
+//!   up where curvature and lateral acceleration disagree, which is the transient between a
+//!   steering input and the body's response; `delta_sw` carries that command (it leads `ay` and
+//!   `yaw_rate`), so a static map can tell a turn-in from a steady turn of the same `ay`.
 //!
-//! Wheel speeds are left out: their left-right difference is another yaw-rate measurement
-//! (the yaw-rate network's inputs), which the gyro already gives. The hidden size is not the
-//! paper's (it has none); [`CatalogueConfig::beta_hidden`] has a default that a hidden-size
-//! scan (`vestim scan --estimator beta`) should replace.
+//! `vx` itself is left out (the training turns are all at one speed, so its effect cannot be
+//! learnt), and so are the wheel speeds (their left-right difference is another yaw-rate
+//! measurement). The curvature's denominator is floored at the catalogue's minimum speed. The
+//! hidden size is not the paper's (it has none); [`CatalogueConfig::beta_hidden`] has a default
+//! chosen by the validation error of a small scan that a full hidden-size scan
+//! (`vestim scan`) may replace.
 
 use crate::data::features::Feature;
 use crate::metrics::Tolerance;
@@ -222,8 +227,11 @@ impl CatalogueConfig {
     pub const DEFAULT_FY_MIN_STEERING: f64 = 2.0 * std::f64::consts::PI / 180.0;
     /// 2 m/s (7.2 km/h), below which ABS-style slip control also ignores slip.
     pub const DEFAULT_MIN_SPEED: f64 = 2.0;
-    /// Default sideslip hidden size until a scan picks one.
-    pub const DEFAULT_BETA_HIDDEN: usize = 20;
+    /// Default sideslip hidden size until a full scan picks one: the smallest size whose
+    /// median best validation MSE (5 seeds, each with its own validation blocks, 1000 epochs,
+    /// sizes 2, 3, 5, 8, 10, 15, 20, 30, 40, 60) is within 5 % of the best median (the rule of
+    /// `vestim scan`). The validation error still fell at 60, the top of the paper's scan range.
+    pub const DEFAULT_BETA_HIDDEN: usize = 60;
 }
 
 impl Default for CatalogueConfig {
@@ -281,10 +289,11 @@ pub fn catalogue(cfg: &CatalogueConfig) -> Vec<EstimatorSpec> {
         name: "beta".into(),
         variable: Variable::Beta,
         wheel: None,
-        inputs: ["ay", "yaw_rate", "vx", "delta_sw"]
-            .into_iter()
-            .map(Feature::channel)
-            .collect(),
+        inputs: vec![
+            Feature::channel("ay"),
+            Feature::ratio("yaw_rate", "vx", cfg.min_speed),
+            Feature::channel("delta_sw"),
+        ],
         target: "beta".into(),
         hidden: cfg.beta_hidden,
         filter: SampleFilter::Moving {
