@@ -87,7 +87,7 @@ fn losses_never_increase_and_networks_learn() {
             r.loss
         );
         assert_eq!(r.loss.len(), r.epochs + 1);
-        assert!(r.evaluations >= r.epochs + 1);
+        assert!(r.evaluations > r.epochs);
     }
     // The 19-unit networks fit the smooth target far better than the initial network.
     for r in &results[results.len() - 3..] {

@@ -158,7 +158,9 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         } => {
             bar.set_length(*epochs_total as u64);
             bar.set_position(*epochs_done as u64);
-            bar.set_message(format!("round {round}, {active} of {networks} networks active"));
+            bar.set_message(format!(
+                "round {round}, {active} of {networks} networks active"
+            ));
         }
     })?;
     bar.finish_and_clear();
@@ -181,8 +183,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
             t.restarts,
             t.epochs,
             t.train_loss,
-            t.validation_loss
-                .map_or("-".into(), |v| format!("{v:.3e}")),
+            t.validation_loss.map_or("-".into(), |v| format!("{v:.3e}")),
             t.stop_reason
         );
     }
