@@ -139,7 +139,7 @@ pub fn simulate_with(
     let duration = run.expected_duration();
     let mut step = 0usize;
     while !run.finished() {
-        let record = step % log_every == 0;
+        let record = step.is_multiple_of(log_every);
         run.step(record.then_some(&mut out))?;
         if record {
             fill_row(&out, &mut row);
@@ -152,7 +152,7 @@ pub fn simulate_with(
             log.push_row(&row);
         }
         step += 1;
-        if step % 1000 == 0 {
+        if step.is_multiple_of(1000) {
             progress(Progress {
                 t: run.time(),
                 duration,
@@ -297,7 +297,7 @@ impl Run {
         if self.finished() {
             return Ok(());
         }
-        if self.fresh_segment || self.steps % driver::PERIOD_STEPS == 0 {
+        if self.fresh_segment || self.steps.is_multiple_of(driver::PERIOD_STEPS) {
             let seg = &self.manoeuvre.segments[self.segment];
             self.inputs = self.driver.control(&self.vehicle, seg, &self.clock);
             self.fresh_segment = false;
@@ -308,7 +308,7 @@ impl Run {
         self.clock.time += DT;
         self.clock.distance += st.distance - before;
         self.steps += 1;
-        if self.steps % 10 == 0 && !st.is_finite() {
+        if self.steps.is_multiple_of(10) && !st.is_finite() {
             return Err(SimError::Diverged {
                 t: self.time(),
                 what: "the vehicle state".into(),
