@@ -178,7 +178,9 @@ pub fn paper_table(rows: &[PaperRow]) -> Table {
             opt(r.vestim),
             opt(r.vestim_worst),
             opt(r.baseline),
-            r.met.map_or("-", |m| if m { "yes" } else { "no" }).to_string(),
+            r.met
+                .map_or("-", |m| if m { "yes" } else { "no" })
+                .to_string(),
         ])
         .expect("seven cells");
     }
@@ -223,12 +225,11 @@ fn write_plots(eval: &Evaluation, dir: &Path, bar: &ProgressBar) -> Result<()> {
 fn with_gaps(
     s: &vestim::estimators::evaluate::EstimateSeries,
 ) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
-    let dt = s
-        .t
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .filter(|d| *d > 0.0)
-        .fold(f64::INFINITY, f64::min);
+    let dt =
+        s.t.windows(2)
+            .map(|w| w[1] - w[0])
+            .filter(|d| *d > 0.0)
+            .fold(f64::INFINITY, f64::min);
     let mut out = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for i in 0..s.t.len() {
         if i > 0 && dt.is_finite() && s.t[i] - s.t[i - 1] > 1.5 * dt {
@@ -292,11 +293,11 @@ pub fn run(args: &Args) -> Result<()> {
 
     println!("## All samples the estimators are meant for\n");
     println!("{}", summary_table(&table, Segment::All).to_markdown());
+    println!("## Transients (jerk above {} m/s^3)\n", args.transient_jerk);
     println!(
-        "## Transients (jerk above {} m/s^3)\n",
-        args.transient_jerk
+        "{}",
+        summary_table(&table, Segment::Transient).to_markdown()
     );
-    println!("{}", summary_table(&table, Segment::Transient).to_markdown());
     if !paper.is_empty() {
         println!("## The paper's figures\n");
         println!("{}", paper_table(&paper).to_markdown());

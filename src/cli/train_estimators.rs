@@ -44,8 +44,9 @@ pub struct Args {
     /// Most BFGS iterations per network (MATLAB trainbfg's `epochs`).
     #[arg(long, default_value_t = 1000)]
     pub epochs: usize,
-    /// Consecutive validation failures that stop a network (trainbfg's `max_fail`).
-    #[arg(long, default_value_t = 20)]
+    /// Consecutive validation failures that stop a network (trainbfg's `max_fail`; its 6 stops
+    /// the slip networks far too early on block validation). The best-validation epoch is kept.
+    #[arg(long, default_value_t = 100)]
     pub max_fail: usize,
     /// Initialisations per estimator; the one with the lowest validation error is kept.
     #[arg(long, default_value_t = 3)]
@@ -158,7 +159,9 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         } => {
             bar.set_length(*epochs_total as u64);
             bar.set_position(*epochs_done as u64);
-            bar.set_message(format!("round {round}, {active} of {networks} networks active"));
+            bar.set_message(format!(
+                "round {round}, {active} of {networks} networks active"
+            ));
         }
     })?;
     bar.finish_and_clear();
@@ -181,8 +184,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
             t.restarts,
             t.epochs,
             t.train_loss,
-            t.validation_loss
-                .map_or("-".into(), |v| format!("{v:.3e}")),
+            t.validation_loss.map_or("-".into(), |v| format!("{v:.3e}")),
             t.stop_reason
         );
     }

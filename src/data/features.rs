@@ -196,7 +196,10 @@ impl Feature {
                 floor,
             } => {
                 let (a, b) = (col(numerator)?, col(denominator)?);
-                Ok(a.iter().zip(b).map(|(p, q)| p / q.abs().max(*floor)).collect())
+                Ok(a.iter()
+                    .zip(b)
+                    .map(|(p, q)| p / q.abs().max(*floor))
+                    .collect())
             }
         }
     }

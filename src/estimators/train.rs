@@ -46,13 +46,19 @@ pub struct TrainConfig {
 }
 
 impl TrainConfig {
-    /// 1000 epochs (trainbfg's default), `max_fail` 20, `min_grad` 1e-6, 3 restarts, the
+    /// 1000 epochs (trainbfg's default), `max_fail` 100, `min_grad` 1e-6, 3 restarts, the
     /// dataset defaults; all seeded by `seed`.
+    ///
+    /// `max_fail` is far above trainbfg's 6: the validation blocks are whole seconds of driving
+    /// with events of their own (a brake application, a launch), so the validation error
+    /// fluctuates from epoch to epoch while the network still improves; with 6 or 20 the slip
+    /// networks stopped after 30 to 50 epochs, at 2 to 8 times the held-out error they reach
+    /// with 100. The network kept is the best-validation epoch in any case.
     pub fn new(seed: u64) -> Self {
         TrainConfig {
             seed,
             epochs: 1000,
-            max_fail: 20,
+            max_fail: 100,
             min_grad: 1e-6,
             restarts: 3,
             dataset: DatasetConfig::new(seed),

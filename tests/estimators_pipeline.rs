@@ -1,0 +1,206 @@
+//! The estimators end to end through the library, reduced: short stretches of the simulated
+//! training manoeuvres, few epochs, one restart. Checks that every estimator learns (its error
+//! on unseen stretches of driving is far below a constant predictor's), that the integrated
+//! model survives its file, and that its slip networks read its Fz networks' outputs.
+
+use vestim::data::dataset::{self, LabelledLog};
+use vestim::engine::cpu::CpuEngine;
+use vestim::estimators::evaluate::{evaluate, EvalOptions, Method, Segment};
+use vestim::estimators::integrated::{FzSource, IntegratedModel};
+use vestim::estimators::reference::{Reference, ReferenceParams};
+use vestim::estimators::spec::{catalogue, CatalogueConfig, Variable};
+use vestim::estimators::train::{train_estimators, TrainConfig, TrainProgress};
+use vestim::log::Log;
+use vestim::sim::{simulate, Manoeuvre};
+use vestim::vehicle::VehicleParams;
+
+struct Setup {
+    model: IntegratedModel,
+    /// Unseen stretches of the training manoeuvres: (slalom, velocity profile) odd blocks.
+    held_out: [Log; 2],
+    vehicle: VehicleParams,
+}
+
+fn sim(v: &VehicleParams, name: &str) -> Log {
+    simulate(v, &Manoeuvre::builtin(name).unwrap(), &mut |_| {}).unwrap()
+}
+
+/// Alternate 2 s blocks of `log`: the even ones (`odd = false`) or the odd ones.
+fn blocks(log: &Log, odd: bool) -> Log {
+    const BLOCK: usize = 200;
+    let mut out: Option<Log> = None;
+    for (k, start) in (0..log.len()).step_by(BLOCK).enumerate() {
+        if (k % 2 == 1) != odd {
+            continue;
+        }
+        let part = log.slice(start..(start + BLOCK).min(log.len()));
+        match &mut out {
+            None => out = Some(part),
+            Some(o) => o.append(&part).unwrap(),
+        }
+    }
+    out.unwrap()
+}
+
+/// Trains the full catalogue on every other 2 s block of the slalom and the velocity profile
+/// (few epochs, one restart) and keeps the blocks in between as unseen driving.
+fn setup() -> Setup {
+    let v = VehicleParams::e30_325i();
+    let (sl, vp) = (sim(&v, "slalom"), sim(&v, "velocity_profile"));
+    let (sl_train, vp_train) = (blocks(&sl, false), blocks(&vp, false));
+    let held_out = [blocks(&sl, true), blocks(&vp, true)];
+    let logs = [
+        LabelledLog {
+            label: "slalom (even 2 s blocks)",
+            log: &sl_train,
+        },
+        LabelledLog {
+            label: "velocity profile (even 2 s blocks)",
+            log: &vp_train,
+        },
+    ];
+    let cfg = TrainConfig {
+        epochs: 200,
+        restarts: 1,
+        ..TrainConfig::new(3)
+    };
+    let specs = catalogue(&CatalogueConfig {
+        beta_hidden: 10,
+        ..CatalogueConfig::default()
+    });
+    let mut rounds = 0usize;
+    let model = train_estimators(&specs, &logs, &cfg, &mut CpuEngine::new(), &mut |p| {
+        if let TrainProgress::Round { .. } = p {
+            rounds += 1;
+        }
+    })
+    .unwrap();
+    assert!(rounds > 0, "the progress callback saw no round");
+    Setup {
+        model,
+        held_out,
+        vehicle: v,
+    }
+}
+
+/// Mean squared errors of the network and of the training-target mean on `log`'s filtered rows.
+fn errors(model: &IntegratedModel, name: &str, log: &Log) -> Option<(f64, f64, usize)> {
+    let e = model
+        .estimators()
+        .iter()
+        .find(|e| e.spec.name == name)
+        .unwrap();
+    let l = LabelledLog {
+        label: "held out",
+        log,
+    };
+    let ex = dataset::extract(&e.spec, l).ok()?;
+    let out = model.run(l, FzSource::Estimated).unwrap();
+    let est = dataset::select_rows(out.get(name).unwrap(), &ex.rows);
+    // The constant predictor: the middle of the training target range (the normalisation's
+    // zero), i.e. what an untrained network with zero output weights returns.
+    let norm = e.network.normalization.as_ref().unwrap();
+    let c = norm.output.reverse(0.0);
+    let mse = |f: &dyn Fn(usize) -> f64| {
+        (0..ex.len())
+            .map(|i| (f(i) - ex.target[i]).powi(2))
+            .sum::<f64>()
+            / ex.len() as f64
+    };
+    Some((mse(&|i| est[i]), mse(&|_| c), ex.len()))
+}
+
+#[test]
+fn every_estimator_learns_and_the_model_file_round_trips() {
+    let s = setup();
+    assert_eq!(s.model.estimators().len(), 14);
+    for e in s.model.estimators() {
+        // Over the unseen blocks of both manoeuvres together (the lateral-force networks only
+        // have samples in the slalom's).
+        let (mut net, mut constant, mut n) = (0.0, 0.0, 0);
+        for log in &s.held_out {
+            if let Some((a, b, k)) = errors(&s.model, &e.spec.name, log) {
+                net += a * k as f64;
+                constant += b * k as f64;
+                n += k;
+            }
+        }
+        eprintln!(
+            "{}: MSE ratio network / constant = {:.4}",
+            e.spec.name,
+            net / constant
+        );
+        assert!(n > 1000, "{}: only {n} samples", e.spec.name);
+        assert!(
+            net < 0.2 * constant,
+            "{}: network MSE {:e} is not far below the constant predictor's {:e}",
+            e.spec.name,
+            net / n as f64,
+            constant / n as f64
+        );
+    }
+    let text = s.model.to_json();
+    let back = IntegratedModel::from_json(&text, "estimators.json").unwrap();
+    assert_eq!(back, s.model);
+    let l = LabelledLog {
+        label: "slalom tail",
+        log: &s.held_out[0],
+    };
+    assert_eq!(
+        back.estimate(l).unwrap(),
+        s.model.estimate(l).unwrap(),
+        "a reloaded model estimates exactly the same"
+    );
+}
+
+#[test]
+fn the_integrated_model_feeds_its_fz_estimates_to_the_slip_networks_and_is_judged_against_physics()
+{
+    let s = setup();
+    let dlc = sim(&s.vehicle, "double_lane_change");
+    let l = LabelledLog {
+        label: "double_lane_change",
+        log: &dlc,
+    };
+    let chained = s.model.run(l, FzSource::Estimated).unwrap();
+    for w in ["fl", "fr", "rl", "rr"] {
+        let slip = s
+            .model
+            .estimators()
+            .iter()
+            .find(|e| e.spec.name == format!("slip_{w}"))
+            .unwrap();
+        let fz = chained.get(&format!("fz_{w}")).unwrap();
+        let (vx, om) = (
+            dlc.column("vx").unwrap(),
+            dlc.column(&format!("omega_{w}")).unwrap(),
+        );
+        let x: Vec<f64> = (0..dlc.len()).flat_map(|r| [vx[r], om[r], fz[r]]).collect();
+        assert_eq!(
+            slip.network.predict(&x).unwrap(),
+            chained.get(&slip.spec.name).unwrap(),
+            "slip_{w} reads fz_{w}'s estimate"
+        );
+    }
+    let reference = Reference::new(ReferenceParams::from_vehicle(&s.vehicle)).unwrap();
+    let e = evaluate(&s.model, &reference, l, &EvalOptions::default()).unwrap();
+    for spec in s.model.specs() {
+        for method in [Method::Network, Method::Baseline] {
+            let row = e
+                .table
+                .find("double_lane_change", &spec.name, method, Segment::All)
+                .unwrap_or_else(|| panic!("{} {method:?} row missing", spec.name));
+            let m = row.metrics.unwrap();
+            assert!(m.n > 0 && m.rmse.is_finite());
+        }
+    }
+    // The vertical forces, a smooth function of ax and ay, are estimated to a few per cent
+    // even after this short training.
+    let fz = e
+        .table
+        .find("double_lane_change", "fz_rl", Method::Network, Segment::All)
+        .unwrap()
+        .metrics
+        .unwrap();
+    assert!(fz.total_error_pct < 10.0, "{fz:?}");
+}
