@@ -8,7 +8,7 @@ use vestim::engine::cpu::CpuEngine;
 use vestim::estimators::evaluate::{evaluate, EvalOptions, Method, Segment};
 use vestim::estimators::integrated::{FzSource, IntegratedModel};
 use vestim::estimators::reference::{Reference, ReferenceParams};
-use vestim::estimators::spec::{catalogue, CatalogueConfig, Variable};
+use vestim::estimators::spec::{catalogue, CatalogueConfig};
 use vestim::estimators::train::{train_estimators, TrainConfig, TrainProgress};
 use vestim::log::Log;
 use vestim::sim::{simulate, Manoeuvre};

@@ -1,0 +1,302 @@
+//! `vestim train-estimators`, `vestim evaluate` and `vestim estimate` through the real binary:
+//! a reduced run on short simulated logs written as CSV (as a user would bring measured data),
+//! then the built-in simulated manoeuvres with a handful of epochs.
+
+mod common;
+
+use common::{scratch_dir, vestim_bin};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use vestim::estimators::integrated::IntegratedModel;
+use vestim::log::{ChannelInfo, Log};
+use vestim::sim::{simulate, Manoeuvre};
+use vestim::vehicle::VehicleParams;
+
+fn vestim(args: &[&str]) -> Output {
+    Command::new(vestim_bin())
+        .args(args)
+        .output()
+        .expect("run vestim")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let out = vestim(args);
+    assert!(
+        out.status.success(),
+        "vestim {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Short logs of the built-in manoeuvres as CSV files: 12 s of slalom, the first 25 s of the
+/// velocity profile, and the double lane change.
+fn short_logs(dir: &Path) -> [PathBuf; 3] {
+    let v = VehicleParams::e30_325i();
+    let sim = |n: &str| simulate(&v, &Manoeuvre::builtin(n).unwrap(), &mut |_| {}).unwrap();
+    let files = [
+        ("slalom", sim("slalom").slice(0..1200)),
+        ("velocity_profile", sim("velocity_profile").slice(0..2500)),
+        ("dlc", sim("double_lane_change")),
+    ];
+    files.map(|(name, log)| {
+        let p = dir.join(format!("{name}.csv"));
+        log.write_csv(&p).unwrap();
+        p
+    })
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn train_evaluate_and_estimate_on_user_csv_files() {
+    let dir = scratch_dir("est-cli-csv");
+    let [slalom, vprof, dlc] = short_logs(&dir);
+    let model = dir.join("m.json");
+    ok(&[
+        "--backend",
+        "cpu",
+        "train-estimators",
+        "--data",
+        s(&slalom),
+        "--data",
+        s(&vprof),
+        "--epochs",
+        "40",
+        "--restarts",
+        "1",
+        "--beta-hidden",
+        "8",
+        "--out",
+        s(&model),
+    ]);
+    let m =
+        IntegratedModel::from_json(&std::fs::read_to_string(&model).unwrap(), "m.json").unwrap();
+    assert_eq!(m.estimators().len(), 14);
+    assert_eq!(m.metadata.trained_on, vec![s(&slalom), s(&vprof)]);
+
+    let eval = dir.join("eval");
+    let out = ok(&[
+        "evaluate",
+        "--model",
+        s(&model),
+        "--data",
+        s(&dlc),
+        "--out",
+        s(&eval),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("| fz_rl |") && stdout.contains("baseline"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(eval.join("evaluation.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "manoeuvre",
+        "estimator",
+        "method",
+        "max_error_pct",
+        "within_pct",
+        "rmse",
+    ] {
+        assert!(header.contains(col), "{col} not in {header}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval.join("evaluation.json")).unwrap())
+            .unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    // 14 estimators x (network, baseline) + 4 slip networks fed the logged Fz, x 2 segments.
+    assert_eq!(rows.len(), (14 * 2 + 4) * 2);
+    for spec in m.specs() {
+        for ext in ["png", "svg"] {
+            let f = eval.join("dlc").join(format!("{}.{ext}", spec.name));
+            assert!(
+                std::fs::metadata(&f).is_ok_and(|m| m.len() > 1000),
+                "{} missing",
+                f.display()
+            );
+        }
+    }
+
+    let est = dir.join("est.csv");
+    ok(&[
+        "estimate",
+        "--model",
+        s(&model),
+        "--data",
+        s(&dlc),
+        "--out",
+        s(&est),
+    ]);
+    let e = Log::read_csv(&est).unwrap();
+    let input = Log::read_csv(&dlc).unwrap();
+    assert_eq!(e.len(), input.len());
+    assert_eq!(e.channels()[0].name, "t");
+    let unit = |n: &str| {
+        e.channels()
+            .iter()
+            .find(|c| c.name == n)
+            .unwrap()
+            .unit
+            .clone()
+    };
+    assert_eq!(unit("fz_rl_est"), "N");
+    assert_eq!(unit("slip_fl_est"), "-");
+    assert_eq!(unit("beta_est"), "rad");
+    // The file the binary wrote estimates exactly what the library does with the same model.
+    let lib = m
+        .estimate(vestim::data::dataset::LabelledLog {
+            label: "dlc",
+            log: &input,
+        })
+        .unwrap();
+    for c in lib.channels() {
+        assert_eq!(
+            e.column(&c.name).unwrap(),
+            lib.column(&c.name).unwrap(),
+            "{}",
+            c.name
+        );
+    }
+}
+
+#[test]
+fn a_log_without_a_needed_channel_is_refused_naming_the_channel_and_the_file() {
+    let dir = scratch_dir("est-cli-missing");
+    let [slalom, vprof, _] = short_logs(&dir);
+    // Training data without omega_rl: the yaw-rate network (omega_fl - omega_rl) cannot be built.
+    let log = Log::read_csv(&slalom).unwrap();
+    let keep: Vec<ChannelInfo> = log
+        .channels()
+        .iter()
+        .filter(|c| c.name != "omega_rl")
+        .cloned()
+        .collect();
+    let cols = keep
+        .iter()
+        .map(|c| log.column(&c.name).unwrap().to_vec())
+        .collect();
+    let broken = dir.join("no_omega_rl.csv");
+    Log::from_columns(keep, cols)
+        .unwrap()
+        .write_csv(&broken)
+        .unwrap();
+    let out = vestim(&[
+        "--backend",
+        "cpu",
+        "train-estimators",
+        "--data",
+        s(&broken),
+        "--data",
+        s(&vprof),
+        "--epochs",
+        "2",
+        "--out",
+        s(&dir.join("m.json")),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("`omega_rl`") && err.contains("no_omega_rl.csv"),
+        "{err}"
+    );
+    assert!(!dir.join("m.json").exists(), "no model is written on error");
+
+    // The same for estimating on such a file.
+    ok(&[
+        "--backend",
+        "cpu",
+        "train-estimators",
+        "--data",
+        s(&slalom),
+        "--data",
+        s(&vprof),
+        "--epochs",
+        "2",
+        "--restarts",
+        "1",
+        "--out",
+        s(&dir.join("m.json")),
+    ]);
+    let out = vestim(&[
+        "estimate",
+        "--model",
+        s(&dir.join("m.json")),
+        "--data",
+        s(&broken),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("`omega_rl`") && err.contains("no_omega_rl.csv"),
+        "{err}"
+    );
+    // A file that is not a model.
+    let out = vestim(&["estimate", "--model", s(&slalom), "--data", s(&slalom)]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not an integrated-estimator file"));
+}
+
+#[test]
+fn the_builtin_manoeuvres_train_and_evaluate_with_the_papers_table() {
+    let dir = scratch_dir("est-cli-builtin");
+    let model = dir.join("m.json");
+    ok(&[
+        "--backend",
+        "cpu",
+        "train-estimators",
+        "--epochs",
+        "15",
+        "--restarts",
+        "1",
+        "--out",
+        s(&model),
+    ]);
+    let m =
+        IntegratedModel::from_json(&std::fs::read_to_string(&model).unwrap(), "m.json").unwrap();
+    assert_eq!(
+        m.metadata.trained_on,
+        vec!["slalom".to_string(), "velocity_profile".to_string()]
+    );
+    let eval = dir.join("eval");
+    let out = ok(&[
+        "evaluate",
+        "--model",
+        s(&model),
+        "--out",
+        s(&eval),
+        "--no-plots",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("The paper's figures"), "{stdout}");
+    let paper = std::fs::read_to_string(eval.join("paper.csv")).unwrap();
+    assert!(paper.contains("Fz total error (Fig. 9)") && paper.contains("cease"));
+    assert_eq!(paper.lines().count(), 1 + 6);
+    let csv = std::fs::read_to_string(eval.join("evaluation.csv")).unwrap();
+    assert!(csv.contains("double_lane_change,") && csv.contains("cease,"));
+    assert!(
+        !eval.join("double_lane_change").exists(),
+        "--no-plots draws nothing"
+    );
+}
+
+#[test]
+fn help_texts_explain_the_commands() {
+    for (cmd, words) in [
+        ("train-estimators", ["slalom", "--data", "--restarts"]),
+        ("evaluate", ["eq. 1", "transient", "paper.csv"]),
+        ("estimate", ["omega_fl", "_est", "turning"]),
+    ] {
+        let out = ok(&[cmd, "--help"]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        for w in words {
+            assert!(
+                text.contains(w),
+                "`vestim {cmd} --help` lacks {w:?}:\n{text}"
+            );
+        }
+    }
+}
