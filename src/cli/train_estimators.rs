@@ -44,8 +44,9 @@ pub struct Args {
     /// Most BFGS iterations per network (MATLAB trainbfg's `epochs`).
     #[arg(long, default_value_t = 1000)]
     pub epochs: usize,
-    /// Consecutive validation failures that stop a network (trainbfg's `max_fail`).
-    #[arg(long, default_value_t = 20)]
+    /// Consecutive validation failures that stop a network (trainbfg's `max_fail`; its 6 stops
+    /// the slip networks far too early on block validation). The best-validation epoch is kept.
+    #[arg(long, default_value_t = 100)]
     pub max_fail: usize,
     /// Initialisations per estimator; the one with the lowest validation error is kept.
     #[arg(long, default_value_t = 3)]
