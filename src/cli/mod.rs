@@ -4,15 +4,16 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::process::ExitCode;
 
 mod adapters;
+mod channels;
 mod estimate;
 mod interrupt;
+mod manoeuvres;
 mod predict;
+mod reproduce;
 mod scan;
 mod scan_merge;
-mod train;
-mod channels;
-mod manoeuvres;
 mod simulate;
+mod train;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -73,6 +74,20 @@ pub enum Command {
     /// The merged `scan.csv` equals the table an unsharded run writes. Examples:
     /// `vestim scan-merge out/scan`, `vestim scan-merge a/scan.shard-1-of-2.csv b/scan.shard-2-of-2.csv --out merged`.
     ScanMerge(scan_merge::Args),
+    /// Simulate a manoeuvre with the full-vehicle model and write its log as CSV.
+    #[command(long_about = simulate::LONG_ABOUT)]
+    Simulate(simulate::Args),
+    /// List the built-in manoeuvres, or print one (or the built-in car) as editable TOML.
+    #[command(long_about = manoeuvres::LONG_ABOUT)]
+    Manoeuvres(manoeuvres::Args),
+    /// List the channels of a simulated log (name, unit, description).
+    Channels(channels::Args),
+    /// Reproduce the paper end to end: simulate, train, evaluate, robustness, scan, report.
+    ///
+    /// Writes OUT/report.md and a self-contained OUT/report.html with every figure and the
+    /// paper's numbers beside vestim's. Example: `vestim reproduce --out out` (quick, a few
+    /// minutes on two cores), `vestim reproduce --out out --full` (complete scans).
+    Reproduce(reproduce::Args),
 }
 
 impl From<BackendArg> for vestim::backend::Backend {
@@ -84,30 +99,23 @@ impl From<BackendArg> for vestim::backend::Backend {
             BackendArg::Cpu => Self::Cpu,
         }
     }
-    /// Simulate a manoeuvre with the full-vehicle model and write its log as CSV.
-    #[command(long_about = simulate::LONG_ABOUT)]
-    Simulate(simulate::Args),
-    /// List the built-in manoeuvres, or print one (or the built-in car) as editable TOML.
-    #[command(long_about = manoeuvres::LONG_ABOUT)]
-    Manoeuvres(manoeuvres::Args),
-    /// List the channels of a simulated log (name, unit, description).
-    Channels(channels::Args),
 }
 
 /// Parses the command line, runs it, and prints any error with its causes.
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
-    let result: anyhow::Result<()> = match &cli.command {
-        Command::Adapters(args) => adapters::run(args, cli.backend),
-        Command::Estimate(args) => estimate::run(args),
-        Command::Train(args) => train::run(args, cli.backend),
-        Command::Predict(args) => predict::run(args),
-        Command::Scan(args) => scan::run(args, cli.backend),
-        Command::ScanMerge(args) => scan_merge::run(args),
+    let backend = cli.backend;
     let result: anyhow::Result<()> = match cli.command {
+        Command::Adapters(args) => adapters::run(&args, backend),
+        Command::Estimate(args) => estimate::run(&args),
+        Command::Train(args) => train::run(&args, backend),
+        Command::Predict(args) => predict::run(&args),
+        Command::Scan(args) => scan::run(&args, backend),
+        Command::ScanMerge(args) => scan_merge::run(&args),
         Command::Simulate(a) => simulate::run(a),
         Command::Manoeuvres(a) => manoeuvres::run(a),
         Command::Channels(a) => channels::run(a),
+        Command::Reproduce(args) => reproduce::run(&args, backend),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,5 +1,8 @@
 //! Experiments on trained estimators: hidden-size scans, robustness tests, and the report that
 //! puts vestim's numbers beside the paper's.
 
+pub mod figures;
 pub mod report;
+pub mod reproduce;
+pub mod robustness;
 pub mod scan;

@@ -156,6 +156,38 @@ impl ScanDataset {
     }
 }
 
+impl ScanDataset {
+    /// An estimator's dataset as [`crate::estimators::train`] trains it: its inputs and target
+    /// from the training manoeuvres, filtered, trimmed and split into training and validation
+    /// blocks ([`crate::data::dataset::build`]), and its test samples from `test` (filtered
+    /// alone: test manoeuvres are never trimmed or split).
+    pub fn for_estimator(
+        spec: &crate::estimators::spec::EstimatorSpec,
+        train: &[crate::data::dataset::LabelledLog<'_>],
+        test: Option<crate::data::dataset::LabelledLog<'_>>,
+        cfg: &crate::data::dataset::DatasetConfig,
+    ) -> Result<Self, crate::data::dataset::DatasetError> {
+        let d = crate::data::dataset::build(spec, train, cfg)?;
+        let test = match test {
+            Some(t) => {
+                let ex = crate::data::dataset::extract(spec, t)?;
+                Some((ex.sample_major(), ex.target))
+            }
+            None => None,
+        };
+        Ok(Self {
+            name: spec.name.clone(),
+            inputs: d.inputs,
+            train_x: d.train_x,
+            train_y: d.train_y,
+            val_x: d.val_x,
+            val_y: d.val_y,
+            test,
+            unit: d.target_unit,
+        })
+    }
+}
+
 /// Why the scan trainer cannot start or continue.
 #[derive(Debug, thiserror::Error)]
 pub enum ScanTrainError {
