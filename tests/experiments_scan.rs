@@ -345,3 +345,57 @@ fn cli_rejects_bad_hidden_lists_and_shards_with_a_clear_message() {
         assert!(err.contains(want), "{err}");
     }
 }
+
+#[test]
+fn cli_scans_catalogue_estimators_on_simulated_or_given_logs_alike() {
+    let dir = common::scratch_dir("scan-cli-estimator");
+    let logs = dir.join("logs");
+    for m in ["slalom", "velocity_profile", "double_lane_change"] {
+        let out = Command::new(common::vestim_bin())
+            .args(["simulate", m, "--out"])
+            .arg(logs.join(format!("{m}.csv")))
+            .output()
+            .unwrap();
+        ok(&out);
+    }
+    let scan = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "--backend",
+            "cpu",
+            "scan",
+            "--estimator",
+            "yaw_rate",
+            "--hidden",
+            "2,5",
+            "--restarts",
+            "2",
+            "--epochs",
+            "15",
+            "--out",
+        ];
+        let out = out.to_str().unwrap().to_string();
+        args.push(&out);
+        args.extend(extra);
+        ok(&Command::new(common::vestim_bin())
+            .args(&args)
+            .output()
+            .unwrap())
+    };
+    let (a, b) = (dir.join("simulated"), dir.join("given"));
+    scan(&a, &[]);
+    scan(&b, &["--logs", logs.to_str().unwrap()]);
+    let table = std::fs::read_to_string(a.join("scan.csv")).unwrap();
+    assert_eq!(table, std::fs::read_to_string(b.join("scan.csv")).unwrap());
+    let rows: Vec<&str> = table.lines().skip(1).collect();
+    assert_eq!(rows.len(), 4);
+    for r in rows {
+        let cols: Vec<&str> = r.split(',').collect();
+        assert_eq!(cols[0], "yaw_rate");
+        assert!(
+            cols[7].parse::<f64>().is_ok_and(f64::is_finite),
+            "no test error: {r}"
+        );
+    }
+    let cfg = std::fs::read_to_string(a.join("scan.json")).unwrap();
+    assert!(cfg.contains("\"unit:yaw_rate\": \"rad/s\""), "{cfg}");
+}

@@ -16,25 +16,37 @@ use vestim::optim::train::TrainSettings;
 
 /// Arguments of `vestim scan`.
 #[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["estimator", "data"])))]
 #[command(after_help = "Examples:\n  \
-    vestim scan --data run.csv --inputs ax,ay --target fz_rl --hidden 1..60 --restarts 5 --out scan\n  \
-    vestim scan --data run.csv --inputs ax,ay --target fz_rl --hidden 1..60 --restarts 5 --shard 2/8 --out scan\n\
+    vestim scan --estimator fz_rl --hidden 1..60 --restarts 5 --out scan-fz\n  \
+    vestim scan --estimator fz,yaw_rate --hidden 1..60 --restarts 20 --shard 2/8 --out scan\n  \
+    vestim scan --data run.csv --inputs ax,ay --target fz_rl --hidden 1..60 --restarts 5 --out scan\n\
+    With --estimator the built-in car is simulated through the training manoeuvres (slalom,\n\
+    velocity profile) and the double lane change (test errors), or the logs in --logs are read.\n\
     Re-running the same command resumes an interrupted scan; `vestim scan-merge DIR` joins shards.")]
 pub struct Args {
+    /// Catalogue estimators to scan, comma-separated: names (`fz_rl`, `yaw_rate`, `beta`) or
+    /// families (`fz`, `fy`, `slip`: all four wheels).
+    #[arg(long, value_delimiter = ',')]
+    pub estimator: Vec<String>,
+    /// With --estimator: a folder with slalom.csv, velocity_profile.csv and
+    /// double_lane_change.csv (e.g. `vestim reproduce`'s OUT/logs) instead of simulating.
+    #[arg(long, value_name = "DIR", requires = "estimator")]
+    pub logs: Option<PathBuf>,
     /// A CSV log (vestim's `name [unit]` header) to scan a network on.
     #[arg(long, value_name = "FILE.csv")]
-    pub data: PathBuf,
-    /// Input channels of the network, comma-separated.
-    #[arg(long, value_delimiter = ',', required = true)]
+    pub data: Option<PathBuf>,
+    /// With --data: input channels of the network, comma-separated.
+    #[arg(long, value_delimiter = ',', requires = "data")]
     pub inputs: Vec<String>,
-    /// Target channel.
-    #[arg(long)]
-    pub target: String,
-    /// Name of the estimator in the table (default: the target's name).
-    #[arg(long)]
+    /// With --data: the target channel.
+    #[arg(long, requires = "data")]
+    pub target: Option<String>,
+    /// With --data: name of the estimator in the table (default: the target's name).
+    #[arg(long, requires = "data")]
     pub name: Option<String>,
-    /// A second log to report test errors on (never trained on).
-    #[arg(long, value_name = "FILE.csv")]
+    /// With --data: a second log to report test errors on (never trained on).
+    #[arg(long, value_name = "FILE.csv", requires = "data")]
     pub test: Option<PathBuf>,
     /// Hidden sizes: `1..60`, `1..60:5`, `19,40` (ranges are inclusive).
     #[arg(long, default_value = "1..60")]
@@ -61,8 +73,9 @@ pub struct Args {
     /// Most BFGS epochs per network.
     #[arg(long, default_value_t = 1000)]
     pub epochs: usize,
-    /// Validation failures in a row that stop a network (early stopping).
-    #[arg(long, default_value_t = 6)]
+    /// Validation failures in a row that stop a network (early stopping; 20 as vestim's
+    /// estimator training).
+    #[arg(long, default_value_t = 20)]
     pub max_fail: usize,
     /// Size rule: the smallest H whose median validation error is within this fraction of
     /// the best median.
@@ -103,15 +116,12 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         None => Shard::WHOLE,
     };
     let hidden = scan::parse_hidden(&args.hidden)?;
-    let log = Log::read_csv(&args.data)?;
-    let test = args.test.as_deref().map(Log::read_csv).transpose()?;
-    let name = args.name.clone().unwrap_or_else(|| args.target.clone());
-    let inputs: Vec<&str> = args.inputs.iter().map(String::as_str).collect();
-    let split = vestim::data::split::SplitSpec::new(args.seed);
-    let dataset = ScanDataset::from_logs(&name, &log, test.as_ref(), &inputs, &args.target, &split)
-        .with_context(|| format!("building the scan data from {}", args.data.display()))?;
-    let datasets = vec![dataset];
-    let plan = ScanPlan::new(vec![name], hidden, args.restarts, args.seed)?;
+    let datasets = match &args.data {
+        Some(data) => vec![csv_dataset(args, data)?],
+        None => estimator_datasets(args)?,
+    };
+    let names = datasets.iter().map(|d| d.name.clone()).collect();
+    let plan = ScanPlan::new(names, hidden, args.restarts, args.seed)?;
     let settings = TrainSettings::default()
         .with_epochs(args.epochs)
         .with_max_fail(args.max_fail)?;
@@ -127,6 +137,89 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         &args.out,
         args.tolerance,
     )
+}
+
+/// The dataset of `--data FILE --inputs .. --target ..`.
+fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
+    let Some(target) = &args.target else {
+        bail!("--data needs --target (the channel to estimate) and --inputs");
+    };
+    if args.inputs.is_empty() {
+        bail!("--data needs --inputs (comma-separated channel names)");
+    }
+    let log = Log::read_csv(data)?;
+    let test = args.test.as_deref().map(Log::read_csv).transpose()?;
+    let name = args.name.clone().unwrap_or_else(|| target.clone());
+    let inputs: Vec<&str> = args.inputs.iter().map(String::as_str).collect();
+    let split = vestim::data::split::SplitSpec::new(args.seed);
+    ScanDataset::from_logs(&name, &log, test.as_ref(), &inputs, target, &split)
+        .with_context(|| format!("building the scan data from {}", data.display()))
+}
+
+/// The datasets of `--estimator`: as `vestim reproduce` builds them for the same seed.
+fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
+    use vestim::data::dataset::{DatasetConfig, LabelledLog};
+    use vestim::estimators::spec::{catalogue, CatalogueConfig, Variable};
+    use vestim::experiments::reproduce::{DLC, TRAINING};
+    let all = catalogue(&CatalogueConfig::default());
+    let mut specs = Vec::new();
+    for name in &args.estimator {
+        let family: Vec<_> = Variable::ALL
+            .iter()
+            .filter(|v| v.name() == name && v.per_wheel())
+            .flat_map(|v| all.iter().filter(move |s| s.variable == *v))
+            .collect();
+        let found: Vec<_> = if family.is_empty() {
+            all.iter().filter(|s| &s.name == name).collect()
+        } else {
+            family
+        };
+        if found.is_empty() {
+            let names: Vec<&str> = all.iter().map(|s| s.name.as_str()).collect();
+            bail!(
+                "--estimator {name:?} is not in the catalogue; use one of {} or a family (fz, fy, slip)",
+                names.join(", ")
+            );
+        }
+        for s in found {
+            if !specs
+                .iter()
+                .any(|x: &&vestim::estimators::spec::EstimatorSpec| x.name == s.name)
+            {
+                specs.push(s);
+            }
+        }
+    }
+    let mut logs: Vec<(String, Log)> = Vec::new();
+    for m in TRAINING.iter().chain([&DLC]) {
+        let log = match &args.logs {
+            Some(dir) => {
+                let p = dir.join(format!("{m}.csv"));
+                Log::read_csv(&p).with_context(|| format!("reading the {m} log"))?
+            }
+            None => {
+                let car = vestim::vehicle::VehicleParams::e30_325i();
+                let man = vestim::sim::Manoeuvre::builtin(m)?;
+                eprintln!("simulating {m}");
+                vestim::sim::simulate(&car, &man, &mut |_| {})
+                    .with_context(|| format!("simulating {m}"))?
+            }
+        };
+        logs.push((m.to_string(), log));
+    }
+    let labelled: Vec<LabelledLog<'_>> = logs
+        .iter()
+        .map(|(label, log)| LabelledLog { log, label })
+        .collect();
+    let (train, test) = labelled.split_at(TRAINING.len());
+    let cfg = DatasetConfig::new(args.seed);
+    specs
+        .into_iter()
+        .map(|spec| {
+            ScanDataset::for_estimator(spec, train, Some(test[0]), &cfg)
+                .with_context(|| format!("building the data of {}", spec.name))
+        })
+        .collect()
 }
 
 /// Opens or resumes the scan in `out`, trains what is missing with a progress bar, and, when
@@ -240,7 +333,10 @@ pub fn print_summary(summaries: &[EstimatorSummary]) {
         let best = s
             .best
             .and_then(|h| s.size(h))
-            .map(|z| format!(" (median validation error {:.4e})", z.validation.median))
+            .map(|z| {
+                let v = vestim::report::table::fmt_sig(z.validation.median, 4);
+                format!(" (median validation RMSE {v})")
+            })
             .unwrap_or_default();
         println!(
             "{}: chosen H = {} (within {:.0} % of the best), best H = {}{best}, paper H = {}",

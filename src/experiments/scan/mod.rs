@@ -23,22 +23,19 @@ pub use table::{
     merge, read_part, JobOutcome, Part, ScanConfig, ScanRecord, ScanTable, TableError,
 };
 
-/// The hidden sizes the paper chose (Khaled et al., section 4): Fz 19, Fy 40, slip 53, yaw
-/// rate 37, keyed by the estimator family's name prefix.
-pub const PAPER_HIDDEN: [(&str, usize); 4] =
-    [("fz", 19), ("fy", 40), ("slip", 53), ("yaw_rate", 37)];
-
-/// The paper's hidden size for an estimator name (`fz_rl` -> 19), if the paper gives one.
+/// The paper's hidden size for an estimator name (`fz_rl` -> 19; Khaled et al., section 4),
+/// from its variable's [`crate::estimators::spec::Variable::paper_hidden`]; `None` for names
+/// outside the catalogue's families and for the sideslip, which the paper does not report.
 pub fn paper_hidden(estimator: &str) -> Option<usize> {
-    PAPER_HIDDEN
+    crate::estimators::spec::Variable::ALL
         .iter()
-        .find(|(prefix, _)| {
-            estimator == *prefix
+        .find(|v| {
+            estimator == v.name()
                 || estimator
-                    .strip_prefix(prefix)
+                    .strip_prefix(v.name())
                     .is_some_and(|rest| rest.starts_with('_'))
         })
-        .map(|(_, h)| *h)
+        .and_then(|v| v.paper_hidden())
 }
 
 #[cfg(test)]
