@@ -6,13 +6,16 @@ use std::process::ExitCode;
 mod adapters;
 mod channels;
 mod estimate;
+mod evaluate;
 mod interrupt;
 mod manoeuvres;
 mod predict;
+mod reproduce;
 mod scan;
 mod scan_merge;
 mod simulate;
 mod train;
+mod train_estimators;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -47,10 +50,30 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// List the GPU adapters wgpu finds, their compute limits, and which one --backend picks.
+    /// Reproduce the paper end to end: simulate, train, evaluate, robustness, scan, report.
     ///
-    /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
-    Adapters(adapters::Args),
+    /// Writes OUT/report.md and a self-contained OUT/report.html with every figure and the
+    /// paper's numbers beside vestim's. Example: `vestim reproduce --out out` (quick, a few
+    /// minutes on two cores), `vestim reproduce --out out --full` (complete scans).
+    Reproduce(reproduce::Args),
+    /// Simulate a manoeuvre with the full-vehicle model and write its log as CSV.
+    #[command(long_about = simulate::LONG_ABOUT)]
+    Simulate(simulate::Args),
+    /// List the built-in manoeuvres, or print one (or the built-in car) as editable TOML.
+    #[command(long_about = manoeuvres::LONG_ABOUT)]
+    Manoeuvres(manoeuvres::Args),
+    /// List the channels of a simulated log (name, unit, description).
+    Channels(channels::Args),
+    /// Train every virtual sensor of the paper (Fz, Fy, slip per wheel, yaw rate, sideslip) in
+    /// one batch on the simulated slalom and velocity profile, and save the integrated estimator.
+    ///
+    /// Example: `vestim train-estimators --out estimators.json`.
+    TrainEstimators(train_estimators::Args),
+    /// Judge a trained integrated estimator and its physical baselines on the double lane change
+    /// and the cease manoeuvre: every metric as a table, CSV and JSON, and figures over time.
+    ///
+    /// Example: `vestim evaluate --model estimators.json --out evaluation`.
+    Evaluate(evaluate::Args),
     /// Run the integrated estimator (every trained network) over a log and write the estimates.
     ///
     /// Example: `vestim estimate --model estimators.json --data dlc.csv --out dlc-est.csv`.
@@ -75,14 +98,10 @@ pub enum Command {
     /// The merged `scan.csv` equals the table an unsharded run writes. Examples:
     /// `vestim scan-merge out/scan`, `vestim scan-merge a/scan.shard-1-of-2.csv b/scan.shard-2-of-2.csv --out merged`.
     ScanMerge(scan_merge::Args),
-    /// Simulate a manoeuvre with the full-vehicle model and write its log as CSV.
-    #[command(long_about = simulate::LONG_ABOUT)]
-    Simulate(simulate::Args),
-    /// List the built-in manoeuvres, or print one (or the built-in car) as editable TOML.
-    #[command(long_about = manoeuvres::LONG_ABOUT)]
-    Manoeuvres(manoeuvres::Args),
-    /// List the channels of a simulated log (name, unit, description).
-    Channels(channels::Args),
+    /// List the GPU adapters wgpu finds, their compute limits, and which one --backend picks.
+    ///
+    /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
+    Adapters(adapters::Args),
 }
 
 impl From<BackendArg> for vestim::backend::Backend {
@@ -103,6 +122,8 @@ pub fn run() -> ExitCode {
     let result: anyhow::Result<()> = match cli.command {
         Command::Adapters(args) => adapters::run(&args, backend),
         Command::Estimate(args) => estimate::run(&args),
+        Command::TrainEstimators(args) => train_estimators::run(&args, backend),
+        Command::Evaluate(args) => evaluate::run(&args),
         Command::Train(args) => train::run(&args, backend),
         Command::Predict(args) => predict::run(&args),
         Command::Scan(args) => scan::run(&args, backend),
@@ -110,6 +131,7 @@ pub fn run() -> ExitCode {
         Command::Simulate(a) => simulate::run(a),
         Command::Manoeuvres(a) => manoeuvres::run(a),
         Command::Channels(a) => channels::run(a),
+        Command::Reproduce(args) => reproduce::run(&args, backend),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
