@@ -25,9 +25,9 @@ fn sim(v: &VehicleParams, name: &str) -> Log {
     simulate(v, &Manoeuvre::builtin(name).unwrap(), &mut |_| {}).unwrap()
 }
 
-/// Alternate 2 s blocks of `log`: the even ones (`odd = false`) or the odd ones.
+/// Alternate 0.5 s blocks of `log`: the even ones (`odd = false`) or the odd ones.
 fn blocks(log: &Log, odd: bool) -> Log {
-    const BLOCK: usize = 200;
+    const BLOCK: usize = 50;
     let mut out: Option<Log> = None;
     for (k, start) in (0..log.len()).step_by(BLOCK).enumerate() {
         if (k % 2 == 1) != odd {
@@ -42,8 +42,8 @@ fn blocks(log: &Log, odd: bool) -> Log {
     out.unwrap()
 }
 
-/// Trains the full catalogue on every other 2 s block of the slalom and the velocity profile
-/// (few epochs, one restart) and keeps the blocks in between as unseen driving.
+/// Trains the full catalogue on every other 0.5 s block of the slalom and the velocity profile
+/// (few epochs, two restarts) and keeps the blocks in between as unseen driving.
 fn setup() -> Setup {
     let v = VehicleParams::e30_325i();
     let (sl, vp) = (sim(&v, "slalom"), sim(&v, "velocity_profile"));
@@ -51,17 +51,17 @@ fn setup() -> Setup {
     let held_out = [blocks(&sl, true), blocks(&vp, true)];
     let logs = [
         LabelledLog {
-            label: "slalom (even 2 s blocks)",
+            label: "slalom (even 0.5 s blocks)",
             log: &sl_train,
         },
         LabelledLog {
-            label: "velocity profile (even 2 s blocks)",
+            label: "velocity profile (even 0.5 s blocks)",
             log: &vp_train,
         },
     ];
     let cfg = TrainConfig {
         epochs: 200,
-        restarts: 1,
+        restarts: 2,
         ..TrainConfig::new(3)
     };
     let specs = catalogue(&CatalogueConfig {
@@ -177,7 +177,7 @@ fn the_integrated_model_feeds_its_fz_estimates_to_the_slip_networks_and_is_judge
         );
         let x: Vec<f64> = (0..dlc.len()).flat_map(|r| [vx[r], om[r], fz[r]]).collect();
         assert_eq!(
-            slip.network.predict(&x).unwrap(),
+            slip.predict(&x).unwrap(),
             chained.get(&slip.spec.name).unwrap(),
             "slip_{w} reads fz_{w}'s estimate"
         );

@@ -22,6 +22,12 @@
 //! chaining is measured instead of assumed: [`super::evaluate`] reports every slip network both
 //! ways (estimated and logged Fz in).
 //!
+//! # Inputs outside the training range
+//!
+//! Each network's inputs are clamped to the range they had in training, widened by a quarter of
+//! it on each side, before it runs ([`TrainedEstimator::predict`]), so a condition far from
+//! anything seen in training saturates the estimate instead of extrapolating it.
+//!
 //! # The file
 //!
 //! One JSON document: [`FORMAT`], [`VERSION`], training metadata, and per estimator its spec
@@ -42,6 +48,10 @@ use std::collections::HashMap;
 pub const FORMAT: &str = "vestim-integrated-estimator";
 /// The file format version this build reads and writes.
 pub const VERSION: u32 = 1;
+
+/// How far beyond its training range (as a share of that range, on each side) an input may go
+/// before [`TrainedEstimator::predict`] clamps it.
+pub const INPUT_MARGIN: f64 = 0.25;
 
 /// Where the slip networks' vertical-force input comes from when the model runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -105,6 +115,33 @@ pub struct TrainedEstimator {
 }
 
 impl TrainedEstimator {
+    /// The network's estimates for sample-major raw inputs, each input first clamped to the
+    /// range it had in training (the normalisation's `[min, max]`) widened by [`INPUT_MARGIN`]
+    /// of that range on each side. Far outside the data it was fitted on, a tanh network's
+    /// output is an extrapolation with no physics behind it: on the wet double lane change
+    /// (steering angles far beyond any in the dry training runs) it sent the lateral-force
+    /// estimates to 7 times the true force. A little beyond the edge, extrapolation is still
+    /// mostly benign (slip at a speed slightly above the training maximum), hence the margin.
+    /// Inside the widened range this is the plain network.
+    pub fn predict(&self, x: &[f64]) -> Result<Vec<f64>, crate::nn::ModelError> {
+        match &self.network.normalization {
+            Some(norm) if !norm.inputs.is_empty() => {
+                let ni = norm.inputs.len();
+                let clamped: Vec<f64> = x
+                    .iter()
+                    .enumerate()
+                    .map(|(k, v)| {
+                        let r = &norm.inputs[k % ni];
+                        let margin = INPUT_MARGIN * (r.max - r.min);
+                        v.clamp(r.min - margin, r.max + margin)
+                    })
+                    .collect();
+                self.network.predict(&clamped)
+            }
+            _ => self.network.predict(x),
+        }
+    }
+
     /// Whether one of its inputs is another estimator's output at run time.
     pub fn is_chained(&self) -> bool {
         self.spec
@@ -387,13 +424,11 @@ impl IntegratedModel {
                     for r in 0..n {
                         x.extend(inputs.iter().map(|c| c[r]));
                     }
-                    e.network
-                        .predict(&x)
-                        .map_err(|err| IntegratedError::Network {
-                            label: log.label.into(),
-                            estimator: e.spec.name.clone(),
-                            reason: err.to_string(),
-                        })?
+                    e.predict(&x).map_err(|err| IntegratedError::Network {
+                        label: log.label.into(),
+                        estimator: e.spec.name.clone(),
+                        reason: err.to_string(),
+                    })?
                 };
                 columns[k] = Some(out);
             }
@@ -543,18 +578,12 @@ mod tests {
         let x: Vec<f64> = (0..test.len())
             .flat_map(|r| [vx[r], om[r], fz_est[r]])
             .collect();
-        assert_eq!(
-            slip.network.predict(&x).unwrap(),
-            chained.get("slip_fl").unwrap()
-        );
+        assert_eq!(slip.predict(&x).unwrap(), chained.get("slip_fl").unwrap());
         let fz_log = test.column("fz_fl").unwrap();
         let x: Vec<f64> = (0..test.len())
             .flat_map(|r| [vx[r], om[r], fz_log[r]])
             .collect();
-        assert_eq!(
-            slip.network.predict(&x).unwrap(),
-            logged.get("slip_fl").unwrap()
-        );
+        assert_eq!(slip.predict(&x).unwrap(), logged.get("slip_fl").unwrap());
     }
 
     #[test]
@@ -634,6 +663,29 @@ mod tests {
         assert!(
             msg.contains("drive.csv") && msg.contains("`omega_rl`"),
             "{msg}"
+        );
+    }
+
+    #[test]
+    fn inputs_beyond_the_training_range_are_clamped_to_it() {
+        let (model, _) = small_model(10);
+        let fz = model
+            .estimators()
+            .iter()
+            .find(|e| e.spec.name == "fz_fl")
+            .unwrap();
+        let r = &fz.network.normalization.as_ref().unwrap().inputs;
+        let edge = r[1].max + INPUT_MARGIN * (r[1].max - r[1].min);
+        let inside = [0.5 * (r[0].min + r[0].max), edge];
+        let beyond = [inside[0], edge + 50.0];
+        assert_eq!(fz.predict(&beyond).unwrap(), fz.predict(&inside).unwrap());
+        assert_eq!(
+            fz.predict(&inside).unwrap(),
+            fz.network.predict(&inside).unwrap()
+        );
+        assert_ne!(
+            fz.network.predict(&beyond).unwrap(),
+            fz.predict(&beyond).unwrap()
         );
     }
 
