@@ -24,9 +24,9 @@
 //!
 //! # Inputs outside the training range
 //!
-//! Each network's inputs are clamped to the range they had in training, widened by a quarter of
-//! it on each side, before it runs ([`TrainedEstimator::predict`]), so a condition far from
-//! anything seen in training saturates the estimate instead of extrapolating it.
+//! Each network's inputs are clamped to the range they had in training before it runs
+//! ([`TrainedEstimator::predict`]), so a condition beyond anything seen in training saturates
+//! the estimate instead of extrapolating it.
 //!
 //! # The file
 //!
@@ -48,10 +48,6 @@ use std::collections::HashMap;
 pub const FORMAT: &str = "vestim-integrated-estimator";
 /// The file format version this build reads and writes.
 pub const VERSION: u32 = 1;
-
-/// How far beyond its training range (as a share of that range, on each side) an input may go
-/// before [`TrainedEstimator::predict`] clamps it.
-pub const INPUT_MARGIN: f64 = 0.25;
 
 /// Where the slip networks' vertical-force input comes from when the model runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -116,13 +112,12 @@ pub struct TrainedEstimator {
 
 impl TrainedEstimator {
     /// The network's estimates for sample-major raw inputs, each input first clamped to the
-    /// range it had in training (the normalisation's `[min, max]`) widened by [`INPUT_MARGIN`]
-    /// of that range on each side. Far outside the data it was fitted on, a tanh network's
-    /// output is an extrapolation with no physics behind it: on the wet double lane change
-    /// (steering angles far beyond any in the dry training runs) it sent the lateral-force
-    /// estimates to 7 times the true force. A little beyond the edge, extrapolation is still
-    /// mostly benign (slip at a speed slightly above the training maximum), hence the margin.
-    /// Inside the widened range this is the plain network.
+    /// range it had in training (the normalisation's `[min, max]`). Outside the data it was
+    /// fitted on, a tanh network's output is an extrapolation with no physics behind it: on the
+    /// wet double lane change (steering angles far beyond any in the dry training runs) it sent
+    /// the lateral-force estimates to 7 times the true force (mean error 716 %); clamped, 191 %.
+    /// On the dry test manoeuvres clamping changes no metric. Inside the training range this is
+    /// the plain network.
     pub fn predict(&self, x: &[f64]) -> Result<Vec<f64>, crate::nn::ModelError> {
         match &self.network.normalization {
             Some(norm) if !norm.inputs.is_empty() => {
@@ -132,8 +127,7 @@ impl TrainedEstimator {
                     .enumerate()
                     .map(|(k, v)| {
                         let r = &norm.inputs[k % ni];
-                        let margin = INPUT_MARGIN * (r.max - r.min);
-                        v.clamp(r.min - margin, r.max + margin)
+                        v.clamp(r.min, r.max)
                     })
                     .collect();
                 self.network.predict(&clamped)
@@ -675,9 +669,8 @@ mod tests {
             .find(|e| e.spec.name == "fz_fl")
             .unwrap();
         let r = &fz.network.normalization.as_ref().unwrap().inputs;
-        let edge = r[1].max + INPUT_MARGIN * (r[1].max - r[1].min);
-        let inside = [0.5 * (r[0].min + r[0].max), edge];
-        let beyond = [inside[0], edge + 50.0];
+        let inside = [0.5 * (r[0].min + r[0].max), r[1].max];
+        let beyond = [inside[0], r[1].max + 50.0];
         assert_eq!(fz.predict(&beyond).unwrap(), fz.predict(&inside).unwrap());
         assert_eq!(
             fz.predict(&inside).unwrap(),
