@@ -127,6 +127,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
                 bar.set_message(format!("round {round}: {active} networks training"))
             }
             Event::Scan(_) => {}
+            Event::Note(n) => bar.suspend(|| eprintln!("{n}")),
         },
         &|| stop.load(Ordering::SeqCst),
     );

@@ -194,6 +194,8 @@ pub enum Event {
     },
     /// The scan progressed.
     Scan(ScanProgress),
+    /// Something the user should know (printed on its own line).
+    Note(String),
 }
 
 /// Why a run failed.
@@ -257,7 +259,7 @@ pub enum ReproduceError {
     #[error(transparent)]
     Report(#[from] ReportError),
     /// Stopped from outside (Ctrl-C); the scan resumes on the next run.
-    #[error("interrupted during the {0} stage; run the same command again (the scan resumes where it stopped)")]
+    #[error("interrupted at the {0} stage; run the same command again (the scan resumes where it stopped)")]
     Interrupted(&'static str),
 }
 
@@ -351,9 +353,16 @@ pub fn reproduce(
     let mut timings = Vec::new();
     let mut files = Vec::new();
     let mut clock = Instant::now();
+    // Records a stage's time; stops the run there when asked to (between stages, nothing is
+    // half done; the scan itself stops between networks and resumes).
     let mut lap = |stage: Stage, timings: &mut Vec<(Stage, f64)>| {
         timings.push((stage, clock.elapsed().as_secs_f64()));
         clock = Instant::now();
+        if stop() {
+            Err(ReproduceError::Interrupted(stage.name()))
+        } else {
+            Ok(())
+        }
     };
     let car = VehicleParams::e30_325i();
     let specs = select(&cfg.estimators)?;
@@ -394,7 +403,7 @@ pub fn reproduce(
         r.log.write_csv(&p)?;
         files.push(p);
     }
-    lap(Stage::Simulate, &mut timings);
+    lap(Stage::Simulate, &mut timings)?;
 
     // 2. Train.
     progress(Event::Stage(Stage::Train));
@@ -425,7 +434,7 @@ pub fn reproduce(
     let model_path = out.join("estimators.json");
     fsio::atomic_write_bytes(&model_path, model.to_json().as_bytes())?;
     files.push(model_path);
-    lap(Stage::Train, &mut timings);
+    lap(Stage::Train, &mut timings)?;
 
     // 3. Evaluate.
     progress(Event::Stage(Stage::Evaluate));
@@ -436,7 +445,7 @@ pub fn reproduce(
     let mut both = eval_dlc.table.clone();
     both.rows.extend(eval_cease.table.rows.iter().cloned());
     files.push(write_eval_csv(&out.join("evaluation.csv"), &both)?);
-    lap(Stage::Evaluate, &mut timings);
+    lap(Stage::Evaluate, &mut timings)?;
 
     // 4. Robustness.
     progress(Event::Stage(Stage::Robustness));
@@ -482,7 +491,7 @@ pub fn reproduce(
         &test_names,
     )?);
     files.push(write_sweep_csv(&out.join("noise-sweep.csv"), &sweep)?);
-    lap(Stage::Robustness, &mut timings);
+    lap(Stage::Robustness, &mut timings)?;
 
     // 5. Scan.
     progress(Event::Stage(Stage::Scan));
@@ -527,9 +536,31 @@ pub fn reproduce(
             EngineTrainer::ERROR_METRIC,
             EngineTrainer::settings_text(&settings, init, &datasets),
         );
-        let (mut table, _) =
-            store::open(&scan_dir, &config).map_err(|e| ReproduceError::Scan(e.to_string()))?;
-        let csv = store::ScanFiles::new(&scan_dir, Shard::WHOLE).csv;
+        let scan_files = store::ScanFiles::new(&scan_dir, Shard::WHOLE);
+        let (mut table, _) = match store::open(&scan_dir, &config) {
+            Ok(t) => t,
+            Err(scan::TableError::Incompatible { why, .. }) => {
+                // OUT/scan is this command's own output, like every other file in OUT: a run
+                // with other options replaces it (a run with the same options resumes it).
+                progress(Event::Note(format!(
+                    "{} holds a scan with other settings ({why}); starting the scan afresh",
+                    scan_dir.display()
+                )));
+                for f in [&scan_files.csv, &scan_files.json] {
+                    if f.exists() {
+                        std::fs::remove_file(f).map_err(|source| {
+                            ReproduceError::Write(WriteError {
+                                path: f.clone(),
+                                source,
+                            })
+                        })?;
+                    }
+                }
+                store::open(&scan_dir, &config).map_err(|e| ReproduceError::Scan(e.to_string()))?
+            }
+            Err(e) => return Err(ReproduceError::Scan(e.to_string())),
+        };
+        let csv = scan_files.csv.clone();
         let mut trainer = EngineTrainer::new(engine, &datasets, settings)
             .map_err(|e| ReproduceError::Scan(e.to_string()))?
             .with_checkpoint(Duration::from_secs(10));
@@ -552,7 +583,7 @@ pub fn reproduce(
         files.extend(written);
         scan_config = Some(config);
     }
-    lap(Stage::Scan, &mut timings);
+    lap(Stage::Scan, &mut timings)?;
 
     // 6. Figures and report.
     progress(Event::Stage(Stage::Report));
@@ -578,7 +609,8 @@ pub fn reproduce(
     };
     let doc = study.document(out, &mut files)?;
     let [report_md, report_html] = doc.write(out)?;
-    lap(Stage::Report, &mut timings);
+    // The report is written: a stop request now changes nothing.
+    let _ = lap(Stage::Report, &mut timings);
     Ok(Outputs {
         report_md,
         report_html,
