@@ -89,26 +89,29 @@ pub struct ReproduceConfig {
 }
 
 impl ReproduceConfig {
-    /// The quick default: the whole catalogue trained as in the paper, the noise sweep at
-    /// every 10 % with 2 draws, and a coarse scan (12 sizes including the paper's, 2 restarts)
-    /// of one estimator per family; a few minutes on two CPU cores.
+    /// The quick default: the whole catalogue trained as in the paper (trainbfg's 1000 epochs,
+    /// 3 restarts), the noise sweep at every 10 % with 3 draws, and a scan of every third size
+    /// up to 60 plus the paper's (23 sizes, 3 restarts, 500 epochs) of one estimator per
+    /// family; well under a minute on two CPU cores (see the README for measured times).
     pub fn quick(seed: u64) -> Self {
+        let mut scan_hidden: Vec<usize> = (1..=60).step_by(3).collect();
+        scan_hidden.extend([19, 37, 40, 53, 60]);
+        scan_hidden.sort_unstable();
+        scan_hidden.dedup();
         Self {
             seed,
             estimators: Vec::new(),
-            epochs: 400,
-            restarts: 2,
+            epochs: 1000,
+            restarts: 3,
             max_fail: 20,
-            scan_estimators: ["fz_rl", "fy_fl", "slip_fl", "yaw_rate", "beta"]
-                .map(String::from)
-                .to_vec(),
-            scan_hidden: vec![1, 2, 3, 5, 8, 12, 19, 26, 37, 40, 53, 60],
-            scan_restarts: 2,
-            scan_epochs: 200,
+            scan_estimators: FAMILY_REPRESENTATIVES.map(String::from).to_vec(),
+            scan_hidden,
+            scan_restarts: 3,
+            scan_epochs: 500,
             sweep: SweepSpec {
                 kinds: NoiseKind::ALL.to_vec(),
                 levels: (0..=5).map(|k| k as f64 * 0.1).collect(),
-                seeds: 2,
+                seeds: 3,
                 seed,
             },
             conditions: true,
@@ -117,14 +120,13 @@ impl ReproduceConfig {
         }
     }
 
-    /// The complete study: 1000 epochs and 5 restarts for the main estimators, the scan of
-    /// every size 1..60 with 5 restarts, the noise sweep at every 5 % with 5 draws.
+    /// The complete study: 5 restarts for the main estimators, the scan of every size 1..60
+    /// with 10 restarts and 1000 epochs, the noise sweep at every 5 % with 5 draws.
     pub fn full(seed: u64) -> Self {
         Self {
-            epochs: 1000,
             restarts: 5,
             scan_hidden: (1..=60).collect(),
-            scan_restarts: 5,
+            scan_restarts: 10,
             scan_epochs: 1000,
             sweep: SweepSpec::full(5, seed),
             full: true,
@@ -691,8 +693,9 @@ fn write_sweep_csv(path: &Path, points: &[SweepPoint]) -> Result<PathBuf, Reprod
     Ok(path.to_path_buf())
 }
 
-/// The estimator shown for each family in per-family figures (the wheels the paper shows).
-const FAMILY_REPRESENTATIVES: [&str; 5] = ["fz_rl", "fy_fl", "slip_fl", "yaw_rate", "beta"];
+/// The estimator shown for each family in per-family figures and scans (the wheels the paper
+/// shows: rear left for Fz, front left otherwise).
+pub const FAMILY_REPRESENTATIVES: [&str; 5] = ["fz_rl", "fy_fl", "slip_fl", "yaw_rate", "beta"];
 
 /// One of the paper's estimate-against-target figures.
 struct PaperFigure {

@@ -180,7 +180,7 @@ pub fn scan_figure(
     table: &ScanTable,
     summary: &EstimatorSummary,
 ) -> crate::plot::Scan {
-    let points = summary
+    let points: Vec<crate::plot::ScanPoint> = summary
         .sizes
         .iter()
         .map(|s| {
@@ -195,6 +195,12 @@ pub fn scan_figure(
             }
         })
         .collect();
+    // A logarithmic axis only pays when the errors span more than a decade; over a narrower
+    // range it would show a single tick label.
+    let (lo, hi) = points_values(&points).fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    let log_y = lo > 0.0 && hi / lo > 10.0;
     crate::plot::Scan {
         title: format!(
             "Hidden-size scan of {}: {} restarts per size (chosen H = {})",
@@ -208,8 +214,16 @@ pub fn scan_figure(
         points,
         chosen: summary.chosen,
         paper: super::paper_hidden(&summary.estimator),
-        log_y: true,
+        log_y,
     }
+}
+
+/// Every finite error of a scan figure's points.
+fn points_values(points: &[crate::plot::ScanPoint]) -> impl Iterator<Item = f64> + '_ {
+    points
+        .iter()
+        .flat_map(|p| p.train.iter().chain(&p.validation).copied())
+        .filter(|v| v.is_finite())
 }
 
 /// The y-axis label of an estimator's errors: the metric with the estimator's unit from the
