@@ -195,12 +195,12 @@ pub fn scan_figure(
             }
         })
         .collect();
-    // A logarithmic axis only pays when the errors span more than a decade; over a narrower
-    // range it would show a single tick label.
+    // A logarithmic axis only pays when the errors span two decades: plotters labels a log
+    // axis at powers of ten, so a narrower range would show one tick label or none.
     let (lo, hi) = points_values(&points).fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
         (lo.min(v), hi.max(v))
     });
-    let log_y = lo > 0.0 && hi / lo > 10.0;
+    let log_y = lo > 0.0 && hi / lo > 100.0;
     crate::plot::Scan {
         title: format!(
             "Hidden-size scan of {}: {} restarts per size (chosen H = {})",
