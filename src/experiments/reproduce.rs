@@ -89,26 +89,29 @@ pub struct ReproduceConfig {
 }
 
 impl ReproduceConfig {
-    /// The quick default: the whole catalogue trained as in the paper, the noise sweep at
-    /// every 10 % with 2 draws, and a coarse scan (12 sizes including the paper's, 2 restarts)
-    /// of one estimator per family; a few minutes on two CPU cores.
+    /// The quick default: the whole catalogue trained as in the paper (trainbfg's 1000 epochs,
+    /// 3 restarts), the noise sweep at every 10 % with 3 draws, and a scan of every third size
+    /// up to 60 plus the paper's (23 sizes, 3 restarts, 500 epochs) of one estimator per
+    /// family; well under a minute on two CPU cores (see the README for measured times).
     pub fn quick(seed: u64) -> Self {
+        let mut scan_hidden: Vec<usize> = (1..=60).step_by(3).collect();
+        scan_hidden.extend([19, 37, 40, 53, 60]);
+        scan_hidden.sort_unstable();
+        scan_hidden.dedup();
         Self {
             seed,
             estimators: Vec::new(),
-            epochs: 400,
-            restarts: 2,
+            epochs: 1000,
+            restarts: 3,
             max_fail: 20,
-            scan_estimators: ["fz_rl", "fy_fl", "slip_fl", "yaw_rate", "beta"]
-                .map(String::from)
-                .to_vec(),
-            scan_hidden: vec![1, 2, 3, 5, 8, 12, 19, 26, 37, 40, 53, 60],
-            scan_restarts: 2,
-            scan_epochs: 200,
+            scan_estimators: FAMILY_REPRESENTATIVES.map(String::from).to_vec(),
+            scan_hidden,
+            scan_restarts: 3,
+            scan_epochs: 500,
             sweep: SweepSpec {
                 kinds: NoiseKind::ALL.to_vec(),
                 levels: (0..=5).map(|k| k as f64 * 0.1).collect(),
-                seeds: 2,
+                seeds: 3,
                 seed,
             },
             conditions: true,
@@ -117,14 +120,13 @@ impl ReproduceConfig {
         }
     }
 
-    /// The complete study: 1000 epochs and 5 restarts for the main estimators, the scan of
-    /// every size 1..60 with 5 restarts, the noise sweep at every 5 % with 5 draws.
+    /// The complete study: 5 restarts for the main estimators, the scan of every size 1..60
+    /// with 10 restarts and 1000 epochs, the noise sweep at every 5 % with 5 draws.
     pub fn full(seed: u64) -> Self {
         Self {
-            epochs: 1000,
             restarts: 5,
             scan_hidden: (1..=60).collect(),
-            scan_restarts: 5,
+            scan_restarts: 10,
             scan_epochs: 1000,
             sweep: SweepSpec::full(5, seed),
             full: true,
@@ -194,6 +196,8 @@ pub enum Event {
     },
     /// The scan progressed.
     Scan(ScanProgress),
+    /// Something the user should know (printed on its own line).
+    Note(String),
 }
 
 /// Why a run failed.
@@ -257,7 +261,7 @@ pub enum ReproduceError {
     #[error(transparent)]
     Report(#[from] ReportError),
     /// Stopped from outside (Ctrl-C); the scan resumes on the next run.
-    #[error("interrupted during the {0} stage; run the same command again (the scan resumes where it stopped)")]
+    #[error("interrupted at the {0} stage; run the same command again (the scan resumes where it stopped)")]
     Interrupted(&'static str),
 }
 
@@ -351,9 +355,16 @@ pub fn reproduce(
     let mut timings = Vec::new();
     let mut files = Vec::new();
     let mut clock = Instant::now();
+    // Records a stage's time; stops the run there when asked to (between stages, nothing is
+    // half done; the scan itself stops between networks and resumes).
     let mut lap = |stage: Stage, timings: &mut Vec<(Stage, f64)>| {
         timings.push((stage, clock.elapsed().as_secs_f64()));
         clock = Instant::now();
+        if stop() {
+            Err(ReproduceError::Interrupted(stage.name()))
+        } else {
+            Ok(())
+        }
     };
     let car = VehicleParams::e30_325i();
     let specs = select(&cfg.estimators)?;
@@ -394,7 +405,7 @@ pub fn reproduce(
         r.log.write_csv(&p)?;
         files.push(p);
     }
-    lap(Stage::Simulate, &mut timings);
+    lap(Stage::Simulate, &mut timings)?;
 
     // 2. Train.
     progress(Event::Stage(Stage::Train));
@@ -425,7 +436,7 @@ pub fn reproduce(
     let model_path = out.join("estimators.json");
     fsio::atomic_write_bytes(&model_path, model.to_json().as_bytes())?;
     files.push(model_path);
-    lap(Stage::Train, &mut timings);
+    lap(Stage::Train, &mut timings)?;
 
     // 3. Evaluate.
     progress(Event::Stage(Stage::Evaluate));
@@ -436,7 +447,7 @@ pub fn reproduce(
     let mut both = eval_dlc.table.clone();
     both.rows.extend(eval_cease.table.rows.iter().cloned());
     files.push(write_eval_csv(&out.join("evaluation.csv"), &both)?);
-    lap(Stage::Evaluate, &mut timings);
+    lap(Stage::Evaluate, &mut timings)?;
 
     // 4. Robustness.
     progress(Event::Stage(Stage::Robustness));
@@ -482,7 +493,7 @@ pub fn reproduce(
         &test_names,
     )?);
     files.push(write_sweep_csv(&out.join("noise-sweep.csv"), &sweep)?);
-    lap(Stage::Robustness, &mut timings);
+    lap(Stage::Robustness, &mut timings)?;
 
     // 5. Scan.
     progress(Event::Stage(Stage::Scan));
@@ -527,9 +538,31 @@ pub fn reproduce(
             EngineTrainer::ERROR_METRIC,
             EngineTrainer::settings_text(&settings, init, &datasets),
         );
-        let (mut table, _) =
-            store::open(&scan_dir, &config).map_err(|e| ReproduceError::Scan(e.to_string()))?;
-        let csv = store::ScanFiles::new(&scan_dir, Shard::WHOLE).csv;
+        let scan_files = store::ScanFiles::new(&scan_dir, Shard::WHOLE);
+        let (mut table, _) = match store::open(&scan_dir, &config) {
+            Ok(t) => t,
+            Err(scan::TableError::Incompatible { why, .. }) => {
+                // OUT/scan is this command's own output, like every other file in OUT: a run
+                // with other options replaces it (a run with the same options resumes it).
+                progress(Event::Note(format!(
+                    "{} holds a scan with other settings ({why}); starting the scan afresh",
+                    scan_dir.display()
+                )));
+                for f in [&scan_files.csv, &scan_files.json] {
+                    if f.exists() {
+                        std::fs::remove_file(f).map_err(|source| {
+                            ReproduceError::Write(WriteError {
+                                path: f.clone(),
+                                source,
+                            })
+                        })?;
+                    }
+                }
+                store::open(&scan_dir, &config).map_err(|e| ReproduceError::Scan(e.to_string()))?
+            }
+            Err(e) => return Err(ReproduceError::Scan(e.to_string())),
+        };
+        let csv = scan_files.csv.clone();
         let mut trainer = EngineTrainer::new(engine, &datasets, settings)
             .map_err(|e| ReproduceError::Scan(e.to_string()))?
             .with_checkpoint(Duration::from_secs(10));
@@ -552,7 +585,7 @@ pub fn reproduce(
         files.extend(written);
         scan_config = Some(config);
     }
-    lap(Stage::Scan, &mut timings);
+    lap(Stage::Scan, &mut timings)?;
 
     // 6. Figures and report.
     progress(Event::Stage(Stage::Report));
@@ -578,7 +611,8 @@ pub fn reproduce(
     };
     let doc = study.document(out, &mut files)?;
     let [report_md, report_html] = doc.write(out)?;
-    lap(Stage::Report, &mut timings);
+    // The report is written: a stop request now changes nothing.
+    let _ = lap(Stage::Report, &mut timings);
     Ok(Outputs {
         report_md,
         report_html,
@@ -659,8 +693,9 @@ fn write_sweep_csv(path: &Path, points: &[SweepPoint]) -> Result<PathBuf, Reprod
     Ok(path.to_path_buf())
 }
 
-/// The estimator shown for each family in per-family figures (the wheels the paper shows).
-const FAMILY_REPRESENTATIVES: [&str; 5] = ["fz_rl", "fy_fl", "slip_fl", "yaw_rate", "beta"];
+/// The estimator shown for each family in per-family figures and scans (the wheels the paper
+/// shows: rear left for Fz, front left otherwise).
+pub const FAMILY_REPRESENTATIVES: [&str; 5] = ["fz_rl", "fy_fl", "slip_fl", "yaw_rate", "beta"];
 
 /// One of the paper's estimate-against-target figures.
 struct PaperFigure {
