@@ -99,7 +99,7 @@ fn errors(model: &IntegratedModel, name: &str, log: &Log) -> Option<(f64, f64, u
     let est = dataset::select_rows(out.get(name).unwrap(), &ex.rows);
     // The constant predictor: the middle of the training target range (the normalisation's
     // zero), i.e. what an untrained network with zero output weights returns.
-    let norm = e.network.normalization.as_ref().unwrap();
+    let norm = e.networks[0].normalization.as_ref().unwrap();
     let c = norm.output.reverse(0.0);
     let mse = |f: &dyn Fn(usize) -> f64| {
         (0..ex.len())

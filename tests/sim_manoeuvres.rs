@@ -219,7 +219,8 @@ fn training_sets_are_harder_than_the_validation_set() {
     // The paper: "the turns in slalom are harder and the speed and braking in the velocity
     // profile are more abrupt than the ones in the double lane change".
     assert!(peak(&slalom, ch::AY_ROAD) > 1.1 * peak(&dlc, ch::AY_ROAD));
-    assert!(peak(&slalom, ch::YAW_RATE) > 1.5 * peak(&dlc, ch::YAW_RATE));
+    // Both run at 80 km/h, where yaw rate follows lateral acceleration (r = ay / v).
+    assert!(peak(&slalom, ch::YAW_RATE) > 1.1 * peak(&dlc, ch::YAW_RATE));
     assert!(peak(&slalom, ch::ROLL) > peak(&dlc, ch::ROLL));
     assert!(peak(&profile, ch::AX_ROAD) > 5.0 * peak(&dlc, ch::AX_ROAD));
     assert!(peak(&profile, ch::SPEED) > peak(&dlc, ch::SPEED));

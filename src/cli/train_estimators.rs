@@ -8,10 +8,19 @@ use std::path::{Path, PathBuf};
 use vestim::data::dataset::LabelledLog;
 use vestim::data::trim::TrimRule;
 use vestim::estimators::spec::{catalogue, CatalogueConfig};
-use vestim::estimators::train::{train_estimators, TrainConfig, TrainProgress};
+use vestim::estimators::train::{train_estimators, RestartUse, TrainConfig, TrainProgress};
 use vestim::fsio;
 use vestim::log::Log;
 use vestim::vehicle::VehicleParams;
+
+/// What `--keep` keeps of the restarts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Keep {
+    /// The mean of every restart.
+    Ensemble,
+    /// The restart with the lowest validation error.
+    Best,
+}
 
 /// The simulated training manoeuvres (the paper's §3.1).
 pub const TRAINING_MANOEUVRES: [&str; 2] = ["slalom", "velocity_profile"];
@@ -23,7 +32,8 @@ What is trained (Khaled et al., section 4): per wheel an Fz network (inputs ax, 
 an Fy network (ay, delta_sw; 40 hidden; trained only while turning) and a slip network (vx,
 omega_w, fz_w; 53 hidden), one yaw-rate network (omega_fl-omega_fr, omega_fl-omega_rl, ay;
 37 hidden) and one body-sideslip network (ay, yaw_rate, vx, delta_sw; --beta-hidden), all in
-one lock-step BFGS batch with --restarts initialisations each (the best on validation wins).
+one lock-step BFGS batch with --restarts initialisations each, kept as an averaged ensemble
+(or only the best on validation, --keep best).
 
 Training data: the simulated slalom and velocity profile, or your own logs with --data (CSV
 with vestim's channel names and a `name [unit]` header). Each log is filtered, trimmed and
@@ -48,9 +58,14 @@ pub struct Args {
     /// the slip networks far too early on block validation). The best-validation epoch is kept.
     #[arg(long, default_value_t = 100)]
     pub max_fail: usize,
-    /// Initialisations per estimator; the one with the lowest validation error is kept.
+    /// Initialisations per estimator.
     #[arg(long, default_value_t = 3)]
     pub restarts: usize,
+    /// What to keep of the restarts: `ensemble` averages them all (tamer where a test
+    /// manoeuvre leaves the training data), `best` keeps the one with the lowest validation
+    /// error (one network per estimator, as the paper).
+    #[arg(long, value_enum, default_value_t = Keep::Ensemble)]
+    pub keep: Keep,
     /// Share of each training log held out (in 1 s blocks) for early stopping, in [0, 1).
     #[arg(long, default_value_t = 0.15)]
     pub validation: f64,
@@ -122,6 +137,10 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     cfg.epochs = args.epochs;
     cfg.max_fail = args.max_fail;
     cfg.restarts = args.restarts;
+    cfg.use_restarts = match args.keep {
+        Keep::Ensemble => RestartUse::Ensemble,
+        Keep::Best => RestartUse::Best,
+    };
     cfg.dataset.split.validation_fraction = args.validation;
     cfg.dataset.trim = (!args.no_trim).then(|| TrimRule {
         input_step: args.trim_step,

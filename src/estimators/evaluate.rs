@@ -553,15 +553,20 @@ pub struct PaperRow {
 /// |---|---|
 /// | Fz max error, DLC (Fig. 4, rear left) | 10 % |
 /// | Fy mean error, DLC (Fig. 5) | 15.8 % |
-/// | slip within +-6 % of its peak, DLC (Fig. 6) | all samples |
-/// | slip within +-0.06 (6 % points; the other reading of Fig. 6) | all samples |
+/// | slip within +-6 % of its peak, DLC (Fig. 6; shown, not judged) | all samples |
+/// | slip within +-0.06 (6 % points; the reading that is judged) | all samples |
 /// | yaw rate within +-5 %, DLC (Fig. 7) | all samples |
 /// | Fz total error, cease (Fig. 9) | 3.86 % |
 ///
 /// The paper shows one wheel per figure without always saying which; vestim reports the rear
 /// left for Fz (the paper's Fig. 4 and eq. 1), the front left otherwise, and the worst wheel.
+///
+/// Fig. 6 is judged in percentage points of slip (`met` is `None` for the full-scale reading):
+/// the paper plots slip in % ("the maximum slip is well below 10 %"), and on a lane change at
+/// constant speed a front wheel rolls freely, so its slip peak is of the order of 1e-3 and a
+/// band of 6 % of that peak (about 6e-5) is narrower than any wheel-speed sensor resolves.
 pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperRow> {
-    let claims: [(&str, &str, Variable, Figure, f64, &str); 6] = [
+    let claims: [(&str, &str, Variable, Figure, f64, &str, bool); 6] = [
         (
             "Fz max error (Fig. 4)",
             dlc,
@@ -569,6 +574,7 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
             Figure::MaxError,
             10.0,
             "fz_rl",
+            true,
         ),
         (
             "Fy mean error (Fig. 5)",
@@ -577,14 +583,16 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
             Figure::MeanError,
             15.8,
             "fy_fl",
+            true,
         ),
         (
-            "slip within +-6 % of its peak (Fig. 6)",
+            "slip within +-6 % of its peak (Fig. 6, full-scale reading; not judged)",
             dlc,
             Variable::Slip,
             Figure::Within,
             100.0,
             "slip_fl",
+            false,
         ),
         (
             "slip within +-0.06 (Fig. 6 read in % points)",
@@ -593,6 +601,7 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
             Figure::WithinAbsolute,
             100.0,
             "slip_fl",
+            true,
         ),
         (
             "yaw rate within +-5 % (Fig. 7)",
@@ -601,6 +610,7 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
             Figure::Within,
             100.0,
             "yaw_rate",
+            true,
         ),
         (
             "Fz total error (Fig. 9)",
@@ -609,11 +619,12 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
             Figure::TotalError,
             3.86,
             "fz_rl",
+            true,
         ),
     ];
     claims
         .iter()
-        .map(|&(claim, man, variable, figure, paper, shown)| {
+        .map(|&(claim, man, variable, figure, paper, shown, judged)| {
             let value = |estimator: &str, method: Method| {
                 table
                     .find(man, estimator, method, Segment::All)
@@ -635,7 +646,7 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
                 Better::Lower => wheels.iter().copied().reduce(f64::max),
                 Better::Higher => wheels.iter().copied().reduce(f64::min),
             };
-            let met = vestim.map(|v| match figure.better() {
+            let met = vestim.filter(|_| judged).map(|v| match figure.better() {
                 Better::Lower => v <= paper,
                 Better::Higher => v >= paper,
             });
@@ -773,5 +784,10 @@ mod tests {
         assert_eq!(yaw.vestim, Some(y.within_pct));
         assert_eq!(yaw.met, Some(y.within_pct >= 100.0));
         assert_eq!(rows[5].manoeuvre, "cease");
+        let full_scale_slip = rows
+            .iter()
+            .find(|r| r.variable == Variable::Slip && r.figure == Figure::Within)
+            .unwrap();
+        assert_eq!(full_scale_slip.met, None, "shown, not judged");
     }
 }

@@ -31,8 +31,8 @@
 //! # The file
 //!
 //! One JSON document: [`FORMAT`], [`VERSION`], training metadata, and per estimator its spec
-//! (inputs, target, filter, tolerance), its network (with normalisation, names and units, as
-//! [`crate::nn`] saves one) and its dataset report. Loading checks the format, the version,
+//! (inputs, target, filter, tolerance), its networks (with normalisation, names and units, as
+//! [`crate::nn`] saves one; several when the restarts form an ensemble) and its dataset report. Loading checks the format, the version,
 //! every network's shape against its spec and that every chained input names an estimator
 //! that exists and is not itself chained.
 
@@ -46,8 +46,9 @@ use std::collections::HashMap;
 
 /// The `format` field of an integrated-estimator file.
 pub const FORMAT: &str = "vestim-integrated-estimator";
-/// The file format version this build reads and writes.
-pub const VERSION: u32 = 1;
+/// The file format version this build reads and writes (2: each estimator holds a list of
+/// networks, an ensemble, where version 1 held one).
+pub const VERSION: u32 = 2;
 
 /// Where the slip networks' vertical-force input comes from when the model runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -81,18 +82,21 @@ pub struct TrainingMetadata {
 /// How one network's training ended.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainingSummary {
-    /// Why it stopped (the trainer's reason).
+    /// Why the best restart stopped (the trainer's reason).
     pub stop_reason: String,
-    /// Iterations run.
+    /// Iterations the best restart ran.
     pub epochs: usize,
-    /// Final training loss (MSE on the normalised target).
+    /// Training loss of the kept network(s) (MSE of the mean output on the normalised target).
     pub train_loss: f64,
-    /// Best validation loss (MSE on the normalised target), if there was validation data.
+    /// Validation loss of the kept network(s) (MSE of the mean output on the normalised
+    /// target), if there was validation data.
     pub validation_loss: Option<f64>,
-    /// Which restart won (of how many).
+    /// The restart with the lowest validation loss; `stop_reason` and `epochs` are its.
     pub restart: usize,
     /// Restarts trained.
     pub restarts: usize,
+    /// Networks kept and averaged (1, or `restarts` for an ensemble).
+    pub members: usize,
 }
 
 /// One trained estimator.
@@ -100,10 +104,12 @@ pub struct TrainingSummary {
 pub struct TrainedEstimator {
     /// What it is.
     pub spec: EstimatorSpec,
-    /// The network, with its normalisation, input and output names and units (stored in the
-    /// file exactly as [`crate::nn::Model::to_json`] writes a single network).
+    /// Its networks, each with its normalisation, input and output names and units (stored in
+    /// the file exactly as [`crate::nn::Model::to_json`] writes a single network). The estimate
+    /// is their mean: one network when the best restart was kept, every restart for an ensemble
+    /// ([`super::train::RestartUse`]). All share the normalisation (fitted on the same data).
     #[serde(with = "model_json")]
-    pub network: Model,
+    pub networks: Vec<Model>,
     /// The samples it was trained on.
     pub dataset: DatasetReport,
     /// How training ended.
@@ -111,29 +117,43 @@ pub struct TrainedEstimator {
 }
 
 impl TrainedEstimator {
-    /// The network's estimates for sample-major raw inputs, each input first clamped to the
-    /// range it had in training (the normalisation's `[min, max]`). Outside the data it was
-    /// fitted on, a tanh network's output is an extrapolation with no physics behind it: on the
-    /// wet double lane change (steering angles far beyond any in the dry training runs) it sent
-    /// the lateral-force estimates to 7 times the true force (mean error 716 %); clamped, 191 %.
-    /// On the dry test manoeuvres clamping changes no metric. Inside the training range this is
-    /// the plain network.
+    /// The estimate for sample-major raw inputs: the mean of its networks' outputs, each input
+    /// first clamped to the range it had in training (the normalisation's `[min, max]`).
+    /// Outside the data it was fitted on, a tanh network's output is an extrapolation with no
+    /// physics behind it: on the wet double lane change (steering angles far beyond any in the
+    /// dry training runs) it sent the lateral-force estimates to 7 times the true force (mean
+    /// error 716 %); clamped, 191 %. On the dry test manoeuvres clamping changes no metric.
+    /// Inside the training range this is the plain network (or the plain mean).
     pub fn predict(&self, x: &[f64]) -> Result<Vec<f64>, crate::nn::ModelError> {
-        match &self.network.normalization {
-            Some(norm) if !norm.inputs.is_empty() => {
-                let ni = norm.inputs.len();
-                let clamped: Vec<f64> = x
-                    .iter()
-                    .enumerate()
-                    .map(|(k, v)| {
-                        let r = &norm.inputs[k % ni];
-                        v.clamp(r.min, r.max)
-                    })
-                    .collect();
-                self.network.predict(&clamped)
+        let mut sum: Option<Vec<f64>> = None;
+        for m in &self.networks {
+            let out = match &m.normalization {
+                Some(norm) if !norm.inputs.is_empty() => {
+                    let ni = norm.inputs.len();
+                    let clamped: Vec<f64> = x
+                        .iter()
+                        .enumerate()
+                        .map(|(k, v)| {
+                            let r = &norm.inputs[k % ni];
+                            v.clamp(r.min, r.max)
+                        })
+                        .collect();
+                    m.predict(&clamped)?
+                }
+                _ => m.predict(x)?,
+            };
+            match &mut sum {
+                None => sum = Some(out),
+                Some(s) => s.iter_mut().zip(&out).for_each(|(a, b)| *a += b),
             }
-            _ => self.network.predict(x),
         }
+        let k = self.networks.len() as f64;
+        Ok(sum.unwrap_or_default().into_iter().map(|v| v / k).collect())
+    }
+
+    /// The unit of the estimate (the networks' output unit).
+    pub fn unit(&self) -> &str {
+        self.networks.first().map_or("", |m| m.output.unit.as_str())
     }
 
     /// Whether one of its inputs is another estimator's output at run time.
@@ -266,28 +286,42 @@ impl IntegratedModel {
             if self.estimators[..k].iter().any(|o| &o.spec.name == name) {
                 return Err(invalid(name, "appears twice".into()));
             }
-            let layout = e.network.network.layout();
-            if layout.inputs != e.spec.inputs.len() {
-                return Err(invalid(
-                    name,
-                    format!(
-                        "the network has {} inputs but the spec lists {}",
-                        layout.inputs,
-                        e.spec.inputs.len()
-                    ),
-                ));
+            if e.networks.is_empty() {
+                return Err(invalid(name, "has no network".into()));
             }
             let names: Vec<String> = e.spec.inputs.iter().map(Feature::name).collect();
-            let model_names: Vec<&str> = e.network.inputs.iter().map(|c| c.name.as_str()).collect();
-            if names != model_names {
-                return Err(invalid(
-                    name,
-                    format!(
-                        "the network's inputs are [{}] but the spec lists [{}]",
-                        model_names.join(", "),
-                        names.join(", ")
-                    ),
-                ));
+            for (k, m) in e.networks.iter().enumerate() {
+                let layout = m.network.layout();
+                if layout.inputs != e.spec.inputs.len() {
+                    return Err(invalid(
+                        name,
+                        format!(
+                            "network {k} has {} inputs but the spec lists {}",
+                            layout.inputs,
+                            e.spec.inputs.len()
+                        ),
+                    ));
+                }
+                let model_names: Vec<&str> = m.inputs.iter().map(|c| c.name.as_str()).collect();
+                if names != model_names {
+                    return Err(invalid(
+                        name,
+                        format!(
+                            "network {k}'s inputs are [{}] but the spec lists [{}]",
+                            model_names.join(", "),
+                            names.join(", ")
+                        ),
+                    ));
+                }
+                if m.output.name != e.spec.target {
+                    return Err(invalid(
+                        name,
+                        format!(
+                            "network {k} estimates {} but the spec's target is {}",
+                            m.output.name, e.spec.target
+                        ),
+                    ));
+                }
             }
             for f in &e.spec.inputs {
                 if let Some(dep) = f.run_time_estimator() {
@@ -459,10 +493,15 @@ impl IntegratedModel {
         for e in &self.estimators {
             infos.push(ChannelInfo {
                 name: format!("{}_est", e.spec.target),
-                unit: e.network.output.unit.clone(),
+                unit: e.unit().to_string(),
                 description: format!(
-                    "{} estimated by an MLP {}-{}-1 from {}",
+                    "{} estimated by {} MLP {}-{}-1 from {}",
                     e.spec.target,
+                    if e.networks.len() == 1 {
+                        "an".to_string()
+                    } else {
+                        format!("the mean of {}", e.networks.len())
+                    },
                     e.spec.inputs.len(),
                     e.spec.hidden,
                     e.spec
@@ -514,15 +553,26 @@ mod model_json {
     };
     use std::path::Path;
 
-    pub fn serialize<S: Serializer>(m: &Model, s: S) -> Result<S::Ok, S::Error> {
-        let text = m.to_json().map_err(S::Error::custom)?;
-        let v: serde_json::Value = serde_json::from_str(&text).map_err(S::Error::custom)?;
-        v.serialize(s)
+    pub fn serialize<S: Serializer>(ms: &[Model], s: S) -> Result<S::Ok, S::Error> {
+        let vs = ms
+            .iter()
+            .map(|m| {
+                let text = m.to_json().map_err(S::Error::custom)?;
+                serde_json::from_str::<serde_json::Value>(&text).map_err(S::Error::custom)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        vs.serialize(s)
     }
 
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Model, D::Error> {
-        let v = serde_json::Value::deserialize(d)?;
-        Model::from_json(&v.to_string(), Path::new("network")).map_err(D::Error::custom)
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Model>, D::Error> {
+        let vs = Vec::<serde_json::Value>::deserialize(d)?;
+        vs.iter()
+            .enumerate()
+            .map(|(k, v)| {
+                Model::from_json(&v.to_string(), Path::new(&format!("networks[{k}]")))
+                    .map_err(D::Error::custom)
+            })
+            .collect()
     }
 }
 
@@ -660,6 +710,14 @@ mod tests {
         );
     }
 
+    /// The plain mean of the networks' outputs (no clamping).
+    fn mean_of(e: &TrainedEstimator, x: &[f64]) -> Vec<f64> {
+        let outs: Vec<Vec<f64>> = e.networks.iter().map(|m| m.predict(x).unwrap()).collect();
+        (0..outs[0].len())
+            .map(|i| outs.iter().map(|o| o[i]).sum::<f64>() / outs.len() as f64)
+            .collect()
+    }
+
     #[test]
     fn inputs_beyond_the_training_range_are_clamped_to_it() {
         let (model, _) = small_model(10);
@@ -668,18 +726,13 @@ mod tests {
             .iter()
             .find(|e| e.spec.name == "fz_fl")
             .unwrap();
-        let r = &fz.network.normalization.as_ref().unwrap().inputs;
+        let net = &fz.networks[0];
+        let r = &net.normalization.as_ref().unwrap().inputs;
         let inside = [0.5 * (r[0].min + r[0].max), r[1].max];
         let beyond = [inside[0], r[1].max + 50.0];
         assert_eq!(fz.predict(&beyond).unwrap(), fz.predict(&inside).unwrap());
-        assert_eq!(
-            fz.predict(&inside).unwrap(),
-            fz.network.predict(&inside).unwrap()
-        );
-        assert_ne!(
-            fz.network.predict(&beyond).unwrap(),
-            fz.predict(&beyond).unwrap()
-        );
+        assert_eq!(fz.predict(&inside).unwrap(), mean_of(fz, &inside));
+        assert_ne!(mean_of(fz, &beyond), fz.predict(&beyond).unwrap());
     }
 
     #[test]
@@ -709,7 +762,8 @@ mod tests {
         let e = edit(&|w| w["estimators"][0]["spec"]["inputs"][0]["name"] = "az".into());
         assert!(matches!(e, IntegratedError::Invalid { .. }), "{e}");
         // A NaN weight (written as null) is caught by the network loader.
-        let e = edit(&|w| w["estimators"][0]["network"]["weights"]["b2"] = serde_json::Value::Null);
+        let e =
+            edit(&|w| w["estimators"][0]["networks"][0]["weights"]["b2"] = serde_json::Value::Null);
         assert!(e.to_string().contains("b2"), "{e}");
         assert!(matches!(
             IntegratedModel::from_json("not json", "x.json"),

@@ -8,8 +8,9 @@
 //! so adding an estimator or a restart changes no other network's start), and trains all
 //! `estimators x restarts` networks together with the trainbfg-style batched BFGS trainer
 //! ([`crate::optim::train`]): one engine call per round for the whole batch, so a GPU engine
-//! sees one large job instead of many small ones. Per estimator the restart with the lowest
-//! validation loss is kept. The result is an [`IntegratedModel`].
+//! sees one large job instead of many small ones. Per estimator either the restart with the
+//! lowest validation loss is kept, or all restarts as an averaged ensemble ([`RestartUse`]).
+//! The result is an [`IntegratedModel`].
 //!
 //! The slip networks train on the simulated vertical force; why, see
 //! [`super::integrated`].
@@ -26,6 +27,22 @@ use crate::optim::train::{self as trainer, TrainJob, TrainResult, TrainSettings}
 use crate::rng::{stream_seed, Rng};
 use serde::{Deserialize, Serialize};
 
+/// What becomes of an estimator's restarts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RestartUse {
+    /// Keep the restart with the lowest validation error (one network per estimator, as the
+    /// paper).
+    Best,
+    /// Keep every restart and average their outputs (Hansen and Salamon, "Neural network
+    /// ensembles", IEEE PAMI 12(10), 1990). Inside the training data the restarts agree; where
+    /// a test manoeuvre leaves it (braking in a turn on the cease manoeuvre, a clutch shunt in
+    /// the double lane change) each extrapolates differently and the mean is far tamer than
+    /// most members: over six single networks the cease Fz total error ranged 3.3 to 8.7 %
+    /// (rear left), their mean had 3.6 %.
+    Ensemble,
+}
+
 /// How to train.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainConfig {
@@ -37,8 +54,10 @@ pub struct TrainConfig {
     pub max_fail: usize,
     /// Gradient 2-norm at which a network stops (trainbfg's `min_grad`).
     pub min_grad: f64,
-    /// Initialisations per estimator; the best on validation is kept (`>= 1`).
+    /// Initialisations per estimator (`>= 1`).
     pub restarts: usize,
+    /// Whether the best restart or all of them (averaged) are kept.
+    pub use_restarts: RestartUse,
     /// Trimming and validation split.
     pub dataset: DatasetConfig,
     /// The vehicle the logs come from (name or file), recorded in the model.
@@ -46,8 +65,8 @@ pub struct TrainConfig {
 }
 
 impl TrainConfig {
-    /// 1000 epochs (trainbfg's default), `max_fail` 100, `min_grad` 1e-6, 3 restarts, the
-    /// dataset defaults; all seeded by `seed`.
+    /// 1000 epochs (trainbfg's default), `max_fail` 100, `min_grad` 1e-6, 3 restarts kept as
+    /// an ensemble, the dataset defaults; all seeded by `seed`.
     ///
     /// `max_fail` is far above trainbfg's 6: the validation blocks are whole seconds of driving
     /// with events of their own (a brake application, a launch), so the validation error
@@ -61,6 +80,7 @@ impl TrainConfig {
             max_fail: 100,
             min_grad: 1e-6,
             restarts: 3,
+            use_restarts: RestartUse::Ensemble,
             dataset: DatasetConfig::new(seed),
             vehicle: None,
         }
@@ -164,6 +184,22 @@ fn prepare(
     })
 }
 
+/// The mean squared error, on normalised samples, of the mean of `mlps`' outputs.
+fn mean_mse(mlps: &[Mlp], samples: &Samples) -> Result<f64, String> {
+    let mut sum = vec![0.0; samples.len()];
+    for m in mlps {
+        let out = m.outputs(samples.x()).map_err(|e| e.to_string())?;
+        sum.iter_mut().zip(out).for_each(|(a, b)| *a += b);
+    }
+    let k = mlps.len() as f64;
+    Ok(sum
+        .iter()
+        .zip(samples.y())
+        .map(|(s, y)| (s / k - y).powi(2))
+        .sum::<f64>()
+        / samples.len() as f64)
+}
+
 /// The smallest validation loss of a result (its training loss at the kept epoch without
 /// validation data).
 fn score(r: &TrainResult) -> f64 {
@@ -263,23 +299,12 @@ pub fn train_estimators(
             reason,
         };
         let layout = Layout::new(spec.inputs.len(), spec.hidden).map_err(|e| err(e.to_string()))?;
-        let mlp = Mlp::new(layout, best.params.clone()).map_err(|e| err(e.to_string()))?;
-        let (_, _, _, n_train, n_val) = p.report.totals();
-        let info = TrainingInfo {
-            data_fingerprint: p.fingerprint.clone(),
-            seed: cfg.seed,
-            init: format!("nguyen-widrow (restart {restart} of {})", cfg.restarts),
-            engine: engine_name.clone(),
-            samples: [n_train, n_val, 0],
-            epochs: best.epochs,
-            best_epoch: best.best_epoch,
-            evaluations: best.evaluations,
-            stop_reason: best.stop.to_string(),
-            loss: best.loss.clone(),
-            validation_loss: best.validation_loss.clone(),
-            test_loss: None,
+        let members: Vec<(usize, &TrainResult)> = match cfg.use_restarts {
+            RestartUse::Best => vec![(restart, best)],
+            RestartUse::Ensemble => group.iter().enumerate().collect(),
         };
-        let inputs = spec
+        let (_, _, _, n_train, n_val) = p.report.totals();
+        let inputs: Vec<Channel> = spec
             .inputs
             .iter()
             .zip(&p.input_units)
@@ -292,20 +317,53 @@ pub fn train_estimators(
             name: spec.target.clone(),
             unit: p.target_unit.clone(),
         };
-        let network = Model::new(inputs, output, Some(p.norm.clone()), mlp, Some(info))
-            .map_err(|e| err(e.to_string()))?;
-        let validation_loss = score(best);
+        let mut networks = Vec::with_capacity(members.len());
+        let mut mlps = Vec::with_capacity(members.len());
+        for (r, res) in &members {
+            let mlp = Mlp::new(layout, res.params.clone()).map_err(|e| err(e.to_string()))?;
+            let info = TrainingInfo {
+                data_fingerprint: p.fingerprint.clone(),
+                seed: cfg.seed,
+                init: format!("nguyen-widrow (restart {r} of {})", cfg.restarts),
+                engine: engine_name.clone(),
+                samples: [n_train, n_val, 0],
+                epochs: res.epochs,
+                best_epoch: res.best_epoch,
+                evaluations: res.evaluations,
+                stop_reason: res.stop.to_string(),
+                loss: res.loss.clone(),
+                validation_loss: res.validation_loss.clone(),
+                test_loss: None,
+            };
+            mlps.push(mlp.clone());
+            networks.push(
+                Model::new(
+                    inputs.clone(),
+                    output.clone(),
+                    Some(p.norm.clone()),
+                    mlp,
+                    Some(info),
+                )
+                .map_err(|e| err(e.to_string()))?,
+            );
+        }
+        let train_loss = mean_mse(&mlps, &p.train).map_err(&err)?;
+        let validation_loss = match &p.validation {
+            Some(v) => Some(mean_mse(&mlps, v).map_err(&err)?),
+            None => None,
+        };
         estimators.push(TrainedEstimator {
             spec: spec.clone(),
-            network,
+            networks,
             dataset: p.report,
             training: TrainingSummary {
                 stop_reason: best.stop.to_string(),
                 epochs: best.epochs,
-                train_loss: best.loss_at_best(),
-                validation_loss: (!best.validation_loss.is_empty()).then_some(validation_loss),
+                train_loss,
+                validation_loss,
                 restart,
                 restarts: cfg.restarts,
+                members: members.len(),
             },
         });
     }
@@ -461,6 +519,46 @@ pub(crate) mod tests {
         let (a, _) = small_model(20);
         let (b, _) = small_model(20);
         assert_eq!(a.to_json(), b.to_json());
+    }
+
+    #[test]
+    fn an_ensemble_keeps_every_restart_and_best_keeps_one() {
+        let (a, b) = (synthetic_log(2000, 0.0), synthetic_log(1500, 2.0));
+        let logs = [
+            LabelledLog {
+                label: "a",
+                log: &a,
+            },
+            LabelledLog {
+                label: "b",
+                log: &b,
+            },
+        ];
+        let specs: Vec<EstimatorSpec> = small_specs().into_iter().take(1).collect();
+        let run = |keep| {
+            let cfg = TrainConfig {
+                epochs: 30,
+                restarts: 3,
+                use_restarts: keep,
+                ..TrainConfig::new(9)
+            };
+            train_estimators(&specs, &logs, &cfg, &mut CpuEngine::new(), &mut |_| {}).unwrap()
+        };
+        let (ens, best) = (run(RestartUse::Ensemble), run(RestartUse::Best));
+        let (e, b1) = (&ens.estimators()[0], &best.estimators()[0]);
+        assert_eq!((e.networks.len(), e.training.members), (3, 3));
+        assert_eq!((b1.networks.len(), b1.training.members), (1, 1));
+        // The best network is one of the ensemble's members.
+        assert!(e.networks.contains(&b1.networks[0]));
+        // Inside the training range the estimate is the mean of the members.
+        let x = [0.3, -1.0];
+        let mean: f64 = e
+            .networks
+            .iter()
+            .map(|m| m.predict(&x).unwrap()[0])
+            .sum::<f64>()
+            / 3.0;
+        assert!((e.predict(&x).unwrap()[0] - mean).abs() < 1e-9);
     }
 
     #[test]

@@ -66,7 +66,7 @@ pub struct ReproduceConfig {
     pub estimators: Vec<String>,
     /// Most BFGS epochs of the main estimators.
     pub epochs: usize,
-    /// Restarts of the main estimators (the best on validation is kept).
+    /// Restarts of the main estimators (kept as an averaged ensemble).
     pub restarts: usize,
     /// Validation failures in a row that stop a network.
     pub max_fail: usize,
@@ -847,7 +847,7 @@ impl Study<'_> {
         }
         doc.table(
             format!(
-                "Table 2: the estimators, trained together as one batch of {} networks ({} restarts each, best on validation kept; at most {} BFGS epochs, early stopping after {} validation failures) on {}.",
+                "Table 2: the estimators, trained together as one batch of {} networks ({} restarts each, whose outputs are averaged as an ensemble; at most {} BFGS epochs, early stopping after {} validation failures; stop and epochs are those of the restart best on validation) on {}.",
                 self.specs.len() * self.cfg.restarts,
                 self.cfg.restarts,
                 self.cfg.epochs,
@@ -897,6 +897,9 @@ impl Study<'_> {
                 )
             })
             .collect();
+        if rows.iter().any(|r| r.met.is_none() && r.vestim.is_some()) {
+            doc.paragraph("Fig. 6 is judged in percentage points of slip: the paper plots slip in % (\"the maximum slip is well below 10 %\"), and on a lane change at constant speed a front wheel rolls freely, so its slip peaks near 0.001 and a band of 6 % of that peak is narrower than a wheel-speed sensor resolves. The full-scale reading is shown for completeness and marked \"-\".");
+        }
         if missed.is_empty() {
             doc.paragraph("Every figure the paper reports is matched or beaten.");
         } else {

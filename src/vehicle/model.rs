@@ -63,8 +63,8 @@
 //! roll steer of each axle (`roll_understeer`, Gillespie 1992 §8). Not
 //! modelled (documented simplifications): camber, aligning torque, steering compliance,
 //! roll steer, aerodynamic lift, road unevenness (the road is flat), differential friction.
-//! The effective rolling radius is `r0 - delta/3` with `delta` the tire deflection (Jazar 2008,
-//! "Vehicle Dynamics: Theory and Application", §3.3).
+//! The effective rolling radius follows MF-Swift's load dependence ([`RollingRadius`], Pacejka
+//! 2012 §9.2): about a tenth of a change in tire deflection shows in it near the nominal load.
 //!
 //! # Integration
 //! Fixed step [`DT`] = 1 ms, semi-implicit (symplectic) Euler: forces from the state at `t`,
@@ -78,7 +78,7 @@
 
 use super::drivetrain::{total_ratio, Engine};
 use super::fastmath;
-use super::params::{VehicleError, VehicleParams};
+use super::params::{RollingRadius, VehicleError, VehicleParams};
 use super::tire::{Coeffs, TireModel};
 
 /// The fixed integration step \[s\].
@@ -288,6 +288,8 @@ struct Consts {
     stop: [f64; 4],
     f0: [f64; 4],
     defl0: [f64; 4],
+    defl_ref: f64,
+    rolling: RollingRadius,
     rw: [f64; 4],
     track: [f64; 2],
     jr: [f64; 4],
@@ -318,6 +320,14 @@ struct Consts {
     brake_gain: f64,
     dt_sigma_x: f64,
     dt_sigma_y: f64,
+}
+
+impl Consts {
+    /// Effective rolling radius at tire deflection `defl` \[m\].
+    #[inline]
+    fn rolling_radius(&self, defl: f64) -> f64 {
+        self.rolling.radius(self.r0, defl, self.defl_ref)
+    }
 }
 
 /// One simulated car: parameters, derived constants, tire and engine lookups and the state.
@@ -416,6 +426,8 @@ impl Vehicle {
             stop: std::array::from_fn(|i| axles[ax_of(i)].stop_rate),
             f0: std::array::from_fn(|i| fz0[i] - mu_c[i] * p.g),
             defl0,
+            defl_ref: p.mass * p.g / (4.0 * kz),
+            rolling: p.tire.rolling_radius,
             rw,
             track,
             jr,
@@ -553,7 +565,7 @@ impl Vehicle {
 
     /// Static effective rolling radius of wheel `i` \[m\].
     pub fn static_rolling_radius(&self, i: usize) -> f64 {
-        self.k.r0 - self.k.defl0[i] / 3.0
+        self.k.rolling_radius(self.k.defl0[i])
     }
 
     /// Puts the car in steady straight-line motion at `speed` \[m/s\] in `gear` (0 for
@@ -562,7 +574,7 @@ impl Vehicle {
         let s = &mut self.state;
         s.vx = speed;
         for i in 0..4 {
-            s.omega[i] = speed / (self.k.r0 - self.k.defl0[i] / 3.0);
+            s.omega[i] = speed / self.k.rolling_radius(self.k.defl0[i]);
             s.kappa[i] = 0.0;
             s.tan_alpha[i] = 0.0;
         }
@@ -674,7 +686,7 @@ impl Vehicle {
                 0.0
             };
             fz[i] = load;
-            let r_e = k.r0 - defl.max(0.0) / 3.0;
+            let r_e = k.rolling_radius(defl);
             re[i] = r_e;
             let (sn, cs) = sc[i];
             let vxc = u - r * k.yw[i];

@@ -115,6 +115,54 @@ pub struct TireParams {
     pub rolling_resistance_v2: f64,
     /// Magic Formula coefficients (Bakker, Nyborg, Pacejka 1987 units).
     pub pacejka: Pacejka87,
+    /// Load dependence of the effective rolling radius.
+    pub rolling_radius: RollingRadius,
+}
+
+/// The effective rolling radius against the tire's deflection, as MF-Swift models it
+/// (Pacejka 2012, "Tire and Vehicle Dynamics", 3rd ed., §9.2; the `BREFF`, `DREFF`, `FREFF`
+/// entries of an MF-Tyre 6.1 file):
+/// `r_e = r0 - delta_ref (f rho + d atan(b rho))` with `rho = delta / delta_ref` the deflection
+/// relative to the one at the nominal load.
+///
+/// A radial tire's rolling radius changes far less with load than its loaded radius: the belt
+/// hardly stretches, so near the nominal load `dr_e / d delta = f + d b / (1 + b^2 rho^2)` is
+/// about 0.1 with the typical coefficients ([`RollingRadius::TYPICAL`]), where the older
+/// geometric rule `r_e = r0 - delta / 3` (Jazar 2008 §3.3) gives 1/3. That slope sets how much a
+/// cornering load transfer alone makes the outer wheels spin faster than the inner ones.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RollingRadius {
+    /// `BREFF` \[-\]: how sharply the stiff low-deflection part bends over.
+    pub b: f64,
+    /// `DREFF` \[-\]: the height of that part, in units of the nominal deflection.
+    pub d: f64,
+    /// `FREFF` \[-\]: the slope far from zero deflection.
+    pub f: f64,
+}
+
+impl RollingRadius {
+    /// Typical passenger-car values, those of the 205/60 R15 example file shipped with
+    /// MF-Tyre 6.1 (TNO): `BREFF = 8.386`, `DREFF = 0.25826`, `FREFF = 0.07394`.
+    pub const TYPICAL: RollingRadius = RollingRadius {
+        b: 8.386,
+        d: 0.25826,
+        f: 0.07394,
+    };
+
+    /// The effective rolling radius \[m\] of a tire of free radius `r0` \[m\] deflected by
+    /// `deflection` \[m\] (clamped at 0: a tire in the air rolls on its free radius), where
+    /// `nominal_deflection` \[m\] is its deflection at the nominal load.
+    #[inline]
+    pub fn radius(&self, r0: f64, deflection: f64, nominal_deflection: f64) -> f64 {
+        let rho = deflection.max(0.0) / nominal_deflection;
+        r0 - nominal_deflection * (self.f * rho + self.d * (self.b * rho).atan())
+    }
+}
+
+impl Default for RollingRadius {
+    fn default() -> Self {
+        Self::TYPICAL
+    }
 }
 
 /// Engine data (M20B25 for the built-in car).
@@ -422,6 +470,9 @@ impl VehicleParams {
             "N s/m",
         )?;
         c.range("tire.relaxation_long", t.relaxation_long, 0.02, 2.0, "m")?;
+        c.range("tire.rolling_radius.b", t.rolling_radius.b, 0.1, 50.0, "-")?;
+        c.range("tire.rolling_radius.d", t.rolling_radius.d, 0.0, 1.0, "-")?;
+        c.range("tire.rolling_radius.f", t.rolling_radius.f, 0.0, 1.0, "-")?;
         c.range("tire.relaxation_lat", t.relaxation_lat, 0.02, 2.0, "m")?;
         c.range(
             "tire.low_speed_damping_long",
@@ -757,6 +808,16 @@ struct FileTire {
     rolling_resistance: f64,
     rolling_resistance_v2: f64,
     pacejka: FilePacejka,
+    #[serde(default)]
+    rolling_radius: Option<FileRollingRadius>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileRollingRadius {
+    b: f64,
+    d: f64,
+    f: f64,
 }
 
 #[derive(Deserialize)]
@@ -828,6 +889,14 @@ impl FileParams {
                     cx: t.pacejka.longitudinal_c,
                     b: t.pacejka.b,
                 },
+                rolling_radius: t
+                    .rolling_radius
+                    .as_ref()
+                    .map_or(RollingRadius::TYPICAL, |r| RollingRadius {
+                        b: r.b,
+                        d: r.d,
+                        f: r.f,
+                    }),
             },
             engine: EngineParams {
                 idle_speed: self.engine.idle_rpm * RPM,
