@@ -131,11 +131,10 @@ fn every_estimator_learns_and_the_model_file_round_trips() {
             net / constant
         );
         assert!(n > 1000, "{}: only {n} samples", e.spec.name);
-        // A reduced run (short manoeuvres, few epochs): after the final simulator merge the slip
-        // networks reach 0.245 of the constant predictor's MSE (was below 0.2 on the est branch);
-        // see the closing note: 0.3 still demands a network four times better than a constant.
+        // A reduced run (short manoeuvres, few epochs, a two-network ensemble): every network
+        // must be at least ten times better than a constant (measured: at most 0.026).
         assert!(
-            net < 0.3 * constant,
+            net < 0.1 * constant,
             "{}: network MSE {:e} is not far below the constant predictor's {:e}",
             e.spec.name,
             net / n as f64,
