@@ -227,11 +227,12 @@ impl CatalogueConfig {
     pub const DEFAULT_FY_MIN_STEERING: f64 = 2.0 * std::f64::consts::PI / 180.0;
     /// 2 m/s (7.2 km/h), below which ABS-style slip control also ignores slip.
     pub const DEFAULT_MIN_SPEED: f64 = 2.0;
-    /// Default sideslip hidden size until a full scan picks one: the smallest size whose
-    /// median best validation MSE (5 seeds, each with its own validation blocks, 1000 epochs,
-    /// sizes 2, 3, 5, 8, 10, 15, 20, 30, 40, 60) is within 5 % of the best median (the rule of
-    /// `vestim scan`). The validation error still fell at 60, the top of the paper's scan range.
-    pub const DEFAULT_BETA_HIDDEN: usize = 60;
+    /// Default sideslip hidden size, from the scan
+    /// `vestim --backend cpu scan --estimator beta --hidden 1..60 --restarts 5 --epochs 1000`
+    /// (seed 1) by its rule, the smallest size whose median validation RMSE is within 5 % of
+    /// the best median: H = 8 (0.23 mrad). The validation error falls steeply up to H = 3 and is
+    /// flat, within the spread of the restarts (0.2-0.7 mrad), from there to 60.
+    pub const DEFAULT_BETA_HIDDEN: usize = 8;
 }
 
 impl Default for CatalogueConfig {
