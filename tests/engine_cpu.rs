@@ -212,7 +212,8 @@ fn instruction_set_paths_agree() {
             // Same lane arithmetic, wider registers: the same bits.
             assert_eq!(bits(&portable), bits(&other));
         } else {
-            // AVX-512 has its own tanh (both within a few 1e-16 of the true value).
+            // AVX-512 has its own tanh (portable within 4.5e-16 of the true value, AVX-512 within
+            // 3.5e-15; see engine::cpu::kernel).
             for (a, b) in portable.iter().zip(&other) {
                 assert!((a.loss - b.loss).abs() <= 1e-13 * a.loss);
                 let gmax = a.gradient.iter().fold(0.0f64, |m, v| m.max(v.abs()));

@@ -127,27 +127,34 @@ fn tanh_v<const AVX512: bool>(a: &V) -> V {
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx512 {
-    //! `tanh` with AVX-512 instructions that have no portable equivalent: `vpermt2pd` looks up `2^(j/16)` in a 16-entry table held in two
+    //! `tanh` with AVX-512 instructions that have no portable equivalent: `vrangepd` clamps in
+    //! one instruction, `vpermt2pd` looks up `2^(j/16)` in a 16-entry table held in two
     //! registers, `vscalefpd` multiplies by `2^n`, and `vrcp14pd` (relative error below 2^-14)
-    //! seeds two Newton steps for the reciprocal. Ten fewer instructions than the portable
-    //! [`super::tanh`], and no sign handling.
+    //! seeds two Newton steps for the reciprocal: 18 instructions (20 micro-ops: `vrcp14pd` is
+    //! three) per eight values.
     use super::{LANES, LOG2E, TANH_CLAMP, V};
     use std::arch::x86_64::*;
 
-    /// `2^u` on `|u| <= 1/32`, constant term first: a degree-6 Chebyshev fit (mpmath
-    /// `chebyfit`), absolute error 7.0e-18.
-    const EXP2_32_POLY: [f64; 7] = [
+    /// `2^u` on `|u| <= 1/32`, constant term first: `1 + c1 u + ... + c5 u^5`, the five
+    /// coefficients a minimax fit of the relative error (Lawson's iteratively reweighted least
+    /// squares on 600 Chebyshev nodes, 40-digit mpmath), relative error 5.5e-15 with the
+    /// coefficients rounded to f64. The constant term is exactly 1 so that `tanh(0) = 0`.
+    const EXP2_32_POLY: [f64; 6] = [
         1.0,
-        0.693_147_180_559_946_8,
-        0.240_226_506_959_100_86,
-        0.055_504_108_652_093_57,
-        0.009_618_129_106_525_682,
-        0.001_333_381_881_538_924,
-        0.000_154_037_562_454_577_1,
+        0.693_147_180_559_933_1,
+        0.240_226_506_895_812_13,
+        0.055_504_108_714_505_26,
+        0.009_618_338_559_130_468,
+        0.001_333_328_661_189_742,
     ];
 
     /// `1.5 * 2^48`: adding it rounds to a multiple of 1/16, leaving `16 v` in the low mantissa bits.
     const ROUND_MAGIC_16: f64 = 422_212_465_065_984.0;
+
+    /// `vrangepd` immediate: the operand of smaller magnitude (bits 1:0 = 10), with the sign of
+    /// the first operand (bits 3:2 = 00). With `19.1` as the second operand that is
+    /// `copysign(min(|x|, 19.1), x)`, and a NaN first operand comes back as NaN.
+    const RANGE_MIN_ABS_SIGN_OF_X: i32 = 0b0010;
 
     /// `2^(j/16)`, `j = 0..16`, correctly rounded.
     const EXP2_TABLE: [f64; 16] = [
@@ -170,10 +177,19 @@ pub mod avx512 {
     ];
 
     /// `tanh(x) = 1 - 2 / (1 + 2^y)`, `y = 2 log2(e) x`, for eight lanes: `x` clamped to
-    /// `|x| <= 19.1`; `y = K/16 + u` with `K` the nearest integer to `16 y`, `K = 16 n + j`,
-    /// `2^y = 2^n 2^(j/16) 2^u` (Tang's table-driven method, ACM TOMS 15(2), 1989) with a
-    /// degree-6 polynomial; `1 / (1 + 2^y)` by `vrcp14pd` and two Newton steps
-    /// (`2^-14 -> 2^-28 -> 2^-56`). Absolute error a few 1e-16 (tested); NaN propagates.
+    /// `|x| <= 19.1` by `vrangepd`; `y = K/16 + u` with `K` the nearest integer to `16 y`,
+    /// `K = 16 n + j`, `2^y = 2^n 2^(j/16) 2^u` (Tang's table-driven method, ACM TOMS 15(2),
+    /// 1989) with a degree-5 polynomial `p(u)`; `1 + 2^y` as one fused multiply-add
+    /// `(2^n 2^(j/16)) p(u) + 1`; `1 / (1 + 2^y)` by `vrcp14pd` and two Newton steps
+    /// (`2^-14 -> 2^-28 -> 2^-56`).
+    ///
+    /// Instructions per eight values: clamp 1, reduction 3, polynomial 5, table 1, `vscalefpd`
+    /// 1, `1 + 2^y` 1, reciprocal 1 + 4, `1 - 2q` 1: 18 (the previous degree-6 version with
+    /// `vminpd`/`vmaxpd` and a separate multiply and add took 21). Measured absolute error
+    /// against `f64::tanh` at most 2.4e-15 (`|x| < 0.35`, where the polynomial's relative
+    /// error enters with weight 1/2; `tests::avx512_tanh_matches_std_to_3_5e_15` scans
+    /// `[-25, 25]` in steps of about 1/1024 and the special values); `tanh(0) = 0`,
+    /// `tanh(+-inf) = +-1`; NaN propagates.
     ///
     /// # Safety
     /// The CPU must support AVX-512F and AVX-512DQ.
@@ -182,26 +198,22 @@ pub mod avx512 {
     pub unsafe fn tanh8(a: &V) -> V {
         let x = _mm512_loadu_pd(a.as_ptr());
         let one = _mm512_set1_pd(1.0);
-        // Clamp to [-19.1, 19.1]; (v)minpd and (v)maxpd return their second operand when one
-        // is NaN, so NaN goes on as NaN.
-        let x = _mm512_min_pd(_mm512_set1_pd(TANH_CLAMP), x);
-        let x = _mm512_max_pd(_mm512_set1_pd(-TANH_CLAMP), x);
+        let x = _mm512_range_pd::<RANGE_MIN_ABS_SIGN_OF_X>(x, _mm512_set1_pd(TANH_CLAMP));
         let c = _mm512_set1_pd(2.0 * LOG2E);
         let kb = _mm512_fmadd_pd(x, c, _mm512_set1_pd(ROUND_MAGIC_16));
         // k = K / 16 exactly; u = y - k in [-1/32, 1/32] with one rounding.
         let k = _mm512_sub_pd(kb, _mm512_set1_pd(ROUND_MAGIC_16));
         let u = _mm512_fmsub_pd(x, c, k);
-        let mut p = _mm512_set1_pd(EXP2_32_POLY[6]);
-        for c in EXP2_32_POLY[..6].iter().rev() {
+        let mut p = _mm512_set1_pd(EXP2_32_POLY[5]);
+        for c in EXP2_32_POLY[..5].iter().rev() {
             p = _mm512_fmadd_pd(p, u, _mm512_set1_pd(*c));
         }
         // The low four bits of kb's mantissa are j = K mod 16; vpermt2pd reads just those.
         let lo = _mm512_loadu_pd(EXP2_TABLE.as_ptr());
         let hi = _mm512_loadu_pd(EXP2_TABLE.as_ptr().add(8));
         let t = _mm512_permutex2var_pd(lo, _mm512_castpd_si512(kb), hi);
-        // vscalefpd multiplies by 2^floor(k) = 2^n.
-        let e = _mm512_scalef_pd(_mm512_mul_pd(t, p), k);
-        let d = _mm512_add_pd(one, e);
+        // vscalefpd multiplies by 2^floor(k) = 2^n (exactly, as 2^n 2^(j/16) stays normal).
+        let d = _mm512_fmadd_pd(_mm512_scalef_pd(t, k), p, one);
         let mut q = _mm512_rcp14_pd(d);
         for _ in 0..2 {
             let r = _mm512_fnmadd_pd(d, q, one);
@@ -396,20 +408,11 @@ mod tests {
 
     #[test]
     fn tanh_matches_std_to_a_few_ulp_everywhere() {
-        let mut worst = 0.0f64;
-        let mut x = -25.0;
-        while x <= 25.0 {
-            let err = (tanh(x) - x.tanh()).abs();
-            worst = worst.max(err);
-            x += 1.0 / 1024.0 + 1e-7;
-        }
-        for &x in &[
-            0.0, 1e-300, 1e-20, 1e-8, 0.3466, 0.5, 0.5493, 1.0, 18.0, 19.1, 40.0, 1e300,
-        ] {
-            worst = worst.max((tanh(x) - x.tanh()).abs());
-            worst = worst.max((tanh(-x) - (-x).tanh()).abs());
-        }
-        assert!(worst < 4.5e-16, "worst absolute error {worst:e}");
+        let (worst, at) = worst_tanh_error(tanh);
+        assert!(
+            worst < 4.5e-16,
+            "worst absolute error {worst:e} at x = {at}"
+        );
     }
 
     #[test]
@@ -425,9 +428,55 @@ mod tests {
         assert_eq!(tanh(0.0), 0.0);
     }
 
+    /// Worst absolute error of `f` against `f64::tanh` on a dense grid of `[-25, 25]` (about
+    /// 1/4096 apart, offset so the points are not dyadic), a finer grid of `[-1/2, 1/2]`
+    /// (where the error peaks), both sides of the clamp, and tiny and huge magnitudes.
+    fn worst_tanh_error(f: impl Fn(f64) -> f64) -> (f64, f64) {
+        let mut worst = (0.0f64, 0.0f64);
+        let mut check = |x: f64| {
+            let err = (f(x) - x.tanh()).abs();
+            if err > worst.0 {
+                worst = (err, x);
+            }
+        };
+        let mut x = -25.0;
+        while x <= 25.0 {
+            check(x);
+            x += 1.0 / 4096.0 + 1e-8;
+        }
+        let mut x = -0.5;
+        while x <= 0.5 {
+            check(x);
+            x += 1.0 / 262_144.0 + 1e-11;
+        }
+        for &x in &[
+            0.0,
+            5e-324,
+            2.2e-308,
+            1e-300,
+            1e-20,
+            1e-8,
+            0.3466,
+            0.5493,
+            1.0,
+            18.0,
+            19.099_999_999_999_998,
+            19.1,
+            19.100_000_000_000_001,
+            40.0,
+            710.0,
+            1e300,
+            f64::MAX,
+        ] {
+            check(x);
+            check(-x);
+        }
+        worst
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn avx512_tanh_matches_std_to_a_few_ulp_everywhere() {
+    fn avx512_tanh_matches_std_to_3_5e_15() {
         if !(std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq"))
         {
             eprintln!("skipped: this CPU has no AVX-512");
@@ -435,22 +484,23 @@ mod tests {
         }
         // SAFETY: both features were detected above.
         let t = |x: f64| unsafe { avx512::tanh1(x) };
-        let mut worst = 0.0f64;
-        let mut x = -25.0;
-        while x <= 25.0 {
-            worst = worst.max((t(x) - x.tanh()).abs());
-            x += 1.0 / 1024.0 + 1e-7;
-        }
-        for &x in &[
-            0.0, 1e-300, 1e-20, 1e-8, 0.5, 0.5493, 1.0, 18.0, 19.1, 40.0, 1e300,
-        ] {
-            worst = worst.max((t(x) - x.tanh()).abs());
-            worst = worst.max((t(-x) - (-x).tanh()).abs());
-        }
-        assert!(worst < 4.5e-16, "worst absolute error {worst:e}");
+        let (worst, at) = worst_tanh_error(t);
+        eprintln!("avx512 tanh: worst absolute error {worst:e} at x = {at}");
+        assert!(
+            worst < 3.5e-15,
+            "worst absolute error {worst:e} at x = {at}"
+        );
+        assert_eq!(t(0.0), 0.0);
         assert_eq!(t(f64::INFINITY), 1.0);
         assert_eq!(t(f64::NEG_INFINITY), -1.0);
+        assert_eq!(t(1e300), 1.0);
+        assert_eq!(t(-1e300), -1.0);
         assert!(t(f64::NAN).is_nan());
+        for k in 0..20_000 {
+            let x = (k as f64 - 10_000.0) * 0.002_7;
+            assert!(t(x).abs() <= 1.0, "|tanh({x})| > 1");
+            assert!(t(x).is_finite());
+        }
     }
 
     #[test]
