@@ -9,8 +9,10 @@
 //! same on every instruction set (see [`kernel`]), so the AVX-512, AVX2 and portable paths
 //! agree bit for bit too.
 //!
-//! A loss-only request ([`Request::gradient`] `false`) runs the forward pass alone, about half
-//! the work of a gradient.
+//! A loss-only request ([`Request::gradient`] `false`) runs the forward pass alone and computes
+//! nothing for the gradient; the activation dominates both passes, so on AVX-512 it issues
+//! `I + 19` vector instructions per eight (sample, hidden unit) pairs against the gradient's
+//! `2 I + 23` (see [`kernel`]).
 
 pub mod kernel;
 
@@ -266,16 +268,19 @@ impl CpuEngine {
     }
 }
 
-/// Turns the raw sums of [`kernel::gradient_chunk`] into `dL/dp`.
+/// Turns the raw sums of [`kernel::gradient_chunk`] into `dL/dp` (the formulas in the
+/// [`kernel`] docs).
 fn finish_gradient(layout: &Layout, params: &[f64], scale: f64, sums: &mut [f64]) {
     let (ni, nh) = (layout.inputs, layout.hidden);
+    let rsum = sums[layout.b2()];
     for h in 0..nh {
-        let f = scale * params[layout.w2() + h];
+        let f = 4.0 * scale * params[layout.w2() + h];
         for i in 0..ni {
             sums[layout.w1_at(h, i)] *= f;
         }
         sums[layout.b1() + h] *= f;
-        sums[layout.w2() + h] *= scale;
+        let w2 = layout.w2() + h;
+        sums[w2] = scale * (-2.0f64).mul_add(sums[w2], rsum);
     }
     sums[layout.b2()] *= scale;
 }

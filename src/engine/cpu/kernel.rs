@@ -2,24 +2,31 @@
 //!
 //! Samples are processed eight at a time ("lanes", one AVX-512 register of f64, two AVX2
 //! registers) in blocks of [`BLOCK`] lane vectors. For each block the forward pass walks the
-//! hidden units, evaluating `tanh` on whole lane vectors with a branch-free polynomial
+//! hidden units, evaluating the activation on whole lane vectors with a branch-free polynomial
 //! ([`tanh`]), and keeps the activations of the block in a small scratch buffer; the backward
 //! pass walks the hidden units again and accumulates per-lane partial sums. Every arithmetic
 //! step is a plain IEEE operation or a fused multiply-add (`f64::mul_add`), applied lane by lane
-//! in a fixed order, so each ISA path (AVX-512, AVX2+FMA, portable) gives bit-identical
-//! results.
+//! in a fixed order, so the AVX2+FMA and portable paths give bit-identical results; the
+//! AVX-512 path has its own activation ([`avx512`]) and agrees to a few 1e-15.
 //!
-//! The gradient uses the factorisation (for residual `r_n = net(x_n) - y_n`, `t_hn = tanh(a_hn)`)
+//! The kernels work with `s = (1 - tanh a) / 2 = 1 / (1 + e^(2a))` instead of `t = tanh a`:
+//! it is what the AVX-512 `tanh` computes before its last step `t = 1 - 2 s`, and that step
+//! folds into the output weights, `b2 + sum_h w2[h] t_h = (b2 + sum_h w2[h]) + sum_h (-2 w2[h])
+//! s_h`. With `1 - t^2 = 4 s (1 - s)` the gradient (for residual `r_n = net(x_n) - y_n`) is
 //!
 //! ```text
-//! dL/dw2[h]    = (2/N) sum_n r_n t_hn
-//! dL/db1[h]    = (2/N) w2[h] sum_n r_n (1 - t_hn^2)
-//! dL/dW1[h, i] = (2/N) w2[h] sum_n r_n (1 - t_hn^2) x_ni
+//! dL/dw2[h]    = (2/N) (sum_n r_n - 2 sum_n r_n s_hn)
+//! dL/db1[h]    = (2/N) 4 w2[h] sum_n r_n s_hn (1 - s_hn)
+//! dL/dW1[h, i] = (2/N) 4 w2[h] sum_n r_n s_hn (1 - s_hn) x_ni
 //! dL/db2       = (2/N) sum_n r_n
 //! ```
 //!
-//! so the per-sample work of the backward pass is five multiply-adds and adds per hidden unit
-//! plus one per input, and the factors `w2[h]` and `2/N` are applied once per network.
+//! so the per-sample work of the backward pass is four multiply-adds and adds per hidden unit
+//! plus one per input, and the factors `w2[h]`, `4` and `2/N` are applied once per network
+//! ([`crate::engine::cpu`]'s `finish_gradient`). Per eight (sample, hidden unit) pairs and `I`
+//! inputs the AVX-512 gradient kernel issues `I + 1` (forward sums) `+ 18` (activation) `+ 4 +
+//! I` (backward sums) vector instructions, `2 I + 23` (it was `2 I + 26` with the previous
+//! `tanh` and the `1 - 2 s` step in the loop); the loss-only kernel `I + 19` (was `I + 22`).
 
 // Lanes and blocks are indexed explicitly: the fixed-size loops are what the vectoriser maps
 // onto registers.
@@ -107,31 +114,30 @@ pub fn tanh(x: f64) -> f64 {
     2.0f64.mul_add(q, -1.0).copysign(x)
 }
 
-/// `tanh` of a lane vector: the portable [`tanh`] lane by lane, or with `AVX512` the AVX-512
-/// version [`avx512::tanh8`].
+/// `s = (1 - tanh a) / 2` of a lane vector (see the module docs): from the portable [`tanh`]
+/// lane by lane, or with `AVX512` the AVX-512 [`avx512::half_one_minus_tanh8`].
 #[inline(always)]
-fn tanh_v<const AVX512: bool>(a: &V) -> V {
+fn act_v<const AVX512: bool>(a: &V) -> V {
     #[cfg(target_arch = "x86_64")]
     if AVX512 {
         // SAFETY: kernels are instantiated with AVX512 = true only inside the
         // `target_feature(enable = "avx512f,avx512dq")` wrappers of `cpu::x86`, which the engine
         // calls only after detecting both features.
-        return unsafe { avx512::tanh8(a) };
+        return unsafe { avx512::half_one_minus_tanh8(a) };
     }
-    let mut t = ZERO;
+    let mut s = ZERO;
     for l in 0..LANES {
-        t[l] = tanh(a[l]);
+        s[l] = (-0.5f64).mul_add(tanh(a[l]), 0.5);
     }
-    t
+    s
 }
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx512 {
-    //! `tanh` with AVX-512 instructions that have no portable equivalent: `vrangepd` clamps in
-    //! one instruction, `vpermt2pd` looks up `2^(j/16)` in a 16-entry table held in two
-    //! registers, `vscalefpd` multiplies by `2^n`, and `vrcp14pd` (relative error below 2^-14)
-    //! seeds two Newton steps for the reciprocal: 18 instructions (20 micro-ops: `vrcp14pd` is
-    //! three) per eight values.
+    //! `tanh` with AVX-512 instructions that have no portable equivalent: `vpermt2pd` looks up
+    //! `2^(j/16)` in a 16-entry table held in two registers, `vscalefpd` multiplies by `2^n`,
+    //! and `vrcp14pd` (relative error below 2^-14) seeds two Newton steps for the reciprocal:
+    //! 19 instructions (21 micro-ops: `vrcp14pd` is three) per eight values.
     use super::{LANES, LOG2E, TANH_CLAMP, V};
     use std::arch::x86_64::*;
 
@@ -150,11 +156,6 @@ pub mod avx512 {
 
     /// `1.5 * 2^48`: adding it rounds to a multiple of 1/16, leaving `16 v` in the low mantissa bits.
     const ROUND_MAGIC_16: f64 = 422_212_465_065_984.0;
-
-    /// `vrangepd` immediate: the operand of smaller magnitude (bits 1:0 = 10), with the sign of
-    /// the first operand (bits 3:2 = 00). With `19.1` as the second operand that is
-    /// `copysign(min(|x|, 19.1), x)`, and a NaN first operand comes back as NaN.
-    const RANGE_MIN_ABS_SIGN_OF_X: i32 = 0b0010;
 
     /// `2^(j/16)`, `j = 0..16`, correctly rounded.
     const EXP2_TABLE: [f64; 16] = [
@@ -177,28 +178,50 @@ pub mod avx512 {
     ];
 
     /// `tanh(x) = 1 - 2 / (1 + 2^y)`, `y = 2 log2(e) x`, for eight lanes: `x` clamped to
-    /// `|x| <= 19.1` by `vrangepd`; `y = K/16 + u` with `K` the nearest integer to `16 y`,
-    /// `K = 16 n + j`, `2^y = 2^n 2^(j/16) 2^u` (Tang's table-driven method, ACM TOMS 15(2),
-    /// 1989) with a degree-5 polynomial `p(u)`; `1 + 2^y` as one fused multiply-add
-    /// `(2^n 2^(j/16)) p(u) + 1`; `1 / (1 + 2^y)` by `vrcp14pd` and two Newton steps
-    /// (`2^-14 -> 2^-28 -> 2^-56`).
+    /// `|x| <= 19.1`; `y = K/16 + u` with `K` the nearest integer to `16 y`, `K = 16 n + j`,
+    /// `2^y = 2^n 2^(j/16) 2^u` (Tang's table-driven method, ACM TOMS 15(2), 1989) with a
+    /// degree-5 polynomial `p(u)`; `1 + 2^y` as one fused multiply-add `(2^n 2^(j/16)) p(u) +
+    /// 1`; `1 / (1 + 2^y)` by `vrcp14pd` and two Newton steps (`2^-14 -> 2^-28 -> 2^-56`).
     ///
-    /// Instructions per eight values: clamp 1, reduction 3, polynomial 5, table 1, `vscalefpd`
-    /// 1, `1 + 2^y` 1, reciprocal 1 + 4, `1 - 2q` 1: 18 (the previous degree-6 version with
-    /// `vminpd`/`vmaxpd` and a separate multiply and add took 21). Measured absolute error
-    /// against `f64::tanh` at most 2.4e-15 (`|x| < 0.35`, where the polynomial's relative
-    /// error enters with weight 1/2; `tests::avx512_tanh_matches_std_to_3_5e_15` scans
-    /// `[-25, 25]` in steps of about 1/1024 and the special values); `tanh(0) = 0`,
-    /// `tanh(+-inf) = +-1`; NaN propagates.
+    /// Instructions per eight values: clamp 2, reduction 3, polynomial 5, table 1, `vscalefpd`
+    /// 1, `1 + 2^y` 1, reciprocal 1 + 4, `1 - 2q` 1: 19 (the previous version, with a degree-6
+    /// polynomial and a separate multiply and add, took 21 and had an error of 3.3e-16).
+    /// Measured absolute error against `f64::tanh`: at most 3.0e-15, near `x = 0.026` (small
+    /// `|x|`, where the polynomial's relative error enters `tanh` with weight 1/2;
+    /// `tests::avx512_tanh_matches_std_to_3_5e_15` scans `[-25, 25]` about 1/4096 apart,
+    /// `[-1/2, 1/2]` about 4e-6 apart, subnormals, both sides of the clamp and huge values).
+    /// `tanh(0) = 0` and `tanh(+-inf) = tanh(+-1e300) = +-1` exactly, `|tanh| <= 1`, and NaN
+    /// propagates.
     ///
     /// # Safety
     /// The CPU must support AVX-512F and AVX-512DQ.
     #[inline]
     #[target_feature(enable = "avx512f,avx512dq")]
     pub unsafe fn tanh8(a: &V) -> V {
+        let q = _mm512_loadu_pd(half_one_minus_tanh8(a).as_ptr());
+        let one = _mm512_set1_pd(1.0);
+        let t = _mm512_fnmadd_pd(_mm512_set1_pd(2.0), q, one);
+        let mut out = [0.0; LANES];
+        _mm512_storeu_pd(out.as_mut_ptr(), t);
+        out
+    }
+
+    /// `q = (1 - tanh x) / 2 = 1 / (1 + 2^y)` for eight lanes: [`tanh8`] without its last
+    /// step `1 - 2 q` (18 instructions), which the kernels fold into the output weights.
+    /// `q` is in `[0, 1]`; its absolute error is half that of [`tanh8`].
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F and AVX-512DQ.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    pub unsafe fn half_one_minus_tanh8(a: &V) -> V {
         let x = _mm512_loadu_pd(a.as_ptr());
         let one = _mm512_set1_pd(1.0);
-        let x = _mm512_range_pd::<RANGE_MIN_ABS_SIGN_OF_X>(x, _mm512_set1_pd(TANH_CLAMP));
+        // Clamp to [-19.1, 19.1]; (v)minpd and (v)maxpd return their second operand when one
+        // is NaN, so NaN goes on as NaN. (`vrangepd` would clamp in one instruction, but it
+        // returns the number when one operand is a NaN.)
+        let x = _mm512_min_pd(_mm512_set1_pd(TANH_CLAMP), x);
+        let x = _mm512_max_pd(_mm512_set1_pd(-TANH_CLAMP), x);
         let c = _mm512_set1_pd(2.0 * LOG2E);
         let kb = _mm512_fmadd_pd(x, c, _mm512_set1_pd(ROUND_MAGIC_16));
         // k = K / 16 exactly; u = y - k in [-1/32, 1/32] with one rounding.
@@ -219,9 +242,8 @@ pub mod avx512 {
             let r = _mm512_fnmadd_pd(d, q, one);
             q = _mm512_fmadd_pd(q, r, q);
         }
-        let t = _mm512_fnmadd_pd(_mm512_set1_pd(2.0), q, one);
         let mut out = [0.0; LANES];
-        _mm512_storeu_pd(out.as_mut_ptr(), t);
+        _mm512_storeu_pd(out.as_mut_ptr(), q);
         out
     }
 
@@ -247,7 +269,7 @@ pub struct Chunk<'a, const I: usize> {
 }
 
 /// Raw sums of one chunk, in the network's parameter layout (see the module docs): on return
-/// `grad[w1(h,i)] = sum r (1-t^2) x_i`, `grad[b1(h)] = sum r (1-t^2)`, `grad[w2(h)] = sum r t`,
+/// `grad[w1(h,i)] = sum r s (1-s) x_i`, `grad[b1(h)] = sum r s (1-s)`, `grad[w2(h)] = sum r s`,
 /// `grad[b2] = sum r`; the return value is `sum r^2`. `scratch` is resized as needed.
 #[inline(always)]
 pub fn gradient_chunk<const I: usize, const AVX512: bool>(
@@ -261,7 +283,7 @@ pub fn gradient_chunk<const I: usize, const AVX512: bool>(
     let (w1, rest) = params.split_at(h_n * I);
     let (b1, rest) = rest.split_at(h_n);
     let (w2, rest) = rest.split_at(h_n);
-    let b2 = rest[0];
+    let b2 = output_offset(rest[0], w2);
     let stride = I + 2;
     let need = h_n * BLOCK + h_n * stride;
     if scratch.len() < need {
@@ -282,13 +304,12 @@ pub fn gradient_chunk<const I: usize, const AVX512: bool>(
             }
         }
         let mut out = [[b2; LANES]; BLOCK];
-        for (h, ((row, tb), (&bh, &vh))) in w1
+        for ((row, tb), (&bh, &vh)) in w1
             .chunks_exact(I)
             .zip(tbuf.chunks_exact_mut(BLOCK))
             .zip(b1.iter().zip(w2))
-            .enumerate()
         {
-            let _ = h;
+            let vh = -2.0 * vh;
             for k in 0..BLOCK {
                 let mut a = [bh; LANES];
                 for i in 0..I {
@@ -296,7 +317,7 @@ pub fn gradient_chunk<const I: usize, const AVX512: bool>(
                         a[l] = row[i].mul_add(xv[i][k][l], a[l]);
                     }
                 }
-                let t = tanh_v::<AVX512>(&a);
+                let t = act_v::<AVX512>(&a);
                 tb[k] = t;
                 for l in 0..LANES {
                     out[k][l] = vh.mul_add(t[l], out[k][l]);
@@ -322,10 +343,10 @@ pub fn gradient_chunk<const I: usize, const AVX512: bool>(
             gw1.copy_from_slice(&a[2..]);
             for k in 0..BLOCK {
                 for l in 0..LANES {
-                    let t = tb[k][l];
-                    let et = e[k][l] * t;
-                    gw2[l] += et;
-                    let q = (-et).mul_add(t, e[k][l]);
+                    let s = tb[k][l];
+                    let es = e[k][l] * s;
+                    gw2[l] += es;
+                    let q = (-es).mul_add(s, es);
                     gb1[l] += q;
                     for i in 0..I {
                         gw1[i][l] = q.mul_add(xv[i][k][l], gw1[i][l]);
@@ -359,7 +380,7 @@ pub fn loss_chunk<const I: usize, const AVX512: bool>(
     let (w1, rest) = params.split_at(h_n * I);
     let (b1, rest) = rest.split_at(h_n);
     let (w2, rest) = rest.split_at(h_n);
-    let b2 = rest[0];
+    let b2 = output_offset(rest[0], w2);
     let mut loss = ZERO;
     let n = chunk.y.len();
     for base in (0..n).step_by(BLOCK_SAMPLES) {
@@ -371,6 +392,7 @@ pub fn loss_chunk<const I: usize, const AVX512: bool>(
         }
         let mut out = [[b2; LANES]; BLOCK];
         for (row, (&bh, &vh)) in w1.chunks_exact(I).zip(b1.iter().zip(w2)) {
+            let vh = -2.0 * vh;
             for k in 0..BLOCK {
                 let mut a = [bh; LANES];
                 for i in 0..I {
@@ -378,7 +400,7 @@ pub fn loss_chunk<const I: usize, const AVX512: bool>(
                         a[l] = row[i].mul_add(xv[i][k][l], a[l]);
                     }
                 }
-                let t = tanh_v::<AVX512>(&a);
+                let t = act_v::<AVX512>(&a);
                 for l in 0..LANES {
                     out[k][l] = vh.mul_add(t[l], out[k][l]);
                 }
@@ -394,6 +416,13 @@ pub fn loss_chunk<const I: usize, const AVX512: bool>(
         }
     }
     lane_sum(&loss)
+}
+
+/// `b2 + sum_h w2[h]`, summed in `h` order: the output with every `s_h = 0` (see the module
+/// docs).
+#[inline(always)]
+fn output_offset(b2: f64, w2: &[f64]) -> f64 {
+    w2.iter().fold(b2, |acc, &v| acc + v)
 }
 
 /// Sum of the lanes in a fixed pairwise order.
