@@ -54,13 +54,18 @@ pub fn round<J: Job>(
         .map(|&c| it.by_ref().take(c).collect())
         .collect();
     let active = counts.iter().filter(|&&c| c > 0).count();
-    jobs.par_iter_mut()
-        .zip(per_job)
-        .for_each(|(job, evaluations)| {
-            if !evaluations.is_empty() {
-                job.receive(evaluations);
-            }
-        });
+    let deliver = |(job, evaluations): (&mut J, Vec<Evaluation>)| {
+        if !evaluations.is_empty() {
+            job.receive(evaluations);
+        }
+    };
+    if active > 1 {
+        jobs.par_iter_mut().zip(per_job).for_each(deliver);
+    } else {
+        // One job (a single network, or the last of a batch) gains nothing from the thread
+        // pool but pays for the hand-over to it and back, once per round.
+        jobs.iter_mut().zip(per_job).for_each(deliver);
+    }
     Ok(active)
 }
 
