@@ -5,9 +5,9 @@
 //! into tasks of one network and one fixed chunk of [`CHUNK_SAMPLES`] samples; rayon runs the
 //! tasks on its threads, each task returns raw partial sums, and the partials of a network are
 //! added in chunk order. The chunking does not depend on the number of threads, so results are
-//! bit-identical run to run and from 1 to any number of threads; the lane arithmetic is the
-//! same on every instruction set (see [`kernel`]), so the AVX-512, AVX2 and portable paths
-//! agree bit for bit too.
+//! bit-identical run to run and from 1 to any number of threads. The AVX2 and portable paths
+//! share their lane arithmetic and agree bit for bit; the AVX-512 path has its own `tanh`
+//! (within 3.5e-15 of `f64::tanh`) and agrees with them to a few 1e-15 (see [`kernel`]).
 //!
 //! A loss-only request ([`Request::gradient`] `false`) runs the forward pass alone and computes
 //! nothing for the gradient; the activation dominates both passes, so on AVX-512 it issues
