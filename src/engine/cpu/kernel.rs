@@ -2,24 +2,31 @@
 //!
 //! Samples are processed eight at a time ("lanes", one AVX-512 register of f64, two AVX2
 //! registers) in blocks of [`BLOCK`] lane vectors. For each block the forward pass walks the
-//! hidden units, evaluating `tanh` on whole lane vectors with a branch-free polynomial
+//! hidden units, evaluating the activation on whole lane vectors with a branch-free polynomial
 //! ([`tanh`]), and keeps the activations of the block in a small scratch buffer; the backward
 //! pass walks the hidden units again and accumulates per-lane partial sums. Every arithmetic
 //! step is a plain IEEE operation or a fused multiply-add (`f64::mul_add`), applied lane by lane
-//! in a fixed order, so each ISA path (AVX-512, AVX2+FMA, portable) gives bit-identical
-//! results.
+//! in a fixed order, so the AVX2+FMA and portable paths give bit-identical results; the
+//! AVX-512 path has its own activation ([`avx512`]) and agrees to a few 1e-15.
 //!
-//! The gradient uses the factorisation (for residual `r_n = net(x_n) - y_n`, `t_hn = tanh(a_hn)`)
+//! The kernels work with `s = (1 - tanh a) / 2 = 1 / (1 + e^(2a))` instead of `t = tanh a`:
+//! it is what the AVX-512 `tanh` computes before its last step `t = 1 - 2 s`, and that step
+//! folds into the output weights, `b2 + sum_h w2[h] t_h = (b2 + sum_h w2[h]) + sum_h (-2 w2[h])
+//! s_h`. With `1 - t^2 = 4 s (1 - s)` the gradient (for residual `r_n = net(x_n) - y_n`) is
 //!
 //! ```text
-//! dL/dw2[h]    = (2/N) sum_n r_n t_hn
-//! dL/db1[h]    = (2/N) w2[h] sum_n r_n (1 - t_hn^2)
-//! dL/dW1[h, i] = (2/N) w2[h] sum_n r_n (1 - t_hn^2) x_ni
+//! dL/dw2[h]    = (2/N) (sum_n r_n - 2 sum_n r_n s_hn)
+//! dL/db1[h]    = (2/N) 4 w2[h] sum_n r_n s_hn (1 - s_hn)
+//! dL/dW1[h, i] = (2/N) 4 w2[h] sum_n r_n s_hn (1 - s_hn) x_ni
 //! dL/db2       = (2/N) sum_n r_n
 //! ```
 //!
-//! so the per-sample work of the backward pass is five multiply-adds and adds per hidden unit
-//! plus one per input, and the factors `w2[h]` and `2/N` are applied once per network.
+//! so the per-sample work of the backward pass is four multiply-adds and adds per hidden unit
+//! plus one per input, and the factors `w2[h]`, `4` and `2/N` are applied once per network
+//! ([`crate::engine::cpu`]'s `finish_gradient`). Per eight (sample, hidden unit) pairs and `I`
+//! inputs the AVX-512 gradient kernel issues `I + 1` (forward sums) `+ 18` (activation) `+ 4 +
+//! I` (backward sums) vector instructions, `2 I + 23` (it was `2 I + 26` with the previous
+//! `tanh` and the `1 - 2 s` step in the loop); the loss-only kernel `I + 19` (was `I + 22`).
 
 // Lanes and blocks are indexed explicitly: the fixed-size loops are what the vectoriser maps
 // onto registers.
@@ -107,43 +114,44 @@ pub fn tanh(x: f64) -> f64 {
     2.0f64.mul_add(q, -1.0).copysign(x)
 }
 
-/// `tanh` of a lane vector: the portable [`tanh`] lane by lane, or with `AVX512` the AVX-512
-/// version [`avx512::tanh8`].
+/// `s = (1 - tanh a) / 2` of a lane vector (see the module docs): from the portable [`tanh`]
+/// lane by lane, or with `AVX512` the AVX-512 [`avx512::half_one_minus_tanh8`].
 #[inline(always)]
-fn tanh_v<const AVX512: bool>(a: &V) -> V {
+fn act_v<const AVX512: bool>(a: &V) -> V {
     #[cfg(target_arch = "x86_64")]
     if AVX512 {
         // SAFETY: kernels are instantiated with AVX512 = true only inside the
         // `target_feature(enable = "avx512f,avx512dq")` wrappers of `cpu::x86`, which the engine
         // calls only after detecting both features.
-        return unsafe { avx512::tanh8(a) };
+        return unsafe { avx512::half_one_minus_tanh8(a) };
     }
-    let mut t = ZERO;
+    let mut s = ZERO;
     for l in 0..LANES {
-        t[l] = tanh(a[l]);
+        s[l] = (-0.5f64).mul_add(tanh(a[l]), 0.5);
     }
-    t
+    s
 }
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx512 {
-    //! `tanh` with AVX-512 instructions that have no portable equivalent: `vpermt2pd` looks up `2^(j/16)` in a 16-entry table held in two
-    //! registers, `vscalefpd` multiplies by `2^n`, and `vrcp14pd` (relative error below 2^-14)
-    //! seeds two Newton steps for the reciprocal. Ten fewer instructions than the portable
-    //! [`super::tanh`], and no sign handling.
+    //! `tanh` with AVX-512 instructions that have no portable equivalent: `vpermt2pd` looks up
+    //! `2^(j/16)` in a 16-entry table held in two registers, `vscalefpd` multiplies by `2^n`,
+    //! and `vrcp14pd` (relative error below 2^-14) seeds two Newton steps for the reciprocal:
+    //! 19 instructions (21 micro-ops: `vrcp14pd` is three) per eight values.
     use super::{LANES, LOG2E, TANH_CLAMP, V};
     use std::arch::x86_64::*;
 
-    /// `2^u` on `|u| <= 1/32`, constant term first: a degree-6 Chebyshev fit (mpmath
-    /// `chebyfit`), absolute error 7.0e-18.
-    const EXP2_32_POLY: [f64; 7] = [
+    /// `2^u` on `|u| <= 1/32`, constant term first: `1 + c1 u + ... + c5 u^5`, the five
+    /// coefficients a minimax fit of the relative error (Lawson's iteratively reweighted least
+    /// squares on 600 Chebyshev nodes, 40-digit mpmath), relative error 5.5e-15 with the
+    /// coefficients rounded to f64. The constant term is exactly 1 so that `tanh(0) = 0`.
+    const EXP2_32_POLY: [f64; 6] = [
         1.0,
-        0.693_147_180_559_946_8,
-        0.240_226_506_959_100_86,
-        0.055_504_108_652_093_57,
-        0.009_618_129_106_525_682,
-        0.001_333_381_881_538_924,
-        0.000_154_037_562_454_577_1,
+        0.693_147_180_559_933_1,
+        0.240_226_506_895_812_13,
+        0.055_504_108_714_505_26,
+        0.009_618_338_559_130_468,
+        0.001_333_328_661_189_742,
     ];
 
     /// `1.5 * 2^48`: adding it rounds to a multiple of 1/16, leaving `16 v` in the low mantissa bits.
@@ -172,18 +180,46 @@ pub mod avx512 {
     /// `tanh(x) = 1 - 2 / (1 + 2^y)`, `y = 2 log2(e) x`, for eight lanes: `x` clamped to
     /// `|x| <= 19.1`; `y = K/16 + u` with `K` the nearest integer to `16 y`, `K = 16 n + j`,
     /// `2^y = 2^n 2^(j/16) 2^u` (Tang's table-driven method, ACM TOMS 15(2), 1989) with a
-    /// degree-6 polynomial; `1 / (1 + 2^y)` by `vrcp14pd` and two Newton steps
-    /// (`2^-14 -> 2^-28 -> 2^-56`). Absolute error a few 1e-16 (tested); NaN propagates.
+    /// degree-5 polynomial `p(u)`; `1 + 2^y` as one fused multiply-add `(2^n 2^(j/16)) p(u) +
+    /// 1`; `1 / (1 + 2^y)` by `vrcp14pd` and two Newton steps (`2^-14 -> 2^-28 -> 2^-56`).
+    ///
+    /// Instructions per eight values: clamp 2, reduction 3, polynomial 5, table 1, `vscalefpd`
+    /// 1, `1 + 2^y` 1, reciprocal 1 + 4, `1 - 2q` 1: 19 (the previous version, with a degree-6
+    /// polynomial and a separate multiply and add, took 21 and had an error of 3.3e-16).
+    /// Measured absolute error against `f64::tanh`: at most 3.0e-15, near `x = 0.026` (small
+    /// `|x|`, where the polynomial's relative error enters `tanh` with weight 1/2;
+    /// `tests::avx512_tanh_matches_std_to_3_5e_15` scans `[-25, 25]` about 1/4096 apart,
+    /// `[-1/2, 1/2]` about 4e-6 apart, subnormals, both sides of the clamp and huge values).
+    /// `tanh(0) = 0` and `tanh(+-inf) = tanh(+-1e300) = +-1` exactly, `|tanh| <= 1`, and NaN
+    /// propagates.
     ///
     /// # Safety
     /// The CPU must support AVX-512F and AVX-512DQ.
     #[inline]
     #[target_feature(enable = "avx512f,avx512dq")]
     pub unsafe fn tanh8(a: &V) -> V {
+        let q = _mm512_loadu_pd(half_one_minus_tanh8(a).as_ptr());
+        let one = _mm512_set1_pd(1.0);
+        let t = _mm512_fnmadd_pd(_mm512_set1_pd(2.0), q, one);
+        let mut out = [0.0; LANES];
+        _mm512_storeu_pd(out.as_mut_ptr(), t);
+        out
+    }
+
+    /// `q = (1 - tanh x) / 2 = 1 / (1 + 2^y)` for eight lanes: [`tanh8`] without its last
+    /// step `1 - 2 q` (18 instructions), which the kernels fold into the output weights.
+    /// `q` is in `[0, 1]`; its absolute error is half that of [`tanh8`].
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F and AVX-512DQ.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    pub unsafe fn half_one_minus_tanh8(a: &V) -> V {
         let x = _mm512_loadu_pd(a.as_ptr());
         let one = _mm512_set1_pd(1.0);
         // Clamp to [-19.1, 19.1]; (v)minpd and (v)maxpd return their second operand when one
-        // is NaN, so NaN goes on as NaN.
+        // is NaN, so NaN goes on as NaN. (`vrangepd` would clamp in one instruction, but it
+        // returns the number when one operand is a NaN.)
         let x = _mm512_min_pd(_mm512_set1_pd(TANH_CLAMP), x);
         let x = _mm512_max_pd(_mm512_set1_pd(-TANH_CLAMP), x);
         let c = _mm512_set1_pd(2.0 * LOG2E);
@@ -191,25 +227,23 @@ pub mod avx512 {
         // k = K / 16 exactly; u = y - k in [-1/32, 1/32] with one rounding.
         let k = _mm512_sub_pd(kb, _mm512_set1_pd(ROUND_MAGIC_16));
         let u = _mm512_fmsub_pd(x, c, k);
-        let mut p = _mm512_set1_pd(EXP2_32_POLY[6]);
-        for c in EXP2_32_POLY[..6].iter().rev() {
+        let mut p = _mm512_set1_pd(EXP2_32_POLY[5]);
+        for c in EXP2_32_POLY[..5].iter().rev() {
             p = _mm512_fmadd_pd(p, u, _mm512_set1_pd(*c));
         }
         // The low four bits of kb's mantissa are j = K mod 16; vpermt2pd reads just those.
         let lo = _mm512_loadu_pd(EXP2_TABLE.as_ptr());
         let hi = _mm512_loadu_pd(EXP2_TABLE.as_ptr().add(8));
         let t = _mm512_permutex2var_pd(lo, _mm512_castpd_si512(kb), hi);
-        // vscalefpd multiplies by 2^floor(k) = 2^n.
-        let e = _mm512_scalef_pd(_mm512_mul_pd(t, p), k);
-        let d = _mm512_add_pd(one, e);
+        // vscalefpd multiplies by 2^floor(k) = 2^n (exactly, as 2^n 2^(j/16) stays normal).
+        let d = _mm512_fmadd_pd(_mm512_scalef_pd(t, k), p, one);
         let mut q = _mm512_rcp14_pd(d);
         for _ in 0..2 {
             let r = _mm512_fnmadd_pd(d, q, one);
             q = _mm512_fmadd_pd(q, r, q);
         }
-        let t = _mm512_fnmadd_pd(_mm512_set1_pd(2.0), q, one);
         let mut out = [0.0; LANES];
-        _mm512_storeu_pd(out.as_mut_ptr(), t);
+        _mm512_storeu_pd(out.as_mut_ptr(), q);
         out
     }
 
@@ -235,7 +269,7 @@ pub struct Chunk<'a, const I: usize> {
 }
 
 /// Raw sums of one chunk, in the network's parameter layout (see the module docs): on return
-/// `grad[w1(h,i)] = sum r (1-t^2) x_i`, `grad[b1(h)] = sum r (1-t^2)`, `grad[w2(h)] = sum r t`,
+/// `grad[w1(h,i)] = sum r s (1-s) x_i`, `grad[b1(h)] = sum r s (1-s)`, `grad[w2(h)] = sum r s`,
 /// `grad[b2] = sum r`; the return value is `sum r^2`. `scratch` is resized as needed.
 #[inline(always)]
 pub fn gradient_chunk<const I: usize, const AVX512: bool>(
@@ -249,7 +283,7 @@ pub fn gradient_chunk<const I: usize, const AVX512: bool>(
     let (w1, rest) = params.split_at(h_n * I);
     let (b1, rest) = rest.split_at(h_n);
     let (w2, rest) = rest.split_at(h_n);
-    let b2 = rest[0];
+    let b2 = output_offset(rest[0], w2);
     let stride = I + 2;
     let need = h_n * BLOCK + h_n * stride;
     if scratch.len() < need {
@@ -270,13 +304,12 @@ pub fn gradient_chunk<const I: usize, const AVX512: bool>(
             }
         }
         let mut out = [[b2; LANES]; BLOCK];
-        for (h, ((row, tb), (&bh, &vh))) in w1
+        for ((row, tb), (&bh, &vh)) in w1
             .chunks_exact(I)
             .zip(tbuf.chunks_exact_mut(BLOCK))
             .zip(b1.iter().zip(w2))
-            .enumerate()
         {
-            let _ = h;
+            let vh = -2.0 * vh;
             for k in 0..BLOCK {
                 let mut a = [bh; LANES];
                 for i in 0..I {
@@ -284,7 +317,7 @@ pub fn gradient_chunk<const I: usize, const AVX512: bool>(
                         a[l] = row[i].mul_add(xv[i][k][l], a[l]);
                     }
                 }
-                let t = tanh_v::<AVX512>(&a);
+                let t = act_v::<AVX512>(&a);
                 tb[k] = t;
                 for l in 0..LANES {
                     out[k][l] = vh.mul_add(t[l], out[k][l]);
@@ -310,10 +343,10 @@ pub fn gradient_chunk<const I: usize, const AVX512: bool>(
             gw1.copy_from_slice(&a[2..]);
             for k in 0..BLOCK {
                 for l in 0..LANES {
-                    let t = tb[k][l];
-                    let et = e[k][l] * t;
-                    gw2[l] += et;
-                    let q = (-et).mul_add(t, e[k][l]);
+                    let s = tb[k][l];
+                    let es = e[k][l] * s;
+                    gw2[l] += es;
+                    let q = (-es).mul_add(s, es);
                     gb1[l] += q;
                     for i in 0..I {
                         gw1[i][l] = q.mul_add(xv[i][k][l], gw1[i][l]);
@@ -347,7 +380,7 @@ pub fn loss_chunk<const I: usize, const AVX512: bool>(
     let (w1, rest) = params.split_at(h_n * I);
     let (b1, rest) = rest.split_at(h_n);
     let (w2, rest) = rest.split_at(h_n);
-    let b2 = rest[0];
+    let b2 = output_offset(rest[0], w2);
     let mut loss = ZERO;
     let n = chunk.y.len();
     for base in (0..n).step_by(BLOCK_SAMPLES) {
@@ -359,6 +392,7 @@ pub fn loss_chunk<const I: usize, const AVX512: bool>(
         }
         let mut out = [[b2; LANES]; BLOCK];
         for (row, (&bh, &vh)) in w1.chunks_exact(I).zip(b1.iter().zip(w2)) {
+            let vh = -2.0 * vh;
             for k in 0..BLOCK {
                 let mut a = [bh; LANES];
                 for i in 0..I {
@@ -366,7 +400,7 @@ pub fn loss_chunk<const I: usize, const AVX512: bool>(
                         a[l] = row[i].mul_add(xv[i][k][l], a[l]);
                     }
                 }
-                let t = tanh_v::<AVX512>(&a);
+                let t = act_v::<AVX512>(&a);
                 for l in 0..LANES {
                     out[k][l] = vh.mul_add(t[l], out[k][l]);
                 }
@@ -384,6 +418,13 @@ pub fn loss_chunk<const I: usize, const AVX512: bool>(
     lane_sum(&loss)
 }
 
+/// `b2 + sum_h w2[h]`, summed in `h` order: the output with every `s_h = 0` (see the module
+/// docs).
+#[inline(always)]
+fn output_offset(b2: f64, w2: &[f64]) -> f64 {
+    w2.iter().fold(b2, |acc, &v| acc + v)
+}
+
 /// Sum of the lanes in a fixed pairwise order.
 #[inline(always)]
 fn lane_sum(v: &V) -> f64 {
@@ -396,20 +437,11 @@ mod tests {
 
     #[test]
     fn tanh_matches_std_to_a_few_ulp_everywhere() {
-        let mut worst = 0.0f64;
-        let mut x = -25.0;
-        while x <= 25.0 {
-            let err = (tanh(x) - x.tanh()).abs();
-            worst = worst.max(err);
-            x += 1.0 / 1024.0 + 1e-7;
-        }
-        for &x in &[
-            0.0, 1e-300, 1e-20, 1e-8, 0.3466, 0.5, 0.5493, 1.0, 18.0, 19.1, 40.0, 1e300,
-        ] {
-            worst = worst.max((tanh(x) - x.tanh()).abs());
-            worst = worst.max((tanh(-x) - (-x).tanh()).abs());
-        }
-        assert!(worst < 4.5e-16, "worst absolute error {worst:e}");
+        let (worst, at) = worst_tanh_error(tanh);
+        assert!(
+            worst < 4.5e-16,
+            "worst absolute error {worst:e} at x = {at}"
+        );
     }
 
     #[test]
@@ -425,9 +457,55 @@ mod tests {
         assert_eq!(tanh(0.0), 0.0);
     }
 
+    /// Worst absolute error of `f` against `f64::tanh` on a dense grid of `[-25, 25]` (about
+    /// 1/4096 apart, offset so the points are not dyadic), a finer grid of `[-1/2, 1/2]`
+    /// (where the error peaks), both sides of the clamp, and tiny and huge magnitudes.
+    fn worst_tanh_error(f: impl Fn(f64) -> f64) -> (f64, f64) {
+        let mut worst = (0.0f64, 0.0f64);
+        let mut check = |x: f64| {
+            let err = (f(x) - x.tanh()).abs();
+            if err > worst.0 {
+                worst = (err, x);
+            }
+        };
+        let mut x = -25.0;
+        while x <= 25.0 {
+            check(x);
+            x += 1.0 / 4096.0 + 1e-8;
+        }
+        let mut x = -0.5;
+        while x <= 0.5 {
+            check(x);
+            x += 1.0 / 262_144.0 + 1e-11;
+        }
+        for &x in &[
+            0.0,
+            5e-324,
+            2.2e-308,
+            1e-300,
+            1e-20,
+            1e-8,
+            0.3466,
+            0.5493,
+            1.0,
+            18.0,
+            TANH_CLAMP.next_down(),
+            19.1,
+            TANH_CLAMP.next_up(),
+            40.0,
+            710.0,
+            1e300,
+            f64::MAX,
+        ] {
+            check(x);
+            check(-x);
+        }
+        worst
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn avx512_tanh_matches_std_to_a_few_ulp_everywhere() {
+    fn avx512_tanh_matches_std_to_3_5e_15() {
         if !(std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq"))
         {
             eprintln!("skipped: this CPU has no AVX-512");
@@ -435,22 +513,23 @@ mod tests {
         }
         // SAFETY: both features were detected above.
         let t = |x: f64| unsafe { avx512::tanh1(x) };
-        let mut worst = 0.0f64;
-        let mut x = -25.0;
-        while x <= 25.0 {
-            worst = worst.max((t(x) - x.tanh()).abs());
-            x += 1.0 / 1024.0 + 1e-7;
-        }
-        for &x in &[
-            0.0, 1e-300, 1e-20, 1e-8, 0.5, 0.5493, 1.0, 18.0, 19.1, 40.0, 1e300,
-        ] {
-            worst = worst.max((t(x) - x.tanh()).abs());
-            worst = worst.max((t(-x) - (-x).tanh()).abs());
-        }
-        assert!(worst < 4.5e-16, "worst absolute error {worst:e}");
+        let (worst, at) = worst_tanh_error(t);
+        eprintln!("avx512 tanh: worst absolute error {worst:e} at x = {at}");
+        assert!(
+            worst < 3.5e-15,
+            "worst absolute error {worst:e} at x = {at}"
+        );
+        assert_eq!(t(0.0), 0.0);
         assert_eq!(t(f64::INFINITY), 1.0);
         assert_eq!(t(f64::NEG_INFINITY), -1.0);
+        assert_eq!(t(1e300), 1.0);
+        assert_eq!(t(-1e300), -1.0);
         assert!(t(f64::NAN).is_nan());
+        for k in 0..20_000 {
+            let x = (k as f64 - 10_000.0) * 0.002_7;
+            assert!(t(x).abs() <= 1.0, "|tanh({x})| > 1");
+            assert!(t(x).is_finite());
+        }
     }
 
     #[test]
