@@ -652,6 +652,10 @@ fn draw_bars<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, f: &Bars) -> Dra
     } else {
         lo
     };
+    // Headroom above the tallest bar for the legend (about 24 px per series on a 400 px plot),
+    // so that it never hides a bar.
+    let legend_share = (0.07 * f.series.len() as f64).min(0.5);
+    let hi = lo + (hi - lo) / (1.0 - legend_share);
     let mut chart = ChartBuilder::on(root)
         .caption(&f.title, (FAMILY, 22))
         .margin(12)
