@@ -250,19 +250,38 @@ fn the_conditions_change_what_they_say() {
     let loaded = by("loaded");
     assert!((loaded.vehicle.mass / car.mass - robustness::LOADED_MASS_FACTOR).abs() < 1e-12);
     assert!((loaded.vehicle.h_cog - car.h_cog - robustness::LOADED_COG_RAISE).abs() < 1e-12);
-    assert_eq!(loaded.options, vestim::sim::SimOptions::default());
+    let slow = by("slow");
+    assert_eq!(slow.vehicle, car);
+    assert_eq!(slow.options.speed_scale, robustness::CONDITION_SPEED_SCALE);
+    assert_eq!(slow.options.friction_scale, 1.0);
+    // Loaded and wet differ from their control, the slow run, in one thing each.
+    assert_eq!(loaded.options, slow.options);
     let wet = by("wet");
     assert_eq!(wet.vehicle, car);
     assert_eq!(wet.options.friction_scale, robustness::WET_FRICTION_SCALE);
-    let fast = by("fast");
-    assert_eq!(fast.options.speed_scale, robustness::FAST_SPEED_SCALE);
+    assert_eq!(wet.options.speed_scale, slow.options.speed_scale);
     // The loaded car really is heavier in the simulation: the static wheel loads sum to m g.
-    let log = simulate(
-        &loaded.vehicle,
-        &Manoeuvre::builtin("double_lane_change").unwrap(),
-        &mut |_| {},
-    )
-    .unwrap();
+    let dlc = Manoeuvre::builtin("double_lane_change").unwrap();
+    let log =
+        vestim::sim::simulate_with(&loaded.vehicle, &dlc, &loaded.options, &mut |_| {}).unwrap();
+    // Every condition is driven, not spun: the body sideslip stays small and the car ends
+    // the run heading the way it started.
+    for cond in &c {
+        let l =
+            vestim::sim::simulate_with(&cond.vehicle, &dlc, &cond.options, &mut |_| {}).unwrap();
+        let peak_beta = l
+            .column("beta")
+            .unwrap()
+            .iter()
+            .fold(0.0f64, |m, b| m.max(b.abs()));
+        let psi_end = *l.column("psi").unwrap().last().unwrap();
+        assert!(peak_beta < 0.1, "{}: sideslip {peak_beta} rad", cond.name);
+        assert!(
+            psi_end.abs() < 0.05,
+            "{}: heading {psi_end} rad at the end",
+            cond.name
+        );
+    }
     let fz: f64 = ["fz_fl", "fz_fr", "fz_rl", "fz_rr"]
         .iter()
         .map(|c| log.column(c).unwrap()[50])

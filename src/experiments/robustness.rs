@@ -13,8 +13,9 @@
 //!   is judged while the *measured* steering angle says the car turns), as in a car. The integrated estimator runs as in a car: the slip
 //!   networks read the vertical forces estimated from the noisy accelerations.
 //! - **Conditions never trained on** ([`conditions`]): a loaded car (+20 % mass, centre of
-//!   gravity 5 cm higher), a wet road (friction x0.5), a faster double lane change (+25 %
-//!   speed). The physical baselines keep the nominal car's parameters, as a real
+//!   gravity 5 cm higher), a wet road (friction x0.5) and, as their control, the dry double
+//!   lane change of the nominal car, all at 60 km/h (a speed the lateral training data never
+//!   had; at 80 km/h the loaded car and the wet road spin). The physical baselines keep the nominal car's parameters, as a real
 //!   implementation that does not know the load would.
 //!
 //! Pure: logs in, tables out; the simulation of the changed conditions is the caller's (see
@@ -191,7 +192,7 @@ fn same_slot(a: &EvalRow, b: &EvalRow) -> bool {
 /// A condition the training never saw: a changed car and/or simulation options.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Condition {
-    /// Short name for tables and files (`loaded`, `wet`, `fast`).
+    /// Short name for tables and files (`slow`, `loaded`, `wet`).
     pub name: String,
     /// What changes, in words.
     pub description: String,
@@ -208,40 +209,49 @@ pub const LOADED_MASS_FACTOR: f64 = 1.2;
 pub const LOADED_COG_RAISE: f64 = 0.05;
 /// Friction factor of the wet road (from about 1 on dry asphalt to 0.5).
 pub const WET_FRICTION_SCALE: f64 = 0.5;
-/// Speed factor of the faster run (the double lane change at 100 instead of 80 km/h).
-pub const FAST_SPEED_SCALE: f64 = 1.25;
+/// Speed factor of every condition: the double lane change at 60 instead of 80 km/h.
+///
+/// At 80 km/h the ISO 3888-1 course asks for 0.7 g, close to what the car can give on a dry
+/// road: with 20 % more mass, on a road of half the grip or 10 % faster it spins (sideslip
+/// beyond 1 rad), and a test of the estimators on a car leaving the road says nothing about
+/// them. At 60 km/h (0.37 g) every condition is driven through the gates. The dry run at 60 km/h
+/// (`slow`) is itself untrained ground (the slalom runs at 80 km/h, the velocity profile
+/// straight) and is the control for the other two: `loaded` and `wet` differ from it in one
+/// thing each.
+pub const CONDITION_SPEED_SCALE: f64 = 0.75;
 
-/// The three untrained conditions of issue 7, for the car `base`.
+/// The three untrained conditions of issue 7, for the car `base`, all at
+/// [`CONDITION_SPEED_SCALE`].
 pub fn conditions(base: &VehicleParams) -> Vec<Condition> {
+    let at_speed = |friction_scale: f64| SimOptions {
+        friction_scale,
+        speed_scale: CONDITION_SPEED_SCALE,
+        ..SimOptions::default()
+    };
+    let kmh = (80.0 * CONDITION_SPEED_SCALE).round();
     vec![
+        Condition {
+            name: "slow".into(),
+            description: format!(
+                "a speed range not trained on: every target speed x{CONDITION_SPEED_SCALE} ({kmh} km/h)"
+            ),
+            vehicle: base.clone(),
+            options: at_speed(1.0),
+        },
         Condition {
             name: "loaded".into(),
             description: format!(
-                "loaded car: mass x{LOADED_MASS_FACTOR}, centre of gravity {:.0} cm higher",
+                "loaded car: mass x{LOADED_MASS_FACTOR}, centre of gravity {:.0} cm higher, at {kmh} km/h",
                 LOADED_COG_RAISE * 100.0
             ),
             vehicle: base.scaled_load(LOADED_MASS_FACTOR, LOADED_COG_RAISE),
-            options: SimOptions::default(),
+            options: at_speed(1.0),
         },
         Condition {
             name: "wet".into(),
-            description: format!("wet road: friction x{WET_FRICTION_SCALE}"),
+            description: format!("wet road: friction x{WET_FRICTION_SCALE}, at {kmh} km/h"),
             vehicle: base.clone(),
-            options: SimOptions {
-                friction_scale: WET_FRICTION_SCALE,
-                ..SimOptions::default()
-            },
-        },
-        Condition {
-            name: "fast".into(),
-            description: format!(
-                "faster: every target speed x{FAST_SPEED_SCALE} (a speed range not trained on)"
-            ),
-            vehicle: base.clone(),
-            options: SimOptions {
-                speed_scale: FAST_SPEED_SCALE,
-                ..SimOptions::default()
-            },
+            options: at_speed(WET_FRICTION_SCALE),
         },
     ]
 }
