@@ -75,6 +75,33 @@ impl Engine {
         t[i - 1] + f * (t[i] - t[i - 1])
     }
 
+    /// [`Engine::full_load`] with the search started at `*hint`, the curve interval of the
+    /// previous call (updated): the same value, found in a step or two when the speed changes
+    /// little between calls.
+    #[inline]
+    pub fn full_load_near(&self, w: f64, hint: &mut usize) -> f64 {
+        let s = &self.speeds;
+        let t = &self.torques;
+        let n = s.len();
+        if w <= s[0] {
+            return t[0];
+        }
+        if w >= s[n - 1] {
+            return t[n - 1];
+        }
+        // The interval i with s[i - 1] < w <= s[i] (the one the scan from the start finds).
+        let mut i = (*hint).clamp(1, n - 1);
+        while i > 1 && s[i - 1] >= w {
+            i -= 1;
+        }
+        while s[i] < w {
+            i += 1;
+        }
+        *hint = i;
+        let f = (w - s[i - 1]) / (s[i] - s[i - 1]);
+        t[i - 1] + f * (t[i] - t[i - 1])
+    }
+
     /// Motoring (closed-throttle) torque at speed `w`, negative \[N m\].
     #[inline]
     pub fn drag(&self, w: f64) -> f64 {
@@ -97,6 +124,15 @@ impl Engine {
         let u = self.effective_pedal(w, pedal);
         let drag = self.drag(w);
         drag + u * (self.full_load(w) - drag)
+    }
+
+    /// [`Engine::torque`] with the full-load curve searched from `*hint`
+    /// ([`Engine::full_load_near`]): the same value.
+    #[inline]
+    pub fn torque_near(&self, w: f64, pedal: f64, hint: &mut usize) -> f64 {
+        let u = self.effective_pedal(w, pedal);
+        let drag = self.drag(w);
+        drag + u * (self.full_load_near(w, hint) - drag)
     }
 }
 
@@ -155,6 +191,32 @@ mod tests {
         // Past the limiter no fuel: only drag.
         let over = e.max_speed() + 2.0 * LIMITER_RAMP;
         assert_eq!(e.torque(over, 1.0), e.drag(over));
+    }
+
+    #[test]
+    fn hinted_lookup_equals_the_scan() {
+        let p = VehicleParams::e30_325i();
+        let e = Engine::new(&p.engine);
+        let mut hint = 0;
+        // Up and down the curve, across and onto its points, with jumps.
+        let mut speeds: Vec<f64> = (0..800).map(|k| f64::from(k) * 0.1).collect();
+        speeds.extend((0..800).rev().map(|k| f64::from(k) * 0.1 + 0.05));
+        speeds.extend(p.engine.full_load.iter().map(|q| q.0));
+        speeds.extend([
+            700.0,
+            10.0,
+            600.0 * RPM,
+            3.0,
+            70.0,
+            7000.0 * RPM,
+            1e9,
+            -5.0,
+            400.0,
+        ]);
+        for w in speeds {
+            assert_eq!(e.full_load_near(w, &mut hint), e.full_load(w), "w {w}");
+            assert_eq!(e.torque_near(w, 0.4, &mut hint), e.torque(w, 0.4), "w {w}");
+        }
     }
 
     #[test]

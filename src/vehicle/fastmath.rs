@@ -73,7 +73,7 @@ fn poly13(c: &[f64; 14], t: f64) -> f64 {
 }
 
 /// Arc tangent, absolute error below 2e-12 for every finite `x` (NaN propagates).
-#[inline]
+#[inline(always)]
 pub fn atan(x: f64) -> f64 {
     let a = x.abs();
     let big = a > 1.0;
@@ -86,25 +86,29 @@ pub fn atan(x: f64) -> f64 {
 
 /// Sine for `|x| <= pi`, absolute error below 1e-12; outside that range it falls back to the
 /// standard library.
-#[inline]
+#[inline(always)]
 pub fn sin(x: f64) -> f64 {
     if x.abs() <= PI {
-        x * poly8(&SIN_P, x * x)
+        sin_reduced(x)
     } else {
         x.sin()
     }
 }
 
+/// [`sin`] without the range check, for arguments known to lie in `[-pi, pi]` (the caller
+/// guarantees it; outside that range the polynomial is wrong). Branch-free, so that several
+/// evaluations side by side vectorise; the same value as [`sin`] on its range.
+#[inline(always)]
+pub fn sin_reduced(x: f64) -> f64 {
+    x * poly8(&SIN_P, x * x)
+}
+
 /// `(sin x, cos x)` for any finite `x`, absolute error below 1e-12: the argument is reduced
 /// to `[-pi, pi]` and `cos x = sin(pi/2 - |x|)`; below 0.1 rad a short Taylor series.
-#[inline]
+#[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() < 0.1 {
-        // Small angles (toe, roll, pitch): Taylor series, next terms below 3e-15.
-        let t = x * x;
-        let s = x * (1.0 - t / 6.0 * (1.0 - t / 20.0 * (1.0 - t / 42.0)));
-        let c = 1.0 - t / 2.0 * (1.0 - t / 12.0 * (1.0 - t / 30.0 * (1.0 - t / 56.0)));
-        return (s, c);
+        return sin_cos_small(x);
     }
     let r = if x.abs() <= PI {
         x
@@ -112,6 +116,40 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         x - TAU * (x / TAU).round()
     };
     (sin(r), sin(FRAC_PI_2 - r.abs()))
+}
+
+/// Small angles (toe, roll, pitch): Taylor series, next terms below 3e-15 for `|x| < 0.1`.
+#[inline(always)]
+fn sin_cos_small(x: f64) -> (f64, f64) {
+    let t = x * x;
+    let s = x * (1.0 - t / 6.0 * (1.0 - t / 20.0 * (1.0 - t / 42.0)));
+    let c = 1.0 - t / 2.0 * (1.0 - t / 12.0 * (1.0 - t / 30.0 * (1.0 - t / 56.0)));
+    (s, c)
+}
+
+/// [`sin_cos`] of four angles (the road-wheel angles) at once: the same values. When all four
+/// lie in `[-pi, pi]` (always, for road-wheel angles) both formulas of [`sin_cos`] are
+/// evaluated for every lane and the right one is selected, without branches, so that the
+/// four lanes share vector registers; otherwise one at a time.
+#[inline(always)]
+pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
+    let mut s = [0.0; 4];
+    let mut c = [0.0; 4];
+    if x.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= PI {
+        for i in 0..4 {
+            let (ts, tc) = sin_cos_small(x[i]);
+            let ps = sin_reduced(x[i]);
+            let pc = sin_reduced(FRAC_PI_2 - x[i].abs());
+            let small = x[i].abs() < 0.1;
+            s[i] = if small { ts } else { ps };
+            c[i] = if small { tc } else { pc };
+        }
+    } else {
+        for i in 0..4 {
+            (s[i], c[i]) = sin_cos(x[i]);
+        }
+    }
+    (s, c)
 }
 
 #[cfg(test)]
@@ -162,5 +200,27 @@ mod tests {
             worst = worst.max((s - x.sin()).abs()).max((c - x.cos()).abs());
         }
         assert!(worst < 1e-11, "worst sin_cos error {worst:e}");
+    }
+
+    #[test]
+    fn sin_cos4_equals_sin_cos_lane_by_lane() {
+        let angles = [
+            0.0, -0.0, 0.0999, 0.1, -0.1, 0.35, -1.2, 3.0, PI, -PI, 3.2, -7.5, 40.0, 1e-9,
+        ];
+        for w in angles.windows(4) {
+            let x = [w[0], w[1], w[2], w[3]];
+            let (s, c) = sin_cos4(x);
+            for i in 0..4 {
+                let (s1, c1) = sin_cos(x[i]);
+                assert_eq!(
+                    (s[i].to_bits(), c[i].to_bits()),
+                    (s1.to_bits(), c1.to_bits()),
+                    "{}",
+                    x[i]
+                );
+            }
+        }
+        let (s, c) = sin_cos4([f64::NAN, 0.2, 0.0, 0.0]);
+        assert!(s[0].is_nan() && c[0].is_nan() && s[1] == sin_cos(0.2).0 && c[1] == sin_cos(0.2).1);
     }
 }

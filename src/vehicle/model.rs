@@ -318,6 +318,12 @@ struct Consts {
     brake_gain: f64,
     dt_sigma_x: f64,
     dt_sigma_y: f64,
+    /// Corner x positions relative to the sprung CoG, `xw - xs` \[m\].
+    lx: [f64; 4],
+    /// `sum lx jp mu_c`, the unsprung part of the pitch coupling \[kg m\].
+    cp0: f64,
+    /// `sum yw jr mu_c`, the unsprung part of the roll coupling \[kg m\].
+    cr0: f64,
 }
 
 /// One simulated car: parameters, derived constants, tire and engine lookups and the state.
@@ -333,6 +339,8 @@ pub struct Vehicle {
     steer_cache: (f64, f64, f64),
     /// Steps taken (the time is `steps / 1000` s exactly, without accumulated rounding).
     steps: u64,
+    /// The full-load curve interval of the last engine-torque lookup (a search hint).
+    engine_hint: usize,
 }
 
 impl Vehicle {
@@ -391,6 +399,13 @@ impl Vehicle {
             -p.rear.toe_in,
             p.rear.toe_in,
         ];
+        let lx = xw.map(|x| x - xs);
+        // Summed in the order the step used to sum them (the same bits).
+        let (mut cp0, mut cr0) = (0.0, 0.0);
+        for i in 0..4 {
+            cp0 += lx[i] * jp[i] * mu_c[i];
+            cr0 += yw[i] * jr[i] * mu_c[i];
+        }
         let k = Consts {
             m: p.mass,
             ms,
@@ -461,6 +476,9 @@ impl Vehicle {
             brake_gain: DT / (p.brakes.time_constant + DT),
             dt_sigma_x: DT / p.tire.relaxation_long,
             dt_sigma_y: DT / p.tire.relaxation_lat,
+            lx,
+            cp0,
+            cr0,
         };
         let engine = Engine::new(&p.engine);
         let state = State {
@@ -476,6 +494,7 @@ impl Vehicle {
             state,
             steer_cache: (0.0, 0.0, 0.0),
             steps: 0,
+            engine_hint: 1,
         };
         let (dl, dr) = v.ackermann(0.0);
         v.steer_cache = (0.0, dl, dr);
@@ -602,9 +621,34 @@ impl Vehicle {
 
     /// Advances the car by one step [`DT`] under `inp`. When `out` is given it receives the
     /// observables at the start of the step (state, forces and accelerations at the same time).
+    ///
+    /// On x86-64 processors with AVX2 the step runs in a copy of the code compiled for AVX2,
+    /// where the per-wheel arithmetic and the eight Magic Formula evaluations run in vector
+    /// registers. Both copies perform the same IEEE operations in the same order (Rust never
+    /// contracts `a * b + c` into a fused multiply-add on its own), so they give bit-identical
+    /// results; a unit test checks it.
     #[inline]
-    #[allow(clippy::needless_range_loop)] // per-wheel arrays are indexed side by side
     pub fn step(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor supports AVX2 (checked just above).
+            unsafe { self.step_avx2(inp, out) };
+            return;
+        }
+        self.step_portable(inp, out)
+    }
+
+    /// [`Vehicle::step`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn step_avx2(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
+        self.step_portable(inp, out)
+    }
+
+    /// The step itself (inlined into [`Vehicle::step`] and its AVX2 copy).
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // per-wheel arrays are indexed side by side
+    fn step_portable(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
         if inp.steering_wheel != self.steer_cache.0 {
             let (dl, dr) = self.ackermann(inp.steering_wheel);
             self.steer_cache = (inp.steering_wheel, dl, dr);
@@ -620,18 +664,17 @@ impl Vehicle {
         let mut ext = [0.0; 4];
         let mut fs = [0.0; 4];
         for i in 0..4 {
-            let lx = k.xw[i] - k.xs;
+            let lx = k.lx[i];
             let zc = s.z + k.yw[i] * sphi - lx * sth;
             let vzc = s.vz + k.yw[i] * cphi * s.roll_rate - lx * cth * s.pitch_rate;
             let e = zc - s.zu[i];
             ext[i] = e;
-            let mut f = k.f0[i] - k.ks[i] * e - k.cs[i] * (vzc - s.vzu[i]);
-            if e < -k.bump[i] {
-                f += k.stop[i] * (-k.bump[i] - e);
-            } else if e > k.rebound[i] {
-                f -= k.stop[i] * (e - k.rebound[i]);
-            }
-            fs[i] = f;
+            let f = k.f0[i] - k.ks[i] * e - k.cs[i] * (vzc - s.vzu[i]);
+            // Bump and rebound stops (at most one of the two terms is non-zero); written
+            // without branches so that the four corners share vector registers.
+            let bump = k.stop[i] * (-k.bump[i] - e).max(0.0);
+            let rebound = k.stop[i] * (e - k.rebound[i]).max(0.0);
+            fs[i] = f + bump - rebound;
         }
         for a in 0..2 {
             let d = k.karb[a] * (ext[2 * a] - ext[2 * a + 1]);
@@ -645,7 +688,7 @@ impl Vehicle {
             (ext[2] - ext[3]) * k.inv_track[1],
         ];
         let delta = wheel_angles(k, self.steer_cache.1, self.steer_cache.2, susp_roll);
-        let sc = delta.map(fastmath::sin_cos);
+        let (sin_d, cos_d) = fastmath::sin_cos4(delta);
 
         let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
         let speed = (u * u + v * v).sqrt();
@@ -653,78 +696,78 @@ impl Vehicle {
         // --- Tires ----------------------------------------------------------------------
         let mut fz = [0.0; 4];
         let mut re = [0.0; 4];
+        let mut vxw_a = [0.0; 4];
+        let mut vyw_a = [0.0; 4];
+        let mut avx_a = [0.0; 4];
+        for i in 0..4 {
+            let defl = k.defl0[i] - s.zu[i];
+            let load = (k.kz * defl - k.cz * s.vzu[i]).max(0.0);
+            fz[i] = if defl > 0.0 { load } else { 0.0 };
+            re[i] = k.r0 - defl.max(0.0) / 3.0;
+            let (sn, cs) = (sin_d[i], cos_d[i]);
+            let vxc = u - r * k.yw[i];
+            let vyc = v + r * k.xw[i];
+            vxw_a[i] = vxc * cs + vyc * sn;
+            vyw_a[i] = -vxc * sn + vyc * cs;
+            avx_a[i] = vxw_a[i].abs();
+        }
+        let coeffs: [Coeffs; 4] = std::array::from_fn(|i| self.tire.coefficients(fz[i]));
+        let mut k_eff = s.kappa;
+        let mut a_eff = s.tan_alpha;
+        let mut cdx = [0.0; 4];
+        let mut cap_x = [SLIP_STATE_LIMIT; 4];
+        let mut cap_y = [SLIP_STATE_LIMIT; 4];
+        if avx_a.iter().any(|&a| a < DEFLECTION_LIMIT_SPEED) {
+            for i in 0..4 {
+                let co = &coeffs[i];
+                let (avx, vxw, vyw) = (avx_a[i], vxw_a[i], vyw_a[i]);
+                if avx < LOW_SPEED {
+                    // Low-speed damping on the carcass deflection rate, faded out by LOW_SPEED.
+                    let q = avx / LOW_SPEED;
+                    let w = (1.0 - q * q) * (1.0 - q * q);
+                    let (kx, ky) = (co.kx.max(1.0), co.ky.max(1.0));
+                    cdx[i] = w * k.cdx / kx;
+                    k_eff[i] += cdx[i] * (s.omega[i] * re[i] - vxw - avx * s.kappa[i]);
+                    a_eff[i] += w * k.cdy / ky * (-vyw - avx * s.tan_alpha[i]);
+                }
+                if avx < DEFLECTION_LIMIT_SPEED {
+                    let q = avx / DEFLECTION_LIMIT_SPEED;
+                    let blend = q * q * (3.0 - 2.0 * q);
+                    let lx = mu * co.dx / co.kx.max(1.0);
+                    let ly = mu * co.dy / co.ky.max(1.0);
+                    cap_x[i] = lx + (SLIP_STATE_LIMIT - lx) * blend;
+                    cap_y[i] = ly + (SLIP_STATE_LIMIT - ly) * blend;
+                }
+            }
+        }
+        let forces = self.tire.forces4(&coeffs, &k_eff, &a_eff, mu);
         let mut fxw = [0.0; 4];
         let mut fyw = [0.0; 4];
         let mut fxv = [0.0; 4];
         let mut fyv = [0.0; 4];
-        let mut hdamp = [0.0; 4];
-        let mut vxw_a = [0.0; 4];
-        let mut vyw_a = [0.0; 4];
-        let mut cap_x = [SLIP_STATE_LIMIT; 4];
-        let mut coeffs = [Coeffs::default(); 4];
-        let mut k_eff = [0.0; 4];
-        let mut a_eff = [0.0; 4];
-        let mut cdx = [0.0; 4];
-        let mut cap_y = [SLIP_STATE_LIMIT; 4];
-        for i in 0..4 {
-            let defl = k.defl0[i] - s.zu[i];
-            let load = if defl > 0.0 {
-                (k.kz * defl - k.cz * s.vzu[i]).max(0.0)
-            } else {
-                0.0
-            };
-            fz[i] = load;
-            let r_e = k.r0 - defl.max(0.0) / 3.0;
-            re[i] = r_e;
-            let (sn, cs) = sc[i];
-            let vxc = u - r * k.yw[i];
-            let vyc = v + r * k.xw[i];
-            let vxw = vxc * cs + vyc * sn;
-            let vyw = -vxc * sn + vyc * cs;
-            vxw_a[i] = vxw;
-            vyw_a[i] = vyw;
-            let co = self.tire.coefficients(load);
-            let avx = vxw.abs();
-            k_eff[i] = s.kappa[i];
-            a_eff[i] = s.tan_alpha[i];
-            if avx < LOW_SPEED {
-                // Low-speed damping on the carcass deflection rate, faded out by LOW_SPEED.
-                let q = avx / LOW_SPEED;
-                let w = (1.0 - q * q) * (1.0 - q * q);
-                let (kx, ky) = (co.kx.max(1.0), co.ky.max(1.0));
-                cdx[i] = w * k.cdx / kx;
-                k_eff[i] += cdx[i] * (s.omega[i] * r_e - vxw - avx * s.kappa[i]);
-                a_eff[i] += w * k.cdy / ky * (-vyw - avx * s.tan_alpha[i]);
-            }
-            if avx < DEFLECTION_LIMIT_SPEED {
-                let q = avx / DEFLECTION_LIMIT_SPEED;
-                let blend = q * q * (3.0 - 2.0 * q);
-                let lx = mu * co.dx / co.kx.max(1.0);
-                let ly = mu * co.dy / co.ky.max(1.0);
-                cap_x[i] = lx + (SLIP_STATE_LIMIT - lx) * blend;
-                cap_y[i] = ly + (SLIP_STATE_LIMIT - ly) * blend;
-            }
-            coeffs[i] = co;
-        }
-        let forces = self.tire.forces4(&coeffs, &k_eff, &a_eff, mu);
         for i in 0..4 {
             // Lift-off guard: no load, no force.
             let on = if fz[i] > 0.0 { 1.0 } else { 0.0 };
             fxw[i] = on * forces[i].fx;
             fyw[i] = on * forces[i].fy;
-            if cdx[i] > 0.0 {
-                // Linearised implicit damping in the wheel-spin equation: d(Fx)/d(omega) r.
-                let kx = coeffs[i].kx.max(1.0);
-                let secant = if k_eff[i].abs() > 1e-6 {
-                    (fxw[i] / (k_eff[i] * kx)).clamp(0.0, 1.0)
-                } else {
-                    1.0
-                };
-                hdamp[i] = dt * cdx[i] * kx * re[i] * re[i] * secant;
-            }
-            let (sn, cs) = sc[i];
+            let (sn, cs) = (sin_d[i], cos_d[i]);
             fxv[i] = fxw[i] * cs - fyw[i] * sn;
             fyv[i] = fxw[i] * sn + fyw[i] * cs;
+        }
+        let mut hdamp = [0.0; 4];
+        if cdx.iter().any(|&c| c > 0.0) {
+            for i in 0..4 {
+                if cdx[i] > 0.0 {
+                    // Linearised implicit damping in the wheel-spin equation: d(Fx)/d(omega) r.
+                    let kx = coeffs[i].kx.max(1.0);
+                    let secant = if k_eff[i].abs() > 1e-6 {
+                        (fxw[i] / (k_eff[i] * kx)).clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    };
+                    hdamp[i] = dt * cdx[i] * kx * re[i] * re[i] * secant;
+                }
+            }
         }
 
         // --- Body accelerations -----------------------------------------------------------
@@ -736,22 +779,17 @@ impl Vehicle {
         let mut sum_fv = 0.0;
         let mut pitch_rhs = 0.0;
         let mut roll_rhs = 0.0;
-        let mut cp = 0.0;
-        let mut cr = 0.0;
         for i in 0..4 {
             mz += k.xw[i] * fyv[i] - k.yw[i] * fxv[i];
             let fv = fs[i] + k.jr[i] * fyv[i] + k.jp[i] * fxv[i];
             fv_tire[i] = fv;
             sum_fv += fv;
-            let lx = k.xw[i] - k.xs;
-            pitch_rhs -= lx * fv;
+            pitch_rhs -= k.lx[i] * fv;
             roll_rhs += k.yw[i] * fv;
-            cp += lx * k.jp[i] * k.mu_c[i];
-            cr += k.yw[i] * k.jr[i] * k.mu_c[i];
         }
         let hs = k.hs0 + s.z;
-        cp += hs * k.mu_tot;
-        cr += hs * k.mu_tot;
+        let cp = k.cp0 + hs * k.mu_tot;
+        let cr = k.cr0 + hs * k.mu_tot;
         pitch_rhs += k.ex * sth * sum_fv - hs * sum_fxv;
         roll_rhs += k.ey * sphi * sum_fv + hs * sum_fyv;
         // Longitudinal-pitch: [M, ms ex cth; -cp, Iy] [ax, thdd] = [b1, pitch_rhs].
@@ -790,7 +828,9 @@ impl Vehicle {
         // --- Engine torque, clutch, wheels ------------------------------------------------
         let it = total_ratio(&self.params.driveline, inp.gear);
         let cap = inp.clutch.clamp(0.0, 1.0) * k.clutch_cap;
-        let te = self.engine.torque(s.engine_speed, inp.throttle);
+        let te = self
+            .engine
+            .torque_near(s.engine_speed, inp.throttle, &mut self.engine_hint);
 
         if let Some(o) = out {
             let fxv_acc = ax + k.acc_hx * (thdd * cth - s.pitch_rate * s.pitch_rate * sth);
@@ -934,7 +974,7 @@ impl Vehicle {
         // --- Tire relaxation with the new velocities and wheel speeds -----------------------
         let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
         for i in 0..4 {
-            let (sn, cs) = sc[i];
+            let (sn, cs) = (sin_d[i], cos_d[i]);
             let vxc = u - r * k.yw[i];
             let vyc = v + r * k.xw[i];
             let vxw = vxc * cs + vyc * sn;
@@ -1037,6 +1077,39 @@ mod tests {
         assert!((w - 9.9).abs() < 1e-12);
         let w = wheel_update(-10.0, 0.0, 100.0, 1.0, 1e-3);
         assert!((w + 9.9).abs() < 1e-12);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_copy_of_the_step_is_bit_identical_to_the_portable_one() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let (mut a, mut b) = (car(), car());
+        a.set_rolling(25.0, 4);
+        b.set_rolling(25.0, 4);
+        // Slalom steering with throttle, then hard braking to standstill (low-speed paths).
+        for n in 0..9000 {
+            let t = n as f64 * DT;
+            let inp = Inputs {
+                steering_wheel: 2.0 * (3.0 * t).sin(),
+                throttle: if t < 3.0 { 0.6 } else { 0.0 },
+                brake: if t > 4.0 { 0.9 } else { 0.0 },
+                gear: 4,
+                clutch: if t > 4.0 { 0.0 } else { 1.0 },
+            };
+            let (mut oa, mut ob) = (Outputs::default(), Outputs::default());
+            a.step_portable(&inp, Some(&mut oa));
+            // SAFETY: AVX2 is supported (checked above).
+            unsafe { b.step_avx2(&inp, Some(&mut ob)) };
+            assert_eq!(
+                format!("{:?}", a.state()),
+                format!("{:?}", b.state()),
+                "step {n}"
+            );
+            assert_eq!(format!("{oa:?}"), format!("{ob:?}"), "step {n}");
+        }
+        assert!(a.state().vx.abs() < 0.05, "stopped: {}", a.state().vx);
     }
 
     #[test]

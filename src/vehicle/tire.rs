@@ -113,7 +113,7 @@ pub struct Coeffs {
 }
 
 impl Coeffs {
-    #[inline]
+    #[inline(always)]
     fn lerp(a: &Coeffs, b: &Coeffs, w: f64) -> Coeffs {
         let l = |x: f64, y: f64| x + (y - x) * w;
         Coeffs {
@@ -190,7 +190,7 @@ impl TireModel {
     }
 
     /// Load-dependent coefficients at `fz` newtons (interpolated; exact formulas above 20 kN).
-    #[inline]
+    #[inline(always)]
     pub fn coefficients(&self, fz: f64) -> Coeffs {
         let u = fz.max(0.0) * (1.0 / TABLE_STEP);
         let i = u as usize;
@@ -227,7 +227,7 @@ impl TireModel {
 
     /// The forces of four tires at once (the eight Magic Formula evaluations run side by
     /// side, without data-dependent branches).
-    #[inline]
+    #[inline(always)]
     pub fn forces4(
         &self,
         c: &[Coeffs; 4],
@@ -252,9 +252,18 @@ impl TireModel {
             e[2 * i + 1] = c[i].ey;
         }
         let (cx, cy) = (self.coeffs.cx, self.coeffs.cy);
+        let c8 = [cx, cy, cx, cy, cx, cy, cx, cy];
         let mut sh = [0.0; 8];
-        for j in 0..8 {
-            sh[j] = shape(if j % 2 == 0 { cx } else { cy }, e[j], x[j]);
+        if cx <= 2.0 && cy <= 2.0 {
+            // |C atan(.)| <= C pi/2 <= pi: the sine needs no range reduction, and the eight
+            // evaluations have no branch at all (they run in vector registers).
+            for j in 0..8 {
+                sh[j] = shape_in_range(c8[j], e[j], x[j]);
+            }
+        } else {
+            for j in 0..8 {
+                sh[j] = shape(c8[j], e[j], x[j]);
+            }
         }
         std::array::from_fn(|i| TireForce {
             fx: kn[i] * inv_rho[i] * mu * c[i].dx * sh[2 * i],
@@ -274,9 +283,16 @@ impl TireModel {
 }
 
 /// The normalised Magic Formula `sin(C atan(X - E (X - atan X)))` at `X = B x`.
-#[inline]
+#[inline(always)]
 fn shape(c: f64, e: f64, bx: f64) -> f64 {
     fastmath::sin(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
+}
+
+/// [`shape`] for `|C| <= 2` (validated tire data has `1 <= C <= 2`): the same value, without
+/// the sine's range check.
+#[inline(always)]
+fn shape_in_range(c: f64, e: f64, bx: f64) -> f64 {
+    fastmath::sin_reduced(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
 }
 
 #[cfg(test)]
