@@ -118,12 +118,21 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     (sin(r), sin(FRAC_PI_2 - r.abs()))
 }
 
-/// Small angles (toe, roll, pitch): Taylor series, next terms below 3e-15 for `|x| < 0.1`.
+/// Small angles (toe, roll, pitch): Taylor series, next terms below 3e-15 for `|x| < 0.1`,
+/// in nested form with the reciprocal factorial ratios as constants (multiplications, not
+/// divisions: a division has three times the latency and this is on the step's critical path).
 #[inline(always)]
 fn sin_cos_small(x: f64) -> (f64, f64) {
+    const S3: f64 = 1.0 / 6.0;
+    const S5: f64 = 1.0 / 20.0;
+    const S7: f64 = 1.0 / 42.0;
+    const C2: f64 = 0.5;
+    const C4: f64 = 1.0 / 12.0;
+    const C6: f64 = 1.0 / 30.0;
+    const C8: f64 = 1.0 / 56.0;
     let t = x * x;
-    let s = x * (1.0 - t / 6.0 * (1.0 - t / 20.0 * (1.0 - t / 42.0)));
-    let c = 1.0 - t / 2.0 * (1.0 - t / 12.0 * (1.0 - t / 30.0 * (1.0 - t / 56.0)));
+    let s = x * (1.0 - t * S3 * (1.0 - t * S5 * (1.0 - t * S7)));
+    let c = 1.0 - t * C2 * (1.0 - t * C4 * (1.0 - t * C6 * (1.0 - t * C8)));
     (s, c)
 }
 

@@ -334,6 +334,8 @@ pub struct Vehicle {
     tire: TireModel,
     engine: Engine,
     mu: f64,
+    /// `1 / mu`.
+    inv_mu: f64,
     state: State,
     /// Last steering-wheel input and its two front Ackermann angles (recomputed on change).
     steer_cache: (f64, f64, f64),
@@ -491,6 +493,7 @@ impl Vehicle {
             tire: TireModel::new(p.tire.pacejka),
             engine,
             mu,
+            inv_mu: 1.0 / mu,
             state,
             steer_cache: (0.0, 0.0, 0.0),
             steps: 0,
@@ -711,7 +714,10 @@ impl Vehicle {
             vyw_a[i] = -vxc * sn + vyc * cs;
             avx_a[i] = vxw_a[i].abs();
         }
-        let coeffs: [Coeffs; 4] = std::array::from_fn(|i| self.tire.coefficients(fz[i]));
+        let mut coeffs = [Coeffs::default(); 4];
+        for i in 0..4 {
+            coeffs[i] = self.tire.coefficients(fz[i]);
+        }
         let mut k_eff = s.kappa;
         let mut a_eff = s.tan_alpha;
         let mut cdx = [0.0; 4];
@@ -740,7 +746,9 @@ impl Vehicle {
                 }
             }
         }
-        let forces = self.tire.forces4(&coeffs, &k_eff, &a_eff, mu);
+        let forces = self
+            .tire
+            .forces4_inv_mu(&coeffs, &k_eff, &a_eff, mu, self.inv_mu);
         let mut fxw = [0.0; 4];
         let mut fyw = [0.0; 4];
         let mut fxv = [0.0; 4];

@@ -235,7 +235,20 @@ impl TireModel {
         tan_alpha: &[f64; 4],
         mu: f64,
     ) -> [TireForce; 4] {
-        let inv_mu = 1.0 / mu;
+        self.forces4_inv_mu(c, kappa, tan_alpha, mu, 1.0 / mu)
+    }
+
+    /// [`TireModel::forces4`] with `inv_mu = 1 / mu` computed by the caller once (the same
+    /// value as `forces4`).
+    #[inline(always)]
+    pub fn forces4_inv_mu(
+        &self,
+        c: &[Coeffs; 4],
+        kappa: &[f64; 4],
+        tan_alpha: &[f64; 4],
+        mu: f64,
+        inv_mu: f64,
+    ) -> [TireForce; 4] {
         let mut kn = [0.0; 4];
         let mut an = [0.0; 4];
         let mut inv_rho = [0.0; 4];
