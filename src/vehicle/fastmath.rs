@@ -137,14 +137,21 @@ fn sin_cos_small(x: f64) -> (f64, f64) {
 }
 
 /// [`sin_cos`] of four angles (the road-wheel angles) at once: the same values. When all four
-/// lie in `[-pi, pi]` (always, for road-wheel angles) both formulas of [`sin_cos`] are
-/// evaluated for every lane and the right one is selected, without branches, so that the
-/// four lanes share vector registers; otherwise one at a time.
+/// are below 0.1 rad the series is evaluated for all four lanes; when they lie in `[-pi, pi]`
+/// (always, for road-wheel angles) both formulas of [`sin_cos`] are evaluated for every lane
+/// and the right one is selected, without branches; so the four lanes share vector
+/// registers. Otherwise one at a time.
 #[inline(always)]
 pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
     let mut s = [0.0; 4];
     let mut c = [0.0; 4];
-    if x.iter().fold(0.0f64, |m, v| m.max(v.abs())) <= PI {
+    let largest = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if largest < 0.1 {
+        // All small (driving straight or gently curved): the series alone.
+        for i in 0..4 {
+            (s[i], c[i]) = sin_cos_small(x[i]);
+        }
+    } else if largest <= PI {
         for i in 0..4 {
             let (ts, tc) = sin_cos_small(x[i]);
             let ps = sin_reduced(x[i]);
@@ -214,7 +221,8 @@ mod tests {
     #[test]
     fn sin_cos4_equals_sin_cos_lane_by_lane() {
         let angles = [
-            0.0, -0.0, 0.0999, 0.1, -0.1, 0.35, -1.2, 3.0, PI, -PI, 3.2, -7.5, 40.0, 1e-9,
+            0.0, -0.0, 0.0999, 0.01, -0.02, 0.05, 0.1, -0.1, 0.35, -1.2, 3.0, PI, -PI, 3.2, -7.5,
+            40.0, 1e-9,
         ];
         for w in angles.windows(4) {
             let x = [w[0], w[1], w[2], w[3]];

@@ -193,10 +193,12 @@ impl TireModel {
     #[inline(always)]
     pub fn coefficients(&self, fz: f64) -> Coeffs {
         let u = fz.max(0.0) * (1.0 / TABLE_STEP);
-        let i = u as usize;
-        if i + 1 >= self.table.len() {
+        if u >= (self.table.len() - 1) as f64 {
             return self.coeffs.coefficients(fz);
         }
+        // SAFETY: 0 <= u < len - 1 (u is not NaN: `max` returns 0 for a NaN load), so the
+        // truncation is defined and equals `u as usize`.
+        let i: usize = unsafe { u.to_int_unchecked() };
         Coeffs::lerp(&self.table[i], &self.table[i + 1], u - i as f64)
     }
 
