@@ -929,6 +929,31 @@ mod tests {
     use super::*;
 
     #[test]
+    fn rolling_radius_is_free_at_no_load_falls_with_deflection_and_is_stiff_near_nominal() {
+        let rr = RollingRadius::TYPICAL;
+        let (r0, d0) = (0.305, 0.017);
+        assert_eq!(rr.radius(r0, 0.0, d0), r0);
+        assert_eq!(
+            rr.radius(r0, -0.01, d0),
+            r0,
+            "a tire in the air rolls on r0"
+        );
+        let mut last = r0;
+        for k in 1..=60 {
+            let r = rr.radius(r0, k as f64 * 0.001, d0);
+            assert!(r < last, "monotone at {k} mm");
+            last = r;
+        }
+        // The slope at the nominal deflection is f + d b / (1 + b^2), far below the loaded
+        // radius's 1 and the geometric rule's 1/3.
+        let h = 1e-6;
+        let slope = (rr.radius(r0, d0 - h, d0) - rr.radius(r0, d0 + h, d0)) / (2.0 * h);
+        let expected = rr.f + rr.d * rr.b / (1.0 + rr.b * rr.b);
+        assert!((slope - expected).abs() < 1e-6, "{slope} vs {expected}");
+        assert!(slope > 0.05 && slope < 0.15, "{slope}");
+    }
+
+    #[test]
     fn built_in_file_loads_and_has_the_published_data() {
         let p = VehicleParams::e30_325i();
         assert_eq!(p.wheelbase, 2.570);

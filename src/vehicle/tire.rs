@@ -113,7 +113,7 @@ pub struct Coeffs {
 }
 
 impl Coeffs {
-    #[inline]
+    #[inline(always)]
     fn lerp(a: &Coeffs, b: &Coeffs, w: f64) -> Coeffs {
         let l = |x: f64, y: f64| x + (y - x) * w;
         Coeffs {
@@ -190,13 +190,15 @@ impl TireModel {
     }
 
     /// Load-dependent coefficients at `fz` newtons (interpolated; exact formulas above 20 kN).
-    #[inline]
+    #[inline(always)]
     pub fn coefficients(&self, fz: f64) -> Coeffs {
         let u = fz.max(0.0) * (1.0 / TABLE_STEP);
-        let i = u as usize;
-        if i + 1 >= self.table.len() {
+        if u >= (self.table.len() - 1) as f64 {
             return self.coeffs.coefficients(fz);
         }
+        // SAFETY: 0 <= u < len - 1 (u is not NaN: `max` returns 0 for a NaN load), so the
+        // truncation is defined and equals `u as usize`.
+        let i: usize = unsafe { u.to_int_unchecked() };
         Coeffs::lerp(&self.table[i], &self.table[i + 1], u - i as f64)
     }
 
@@ -227,7 +229,7 @@ impl TireModel {
 
     /// The forces of four tires at once (the eight Magic Formula evaluations run side by
     /// side, without data-dependent branches).
-    #[inline]
+    #[inline(always)]
     pub fn forces4(
         &self,
         c: &[Coeffs; 4],
@@ -235,7 +237,20 @@ impl TireModel {
         tan_alpha: &[f64; 4],
         mu: f64,
     ) -> [TireForce; 4] {
-        let inv_mu = 1.0 / mu;
+        self.forces4_inv_mu(c, kappa, tan_alpha, mu, 1.0 / mu)
+    }
+
+    /// [`TireModel::forces4`] with `inv_mu = 1 / mu` computed by the caller once (the same
+    /// value as `forces4`).
+    #[inline(always)]
+    pub fn forces4_inv_mu(
+        &self,
+        c: &[Coeffs; 4],
+        kappa: &[f64; 4],
+        tan_alpha: &[f64; 4],
+        mu: f64,
+        inv_mu: f64,
+    ) -> [TireForce; 4] {
         let mut kn = [0.0; 4];
         let mut an = [0.0; 4];
         let mut inv_rho = [0.0; 4];
@@ -252,9 +267,18 @@ impl TireModel {
             e[2 * i + 1] = c[i].ey;
         }
         let (cx, cy) = (self.coeffs.cx, self.coeffs.cy);
+        let c8 = [cx, cy, cx, cy, cx, cy, cx, cy];
         let mut sh = [0.0; 8];
-        for j in 0..8 {
-            sh[j] = shape(if j % 2 == 0 { cx } else { cy }, e[j], x[j]);
+        if cx <= 2.0 && cy <= 2.0 {
+            // |C atan(.)| <= C pi/2 <= pi: the sine needs no range reduction, and the eight
+            // evaluations have no branch at all (they run in vector registers).
+            for j in 0..8 {
+                sh[j] = shape_in_range(c8[j], e[j], x[j]);
+            }
+        } else {
+            for j in 0..8 {
+                sh[j] = shape(c8[j], e[j], x[j]);
+            }
         }
         std::array::from_fn(|i| TireForce {
             fx: kn[i] * inv_rho[i] * mu * c[i].dx * sh[2 * i],
@@ -274,9 +298,16 @@ impl TireModel {
 }
 
 /// The normalised Magic Formula `sin(C atan(X - E (X - atan X)))` at `X = B x`.
-#[inline]
+#[inline(always)]
 fn shape(c: f64, e: f64, bx: f64) -> f64 {
     fastmath::sin(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
+}
+
+/// [`shape`] for `|C| <= 2` (validated tire data has `1 <= C <= 2`): the same value, without
+/// the sine's range check.
+#[inline(always)]
+fn shape_in_range(c: f64, e: f64, bx: f64) -> f64 {
+    fastmath::sin_reduced(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
 }
 
 #[cfg(test)]
