@@ -76,10 +76,16 @@ fn trimming_and_splitting_give_disjoint_representative_sets() {
     let ax = log.column(channels::AX).unwrap();
     let ay = log.column(channels::AY).unwrap();
     let fz = log.column(channels::FZ_RL).unwrap();
-    let trimmed = trim(&[ax, ay], fz, &TrimRule::default()).unwrap();
-    // The 10 s constant cruise collapses; the slalom keeps enough to follow each wave.
+    let rule = TrimRule::default();
+    let trimmed = trim(&[ax, ay], fz, &rule).unwrap();
+    // The 10 s constant cruise thins to one sample in max_gap; the slalom keeps enough to
+    // follow each wave.
     let cruise_kept = trimmed.kept.iter().filter(|&&i| i > 3001).count();
-    assert!(cruise_kept <= 2, "{cruise_kept} cruise samples kept");
+    let expected = (log.len() - 3002) / rule.max_gap;
+    assert!(
+        cruise_kept.abs_diff(expected) <= 2,
+        "{cruise_kept} cruise samples kept, expected about {expected}"
+    );
     assert!(trimmed.report.kept < log.len() / 2, "{}", trimmed.report);
     assert!(trimmed.report.kept > 200, "{}", trimmed.report);
     // The peak loads survive trimming.

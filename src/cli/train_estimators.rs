@@ -73,6 +73,10 @@ pub struct Args {
     /// last kept one (0 keeps everything that changes; see `vestim::data::trim`).
     #[arg(long, default_value_t = TrimRule::default().input_step)]
     pub trim_step: f64,
+    /// Trimming: keep at least one sample in every N (0: no floor), so that long steady
+    /// stretches keep their weight in the fit.
+    #[arg(long, default_value_t = TrimRule::default().max_gap)]
+    pub trim_max_gap: usize,
     /// Do not trim the training logs at all.
     #[arg(long)]
     pub no_trim: bool,
@@ -144,6 +148,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     cfg.dataset.split.validation_fraction = args.validation;
     cfg.dataset.trim = (!args.no_trim).then(|| TrimRule {
         input_step: args.trim_step,
+        max_gap: args.trim_max_gap,
         ..TrimRule::default()
     });
     cfg.vehicle = Some(if args.data.is_empty() {

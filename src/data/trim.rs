@@ -15,12 +15,19 @@
 //!    (peak detection with hysteresis; `extremum_swing = 0` keeps every strict turning point);
 //! 4. its normalised input vector has moved more than `input_step` (Euclidean distance) from
 //!    that of the last kept sample, `sqrt(sum_c ((x_c[i] - x_c[k]) / r_c)^2) > input_step`;
-//! 5. its target has moved more than `target_step * r_y` from the last kept sample's.
+//! 5. its target has moved more than `target_step * r_y` from the last kept sample's;
+//! 6. `max_gap` samples have passed since the last kept one (when `max_gap > 0`).
 //!
 //! Everything else is redundant: a network sees nearly the same input and target at the last
-//! kept sample. A constant stretch collapses to its ends; a slow ramp keeps about one sample
-//! per `input_step` of travel; a signal that changes a lot from sample to sample keeps nearly
-//! all. Rules 2 and 3 make sure the trimmed set spans the same input and target range as the
+//! kept sample. A constant stretch thins to one sample in `max_gap`; a slow ramp keeps about
+//! one sample per `input_step` of travel; a signal that changes a lot from sample to sample
+//! keeps nearly all. Rule 6 matters for accuracy: without it a steady state collapses to its
+//! ends, and the most common operating point of all (driving straight at constant speed) gets
+//! almost no weight in the fit. Trained with rules 1-5 alone (about 1800 of the 9500
+//! training samples kept), the vertical-force networks carried a 20-50 N bias on the straight
+//! parts of the double lane change, total error 1.38-1.87 % against eq. 1's 1.47-1.91 %; with
+//! `max_gap = 5` (about 2700 kept) 1.17-1.45 %, below eq. 1 on every wheel
+//! (`vestim --backend cpu train-estimators --max-fail 20`, then `vestim evaluate`). Rules 2 and 3 make sure the trimmed set spans the same input and target range as the
 //! full one, so no peak load is lost. Trim each manoeuvre separately (each keeps its own ends).
 
 use serde::{Deserialize, Serialize};
@@ -37,15 +44,21 @@ pub struct TrimRule {
     /// Always keep local extrema whose swing exceeds this fraction of the signal's range.
     /// `>= 0`.
     pub extremum_swing: f64,
+    /// Keep at least one sample in every `max_gap` (0: no such floor), so that a state the car
+    /// holds for long keeps a weight in proportion to its time.
+    #[serde(default)]
+    pub max_gap: usize,
 }
 
 impl Default for TrimRule {
-    /// 2 % steps in inputs and target, extrema with a 1 % swing.
+    /// 2 % steps in inputs and target, extrema with a 1 % swing, at least every 5th sample
+    /// (20 Hz in a 100 Hz log).
     fn default() -> Self {
         TrimRule {
             input_step: 0.02,
             target_step: 0.02,
             extremum_swing: 0.01,
+            max_gap: 5,
         }
     }
 }
@@ -168,7 +181,8 @@ pub fn trim(inputs: &[&[f64]], target: &[f64], rule: &TrimRule) -> Result<Trimme
     let mut kept = Vec::new();
     let mut last = 0;
     for (i, &force) in forced.iter().enumerate() {
-        if force || input_moved(i, last) || target_moved(i, last) {
+        let gap = rule.max_gap > 0 && i - last >= rule.max_gap;
+        if force || gap || input_moved(i, last) || target_moved(i, last) {
             kept.push(i);
             last = i;
         }
@@ -292,10 +306,14 @@ mod tests {
     use proptest::prelude::*;
 
     #[test]
-    fn a_constant_signal_collapses_to_its_ends() {
+    fn a_constant_signal_collapses_to_its_ends_without_a_gap_floor() {
         let c = vec![2.5; 1000];
         let y = vec![-7.0; 1000];
-        let t = trim(&[&c, &c], &y, &TrimRule::default()).unwrap();
+        let rule = TrimRule {
+            max_gap: 0,
+            ..TrimRule::default()
+        };
+        let t = trim(&[&c, &c], &y, &rule).unwrap();
         assert_eq!(t.kept, vec![0, 999]);
         assert_eq!(
             t.report,
@@ -315,12 +333,29 @@ mod tests {
             input_step: 0.02,
             target_step: 1.0,
             extremum_swing: 0.01,
+            max_gap: 0,
         };
         let t = trim(&[&x], &x, &rule).unwrap();
         // 1 / 0.02 = 50 steps of travel, plus the ends.
         assert!((49..=53).contains(&t.kept.len()), "kept {}", t.kept.len());
         for w in t.kept.windows(2) {
             assert!(x[w[1]] - x[w[0]] <= 0.02 + 2.0 / n as f64);
+        }
+    }
+
+    #[test]
+    fn a_constant_stretch_keeps_one_sample_per_max_gap() {
+        let x = vec![1.0; 1001];
+        for (gap, expected) in [(0, 2), (10, 101), (5, 201), (1, 1001)] {
+            let rule = TrimRule {
+                max_gap: gap,
+                ..TrimRule::default()
+            };
+            let t = trim(&[&x], &x, &rule).unwrap();
+            assert_eq!(t.kept.len(), expected, "max_gap {gap}");
+            if gap > 0 {
+                assert!(t.kept.windows(2).all(|w| w[1] - w[0] <= gap));
+            }
         }
     }
 
@@ -355,6 +390,7 @@ mod tests {
             input_step: 10.0,
             target_step: 0.2,
             extremum_swing: 0.0,
+            max_gap: 0,
         };
         let tr = trim(&[&ax, &ay], &fz, &rule).unwrap();
         let kept: std::collections::BTreeSet<usize> = tr.kept.iter().copied().collect();
@@ -398,7 +434,7 @@ mod tests {
             let mut acc = 0.0;
             let x: Vec<f64> = values.iter().map(|v| { acc += 0.1 * v; acc }).collect();
             let y: Vec<f64> = x.iter().map(|v| v * v).collect();
-            let rule = TrimRule { input_step: steps.0, target_step: steps.1, extremum_swing: steps.2 };
+            let rule = TrimRule { input_step: steps.0, target_step: steps.1, extremum_swing: steps.2, max_gap: 0 };
             let t = trim(&[&x], &y, &rule).unwrap();
             prop_assert!(t.kept.windows(2).all(|w| w[0] < w[1]));
             prop_assert_eq!(t.kept[0], 0);
@@ -425,6 +461,7 @@ mod tests {
             input_step: 0.0,
             target_step: 0.0,
             extremum_swing: 0.0,
+            max_gap: 0,
         };
         let t = trim(&[&x], &x, &rule).unwrap();
         assert_eq!(t.kept, vec![0, 1, 3, 4]);
