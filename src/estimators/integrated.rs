@@ -120,9 +120,10 @@ impl TrainedEstimator {
     /// The estimate for sample-major raw inputs: the mean of its networks' outputs, each input
     /// first clamped to the range it had in training (the normalisation's `[min, max]`).
     /// Outside the data it was fitted on, a tanh network's output is an extrapolation with no
-    /// physics behind it: on the wet double lane change (steering angles far beyond any in the
-    /// dry training runs) it sent the lateral-force estimates to 7 times the true force (mean
-    /// error 716 %); clamped, 191 %. On the dry test manoeuvres clamping changes no metric.
+    /// physics behind it: on the double lane change at 80 km/h on a wet road, where the car
+    /// spins and the driver's steering goes far beyond any angle in the dry training runs, it
+    /// sent the lateral-force estimates to 7 times the true force (mean error 716 %); clamped,
+    /// 191 % (measured before the robustness conditions moved to 60 km/h). On the dry test manoeuvres clamping changes no metric.
     /// Inside the training range this is the plain network (or the plain mean).
     pub fn predict(&self, x: &[f64]) -> Result<Vec<f64>, crate::nn::ModelError> {
         let mut sum: Option<Vec<f64>> = None;
