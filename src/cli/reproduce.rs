@@ -49,7 +49,7 @@ pub struct Args {
     /// Noise draws per sweep level instead of the mode's.
     #[arg(long)]
     pub sweep_seeds: Option<usize>,
-    /// Skip the untrained conditions (loaded car, wet road, faster).
+    /// Skip the untrained conditions (the double lane change at 60 km/h: dry, loaded car, wet road).
     #[arg(long)]
     pub no_conditions: bool,
 }
