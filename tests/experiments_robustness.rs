@@ -260,15 +260,12 @@ fn the_conditions_change_what_they_say() {
     assert_eq!(wet.vehicle, car);
     assert_eq!(wet.options.friction_scale, robustness::WET_FRICTION_SCALE);
     assert_eq!(wet.options.speed_scale, slow.options.speed_scale);
-    // The loaded car really is heavier in the simulation: the static wheel loads sum to m g.
     let dlc = Manoeuvre::builtin("double_lane_change").unwrap();
-    let log =
-        vestim::sim::simulate_with(&loaded.vehicle, &dlc, &loaded.options, &mut |_| {}).unwrap();
-    // Every condition is driven, not spun: the body sideslip stays small and the car ends
-    // the run heading the way it started.
     for cond in &c {
         let l =
             vestim::sim::simulate_with(&cond.vehicle, &dlc, &cond.options, &mut |_| {}).unwrap();
+        // Every condition is driven, not spun: the body sideslip stays small and the car ends
+        // the run heading the way it started.
         let peak_beta = l
             .column("beta")
             .unwrap()
@@ -281,11 +278,13 @@ fn the_conditions_change_what_they_say() {
             "{}: heading {psi_end} rad at the end",
             cond.name
         );
+        // The loaded car really is heavier in the simulation: the static wheel loads sum to
+        // its m g.
+        let fz: f64 = ["fz_fl", "fz_fr", "fz_rl", "fz_rr"]
+            .iter()
+            .map(|w| l.column(w).unwrap()[50])
+            .sum();
+        let mg = cond.vehicle.mass * cond.vehicle.g;
+        assert!((fz - mg).abs() < 0.02 * mg, "{}: {fz} vs {mg}", cond.name);
     }
-    let fz: f64 = ["fz_fl", "fz_fr", "fz_rl", "fz_rr"]
-        .iter()
-        .map(|c| log.column(c).unwrap()[50])
-        .sum();
-    let mg = loaded.vehicle.mass * loaded.vehicle.g;
-    assert!((fz - mg).abs() < 0.02 * mg, "{fz} vs {mg}");
 }

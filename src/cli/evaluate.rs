@@ -160,6 +160,7 @@ pub fn summary_table(table: &EvalTable, segment: Segment) -> Table {
 
 /// The paper-versus-vestim table.
 pub fn paper_table(rows: &[PaperRow]) -> Table {
+    // The CLI's own short names for the last two of PaperRow::HEADERS.
     let mut t = Table::new([
         "paper figure",
         "manoeuvre",
@@ -169,20 +170,8 @@ pub fn paper_table(rows: &[PaperRow]) -> Table {
         "baseline %",
         "met",
     ]);
-    let opt = |v: Option<f64>| v.map_or("-".to_string(), num);
     for r in rows {
-        t.push_row([
-            r.claim.clone(),
-            r.manoeuvre.clone(),
-            num(r.paper),
-            opt(r.vestim),
-            opt(r.vestim_worst),
-            opt(r.baseline),
-            r.met
-                .map_or("-", |m| if m { "yes" } else { "no" })
-                .to_string(),
-        ])
-        .expect("seven cells");
+        t.push_row(r.cells(num)).expect("seven cells");
     }
     t
 }

@@ -546,6 +546,36 @@ pub struct PaperRow {
     pub met: Option<bool>,
 }
 
+impl PaperRow {
+    /// Column names of [`PaperRow::cells`].
+    pub const HEADERS: [&'static str; 7] = [
+        "paper figure",
+        "manoeuvre",
+        "paper %",
+        "vestim %",
+        "vestim worst wheel %",
+        "physical baseline %",
+        "matched",
+    ];
+
+    /// The row as text cells, numbers written by `num`, a missing value or an unjudged
+    /// figure as `-`.
+    pub fn cells(&self, num: impl Fn(f64) -> String) -> [String; 7] {
+        let opt = |v: Option<f64>| v.map_or_else(|| "-".to_string(), &num);
+        [
+            self.claim.clone(),
+            self.manoeuvre.clone(),
+            num(self.paper),
+            opt(self.vestim),
+            opt(self.vestim_worst),
+            opt(self.baseline),
+            self.met
+                .map_or("-", |m| if m { "yes" } else { "no" })
+                .to_string(),
+        ]
+    }
+}
+
 /// The paper's figures (§4 and §5.1) beside vestim's, from an evaluation table holding the
 /// double lane change (`dlc`) and the cease manoeuvre (`cease`):
 ///

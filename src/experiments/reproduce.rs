@@ -861,28 +861,9 @@ impl Study<'_> {
         doc.section("The paper's numbers beside vestim's");
         let mut rows = paper_comparison(&both(self.eval_dlc, self.eval_cease), DLC, CEASE);
         rows.push(self.eq5_row());
-        let mut t = Table::new([
-            "paper figure",
-            "manoeuvre",
-            "paper %",
-            "vestim %",
-            "vestim worst wheel %",
-            "physical baseline %",
-            "matched",
-        ]);
+        let mut t = Table::new(PaperRow::HEADERS);
         for r in &rows {
-            t.push_row([
-                r.claim.clone(),
-                r.manoeuvre.clone(),
-                num(r.paper),
-                opt(r.vestim),
-                opt(r.vestim_worst),
-                opt(r.baseline),
-                r.met
-                    .map_or("-", |m| if m { "yes" } else { "no" })
-                    .to_string(),
-            ])
-            .expect("7 cells");
+            t.push_row(r.cells(num)).expect("7 cells");
         }
         doc.table("Table 3: errors in % (max, mean or total error as the paper reports each; for the tolerance bands the share of samples inside the band). The paper shows one wheel per figure; vestim reports the rear left for Fz, the front left otherwise, and the worst of the four wheels.", t);
         let missed: Vec<String> = rows

@@ -333,9 +333,8 @@ impl Consts {
     /// with the hot path's `atan` (absolute error below 2e-12 rad, below 1e-14 m here).
     #[inline]
     fn rolling_radius(&self, defl: f64) -> f64 {
-        let rr = &self.rolling;
-        let rho = defl.max(0.0) / self.defl_ref;
-        self.r0 - self.defl_ref * (rr.f * rho + rr.d * fastmath::atan(rr.b * rho))
+        self.rolling
+            .radius_with(self.r0, defl, self.defl_ref, fastmath::atan)
     }
 }
 

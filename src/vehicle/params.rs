@@ -154,8 +154,21 @@ impl RollingRadius {
     /// `nominal_deflection` \[m\] is its deflection at the nominal load.
     #[inline]
     pub fn radius(&self, r0: f64, deflection: f64, nominal_deflection: f64) -> f64 {
+        self.radius_with(r0, deflection, nominal_deflection, f64::atan)
+    }
+
+    /// [`RollingRadius::radius`] with the arc tangent `atan` (the simulator's hot path passes
+    /// its polynomial one).
+    #[inline(always)]
+    pub fn radius_with(
+        &self,
+        r0: f64,
+        deflection: f64,
+        nominal_deflection: f64,
+        atan: impl Fn(f64) -> f64,
+    ) -> f64 {
         let rho = deflection.max(0.0) / nominal_deflection;
-        r0 - nominal_deflection * (self.f * rho + self.d * (self.b * rho).atan())
+        r0 - nominal_deflection * (self.f * rho + self.d * atan(self.b * rho))
     }
 }
 
