@@ -1,10 +1,18 @@
 //! The network itself: a one-hidden-layer perceptron with tansig hidden units and a purelin
-//! output, evaluated sample by sample in plain f64 (the reference the engines are tested
-//! against, and the inference path of small jobs).
+//! output.
 //!
 //! `tansig(n) = 2 / (1 + exp(-2n)) - 1` is mathematically `tanh(n)` (MATLAB's documentation of
-//! `tansig`, after Vogl et al. 1988); `std`'s `tanh` is used here.
+//! `tansig`, after Vogl et al. 1988). Two evaluations exist:
+//! - [`forward`] and [`loss_and_gradient`]: sample by sample with `std`'s `tanh`, the slow and
+//!   simple reference the engines are tested against;
+//! - [`Mlp::output`] and [`Mlp::outputs`], the inference path: eight samples at a time with the
+//!   branch-free [`crate::nn::activation::tanh`] (a few 1e-16 from `std`'s), in loops the
+//!   compiler vectorises; on x86-64 with AVX2 and FMA a copy compiled for them runs (detected
+//!   at run time). Both copies do the same IEEE operations in the same order (`mul_add` is
+//!   one fused operation in both), so they agree bit for bit, and `output(x)` equals the
+//!   matching element of `outputs`.
 
+use super::activation::tanh;
 use super::layout::{Layout, LayoutError};
 
 /// A network that cannot be built from the given parts.
@@ -91,7 +99,9 @@ impl Mlp {
                 got: x.len(),
             });
         }
-        Ok(forward(&self.layout, &self.params, x))
+        let mut out = [0.0];
+        infer(&self.layout, &self.params, x, &mut out);
+        Ok(out[0])
     }
 
     /// Outputs for sample-major inputs (`x.len()` a multiple of the number of inputs).
@@ -103,9 +113,73 @@ impl Mlp {
                 got: x.len() % ni,
             });
         }
-        Ok(x.chunks_exact(ni)
-            .map(|row| forward(&self.layout, &self.params, row))
-            .collect())
+        let mut out = vec![0.0; x.len() / ni];
+        infer(&self.layout, &self.params, x, &mut out);
+        Ok(out)
+    }
+}
+
+/// Samples per lane vector of the inference loops.
+const LANES: usize = 8;
+
+/// Inference for sample-major `x` into `out` (one value per sample): the AVX2+FMA copy of
+/// [`infer_lanes`] when the processor has both, else the portable one.
+fn infer(layout: &Layout, params: &[f64], x: &[f64], out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: both features were detected just above.
+        unsafe { infer_avx2(layout, params, x, out) };
+        return;
+    }
+    infer_lanes(layout, params, x, out);
+}
+
+/// [`infer_lanes`] compiled for AVX2 and FMA.
+///
+/// # Safety
+/// The processor must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn infer_avx2(layout: &Layout, params: &[f64], x: &[f64], out: &mut [f64]) {
+    infer_lanes(layout, params, x, out);
+}
+
+/// `out[n] = b2 + sum_h w2[h] tanh(b1[h] + sum_i W1[h, i] x[n, i])`, [`LANES`] samples at a
+/// time: the inputs of a group are transposed into lane vectors (a short last group is padded
+/// with zeros and its padding dropped), then each hidden unit's pre-activation, `tanh` and
+/// contribution are computed lane by lane. The caller guarantees `params.len() ==
+/// layout.len()` and `x.len() == out.len() * layout.inputs`.
+#[inline(always)]
+fn infer_lanes(layout: &Layout, params: &[f64], x: &[f64], out: &mut [f64]) {
+    let ni = layout.inputs;
+    let w1 = &params[layout.w1_at(0, 0)..layout.w1_at(0, 0) + layout.hidden * ni];
+    let b1 = &params[layout.b1()..layout.b1() + layout.hidden];
+    let w2 = &params[layout.w2()..layout.w2() + layout.hidden];
+    let b2 = params[layout.b2()];
+    let mut xs = vec![[0.0; LANES]; ni];
+    for (rows, outs) in x.chunks(ni * LANES).zip(out.chunks_mut(LANES)) {
+        for (l, row) in rows.chunks_exact(ni).enumerate() {
+            for (i, &v) in row.iter().enumerate() {
+                xs[i][l] = v;
+            }
+        }
+        for xi in &mut xs {
+            xi[outs.len()..].fill(0.0);
+        }
+        let mut acc = [b2; LANES];
+        for h in 0..layout.hidden {
+            let mut a = [b1[h]; LANES];
+            for (i, xi) in xs.iter().enumerate() {
+                let w = w1[h * ni + i];
+                for l in 0..LANES {
+                    a[l] = w.mul_add(xi[l], a[l]);
+                }
+            }
+            for l in 0..LANES {
+                acc[l] = w2[h].mul_add(tanh(a[l]), acc[l]);
+            }
+        }
+        outs.copy_from_slice(&acc[..outs.len()]);
     }
 }
 
@@ -186,6 +260,62 @@ mod tests {
             net.outputs(&[0.3, -0.2, 0.3, -0.2]).unwrap(),
             vec![net.output(&x).unwrap(); 2]
         );
+    }
+
+    /// A seeded random network of the given shape and `n` random samples in `[-2, 2]^I`.
+    fn random_case(inputs: usize, hidden: usize, n: usize, seed: u64) -> (Mlp, Vec<f64>) {
+        let mut rng = crate::rng::Rng::seed_from_u64(seed);
+        let l = Layout::new(inputs, hidden).unwrap();
+        let p = (0..l.len()).map(|_| 3.0 * rng.next_f64() - 1.5).collect();
+        let x = (0..n * inputs)
+            .map(|_| 4.0 * rng.next_f64() - 2.0)
+            .collect();
+        (Mlp::new(l, p).unwrap(), x)
+    }
+
+    #[test]
+    fn inference_agrees_with_the_std_reference_for_every_shape_and_length() {
+        for (k, &(inputs, hidden)) in [(1, 1), (2, 19), (3, 53), (8, 7), (2, 60)]
+            .iter()
+            .enumerate()
+        {
+            // Lengths below, at and across the lane width, so a short last group is covered.
+            for n in [1, 7, 8, 9, 31] {
+                let (net, x) = random_case(inputs, hidden, n, 10 * k as u64 + n as u64);
+                let out = net.outputs(&x).unwrap();
+                assert_eq!(out.len(), n);
+                let scale: f64 = net.params()[net.layout().w2()..]
+                    .iter()
+                    .map(|w| w.abs())
+                    .sum();
+                for (row, &o) in x.chunks_exact(inputs).zip(&out) {
+                    let reference = forward(&net.layout(), net.params(), row);
+                    assert!(
+                        (o - reference).abs() <= 1e-14 * scale,
+                        "{inputs}-{hidden}-1, {n} samples: {o} vs {reference}"
+                    );
+                    // One sample alone gives bit for bit what it gets inside a batch.
+                    assert_eq!(net.output(row).unwrap().to_bits(), o.to_bits());
+                }
+            }
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_copy_of_the_inference_is_bit_identical_to_the_portable_one() {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+            eprintln!("skipped: this CPU has no AVX2 and FMA");
+            return;
+        }
+        let (net, x) = random_case(3, 37, 101, 5);
+        let mut portable = vec![0.0; 101];
+        let mut avx2 = vec![0.0; 101];
+        infer_lanes(&net.layout(), net.params(), &x, &mut portable);
+        // SAFETY: both features were detected above.
+        unsafe { infer_avx2(&net.layout(), net.params(), &x, &mut avx2) };
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&portable), bits(&avx2));
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! One-hidden-layer perceptrons: the parameter layout shared by every engine, the network's
 //! forward pass, normalisation, initialisation and the saved model format.
 
+pub mod activation;
 pub mod init;
 pub mod layout;
 pub mod mlp;

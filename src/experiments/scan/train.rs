@@ -18,7 +18,7 @@ use super::plan::Job;
 use super::run::{ChunkTrainer, TrainEvent};
 use super::table::JobOutcome;
 use crate::engine::{EngineError, GradientEngine, Samples, SamplesError, SamplesId};
-use crate::nn::{mlp, Init, Layout, Normalization};
+use crate::nn::{Init, Layout, Mlp, Normalization};
 use crate::optim::train::{StopReason, TrainJob, TrainResult, TrainSettings, Trainer};
 use crate::rng::Rng;
 use std::collections::BTreeMap;
@@ -346,12 +346,17 @@ impl<'e> EngineTrainer<'e> {
         let p = &self.data[&job.key.estimator];
         let layout =
             Layout::new(p.inputs, job.key.hidden).expect("validated when the job was built");
+        // A network with a non-finite weight (a diverged run) has no error to report.
+        let net = Mlp::new(layout, r.params.clone()).ok();
         let rmse = |(x, y): &(Vec<f64>, Vec<f64>)| -> f64 {
-            let se: f64 = x
-                .chunks_exact(p.inputs)
+            let Some(out) = net.as_ref().and_then(|n| n.outputs(x).ok()) else {
+                return f64::NAN;
+            };
+            let se: f64 = out
+                .iter()
                 .zip(y)
-                .map(|(row, &t)| {
-                    let e = p.norm.output.reverse(mlp::forward(&layout, &r.params, row)) - t;
+                .map(|(&o, &t)| {
+                    let e = p.norm.output.reverse(o) - t;
                     e * e
                 })
                 .sum();
