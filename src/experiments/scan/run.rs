@@ -273,9 +273,15 @@ mod tests {
     /// and size, so the runner's bookkeeping can be checked without an optimiser. It reports
     /// networks in an order that depends on the chunk (largest first), like a lock-step trainer
     /// where small networks converge later or sooner.
+    #[derive(Default)]
     struct Formula {
         calls: Vec<usize>,
         trained: Vec<Job>,
+    }
+
+    /// Runs the whole table (or what is left of it) without persisting, progress or stops.
+    fn run_quietly(table: &mut ScanTable, tr: &mut Formula, o: RunOptions) -> RunReport {
+        run(table, tr, o, &mut |_| Ok(()), &mut |_| {}, &|| false).unwrap()
     }
 
     impl ChunkTrainer for Formula {
@@ -329,10 +335,7 @@ mod tests {
     #[test]
     fn a_run_fills_the_table_in_chunks() {
         let mut t = ScanTable::new(plan());
-        let mut tr = Formula {
-            calls: vec![],
-            trained: vec![],
-        };
+        let mut tr = Formula::default();
         let mut persisted = 0;
         let r = run(
             &mut t,
@@ -357,28 +360,14 @@ mod tests {
     #[test]
     fn an_interrupted_run_resumes_without_redoing_and_gives_the_same_table() {
         let mut whole = ScanTable::new(plan());
-        let mut tr = Formula {
-            calls: vec![],
-            trained: vec![],
-        };
-        run(
-            &mut whole,
-            &mut tr,
-            opts(0),
-            &mut |_| Ok(()),
-            &mut |_| {},
-            &|| false,
-        )
-        .unwrap();
+        let mut tr = Formula::default();
+        run_quietly(&mut whole, &mut tr, opts(0));
 
         // Stop after 7 finished networks; keep only what was persisted.
         let mut t = ScanTable::new(plan());
         let mut saved = ScanTable::new(plan());
         let finished = Cell::new(0);
-        let mut tr1 = Formula {
-            calls: vec![],
-            trained: vec![],
-        };
+        let mut tr1 = Formula::default();
         let r1 = run(
             &mut t,
             &mut tr1,
@@ -399,19 +388,8 @@ mod tests {
         assert_eq!(saved.len(), 7);
         let done_before: Vec<_> = saved.records().map(|r| r.key.clone()).collect();
 
-        let mut tr2 = Formula {
-            calls: vec![],
-            trained: vec![],
-        };
-        let r2 = run(
-            &mut saved,
-            &mut tr2,
-            opts(5),
-            &mut |_| Ok(()),
-            &mut |_| {},
-            &|| false,
-        )
-        .unwrap();
+        let mut tr2 = Formula::default();
+        let r2 = run_quietly(&mut saved, &mut tr2, opts(5));
         assert_eq!(r2.resumed, 7);
         assert_eq!(r2.trained, 24 - 7);
         for j in &tr2.trained {
@@ -423,19 +401,8 @@ mod tests {
     #[test]
     fn shards_together_give_the_unsharded_table() {
         let mut whole = ScanTable::new(plan());
-        let mut tr = Formula {
-            calls: vec![],
-            trained: vec![],
-        };
-        run(
-            &mut whole,
-            &mut tr,
-            opts(0),
-            &mut |_| Ok(()),
-            &mut |_| {},
-            &|| false,
-        )
-        .unwrap();
+        let mut tr = Formula::default();
+        run_quietly(&mut whole, &mut tr, opts(0));
         let mut union = ScanTable::new(plan());
         for i in 1..=5 {
             let mut t = ScanTable::new(plan());
@@ -443,7 +410,7 @@ mod tests {
                 shard: Shard::new(i, 5).unwrap(),
                 ..opts(3)
             };
-            let r = run(&mut t, &mut tr, o, &mut |_| Ok(()), &mut |_| {}, &|| false).unwrap();
+            let r = run_quietly(&mut t, &mut tr, o);
             assert_eq!(r.remaining, 0);
             for rec in t.records() {
                 assert!(union.get(&rec.key).is_none());
@@ -502,10 +469,7 @@ mod tests {
     #[test]
     fn a_failing_persist_stops_the_run_with_the_error() {
         let mut t = ScanTable::new(plan());
-        let mut tr = Formula {
-            calls: vec![],
-            trained: vec![],
-        };
+        let mut tr = Formula::default();
         let e = run(
             &mut t,
             &mut tr,
