@@ -70,6 +70,24 @@ fn dlc(f: &Fixture) -> LabelledLog<'_> {
     }
 }
 
+/// The fixture's model and reference on the double lane change, inputs as logged.
+fn clean(f: &Fixture) -> evaluate::Evaluation {
+    evaluate::evaluate(&f.model, &f.reference, dlc(f), &EvalOptions::default()).unwrap()
+}
+
+/// The same with the paper's eq. 5 noise on the measured inputs, drawn from `seed`.
+fn eq5(f: &Fixture, seed: u64) -> evaluate::Evaluation {
+    robustness::evaluate_noisy(
+        &f.model,
+        &f.reference,
+        dlc(f),
+        &NoiseModel::PAPER_EQ5,
+        seed,
+        &EvalOptions::default(),
+    )
+    .unwrap()
+}
+
 #[test]
 fn only_measured_signals_are_noised() {
     let f = fixture();
@@ -91,7 +109,7 @@ fn only_measured_signals_are_noised() {
 fn zero_noise_gives_the_clean_evaluation() {
     let f = fixture();
     let opts = EvalOptions::default();
-    let clean = evaluate::evaluate(&f.model, &f.reference, dlc(f), &opts).unwrap();
+    let clean = clean(f);
     for kind in NoiseKind::ALL {
         let noisy = robustness::evaluate_noisy(
             &f.model,
@@ -112,17 +130,8 @@ fn zero_noise_gives_the_clean_evaluation() {
 #[test]
 fn noisy_inputs_are_judged_against_clean_targets() {
     let f = fixture();
-    let opts = EvalOptions::default();
-    let clean = evaluate::evaluate(&f.model, &f.reference, dlc(f), &opts).unwrap();
-    let noisy = robustness::evaluate_noisy(
-        &f.model,
-        &f.reference,
-        dlc(f),
-        &NoiseModel::PAPER_EQ5,
-        4,
-        &opts,
-    )
-    .unwrap();
+    let clean = clean(f);
+    let noisy = eq5(f, 4);
     // The yaw rate is a sensor (beta reads it) and a target (yaw_rate estimates it).
     let target = |e: &evaluate::Evaluation, name: &str| {
         e.series
@@ -146,25 +155,9 @@ fn noisy_inputs_are_judged_against_clean_targets() {
     assert_ne!(net(&noisy, "fz_rl"), net(&clean, "fz_rl"));
     assert_ne!(net(&noisy, "beta"), net(&clean, "beta"));
     // Same seed, same noise; another seed, other noise.
-    let again = robustness::evaluate_noisy(
-        &f.model,
-        &f.reference,
-        dlc(f),
-        &NoiseModel::PAPER_EQ5,
-        4,
-        &opts,
-    )
-    .unwrap();
+    let again = eq5(f, 4);
     assert_eq!(again, noisy);
-    let other = robustness::evaluate_noisy(
-        &f.model,
-        &f.reference,
-        dlc(f),
-        &NoiseModel::PAPER_EQ5,
-        5,
-        &opts,
-    )
-    .unwrap();
+    let other = eq5(f, 5);
     assert_ne!(other.table, noisy.table);
 }
 
@@ -172,7 +165,7 @@ fn noisy_inputs_are_judged_against_clean_targets() {
 fn the_sweep_starts_at_the_clean_error_and_covers_every_point() {
     let f = fixture();
     let opts = EvalOptions::default();
-    let clean = evaluate::evaluate(&f.model, &f.reference, dlc(f), &opts).unwrap();
+    let clean = clean(f);
     let spec = SweepSpec {
         kinds: vec![NoiseKind::UniformFactor, NoiseKind::Bias],
         levels: vec![0.0, 0.3],
@@ -215,17 +208,8 @@ fn the_sweep_starts_at_the_clean_error_and_covers_every_point() {
 #[test]
 fn degradation_rows_relate_each_test_to_the_nominal_error() {
     let f = fixture();
-    let opts = EvalOptions::default();
-    let clean = evaluate::evaluate(&f.model, &f.reference, dlc(f), &opts).unwrap();
-    let noisy = robustness::evaluate_noisy(
-        &f.model,
-        &f.reference,
-        dlc(f),
-        &NoiseModel::PAPER_EQ5,
-        4,
-        &opts,
-    )
-    .unwrap();
+    let clean = clean(f);
+    let noisy = eq5(f, 4);
     let rows = robustness::degradation(&clean.table, &[&clean.table, &noisy.table]);
     assert_eq!(rows.len(), 3 * 2, "one row per estimator and method");
     for r in &rows {
