@@ -129,6 +129,18 @@ impl Tolerance {
         Tolerance::Absolute { band }
     }
 
+    /// The band's half-width at a sample whose target is `target`, on a series whose largest
+    /// `|target|` is `peak`.
+    pub fn half_width(&self, target: f64, peak: f64) -> f64 {
+        match *self {
+            Tolerance::Relative {
+                fraction,
+                floor_fraction,
+            } => fraction * target.abs().max(floor_fraction * peak),
+            Tolerance::Absolute { band } => band,
+        }
+    }
+
     fn validate(&self) -> Result<(), MetricsError> {
         let check = |what, value: f64| {
             if value.is_finite() && value >= 0.0 {
@@ -294,26 +306,29 @@ pub fn rmse(y: &[f64], e: &[f64]) -> Result<f64, MetricsError> {
 /// A relative band needs a non-zero target (its floor is a fraction of the peak); an
 /// absolute band does not.
 pub fn within_pct(y: &[f64], e: &[f64], tolerance: Tolerance) -> Result<f64, MetricsError> {
+    let inside = band_excess(y, e, tolerance)?
+        .iter()
+        .filter(|&&x| x == 0.0)
+        .count();
+    Ok(100.0 * inside as f64 / y.len() as f64)
+}
+
+/// How far each sample's error lies outside the tolerance band, in the signal's unit: 0 for a
+/// sample inside (`|e - y|` at most the band's half-width there), else `|e - y|` minus that
+/// half-width. [`within_pct`] is the share of zeros.
+pub fn band_excess(y: &[f64], e: &[f64], tolerance: Tolerance) -> Result<Vec<f64>, MetricsError> {
     check(y, e)?;
     tolerance.validate()?;
-    let inside = match tolerance {
-        Tolerance::Relative {
-            fraction,
-            floor_fraction,
-        } => {
-            let floor = floor_fraction * nonzero(y, peak(y))?;
-            y.iter()
-                .zip(e)
-                .filter(|(a, b)| (*b - *a).abs() <= fraction * a.abs().max(floor))
-                .count()
-        }
-        Tolerance::Absolute { band } => y
-            .iter()
-            .zip(e)
-            .filter(|(a, b)| (*b - *a).abs() <= band)
-            .count(),
+    let peak_y = match tolerance {
+        Tolerance::Relative { .. } => nonzero(y, peak(y))?,
+        Tolerance::Absolute { .. } => peak(y),
     };
-    Ok(100.0 * inside as f64 / y.len() as f64)
+    // For finite values `d - w <= 0` exactly when `d <= w`: inside gives 0, never a rounded
+    // positive excess.
+    Ok(y.iter()
+        .zip(e)
+        .map(|(&a, &b)| ((b - a).abs() - tolerance.half_width(a, peak_y)).max(0.0))
+        .collect())
 }
 
 /// Every metric, with the default tolerance band (+-5 % of `|y|`, floor 10 % of the peak).
@@ -349,14 +364,7 @@ pub fn compute_with(y: &[f64], e: &[f64], tolerance: Tolerance) -> Result<Metric
         let d = b - a;
         sq_y += (a * inv_y) * (a * inv_y);
         sq_err += (d * inv_err) * (d * inv_err);
-        let band = match tolerance {
-            Tolerance::Relative {
-                fraction,
-                floor_fraction,
-            } => fraction * a.abs().max(floor_fraction * peak_y),
-            Tolerance::Absolute { band } => band,
-        };
-        inside += usize::from(d.abs() <= band);
+        inside += usize::from(d.abs() <= tolerance.half_width(*a, peak_y));
     }
     let norm_err = peak_err * sq_err.sqrt();
     Ok(Metrics {
@@ -476,6 +484,28 @@ mod tests {
         // +-5 % of 10 is 0.5: two inside.
         assert_eq!(within_pct(&y, &e, Tolerance::relative(0.05)).unwrap(), 50.0);
         assert_eq!(within_pct(&y, &e, Tolerance::absolute(0.7)).unwrap(), 75.0);
+    }
+
+    #[test]
+    fn band_excess_is_zero_inside_and_the_overshoot_outside() {
+        let y = [10.0, 10.0, 10.0, 10.0];
+        let e = [10.4, 9.6, 10.6, 11.0];
+        let x = band_excess(&y, &e, Tolerance::relative(0.05)).unwrap();
+        assert_eq!(x[..2], [0.0, 0.0]);
+        assert!((x[2] - 0.1).abs() < 1e-12 && (x[3] - 0.5).abs() < 1e-12);
+        // Its zeros are exactly the samples within_pct counts, for both kinds of band.
+        for tol in [Tolerance::relative(0.05), Tolerance::absolute(0.7)] {
+            let zeros = band_excess(&y, &e, tol)
+                .unwrap()
+                .iter()
+                .filter(|&&v| v == 0.0)
+                .count();
+            assert_eq!(100.0 * zeros as f64 / 4.0, within_pct(&y, &e, tol).unwrap());
+            assert_eq!(
+                compute_with(&y, &e, tol).unwrap().within_pct,
+                within_pct(&y, &e, tol).unwrap()
+            );
+        }
     }
 
     #[test]

@@ -532,6 +532,8 @@ pub struct PaperRow {
     pub variable: Variable,
     /// The metric.
     pub figure: Figure,
+    /// The estimator whose value is [`PaperRow::vestim`] (the wheel the paper shows).
+    pub estimator: String,
     /// The paper's value [%]: the error, or for bands the share the paper implies (100 %: "the
     /// estimate is within the band").
     pub paper: f64,
@@ -685,6 +687,7 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
                 manoeuvre: man.into(),
                 variable,
                 figure,
+                estimator: shown.into(),
                 paper,
                 vestim,
                 vestim_worst,

@@ -42,6 +42,7 @@ use crate::estimators::spec::{self, CatalogueConfig, EstimatorSpec};
 use crate::estimators::train::{train_estimators, TrainConfig, TrainError, TrainProgress};
 use crate::fsio::{self, WriteError};
 use crate::log::Log;
+use crate::metrics;
 use crate::optim::train::TrainSettings;
 use crate::plot::{Bars, PlotError};
 use crate::report::table::{fmt_sig, Table};
@@ -866,15 +867,24 @@ impl Study<'_> {
             t.push_row(r.cells(num)).expect("7 cells");
         }
         doc.table("Table 3: errors in % (max, mean or total error as the paper reports each; for the tolerance bands the share of samples inside the band). The paper shows one wheel per figure; vestim reports the rear left for Fz, the front left otherwise, and the worst of the four wheels.", t);
+        let eq5_claim = rows.last().map(|r| r.claim.clone());
         let missed: Vec<String> = rows
             .iter()
             .filter(|r| r.met == Some(false))
             .map(|r| {
+                let eval = if Some(&r.claim) == eq5_claim.as_ref() {
+                    self.eq5
+                } else if r.manoeuvre == CEASE {
+                    self.eval_cease
+                } else {
+                    self.eval_dlc
+                };
                 format!(
-                    "{}: vestim {} % against the paper's {} %",
+                    "{}: vestim {} % against the paper's {} %{}",
                     r.claim,
                     opt(r.vestim),
-                    num(r.paper)
+                    num(r.paper),
+                    miss_detail(r, eval)
                 )
             })
             .collect();
@@ -1216,6 +1226,50 @@ impl Study<'_> {
 fn plot_err(name: &str) -> impl FnOnce(PlotError) -> ReproduceError {
     let name = name.to_string();
     move |source| ReproduceError::Plot { name, source }
+}
+
+/// What the run's own data say about a figure it misses: for a tolerance band, how many
+/// samples lie outside it, when, and by how much at most; for every figure, the physical
+/// baseline's value on the same data. Empty when the series is not there.
+fn miss_detail(r: &PaperRow, eval: &Evaluation) -> String {
+    let mut out = String::new();
+    let series = eval.series.iter().find(|s| s.estimator == r.estimator);
+    let tolerance = eval
+        .table
+        .find(&r.manoeuvre, &r.estimator, Method::Network, Segment::All)
+        .and_then(|row| row.metrics.as_ref())
+        .map(|m| m.tolerance);
+    if let (evaluate::Figure::Within, Some(s), Some(tol)) = (r.figure, series, tolerance) {
+        if let Ok(excess) = metrics::band_excess(&s.target, &s.network, tol) {
+            let outside: Vec<usize> = (0..excess.len()).filter(|&k| excess[k] > 0.0).collect();
+            if let (Some(&first), Some(&last)) = (outside.first(), outside.last()) {
+                let k =
+                    outside
+                        .iter()
+                        .copied()
+                        .fold(first, |w, k| if excess[k] > excess[w] { k } else { w });
+                let peak = s.target.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+                out.push_str(&format!(
+                    ": {} of {} samples lie outside the band, between t = {} and {} s, by at most {} {} (the band's half-width there: {} {})",
+                    outside.len(),
+                    excess.len(),
+                    fmt_sig(s.t[first], 3),
+                    fmt_sig(s.t[last], 3),
+                    fmt_sig(excess[k], 2),
+                    s.unit,
+                    fmt_sig(tol.half_width(s.target[k], peak), 2),
+                    s.unit
+                ));
+            }
+        }
+    }
+    if let Some(b) = r.baseline {
+        out.push_str(&format!(
+            "; the physical baseline has {} % on the same data",
+            num(b)
+        ));
+    }
+    out
 }
 
 fn both(a: &Evaluation, b: &Evaluation) -> EvalTable {
