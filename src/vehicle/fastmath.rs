@@ -1,35 +1,37 @@
-//! Fast `atan` and `sin` for the tire hot path, accurate to about 1e-12.
+//! Fast `atan` and `sin` for the tire hot path, accurate to about 1e-12 (`atan` to 2e-15).
 //!
 //! The Magic Formula needs two `atan` and one `sin` per force component, 24 calls per
 //! simulation step; the C library's versions cost 30-40 ns each on the development machine,
 //! more than the rest of the step. These are polynomial approximations fitted (least squares
 //! on Chebyshev nodes, coefficients from a 40-digit reference) after the usual range
 //! reductions (Muller 2016, "Elementary Functions: Algorithms and Implementation", ch. 11):
-//! - `atan`: `atan(x) = pi/2 - atan(1/x)` for `|x| > 1`, then `z P(z^2)` on `|z| <= 1`
-//!   (degree 13 in z^2); written without data-dependent branches (selects only) so that the
-//!   eight Magic Formula evaluations of a step can run side by side;
+//! - `atan`: reduced to `|z| <= tan(pi/8)` with one division (Moshier 1989), then
+//!   `z + z^3 P(z^2)` (degree 8 in z^2); written without data-dependent branches (selects
+//!   only) so that the eight Magic Formula evaluations of a step can run side by side;
 //! - `sin` on `[-pi, pi]`: `x P(x^2)` (degree 8 in x^2).
 //!
 //! The unit tests bound the error against the standard library over the whole range.
 
-use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
-const ATAN_P: [f64; 14] = [
-    0.9999999999984467,
-    -0.3333333327068443,
-    0.19999995789130584,
-    -0.14285602071898337,
-    0.11109537094908163,
-    -0.09077527397512533,
-    0.07617388340772224,
-    -0.06375161086322109,
-    0.05063512057178638,
-    -0.035511919383957,
-    0.020161799911918663,
-    -0.008374939174565103,
-    0.0022087570450204097,
-    -0.00027362955626085845,
+/// `atan(z) = z + z^3 P(z^2)` on `|z| <= tan(pi/8)`: near-minimax coefficients (Chebyshev
+/// fit on `[0, tan(pi/8)^2]`, 40-digit reference), degree 8 in `z^2`.
+const ATAN_P: [f64; 9] = [
+    -0.3333333333333093,
+    0.19999999997724888,
+    -0.14285713930378566,
+    0.11111089649211055,
+    -0.09090255952690657,
+    0.07681045202742948,
+    -0.0655090730756309,
+    0.05168834935919362,
+    -0.02723288406057488,
 ];
+
+/// `tan(3 pi / 8) = 1 + sqrt(2)`.
+const TAN_3PI_8: f64 = 2.414213562373095;
+/// `tan(pi / 8) = sqrt(2) - 1`.
+const TAN_PI_8: f64 = 0.41421356237309503;
 
 const SIN_P: [f64; 9] = [
     0.9999999999999504,
@@ -59,28 +61,44 @@ fn poly8(c: &[f64; 9], t: f64) -> f64 {
     p0123 + (p4567 + c[8] * t4) * t4
 }
 
-/// Degree-13 polynomial in `t` by Estrin's scheme.
-#[inline(always)]
-fn poly13(c: &[f64; 14], t: f64) -> f64 {
-    let t2 = t * t;
-    let t4 = t2 * t2;
-    let t8 = t4 * t4;
-    let q0 = (c[0] + c[1] * t) + (c[2] + c[3] * t) * t2;
-    let q1 = (c[4] + c[5] * t) + (c[6] + c[7] * t) * t2;
-    let q2 = (c[8] + c[9] * t) + (c[10] + c[11] * t) * t2;
-    let q3 = c[12] + c[13] * t;
-    (q0 + q1 * t4) + (q2 + q3 * t4) * t8
-}
-
-/// Arc tangent, absolute error below 2e-12 for every finite `x` (NaN propagates).
+/// Arc tangent, absolute error below 2e-15 for every finite `x` (about 7 units in the last
+/// place near `pi/2`; NaN propagates, `atan(+-inf) = +-pi/2`).
+///
+/// Cephes' three-interval reduction (Moshier 1989, "Methods and Programs for Mathematical
+/// Functions", `atan.c`): `|x| > tan(3pi/8)` uses `pi/2 + atan(-1/|x|)`, `|x| > tan(pi/8)`
+/// uses `pi/4 + atan((|x| - 1) / (|x| + 1))`, so the reduced argument `z` lies in
+/// `|z| <= tan(pi/8)` and a degree-8 polynomial in `z^2` suffices. The interval only selects
+/// the numerator, denominator and offset (no branches), then one division and one
+/// polynomial follow, so that several evaluations side by side share vector registers.
 #[inline(always)]
 pub fn atan(x: f64) -> f64 {
     let a = x.abs();
-    let big = a > 1.0;
-    let inv = 1.0 / a.max(1.0);
-    let z = if big { inv } else { a };
-    let r = z * poly13(&ATAN_P, z * z);
-    let r = if big { FRAC_PI_2 - r } else { r };
+    let big = a > TAN_3PI_8;
+    let mid = a > TAN_PI_8;
+    let num = if big {
+        -1.0
+    } else if mid {
+        a - 1.0
+    } else {
+        a
+    };
+    let den = if big {
+        a
+    } else if mid {
+        a + 1.0
+    } else {
+        1.0
+    };
+    let off = if big {
+        FRAC_PI_2
+    } else if mid {
+        FRAC_PI_4
+    } else {
+        0.0
+    };
+    let z = num / den;
+    let t = z * z;
+    let r = off + (z + z * t * poly8(&ATAN_P, t));
     r.copysign(x)
 }
 
@@ -186,8 +204,18 @@ mod tests {
             let s = -10.0 + i as f64 * 1e-4;
             worst = worst.max((atan(s) - s.atan()).abs());
         }
-        assert!(worst < 2e-12, "worst atan error {worst:e}");
-        assert_eq!(atan(0.0), 0.0);
+        // Both sides of the two reduction thresholds.
+        for edge in [TAN_PI_8, TAN_3PI_8] {
+            for i in -20_000..=20_000 {
+                let s = edge * (1.0 + i as f64 * 1e-7);
+                worst = worst.max((atan(s) - s.atan()).abs());
+                worst = worst.max((atan(-s) + s.atan()).abs());
+            }
+        }
+        assert!(worst < 2e-15, "worst atan error {worst:e}");
+        assert_eq!(atan(0.0).to_bits(), 0.0f64.to_bits());
+        assert_eq!(atan(-0.0).to_bits(), (-0.0f64).to_bits());
+        assert!((atan(f64::NEG_INFINITY) + FRAC_PI_2).abs() < 1e-15);
         assert!((atan(f64::INFINITY) - FRAC_PI_2).abs() < 1e-15);
         assert!(atan(f64::NAN).is_nan());
     }
