@@ -133,24 +133,31 @@ pub fn simulate_with(
 ) -> Result<Log, SimError> {
     let mut run = Run::new(vehicle, manoeuvre, options)?;
     let log_every = options.log_every;
-    let mut log = Log::with_capacity(channels::catalogue(), run.expected_steps() / log_every + 1);
+    // Rows are collected in one flat row-major buffer (one contiguous copy per sample, no
+    // per-column bookkeeping) and turned into the column-major log at the end.
+    let mut rows: Vec<f64> =
+        Vec::with_capacity((run.expected_steps() / log_every + 1) * channels::COUNT);
     let mut out = Outputs::default();
     let mut row = [0.0; channels::COUNT];
     let duration = run.expected_duration();
     let mut step = 0usize;
+    let mut until_log = 0usize;
     while !run.finished() {
-        let record = step.is_multiple_of(log_every);
+        let record = until_log == 0;
         run.step(record.then_some(&mut out))?;
         if record {
             fill_row(&out, &mut row);
-            if let Some(i) = row.iter().position(|v| !v.is_finite()) {
+            if !all_finite(&row) {
+                let i = row.iter().position(|v| !v.is_finite()).unwrap_or(0);
                 return Err(SimError::Diverged {
                     t: out.t,
                     what: channels::catalogue()[i].name.clone(),
                 });
             }
-            log.push_row(&row);
+            rows.extend_from_slice(&row);
+            until_log = log_every;
         }
+        until_log -= 1;
         step += 1;
         if step.is_multiple_of(1000) {
             progress(Progress {
@@ -163,7 +170,22 @@ pub fn simulate_with(
         t: run.time(),
         duration: run.time(),
     });
-    Ok(log)
+    let columns = (0..channels::COUNT)
+        .map(|c| rows[c..].iter().step_by(channels::COUNT).copied().collect())
+        .collect();
+    Ok(Log::from_columns(channels::catalogue(), columns)
+        .expect("the catalogue's names are unique and every column has one value per row"))
+}
+
+/// True when every value is finite; branch-free over the row (`v * 0` is NaN exactly when
+/// `v` is infinite or NaN), so it runs in vector registers.
+#[allow(clippy::needless_range_loop)]
+fn all_finite(row: &[f64; channels::COUNT]) -> bool {
+    let mut acc = [0.0f64; 4];
+    for (i, v) in row.iter().enumerate() {
+        acc[i % 4] += v * 0.0;
+    }
+    acc.iter().all(|a| *a == 0.0)
 }
 
 /// A manoeuvre in progress: the car, the driver and the segment bookkeeping. Use it to step a
@@ -407,6 +429,20 @@ pub fn fill_row(o: &Outputs, row: &mut [f64; channels::COUNT]) {
 mod tests {
     use super::*;
     use crate::log::channels::{self as ch, Quantity, Wheel};
+
+    #[test]
+    fn all_finite_finds_every_non_finite_value() {
+        let mut row = [1.0; ch::COUNT];
+        row[7] = -3.5e300;
+        assert!(all_finite(&row));
+        for i in 0..ch::COUNT {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut r = row;
+                r[i] = bad;
+                assert!(!all_finite(&r), "{i} {bad}");
+            }
+        }
+    }
 
     #[test]
     fn row_order_matches_the_catalogue() {

@@ -879,7 +879,8 @@ impl Vehicle {
                 az: -sphi * fyv_acc + cphi * tmp,
                 ax_road: ax,
                 ay_road: ay,
-                beta: v.atan2(u.max(SLIP_SPEED_FLOOR)),
+                // atan2(y, x) = atan(y / x) for x > 0 (all these denominators are >= 1).
+                beta: fastmath::atan(v / u.max(SLIP_SPEED_FLOOR)),
                 delta_sw: inp.steering_wheel,
                 delta,
                 throttle: inp.throttle,
@@ -894,7 +895,7 @@ impl Vehicle {
                     (vxw_a[i] - re[i] * s.omega[i]) / vxw_a[i].abs().max(SLIP_SPEED_FLOOR)
                 }),
                 alpha: std::array::from_fn(|i| {
-                    (-vyw_a[i]).atan2(vxw_a[i].abs().max(SLIP_SPEED_FLOOR))
+                    fastmath::atan(-vyw_a[i] / vxw_a[i].abs().max(SLIP_SPEED_FLOOR))
                 }),
                 omega: s.omega,
                 r_eff: re,
