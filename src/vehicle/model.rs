@@ -355,6 +355,8 @@ pub struct Vehicle {
     steps: u64,
     /// The full-load curve interval of the last engine-torque lookup (a search hint).
     engine_hint: usize,
+    /// Static effective rolling radii \[m\] (the driver asks for them every control period).
+    re_static: [f64; 4],
 }
 
 impl Vehicle {
@@ -512,7 +514,9 @@ impl Vehicle {
             steer_cache: (0.0, 0.0, 0.0),
             steps: 0,
             engine_hint: 1,
+            re_static: [0.0; 4],
         };
+        v.re_static = std::array::from_fn(|i| v.k.rolling_radius(v.k.defl0[i]));
         let (dl, dr) = v.ackermann(0.0);
         v.steer_cache = (0.0, dl, dr);
         Ok(v)
@@ -589,7 +593,7 @@ impl Vehicle {
 
     /// Static effective rolling radius of wheel `i` \[m\].
     pub fn static_rolling_radius(&self, i: usize) -> f64 {
-        self.k.rolling_radius(self.k.defl0[i])
+        self.re_static[i]
     }
 
     /// Puts the car in steady straight-line motion at `speed` \[m/s\] in `gear` (0 for
@@ -598,7 +602,7 @@ impl Vehicle {
         let s = &mut self.state;
         s.vx = speed;
         for i in 0..4 {
-            s.omega[i] = speed / self.k.rolling_radius(self.k.defl0[i]);
+            s.omega[i] = speed / self.re_static[i];
             s.kappa[i] = 0.0;
             s.tan_alpha[i] = 0.0;
         }
@@ -855,6 +859,14 @@ impl Vehicle {
             .torque_near(s.engine_speed, inp.throttle, &mut self.engine_hint);
 
         if let Some(o) = out {
+            let mut slip = [0.0; 4];
+            let mut alpha = [0.0; 4];
+            for i in 0..4 {
+                // atan2(y, x) = atan(y / x) for x > 0 (these denominators are >= 1).
+                let den = vxw_a[i].abs().max(SLIP_SPEED_FLOOR);
+                slip[i] = (vxw_a[i] - re[i] * s.omega[i]) / den;
+                alpha[i] = fastmath::atan(-vyw_a[i] / den);
+            }
             let fxv_acc = ax + k.acc_hx * (thdd * cth - s.pitch_rate * s.pitch_rate * sth);
             let fyv_acc = ay - k.acc_hy * (phdd * cphi - s.roll_rate * s.roll_rate * sphi);
             let fzv_acc = zdd + k.xs * thdd + k.g;
@@ -879,7 +891,6 @@ impl Vehicle {
                 az: -sphi * fyv_acc + cphi * tmp,
                 ax_road: ax,
                 ay_road: ay,
-                // atan2(y, x) = atan(y / x) for x > 0 (all these denominators are >= 1).
                 beta: fastmath::atan(v / u.max(SLIP_SPEED_FLOOR)),
                 delta_sw: inp.steering_wheel,
                 delta,
@@ -891,12 +902,8 @@ impl Vehicle {
                 fx: fxw,
                 fy: fyw,
                 fz,
-                slip: std::array::from_fn(|i| {
-                    (vxw_a[i] - re[i] * s.omega[i]) / vxw_a[i].abs().max(SLIP_SPEED_FLOOR)
-                }),
-                alpha: std::array::from_fn(|i| {
-                    fastmath::atan(-vyw_a[i] / vxw_a[i].abs().max(SLIP_SPEED_FLOOR))
-                }),
+                slip,
+                alpha,
                 omega: s.omega,
                 r_eff: re,
             };
