@@ -999,7 +999,8 @@ impl Vehicle {
         s.y += dt * (s.vx * spsi + s.vy * cpsi);
         s.distance += dt * (s.vx * s.vx + s.vy * s.vy).sqrt();
         self.steps += 1;
-        s.t = self.steps as f64 / 1000.0;
+        // (As i64: a signed conversion is one instruction; the same value below 2^63 steps.)
+        s.t = self.steps as i64 as f64 / 1000.0;
 
         // --- Tire relaxation with the new velocities and wheel speeds -----------------------
         let (u, v, r) = (s.vx, s.vy, s.yaw_rate);

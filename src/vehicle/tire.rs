@@ -113,20 +113,38 @@ pub struct Coeffs {
 }
 
 impl Coeffs {
-    #[inline(always)]
-    fn lerp(a: &Coeffs, b: &Coeffs, w: f64) -> Coeffs {
-        let l = |x: f64, y: f64| x + (y - x) * w;
+    /// Field by field `b - a` (a table interval's increments).
+    fn minus(b: &Coeffs, a: &Coeffs) -> Coeffs {
         Coeffs {
-            dx: l(a.dx, b.dx),
-            kx: l(a.kx, b.kx),
-            ex: l(a.ex, b.ex),
-            xpx: l(a.xpx, b.xpx),
-            inv_kpx: l(a.inv_kpx, b.inv_kpx),
-            dy: l(a.dy, b.dy),
-            ky: l(a.ky, b.ky),
-            ey: l(a.ey, b.ey),
-            xpy: l(a.xpy, b.xpy),
-            inv_kpy: l(a.inv_kpy, b.inv_kpy),
+            dx: b.dx - a.dx,
+            kx: b.kx - a.kx,
+            ex: b.ex - a.ex,
+            xpx: b.xpx - a.xpx,
+            inv_kpx: b.inv_kpx - a.inv_kpx,
+            dy: b.dy - a.dy,
+            ky: b.ky - a.ky,
+            ey: b.ey - a.ey,
+            xpy: b.xpy - a.xpy,
+            inv_kpy: b.inv_kpy - a.inv_kpy,
+        }
+    }
+
+    /// Linear interpolation `a + (b - a) w` from `a` and the stored increments `d = b - a`
+    /// (the same value as computing `b - a` here).
+    #[inline(always)]
+    fn lerp(a: &Coeffs, d: &Coeffs, w: f64) -> Coeffs {
+        let l = |x: f64, dx: f64| x + dx * w;
+        Coeffs {
+            dx: l(a.dx, d.dx),
+            kx: l(a.kx, d.kx),
+            ex: l(a.ex, d.ex),
+            xpx: l(a.xpx, d.xpx),
+            inv_kpx: l(a.inv_kpx, d.inv_kpx),
+            dy: l(a.dy, d.dy),
+            ky: l(a.ky, d.ky),
+            ey: l(a.ey, d.ey),
+            xpy: l(a.xpy, d.xpy),
+            inv_kpy: l(a.inv_kpy, d.inv_kpy),
         }
     }
 }
@@ -168,7 +186,10 @@ pub struct TireForce {
 #[derive(Debug, Clone)]
 pub struct TireModel {
     coeffs: Pacejka87,
-    table: Box<[Coeffs]>,
+    /// Per load interval: the coefficients at its start and their increments to its end.
+    table: Box<[(Coeffs, Coeffs)]>,
+    /// The number of intervals, as a float (loads at or beyond it use the formulas).
+    intervals: f64,
 }
 
 const TABLE_STEP: f64 = 50.0; // N
@@ -178,10 +199,19 @@ impl TireModel {
     /// Tabulates the coefficients of `coeffs` over 0..20 kN.
     pub fn new(coeffs: Pacejka87) -> Self {
         let n = (TABLE_MAX / TABLE_STEP) as usize + 1;
-        let table = (0..n)
+        let nodes: Vec<Coeffs> = (0..n)
             .map(|i| coeffs.coefficients(i as f64 * TABLE_STEP))
             .collect();
-        TireModel { coeffs, table }
+        let table: Box<[(Coeffs, Coeffs)]> = nodes
+            .windows(2)
+            .map(|w| (w[0], Coeffs::minus(&w[1], &w[0])))
+            .collect();
+        let intervals = table.len() as f64;
+        TireModel {
+            coeffs,
+            table,
+            intervals,
+        }
     }
 
     /// The Magic Formula coefficients this model was built from.
@@ -193,13 +223,15 @@ impl TireModel {
     #[inline(always)]
     pub fn coefficients(&self, fz: f64) -> Coeffs {
         let u = fz.max(0.0) * (1.0 / TABLE_STEP);
-        if u >= (self.table.len() - 1) as f64 {
+        if u >= self.intervals {
             return self.coeffs.coefficients(fz);
         }
-        // SAFETY: 0 <= u < len - 1 (u is not NaN: `max` returns 0 for a NaN load), so the
-        // truncation is defined and equals `u as usize`.
-        let i: usize = unsafe { u.to_int_unchecked() };
-        Coeffs::lerp(&self.table[i], &self.table[i + 1], u - i as f64)
+        // SAFETY: 0 <= u < intervals = 400 (u is not NaN: `max` returns 0 for a NaN load), so
+        // the truncation is defined and equals `u as u32` (a 32-bit conversion is one
+        // instruction each way; the value is the same as with usize).
+        let i: u32 = unsafe { u.to_int_unchecked() };
+        let (a, d) = &self.table[i as usize];
+        Coeffs::lerp(a, d, u - i as f64)
     }
 
     /// Combined-slip forces at load `fz` \[N\], longitudinal slip `kappa` (positive driving),
