@@ -860,25 +860,29 @@ impl Study<'_> {
 
         // The paper beside vestim.
         doc.section("The paper's numbers beside vestim's");
-        let mut rows = paper_comparison(&both(self.eval_dlc, self.eval_cease), DLC, CEASE);
-        rows.push(self.eq5_row());
+        // Each row with the evaluation its figure comes from.
+        let mut rows: Vec<(PaperRow, &Evaluation)> =
+            paper_comparison(&both(self.eval_dlc, self.eval_cease), DLC, CEASE)
+                .into_iter()
+                .map(|r| {
+                    let eval = if r.manoeuvre == CEASE {
+                        self.eval_cease
+                    } else {
+                        self.eval_dlc
+                    };
+                    (r, eval)
+                })
+                .collect();
+        rows.push((self.eq5_row(), self.eq5));
         let mut t = Table::new(PaperRow::HEADERS);
-        for r in &rows {
+        for (r, _) in &rows {
             t.push_row(r.cells(num)).expect("7 cells");
         }
         doc.table("Table 3: errors in % (max, mean or total error as the paper reports each; for the tolerance bands the share of samples inside the band). The paper shows one wheel per figure; vestim reports the rear left for Fz, the front left otherwise, and the worst of the four wheels.", t);
-        let eq5_claim = rows.last().map(|r| r.claim.clone());
         let missed: Vec<String> = rows
             .iter()
-            .filter(|r| r.met == Some(false))
-            .map(|r| {
-                let eval = if Some(&r.claim) == eq5_claim.as_ref() {
-                    self.eq5
-                } else if r.manoeuvre == CEASE {
-                    self.eval_cease
-                } else {
-                    self.eval_dlc
-                };
+            .filter(|(r, _)| r.met == Some(false))
+            .map(|(r, eval)| {
                 format!(
                     "{}: vestim {} % against the paper's {} %{}",
                     r.claim,
@@ -888,7 +892,10 @@ impl Study<'_> {
                 )
             })
             .collect();
-        if rows.iter().any(|r| r.met.is_none() && r.vestim.is_some()) {
+        if rows
+            .iter()
+            .any(|(r, _)| r.met.is_none() && r.vestim.is_some())
+        {
             doc.paragraph("Fig. 6 is judged in percentage points of slip: the paper plots slip in % (\"the maximum slip is well below 10 %\"), and on a lane change at constant speed a front wheel rolls freely, so its slip peaks near 0.001 and a band of 6 % of that peak is narrower than a wheel-speed sensor resolves. The full-scale reading is shown for completeness and marked \"-\".");
         }
         if missed.is_empty() {
