@@ -1284,3 +1284,90 @@ fn both(a: &Evaluation, b: &Evaluation) -> EvalTable {
     t.rows.extend(b.table.rows.iter().cloned());
     t
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimators::evaluate::{EstimateSeries, EvalRow, Figure};
+    use crate::estimators::spec::Variable;
+    use crate::metrics::Tolerance;
+
+    /// A yaw-rate evaluation whose estimate leaves a +-5 %-of-peak band at two samples.
+    fn yaw_case() -> (PaperRow, Evaluation) {
+        let t: Vec<f64> = (0..100).map(|k| k as f64 * 0.01).collect();
+        let target: Vec<f64> = t.iter().map(|s| 0.3 * (3.0 * s).sin()).collect();
+        let mut network = target.clone();
+        // Peak 0.3 rad/s, band +-0.015: 0.02 and 0.025 beyond the target at t = 0.40, 0.42 s.
+        network[40] += 0.02;
+        network[42] -= 0.025;
+        let tolerance = Tolerance::Relative {
+            fraction: 0.05,
+            floor_fraction: 1.0,
+        };
+        let metrics = metrics::compute_with(&target, &network, tolerance).unwrap();
+        let row = EvalRow {
+            manoeuvre: DLC.into(),
+            estimator: "yaw_rate".into(),
+            variable: Variable::YawRate,
+            method: Method::Network,
+            method_detail: "network".into(),
+            segment: Segment::All,
+            unit: "rad/s".into(),
+            metrics: Some(metrics),
+            within_abs_pct: None,
+        };
+        let eval = Evaluation {
+            table: EvalTable { rows: vec![row] },
+            series: vec![EstimateSeries {
+                estimator: "yaw_rate".into(),
+                unit: "rad/s".into(),
+                t,
+                baseline: target.clone(),
+                target,
+                network,
+                transient: vec![false; 100],
+            }],
+        };
+        let paper = PaperRow {
+            claim: "yaw rate within +-5 % (Fig. 7)".into(),
+            manoeuvre: DLC.into(),
+            variable: Variable::YawRate,
+            figure: Figure::Within,
+            estimator: "yaw_rate".into(),
+            paper: 100.0,
+            vestim: Some(metrics.within_pct),
+            vestim_worst: Some(metrics.within_pct),
+            baseline: Some(91.5),
+            met: Some(false),
+        };
+        (paper, eval)
+    }
+
+    #[test]
+    fn a_missed_band_says_how_many_samples_miss_when_and_by_how_much() {
+        let (row, eval) = yaw_case();
+        let text = miss_detail(&row, &eval);
+        assert!(text.contains("2 of 100 samples"), "{text}");
+        assert!(text.contains("between t = 0.400 and 0.420 s"), "{text}");
+        assert!(text.contains("by at most 0.010 rad/s"), "{text}");
+        assert!(text.contains("half-width there: 0.015 rad/s"), "{text}");
+        assert!(
+            text.ends_with("the physical baseline has 91.5 % on the same data"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn other_figures_and_missing_series_give_only_what_is_known() {
+        let (mut row, mut eval) = yaw_case();
+        row.figure = Figure::TotalError;
+        assert_eq!(
+            miss_detail(&row, &eval),
+            "; the physical baseline has 91.5 % on the same data"
+        );
+        row.figure = Figure::Within;
+        row.baseline = None;
+        eval.series.clear();
+        assert_eq!(miss_detail(&row, &eval), "");
+    }
+}
