@@ -251,7 +251,8 @@ fn nonzero(y: &[f64], denom: f64) -> Result<f64, MetricsError> {
     }
 }
 
-fn peak(y: &[f64]) -> f64 {
+/// The largest `|y|` of a series (0 for an empty one).
+pub fn peak(y: &[f64]) -> f64 {
     y.iter().fold(0.0_f64, |m, v| m.max(v.abs()))
 }
 

@@ -449,10 +449,18 @@ pub fn select_rows(values: &[f64], rows: &[usize]) -> Vec<f64> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::estimators::spec::{catalogue, find, CatalogueConfig};
     use crate::log::{channels, ChannelInfo};
+
+    /// Two logs labelled "a" and "b", in that order.
+    pub(crate) fn two_logs<'a>(a: &'a Log, b: &'a Log) -> [LabelledLog<'a>; 2] {
+        [
+            LabelledLog { label: "a", log: a },
+            LabelledLog { label: "b", log: b },
+        ]
+    }
 
     /// A 20 s log at 10 ms with every catalogue channel: a weave on `delta_sw`, an accelerating
     /// `vx` that starts at rest, and a few channels as functions of them.
@@ -601,16 +609,7 @@ mod tests {
     #[test]
     fn training_data_counts_add_up_and_validation_is_held_out_in_time_blocks() {
         let (a, b) = (synthetic(2000), synthetic(1500));
-        let logs = [
-            LabelledLog {
-                label: "a",
-                log: &a,
-            },
-            LabelledLog {
-                label: "b",
-                log: &b,
-            },
-        ];
+        let logs = two_logs(&a, &b);
         for spec in specs() {
             let cfg = DatasetConfig::new(7);
             let d = build(&spec, &logs, &cfg).unwrap();

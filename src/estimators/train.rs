@@ -382,6 +382,7 @@ pub fn train_estimators(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::data::dataset::tests::two_logs;
     use crate::engine::cpu::CpuEngine;
     use crate::estimators::spec::{catalogue, CatalogueConfig};
     use crate::log::{channels, Log};
@@ -441,16 +442,7 @@ pub(crate) mod tests {
 
     pub(crate) fn small_model(epochs: usize) -> (IntegratedModel, Log) {
         let (a, b) = (synthetic_log(3000, 0.0), synthetic_log(2000, 2.0));
-        let logs = [
-            LabelledLog {
-                label: "a",
-                log: &a,
-            },
-            LabelledLog {
-                label: "b",
-                log: &b,
-            },
-        ];
+        let logs = two_logs(&a, &b);
         let cfg = TrainConfig {
             epochs,
             restarts: 2,
@@ -524,16 +516,7 @@ pub(crate) mod tests {
     #[test]
     fn an_ensemble_keeps_every_restart_and_best_keeps_one() {
         let (a, b) = (synthetic_log(2000, 0.0), synthetic_log(1500, 2.0));
-        let logs = [
-            LabelledLog {
-                label: "a",
-                log: &a,
-            },
-            LabelledLog {
-                label: "b",
-                log: &b,
-            },
-        ];
+        let logs = two_logs(&a, &b);
         let specs: Vec<EstimatorSpec> = small_specs().into_iter().take(1).collect();
         let run = |keep| {
             let cfg = TrainConfig {

@@ -1255,7 +1255,6 @@ fn miss_detail(r: &PaperRow, eval: &Evaluation) -> String {
                         .iter()
                         .copied()
                         .fold(first, |w, k| if excess[k] > excess[w] { k } else { w });
-                let peak = s.target.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
                 out.push_str(&format!(
                     ": {} of {} samples lie outside the band, between t = {} and {} s, by at most {} {} (the band's half-width there: {} {})",
                     outside.len(),
@@ -1264,7 +1263,7 @@ fn miss_detail(r: &PaperRow, eval: &Evaluation) -> String {
                     fmt_sig(s.t[last], 3),
                     fmt_sig(excess[k], 2),
                     s.unit,
-                    fmt_sig(tol.half_width(s.target[k], peak), 2),
+                    fmt_sig(tol.half_width(s.target[k], metrics::peak(&s.target)), 2),
                     s.unit
                 ));
             }

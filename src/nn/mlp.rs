@@ -284,10 +284,8 @@ mod tests {
                 let (net, x) = random_case(inputs, hidden, n, 10 * k as u64 + n as u64);
                 let out = net.outputs(&x).unwrap();
                 assert_eq!(out.len(), n);
-                let scale: f64 = net.params()[net.layout().w2()..]
-                    .iter()
-                    .map(|w| w.abs())
-                    .sum();
+                let w2 = net.layout().w2();
+                let scale: f64 = net.params()[w2..w2 + hidden].iter().map(|w| w.abs()).sum();
                 for (row, &o) in x.chunks_exact(inputs).zip(&out) {
                     let reference = forward(&net.layout(), net.params(), row);
                     assert!(
