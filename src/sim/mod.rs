@@ -133,10 +133,13 @@ pub fn simulate_with(
 ) -> Result<Log, SimError> {
     let mut run = Run::new(vehicle, manoeuvre, options)?;
     let log_every = options.log_every;
-    // Rows are collected in one flat row-major buffer (one contiguous copy per sample, no
-    // per-column bookkeeping) and turned into the column-major log at the end.
-    let mut rows: Vec<f64> =
-        Vec::with_capacity((run.expected_steps() / log_every + 1) * channels::COUNT);
+    // Each sample goes straight into the log's columns. (A row-major buffer transposed at the
+    // end costs twice the memory and, measured, about twice the time: a 60 s log is 2.7 MB,
+    // and the pages of a second buffer of that size are faulted in afresh on every run.)
+    let capacity = run.expected_steps() / log_every + 1;
+    let mut columns: Vec<Vec<f64>> = (0..channels::COUNT)
+        .map(|_| Vec::with_capacity(capacity))
+        .collect();
     let mut out = Outputs::default();
     let mut row = [0.0; channels::COUNT];
     let duration = run.expected_duration();
@@ -154,7 +157,9 @@ pub fn simulate_with(
                     what: channels::catalogue()[i].name.clone(),
                 });
             }
-            rows.extend_from_slice(&row);
+            for (column, &value) in columns.iter_mut().zip(&row) {
+                column.push(value);
+            }
             until_log = log_every;
         }
         until_log -= 1;
@@ -170,9 +175,6 @@ pub fn simulate_with(
         t: run.time(),
         duration: run.time(),
     });
-    let columns = (0..channels::COUNT)
-        .map(|c| rows[c..].iter().step_by(channels::COUNT).copied().collect())
-        .collect();
     Ok(Log::from_columns(channels::catalogue(), columns)
         .expect("the catalogue's names are unique and every column has one value per row"))
 }

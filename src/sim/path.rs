@@ -7,6 +7,7 @@
 //! a path continues straight along its final heading.
 
 use super::table::Table;
+use crate::vehicle::fastmath;
 
 /// Spacing of the sampled centre line \[m\].
 pub const PATH_STEP: f64 = 0.25;
@@ -185,10 +186,14 @@ impl Path {
             .map(|i| {
                 let s = i as f64 * PATH_STEP;
                 let th = s / radius;
+                // The polynomial sine and cosine (error below 1e-12, so below 1e-9 m on any
+                // circle under a kilometre): a long circle has tens of thousands of points,
+                // and the C library's pair cost more than setting up the rest of a run.
+                let (sn, cs) = fastmath::sin_cos(th);
                 PathPoint {
                     s,
-                    x: radius * th.sin(),
-                    y: sign * radius * (1.0 - th.cos()),
+                    x: radius * sn,
+                    y: sign * radius * (1.0 - cs),
                     heading: sign * th,
                     curvature: sign / radius,
                 }
