@@ -12,6 +12,7 @@
 //!
 //! The unit tests bound the error against the standard library over the whole range.
 
+use super::lanes::{Lanes, Scalar4};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
 /// `atan(z) = z + z^3 P(z^2)` on `|z| <= tan(pi/8)`: near-minimax coefficients (Chebyshev
@@ -161,29 +162,86 @@ fn sin_cos_small(x: f64) -> (f64, f64) {
 /// registers. Otherwise one at a time.
 #[inline(always)]
 pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
-    let mut s = [0.0; 4];
-    let mut c = [0.0; 4];
-    let largest = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let (s, c) = sin_cos_lanes(Scalar4(x));
+    (s.0, c.0)
+}
+
+/// [`poly8`] on four lanes: the same operations lane by lane.
+#[inline(always)]
+fn poly8_lanes<L: Lanes>(c: &[f64; 9], t: L) -> L {
+    let k = |i: usize| L::splat(c[i]);
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let p01 = k(0) + k(1) * t;
+    let p23 = k(2) + k(3) * t;
+    let p45 = k(4) + k(5) * t;
+    let p67 = k(6) + k(7) * t;
+    let p0123 = p01 + p23 * t2;
+    let p4567 = p45 + p67 * t2;
+    p0123 + (p4567 + k(8) * t4) * t4
+}
+
+/// [`atan`] of four lanes: the same operations, so the same values lane by lane.
+#[inline(always)]
+pub fn atan_lanes<L: Lanes>(x: L) -> L {
+    let a = x.abs();
+    let big = a.gt(L::splat(TAN_3PI_8));
+    let mid = a.gt(L::splat(TAN_PI_8));
+    let one = L::splat(1.0);
+    let num = L::select(big, L::splat(-1.0), L::select(mid, a - one, a));
+    let den = L::select(big, a, L::select(mid, a + one, one));
+    let off = L::select(
+        big,
+        L::splat(FRAC_PI_2),
+        L::select(mid, L::splat(FRAC_PI_4), L::splat(0.0)),
+    );
+    let z = num / den;
+    let t = z * z;
+    let r = off + (z + z * t * poly8_lanes(&ATAN_P, t));
+    r.copysign(x)
+}
+
+/// [`sin_reduced`] of four lanes (arguments in `[-pi, pi]`): the same values lane by lane.
+#[inline(always)]
+pub fn sin_reduced_lanes<L: Lanes>(x: L) -> L {
+    x * poly8_lanes(&SIN_P, x * x)
+}
+
+/// [`sin_cos_small`] of four lanes.
+#[inline(always)]
+fn sin_cos_small_lanes<L: Lanes>(x: L) -> (L, L) {
+    let k = L::splat;
+    let one = k(1.0);
+    let t = x * x;
+    let s = x * (one - t * k(1.0 / 6.0) * (one - t * k(1.0 / 20.0) * (one - t * k(1.0 / 42.0))));
+    let c = one
+        - t * k(0.5)
+            * (one - t * k(1.0 / 12.0) * (one - t * k(1.0 / 30.0) * (one - t * k(1.0 / 56.0))));
+    (s, c)
+}
+
+/// [`sin_cos`] of four angles at once, the same values lane by lane (see [`sin_cos4`]).
+#[inline(always)]
+pub fn sin_cos_lanes<L: Lanes>(x: L) -> (L, L) {
+    let [a, b, c, d] = x.abs().to_array();
+    let largest = a.max(b).max(c).max(d);
     if largest < 0.1 {
         // All small (driving straight or gently curved): the series alone.
-        for i in 0..4 {
-            (s[i], c[i]) = sin_cos_small(x[i]);
-        }
+        sin_cos_small_lanes(x)
     } else if largest <= PI {
-        for i in 0..4 {
-            let (ts, tc) = sin_cos_small(x[i]);
-            let ps = sin_reduced(x[i]);
-            let pc = sin_reduced(FRAC_PI_2 - x[i].abs());
-            let small = x[i].abs() < 0.1;
-            s[i] = if small { ts } else { ps };
-            c[i] = if small { tc } else { pc };
-        }
+        let (ts, tc) = sin_cos_small_lanes(x);
+        let ps = sin_reduced_lanes(x);
+        let pc = sin_reduced_lanes(L::splat(FRAC_PI_2) - x.abs());
+        let small = x.abs().lt(L::splat(0.1));
+        (L::select(small, ts, ps), L::select(small, tc, pc))
     } else {
-        for i in 0..4 {
-            (s[i], c[i]) = sin_cos(x[i]);
+        let mut s = [0.0; 4];
+        let mut c = [0.0; 4];
+        for (i, v) in x.to_array().into_iter().enumerate() {
+            (s[i], c[i]) = sin_cos(v);
         }
+        (L::new(s), L::new(c))
     }
-    (s, c)
 }
 
 #[cfg(test)]
@@ -244,6 +302,24 @@ mod tests {
             worst = worst.max((s - x.sin()).abs()).max((c - x.cos()).abs());
         }
         assert!(worst < 1e-11, "worst sin_cos error {worst:e}");
+    }
+
+    #[test]
+    fn atan_and_sin_of_lanes_equal_the_scalar_functions_lane_by_lane() {
+        let xs = [
+            0.0, -0.0, 1e-9, 0.3, -0.41421356237309503, 0.4142135623730951, 1.0, -2.0,
+            2.414213562373095, 2.4142135623730954, -30.0, 1e300, f64::INFINITY, -3.0, 3.14, -1.2,
+        ];
+        for w in xs.windows(4) {
+            let x = [w[0], w[1], w[2], w[3]];
+            let a = atan_lanes(Scalar4(x)).0;
+            let s = sin_reduced_lanes(Scalar4(x.map(|v| v.clamp(-PI, PI)))).0;
+            for i in 0..4 {
+                assert_eq!(a[i].to_bits(), atan(x[i]).to_bits(), "atan {}", x[i]);
+                let r = x[i].clamp(-PI, PI);
+                assert_eq!(s[i].to_bits(), sin_reduced(r).to_bits(), "sin {r}");
+            }
+        }
     }
 
     #[test]

@@ -6,6 +6,7 @@
 
 pub mod drivetrain;
 pub mod fastmath;
+pub mod lanes;
 pub mod model;
 pub mod params;
 pub mod tire;

@@ -78,8 +78,9 @@
 
 use super::drivetrain::{total_ratio, Engine};
 use super::fastmath;
+use super::lanes::{Lanes, Scalar4};
 use super::params::{RollingRadius, VehicleError, VehicleParams};
-use super::tire::{Coeffs, TireModel};
+use super::tire::TireModel;
 
 /// The fixed integration step \[s\].
 pub const DT: f64 = 1e-3;
@@ -271,7 +272,6 @@ struct Consts {
     mu_tot: f64,
     xw: [f64; 4],
     yw: [f64; 4],
-    side: [f64; 4],
     xs: f64,
     hs0: f64,
     ex: f64,
@@ -290,7 +290,6 @@ struct Consts {
     defl0: [f64; 4],
     defl_ref: f64,
     rolling: RollingRadius,
-    rw: [f64; 4],
     track: [f64; 2],
     jr: [f64; 4],
     jp: [f64; 4],
@@ -315,7 +314,6 @@ struct Consts {
     inv_track: [f64; 2],
     inv_iz: f64,
     inv_ms: f64,
-    inv_wheelbase: f64,
     inv_mu_c: [f64; 4],
     brake_gain: f64,
     dt_sigma_x: f64,
@@ -326,6 +324,14 @@ struct Consts {
     cp0: f64,
     /// `sum yw jr mu_c`, the unsprung part of the roll coupling \[kg m\].
     cr0: f64,
+    /// Anti-roll rate of each corner's axle \[N/m\].
+    karb4: [f64; 4],
+    /// Vertical force on each unsprung mass per m/s^2 of lateral acceleration, from its own
+    /// inertia through the roll-centre link: `side 2 mu_c rw / track` \[kg\].
+    lat_couple: [f64; 4],
+    /// The same per m/s^2 of longitudinal acceleration through the axle: `+-mu_tot rw / (2 l)`,
+    /// plus at the front \[kg\].
+    lon_couple: [f64; 4],
 }
 
 impl Consts {
@@ -335,6 +341,16 @@ impl Consts {
     fn rolling_radius(&self, defl: f64) -> f64 {
         self.rolling
             .radius_with(self.r0, defl, self.defl_ref, fastmath::atan)
+    }
+
+    /// [`Consts::rolling_radius`] of four wheels: the same operations lane by lane.
+    #[inline(always)]
+    fn rolling_radius_lanes<L: Lanes>(&self, defl: L) -> L {
+        let rr = &self.rolling;
+        let n = L::splat(self.defl_ref);
+        let rho = defl.max(L::splat(0.0)) / n;
+        L::splat(self.r0)
+            - n * (L::splat(rr.f) * rho + L::splat(rr.d) * fastmath::atan_lanes(L::splat(rr.b) * rho))
     }
 }
 
@@ -430,7 +446,6 @@ impl Vehicle {
             mu_tot: 2.0 * (muf + mur),
             xw,
             yw,
-            side,
             xs,
             hs0,
             ex: hs0 - p.pitch_centre_height,
@@ -449,7 +464,6 @@ impl Vehicle {
             defl0,
             defl_ref: p.mass * p.g / (4.0 * kz),
             rolling: p.tire.rolling_radius,
-            rw,
             track,
             jr,
             jp,
@@ -489,7 +503,6 @@ impl Vehicle {
             inv_track: [1.0 / p.track_front, 1.0 / p.track_rear],
             inv_iz: 1.0 / p.inertia_yaw,
             inv_ms: 1.0 / ms,
-            inv_wheelbase: 1.0 / l,
             inv_mu_c: mu_c.map(|m| 1.0 / m),
             brake_gain: DT / (p.brakes.time_constant + DT),
             dt_sigma_x: DT / p.tire.relaxation_long,
@@ -497,6 +510,19 @@ impl Vehicle {
             lx,
             cp0,
             cr0,
+            karb4: [
+                p.front.anti_roll_rate,
+                p.front.anti_roll_rate,
+                p.rear.anti_roll_rate,
+                p.rear.anti_roll_rate,
+            ],
+            lat_couple: std::array::from_fn(|i| {
+                side[i] * 2.0 * mu_c[i] * rw[i] / track[ax_of(i)]
+            }),
+            lon_couple: std::array::from_fn(|i| {
+                let sign = if i < 2 { 1.0 } else { -1.0 };
+                sign * 0.5 * 2.0 * (muf + mur) * rw[i] / l
+            }),
         };
         let engine = Engine::new(&p.engine);
         let state = State {
@@ -643,11 +669,12 @@ impl Vehicle {
     /// Advances the car by one step [`DT`] under `inp`. When `out` is given it receives the
     /// observables at the start of the step (state, forces and accelerations at the same time).
     ///
-    /// On x86-64 processors with AVX2 the step runs in a copy of the code compiled for AVX2,
-    /// where the per-wheel arithmetic and the eight Magic Formula evaluations run in vector
-    /// registers. Both copies perform the same IEEE operations in the same order (Rust never
-    /// contracts `a * b + c` into a fused multiply-add on its own), so they give bit-identical
-    /// results; a unit test checks it.
+    /// The per-wheel arithmetic (suspension, tires, wheel speeds, relaxation) runs in four
+    /// lanes ([`super::lanes`]). On x86-64 processors with AVX2 the step runs in a copy
+    /// compiled for AVX2 whose lanes are one vector register; elsewhere the lanes are arrays.
+    /// Both copies perform the same IEEE operations in the same order (Rust never contracts
+    /// `a * b + c` into a fused multiply-add on its own), so they give bit-identical results;
+    /// a unit test checks it.
     #[inline]
     pub fn step(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
         #[cfg(target_arch = "x86_64")]
@@ -659,17 +686,22 @@ impl Vehicle {
         self.step_portable(inp, out)
     }
 
-    /// [`Vehicle::step`] compiled for AVX2.
+    /// [`Vehicle::step`] compiled for AVX2, its lanes in vector registers.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn step_avx2(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
-        self.step_portable(inp, out)
+        self.step_lanes::<super::lanes::Avx4>(inp, out)
     }
 
-    /// The step itself (inlined into [`Vehicle::step`] and its AVX2 copy).
+    /// [`Vehicle::step`] for any processor.
+    fn step_portable(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
+        self.step_lanes::<Scalar4>(inp, out)
+    }
+
+    /// The step itself, its per-wheel arithmetic in the lanes `L` (inlined into both copies).
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // per-wheel arrays are indexed side by side
-    fn step_portable(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
+    fn step_lanes<L: Lanes>(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
         if inp.steering_wheel != self.steer_cache.0 {
             let (dl, dr) = self.ackermann(inp.steering_wheel);
             self.steer_cache = (inp.steering_wheel, dl, dr);
@@ -678,146 +710,135 @@ impl Vehicle {
         let dt = DT;
         let s = &mut self.state;
         let mu = self.mu;
+        let c = L::splat;
+        let zero = c(0.0);
 
         // --- Suspension -----------------------------------------------------------------
         let (sphi, cphi) = fastmath::sin_cos(s.roll);
         let (sth, cth) = fastmath::sin_cos(s.pitch);
-        let mut ext = [0.0; 4];
-        let mut fs = [0.0; 4];
-        for i in 0..4 {
-            let lx = k.lx[i];
-            let zc = s.z + k.yw[i] * sphi - lx * sth;
-            let vzc = s.vz + k.yw[i] * cphi * s.roll_rate - lx * cth * s.pitch_rate;
-            let e = zc - s.zu[i];
-            ext[i] = e;
-            let f = k.f0[i] - k.ks[i] * e - k.cs[i] * (vzc - s.vzu[i]);
-            // Bump and rebound stops (at most one of the two terms is non-zero); written
-            // without branches so that the four corners share vector registers.
-            let bump = k.stop[i] * (-k.bump[i] - e).max(0.0);
-            let rebound = k.stop[i] * (e - k.rebound[i]).max(0.0);
-            fs[i] = f + bump - rebound;
-        }
-        for a in 0..2 {
-            let d = k.karb[a] * (ext[2 * a] - ext[2 * a + 1]);
-            fs[2 * a] -= d;
-            fs[2 * a + 1] += d;
-        }
+        let yw = L::new(k.yw);
+        let xw = L::new(k.xw);
+        let lx = L::new(k.lx);
+        let zu = L::new(s.zu);
+        let vzu = L::new(s.vzu);
+        let zc = c(s.z) + yw * c(sphi) - lx * c(sth);
+        let vzc = c(s.vz) + yw * c(cphi) * c(s.roll_rate) - lx * c(cth) * c(s.pitch_rate);
+        let ext = zc - zu;
+        let f = L::new(k.f0) - L::new(k.ks) * ext - L::new(k.cs) * (vzc - vzu);
+        // Bump and rebound stops (at most one of the two terms is non-zero).
+        let stop = L::new(k.stop);
+        let bump = stop * (-L::new(k.bump) - ext).max(zero);
+        let rebound = stop * (ext - L::new(k.rebound)).max(zero);
+        // Anti-roll bars: the partner's extension on the same axle, `karb (e_i - e_partner)`,
+        // pushes this corner down and the partner up by the same force.
+        let arb = L::new(k.karb4) * (ext - ext.swap_pairs());
+        let fs = f + bump - rebound - arb;
 
         // --- Steering (Ackermann, toe, roll steer on the suspension roll of each axle) ------
+        let e = ext.to_array();
         let susp_roll = [
-            (ext[0] - ext[1]) * k.inv_track[0],
-            (ext[2] - ext[3]) * k.inv_track[1],
+            (e[0] - e[1]) * k.inv_track[0],
+            (e[2] - e[3]) * k.inv_track[1],
         ];
         let delta = wheel_angles(k, self.steer_cache.1, self.steer_cache.2, susp_roll);
-        let (sin_d, cos_d) = fastmath::sin_cos4(delta);
+        let (sin_d, cos_d) = fastmath::sin_cos_lanes(L::new(delta));
 
         let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
         let speed = (u * u + v * v).sqrt();
 
         // --- Tires ----------------------------------------------------------------------
-        let mut fz = [0.0; 4];
-        let mut re = [0.0; 4];
-        let mut vxw_a = [0.0; 4];
-        let mut vyw_a = [0.0; 4];
-        let mut avx_a = [0.0; 4];
-        for i in 0..4 {
-            let defl = k.defl0[i] - s.zu[i];
-            let load = (k.kz * defl - k.cz * s.vzu[i]).max(0.0);
-            fz[i] = if defl > 0.0 { load } else { 0.0 };
-            re[i] = k.rolling_radius(defl);
-            let (sn, cs) = (sin_d[i], cos_d[i]);
-            let vxc = u - r * k.yw[i];
-            let vyc = v + r * k.xw[i];
-            vxw_a[i] = vxc * cs + vyc * sn;
-            vyw_a[i] = -vxc * sn + vyc * cs;
-            avx_a[i] = vxw_a[i].abs();
-        }
-        let mut coeffs = [Coeffs::default(); 4];
-        for i in 0..4 {
-            coeffs[i] = self.tire.coefficients(fz[i]);
-        }
-        let mut k_eff = s.kappa;
-        let mut a_eff = s.tan_alpha;
+        let defl = L::new(k.defl0) - zu;
+        let load = (c(k.kz) * defl - c(k.cz) * vzu).max(zero);
+        let on = defl.gt(zero);
+        let fz = L::select(on, load, zero);
+        let re = k.rolling_radius_lanes(defl);
+        let vxc = c(u) - c(r) * yw;
+        let vyc = c(v) + c(r) * xw;
+        let vxw = vxc * cos_d + vyc * sin_d;
+        let vyw = -vxc * sin_d + vyc * cos_d;
+        let avx = vxw.abs();
+        let co = self.tire.coefficients_lanes(fz);
+        let omega = L::new(s.omega);
+        let mut k_eff = L::new(s.kappa);
+        let mut a_eff = L::new(s.tan_alpha);
         let mut cdx = [0.0; 4];
-        let mut cap_x = [SLIP_STATE_LIMIT; 4];
-        let mut cap_y = [SLIP_STATE_LIMIT; 4];
-        if avx_a.iter().any(|&a| a < DEFLECTION_LIMIT_SPEED) {
+        let mut cap_x = c(SLIP_STATE_LIMIT);
+        let mut cap_y = c(SLIP_STATE_LIMIT);
+        if L::any(avx.lt(c(DEFLECTION_LIMIT_SPEED))) {
+            // Near standstill (rare at speed): wheel by wheel.
+            let (avx_a, vxw_a, vyw_a, re_a) =
+                (avx.to_array(), vxw.to_array(), vyw.to_array(), re.to_array());
+            let (kx_a, ky_a, dx_a, dy_a) = (
+                co.kx.to_array(),
+                co.ky.to_array(),
+                co.dx.to_array(),
+                co.dy.to_array(),
+            );
+            let (mut ke, mut ae) = (k_eff.to_array(), a_eff.to_array());
+            let (mut cx_a, mut cy_a) = (cap_x.to_array(), cap_y.to_array());
             for i in 0..4 {
-                let co = &coeffs[i];
                 let (avx, vxw, vyw) = (avx_a[i], vxw_a[i], vyw_a[i]);
                 if avx < LOW_SPEED {
                     // Low-speed damping on the carcass deflection rate, faded out by LOW_SPEED.
                     let q = avx / LOW_SPEED;
                     let w = (1.0 - q * q) * (1.0 - q * q);
-                    let (kx, ky) = (co.kx.max(1.0), co.ky.max(1.0));
+                    let (kx, ky) = (kx_a[i].max(1.0), ky_a[i].max(1.0));
                     cdx[i] = w * k.cdx / kx;
-                    k_eff[i] += cdx[i] * (s.omega[i] * re[i] - vxw - avx * s.kappa[i]);
-                    a_eff[i] += w * k.cdy / ky * (-vyw - avx * s.tan_alpha[i]);
+                    ke[i] += cdx[i] * (s.omega[i] * re_a[i] - vxw - avx * s.kappa[i]);
+                    ae[i] += w * k.cdy / ky * (-vyw - avx * s.tan_alpha[i]);
                 }
                 if avx < DEFLECTION_LIMIT_SPEED {
                     let q = avx / DEFLECTION_LIMIT_SPEED;
                     let blend = q * q * (3.0 - 2.0 * q);
-                    let lx = mu * co.dx / co.kx.max(1.0);
-                    let ly = mu * co.dy / co.ky.max(1.0);
-                    cap_x[i] = lx + (SLIP_STATE_LIMIT - lx) * blend;
-                    cap_y[i] = ly + (SLIP_STATE_LIMIT - ly) * blend;
+                    let lx = mu * dx_a[i] / kx_a[i].max(1.0);
+                    let ly = mu * dy_a[i] / ky_a[i].max(1.0);
+                    cx_a[i] = lx + (SLIP_STATE_LIMIT - lx) * blend;
+                    cy_a[i] = ly + (SLIP_STATE_LIMIT - ly) * blend;
                 }
             }
+            (k_eff, a_eff) = (L::new(ke), L::new(ae));
+            (cap_x, cap_y) = (L::new(cx_a), L::new(cy_a));
         }
-        let forces = self
-            .tire
-            .forces4_inv_mu(&coeffs, &k_eff, &a_eff, mu, self.inv_mu);
-        let mut fxw = [0.0; 4];
-        let mut fyw = [0.0; 4];
-        let mut fxv = [0.0; 4];
-        let mut fyv = [0.0; 4];
-        for i in 0..4 {
-            // Lift-off guard: no load, no force.
-            let on = if fz[i] > 0.0 { 1.0 } else { 0.0 };
-            fxw[i] = on * forces[i].fx;
-            fyw[i] = on * forces[i].fy;
-            let (sn, cs) = (sin_d[i], cos_d[i]);
-            fxv[i] = fxw[i] * cs - fyw[i] * sn;
-            fyv[i] = fxw[i] * sn + fyw[i] * cs;
-        }
+        let (fx, fy) = self.tire.forces_lanes(&co, k_eff, a_eff, mu, self.inv_mu);
+        // Lift-off guard: no load, no force.
+        let fxw = L::select(on, fx, zero);
+        let fyw = L::select(on, fy, zero);
+        let fxv = fxw * cos_d - fyw * sin_d;
+        let fyv = fxw * sin_d + fyw * cos_d;
         let mut hdamp = [0.0; 4];
         if cdx.iter().any(|&c| c > 0.0) {
+            let (kx_a, ke, fxw_a, re_a) = (
+                co.kx.to_array(),
+                k_eff.to_array(),
+                fxw.to_array(),
+                re.to_array(),
+            );
             for i in 0..4 {
                 if cdx[i] > 0.0 {
                     // Linearised implicit damping in the wheel-spin equation: d(Fx)/d(omega) r.
-                    let kx = coeffs[i].kx.max(1.0);
-                    let secant = if k_eff[i].abs() > 1e-6 {
-                        (fxw[i] / (k_eff[i] * kx)).clamp(0.0, 1.0)
+                    let kx = kx_a[i].max(1.0);
+                    let secant = if ke[i].abs() > 1e-6 {
+                        (fxw_a[i] / (ke[i] * kx)).clamp(0.0, 1.0)
                     } else {
                         1.0
                     };
-                    hdamp[i] = dt * cdx[i] * kx * re[i] * re[i] * secant;
+                    hdamp[i] = dt * cdx[i] * kx * re_a[i] * re_a[i] * secant;
                 }
             }
         }
 
         // --- Body accelerations -----------------------------------------------------------
         let drag = k.aero * u * u.abs();
-        let sum_fxv: f64 = fxv.iter().sum();
-        let sum_fyv: f64 = fyv.iter().sum();
-        let mut mz = 0.0;
-        let mut fv_tire = [0.0; 4];
-        let mut sum_fv = 0.0;
-        let mut pitch_rhs = 0.0;
-        let mut roll_rhs = 0.0;
-        for i in 0..4 {
-            mz += k.xw[i] * fyv[i] - k.yw[i] * fxv[i];
-            let fv = fs[i] + k.jr[i] * fyv[i] + k.jp[i] * fxv[i];
-            fv_tire[i] = fv;
-            sum_fv += fv;
-            pitch_rhs -= k.lx[i] * fv;
-            roll_rhs += k.yw[i] * fv;
-        }
+        let sum_fxv = sum(fxv);
+        let sum_fyv = sum(fyv);
+        let mz = sum(xw * fyv - yw * fxv);
+        let fv_tire = fs + L::new(k.jr) * fyv + L::new(k.jp) * fxv;
+        let sum_fv = sum(fv_tire);
         let hs = k.hs0 + s.z;
         let cp = k.cp0 + hs * k.mu_tot;
         let cr = k.cr0 + hs * k.mu_tot;
-        pitch_rhs += k.ex * sth * sum_fv - hs * sum_fxv;
-        roll_rhs += k.ey * sphi * sum_fv + hs * sum_fyv;
+        let pitch_rhs = -sum(lx * fv_tire) + (k.ex * sth * sum_fv - hs * sum_fxv);
+        let roll_rhs = sum(yw * fv_tire) + (k.ey * sphi * sum_fv + hs * sum_fyv);
         // Longitudinal-pitch: [M, ms ex cth; -cp, Iy] [ax, thdd] = [b1, pitch_rhs].
         let b1 = sum_fxv - drag + k.ms * k.ex * s.pitch_rate * s.pitch_rate * sth;
         let a12 = k.ms * k.ex * cth;
@@ -831,25 +852,13 @@ impl Vehicle {
         let ay = (b3 * k.ixs - a12y * roll_rhs) / det_y;
         let phdd = (k.m * roll_rhs - cr * b3) / det_y;
         let rdot = mz * k.inv_iz;
-        let mut fv = [0.0; 4];
-        let mut sum_fv_full = 0.0;
-        for i in 0..4 {
-            fv[i] = fv_tire[i] - k.mu_c[i] * (k.jr[i] * ay + k.jp[i] * ax);
-            sum_fv_full += fv[i];
-        }
-        let zdd = sum_fv_full * k.inv_ms - k.g;
-        let mut zudd = [0.0; 4];
-        let long_couple = 0.5 * k.mu_tot * ax * k.inv_wheelbase;
-        for i in 0..4 {
-            let a = i / 2;
-            let lat = k.side[i] * 2.0 * k.mu_c[i] * ay * k.rw[i] * k.inv_track[a];
-            let lon = if a == 0 {
-                long_couple * k.rw[i]
-            } else {
-                -long_couple * k.rw[i]
-            };
-            zudd[i] = (fz[i] - fv[i] + lat + lon) * k.inv_mu_c[i] - k.g;
-        }
+        let mu_c = L::new(k.mu_c);
+        let fv = fv_tire - mu_c * (L::new(k.jr) * c(ay) + L::new(k.jp) * c(ax));
+        let zdd = sum(fv) * k.inv_ms - k.g;
+        // The unsprung masses' inertia couples: lateral through the roll-centre links,
+        // longitudinal through the axles (front up, rear down under braking).
+        let couple = L::new(k.lat_couple) * c(ay) + L::new(k.lon_couple) * c(ax);
+        let zudd = (fz - fv + couple) * L::new(k.inv_mu_c) - c(k.g);
 
         // --- Engine torque, clutch, wheels ------------------------------------------------
         let it = total_ratio(&self.params.driveline, inp.gear);
@@ -859,14 +868,10 @@ impl Vehicle {
             .torque_near(s.engine_speed, inp.throttle, &mut self.engine_hint);
 
         if let Some(o) = out {
-            let mut slip = [0.0; 4];
-            let mut alpha = [0.0; 4];
-            for i in 0..4 {
-                // atan2(y, x) = atan(y / x) for x > 0 (these denominators are >= 1).
-                let den = vxw_a[i].abs().max(SLIP_SPEED_FLOOR);
-                slip[i] = (vxw_a[i] - re[i] * s.omega[i]) / den;
-                alpha[i] = fastmath::atan(-vyw_a[i] / den);
-            }
+            // atan2(y, x) = atan(y / x) for x > 0 (these denominators are >= 1).
+            let den = avx.max(c(SLIP_SPEED_FLOOR));
+            let slip = (vxw - re * omega) / den;
+            let alpha = fastmath::atan_lanes(-vyw / den);
             let fxv_acc = ax + k.acc_hx * (thdd * cth - s.pitch_rate * s.pitch_rate * sth);
             let fyv_acc = ay - k.acc_hy * (phdd * cphi - s.roll_rate * s.roll_rate * sphi);
             let fzv_acc = zdd + k.xs * thdd + k.g;
@@ -899,25 +904,24 @@ impl Vehicle {
                 gear: inp.gear as f64,
                 engine_speed: s.engine_speed,
                 engine_torque: te,
-                fx: fxw,
-                fy: fyw,
-                fz,
-                slip,
-                alpha,
+                fx: fxw.to_array(),
+                fy: fyw.to_array(),
+                fz: fz.to_array(),
+                slip: slip.to_array(),
+                alpha: alpha.to_array(),
                 omega: s.omega,
-                r_eff: re,
+                r_eff: re.to_array(),
             };
         }
 
         s.brake_level += k.brake_gain * (inp.brake.clamp(0.0, 1.0) - s.brake_level);
-        let mut tf = [0.0; 4];
         let fr = k.rr0 + k.rr2 * speed * speed;
-        for i in 0..4 {
-            tf[i] = s.brake_level * k.brake_max[i] + fr * fz[i] * re[i];
-        }
+        let tf = (c(s.brake_level) * L::new(k.brake_max) + c(fr) * fz * re).to_array();
+        let torque = (-re * fxw).to_array();
+        let (re, fxw) = (re.to_array(), fxw.to_array());
         // Front wheels: free.
         for i in 0..2 {
-            s.omega[i] = wheel_update(s.omega[i], -re[i] * fxw[i], tf[i], k.iw[i] + hdamp[i], dt);
+            s.omega[i] = wheel_update(s.omega[i], torque[i], tf[i], k.iw[i] + hdamp[i], dt);
         }
         let engaged = it > 0.0 && cap > 0.0;
         if s.clutch_locked {
@@ -987,10 +991,9 @@ impl Vehicle {
         s.pitch_rate += dt * thdd;
         s.roll_rate += dt * phdd;
         s.vz += dt * zdd;
-        for i in 0..4 {
-            s.vzu[i] += dt * zudd[i];
-            s.zu[i] += dt * s.vzu[i];
-        }
+        let vzu = vzu + c(dt) * zudd;
+        s.vzu = vzu.to_array();
+        s.zu = (zu + c(dt) * vzu).to_array();
         s.pitch += dt * s.pitch_rate;
         s.roll += dt * s.roll_rate;
         s.z += dt * s.vz;
@@ -1004,20 +1007,25 @@ impl Vehicle {
 
         // --- Tire relaxation with the new velocities and wheel speeds -----------------------
         let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
-        for i in 0..4 {
-            let (sn, cs) = (sin_d[i], cos_d[i]);
-            let vxc = u - r * k.yw[i];
-            let vyc = v + r * k.xw[i];
-            let vxw = vxc * cs + vyc * sn;
-            let vyw = -vxc * sn + vyc * cs;
-            let avx = vxw.abs();
-            let kn = (s.kappa[i] + k.dt_sigma_x * (s.omega[i] * re[i] - vxw))
-                / (1.0 + k.dt_sigma_x * avx);
-            let an = (s.tan_alpha[i] - k.dt_sigma_y * vyw) / (1.0 + k.dt_sigma_y * avx);
-            s.kappa[i] = kn.max(-cap_x[i]).min(cap_x[i]);
-            s.tan_alpha[i] = an.max(-cap_y[i]).min(cap_y[i]);
-        }
+        let vxc = c(u) - c(r) * yw;
+        let vyc = c(v) + c(r) * xw;
+        let vxw = vxc * cos_d + vyc * sin_d;
+        let vyw = -vxc * sin_d + vyc * cos_d;
+        let avx = vxw.abs();
+        let (dsx, dsy) = (c(k.dt_sigma_x), c(k.dt_sigma_y));
+        let one = c(1.0);
+        let kn = (L::new(s.kappa) + dsx * (L::new(s.omega) * L::new(re) - vxw)) / (one + dsx * avx);
+        let an = (L::new(s.tan_alpha) - dsy * vyw) / (one + dsy * avx);
+        s.kappa = kn.max(-cap_x).min(cap_x).to_array();
+        s.tan_alpha = an.max(-cap_y).min(cap_y).to_array();
     }
+}
+
+/// The sum of four lanes, in wheel order.
+#[inline(always)]
+fn sum<L: Lanes>(x: L) -> f64 {
+    let [a, b, c, d] = x.to_array();
+    ((a + b) + c) + d
 }
 
 /// Road-wheel angles FL, FR, RL, RR: the front steer angles plus toe and roll steer.

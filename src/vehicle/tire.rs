@@ -33,6 +33,7 @@
 //! `sin` (the polynomial versions of [`super::fastmath`]) and a square root.
 
 use super::fastmath;
+use super::lanes::{Lanes, Scalar4};
 use std::f64::consts::PI;
 
 /// Magic Formula coefficients of Bakker, Nyborg and Pacejka (1987), in their units
@@ -149,6 +150,51 @@ impl Coeffs {
     }
 }
 
+/// The coefficients of four tires, field by field in lanes (see [`Coeffs`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Coeffs4<L> {
+    /// Longitudinal peak force D \[N\].
+    pub dx: L,
+    /// Longitudinal slip stiffness BCD \[N per unit slip\].
+    pub kx: L,
+    /// Longitudinal curvature factor E \[-\].
+    pub ex: L,
+    /// `B x` at the longitudinal force peak \[-\].
+    pub xpx: L,
+    /// Inverse of the slip at the longitudinal force peak at `mu` = 1 \[-\].
+    pub inv_kpx: L,
+    /// Lateral peak force D \[N\].
+    pub dy: L,
+    /// Cornering stiffness BCD \[N/rad\].
+    pub ky: L,
+    /// Lateral curvature factor E \[-\].
+    pub ey: L,
+    /// `B x` at the lateral force peak \[-\].
+    pub xpy: L,
+    /// Inverse of `tan(alpha)` at the lateral force peak at `mu` = 1 \[-\].
+    pub inv_kpy: L,
+}
+
+impl<L: Lanes> Coeffs4<L> {
+    /// Four tires' coefficients, one per lane.
+    #[inline(always)]
+    pub fn from_each(c: &[Coeffs; 4]) -> Self {
+        let f = |g: fn(&Coeffs) -> f64| L::new([g(&c[0]), g(&c[1]), g(&c[2]), g(&c[3])]);
+        Coeffs4 {
+            dx: f(|c| c.dx),
+            kx: f(|c| c.kx),
+            ex: f(|c| c.ex),
+            xpx: f(|c| c.xpx),
+            inv_kpx: f(|c| c.inv_kpx),
+            dy: f(|c| c.dy),
+            ky: f(|c| c.ky),
+            ey: f(|c| c.ey),
+            xpy: f(|c| c.xpy),
+            inv_kpy: f(|c| c.inv_kpy),
+        }
+    }
+}
+
 /// Solves `X - E (X - atan X) = tan(pi / (2C))` for `X = B x` at the peak of the Magic
 /// Formula (Newton's method; the left side is increasing for `E < 1`).
 fn peak_argument(c: f64, e: f64) -> f64 {
@@ -234,6 +280,37 @@ impl TireModel {
         Coeffs::lerp(a, d, u - i as f64)
     }
 
+    /// [`TireModel::coefficients`] of four loads, one per lane: the same values. The table
+    /// rows are fetched one wheel at a time and interpolated in lanes.
+    #[inline(always)]
+    pub fn coefficients_lanes<L: Lanes>(&self, fz: L) -> Coeffs4<L> {
+        let u = fz.max(L::splat(0.0)) * L::splat(1.0 / TABLE_STEP);
+        let ua = u.to_array();
+        if ua.iter().any(|&x| x >= self.intervals) {
+            let f = fz.to_array();
+            return Coeffs4::from_each(&std::array::from_fn(|i| self.coefficients(f[i])));
+        }
+        // SAFETY: as in `coefficients` (0 <= u < intervals, not NaN).
+        let idx: [u32; 4] = ua.map(|x| unsafe { x.to_int_unchecked() });
+        let w = u - L::new(idx.map(|i| i as f64));
+        let rows: [&(Coeffs, Coeffs); 4] = idx.map(|i| &self.table[i as usize]);
+        let a = Coeffs4::<L>::from_each(&rows.map(|r| r.0));
+        let d = Coeffs4::<L>::from_each(&rows.map(|r| r.1));
+        let l = |x: L, dx: L| x + dx * w;
+        Coeffs4 {
+            dx: l(a.dx, d.dx),
+            kx: l(a.kx, d.kx),
+            ex: l(a.ex, d.ex),
+            xpx: l(a.xpx, d.xpx),
+            inv_kpx: l(a.inv_kpx, d.inv_kpx),
+            dy: l(a.dy, d.dy),
+            ky: l(a.ky, d.ky),
+            ey: l(a.ey, d.ey),
+            xpy: l(a.xpy, d.xpy),
+            inv_kpy: l(a.inv_kpy, d.inv_kpy),
+        }
+    }
+
     /// Combined-slip forces at load `fz` \[N\], longitudinal slip `kappa` (positive driving),
     /// lateral slip `tan_alpha` (positive gives positive Fy) and road friction scale `mu`.
     /// Zero when `fz <= 0` (the lift-off guard).
@@ -283,39 +360,56 @@ impl TireModel {
         mu: f64,
         inv_mu: f64,
     ) -> [TireForce; 4] {
-        let mut kn = [0.0; 4];
-        let mut an = [0.0; 4];
-        let mut inv_rho = [0.0; 4];
-        let mut x = [0.0; 8];
-        let mut e = [0.0; 8];
-        for i in 0..4 {
-            kn[i] = kappa[i] * c[i].inv_kpx * inv_mu;
-            an[i] = tan_alpha[i] * c[i].inv_kpy * inv_mu;
-            let rho = (kn[i] * kn[i] + an[i] * an[i]).sqrt().max(1e-150);
-            inv_rho[i] = 1.0 / rho;
-            x[2 * i] = c[i].xpx * rho;
-            x[2 * i + 1] = c[i].xpy * rho;
-            e[2 * i] = c[i].ex;
-            e[2 * i + 1] = c[i].ey;
-        }
-        let (cx, cy) = (self.coeffs.cx, self.coeffs.cy);
-        let c8 = [cx, cy, cx, cy, cx, cy, cx, cy];
-        let mut sh = [0.0; 8];
-        if cx <= 2.0 && cy <= 2.0 {
-            // |C atan(.)| <= C pi/2 <= pi: the sine needs no range reduction, and the eight
-            // evaluations have no branch at all (they run in vector registers).
-            for j in 0..8 {
-                sh[j] = shape_in_range(c8[j], e[j], x[j]);
-            }
-        } else {
-            for j in 0..8 {
-                sh[j] = shape(c8[j], e[j], x[j]);
-            }
-        }
+        let (fx, fy) = self.forces_lanes(
+            &Coeffs4::<Scalar4>::from_each(c),
+            Scalar4(*kappa),
+            Scalar4(*tan_alpha),
+            mu,
+            inv_mu,
+        );
         std::array::from_fn(|i| TireForce {
-            fx: kn[i] * inv_rho[i] * mu * c[i].dx * sh[2 * i],
-            fy: an[i] * inv_rho[i] * mu * c[i].dy * sh[2 * i + 1],
+            fx: fx.0[i],
+            fy: fy.0[i],
         })
+    }
+
+    /// The longitudinal and lateral forces of four tires, one per lane, with coefficients
+    /// `c`, slips `kappa` and `tan_alpha`, friction `mu` and `inv_mu = 1 / mu`: the eight
+    /// Magic Formula evaluations in two sets of lanes, without data-dependent branches.
+    #[inline(always)]
+    pub fn forces_lanes<L: Lanes>(
+        &self,
+        c: &Coeffs4<L>,
+        kappa: L,
+        tan_alpha: L,
+        mu: f64,
+        inv_mu: f64,
+    ) -> (L, L) {
+        let inv_mu = L::splat(inv_mu);
+        let kn = kappa * c.inv_kpx * inv_mu;
+        let an = tan_alpha * c.inv_kpy * inv_mu;
+        let rho = (kn * kn + an * an).sqrt().max(L::splat(1e-150));
+        let inv_rho = L::splat(1.0) / rho;
+        let (cx, cy) = (self.coeffs.cx, self.coeffs.cy);
+        let (shx, shy) = if cx <= 2.0 && cy <= 2.0 {
+            // |C atan(.)| <= C pi/2 <= pi: the sine needs no range reduction.
+            (
+                shape_lanes(L::splat(cx), c.ex, c.xpx * rho),
+                shape_lanes(L::splat(cy), c.ey, c.xpy * rho),
+            )
+        } else {
+            let (ex, xx) = (c.ex.to_array(), (c.xpx * rho).to_array());
+            let (ey, xy) = (c.ey.to_array(), (c.xpy * rho).to_array());
+            (
+                L::new(std::array::from_fn(|i| shape(cx, ex[i], xx[i]))),
+                L::new(std::array::from_fn(|i| shape(cy, ey[i], xy[i]))),
+            )
+        };
+        let mu = L::splat(mu);
+        (
+            kn * inv_rho * mu * c.dx * shx,
+            an * inv_rho * mu * c.dy * shy,
+        )
     }
 
     /// Slip at the longitudinal force peak, `kappa_peak` \[-\], at load `fz` and friction `mu`.
@@ -335,11 +429,11 @@ fn shape(c: f64, e: f64, bx: f64) -> f64 {
     fastmath::sin(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
 }
 
-/// [`shape`] for `|C| <= 2` (validated tire data has `1 <= C <= 2`): the same value, without
-/// the sine's range check.
+/// [`shape`] of four lanes for `|C| <= 2` (validated tire data has `1 <= C <= 2`): the same
+/// values, without the sine's range check.
 #[inline(always)]
-fn shape_in_range(c: f64, e: f64, bx: f64) -> f64 {
-    fastmath::sin_reduced(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
+fn shape_lanes<L: Lanes>(c: L, e: L, bx: L) -> L {
+    fastmath::sin_reduced_lanes(c * fastmath::atan_lanes(bx - e * (bx - fastmath::atan_lanes(bx))))
 }
 
 #[cfg(test)]
