@@ -53,6 +53,8 @@ pub trait Lanes:
     fn any(m: Self::Mask) -> bool;
     /// The lanes `[1, 0, 3, 2]`: each wheel's partner on the same axle.
     fn swap_pairs(self) -> Self;
+    /// The 4x4 transpose: lane `j` of result `i` is lane `i` of `rows[j]`.
+    fn transpose(rows: [Self; 4]) -> [Self; 4];
 }
 
 /// The portable lanes: four `f64` in an array.
@@ -150,6 +152,10 @@ impl Lanes for Scalar4 {
     fn swap_pairs(self) -> Self {
         let a = self.0;
         Scalar4([a[1], a[0], a[3], a[2]])
+    }
+    #[inline(always)]
+    fn transpose(rows: [Self; 4]) -> [Self; 4] {
+        std::array::from_fn(|i| Scalar4(std::array::from_fn(|j| rows[j].0[i])))
     }
 }
 
@@ -272,6 +278,24 @@ mod avx {
             // SAFETY: see the type's invariant. Swaps within each 128-bit half.
             Avx4(unsafe { _mm256_permute_pd::<0b0101>(self.0) })
         }
+        #[inline(always)]
+        fn transpose(rows: [Self; 4]) -> [Self; 4] {
+            let [r0, r1, r2, r3] = rows.map(|r| r.0);
+            // SAFETY: see the type's invariant. Interleave pairs within each 128-bit half,
+            // then exchange halves.
+            unsafe {
+                let t0 = _mm256_unpacklo_pd(r0, r1); // r0[0] r1[0] r0[2] r1[2]
+                let t1 = _mm256_unpackhi_pd(r0, r1); // r0[1] r1[1] r0[3] r1[3]
+                let t2 = _mm256_unpacklo_pd(r2, r3); // r2[0] r3[0] r2[2] r3[2]
+                let t3 = _mm256_unpackhi_pd(r2, r3); // r2[1] r3[1] r2[3] r3[3]
+                [
+                    Avx4(_mm256_permute2f128_pd::<0x20>(t0, t2)),
+                    Avx4(_mm256_permute2f128_pd::<0x20>(t1, t3)),
+                    Avx4(_mm256_permute2f128_pd::<0x31>(t0, t2)),
+                    Avx4(_mm256_permute2f128_pd::<0x31>(t1, t3)),
+                ]
+            }
+        }
     }
 }
 
@@ -321,6 +345,19 @@ mod tests {
         assert_eq!(Scalar4([1.0, 2.0, 3.0, 4.0]).swap_pairs().0, [2.0, 1.0, 4.0, 3.0]);
     }
 
+    #[test]
+    fn transpose_twice_is_the_identity_and_moves_lane_i_of_row_j_to_lane_j_of_row_i() {
+        let rows: [Scalar4; 4] =
+            std::array::from_fn(|j| Scalar4(std::array::from_fn(|i| (10 * j + i) as f64)));
+        let t = Scalar4::transpose(rows);
+        for i in 0..4 {
+            for j in 0..4 {
+                assert_eq!(t[i].0[j], rows[j].0[i]);
+            }
+        }
+        assert_eq!(Scalar4::transpose(t), rows);
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx_lanes_give_the_same_bits_as_scalar_lanes() {
@@ -349,6 +386,9 @@ mod tests {
                 [L::any(x.gt(y)) as u64, L::any(x.lt(y)) as u64, 0, 0],
                 bits(x.swap_pairs().to_array()),
             ]
+            .into_iter()
+            .chain(L::transpose([x, y, x * y, x - y]).map(|t| bits(t.to_array())))
+            .collect()
         }
         // SAFETY: AVX2 was detected above.
         #[target_feature(enable = "avx2")]

@@ -130,6 +130,39 @@ impl Coeffs {
         }
     }
 
+    /// The fields in table order: dx, kx, ex, xpx, inv_kpx, dy, ky, ey, xpy, inv_kpy.
+    fn to_array(&self) -> [f64; 10] {
+        [
+            self.dx,
+            self.kx,
+            self.ex,
+            self.xpx,
+            self.inv_kpx,
+            self.dy,
+            self.ky,
+            self.ey,
+            self.xpy,
+            self.inv_kpy,
+        ]
+    }
+
+    /// The inverse of [`Coeffs::to_array`].
+    #[inline(always)]
+    fn from_array(a: &[f64; 10]) -> Coeffs {
+        Coeffs {
+            dx: a[0],
+            kx: a[1],
+            ex: a[2],
+            xpx: a[3],
+            inv_kpx: a[4],
+            dy: a[5],
+            ky: a[6],
+            ey: a[7],
+            xpy: a[8],
+            inv_kpy: a[9],
+        }
+    }
+
     /// Linear interpolation `a + (b - a) w` from `a` and the stored increments `d = b - a`
     /// (the same value as computing `b - a` here).
     #[inline(always)]
@@ -232,8 +265,10 @@ pub struct TireForce {
 #[derive(Debug, Clone)]
 pub struct TireModel {
     coeffs: Pacejka87,
-    /// Per load interval: the coefficients at its start and their increments to its end.
-    table: Box<[(Coeffs, Coeffs)]>,
+    /// Per load interval: the coefficients at its start and their increments to its end, in
+    /// the field order of [`Coeffs::to_array`] (one flat row, so that four rows can be
+    /// transposed into lanes in blocks of four fields).
+    table: Box<[[f64; 20]]>,
     /// The number of intervals, as a float (loads at or beyond it use the formulas).
     intervals: f64,
 }
@@ -248,9 +283,12 @@ impl TireModel {
         let nodes: Vec<Coeffs> = (0..n)
             .map(|i| coeffs.coefficients(i as f64 * TABLE_STEP))
             .collect();
-        let table: Box<[(Coeffs, Coeffs)]> = nodes
+        let table: Box<[[f64; 20]]> = nodes
             .windows(2)
-            .map(|w| (w[0], Coeffs::minus(&w[1], &w[0])))
+            .map(|w| {
+                let (a, d) = (w[0].to_array(), Coeffs::minus(&w[1], &w[0]).to_array());
+                std::array::from_fn(|j| if j < 10 { a[j] } else { d[j - 10] })
+            })
             .collect();
         let intervals = table.len() as f64;
         TireModel {
@@ -276,8 +314,9 @@ impl TireModel {
         // the truncation is defined and equals `u as u32` (a 32-bit conversion is one
         // instruction each way; the value is the same as with usize).
         let i: u32 = unsafe { u.to_int_unchecked() };
-        let (a, d) = &self.table[i as usize];
-        Coeffs::lerp(a, d, u - i as f64)
+        let (a, d) = self.table[i as usize].split_at(10);
+        let (a, d) = (a.try_into().unwrap(), d.try_into().unwrap());
+        Coeffs::lerp(&Coeffs::from_array(a), &Coeffs::from_array(d), u - i as f64)
     }
 
     /// [`TireModel::coefficients`] of four loads, one per lane: the same values. The table
@@ -293,9 +332,39 @@ impl TireModel {
         // SAFETY: as in `coefficients` (0 <= u < intervals, not NaN).
         let idx: [u32; 4] = ua.map(|x| unsafe { x.to_int_unchecked() });
         let w = u - L::new(idx.map(|i| i as f64));
-        let rows: [&(Coeffs, Coeffs); 4] = idx.map(|i| &self.table[i as usize]);
-        let a = Coeffs4::<L>::from_each(&rows.map(|r| r.0));
-        let d = Coeffs4::<L>::from_each(&rows.map(|r| r.1));
+        let rows: [&[f64; 20]; 4] = idx.map(|i| &self.table[i as usize]);
+        // Five blocks of four fields; each block of the four rows transposed gives four
+        // fields with one wheel per lane.
+        let block = |b: usize| {
+            L::transpose(rows.map(|r| L::new(r[4 * b..4 * b + 4].try_into().unwrap())))
+        };
+        let ([b0, b1, b2, b3], [b4, b5, b6, b7]) = (block(0), block(1));
+        let ([b8, b9, b10, b11], [b12, b13, b14, b15]) = (block(2), block(3));
+        let [b16, b17, b18, b19] = block(4);
+        let a = Coeffs4 {
+            dx: b0,
+            kx: b1,
+            ex: b2,
+            xpx: b3,
+            inv_kpx: b4,
+            dy: b5,
+            ky: b6,
+            ey: b7,
+            xpy: b8,
+            inv_kpy: b9,
+        };
+        let d = Coeffs4 {
+            dx: b10,
+            kx: b11,
+            ex: b12,
+            xpx: b13,
+            inv_kpx: b14,
+            dy: b15,
+            ky: b16,
+            ey: b17,
+            xpy: b18,
+            inv_kpy: b19,
+        };
         let l = |x: L, dx: L| x + dx * w;
         Coeffs4 {
             dx: l(a.dx, d.dx),
