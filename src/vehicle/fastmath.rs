@@ -129,12 +129,23 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() < 0.1 {
         return sin_cos_small(x);
     }
-    let r = if x.abs() <= PI {
-        x
-    } else {
-        x - TAU * (x / TAU).round()
-    };
+    let r = if x.abs() <= PI { x } else { reduce(x) };
     (sin(r), sin(FRAC_PI_2 - r.abs()))
+}
+
+/// `x` less the nearest multiple of `2 pi`, in `[-pi, pi]` up to rounding, for `|x| < 2^50`
+/// (beyond that, `x` itself). The multiple is rounded with the `1.5 * 2^52` trick (adding and
+/// subtracting it leaves the nearest integer, ties to even): two additions, where
+/// [`f64::round`] is a call into the C library on x86-64 processors without SSE4.1.
+#[inline(always)]
+pub fn reduce(x: f64) -> f64 {
+    const ROUNDER: f64 = 6755399441055744.0; // 1.5 * 2^52
+    let q = x * (1.0 / TAU);
+    if q.abs() < (1u64 << 50) as f64 {
+        x - TAU * ((q + ROUNDER) - ROUNDER)
+    } else {
+        x
+    }
 }
 
 /// Small angles (toe, roll, pitch): Taylor series, next terms below 3e-15 for `|x| < 0.1`,
@@ -320,6 +331,19 @@ mod tests {
                 assert_eq!(s[i].to_bits(), sin_reduced(r).to_bits(), "sin {r}");
             }
         }
+    }
+
+    #[test]
+    fn reduce_lands_in_minus_pi_to_pi() {
+        for i in -200_000..=200_000 {
+            let x = i as f64 * 1.37e-3 + if i % 3 == 0 { 1e-9 } else { 0.0 };
+            let r = reduce(x);
+            assert!(r.abs() <= PI + 1e-12, "{x} -> {r}");
+            // The same angle: sin and cos agree with the standard library's of x.
+            assert!((r.sin() - x.sin()).abs() < 1e-12 && (r.cos() - x.cos()).abs() < 1e-12);
+        }
+        assert_eq!(reduce(3.0), 3.0);
+        assert_eq!(reduce(1e300), 1e300);
     }
 
     #[test]

@@ -714,8 +714,14 @@ impl Vehicle {
         let zero = c(0.0);
 
         // --- Suspension -----------------------------------------------------------------
-        let (sphi, cphi) = fastmath::sin_cos(s.roll);
-        let (sth, cth) = fastmath::sin_cos(s.pitch);
+        // Roll, pitch and heading side by side: the same values as `fastmath::sin_cos` of each.
+        let psi = if s.psi.abs() <= std::f64::consts::PI {
+            s.psi
+        } else {
+            fastmath::reduce(s.psi)
+        };
+        let (sines, cosines) = fastmath::sin_cos_lanes(L::new([s.roll, s.pitch, psi, 0.0]));
+        let ([sphi, sth, spsi, _], [cphi, cth, cpsi, _]) = (sines.to_array(), cosines.to_array());
         let yw = L::new(k.yw);
         let xw = L::new(k.xw);
         let lx = L::new(k.lx);
@@ -984,7 +990,6 @@ impl Vehicle {
         }
 
         // --- Integrate the body (semi-implicit Euler) --------------------------------------
-        let (spsi, cpsi) = fastmath::sin_cos(s.psi);
         s.vx = u + dt * (ax + v * r);
         s.vy = v + dt * (ay - u * r);
         s.yaw_rate = r + dt * rdot;
