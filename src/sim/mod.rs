@@ -133,15 +133,23 @@ pub fn simulate_with(
 ) -> Result<Log, SimError> {
     let mut run = Run::new(vehicle, manoeuvre, options)?;
     let log_every = options.log_every;
-    // Each sample goes straight into the log's columns. (A row-major buffer transposed at the
-    // end costs twice the memory and, measured, about twice the time: a 60 s log is 2.7 MB,
-    // and the pages of a second buffer of that size are faulted in afresh on every run.)
+    // Samples are gathered row by row in a block small enough for the L1 cache, and each
+    // full block is appended to the log's columns. (A row-major buffer of the whole run,
+    // transposed at the end, measured about twice as slow: a 60 s log is 2.7 MB, and the
+    // pages of a second buffer of that size are faulted in afresh on every run.)
+    const BLOCK_ROWS: usize = 32;
     let capacity = run.expected_steps() / log_every + 1;
     let mut columns: Vec<Vec<f64>> = (0..channels::COUNT)
         .map(|_| Vec::with_capacity(capacity))
         .collect();
+    let mut block = vec![[0.0; channels::COUNT]; BLOCK_ROWS];
+    let mut filled = 0;
+    let flush = |columns: &mut Vec<Vec<f64>>, rows: &[[f64; channels::COUNT]]| {
+        for (c, column) in columns.iter_mut().enumerate() {
+            column.extend(rows.iter().map(|row| row[c]));
+        }
+    };
     let mut out = Outputs::default();
-    let mut row = [0.0; channels::COUNT];
     let duration = run.expected_duration();
     let mut step = 0usize;
     let mut until_log = 0usize;
@@ -149,16 +157,19 @@ pub fn simulate_with(
         let record = until_log == 0;
         run.step(record.then_some(&mut out))?;
         if record {
-            fill_row(&out, &mut row);
-            if !all_finite(&row) {
+            let row = &mut block[filled];
+            fill_row(&out, row);
+            if !all_finite(row) {
                 let i = row.iter().position(|v| !v.is_finite()).unwrap_or(0);
                 return Err(SimError::Diverged {
                     t: out.t,
                     what: channels::catalogue()[i].name.clone(),
                 });
             }
-            for (column, &value) in columns.iter_mut().zip(&row) {
-                column.push(value);
+            filled += 1;
+            if filled == BLOCK_ROWS {
+                flush(&mut columns, &block);
+                filled = 0;
             }
             until_log = log_every;
         }
@@ -171,6 +182,7 @@ pub fn simulate_with(
             });
         }
     }
+    flush(&mut columns, &block[..filled]);
     progress(Progress {
         t: run.time(),
         duration: run.time(),

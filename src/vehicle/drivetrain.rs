@@ -77,8 +77,9 @@ impl Engine {
 
     /// [`Engine::full_load`] with the search started at `*hint`, the curve interval of the
     /// previous call (updated): the same value, found in a step or two when the speed changes
-    /// little between calls.
-    #[inline]
+    /// little between calls. (Always inlined: the simulation step calls it every millisecond
+    /// and a call costs as much as the lookup.)
+    #[inline(always)]
     pub fn full_load_near(&self, w: f64, hint: &mut usize) -> f64 {
         let s = &self.speeds;
         let t = &self.torques;
@@ -128,7 +129,7 @@ impl Engine {
 
     /// [`Engine::torque`] with the full-load curve searched from `*hint`
     /// ([`Engine::full_load_near`]): the same value.
-    #[inline]
+    #[inline(always)]
     pub fn torque_near(&self, w: f64, pedal: f64, hint: &mut usize) -> f64 {
         let u = self.effective_pedal(w, pedal);
         let drag = self.drag(w);
