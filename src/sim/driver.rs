@@ -26,6 +26,7 @@
 use super::manoeuvre::{Axis, DriverSettings, Lateral, Longitudinal, Segment};
 use super::path::Path;
 use crate::vehicle::drivetrain::total_ratio;
+use crate::vehicle::fastmath;
 use crate::vehicle::{Inputs, Vehicle, VehicleParams, DT};
 
 /// The driver looks and acts every this many 1 ms steps (100 Hz, a human's or an ECU's
@@ -323,10 +324,11 @@ impl Driver {
         let (s, d) = path.project(st.x, st.y, self.near);
         let here = path.at(s);
         let ahead = path.at(s + v * self.settings.preview_time);
-        let course = st.psi + st.vy.atan2(st.vx.max(1.0));
-        let mut err = course - here.heading;
-        err -= std::f64::consts::TAU * (err / std::f64::consts::TAU).round();
-        let d_rate = v * err.sin();
+        // atan2(vy, vx) = atan(vy / vx) for vx > 0; the polynomial functions of
+        // `vehicle::fastmath` (errors below 1e-12) as in the step.
+        let course = st.psi + fastmath::atan(st.vy / st.vx.max(1.0));
+        let err = fastmath::reduce(course - here.heading);
+        let d_rate = v * fastmath::sin(err);
         let (wn, zeta) = (self.settings.path_bandwidth, self.settings.path_damping);
         self.lat_int = (self.lat_int + PERIOD * d).clamp(-10.0, 10.0);
         let v_eff = v.max(3.0);

@@ -326,7 +326,7 @@ impl Path {
     /// lateral offset of the point from the path (positive to the left of the path).
     pub fn project(&self, x: f64, y: f64, i: usize) -> (f64, f64) {
         let p = self.points[i];
-        let (sn, cs) = p.heading.sin_cos();
+        let (sn, cs) = fastmath::sin_cos(p.heading);
         let dx = x - p.x;
         let dy = y - p.y;
         (p.s + dx * cs + dy * sn, -dx * sn + dy * cs)

@@ -651,11 +651,14 @@ impl Vehicle {
         if dm.abs() < 1e-9 || k.ackermann == 0.0 {
             return (dm, dm);
         }
-        let t = dm.tan();
+        // The polynomial functions (errors below 1e-12): the driver moves the wheel every
+        // 10 ms, and the C library's tan and atan cost more than the rest of this.
+        let (sn, cs) = fastmath::sin_cos(dm);
+        let t = sn / cs;
         let l = k.wheelbase;
         let h = 0.5 * k.track[0] * t;
-        let al = (l * t / (l - h)).atan();
-        let ar = (l * t / (l + h)).atan();
+        let al = fastmath::atan(l * t / (l - h));
+        let ar = fastmath::atan(l * t / (l + h));
         (dm + k.ackermann * (al - dm), dm + k.ackermann * (ar - dm))
     }
 
