@@ -342,7 +342,10 @@ mod tests {
 
     #[test]
     fn swap_pairs_exchanges_the_wheels_of_each_axle() {
-        assert_eq!(Scalar4([1.0, 2.0, 3.0, 4.0]).swap_pairs().0, [2.0, 1.0, 4.0, 3.0]);
+        assert_eq!(
+            Scalar4([1.0, 2.0, 3.0, 4.0]).swap_pairs().0,
+            [2.0, 1.0, 4.0, 3.0]
+        );
     }
 
     #[test]
@@ -350,9 +353,9 @@ mod tests {
         let rows: [Scalar4; 4] =
             std::array::from_fn(|j| Scalar4(std::array::from_fn(|i| (10 * j + i) as f64)));
         let t = Scalar4::transpose(rows);
-        for i in 0..4 {
-            for j in 0..4 {
-                assert_eq!(t[i].0[j], rows[j].0[i]);
+        for (i, ti) in t.iter().enumerate() {
+            for (j, row) in rows.iter().enumerate() {
+                assert_eq!(ti.0[j], row.0[i]);
             }
         }
         assert_eq!(Scalar4::transpose(t), rows);

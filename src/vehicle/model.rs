@@ -350,7 +350,8 @@ impl Consts {
         let n = L::splat(self.defl_ref);
         let rho = defl.max(L::splat(0.0)) / n;
         L::splat(self.r0)
-            - n * (L::splat(rr.f) * rho + L::splat(rr.d) * fastmath::atan_lanes(L::splat(rr.b) * rho))
+            - n * (L::splat(rr.f) * rho
+                + L::splat(rr.d) * fastmath::atan_lanes(L::splat(rr.b) * rho))
     }
 }
 
@@ -516,9 +517,7 @@ impl Vehicle {
                 p.rear.anti_roll_rate,
                 p.rear.anti_roll_rate,
             ],
-            lat_couple: std::array::from_fn(|i| {
-                side[i] * 2.0 * mu_c[i] * rw[i] / track[ax_of(i)]
-            }),
+            lat_couple: std::array::from_fn(|i| side[i] * 2.0 * mu_c[i] * rw[i] / track[ax_of(i)]),
             lon_couple: std::array::from_fn(|i| {
                 let sign = if i < 2 { 1.0 } else { -1.0 };
                 sign * 0.5 * 2.0 * (muf + mur) * rw[i] / l
@@ -775,8 +774,12 @@ impl Vehicle {
         let mut cap_y = c(SLIP_STATE_LIMIT);
         if L::any(avx.lt(c(DEFLECTION_LIMIT_SPEED))) {
             // Near standstill (rare at speed): wheel by wheel.
-            let (avx_a, vxw_a, vyw_a, re_a) =
-                (avx.to_array(), vxw.to_array(), vyw.to_array(), re.to_array());
+            let (avx_a, vxw_a, vyw_a, re_a) = (
+                avx.to_array(),
+                vxw.to_array(),
+                vyw.to_array(),
+                re.to_array(),
+            );
             let (kx_a, ky_a, dx_a, dy_a) = (
                 co.kx.to_array(),
                 co.ky.to_array(),

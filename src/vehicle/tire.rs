@@ -131,7 +131,7 @@ impl Coeffs {
     }
 
     /// The fields in table order: dx, kx, ex, xpx, inv_kpx, dy, ky, ey, xpy, inv_kpy.
-    fn to_array(&self) -> [f64; 10] {
+    fn fields(&self) -> [f64; 10] {
         [
             self.dx,
             self.kx,
@@ -146,7 +146,7 @@ impl Coeffs {
         ]
     }
 
-    /// The inverse of [`Coeffs::to_array`].
+    /// The inverse of [`Coeffs::fields`].
     #[inline(always)]
     fn from_array(a: &[f64; 10]) -> Coeffs {
         Coeffs {
@@ -266,7 +266,7 @@ pub struct TireForce {
 pub struct TireModel {
     coeffs: Pacejka87,
     /// Per load interval: the coefficients at its start and their increments to its end, in
-    /// the field order of [`Coeffs::to_array`] (one flat row, so that four rows can be
+    /// the field order of [`Coeffs::fields`] (one flat row, so that four rows can be
     /// transposed into lanes in blocks of four fields).
     table: Box<[[f64; 20]]>,
     /// The number of intervals, as a float (loads at or beyond it use the formulas).
@@ -286,7 +286,7 @@ impl TireModel {
         let table: Box<[[f64; 20]]> = nodes
             .windows(2)
             .map(|w| {
-                let (a, d) = (w[0].to_array(), Coeffs::minus(&w[1], &w[0]).to_array());
+                let (a, d) = (w[0].fields(), Coeffs::minus(&w[1], &w[0]).fields());
                 std::array::from_fn(|j| if j < 10 { a[j] } else { d[j - 10] })
             })
             .collect();
@@ -335,9 +335,8 @@ impl TireModel {
         let rows: [&[f64; 20]; 4] = idx.map(|i| &self.table[i as usize]);
         // Five blocks of four fields; each block of the four rows transposed gives four
         // fields with one wheel per lane.
-        let block = |b: usize| {
-            L::transpose(rows.map(|r| L::new(r[4 * b..4 * b + 4].try_into().unwrap())))
-        };
+        let block =
+            |b: usize| L::transpose(rows.map(|r| L::new(r[4 * b..4 * b + 4].try_into().unwrap())));
         let ([b0, b1, b2, b3], [b4, b5, b6, b7]) = (block(0), block(1));
         let ([b8, b9, b10, b11], [b12, b13, b14, b15]) = (block(2), block(3));
         let [b16, b17, b18, b19] = block(4);
