@@ -134,21 +134,13 @@ pub fn simulate_with(
     let mut run = Run::new(vehicle, manoeuvre, options)?;
     let log_every = options.log_every;
     // Samples are gathered row by row in a block small enough for the L1 cache, and each
-    // full block is appended to the log's columns. (A row-major buffer of the whole run,
-    // transposed at the end, measured about twice as slow: a 60 s log is 2.7 MB, and the
-    // pages of a second buffer of that size are faulted in afresh on every run.)
+    // full block is appended to the log column by column ([`Log::push_rows`]). (A row-major
+    // buffer of the whole run, transposed at the end, measured about twice as slow: a 60 s log
+    // is 2.7 MB, and the pages of a second buffer of that size are faulted in afresh.)
     const BLOCK_ROWS: usize = 32;
-    let capacity = run.expected_steps() / log_every + 1;
-    let mut columns: Vec<Vec<f64>> = (0..channels::COUNT)
-        .map(|_| Vec::with_capacity(capacity))
-        .collect();
-    let mut block = vec![[0.0; channels::COUNT]; BLOCK_ROWS];
+    let mut log = Log::with_capacity(channels::catalogue(), run.expected_steps() / log_every + 1);
+    let mut block = [[0.0; channels::COUNT]; BLOCK_ROWS];
     let mut filled = 0;
-    let flush = |columns: &mut Vec<Vec<f64>>, rows: &[[f64; channels::COUNT]]| {
-        for (c, column) in columns.iter_mut().enumerate() {
-            column.extend(rows.iter().map(|row| row[c]));
-        }
-    };
     let mut out = Outputs::default();
     let duration = run.expected_duration();
     let mut step = 0usize;
@@ -168,7 +160,7 @@ pub fn simulate_with(
             }
             filled += 1;
             if filled == BLOCK_ROWS {
-                flush(&mut columns, &block);
+                log.push_rows(block.as_flattened());
                 filled = 0;
             }
             until_log = log_every;
@@ -182,13 +174,12 @@ pub fn simulate_with(
             });
         }
     }
-    flush(&mut columns, &block[..filled]);
+    log.push_rows(block[..filled].as_flattened());
     progress(Progress {
         t: run.time(),
         duration: run.time(),
     });
-    Ok(Log::from_columns(channels::catalogue(), columns)
-        .expect("the catalogue's names are unique and every column has one value per row"))
+    Ok(log)
 }
 
 /// True when every value is finite; branch-free over the row (`v * 0` is NaN exactly when
