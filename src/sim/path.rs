@@ -182,23 +182,28 @@ impl Path {
         let sign = if left { 1.0 } else { -1.0 };
         let length = 2.0 * std::f64::consts::PI * radius * turns;
         let n = (length / PATH_STEP).ceil() as usize + 1;
-        let points = (0..n)
-            .map(|i| {
-                let s = i as f64 * PATH_STEP;
-                let th = s / radius;
-                // The polynomial sine and cosine (error below 1e-12, so below 1e-9 m on any
-                // circle under a kilometre): a long circle has tens of thousands of points,
-                // and the C library's pair cost more than setting up the rest of a run.
-                let (sn, cs) = fastmath::sin_cos(th);
-                PathPoint {
+        // Sine and cosine by angle addition: the angle of sample `BLOCK b + j` is the block's
+        // angle plus `j` steps, both from the C library's `sin_cos` (one call per block and
+        // one per step in a block, not one per sample: a long circle has tens of thousands of
+        // samples), combined with a few ulp of rounding.
+        const BLOCK: usize = 64;
+        let dth = PATH_STEP / radius;
+        let within: Vec<(f64, f64)> = (0..BLOCK).map(|j| (j as f64 * dth).sin_cos()).collect();
+        let mut points = Vec::with_capacity(n);
+        for b in 0..n.div_ceil(BLOCK) {
+            let (sb, cb) = ((b * BLOCK) as f64 * dth).sin_cos();
+            for (j, &(sj, cj)) in within.iter().enumerate().take(n - b * BLOCK) {
+                let s = (b * BLOCK + j) as f64 * PATH_STEP;
+                let (sn, cs) = (sb * cj + cb * sj, cb * cj - sb * sj);
+                points.push(PathPoint {
                     s,
                     x: radius * sn,
                     y: sign * radius * (1.0 - cs),
-                    heading: sign * th,
+                    heading: sign * (s / radius),
                     curvature: sign / radius,
-                }
-            })
-            .collect();
+                });
+            }
+        }
         Path { points }
     }
 
@@ -348,6 +353,21 @@ mod tests {
         assert!(end.x.abs() < 1e-6 && end.y.abs() < 0.01, "{end:?}");
         let q = p.at(25.0 * std::f64::consts::PI); // a quarter turn
         assert!((q.x - 50.0).abs() < 1e-3 && (q.y - 50.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn circle_samples_match_the_direct_formula_over_many_turns() {
+        // Right-hand, 8 turns of 100 m: 20 108 samples, 315 blocks of the angle addition.
+        let r = 100.0;
+        let p = Path::circle(r, false, 8.0);
+        assert_eq!(p.points().len(), 20_108);
+        for (i, q) in p.points().iter().enumerate() {
+            let th = q.s / r;
+            assert_eq!(q.s, i as f64 * PATH_STEP);
+            assert_eq!(q.heading, -th);
+            assert!((q.x - r * th.sin()).abs() < 1e-11, "x at {i}");
+            assert!((q.y + r * (1.0 - th.cos())).abs() < 1e-11, "y at {i}");
+        }
     }
 
     #[test]
