@@ -141,7 +141,7 @@ pub struct OpenedEngine {
 /// - `cpu` (or `auto` without a usable GPU): the f64 CPU engine;
 /// - `gpu`, `software`: the GPU engine; a device failure later is the caller's error
 ///   ([`EngineError::Device`] says to re-run with `--backend cpu`);
-/// - `auto` with a GPU: the GPU engine inside a [`FallbackEngine`], which on a device failure
+/// - `auto` with a GPU: the GPU engine inside a [`FallbackEngine`](crate::engine::FallbackEngine), which on a device failure
 ///   (lost device, out of memory, validation) switches to the CPU engine, replays the sample
 ///   sets and evaluates the failed round again, so a training run continues from the last
 ///   completed round. `on_fallback` receives the one-line notice of that switch (the CLI

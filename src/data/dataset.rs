@@ -2,7 +2,7 @@
 //!
 //! For one [`EstimatorSpec`] and one log (a simulated manoeuvre or any CSV with vestim's channel
 //! names), [`extract`] computes the input features, reads the target, and keeps the rows that
-//! pass the spec's [`SampleFilter`] (e.g. the lateral-force networks only while turning).
+//! pass the spec's [`SampleFilter`](crate::estimators::spec::SampleFilter) (e.g. the lateral-force networks only while turning).
 //! [`build`] does this for every training manoeuvre and then, per manoeuvre:
 //!
 //! 1. trims monotone or redundant stretches ([`crate::data::trim`], the paper's §3.1) among the
@@ -155,7 +155,7 @@ pub fn sample_major(columns: &[Vec<f64>]) -> Vec<f64> {
     x
 }
 
-/// The rows of `log` that `filter` keeps (all rows for [`SampleFilter::All`]).
+/// The rows of `log` that `filter` keeps (all rows for [`SampleFilter::All`](crate::estimators::spec::SampleFilter::All)).
 pub fn filter_rows(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Vec<usize>, DatasetError> {
     let total = log.log.len();
     let Some(channel) = spec.filter.channel() else {

@@ -202,7 +202,7 @@ pub struct EstimateSeries {
     pub estimator: String,
     /// The target's unit.
     pub unit: String,
-    /// Time of each sample [s] (row index * 0.01 when the log has no `t`).
+    /// Time of each sample \[s\] (row index * 0.01 when the log has no `t`).
     pub t: Vec<f64>,
     /// The logged target.
     pub target: Vec<f64>,

@@ -99,7 +99,7 @@ impl Reference {
         self.min_speed
     }
 
-    /// Lateral forces [N] of FL, FR, RL, RR from `ax`, `ay` [m/s^2].
+    /// Lateral forces \[N\] of FL, FR, RL, RR from `ax`, `ay` \[m/s^2\].
     pub fn fy(&self, ax: f64, ay: f64) -> [f64; 4] {
         let p = self.physics.params();
         let l = p.lf + p.lr;
@@ -122,7 +122,7 @@ impl Reference {
         ]
     }
 
-    /// Body sideslip angle [rad] from `ay` [m/s^2], `yaw_rate` [rad/s] and `vx` [m/s].
+    /// Body sideslip angle \[rad\] from `ay` \[m/s^2\], `yaw_rate` \[rad/s\] and `vx` \[m/s\].
     pub fn beta(&self, ay: f64, yaw_rate: f64, vx: f64) -> f64 {
         if vx.abs() < self.min_speed {
             return 0.0;

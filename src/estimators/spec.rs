@@ -54,15 +54,15 @@ pub const WHEELS: [&str; 4] = ["fl", "fr", "rl", "rr"];
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Variable {
-    /// Vertical tire force of one wheel [N].
+    /// Vertical tire force of one wheel \[N\].
     Fz,
-    /// Lateral tire force of one wheel, wheel frame [N].
+    /// Lateral tire force of one wheel, wheel frame \[N\].
     Fy,
     /// Longitudinal wheel slip of one wheel, paper eq. 3 [-].
     Slip,
     /// Yaw rate [rad/s].
     YawRate,
-    /// Body sideslip angle [rad].
+    /// Body sideslip angle \[rad\].
     Beta,
 }
 
@@ -114,7 +114,7 @@ pub enum SampleFilter {
     /// to the cases when the vehicle is actually making a turn, represented by a steering
     /// angle larger than a given minimum").
     Turning {
-        /// Smallest steering-wheel angle magnitude kept [rad].
+        /// Smallest steering-wheel angle magnitude kept \[rad\].
         min_abs_rad: f64,
     },
     /// Only while `abs(vx) >= min_speed`: slip (eq. 3 divides by `v`) and `beta = atan2(vy, vx)`
@@ -212,7 +212,7 @@ impl EstimatorSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CatalogueConfig {
     /// Smallest steering-wheel angle at which the lateral-force networks are trained and judged
-    /// [rad]. The paper states "a given minimum" without a value.
+    /// \[rad\]. The paper states "a given minimum" without a value.
     pub fy_min_steering: f64,
     /// Smallest speed at which slip and sideslip are trained and judged [m/s].
     pub min_speed: f64,

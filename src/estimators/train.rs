@@ -7,7 +7,7 @@
 //! `restarts` Nguyen-Widrow initialisations per estimator (each from its own seeded stream,
 //! so adding an estimator or a restart changes no other network's start), and trains all
 //! `estimators x restarts` networks together with the trainbfg-style batched BFGS trainer
-//! ([`crate::optim::train`]): one engine call per round for the whole batch, so a GPU engine
+//! ([`crate::optim::train()`]): one engine call per round for the whole batch, so a GPU engine
 //! sees one large job instead of many small ones. Per estimator either the restart with the
 //! lowest validation loss is kept, or all restarts as an averaged ensemble ([`RestartUse`]).
 //! The result is an [`IntegratedModel`].

@@ -204,7 +204,7 @@ pub struct Condition {
 
 /// Mass factor of the loaded car (+20 %).
 pub const LOADED_MASS_FACTOR: f64 = 1.2;
-/// Centre-of-gravity raise of the loaded car [m]: luggage and passengers sit above the
+/// Centre-of-gravity raise of the loaded car \[m\]: luggage and passengers sit above the
 /// empty car's centre of gravity.
 pub const LOADED_COG_RAISE: f64 = 0.05;
 /// Friction factor of the wet road (from about 1 on dry asphalt to 0.5).

@@ -4,7 +4,7 @@
 //!
 //! - [`plan`]: jobs, seeds, shards;
 //! - [`table`]: the results table, its CSV and description files, merging;
-//! - [`run`]: the resumable runner over a batched [`run::ChunkTrainer`];
+//! - [`mod@run`]: the resumable runner over a batched [`run::ChunkTrainer`];
 //! - [`store`]: file names in the output folder, open-or-resume, the summary CSV;
 //! - [`train`]: the trainer over a gradient engine (one lock-step BFGS batch per chunk);
 //! - [`summary`]: medians and spreads over restarts, and the size rule.
