@@ -35,6 +35,7 @@
 use super::fastmath;
 use super::lanes::{Lanes, Scalar4};
 use std::f64::consts::PI;
+use std::ops::{Add, Mul, Sub};
 
 /// Magic Formula coefficients of Bakker, Nyborg and Pacejka (1987), in their units
 /// (Fz in kN, slip angle in degrees, longitudinal slip in percent, forces in N).
@@ -88,50 +89,42 @@ impl Pacejka87 {
     }
 }
 
-/// The load-dependent Magic Formula coefficients of one tire at one load (SI slip units).
+/// The load-dependent Magic Formula coefficients (SI slip units) of one tire at one load
+/// ([`Coeffs`], `T = f64`) or of four tires, one per lane ([`Coeffs4`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Coeffs {
+pub struct CoeffSet<T> {
     /// Longitudinal peak force D \[N\].
-    pub dx: f64,
+    pub dx: T,
     /// Longitudinal slip stiffness BCD \[N per unit slip\].
-    pub kx: f64,
+    pub kx: T,
     /// Longitudinal curvature factor E \[-\].
-    pub ex: f64,
+    pub ex: T,
     /// `B x` at the longitudinal force peak \[-\] (depends on E and C only).
-    pub xpx: f64,
+    pub xpx: T,
     /// Inverse of the slip at the longitudinal force peak at `mu` = 1, `B / xpx` \[-\].
-    pub inv_kpx: f64,
+    pub inv_kpx: T,
     /// Lateral peak force D \[N\].
-    pub dy: f64,
+    pub dy: T,
     /// Cornering stiffness BCD \[N/rad\].
-    pub ky: f64,
+    pub ky: T,
     /// Lateral curvature factor E \[-\].
-    pub ey: f64,
+    pub ey: T,
     /// `B x` at the lateral force peak \[-\].
-    pub xpy: f64,
+    pub xpy: T,
     /// Inverse of `tan(alpha)` at the lateral force peak at `mu` = 1 \[-\].
-    pub inv_kpy: f64,
+    pub inv_kpy: T,
 }
 
-impl Coeffs {
-    /// Field by field `b - a` (a table interval's increments).
-    fn minus(b: &Coeffs, a: &Coeffs) -> Coeffs {
-        Coeffs {
-            dx: b.dx - a.dx,
-            kx: b.kx - a.kx,
-            ex: b.ex - a.ex,
-            xpx: b.xpx - a.xpx,
-            inv_kpx: b.inv_kpx - a.inv_kpx,
-            dy: b.dy - a.dy,
-            ky: b.ky - a.ky,
-            ey: b.ey - a.ey,
-            xpy: b.xpy - a.xpy,
-            inv_kpy: b.inv_kpy - a.inv_kpy,
-        }
-    }
+/// The coefficients of one tire at one load.
+pub type Coeffs = CoeffSet<f64>;
 
+/// The coefficients of four tires, field by field in lanes.
+pub type Coeffs4<L> = CoeffSet<L>;
+
+impl<T: Copy> CoeffSet<T> {
     /// The fields in table order: dx, kx, ex, xpx, inv_kpx, dy, ky, ey, xpy, inv_kpy.
-    fn fields(&self) -> [f64; 10] {
+    #[inline(always)]
+    pub fn fields(&self) -> [T; 10] {
         [
             self.dx,
             self.kx,
@@ -146,85 +139,48 @@ impl Coeffs {
         ]
     }
 
-    /// The inverse of [`Coeffs::fields`].
+    /// The inverse of [`CoeffSet::fields`].
     #[inline(always)]
-    fn from_array(a: &[f64; 10]) -> Coeffs {
-        Coeffs {
-            dx: a[0],
-            kx: a[1],
-            ex: a[2],
-            xpx: a[3],
-            inv_kpx: a[4],
-            dy: a[5],
-            ky: a[6],
-            ey: a[7],
-            xpy: a[8],
-            inv_kpy: a[9],
+    pub fn from_fields(a: [T; 10]) -> Self {
+        let [dx, kx, ex, xpx, inv_kpx, dy, ky, ey, xpy, inv_kpy] = a;
+        CoeffSet {
+            dx,
+            kx,
+            ex,
+            xpx,
+            inv_kpx,
+            dy,
+            ky,
+            ey,
+            xpy,
+            inv_kpy,
         }
+    }
+}
+
+impl<T: Copy + Add<Output = T> + Sub<Output = T> + Mul<Output = T>> CoeffSet<T> {
+    /// Field by field `b - a` (a table interval's increments).
+    fn minus(b: &Self, a: &Self) -> Self {
+        let (b, a) = (b.fields(), a.fields());
+        Self::from_fields(std::array::from_fn(|j| b[j] - a[j]))
     }
 
     /// Linear interpolation `a + (b - a) w` from `a` and the stored increments `d = b - a`
     /// (the same value as computing `b - a` here).
     #[inline(always)]
-    fn lerp(a: &Coeffs, d: &Coeffs, w: f64) -> Coeffs {
-        let l = |x: f64, dx: f64| x + dx * w;
-        Coeffs {
-            dx: l(a.dx, d.dx),
-            kx: l(a.kx, d.kx),
-            ex: l(a.ex, d.ex),
-            xpx: l(a.xpx, d.xpx),
-            inv_kpx: l(a.inv_kpx, d.inv_kpx),
-            dy: l(a.dy, d.dy),
-            ky: l(a.ky, d.ky),
-            ey: l(a.ey, d.ey),
-            xpy: l(a.xpy, d.xpy),
-            inv_kpy: l(a.inv_kpy, d.inv_kpy),
-        }
+    fn lerp(a: [T; 10], d: [T; 10], w: T) -> Self {
+        Self::from_fields(std::array::from_fn(|j| a[j] + d[j] * w))
     }
-}
-
-/// The coefficients of four tires, field by field in lanes (see [`Coeffs`]).
-#[derive(Debug, Clone, Copy)]
-pub struct Coeffs4<L> {
-    /// Longitudinal peak force D \[N\].
-    pub dx: L,
-    /// Longitudinal slip stiffness BCD \[N per unit slip\].
-    pub kx: L,
-    /// Longitudinal curvature factor E \[-\].
-    pub ex: L,
-    /// `B x` at the longitudinal force peak \[-\].
-    pub xpx: L,
-    /// Inverse of the slip at the longitudinal force peak at `mu` = 1 \[-\].
-    pub inv_kpx: L,
-    /// Lateral peak force D \[N\].
-    pub dy: L,
-    /// Cornering stiffness BCD \[N/rad\].
-    pub ky: L,
-    /// Lateral curvature factor E \[-\].
-    pub ey: L,
-    /// `B x` at the lateral force peak \[-\].
-    pub xpy: L,
-    /// Inverse of `tan(alpha)` at the lateral force peak at `mu` = 1 \[-\].
-    pub inv_kpy: L,
 }
 
 impl<L: Lanes> Coeffs4<L> {
     /// Four tires' coefficients, one per lane.
     #[inline(always)]
     pub fn from_each(c: &[Coeffs; 4]) -> Self {
-        let f = |g: fn(&Coeffs) -> f64| L::new([g(&c[0]), g(&c[1]), g(&c[2]), g(&c[3])]);
-        Coeffs4 {
-            dx: f(|c| c.dx),
-            kx: f(|c| c.kx),
-            ex: f(|c| c.ex),
-            xpx: f(|c| c.xpx),
-            inv_kpx: f(|c| c.inv_kpx),
-            dy: f(|c| c.dy),
-            ky: f(|c| c.ky),
-            ey: f(|c| c.ey),
-            xpy: f(|c| c.xpy),
-            inv_kpy: f(|c| c.inv_kpy),
-        }
+        let f = c.map(|c| c.fields());
+        Self::from_fields(std::array::from_fn(|j| {
+            L::new([f[0][j], f[1][j], f[2][j], f[3][j]])
+        }))
     }
 }
 
@@ -266,7 +222,7 @@ pub struct TireForce {
 pub struct TireModel {
     coeffs: Pacejka87,
     /// Per load interval: the coefficients at its start and their increments to its end, in
-    /// the field order of [`Coeffs::fields`] (one flat row, so that four rows can be
+    /// the field order of [`CoeffSet::fields`] (one flat row, so that four rows can be
     /// transposed into lanes in blocks of four fields).
     table: Box<[[f64; 20]]>,
     /// The number of intervals, as a float (loads at or beyond it use the formulas).
@@ -314,9 +270,12 @@ impl TireModel {
         // the truncation is defined and equals `u as u32` (a 32-bit conversion is one
         // instruction each way; the value is the same as with usize).
         let i: u32 = unsafe { u.to_int_unchecked() };
-        let (a, d) = self.table[i as usize].split_at(10);
-        let (a, d) = (a.try_into().unwrap(), d.try_into().unwrap());
-        Coeffs::lerp(&Coeffs::from_array(a), &Coeffs::from_array(d), u - i as f64)
+        let row = &self.table[i as usize];
+        Coeffs::lerp(
+            std::array::from_fn(|j| row[j]),
+            std::array::from_fn(|j| row[10 + j]),
+            u - i as f64,
+        )
     }
 
     /// [`TireModel::coefficients`] of four loads, one per lane: the same values. The table
@@ -337,46 +296,13 @@ impl TireModel {
         // fields with one wheel per lane.
         let block =
             |b: usize| L::transpose(rows.map(|r| L::new(r[4 * b..4 * b + 4].try_into().unwrap())));
-        let ([b0, b1, b2, b3], [b4, b5, b6, b7]) = (block(0), block(1));
-        let ([b8, b9, b10, b11], [b12, b13, b14, b15]) = (block(2), block(3));
-        let [b16, b17, b18, b19] = block(4);
-        let a = Coeffs4 {
-            dx: b0,
-            kx: b1,
-            ex: b2,
-            xpx: b3,
-            inv_kpx: b4,
-            dy: b5,
-            ky: b6,
-            ey: b7,
-            xpy: b8,
-            inv_kpy: b9,
-        };
-        let d = Coeffs4 {
-            dx: b10,
-            kx: b11,
-            ex: b12,
-            xpx: b13,
-            inv_kpx: b14,
-            dy: b15,
-            ky: b16,
-            ey: b17,
-            xpy: b18,
-            inv_kpy: b19,
-        };
-        let l = |x: L, dx: L| x + dx * w;
-        Coeffs4 {
-            dx: l(a.dx, d.dx),
-            kx: l(a.kx, d.kx),
-            ex: l(a.ex, d.ex),
-            xpx: l(a.xpx, d.xpx),
-            inv_kpx: l(a.inv_kpx, d.inv_kpx),
-            dy: l(a.dy, d.dy),
-            ky: l(a.ky, d.ky),
-            ey: l(a.ey, d.ey),
-            xpy: l(a.xpy, d.xpy),
-            inv_kpy: l(a.inv_kpy, d.inv_kpy),
-        }
+        let blocks = [block(0), block(1), block(2), block(3), block(4)];
+        let field = |j: usize| blocks[j / 4][j % 4];
+        Coeffs4::lerp(
+            std::array::from_fn(field),
+            std::array::from_fn(|j| field(10 + j)),
+            w,
+        )
     }
 
     /// Combined-slip forces at load `fz` \[N\], longitudinal slip `kappa` (positive driving),
