@@ -12,7 +12,9 @@
 //!
 //! The unit tests bound the error against the standard library over the whole range.
 
-use super::lanes::{Lanes, Scalar4};
+#[cfg(test)]
+use super::lanes::Scalar4;
+use super::lanes::{Lanes, Real};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
 /// `atan(z) = z + z^3 P(z^2)` on `|z| <= tan(pi/8)`: near-minimax coefficients (Chebyshev
@@ -50,16 +52,17 @@ const SIN_P: [f64; 9] = [
 /// value as Horner's rule, but a dependency chain of four multiply-adds instead of eight,
 /// which matters because the tire evaluates 24 of these per step.
 #[inline(always)]
-fn poly8(c: &[f64; 9], t: f64) -> f64 {
+fn poly8<T: Real>(c: &[f64; 9], t: T) -> T {
+    let k = |i: usize| T::splat(c[i]);
     let t2 = t * t;
     let t4 = t2 * t2;
-    let p01 = c[0] + c[1] * t;
-    let p23 = c[2] + c[3] * t;
-    let p45 = c[4] + c[5] * t;
-    let p67 = c[6] + c[7] * t;
+    let p01 = k(0) + k(1) * t;
+    let p23 = k(2) + k(3) * t;
+    let p45 = k(4) + k(5) * t;
+    let p67 = k(6) + k(7) * t;
     let p0123 = p01 + p23 * t2;
     let p4567 = p45 + p67 * t2;
-    p0123 + (p4567 + c[8] * t4) * t4
+    p0123 + (p4567 + k(8) * t4) * t4
 }
 
 /// Arc tangent, absolute error below 2e-15 for every finite `x` (about 7 units in the last
@@ -71,32 +74,21 @@ fn poly8(c: &[f64; 9], t: f64) -> f64 {
 /// `|z| <= tan(pi/8)` and a degree-8 polynomial in `z^2` suffices. The interval only selects
 /// the numerator, denominator and offset (no branches), then one division and one
 /// polynomial follow, so that several evaluations side by side share vector registers.
+///
+/// Generic over [`Real`]: one value, or four lanes side by side (the same values lane by lane).
 #[inline(always)]
-pub fn atan(x: f64) -> f64 {
+pub fn atan<T: Real>(x: T) -> T {
     let a = x.abs();
-    let big = a > TAN_3PI_8;
-    let mid = a > TAN_PI_8;
-    let num = if big {
-        -1.0
-    } else if mid {
-        a - 1.0
-    } else {
-        a
-    };
-    let den = if big {
-        a
-    } else if mid {
-        a + 1.0
-    } else {
-        1.0
-    };
-    let off = if big {
-        FRAC_PI_2
-    } else if mid {
-        FRAC_PI_4
-    } else {
-        0.0
-    };
+    let big = a.gt(T::splat(TAN_3PI_8));
+    let mid = a.gt(T::splat(TAN_PI_8));
+    let one = T::splat(1.0);
+    let num = T::select(big, T::splat(-1.0), T::select(mid, a - one, a));
+    let den = T::select(big, a, T::select(mid, a + one, one));
+    let off = T::select(
+        big,
+        T::splat(FRAC_PI_2),
+        T::select(mid, T::splat(FRAC_PI_4), T::splat(0.0)),
+    );
     let z = num / den;
     let t = z * z;
     let r = off + (z + z * t * poly8(&ATAN_P, t));
@@ -116,9 +108,10 @@ pub fn sin(x: f64) -> f64 {
 
 /// [`sin`] without the range check, for arguments known to lie in `[-pi, pi]` (the caller
 /// guarantees it; outside that range the polynomial is wrong). Branch-free, so that several
-/// evaluations side by side vectorise; the same value as [`sin`] on its range.
+/// evaluations side by side vectorise; the same value as [`sin`] on its range. Generic over
+/// [`Real`] like [`atan`].
 #[inline(always)]
-pub fn sin_reduced(x: f64) -> f64 {
+pub fn sin_reduced<T: Real>(x: T) -> T {
     x * poly8(&SIN_P, x * x)
 }
 
@@ -152,97 +145,33 @@ pub fn reduce(x: f64) -> f64 {
 /// in nested form with the reciprocal factorial ratios as constants (multiplications, not
 /// divisions: a division has three times the latency and this is on the step's critical path).
 #[inline(always)]
-fn sin_cos_small(x: f64) -> (f64, f64) {
-    const S3: f64 = 1.0 / 6.0;
-    const S5: f64 = 1.0 / 20.0;
-    const S7: f64 = 1.0 / 42.0;
-    const C2: f64 = 0.5;
-    const C4: f64 = 1.0 / 12.0;
-    const C6: f64 = 1.0 / 30.0;
-    const C8: f64 = 1.0 / 56.0;
-    let t = x * x;
-    let s = x * (1.0 - t * S3 * (1.0 - t * S5 * (1.0 - t * S7)));
-    let c = 1.0 - t * C2 * (1.0 - t * C4 * (1.0 - t * C6 * (1.0 - t * C8)));
-    (s, c)
-}
-
-/// [`sin_cos`] of four angles (the road-wheel angles) at once: the same values. When all four
-/// are below 0.1 rad the series is evaluated for all four lanes; when they lie in `[-pi, pi]`
-/// (always, for road-wheel angles) both formulas of [`sin_cos`] are evaluated for every lane
-/// and the right one is selected, without branches; so the four lanes share vector
-/// registers. Otherwise one at a time.
-#[inline(always)]
-pub fn sin_cos4(x: [f64; 4]) -> ([f64; 4], [f64; 4]) {
-    let (s, c) = sin_cos_lanes(Scalar4(x));
-    (s.0, c.0)
-}
-
-/// [`poly8`] on four lanes: the same operations lane by lane.
-#[inline(always)]
-fn poly8_lanes<L: Lanes>(c: &[f64; 9], t: L) -> L {
-    let k = |i: usize| L::splat(c[i]);
-    let t2 = t * t;
-    let t4 = t2 * t2;
-    let p01 = k(0) + k(1) * t;
-    let p23 = k(2) + k(3) * t;
-    let p45 = k(4) + k(5) * t;
-    let p67 = k(6) + k(7) * t;
-    let p0123 = p01 + p23 * t2;
-    let p4567 = p45 + p67 * t2;
-    p0123 + (p4567 + k(8) * t4) * t4
-}
-
-/// [`atan`] of four lanes: the same operations, so the same values lane by lane.
-#[inline(always)]
-pub fn atan_lanes<L: Lanes>(x: L) -> L {
-    let a = x.abs();
-    let big = a.gt(L::splat(TAN_3PI_8));
-    let mid = a.gt(L::splat(TAN_PI_8));
-    let one = L::splat(1.0);
-    let num = L::select(big, L::splat(-1.0), L::select(mid, a - one, a));
-    let den = L::select(big, a, L::select(mid, a + one, one));
-    let off = L::select(
-        big,
-        L::splat(FRAC_PI_2),
-        L::select(mid, L::splat(FRAC_PI_4), L::splat(0.0)),
-    );
-    let z = num / den;
-    let t = z * z;
-    let r = off + (z + z * t * poly8_lanes(&ATAN_P, t));
-    r.copysign(x)
-}
-
-/// [`sin_reduced`] of four lanes (arguments in `[-pi, pi]`): the same values lane by lane.
-#[inline(always)]
-pub fn sin_reduced_lanes<L: Lanes>(x: L) -> L {
-    x * poly8_lanes(&SIN_P, x * x)
-}
-
-/// [`sin_cos_small`] of four lanes.
-#[inline(always)]
-fn sin_cos_small_lanes<L: Lanes>(x: L) -> (L, L) {
-    let k = L::splat;
+fn sin_cos_small<T: Real>(x: T) -> (T, T) {
+    let k = T::splat;
+    let (s3, s5, s7) = (k(1.0 / 6.0), k(1.0 / 20.0), k(1.0 / 42.0));
+    let (c2, c4, c6, c8) = (k(0.5), k(1.0 / 12.0), k(1.0 / 30.0), k(1.0 / 56.0));
     let one = k(1.0);
     let t = x * x;
-    let s = x * (one - t * k(1.0 / 6.0) * (one - t * k(1.0 / 20.0) * (one - t * k(1.0 / 42.0))));
-    let c = one
-        - t * k(0.5)
-            * (one - t * k(1.0 / 12.0) * (one - t * k(1.0 / 30.0) * (one - t * k(1.0 / 56.0))));
+    let s = x * (one - t * s3 * (one - t * s5 * (one - t * s7)));
+    let c = one - t * c2 * (one - t * c4 * (one - t * c6 * (one - t * c8)));
     (s, c)
 }
 
-/// [`sin_cos`] of four angles at once, the same values lane by lane (see [`sin_cos4`]).
+/// [`sin_cos`] of four angles at once (the road-wheel angles; roll, pitch and heading): the
+/// same values lane by lane. When all four are below 0.1 rad the series is evaluated for all
+/// four lanes; when they lie in `[-pi, pi]` both formulas of [`sin_cos`] are evaluated for
+/// every lane and the right one is selected, without branches, so the four lanes share vector
+/// registers. Otherwise one at a time.
 #[inline(always)]
 pub fn sin_cos_lanes<L: Lanes>(x: L) -> (L, L) {
     let [a, b, c, d] = x.abs().to_array();
     let largest = a.max(b).max(c).max(d);
     if largest < 0.1 {
         // All small (driving straight or gently curved): the series alone.
-        sin_cos_small_lanes(x)
+        sin_cos_small(x)
     } else if largest <= PI {
-        let (ts, tc) = sin_cos_small_lanes(x);
-        let ps = sin_reduced_lanes(x);
-        let pc = sin_reduced_lanes(L::splat(FRAC_PI_2) - x.abs());
+        let (ts, tc) = sin_cos_small(x);
+        let ps = sin_reduced(x);
+        let pc = sin_reduced(L::splat(FRAC_PI_2) - x.abs());
         let small = x.abs().lt(L::splat(0.1));
         (L::select(small, ts, ps), L::select(small, tc, pc))
     } else {
@@ -337,8 +266,8 @@ mod tests {
         ];
         for w in xs.windows(4) {
             let x = [w[0], w[1], w[2], w[3]];
-            let a = atan_lanes(Scalar4(x)).0;
-            let s = sin_reduced_lanes(Scalar4(x.map(|v| v.clamp(-PI, PI)))).0;
+            let a = atan(Scalar4(x)).0;
+            let s = sin_reduced(Scalar4(x.map(|v| v.clamp(-PI, PI)))).0;
             for i in 0..4 {
                 assert_eq!(a[i].to_bits(), atan(x[i]).to_bits(), "atan {}", x[i]);
                 let r = x[i].clamp(-PI, PI);
@@ -361,14 +290,14 @@ mod tests {
     }
 
     #[test]
-    fn sin_cos4_equals_sin_cos_lane_by_lane() {
+    fn sin_cos_of_lanes_equals_sin_cos_lane_by_lane() {
         let angles = [
             0.0, -0.0, 0.0999, 0.01, -0.02, 0.05, 0.1, -0.1, 0.35, -1.2, 3.0, PI, -PI, 3.2, -7.5,
             40.0, 1e-9,
         ];
         for w in angles.windows(4) {
             let x = [w[0], w[1], w[2], w[3]];
-            let (s, c) = sin_cos4(x);
+            let (Scalar4(s), Scalar4(c)) = sin_cos_lanes(Scalar4(x));
             for i in 0..4 {
                 let (s1, c1) = sin_cos(x[i]);
                 assert_eq!(
@@ -379,7 +308,7 @@ mod tests {
                 );
             }
         }
-        let (s, c) = sin_cos4([f64::NAN, 0.2, 0.0, 0.0]);
+        let (Scalar4(s), Scalar4(c)) = sin_cos_lanes(Scalar4([f64::NAN, 0.2, 0.0, 0.0]));
         assert!(s[0].is_nan() && c[0].is_nan() && s[1] == sin_cos(0.2).0 && c[1] == sin_cos(0.2).1);
     }
 }

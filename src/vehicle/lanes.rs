@@ -8,6 +8,10 @@
 //! - `Avx4`, one 256-bit AVX register (x86-64 only), used by the step's AVX2 copy after the
 //!   processor has been checked.
 //!
+//! [`Real`] holds the operations that a single `f64` shares with the lanes, so that the
+//! polynomial `atan` and `sin` of [`super::fastmath`] and the rolling radius are written once
+//! for one value and for four.
+//!
 //! Every operation is one IEEE 754 operation per lane (add, subtract, multiply, divide,
 //! square root are correctly rounded either way; `max`, `min`, `abs`, `copysign`,
 //! comparisons and selects move bits), and [`Scalar4`] defines `max` and `min` exactly as
@@ -15,8 +19,10 @@
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// Four `f64` lanes with the per-lane operations the simulation step needs.
-pub trait Lanes:
+/// A real number, or four of them in lanes: the operations that the polynomial functions of
+/// [`super::fastmath`] and the step's per-wheel arithmetic need. Implemented by `f64` itself,
+/// so that one generic definition serves a single value and four lanes.
+pub trait Real:
     Copy
     + Add<Output = Self>
     + Sub<Output = Self>
@@ -24,31 +30,87 @@ pub trait Lanes:
     + Div<Output = Self>
     + Neg<Output = Self>
 {
-    /// The result of a lane-wise comparison.
+    /// The result of a comparison (lane-wise for lanes).
     type Mask: Copy;
-    /// All four lanes `x`.
+    /// `x` (in every lane).
     fn splat(x: f64) -> Self;
+    /// `if self > o { self } else { o }` (so `o` when `self` is NaN: with a constant `o`
+    /// this is [`f64::max`]).
+    fn max(self, o: Self) -> Self;
+    /// `if self < o { self } else { o }` (so `o` when `self` is NaN).
+    fn min(self, o: Self) -> Self;
+    /// Absolute value (clears the sign bit).
+    fn abs(self) -> Self;
+    /// Square root.
+    fn sqrt(self) -> Self;
+    /// The magnitude of `self` with the sign bit of `sign`.
+    fn copysign(self, sign: Self) -> Self;
+    /// `self > o` (false where either is NaN).
+    fn gt(self, o: Self) -> Self::Mask;
+    /// `self < o` (false where either is NaN).
+    fn lt(self, o: Self) -> Self::Mask;
+    /// `if m { a } else { b }`.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+}
+
+impl Real for f64 {
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        if self > o {
+            self
+        } else {
+            o
+        }
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        if self < o {
+            self
+        } else {
+            o
+        }
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        f64::copysign(self, sign)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> bool {
+        self < o
+    }
+    #[inline(always)]
+    fn select(m: bool, a: Self, b: Self) -> Self {
+        if m {
+            a
+        } else {
+            b
+        }
+    }
+}
+
+/// Four `f64` lanes, one per wheel, with the operations of [`Real`] lane by lane.
+pub trait Lanes: Real {
     /// The lanes `a[0] .. a[3]`.
     fn new(a: [f64; 4]) -> Self;
     /// The lanes as an array.
     fn to_array(self) -> [f64; 4];
-    /// Lane-wise `if self > o { self } else { o }` (so `o` when `self` is NaN: with a
-    /// constant `o` this is [`f64::max`]).
-    fn max(self, o: Self) -> Self;
-    /// Lane-wise `if self < o { self } else { o }` (so `o` when `self` is NaN).
-    fn min(self, o: Self) -> Self;
-    /// Lane-wise absolute value (clears the sign bit).
-    fn abs(self) -> Self;
-    /// Lane-wise square root.
-    fn sqrt(self) -> Self;
-    /// The magnitude of `self` with the sign bit of `sign`.
-    fn copysign(self, sign: Self) -> Self;
-    /// Lane-wise `self > o` (false where either is NaN).
-    fn gt(self, o: Self) -> Self::Mask;
-    /// Lane-wise `self < o` (false where either is NaN).
-    fn lt(self, o: Self) -> Self::Mask;
-    /// Lane-wise `if m { a } else { b }`.
-    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// True when the comparison held in any lane.
     fn any(m: Self::Mask) -> bool;
     /// The lanes `[1, 0, 3, 2]`: each wheel's partner on the same axle.
@@ -86,39 +148,19 @@ impl Neg for Scalar4 {
     }
 }
 
-impl Lanes for Scalar4 {
+impl Real for Scalar4 {
     type Mask = [bool; 4];
     #[inline(always)]
     fn splat(x: f64) -> Self {
         Scalar4([x; 4])
     }
     #[inline(always)]
-    fn new(a: [f64; 4]) -> Self {
-        Scalar4(a)
-    }
-    #[inline(always)]
-    fn to_array(self) -> [f64; 4] {
-        self.0
-    }
-    #[inline(always)]
     fn max(self, o: Self) -> Self {
-        Scalar4(std::array::from_fn(|i| {
-            if self.0[i] > o.0[i] {
-                self.0[i]
-            } else {
-                o.0[i]
-            }
-        }))
+        Scalar4(std::array::from_fn(|i| Real::max(self.0[i], o.0[i])))
     }
     #[inline(always)]
     fn min(self, o: Self) -> Self {
-        Scalar4(std::array::from_fn(|i| {
-            if self.0[i] < o.0[i] {
-                self.0[i]
-            } else {
-                o.0[i]
-            }
-        }))
+        Scalar4(std::array::from_fn(|i| Real::min(self.0[i], o.0[i])))
     }
     #[inline(always)]
     fn abs(self) -> Self {
@@ -144,6 +186,17 @@ impl Lanes for Scalar4 {
     fn select(m: [bool; 4], a: Self, b: Self) -> Self {
         Scalar4(std::array::from_fn(|i| if m[i] { a.0[i] } else { b.0[i] }))
     }
+}
+
+impl Lanes for Scalar4 {
+    #[inline(always)]
+    fn new(a: [f64; 4]) -> Self {
+        Scalar4(a)
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; 4] {
+        self.0
+    }
     #[inline(always)]
     fn any(m: [bool; 4]) -> bool {
         m[0] | m[1] | m[2] | m[3]
@@ -164,7 +217,7 @@ pub(crate) use avx::Avx4;
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    use super::Lanes;
+    use super::{Lanes, Real};
     use std::arch::x86_64::*;
     use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -204,24 +257,12 @@ mod avx {
         }
     }
 
-    impl Lanes for Avx4 {
+    impl Real for Avx4 {
         type Mask = Avx4;
         #[inline(always)]
         fn splat(x: f64) -> Self {
             // SAFETY: see the type's invariant.
             Avx4(unsafe { _mm256_set1_pd(x) })
-        }
-        #[inline(always)]
-        fn new(a: [f64; 4]) -> Self {
-            // SAFETY: see the type's invariant; `a` is four readable f64.
-            Avx4(unsafe { _mm256_loadu_pd(a.as_ptr()) })
-        }
-        #[inline(always)]
-        fn to_array(self) -> [f64; 4] {
-            let mut a = [0.0; 4];
-            // SAFETY: see the type's invariant; `a` is four writable f64.
-            unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
-            a
         }
         #[inline(always)]
         fn max(self, o: Self) -> Self {
@@ -267,6 +308,21 @@ mod avx {
             // SAFETY: see the type's invariant. A comparison's lanes are all ones or all
             // zeros, so the sign bit that `blendv` reads is the comparison's result.
             Avx4(unsafe { _mm256_blendv_pd(b.0, a.0, m.0) })
+        }
+    }
+
+    impl Lanes for Avx4 {
+        #[inline(always)]
+        fn new(a: [f64; 4]) -> Self {
+            // SAFETY: see the type's invariant; `a` is four readable f64.
+            Avx4(unsafe { _mm256_loadu_pd(a.as_ptr()) })
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f64; 4] {
+            let mut a = [0.0; 4];
+            // SAFETY: see the type's invariant; `a` is four writable f64.
+            unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
+            a
         }
         #[inline(always)]
         fn any(m: Avx4) -> bool {
@@ -379,8 +435,8 @@ mod tests {
                 bits((x * y).to_array()),
                 bits((x / y).to_array()),
                 bits((-x).to_array()),
-                bits(x.max(y).to_array()),
-                bits(x.min(y).to_array()),
+                bits(Real::max(x, y).to_array()),
+                bits(Real::min(x, y).to_array()),
                 bits(x.abs().to_array()),
                 bits(x.sqrt().to_array()),
                 bits(x.copysign(y).to_array()),

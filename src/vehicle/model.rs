@@ -78,7 +78,7 @@
 
 use super::drivetrain::{total_ratio, Engine};
 use super::fastmath;
-use super::lanes::{Lanes, Scalar4};
+use super::lanes::{Lanes, Real, Scalar4};
 use super::params::{RollingRadius, VehicleError, VehicleParams};
 use super::tire::TireModel;
 
@@ -335,23 +335,13 @@ struct Consts {
 }
 
 impl Consts {
-    /// Effective rolling radius at tire deflection `defl` \[m\]: [`RollingRadius::radius`]
-    /// with the hot path's `atan` (absolute error below 2e-15 rad, below 1e-16 m here).
-    #[inline]
-    fn rolling_radius(&self, defl: f64) -> f64 {
+    /// Effective rolling radius at tire deflection `defl` \[m\], of one wheel or of four in
+    /// lanes: [`RollingRadius::radius`] with the hot path's `atan` (absolute error below
+    /// 2e-15 rad, below 1e-16 m here).
+    #[inline(always)]
+    fn rolling_radius<T: Real>(&self, defl: T) -> T {
         self.rolling
             .radius_with(self.r0, defl, self.defl_ref, fastmath::atan)
-    }
-
-    /// [`Consts::rolling_radius`] of four wheels: the same operations lane by lane.
-    #[inline(always)]
-    fn rolling_radius_lanes<L: Lanes>(&self, defl: L) -> L {
-        let rr = &self.rolling;
-        let n = L::splat(self.defl_ref);
-        let rho = defl.max(L::splat(0.0)) / n;
-        L::splat(self.r0)
-            - n * (L::splat(rr.f) * rho
-                + L::splat(rr.d) * fastmath::atan_lanes(L::splat(rr.b) * rho))
     }
 }
 
@@ -520,7 +510,7 @@ impl Vehicle {
             lat_couple: std::array::from_fn(|i| side[i] * 2.0 * mu_c[i] * rw[i] / track[ax_of(i)]),
             lon_couple: std::array::from_fn(|i| {
                 let sign = if i < 2 { 1.0 } else { -1.0 };
-                sign * 0.5 * 2.0 * (muf + mur) * rw[i] / l
+                sign * (muf + mur) * rw[i] / l
             }),
         };
         let engine = Engine::new(&p.engine);
@@ -759,7 +749,7 @@ impl Vehicle {
         let load = (c(k.kz) * defl - c(k.cz) * vzu).max(zero);
         let on = defl.gt(zero);
         let fz = L::select(on, load, zero);
-        let re = k.rolling_radius_lanes(defl);
+        let re = k.rolling_radius(defl);
         let vxc = c(u) - c(r) * yw;
         let vyc = c(v) + c(r) * xw;
         let vxw = vxc * cos_d + vyc * sin_d;
@@ -883,7 +873,7 @@ impl Vehicle {
             // atan2(y, x) = atan(y / x) for x > 0 (these denominators are >= 1).
             let den = avx.max(c(SLIP_SPEED_FLOOR));
             let slip = (vxw - re * omega) / den;
-            let alpha = fastmath::atan_lanes(-vyw / den);
+            let alpha = fastmath::atan(-vyw / den);
             let fxv_acc = ax + k.acc_hx * (thdd * cth - s.pitch_rate * s.pitch_rate * sth);
             let fyv_acc = ay - k.acc_hy * (phdd * cphi - s.roll_rate * s.roll_rate * sphi);
             let fzv_acc = zdd + k.xs * thdd + k.g;
@@ -930,7 +920,7 @@ impl Vehicle {
         let fr = k.rr0 + k.rr2 * speed * speed;
         let tf = (c(s.brake_level) * L::new(k.brake_max) + c(fr) * fz * re).to_array();
         let torque = (-re * fxw).to_array();
-        let (re, fxw) = (re.to_array(), fxw.to_array());
+        let (re_a, fxw_a) = (re.to_array(), fxw.to_array());
         // Front wheels: free.
         for i in 0..2 {
             s.omega[i] = wheel_update(s.omega[i], torque[i], tf[i], k.iw[i] + hdamp[i], dt);
@@ -948,8 +938,8 @@ impl Vehicle {
             let j4 = 0.25 * self.engine.inertia * it * it;
             let td = 0.5 * k.final_eff * it * te;
             let (w2, w3) = (s.omega[2], s.omega[3]);
-            let t2 = td - re[2] * fxw[2] - tf[2] * w2.signum();
-            let t3 = td - re[3] * fxw[3] - tf[3] * w3.signum();
+            let t2 = td - re_a[2] * fxw_a[2] - tf[2] * w2.signum();
+            let t3 = td - re_a[3] * fxw_a[3] - tf[3] * w3.signum();
             let a = k.iw[2] + hdamp[2] + j4;
             let d = k.iw[3] + hdamp[3] + j4;
             let det = a * d - j4 * j4;
@@ -977,7 +967,7 @@ impl Vehicle {
             for i in 2..4 {
                 s.omega[i] = wheel_update(
                     s.omega[i],
-                    tw - re[i] * fxw[i],
+                    tw - re_a[i] * fxw_a[i],
                     tf[i],
                     k.iw[i] + hdamp[i],
                     dt,
@@ -1025,7 +1015,7 @@ impl Vehicle {
         let avx = vxw.abs();
         let (dsx, dsy) = (c(k.dt_sigma_x), c(k.dt_sigma_y));
         let one = c(1.0);
-        let kn = (L::new(s.kappa) + dsx * (L::new(s.omega) * L::new(re) - vxw)) / (one + dsx * avx);
+        let kn = (L::new(s.kappa) + dsx * (L::new(s.omega) * re - vxw)) / (one + dsx * avx);
         let an = (L::new(s.tan_alpha) - dsy * vyw) / (one + dsy * avx);
         s.kappa = kn.max(-cap_x).min(cap_x).to_array();
         s.tan_alpha = an.max(-cap_y).min(cap_y).to_array();

@@ -9,6 +9,7 @@
 //! The file uses SI units throughout except engine speeds, which are in rpm as published
 //! (`idle_rpm`, `max_rpm`, `full_load = [[rpm, N m], ...]`); they are converted on load.
 
+use super::lanes::Real;
 use super::tire::Pacejka87;
 use serde::Deserialize;
 use std::f64::consts::PI;
@@ -157,18 +158,20 @@ impl RollingRadius {
         self.radius_with(r0, deflection, nominal_deflection, f64::atan)
     }
 
-    /// [`RollingRadius::radius`] with the arc tangent `atan` (the simulator's hot path passes
-    /// its polynomial one).
+    /// [`RollingRadius::radius`] with the arc tangent `atan`, of one deflection or of four
+    /// wheels' in lanes (the simulator's step passes its polynomial `atan`).
     #[inline(always)]
-    pub fn radius_with(
+    pub fn radius_with<T: Real>(
         &self,
         r0: f64,
-        deflection: f64,
+        deflection: T,
         nominal_deflection: f64,
-        atan: impl Fn(f64) -> f64,
-    ) -> f64 {
-        let rho = deflection.max(0.0) / nominal_deflection;
-        r0 - nominal_deflection * (self.f * rho + self.d * atan(self.b * rho))
+        atan: impl Fn(T) -> T,
+    ) -> T {
+        let k = T::splat;
+        let n = k(nominal_deflection);
+        let rho = deflection.max(k(0.0)) / n;
+        k(r0) - n * (k(self.f) * rho + k(self.d) * atan(k(self.b) * rho))
     }
 }
 

@@ -331,7 +331,7 @@ impl TireModel {
     }
 
     /// The forces of four tires at once (the eight Magic Formula evaluations run side by
-    /// side, without data-dependent branches).
+    /// side, without data-dependent branches; see [`TireModel::forces_lanes`]).
     #[inline(always)]
     pub fn forces4(
         &self,
@@ -340,26 +340,12 @@ impl TireModel {
         tan_alpha: &[f64; 4],
         mu: f64,
     ) -> [TireForce; 4] {
-        self.forces4_inv_mu(c, kappa, tan_alpha, mu, 1.0 / mu)
-    }
-
-    /// [`TireModel::forces4`] with `inv_mu = 1 / mu` computed by the caller once (the same
-    /// value as `forces4`).
-    #[inline(always)]
-    pub fn forces4_inv_mu(
-        &self,
-        c: &[Coeffs; 4],
-        kappa: &[f64; 4],
-        tan_alpha: &[f64; 4],
-        mu: f64,
-        inv_mu: f64,
-    ) -> [TireForce; 4] {
         let (fx, fy) = self.forces_lanes(
             &Coeffs4::<Scalar4>::from_each(c),
             Scalar4(*kappa),
             Scalar4(*tan_alpha),
             mu,
-            inv_mu,
+            1.0 / mu,
         );
         std::array::from_fn(|i| TireForce {
             fx: fx.0[i],
@@ -427,7 +413,7 @@ fn shape(c: f64, e: f64, bx: f64) -> f64 {
 /// values, without the sine's range check.
 #[inline(always)]
 fn shape_lanes<L: Lanes>(c: L, e: L, bx: L) -> L {
-    fastmath::sin_reduced_lanes(c * fastmath::atan_lanes(bx - e * (bx - fastmath::atan_lanes(bx))))
+    fastmath::sin_reduced(c * fastmath::atan(bx - e * (bx - fastmath::atan(bx))))
 }
 
 #[cfg(test)]
