@@ -35,3 +35,45 @@ pub fn scratch_dir(test: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&dir).expect("create scratch dir");
     dir
 }
+
+/// Whether a missing external runtime (a Python package, a C compiler, a scheduler) must fail
+/// the test instead of skipping it: under CI (`CI=true`) or `VESTIM_REQUIRE_ADAPTER=1`.
+pub fn runtime_required() -> bool {
+    adapter_required() || std::env::var("CI").is_ok_and(|v| v == "true" || v == "1")
+}
+
+/// The Python interpreter of the test runtimes' virtual environment: `VESTIM_PYTHON` (which
+/// `.ci/run` sets after installing `scripts/requirements-test.txt`), else `python3`.
+pub fn python() -> std::path::PathBuf {
+    std::env::var_os("VESTIM_PYTHON")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| "python3".into())
+}
+
+/// The Python interpreter if it can import every one of `modules`. Otherwise the test is
+/// skipped with a printed reason, or fails under CI (see [`runtime_required`]).
+pub fn python_with(test: &str, modules: &[&str]) -> Option<std::path::PathBuf> {
+    let py = python();
+    let script = modules
+        .iter()
+        .map(|m| format!("import {m}"))
+        .collect::<Vec<_>>()
+        .join("; ");
+    let ok = std::process::Command::new(&py)
+        .args(["-c", &script])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(py);
+    }
+    let why = format!(
+        "{} cannot import {} (pip install -r scripts/requirements-test.txt, or set VESTIM_PYTHON)",
+        py.display(),
+        modules.join(", ")
+    );
+    if runtime_required() {
+        panic!("{test}: required under CI: {why}");
+    }
+    eprintln!("SKIPPED {test}: {why}");
+    None
+}

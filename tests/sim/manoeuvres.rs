@@ -286,7 +286,7 @@ fn robustness_variants_run_heavy_wet_and_fast() {
 
 #[test]
 fn user_files_progress_and_errors() {
-    let dir = std::env::temp_dir().join(format!("vestim-sim-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("vestim-sim-manoeuvres-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("roll.toml");
     std::fs::write(

@@ -2,7 +2,7 @@
 //! two noise levels): it writes the report and every table, the same seed gives the same
 //! files byte for byte, and headless Chromium renders every figure of `report.html`.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -2,7 +2,7 @@
 //! the same networks, data and starting points, the same trainer (src/optim).
 #![cfg(feature = "gpu")]
 
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 use vestim::engine::cpu::CpuEngine;

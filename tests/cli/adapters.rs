@@ -1,6 +1,6 @@
 //! `vestim adapters` and backend selection, through the real binary.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

@@ -3,7 +3,7 @@
 //! with the table of an uninterrupted run, and merged shards equal an unsharded run, both
 //! through the library and through the `vestim` binary.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -339,7 +339,9 @@ fn cli_merge_refuses_missing_jobs_unless_partial() {
 fn cli_rejects_bad_hidden_lists_and_shards_with_a_clear_message() {
     let dir = common::scratch_dir("scan-cli-bad");
     for (hidden, shard, want) in [("5..1", "1/3", "runs downwards"), ("1..3", "4/3", "i/n")] {
-        let out = vestim_with_hidden(&dir, hidden, &["--out", "unused", "--shard", shard]);
+        let out_dir = dir.join("unused");
+        let out_dir = out_dir.to_str().unwrap();
+        let out = vestim_with_hidden(&dir, hidden, &["--out", out_dir, "--shard", shard]);
         assert!(!out.status.success());
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(want), "{err}");

@@ -9,7 +9,7 @@ fn vestim() -> Command {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("vestim-cli-sim-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("vestim-cli-sim-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
 }

@@ -6,7 +6,7 @@ use vestim::plot::{self, Figure, Format, Line, Scan, ScanPoint, TimeSeries};
 use vestim::report::html::{Block, Image, Page};
 use vestim::report::table::{fmt_sig, Table};
 
-mod common;
+use crate::common;
 
 /// Base64 decoder for the check (independent of the crate's encoder).
 fn unbase64(s: &str) -> Vec<u8> {

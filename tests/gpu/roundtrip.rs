@@ -1,7 +1,7 @@
 //! The GPU path really runs: upload, dispatch, read back, compare with the CPU.
 #![cfg(feature = "gpu")]
 
-mod common;
+use crate::common;
 
 #[test]
 fn saxpy_round_trip_matches_the_cpu() {

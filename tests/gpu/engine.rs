@@ -7,7 +7,7 @@
 //! each pipeline in seconds.
 #![cfg(feature = "gpu")]
 
-mod common;
+use crate::common;
 
 use std::sync::Arc;
 use vestim::engine::cpu::CpuEngine;

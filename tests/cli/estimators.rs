@@ -2,7 +2,7 @@
 //! a reduced run on short simulated logs written as CSV (as a user would bring measured data),
 //! then the built-in simulated manoeuvres with a handful of epochs.
 
-mod common;
+use crate::common;
 
 use common::{scratch_dir, vestim_bin};
 use std::path::{Path, PathBuf};

@@ -1,0 +1,7 @@
+//! Integration tests of `cli`.
+
+mod adapters;
+mod estimators;
+mod predict;
+mod simulate;
+mod train;

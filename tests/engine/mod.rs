@@ -1,0 +1,3 @@
+//! Integration tests of `engine`.
+
+mod cpu;

@@ -1,0 +1,4 @@
+//! Integration tests of `estimators`.
+
+mod physics;
+mod pipeline;

@@ -1,0 +1,5 @@
+//! Integration tests of `experiments`.
+
+mod reproduce;
+mod robustness;
+mod scan;

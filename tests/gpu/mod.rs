@@ -1,0 +1,5 @@
+//! Integration tests of `gpu`.
+
+mod engine;
+mod roundtrip;
+mod train;

@@ -1,0 +1,5 @@
+//! Integration tests of `optim`.
+
+mod bfgs;
+mod fit;
+mod train;

@@ -1,0 +1,3 @@
+//! Integration tests of `report`.
+
+mod figures;

@@ -1,0 +1,17 @@
+//! vestim's integration tests: one crate (linked once), with folders that mirror `src/`.
+//! The CLI tests drive the real binary.
+
+mod common;
+
+mod cli;
+mod data;
+mod engine;
+mod estimators;
+mod experiments;
+#[cfg(feature = "gpu")]
+mod gpu;
+mod nn;
+mod optim;
+mod report;
+mod sim;
+mod vehicle;
