@@ -21,5 +21,7 @@ pub mod optim;
 pub mod plot;
 pub mod report;
 pub mod rng;
+pub mod setting;
 pub mod sim;
+pub mod training;
 pub mod vehicle;

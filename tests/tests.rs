@@ -14,4 +14,5 @@ mod nn;
 mod optim;
 mod report;
 mod sim;
+mod training;
 mod vehicle;

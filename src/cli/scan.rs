@@ -6,10 +6,11 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+use vestim::data::TrainingSet;
 use vestim::engine::GradientEngine;
 use vestim::experiments::scan::{
-    self, paper_hidden, store, train::EngineTrainer, train::ScanDataset, EstimatorSummary,
-    RunOptions, ScanConfig, ScanPlan, ScanProgress, Shard,
+    self, paper_hidden, store, train::EngineTrainer, EstimatorSummary, RunOptions, ScanConfig,
+    ScanPlan, ScanProgress, Shard,
 };
 use vestim::log::Log;
 use vestim::optim::train::TrainSettings;
@@ -140,7 +141,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
 }
 
 /// The dataset of `--data FILE --inputs .. --target ..`.
-fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
+fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<TrainingSet> {
     let Some(target) = &args.target else {
         bail!("--data needs --target (the channel to estimate) and --inputs");
     };
@@ -152,12 +153,12 @@ fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
     let name = args.name.clone().unwrap_or_else(|| target.clone());
     let inputs: Vec<&str> = args.inputs.iter().map(String::as_str).collect();
     let split = vestim::data::split::SplitSpec::new(args.seed);
-    ScanDataset::from_logs(&name, &log, test.as_ref(), &inputs, target, &split)
+    TrainingSet::from_logs(&name, &log, test.as_ref(), &inputs, target, &split)
         .with_context(|| format!("building the scan data from {}", data.display()))
 }
 
 /// The datasets of `--estimator`: as `vestim reproduce` builds them for the same seed.
-fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
+fn estimator_datasets(args: &Args) -> Result<Vec<TrainingSet>> {
     use vestim::data::dataset::{DatasetConfig, LabelledLog};
     use vestim::estimators::spec::{catalogue, CatalogueConfig, Variable};
     use vestim::experiments::reproduce::{DLC, TRAINING};
@@ -216,7 +217,7 @@ fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
     specs
         .into_iter()
         .map(|spec| {
-            ScanDataset::for_estimator(spec, train, Some(test[0]), &cfg)
+            vestim::data::dataset::build_with_test(spec, train, Some(test[0]), &cfg)
                 .with_context(|| format!("building the data of {}", spec.name))
         })
         .collect()
@@ -227,7 +228,7 @@ fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
 #[allow(clippy::too_many_arguments)]
 pub fn run_scan(
     engine: &mut dyn GradientEngine,
-    datasets: &[ScanDataset],
+    datasets: &[TrainingSet],
     plan: ScanPlan,
     settings: TrainSettings,
     shard: Shard,

@@ -4,9 +4,11 @@ use crate::cli::BackendArg;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::{Path, PathBuf};
+use vestim::data::divide::Division;
 use vestim::log::Log;
 use vestim::nn::{Channel, Init};
-use vestim::optim::{fit, Data, Division, FitSettings, TrainSettings};
+use vestim::optim::TrainSettings;
+use vestim::training::fit::{fit, Data, FitSettings};
 
 /// Arguments of `vestim train`.
 #[derive(Debug, clap::Args)]

@@ -1,8 +1,8 @@
 //! Each estimator's inputs and target, assembled from logs.
 //!
-//! For one [`EstimatorSpec`] and one log (a simulated manoeuvre or any CSV with vestim's channel
+//! For one [`Recipe`] (an estimator's, [`crate::estimators::spec::EstimatorSpec::recipe`]) and one log (a simulated manoeuvre or any CSV with vestim's channel
 //! names), [`extract`] computes the input features, reads the target, and keeps the rows that
-//! pass the spec's [`SampleFilter`](crate::estimators::spec::SampleFilter) (e.g. the lateral-force networks only while turning).
+//! pass the recipe's [`SampleFilter`](crate::data::recipe::SampleFilter) (e.g. the lateral-force networks only while turning).
 //! [`build`] does this for every training manoeuvre and then, per manoeuvre:
 //!
 //! 1. trims monotone or redundant stretches ([`crate::data::trim`], the paper's §3.1) among the
@@ -18,10 +18,12 @@
 //! is carried only to name it in errors.
 
 use crate::data::features::{self, FeatureError};
+use crate::data::recipe::Recipe;
+use crate::data::set::{Part, TrainingSet};
 use crate::data::split::{self, SplitError, SplitSpec};
 use crate::data::trim::{self, TrimError, TrimRule};
-use crate::estimators::spec::EstimatorSpec;
 use crate::log::Log;
+use crate::nn::model::Channel;
 use serde::{Deserialize, Serialize};
 
 /// A log and what to call it in messages.
@@ -155,8 +157,12 @@ pub fn sample_major(columns: &[Vec<f64>]) -> Vec<f64> {
     x
 }
 
-/// The rows of `log` that `filter` keeps (all rows for [`SampleFilter::All`](crate::estimators::spec::SampleFilter::All)).
-pub fn filter_rows(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Vec<usize>, DatasetError> {
+/// The rows of `log` that `filter` keeps (all rows for [`SampleFilter::All`](crate::data::recipe::SampleFilter::All)).
+pub fn filter_rows<'r>(
+    recipe: impl Into<Recipe<'r>>,
+    log: LabelledLog<'_>,
+) -> Result<Vec<usize>, DatasetError> {
+    let spec = recipe.into();
     let total = log.log.len();
     let Some(channel) = spec.filter.channel() else {
         return Ok((0..total).collect());
@@ -164,7 +170,7 @@ pub fn filter_rows(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Vec<usi
     let feature = features::Feature::channel(channel);
     let col = features::column(log.log, channel, &feature, log.label).map_err(|source| {
         DatasetError::Feature {
-            estimator: spec.name.clone(),
+            estimator: spec.name.to_string(),
             source: Box::new(source),
         }
     })?;
@@ -174,10 +180,14 @@ pub fn filter_rows(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Vec<usi
 /// The estimator's inputs and target over the rows of `log` that its filter keeps.
 ///
 /// Errors name the estimator, the log and the channel (missing) or row (non-finite).
-pub fn extract(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Extracted, DatasetError> {
+pub fn extract<'r>(
+    recipe: impl Into<Recipe<'r>>,
+    log: LabelledLog<'_>,
+) -> Result<Extracted, DatasetError> {
+    let spec = recipe.into();
     let total = log.log.len();
     let feature_err = |source| DatasetError::Feature {
-        estimator: spec.name.clone(),
+        estimator: spec.name.to_string(),
         source: Box::new(source),
     };
     // Read every column first, so a missing channel is reported before anything else.
@@ -187,14 +197,14 @@ pub fn extract(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Extracted, 
         .map(|f| f.evaluate(log.log, log.label))
         .collect::<Result<_, _>>()
         .map_err(feature_err)?;
-    let target_feature = features::Feature::channel(&spec.target);
+    let target_feature = features::Feature::channel(spec.target);
     let target =
-        features::column(log.log, &spec.target, &target_feature, log.label).map_err(feature_err)?;
+        features::column(log.log, spec.target, &target_feature, log.label).map_err(feature_err)?;
     let rows = filter_rows(spec, log)?;
     if rows.is_empty() {
         return Err(DatasetError::NoSamples {
             source_label: log.label.into(),
-            estimator: spec.name.clone(),
+            estimator: spec.name.to_string(),
             total,
             filter: spec.filter.describe(),
         });
@@ -202,7 +212,7 @@ pub fn extract(spec: &EstimatorSpec, log: LabelledLog<'_>) -> Result<Extracted, 
     let time = log.log.column("t").ok();
     let non_finite = |what: String, row: usize, value: f64| DatasetError::NonFinite {
         source_label: log.label.into(),
-        estimator: spec.name.clone(),
+        estimator: spec.name.to_string(),
         what,
         row,
         t: time.map_or(f64::NAN, |t| t[row]),
@@ -304,25 +314,13 @@ impl std::fmt::Display for DatasetReport {
     }
 }
 
-/// An estimator's training and validation samples in physical units (not yet normalised).
+/// An estimator's training and validation samples in physical units (not yet normalised),
+/// with what became of each manoeuvre's samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainingData {
-    /// Inputs per sample.
-    pub inputs: usize,
-    /// Training inputs, sample-major.
-    pub train_x: Vec<f64>,
-    /// Training targets.
-    pub train_y: Vec<f64>,
-    /// Validation inputs, sample-major.
-    pub val_x: Vec<f64>,
-    /// Validation targets.
-    pub val_y: Vec<f64>,
-    /// Input names, in order (e.g. `omega_fl-omega_fr`).
-    pub input_names: Vec<String>,
-    /// Input units, from the first log's channel catalogue.
-    pub input_units: Vec<String>,
-    /// The target's unit.
-    pub target_unit: String,
+    /// The samples (no test part: test manoeuvres never pass through [`build`]), with the input
+    /// and target channels named and their units taken from the first log's catalogue.
+    pub set: TrainingSet,
     /// The sample counts.
     pub report: DatasetReport,
 }
@@ -331,16 +329,17 @@ pub struct TrainingData {
 /// filtered, trimmed and split on its own; see the module documentation). A manoeuvre where
 /// no sample passes the estimator's filter contributes nothing (the lateral-force networks
 /// learn nothing from a straight-line run); an error only if no manoeuvre has a sample.
-pub fn build(
-    spec: &EstimatorSpec,
+pub fn build<'r>(
+    recipe: impl Into<Recipe<'r>>,
     logs: &[LabelledLog<'_>],
     cfg: &DatasetConfig,
 ) -> Result<TrainingData, DatasetError> {
+    let spec = recipe.into();
     let first = logs.first().ok_or_else(|| DatasetError::NoLogs {
-        estimator: spec.name.clone(),
+        estimator: spec.name.to_string(),
     })?;
     let feature_err = |source| DatasetError::Feature {
-        estimator: spec.name.clone(),
+        estimator: spec.name.to_string(),
         source: Box::new(source),
     };
     let input_units = spec
@@ -349,20 +348,31 @@ pub fn build(
         .map(|f| f.unit(first.log, first.label))
         .collect::<Result<Vec<_>, _>>()
         .map_err(feature_err)?;
-    let target_unit = features::Feature::channel(&spec.target)
+    let target_unit = features::Feature::channel(spec.target)
         .unit(first.log, first.label)
         .map_err(feature_err)?;
     let mut data = TrainingData {
-        inputs: spec.inputs.len(),
-        train_x: Vec::new(),
-        train_y: Vec::new(),
-        val_x: Vec::new(),
-        val_y: Vec::new(),
-        input_names: spec.inputs.iter().map(|f| f.name()).collect(),
-        input_units,
-        target_unit,
+        set: TrainingSet {
+            name: spec.name.to_string(),
+            inputs: spec
+                .inputs
+                .iter()
+                .zip(input_units)
+                .map(|(f, unit)| Channel {
+                    name: f.name(),
+                    unit,
+                })
+                .collect(),
+            target: Channel {
+                name: spec.target.to_string(),
+                unit: target_unit,
+            },
+            train: Part::default(),
+            validation: Part::default(),
+            test: Part::default(),
+        },
         report: DatasetReport {
-            estimator: spec.name.clone(),
+            estimator: spec.name.to_string(),
             manoeuvres: Vec::new(),
         },
     };
@@ -389,7 +399,7 @@ pub fn build(
                 trim::trim(&cols, &ex.target, rule)
                     .map_err(|source| DatasetError::Trim {
                         source_label: log.label.into(),
-                        estimator: spec.name.clone(),
+                        estimator: spec.name.to_string(),
                         source,
                     })?
                     .kept
@@ -403,7 +413,7 @@ pub fn build(
         };
         let split_err = |source| DatasetError::Split {
             source_label: log.label.into(),
-            estimator: spec.name.clone(),
+            estimator: spec.name.to_string(),
             source,
         };
         let s = split::split(ex.total, &spec_m).map_err(split_err)?;
@@ -415,13 +425,13 @@ pub fn build(
                 .map(|r| ex.rows.binary_search(r).expect("row from ex.rows"))
                 .collect()
         };
-        for (k, x, y) in [
-            (pos(&train_rows), &mut data.train_x, &mut data.train_y),
-            (pos(&val_rows), &mut data.val_x, &mut data.val_y),
+        for (k, part) in [
+            (pos(&train_rows), &mut data.set.train),
+            (pos(&val_rows), &mut data.set.validation),
         ] {
             for i in k {
-                x.extend(ex.inputs.iter().map(|c| c[i]));
-                y.push(ex.target[i]);
+                part.x.extend(ex.inputs.iter().map(|c| c[i]));
+                part.y.push(ex.target[i]);
             }
         }
         data.report.manoeuvres.push(ManoeuvreReport {
@@ -433,14 +443,34 @@ pub fn build(
             validation: val_rows.len(),
         });
     }
-    if data.train_y.is_empty() || (cfg.split.validation_fraction > 0.0 && data.val_y.is_empty()) {
+    if data.set.train.is_empty()
+        || (cfg.split.validation_fraction > 0.0 && data.set.validation.is_empty())
+    {
         return Err(DatasetError::TooFew {
-            estimator: spec.name.clone(),
-            train: data.train_y.len(),
-            validation: data.val_y.len(),
+            estimator: spec.name.to_string(),
+            train: data.set.train.len(),
+            validation: data.set.validation.len(),
         });
     }
     Ok(data)
+}
+
+/// An estimator's set as the catalogue trains it ([`build`]: its training manoeuvres filtered,
+/// trimmed and split into training and validation blocks) with its test samples from `test`
+/// (filtered alone: test manoeuvres are never trimmed or split).
+pub fn build_with_test<'r>(
+    recipe: impl Into<Recipe<'r>>,
+    train: &[LabelledLog<'_>],
+    test: Option<LabelledLog<'_>>,
+    cfg: &DatasetConfig,
+) -> Result<TrainingSet, DatasetError> {
+    let recipe = recipe.into();
+    let mut set = build(recipe, train, cfg)?.set;
+    if let Some(t) = test {
+        let ex = extract(recipe, t)?;
+        set.test = Part::new(ex.sample_major(), ex.target);
+    }
+    Ok(set)
 }
 
 /// The values of a whole-log series at `rows` (as [`Extracted::rows`] lists them).
@@ -451,7 +481,7 @@ pub fn select_rows(values: &[f64], rows: &[usize]) -> Vec<f64> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::estimators::spec::{catalogue, find, CatalogueConfig};
+    use crate::estimators::spec::{catalogue, find, CatalogueConfig, EstimatorSpec};
     use crate::log::{channels, ChannelInfo};
 
     /// Two logs labelled "a" and "b", in that order.
@@ -620,12 +650,12 @@ pub(crate) mod tests {
                 assert!(m.validation > 0 && m.train > m.validation, "{m:?}");
             }
             let (_, _, _, train, val) = d.report.totals();
-            assert_eq!(d.train_y.len(), train);
-            assert_eq!(d.val_y.len(), val);
-            assert_eq!(d.train_x.len(), train * spec.inputs.len());
-            assert_eq!(d.input_names.len(), spec.inputs.len());
+            assert_eq!(d.set.train.len(), train);
+            assert_eq!(d.set.validation.len(), val);
+            assert_eq!(d.set.train.x.len(), train * spec.inputs.len());
+            assert_eq!(d.set.inputs.len(), spec.inputs.len());
             assert_eq!(
-                d.target_unit,
+                d.set.target.unit,
                 channels::describe(&spec.target).unwrap().unit
             );
             // Without trimming every filtered sample lands in train, validation or a guard.
@@ -676,8 +706,14 @@ pub(crate) mod tests {
         let fz = &spec("fz_fl");
         let one = build(fz, &logs, &DatasetConfig::new(1)).unwrap();
         assert_eq!(one, build(fz, &logs, &DatasetConfig::new(1)).unwrap());
-        let differs =
-            (2..10).any(|s| build(fz, &logs, &DatasetConfig::new(s)).unwrap().val_y != one.val_y);
+        let differs = (2..10).any(|s| {
+            build(fz, &logs, &DatasetConfig::new(s))
+                .unwrap()
+                .set
+                .validation
+                .y
+                != one.set.validation.y
+        });
         assert!(differs);
         assert!(matches!(
             build(fz, &[], &DatasetConfig::new(1)),

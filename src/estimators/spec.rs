@@ -42,6 +42,8 @@
 //! (`vestim scan`) may replace.
 
 use crate::data::features::Feature;
+use crate::data::recipe::Recipe;
+pub use crate::data::recipe::SampleFilter;
 use crate::metrics::Tolerance;
 use serde::{Deserialize, Serialize};
 
@@ -104,60 +106,6 @@ impl Variable {
     }
 }
 
-/// Which samples of a log an estimator is trained and judged on.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum SampleFilter {
-    /// Every sample.
-    All,
-    /// Only while the car is turning: `abs(delta_sw) >= min_abs_rad` (the paper's §2.2: "limited
-    /// to the cases when the vehicle is actually making a turn, represented by a steering
-    /// angle larger than a given minimum").
-    Turning {
-        /// Smallest steering-wheel angle magnitude kept \[rad\].
-        min_abs_rad: f64,
-    },
-    /// Only while `abs(vx) >= min_speed`: slip (eq. 3 divides by `v`) and `beta = atan2(vy, vx)`
-    /// are not defined at standstill.
-    Moving {
-        /// Smallest longitudinal speed magnitude kept [m/s].
-        min_speed: f64,
-    },
-}
-
-impl SampleFilter {
-    /// The channel the filter reads, if any.
-    pub fn channel(&self) -> Option<&'static str> {
-        match self {
-            SampleFilter::All => None,
-            SampleFilter::Turning { .. } => Some("delta_sw"),
-            SampleFilter::Moving { .. } => Some("vx"),
-        }
-    }
-
-    /// Whether a sample whose filter channel has value `v` is kept (always for [`All`]).
-    ///
-    /// [`All`]: SampleFilter::All
-    pub fn keeps(&self, v: f64) -> bool {
-        match *self {
-            SampleFilter::All => true,
-            SampleFilter::Turning { min_abs_rad } => v.abs() >= min_abs_rad,
-            SampleFilter::Moving { min_speed } => v.abs() >= min_speed,
-        }
-    }
-
-    /// A sentence for reports: "abs(delta_sw) >= 0.0175 rad".
-    pub fn describe(&self) -> String {
-        match *self {
-            SampleFilter::All => "all samples".into(),
-            SampleFilter::Turning { min_abs_rad } => {
-                format!("abs(delta_sw) >= {min_abs_rad} rad (turning)")
-            }
-            SampleFilter::Moving { min_speed } => format!("abs(vx) >= {min_speed} m/s (moving)"),
-        }
-    }
-}
-
 /// One estimator: a network's inputs, target, size and sample filter.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EstimatorSpec {
@@ -180,6 +128,16 @@ pub struct EstimatorSpec {
 }
 
 impl EstimatorSpec {
+    /// What the estimator learns from a log: its name, inputs, target and sample filter.
+    pub fn recipe(&self) -> Recipe<'_> {
+        Recipe {
+            name: &self.name,
+            inputs: &self.inputs,
+            target: &self.target,
+            filter: self.filter,
+        }
+    }
+
     /// Index of the wheel in [`WHEELS`], for per-wheel estimators.
     pub fn wheel_index(&self) -> Option<usize> {
         let w = self.wheel.as_deref()?;
@@ -412,5 +370,11 @@ mod tests {
             yaw.channels(),
             vec!["omega_fl", "omega_fr", "omega_rl", "ay", "yaw_rate"]
         );
+    }
+}
+
+impl<'a> From<&'a EstimatorSpec> for Recipe<'a> {
+    fn from(spec: &'a EstimatorSpec) -> Self {
+        spec.recipe()
     }
 }

@@ -2,13 +2,12 @@
 //!
 //! [`train_estimators`] assembles each estimator's data from the training manoeuvres
 //! ([`crate::data::dataset::build`]: sample filter, trimming, validation blocks), fits the
-//! `mapminmax` normalisation of inputs and target on it ([`crate::nn::Normalization`]), makes
-//! the normalised training and validation sets resident in the gradient engine, draws
-//! `restarts` Nguyen-Widrow initialisations per estimator (each from its own seeded stream,
-//! so adding an estimator or a restart changes no other network's start), and trains all
-//! `estimators x restarts` networks together with the trainbfg-style batched BFGS trainer
-//! ([`crate::optim::train()`]): one engine call per round for the whole batch, so a GPU engine
-//! sees one large job instead of many small ones. Per estimator either the restart with the
+//! `mapminmax` normalisation of inputs and target on its training and validation samples, and
+//! trains `restarts` Nguyen-Widrow initialisations per estimator (each from its own seeded
+//! stream, so adding an estimator or a restart changes no other network's start), all
+//! `estimators x restarts` networks together, through the one training workflow
+//! ([`crate::training`]): one engine call per round for the whole batch, so a GPU engine sees
+//! one large job instead of many small ones. Per estimator either the restart with the
 //! lowest validation loss is kept, or all restarts as an averaged ensemble ([`RestartUse`]).
 //! The result is an [`IntegratedModel`].
 //!
@@ -20,12 +19,14 @@ use super::integrated::{
 };
 use super::spec::EstimatorSpec;
 use crate::data::dataset::{self, DatasetConfig, DatasetError, DatasetReport, LabelledLog};
-use crate::engine::{EngineError, GradientEngine, Samples, SamplesError};
+use crate::engine::{EngineError, GradientEngine, Samples};
 use crate::nn::model::fingerprint;
-use crate::nn::{init, Channel, Layout, Mlp, Model, Normalization, TrainingInfo};
-use crate::optim::train::{self as trainer, TrainJob, TrainResult, TrainSettings};
+use crate::nn::{Init, Mlp, TrainingInfo};
+use crate::optim::train::{TrainResult, TrainSettings};
 use crate::rng::{stream_seed, Rng};
+use crate::training::{Event, NormPolicy, Start, Which, WorkflowError, Workspace};
 use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
 
 /// What becomes of an estimator's restarts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -128,60 +129,12 @@ pub enum TrainError {
     /// The engine failed.
     #[error(transparent)]
     Engine(#[from] EngineError),
-    /// The trainer failed.
+    /// Normalisation, the engine or the trainer failed.
     #[error(transparent)]
-    Trainer(#[from] trainer::TrainError),
+    Workflow(#[from] WorkflowError),
     /// The trained estimators do not form a valid model.
     #[error(transparent)]
     Model(#[from] IntegratedError),
-}
-
-/// One estimator's data, ready for the engine.
-struct Prepared {
-    norm: Normalization,
-    train: Samples,
-    validation: Option<Samples>,
-    report: DatasetReport,
-    input_units: Vec<String>,
-    target_unit: String,
-    fingerprint: String,
-}
-
-fn prepare(
-    spec: &EstimatorSpec,
-    logs: &[LabelledLog<'_>],
-    cfg: &DatasetConfig,
-) -> Result<Prepared, TrainError> {
-    let d = dataset::build(spec, logs, cfg)?;
-    let err = |reason: String| TrainError::Data {
-        estimator: spec.name.clone(),
-        reason,
-    };
-    let mut all_x = d.train_x.clone();
-    all_x.extend_from_slice(&d.val_x);
-    let mut all_y = d.train_y.clone();
-    all_y.extend_from_slice(&d.val_y);
-    let norm = Normalization::fit(d.inputs, &all_x, &all_y).map_err(|e| err(e.to_string()))?;
-    let samples = |x: &[f64], y: &[f64]| -> Result<Samples, TrainError> {
-        let nx = norm.apply_inputs(x).map_err(|e| err(e.to_string()))?;
-        Samples::new(d.inputs, nx, norm.apply_output(y))
-            .map_err(|e: SamplesError| err(e.to_string()))
-    };
-    let train = samples(&d.train_x, &d.train_y)?;
-    let validation = if d.val_y.is_empty() {
-        None
-    } else {
-        Some(samples(&d.val_x, &d.val_y)?)
-    };
-    Ok(Prepared {
-        fingerprint: fingerprint(d.inputs, &d.train_x, &d.train_y),
-        norm,
-        train,
-        validation,
-        report: d.report,
-        input_units: d.input_units,
-        target_unit: d.target_unit,
-    })
 }
 
 /// The mean squared error, on normalised samples, of the mean of `mlps`' outputs.
@@ -232,39 +185,38 @@ pub fn train_estimators(
         .with_max_fail(cfg.max_fail)
         .and_then(|s| s.with_min_grad(cfg.min_grad))
         .map_err(|e| TrainError::Setting(e.to_string()))?;
-    let prepared: Vec<Prepared> = specs
+    let built = specs
         .iter()
-        .map(|s| prepare(s, logs, &cfg.dataset))
-        .collect::<Result<_, _>>()?;
+        .map(|s| dataset::build(s, logs, &cfg.dataset))
+        .collect::<Result<Vec<_>, _>>()?;
     progress(&TrainProgress::Datasets(
-        prepared.iter().map(|p| p.report.clone()).collect(),
+        built.iter().map(|d| d.report.clone()).collect(),
     ));
+    let fingerprints: Vec<String> = built
+        .iter()
+        .map(|d| fingerprint(d.set.width(), &d.set.train.x, &d.set.train.y))
+        .collect();
+    let (sets, reports): (Vec<_>, Vec<_>) = built.into_iter().map(|d| (d.set, d.report)).unzip();
+    let workspace = Workspace::new(engine, sets, NormPolicy::Learning)?;
 
-    let mut jobs = Vec::with_capacity(specs.len() * cfg.restarts);
-    for (spec, p) in specs.iter().zip(&prepared) {
-        let layout = Layout::new(spec.inputs.len(), spec.hidden).map_err(|e| TrainError::Data {
-            estimator: spec.name.clone(),
-            reason: e.to_string(),
-        })?;
-        let train = engine.add_samples(&p.train)?;
-        let validation = match &p.validation {
-            Some(v) => Some(engine.add_samples(v)?),
-            None => None,
-        };
+    let mut starts = Vec::with_capacity(specs.len() * cfg.restarts);
+    for (k, spec) in specs.iter().enumerate() {
         let stream = stream_seed(cfg.seed, &spec.name);
         for r in 0..cfg.restarts {
-            let mut rng = Rng::for_stream(stream, r as u64);
-            jobs.push(TrainJob {
-                layout,
-                params: init::nguyen_widrow(&layout, &mut rng),
-                train,
-                validation,
+            starts.push(Start {
+                set: k,
+                hidden: spec.hidden,
+                init: Init::NguyenWidrow,
+                rng: Rng::for_stream(stream, r as u64),
             });
         }
     }
-    let networks = jobs.len();
+    let networks = starts.len();
     let epochs_total = networks * cfg.epochs;
-    let results = trainer::train(engine, jobs, &settings, &mut |p| {
+    let results = workspace.train(engine, &starts, &settings, None, &mut |e| {
+        let Event::Round(p) = e else {
+            return ControlFlow::Continue(());
+        };
         let epochs_done = p
             .networks
             .iter()
@@ -283,11 +235,12 @@ pub fn train_estimators(
             epochs_done,
             epochs_total,
         });
+        ControlFlow::Continue(())
     })?;
 
     let engine_name = engine.name();
     let mut estimators = Vec::with_capacity(specs.len());
-    for (k, (spec, p)) in specs.iter().zip(prepared).enumerate() {
+    for (k, (spec, report)) in specs.iter().zip(reports).enumerate() {
         let group = &results[k * cfg.restarts..(k + 1) * cfg.restarts];
         let (restart, best) = group
             .iter()
@@ -298,31 +251,18 @@ pub fn train_estimators(
             estimator: spec.name.clone(),
             reason,
         };
-        let layout = Layout::new(spec.inputs.len(), spec.hidden).map_err(|e| err(e.to_string()))?;
+        let layout = workspace.layout(k, spec.hidden)?;
         let members: Vec<(usize, &TrainResult)> = match cfg.use_restarts {
             RestartUse::Best => vec![(restart, best)],
             RestartUse::Ensemble => group.iter().enumerate().collect(),
         };
-        let (_, _, _, n_train, n_val) = p.report.totals();
-        let inputs: Vec<Channel> = spec
-            .inputs
-            .iter()
-            .zip(&p.input_units)
-            .map(|(f, u)| Channel {
-                name: f.name(),
-                unit: u.clone(),
-            })
-            .collect();
-        let output = Channel {
-            name: spec.target.clone(),
-            unit: p.target_unit.clone(),
-        };
+        let (_, _, _, n_train, n_val) = report.totals();
         let mut networks = Vec::with_capacity(members.len());
         let mut mlps = Vec::with_capacity(members.len());
         for (r, res) in &members {
             let mlp = Mlp::new(layout, res.params.clone()).map_err(|e| err(e.to_string()))?;
             let info = TrainingInfo {
-                data_fingerprint: p.fingerprint.clone(),
+                data_fingerprint: fingerprints[k].clone(),
                 seed: cfg.seed,
                 init: format!("nguyen-widrow (restart {r} of {})", cfg.restarts),
                 engine: engine_name.clone(),
@@ -337,25 +277,23 @@ pub fn train_estimators(
             };
             mlps.push(mlp.clone());
             networks.push(
-                Model::new(
-                    inputs.clone(),
-                    output.clone(),
-                    Some(p.norm.clone()),
-                    mlp,
-                    Some(info),
-                )
-                .map_err(|e| err(e.to_string()))?,
+                workspace
+                    .model(k, mlp, Some(info))
+                    .map_err(|e| err(e.to_string()))?,
             );
         }
-        let train_loss = mean_mse(&mlps, &p.train).map_err(&err)?;
-        let validation_loss = match &p.validation {
+        let train = workspace
+            .samples(k, Which::Train)
+            .expect("a workspace set has training samples");
+        let train_loss = mean_mse(&mlps, train).map_err(&err)?;
+        let validation_loss = match workspace.samples(k, Which::Validation) {
             Some(v) => Some(mean_mse(&mlps, v).map_err(&err)?),
             None => None,
         };
         estimators.push(TrainedEstimator {
             spec: spec.clone(),
             networks,
-            dataset: p.report,
+            dataset: report,
             training: TrainingSummary {
                 stop_reason: best.stop.to_string(),
                 epochs: best.epochs,

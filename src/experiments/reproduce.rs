@@ -26,8 +26,8 @@ use super::figures;
 use super::report::{Document, Item, ReportError};
 use super::robustness::{self, Condition, DegradationRow, RobustnessError, SweepPoint, SweepSpec};
 use super::scan::{
-    self, store, train::EngineTrainer, train::ScanDataset, EstimatorSummary, RunOptions,
-    ScanConfig, ScanPlan, ScanProgress, Shard,
+    self, store, train::EngineTrainer, EstimatorSummary, RunOptions, ScanConfig, ScanPlan,
+    ScanProgress, Shard,
 };
 use crate::data::dataset::{DatasetError, LabelledLog};
 use crate::data::noise::{NoiseKind, NoiseModel};
@@ -514,7 +514,7 @@ pub fn reproduce(
                 .iter()
                 .find(|s| &s.name == name)
                 .expect("filtered above");
-            datasets.push(ScanDataset::for_estimator(
+            datasets.push(crate::data::dataset::build_with_test(
                 spec,
                 &logs,
                 Some(labelled(&dlc)),

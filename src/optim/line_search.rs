@@ -27,31 +27,7 @@ pub struct LineSearchSettings {
     max_evaluations: usize,
 }
 
-/// A setting outside its valid range.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("invalid optimiser setting {name} = {value}: {rule}")]
-pub struct SettingError {
-    /// The setting.
-    pub name: &'static str,
-    /// The rejected value, formatted.
-    pub value: String,
-    /// What a valid value looks like.
-    pub rule: &'static str,
-}
-
-impl SettingError {
-    pub(crate) fn new(
-        name: &'static str,
-        value: impl std::fmt::Display,
-        rule: &'static str,
-    ) -> Self {
-        Self {
-            name,
-            value: value.to_string(),
-            rule,
-        }
-    }
-}
+pub use crate::setting::SettingError;
 
 impl Default for LineSearchSettings {
     /// `c1 = 1e-4`, `c2 = 0.9` (Nocedal and Wright 2006, p. 142, for quasi-Newton methods),

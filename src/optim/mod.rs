@@ -4,11 +4,9 @@
 
 pub mod batch;
 pub mod bfgs;
-pub mod fit;
 pub mod line_search;
 pub mod train;
 
 pub use bfgs::{Bfgs, BfgsSettings, BfgsStatus, BfgsStop};
-pub use fit::{fit, Data, Division, FitSettings, Fitted};
 pub use line_search::{LineSearchSettings, MoreThuente, SettingError};
 pub use train::{train, Progress, StopReason, TrainJob, TrainResult, TrainSettings, Trainer};

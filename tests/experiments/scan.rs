@@ -9,10 +9,11 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
+use vestim::data::TrainingSet;
 use vestim::engine::cpu::CpuEngine;
 use vestim::experiments::scan::{
-    self, store, train::EngineTrainer, train::ScanDataset, JobKey, RunOptions, ScanConfig,
-    ScanPlan, ScanProgress, ScanTable, Shard,
+    self, store, train::EngineTrainer, JobKey, RunOptions, ScanConfig, ScanPlan, ScanProgress,
+    ScanTable, Shard,
 };
 use vestim::log::{ChannelInfo, Log};
 use vestim::optim::train::TrainSettings;
@@ -47,9 +48,9 @@ fn log(n: usize, phase: f64) -> Log {
     .unwrap()
 }
 
-fn dataset(name: &str, phase: f64) -> ScanDataset {
+fn dataset(name: &str, phase: f64) -> TrainingSet {
     let split = vestim::data::split::SplitSpec::new(3);
-    ScanDataset::from_logs(
+    TrainingSet::from_logs(
         name,
         &log(700, phase),
         Some(&log(300, phase + 0.5)),
@@ -68,7 +69,7 @@ fn plan() -> ScanPlan {
     ScanPlan::new(vec!["p".into(), "q".into()], (1..=5).collect(), 2, 11).unwrap()
 }
 
-fn datasets() -> Vec<ScanDataset> {
+fn datasets() -> Vec<TrainingSet> {
     vec![dataset("p", 0.0), dataset("q", 1.0)]
 }
 
@@ -127,9 +128,15 @@ fn the_networks_learn_far_below_a_constant_predictor() {
     let t = read(&dir, Shard::WHOLE);
     assert!(t.missing().is_empty());
     let d = dataset("p", 0.0);
-    let mean = d.val_y.iter().sum::<f64>() / d.val_y.len() as f64;
-    let constant =
-        (d.val_y.iter().map(|y| (y - mean).powi(2)).sum::<f64>() / d.val_y.len() as f64).sqrt();
+    let mean = d.validation.y.iter().sum::<f64>() / d.validation.y.len() as f64;
+    let constant = (d
+        .validation
+        .y
+        .iter()
+        .map(|y| (y - mean).powi(2))
+        .sum::<f64>()
+        / d.validation.y.len() as f64)
+        .sqrt();
     let best = t
         .records()
         .filter(|r| r.key.estimator == "p")

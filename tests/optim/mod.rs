@@ -1,5 +1,4 @@
 //! Integration tests of `optim`.
 
 mod bfgs;
-mod fit;
 mod train;

@@ -1,11 +1,12 @@
 //! `fit`: the one-estimator workflow (normalise, split, initialise, train, test).
 
+use vestim::data::divide::Division;
 use vestim::engine::cpu::CpuEngine;
 use vestim::nn::model::fingerprint;
 use vestim::nn::Channel;
-use vestim::optim::fit::{fit, Data, Division, FitSettings};
 use vestim::optim::train::TrainSettings;
 use vestim::rng::Rng;
+use vestim::training::fit::{fit, Data, FitSettings};
 
 fn data(n: usize) -> (Vec<f64>, Vec<f64>) {
     let mut rng = Rng::seed_from_u64(5);
