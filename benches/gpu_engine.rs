@@ -20,8 +20,9 @@ use std::time::Instant;
 
 use criterion::{BenchmarkId, Criterion, Throughput};
 use vestim::engine::cpu::CpuEngine;
+use vestim::engine::GpuEngine;
 use vestim::engine::{Evaluation, GradientEngine, Request, Samples, SamplesId};
-use vestim::gpu::{AdapterClass, GpuEngine, GpuInstance, Want};
+use vestim::gpu::{AdapterClass, GpuInstance, Want};
 use vestim::nn::Layout;
 use vestim::rng::Rng;
 

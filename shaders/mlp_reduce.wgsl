@@ -7,24 +7,7 @@
 // of a binary counter). The rounding error grows with log2(chunks), not with chunks, and the
 // result does not depend on timing: there are no atomics.
 
-struct Net {
-    params: u32,
-    hidden: u32,
-    samples: u32,
-    n: u32,
-    first_wg: u32,
-    partials: u32,
-    comps: u32,
-    out: u32,
-    chunks: u32,
-}
-
-struct Dispatch {
-    net_begin: u32,
-    net_end: u32,
-    wg_count: u32,
-    pad: u32,
-}
+// `struct Net` and `struct Dispatch` come from shaders/layout.wgsl, which the host prepends.
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
 @group(0) @binding(1) var<storage, read> nets: array<Net>;

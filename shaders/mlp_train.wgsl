@@ -53,26 +53,7 @@ const FB: u32 = 16u;
 const TANH_CLAMP: f32 = 9.0;
 const E_CLAMP: f32 = 1e15;
 
-// One network of the batch (9 x u32, mirrored by `NetEntry` in src/gpu/engine.rs).
-struct Net {
-    params: u32,    // offset of its parameters in `params`
-    hidden: u32,    // H
-    samples: u32,   // offset of its sample set in `data`: x_i at samples + i * n, y at samples + I * n
-    n: u32,         // number of samples N
-    first_wg: u32,  // first workgroup of this network within the dispatch
-    partials: u32,  // offset of its partial sums in `partials` (chunk-major, `comps` per chunk)
-    comps: u32,     // values per chunk: 1 + P with the gradient, 1 for the loss only
-    out: u32,       // offset of its reduced sums (reduce pass) or of its predictions (predict)
-    chunks: u32,    // number of chunks (workgroups) of this network
-}
-
-// Which networks and how many workgroups one dispatch covers.
-struct Dispatch {
-    net_begin: u32,
-    net_end: u32,
-    wg_count: u32,
-    pad: u32,
-}
+// `struct Net` and `struct Dispatch` come from shaders/layout.wgsl, which the host prepends.
 
 @group(0) @binding(0) var<uniform> disp: Dispatch;
 @group(0) @binding(1) var<storage, read> nets: array<Net>;

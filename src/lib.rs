@@ -6,7 +6,6 @@
 //! estimators are evaluated against the paper's physical formulas. Pure maths has no I/O
 //! and no GPU; file formats and the GPU sit at the edges.
 
-pub mod backend;
 pub mod data;
 pub mod engine;
 pub mod estimators;
@@ -23,5 +22,6 @@ pub mod report;
 pub mod rng;
 pub mod setting;
 pub mod sim;
+pub mod simd;
 pub mod training;
 pub mod vehicle;

@@ -2,7 +2,7 @@
 
 use crate::cli::BackendArg;
 use anyhow::{Context, Result};
-use vestim::backend::{self, Target};
+use vestim::engine::select::{self as backend, Target};
 
 /// Arguments of `vestim adapters`.
 #[derive(Debug, clap::Args)]

@@ -20,7 +20,8 @@ mod train_estimators;
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum BackendArg {
-    /// A hardware GPU if there is one, else the software adapter (lavapipe), else the CPU engine.
+    /// The fastest engine: a hardware GPU if there is one, else the f64 CPU engine (the
+    /// software adapter only when asked for).
     Auto,
     /// A hardware GPU; fails if there is none.
     Gpu,
@@ -39,7 +40,7 @@ pub enum BackendArg {
 #[derive(Debug, Parser)]
 #[command(name = "vestim", version, about, long_about, propagate_version = true)]
 pub struct Cli {
-    /// Engine for training and inference: auto picks a hardware GPU, else lavapipe, else the CPU.
+    /// Engine for training and inference: auto picks a hardware GPU, else the CPU engine.
     #[arg(long, global = true, value_enum, default_value_t = BackendArg::Auto)]
     pub backend: BackendArg,
 
@@ -105,7 +106,17 @@ pub enum Command {
     Adapters(adapters::Args),
 }
 
-impl From<BackendArg> for vestim::backend::Backend {
+/// The engine `--backend` asks for, from the library's one selector; says on stderr which
+/// engine and why, and later whether a GPU failure moved the work to the CPU engine.
+pub fn engine(backend: BackendArg) -> anyhow::Result<Box<dyn vestim::engine::GradientEngine>> {
+    use anyhow::Context;
+    let opened = vestim::engine::open_engine(backend.into(), |m| eprintln!("{m}"))
+        .context("choosing a compute backend")?;
+    eprintln!("{}", opened.reason);
+    Ok(opened.engine)
+}
+
+impl From<BackendArg> for vestim::engine::Backend {
     fn from(b: BackendArg) -> Self {
         match b {
             BackendArg::Auto => Self::Auto,
@@ -126,7 +137,7 @@ pub fn run() -> ExitCode {
         Command::TrainEstimators(args) => train_estimators::run(&args, backend),
         Command::Evaluate(args) => evaluate::run(&args),
         Command::Train(args) => train::run(&args, backend),
-        Command::Predict(args) => predict::run(&args),
+        Command::Predict(args) => predict::run(&args, backend),
         Command::Scan(args) => scan::run(&args, backend),
         Command::ScanMerge(args) => scan_merge::run(&args),
         Command::Simulate(a) => simulate::run(a),

@@ -21,7 +21,7 @@ pub struct Args {
     pub out: Option<PathBuf>,
 }
 
-pub fn run(args: &Args) -> Result<()> {
+pub fn run(args: &Args, backend: crate::cli::BackendArg) -> Result<()> {
     let model = Model::load(&args.model)?;
     let log =
         Log::read_csv(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
@@ -38,7 +38,8 @@ pub fn run(args: &Args) -> Result<()> {
             );
         }
     }
-    let estimate = model.predict(&x)?;
+    let mut engine = crate::cli::engine(backend)?;
+    let estimate = vestim::engine::predict_model(&mut *engine, &model, &x)?;
 
     // The output: a time column if the data has one, the inputs, the estimate and, when the
     // data holds it, the measured target.

@@ -1,6 +1,6 @@
 //! `vestim reproduce`: the paper's study end to end, written up as report.md and report.html.
 
-use crate::cli::{interrupt, scan::engine, BackendArg};
+use crate::cli::{engine, interrupt, BackendArg};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;

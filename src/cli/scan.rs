@@ -84,33 +84,6 @@ pub struct Args {
     pub tolerance: f64,
 }
 
-/// Makes the engine `--backend` asks for, saying on stderr which and why. A GPU engine is
-/// wrapped in [`vestim::engine::FallbackEngine`], so a device failure mid-run moves the
-/// training to the CPU engine instead of ending it.
-pub fn engine(backend: BackendArg) -> Result<Box<dyn GradientEngine>> {
-    let choice = vestim::backend::choose(backend.into()).context("choosing a compute backend")?;
-    eprintln!("{}", choice.reason);
-    match choice.target {
-        vestim::backend::Target::Cpu => Ok(Box::new(vestim::engine::cpu::CpuEngine::new())),
-        #[cfg(feature = "gpu")]
-        vestim::backend::Target::Gpu(ctx) => {
-            let gpu = match vestim::gpu::engine::GpuEngine::new(std::sync::Arc::new(ctx)) {
-                Ok(g) => g,
-                Err(e) if backend == BackendArg::Auto => {
-                    eprintln!("the GPU engine could not start ({e}); using the f64 CPU engine");
-                    return Ok(Box::new(vestim::engine::cpu::CpuEngine::new()));
-                }
-                Err(e) => return Err(e).context("starting the GPU engine"),
-            };
-            let engine = vestim::engine::FallbackEngine::new(Box::new(gpu), || {
-                Ok(Box::new(vestim::engine::cpu::CpuEngine::new()) as Box<dyn GradientEngine>)
-            })
-            .on_switch(|m| eprintln!("{m}"));
-            Ok(Box::new(engine))
-        }
-    }
-}
-
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let shard = match &args.shard {
         Some(s) => Shard::parse(s)?,
@@ -126,7 +99,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let settings = TrainSettings::default()
         .with_epochs(args.epochs)
         .with_max_fail(args.max_fail)?;
-    let mut engine = engine(backend)?;
+    let mut engine = crate::cli::engine(backend)?;
     run_scan(
         &mut *engine,
         &datasets,

@@ -130,7 +130,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         .with_normalization(!args.no_normalize)
         .with_train(train);
 
-    let mut engine = super::scan::engine(backend)?;
+    let mut engine = super::engine(backend)?;
     if !args.quiet {
         eprintln!(
             "training a {}-{}-1 network on {} rows of {} with the {} engine",

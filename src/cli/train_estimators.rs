@@ -156,7 +156,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     } else {
         "measured or user logs".into()
     });
-    let mut engine = crate::cli::scan::engine(backend)?;
+    let mut engine = crate::cli::engine(backend)?;
     let bar = ProgressBar::new(1);
     bar.set_style(
         ProgressStyle::with_template(

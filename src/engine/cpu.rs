@@ -20,7 +20,7 @@ use super::{
     validate_requests, EngineError, Evaluation, GradientEngine, Request, Samples, SamplesId,
 };
 use crate::nn::Layout;
-use kernel::{Chunk, BLOCK_SAMPLES, V};
+use kernel::{Chunk, Portable, BLOCK_SAMPLES, V};
 use rayon::prelude::*;
 use std::cell::RefCell;
 
@@ -39,36 +39,25 @@ pub enum Isa {
 }
 
 impl Isa {
-    /// The fastest path this CPU supports.
+    /// The fastest path this CPU supports ([`crate::simd::detected`]).
     pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq")
-            {
-                return Isa::Avx512;
-            }
-            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                return Isa::Avx2;
-            }
+        let f = crate::simd::detected();
+        if f.avx512 {
+            Isa::Avx512
+        } else if f.avx2_fma {
+            Isa::Avx2
+        } else {
+            Isa::Portable
         }
-        Isa::Portable
     }
 
     /// Whether this CPU can run the path.
     pub fn is_supported(self) -> bool {
+        let f = crate::simd::detected();
         match self {
             Isa::Portable => true,
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => {
-                std::is_x86_feature_detected!("avx512f")
-                    && std::is_x86_feature_detected!("avx512dq")
-            }
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => {
-                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
+            Isa::Avx512 => f.avx512,
+            Isa::Avx2 => f.avx2_fma,
         }
     }
 
@@ -327,70 +316,108 @@ fn dispatch<const I: usize>(
 ) -> f64 {
     let chunk = set.chunk::<I>(c);
     let h = r.layout.hidden;
+    #[cfg(target_arch = "x86_64")]
     match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx512` is only selected after `is_x86_feature_detected!("avx512f")`.
-        Isa::Avx512 => unsafe {
-            if r.gradient {
-                x86::gradient_avx512::<I>(h, r.params, &chunk, scratch, grad)
-            } else {
-                x86::loss_avx512::<I>(h, r.params, &chunk)
-            }
-        },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx2` is only selected after detecting avx2 and fma.
-        Isa::Avx2 => unsafe {
-            if r.gradient {
-                x86::gradient_avx2::<I>(h, r.params, &chunk, scratch, grad)
-            } else {
-                x86::loss_avx2::<I>(h, r.params, &chunk)
-            }
-        },
-        _ => {
-            if r.gradient {
-                kernel::gradient_chunk::<I, false>(h, r.params, &chunk, scratch, grad)
-            } else {
-                kernel::loss_chunk::<I, false>(h, r.params, &chunk)
+        Isa::Avx512 => {
+            if let Some(t) = crate::simd::Avx512::detect() {
+                return if r.gradient {
+                    x86::gradient_avx512::<I>(t, h, r.params, &chunk, scratch, grad)
+                } else {
+                    x86::loss_avx512::<I>(t, h, r.params, &chunk)
+                };
             }
         }
+        Isa::Avx2 => {
+            if let Some(t) = crate::simd::Avx2Fma::detect() {
+                return if r.gradient {
+                    x86::gradient_avx2::<I>(t, h, r.params, &chunk, scratch, grad)
+                } else {
+                    x86::loss_avx2::<I>(t, h, r.params, &chunk)
+                };
+            }
+        }
+        Isa::Portable => {}
+    }
+    let _ = isa;
+    if r.gradient {
+        kernel::gradient_chunk::<I, _>(Portable, h, r.params, &chunk, scratch, grad)
+    } else {
+        kernel::loss_chunk::<I, _>(Portable, h, r.params, &chunk)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    //! The portable kernels compiled once more with wider vector instructions enabled.
-    use super::kernel::{self, Chunk, V};
+    //! The portable kernels compiled once more with wider vector instructions enabled, each
+    //! behind a safe function that takes the token proving those instructions exist.
+    use super::kernel::{self, Chunk, Portable, V};
+    use crate::simd::{Avx2Fma, Avx512};
 
-    #[target_feature(enable = "avx512f,avx512dq")]
-    pub unsafe fn gradient_avx512<const I: usize>(
+    /// [`kernel::gradient_chunk`] compiled for AVX-512, with the AVX-512 activation.
+    pub fn gradient_avx512<const I: usize>(
+        t: Avx512,
         h: usize,
         p: &[f64],
         c: &Chunk<'_, I>,
         s: &mut Vec<V>,
         g: &mut [f64],
     ) -> f64 {
-        kernel::gradient_chunk::<I, true>(h, p, c, s, g)
+        #[target_feature(enable = "avx512f,avx512dq")]
+        unsafe fn run<const I: usize>(
+            t: Avx512,
+            h: usize,
+            p: &[f64],
+            c: &Chunk<'_, I>,
+            s: &mut Vec<V>,
+            g: &mut [f64],
+        ) -> f64 {
+            kernel::gradient_chunk::<I, _>(t, h, p, c, s, g)
+        }
+        // SAFETY: the token proves AVX-512F and DQ.
+        unsafe { run::<I>(t, h, p, c, s, g) }
     }
 
-    #[target_feature(enable = "avx512f,avx512dq")]
-    pub unsafe fn loss_avx512<const I: usize>(h: usize, p: &[f64], c: &Chunk<'_, I>) -> f64 {
-        kernel::loss_chunk::<I, true>(h, p, c)
+    /// [`kernel::loss_chunk`] compiled for AVX-512, with the AVX-512 activation.
+    pub fn loss_avx512<const I: usize>(t: Avx512, h: usize, p: &[f64], c: &Chunk<'_, I>) -> f64 {
+        #[target_feature(enable = "avx512f,avx512dq")]
+        unsafe fn run<const I: usize>(t: Avx512, h: usize, p: &[f64], c: &Chunk<'_, I>) -> f64 {
+            kernel::loss_chunk::<I, _>(t, h, p, c)
+        }
+        // SAFETY: the token proves AVX-512F and DQ.
+        unsafe { run::<I>(t, h, p, c) }
     }
 
-    #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn gradient_avx2<const I: usize>(
+    /// [`kernel::gradient_chunk`] compiled for AVX2 and FMA (portable activation).
+    pub fn gradient_avx2<const I: usize>(
+        _t: Avx2Fma,
         h: usize,
         p: &[f64],
         c: &Chunk<'_, I>,
         s: &mut Vec<V>,
         g: &mut [f64],
     ) -> f64 {
-        kernel::gradient_chunk::<I, false>(h, p, c, s, g)
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn run<const I: usize>(
+            h: usize,
+            p: &[f64],
+            c: &Chunk<'_, I>,
+            s: &mut Vec<V>,
+            g: &mut [f64],
+        ) -> f64 {
+            kernel::gradient_chunk::<I, _>(Portable, h, p, c, s, g)
+        }
+        // SAFETY: the token proves AVX2 and FMA.
+        unsafe { run::<I>(h, p, c, s, g) }
     }
 
-    #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn loss_avx2<const I: usize>(h: usize, p: &[f64], c: &Chunk<'_, I>) -> f64 {
-        kernel::loss_chunk::<I, false>(h, p, c)
+    /// [`kernel::loss_chunk`] compiled for AVX2 and FMA (portable activation).
+    pub fn loss_avx2<const I: usize>(_t: Avx2Fma, h: usize, p: &[f64], c: &Chunk<'_, I>) -> f64 {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn run<const I: usize>(h: usize, p: &[f64], c: &Chunk<'_, I>) -> f64 {
+            kernel::loss_chunk::<I, _>(Portable, h, p, c)
+        }
+        // SAFETY: the token proves AVX2 and FMA.
+        unsafe { run::<I>(h, p, c) }
     }
 }
 

@@ -148,6 +148,21 @@ impl GradientEngine for FallbackEngine {
         Ok(SamplesId(self.samples.len() - 1))
     }
 
+    fn predict(
+        &mut self,
+        layout: crate::nn::Layout,
+        params: &[f64],
+        x: &[f64],
+    ) -> Result<Vec<f64>, EngineError> {
+        match self.active().predict(layout, params, x) {
+            Err(EngineError::Device(reason)) if self.fallback.is_none() => {
+                self.switch(reason)?;
+                self.active().predict(layout, params, x)
+            }
+            other => other,
+        }
+    }
+
     fn evaluate(&mut self, requests: &[Request<'_>]) -> Result<Vec<Evaluation>, EngineError> {
         let inner = self.translate(requests)?;
         match self.active().evaluate(&inner) {

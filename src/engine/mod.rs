@@ -16,8 +16,14 @@
 
 pub mod cpu;
 pub mod fallback;
+#[cfg(feature = "gpu")]
+pub mod gpu;
+pub mod select;
 
 pub use fallback::FallbackEngine;
+#[cfg(feature = "gpu")]
+pub use gpu::GpuEngine;
+pub use select::{open_engine, Backend, OpenedEngine};
 
 use crate::nn::Layout;
 
@@ -184,6 +190,50 @@ pub trait GradientEngine {
 
     /// Evaluates every request; the result has one [`Evaluation`] per request, in order.
     fn evaluate(&mut self, requests: &[Request<'_>]) -> Result<Vec<Evaluation>, EngineError>;
+
+    /// Batched inference: the outputs of one network (in the units it works in) for the
+    /// sample-major inputs `x` (`x[n * I + i]`, as [`Samples::x`]), one per sample.
+    ///
+    /// The default is the f64 forward pass of [`crate::nn::Mlp::outputs`], which the CPU engine
+    /// uses; the GPU engine runs the training kernels' forward pass on the device, in f32.
+    fn predict(
+        &mut self,
+        layout: Layout,
+        params: &[f64],
+        x: &[f64],
+    ) -> Result<Vec<f64>, EngineError> {
+        let mlp = crate::nn::Mlp::new(layout, params.to_vec())
+            .map_err(|e| EngineError::Other(e.to_string()))?;
+        mlp.outputs(x)
+            .map_err(|e| EngineError::Other(e.to_string()))
+    }
+}
+
+/// A saved model applied to raw inputs on `engine`: its normalisation, the engine's
+/// [`GradientEngine::predict`], and the output mapped back to the target's unit.
+pub fn predict_model(
+    engine: &mut dyn GradientEngine,
+    model: &crate::nn::Model,
+    x: &[f64],
+) -> Result<Vec<f64>, EngineError> {
+    let layout = model.network.layout();
+    if !x.len().is_multiple_of(layout.inputs) {
+        return Err(EngineError::Other(format!(
+            "{} input values do not make whole samples of {} inputs",
+            x.len(),
+            layout.inputs
+        )));
+    }
+    let params = model.network.params();
+    match &model.normalization {
+        None => engine.predict(layout, params, x),
+        Some(n) => {
+            let u = n
+                .apply_inputs(x)
+                .map_err(|e| EngineError::Other(e.to_string()))?;
+            Ok(n.reverse_output(&engine.predict(layout, params, &u)?))
+        }
+    }
 }
 
 /// Checks a batch against the engine's sample sets (their input counts, by id); engines call this

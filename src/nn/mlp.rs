@@ -126,22 +126,28 @@ const LANES: usize = 8;
 /// [`infer_lanes`] when the processor has both, else the portable one.
 fn infer(layout: &Layout, params: &[f64], x: &[f64], out: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // SAFETY: both features were detected just above.
-        unsafe { infer_avx2(layout, params, x, out) };
+    if let Some(t) = crate::simd::Avx2Fma::detect() {
+        infer_avx2(t, layout, params, x, out);
         return;
     }
     infer_lanes(layout, params, x, out);
 }
 
-/// [`infer_lanes`] compiled for AVX2 and FMA.
-///
-/// # Safety
-/// The processor must support AVX2 and FMA.
+/// [`infer_lanes`] compiled for AVX2 and FMA, reached with the token that proves them.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn infer_avx2(layout: &Layout, params: &[f64], x: &[f64], out: &mut [f64]) {
-    infer_lanes(layout, params, x, out);
+fn infer_avx2(
+    _t: crate::simd::Avx2Fma,
+    layout: &Layout,
+    params: &[f64],
+    x: &[f64],
+    out: &mut [f64],
+) {
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn run(layout: &Layout, params: &[f64], x: &[f64], out: &mut [f64]) {
+        infer_lanes(layout, params, x, out);
+    }
+    // SAFETY: the token proves AVX2 and FMA.
+    unsafe { run(layout, params, x, out) }
 }
 
 /// `out[n] = b2 + sum_h w2[h] tanh(b1[h] + sum_i W1[h, i] x[n, i])`, [`LANES`] samples at a
@@ -302,16 +308,15 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_copy_of_the_inference_is_bit_identical_to_the_portable_one() {
-        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")) {
+        let Some(t) = crate::simd::Avx2Fma::detect() else {
             eprintln!("skipped: this CPU has no AVX2 and FMA");
             return;
-        }
+        };
         let (net, x) = random_case(3, 37, 101, 5);
         let mut portable = vec![0.0; 101];
         let mut avx2 = vec![0.0; 101];
         infer_lanes(&net.layout(), net.params(), &x, &mut portable);
-        // SAFETY: both features were detected above.
-        unsafe { infer_avx2(&net.layout(), net.params(), &x, &mut avx2) };
+        infer_avx2(t, &net.layout(), net.params(), &x, &mut avx2);
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&portable), bits(&avx2));
     }

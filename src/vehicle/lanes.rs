@@ -226,7 +226,7 @@ mod avx {
     /// # Safety (an invariant of this crate, not checked per call)
     /// Every method executes AVX instructions, so a value of this type may only be created
     /// and used on a processor with AVX2 (the step's AVX2 copy, entered after
-    /// `is_x86_feature_detected!("avx2")`). The methods are `#[inline(always)]`, so once they
+    /// [`crate::simd::Avx2Fma::detect`]). The methods are `#[inline(always)]`, so once they
     /// are inlined into that copy the intrinsics inline too and no call remains.
     #[derive(Debug, Clone, Copy)]
     pub(crate) struct Avx4(__m256d);
@@ -420,7 +420,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx_lanes_give_the_same_bits_as_scalar_lanes() {
-        if !std::is_x86_feature_detected!("avx2") {
+        if crate::simd::Avx2Fma::detect().is_none() {
             eprintln!("no AVX2 on this processor: nothing to compare");
             return;
         }

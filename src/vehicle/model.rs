@@ -670,8 +670,8 @@ impl Vehicle {
     #[inline]
     pub fn step(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor supports AVX2 (checked just above).
+        if crate::simd::Avx2Fma::detect().is_some() {
+            // SAFETY: the processor supports AVX2 (the detection just above).
             unsafe { self.step_avx2(inp, out) };
             return;
         }
@@ -1133,7 +1133,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_copy_of_the_step_is_bit_identical_to_the_portable_one() {
-        if !std::is_x86_feature_detected!("avx2") {
+        if crate::simd::Avx2Fma::detect().is_none() {
             return;
         }
         let (mut a, mut b) = (car(), car());

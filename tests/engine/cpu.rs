@@ -285,3 +285,32 @@ fn a_perfect_network_has_zero_loss_and_gradient() {
     assert!(e.loss < 1e-28, "loss {}", e.loss);
     assert!(e.gradient.iter().all(|g| g.abs() < 1e-13));
 }
+
+#[test]
+fn inference_through_the_trait_is_the_models_own_forward_pass() {
+    use vestim::nn::model::{Channel, Model};
+    use vestim::nn::{Mlp, Normalization};
+    let layout = Layout::new(2, 5).unwrap();
+    let mut rng = Rng::seed_from_u64(4);
+    let params: Vec<f64> = (0..layout.len()).map(|_| rng.uniform(-1.0, 1.0)).collect();
+    let x: Vec<f64> = (0..200).map(|k| (k as f64 * 0.13).sin() * 7.0).collect();
+    let y: Vec<f64> = (0..100).map(|k| k as f64).collect();
+    let ch = |n: &str| Channel {
+        name: n.into(),
+        unit: String::new(),
+    };
+    let model = Model::new(
+        vec![ch("a"), ch("b")],
+        ch("y"),
+        Some(Normalization::fit(2, &x, &y).unwrap()),
+        Mlp::new(layout, params.clone()).unwrap(),
+        None,
+    )
+    .unwrap();
+    let mut engine = CpuEngine::new();
+    let got = vestim::engine::predict_model(&mut engine, &model, &x).unwrap();
+    assert_eq!(got, model.predict(&x).unwrap());
+    let raw = engine.predict(layout, &params, &x).unwrap();
+    assert_eq!(raw, Mlp::new(layout, params).unwrap().outputs(&x).unwrap());
+    assert!(vestim::engine::predict_model(&mut engine, &model, &x[..3]).is_err());
+}

@@ -11,10 +11,11 @@ use crate::common;
 
 use std::sync::Arc;
 use vestim::engine::cpu::CpuEngine;
+use vestim::engine::GpuEngine;
 use vestim::engine::{
     EngineError, Evaluation, FallbackEngine, GradientEngine, Request, Samples, SamplesId,
 };
-use vestim::gpu::{GpuContext, GpuEngine};
+use vestim::gpu::GpuContext;
 use vestim::nn::Layout;
 use vestim::rng::Rng;
 
@@ -476,7 +477,7 @@ fn bad_requests_are_refused_like_every_engine_refuses_them() {
 }
 
 /// Destroys the device under a working engine: the next call reports a device error (no panic,
-/// no hang), and the fallback wrapper (as `backend::open_engine` builds it for `auto`)
+/// no hang), and the fallback wrapper (as `engine::open_engine` builds it for `auto`)
 /// continues on the CPU engine with the same sample sets.
 #[test]
 fn a_lost_device_is_an_error_and_the_fallback_continues_the_run() {

@@ -6,8 +6,8 @@ use crate::common;
 
 use std::sync::Arc;
 use vestim::engine::cpu::CpuEngine;
+use vestim::engine::GpuEngine;
 use vestim::engine::{GradientEngine, Samples};
-use vestim::gpu::GpuEngine;
 use vestim::nn::{init, Layout};
 use vestim::optim::{train, TrainJob, TrainResult, TrainSettings};
 use vestim::rng::Rng;

@@ -46,22 +46,39 @@ const ZERO: V = [0.0; LANES];
 
 use crate::nn::activation::{tanh, LOG2E, TANH_CLAMP};
 
-/// `s = (1 - tanh a) / 2` of a lane vector (see the module docs): from the portable [`tanh`]
-/// lane by lane, or with `AVX512` the AVX-512 [`avx512::half_one_minus_tanh8`].
-#[inline(always)]
-fn act_v<const AVX512: bool>(a: &V) -> V {
-    #[cfg(target_arch = "x86_64")]
-    if AVX512 {
-        // SAFETY: kernels are instantiated with AVX512 = true only inside the
-        // `target_feature(enable = "avx512f,avx512dq")` wrappers of `cpu::x86`, which the engine
-        // calls only after detecting both features.
-        return unsafe { avx512::half_one_minus_tanh8(a) };
+/// The activation `s = (1 - tanh a) / 2` of a lane vector (see the module docs), the one
+/// instruction-set-specific step of the kernels. The kernels are generic over it: [`Portable`]
+/// evaluates the portable [`tanh`] lane by lane; the AVX-512 token [`crate::simd::Avx512`] runs
+/// [`avx512::half_one_minus_tanh8`]. A wide activation needs a token, and only feature
+/// detection makes tokens, so safe code cannot run AVX-512 instructions on a processor
+/// without them.
+pub trait Activation: Copy {
+    /// `(1 - tanh a) / 2`, lane by lane.
+    fn half_one_minus_tanh(self, a: &V) -> V;
+}
+
+/// The portable activation: [`tanh`] lane by lane, for any processor.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Portable;
+
+impl Activation for Portable {
+    #[inline(always)]
+    fn half_one_minus_tanh(self, a: &V) -> V {
+        let mut s = ZERO;
+        for l in 0..LANES {
+            s[l] = (-0.5f64).mul_add(tanh(a[l]), 0.5);
+        }
+        s
     }
-    let mut s = ZERO;
-    for l in 0..LANES {
-        s[l] = (-0.5f64).mul_add(tanh(a[l]), 0.5);
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Activation for crate::simd::Avx512 {
+    #[inline(always)]
+    fn half_one_minus_tanh(self, a: &V) -> V {
+        // SAFETY: a token exists only where AVX-512F and DQ were detected.
+        unsafe { avx512::half_one_minus_tanh8(a) }
     }
-    s
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -204,7 +221,8 @@ pub struct Chunk<'a, const I: usize> {
 /// `grad[w1(h,i)] = sum r s (1-s) x_i`, `grad[b1(h)] = sum r s (1-s)`, `grad[w2(h)] = sum r s`,
 /// `grad[b2] = sum r`; the return value is `sum r^2`. `scratch` is resized as needed.
 #[inline(always)]
-pub fn gradient_chunk<const I: usize, const AVX512: bool>(
+pub fn gradient_chunk<const I: usize, A: Activation>(
+    act: A,
     hidden: usize,
     params: &[f64],
     chunk: &Chunk<'_, I>,
@@ -249,7 +267,7 @@ pub fn gradient_chunk<const I: usize, const AVX512: bool>(
                         a[l] = row[i].mul_add(xv[i][k][l], a[l]);
                     }
                 }
-                let t = act_v::<AVX512>(&a);
+                let t = act.half_one_minus_tanh(&a);
                 tb[k] = t;
                 for l in 0..LANES {
                     out[k][l] = vh.mul_add(t[l], out[k][l]);
@@ -303,7 +321,8 @@ pub fn gradient_chunk<const I: usize, const AVX512: bool>(
 
 /// `sum r^2` of one chunk (forward pass only).
 #[inline(always)]
-pub fn loss_chunk<const I: usize, const AVX512: bool>(
+pub fn loss_chunk<const I: usize, A: Activation>(
+    act: A,
     hidden: usize,
     params: &[f64],
     chunk: &Chunk<'_, I>,
@@ -332,7 +351,7 @@ pub fn loss_chunk<const I: usize, const AVX512: bool>(
                         a[l] = row[i].mul_add(xv[i][k][l], a[l]);
                     }
                 }
-                let t = act_v::<AVX512>(&a);
+                let t = act.half_one_minus_tanh(&a);
                 for l in 0..LANES {
                     out[k][l] = vh.mul_add(t[l], out[k][l]);
                 }
@@ -370,12 +389,11 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx512_tanh_matches_std_to_3_5e_15() {
-        if !(std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq"))
-        {
+        if crate::simd::Avx512::detect().is_none() {
             eprintln!("skipped: this CPU has no AVX-512");
             return;
         }
-        // SAFETY: both features were detected above.
+        // SAFETY: the features were detected above.
         let t = |x: f64| unsafe { avx512::tanh1(x) };
         let (worst, at) = crate::nn::activation::tests::worst_tanh_error(t);
         eprintln!("avx512 tanh: worst absolute error {worst:e} at x = {at}");

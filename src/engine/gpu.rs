@@ -87,12 +87,14 @@ use std::sync::Arc;
 
 use bytemuck::{Pod, Zeroable};
 
-use super::context::GpuContext;
-use super::kernels::{Entry, Geometry, Kernels, DISPATCH_BYTES};
+pub mod kernels;
+
 use crate::engine::{
     validate_requests, EngineError, Evaluation, GradientEngine, Request, Samples, SamplesId,
 };
+use crate::gpu::context::GpuContext;
 use crate::nn::Layout;
+use kernels::{Entry, Geometry, Kernels, DISPATCH_BYTES};
 
 /// One row of the network table (`struct Net` in the shaders).
 #[repr(C)]
@@ -108,6 +110,14 @@ struct NetEntry {
     out: u32,
     chunks: u32,
 }
+
+// The host's mirrors of the shaders' structs have exactly their fields (shaders/layout.wgsl).
+const _: () = assert!(
+    std::mem::size_of::<NetEntry>()
+        == 4 * kernels::u32_fields(kernels::LAYOUT_WGSL, "struct Net {")
+);
+const _: () = assert!(std::mem::size_of::<DispatchEntry>() as u64 == DISPATCH_BYTES);
+const _: () = assert!(DISPATCH_BYTES == 16);
 
 /// The uniform of one dispatch (`struct Dispatch` in the shaders).
 #[repr(C)]
@@ -339,7 +349,7 @@ impl GpuEngine {
     /// `x` holds the inputs sample-major (`x[n * I + i]`, as in [`Samples::x`]); the result has
     /// one output per sample. The kernel is the training kernels' forward pass, so the outputs
     /// are the ones the loss was computed from (in f32).
-    pub fn predict(
+    fn device_predict(
         &mut self,
         layout: Layout,
         params: &[f64],
@@ -788,6 +798,15 @@ impl Plan {
 }
 
 impl GradientEngine for GpuEngine {
+    fn predict(
+        &mut self,
+        layout: Layout,
+        params: &[f64],
+        x: &[f64],
+    ) -> Result<Vec<f64>, EngineError> {
+        self.device_predict(layout, params, x)
+    }
+
     fn name(&self) -> String {
         let s = self.ctx.summary();
         format!(

@@ -130,8 +130,47 @@ pub struct Kernels {
     per_inputs: Vec<[Option<wgpu::ComputePipeline>; 3]>,
 }
 
-/// Size of the dispatch uniform (`Dispatch` in the shaders).
-pub const DISPATCH_BYTES: u64 = 16;
+/// The structs the host shares with both shaders (`Net`, `Dispatch`), written once.
+pub const LAYOUT_WGSL: &str = include_str!("../../../shaders/layout.wgsl");
+
+/// Size of the dispatch uniform (`Dispatch` in the shaders), checked against them.
+pub const DISPATCH_BYTES: u64 = 4 * u32_fields(LAYOUT_WGSL, "struct Dispatch {") as u64;
+
+/// The number of `: u32` fields of the WGSL struct that starts with `header` in `src` (0 if
+/// there is none): evaluated at compile time, so that the host's mirror of a shader struct is
+/// checked against the shader's own declaration.
+pub const fn u32_fields(src: &str, header: &str) -> usize {
+    let (s, h) = (src.as_bytes(), header.as_bytes());
+    let mut at = 0;
+    'search: while at + h.len() <= s.len() {
+        let mut k = 0;
+        while k < h.len() {
+            if s[at + k] != h[k] {
+                at += 1;
+                continue 'search;
+            }
+            k += 1;
+        }
+        // Count ": u32" up to the closing brace.
+        let mut i = at + h.len();
+        let mut count = 0;
+        let pat = b": u32";
+        while i < s.len() && s[i] != b'}' {
+            if i + pat.len() <= s.len() {
+                let mut j = 0;
+                while j < pat.len() && s[i + j] == pat[j] {
+                    j += 1;
+                }
+                if j == pat.len() {
+                    count += 1;
+                }
+            }
+            i += 1;
+        }
+        return count;
+    }
+    0
+}
 
 fn layout_entry(binding: u32, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
     let uniform = matches!(ty, wgpu::BufferBindingType::Uniform);
@@ -161,11 +200,23 @@ impl Kernels {
     pub fn new(device: &wgpu::Device, geometry: Geometry) -> Self {
         let train_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("mlp_train.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/mlp_train.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(
+                concat!(
+                    include_str!("../../../shaders/layout.wgsl"),
+                    include_str!("../../../shaders/mlp_train.wgsl")
+                )
+                .into(),
+            ),
         });
         let reduce_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("mlp_reduce.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/mlp_reduce.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(
+                concat!(
+                    include_str!("../../../shaders/layout.wgsl"),
+                    include_str!("../../../shaders/mlp_reduce.wgsl")
+                )
+                .into(),
+            ),
         });
         let uniform = wgpu::BufferBindingType::Uniform;
         let train_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -257,6 +308,17 @@ impl Kernels {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shared_structs_are_counted_from_the_wgsl() {
+        assert_eq!(u32_fields(LAYOUT_WGSL, "struct Net {"), 9);
+        assert_eq!(u32_fields(LAYOUT_WGSL, "struct Dispatch {"), 4);
+        assert_eq!(u32_fields(LAYOUT_WGSL, "struct Nothing {"), 0);
+        assert_eq!(
+            u32_fields("struct A { a: u32, b: f32, c: u32 }", "struct A {"),
+            2
+        );
+    }
     use crate::gpu::context::{AdapterClass, ComputeLimits};
 
     fn summary(sub: u32, memory: u32) -> AdapterSummary {

@@ -1,19 +1,25 @@
-//! Choosing where networks are trained: a GPU adapter, the software adapter, or the CPU engine.
+//! The one engine selector: where networks are trained and run, for every command.
 //!
-//! `auto` picks a hardware GPU if one exists, else Mesa's lavapipe, else the CPU engine, and
-//! says why; `gpu` and `software` insist on that kind of adapter and fail clearly without one.
+//! `auto` means the fastest engine: a hardware GPU if one exists (wrapped so that a device
+//! failure mid-run moves the work to the CPU engine), else the f64 CPU engine. Mesa's lavapipe
+//! is a CPU emulation of a GPU, several times slower than the CPU engine on the same cores, so
+//! `auto` never takes it; `software` asks for it (CI and the GPU tests use it to run the WGSL
+//! kernels on any machine). `gpu` and `software` insist on that kind of adapter and fail
+//! clearly without one, and a device failure under them is an error, not a silent switch.
 
 use crate::engine::cpu::CpuEngine;
 #[cfg(feature = "gpu")]
 use crate::engine::FallbackEngine;
+#[cfg(feature = "gpu")]
+use crate::engine::GpuEngine;
 use crate::engine::{EngineError, GradientEngine};
 #[cfg(feature = "gpu")]
-use crate::gpu::{GpuContext, GpuEngine, GpuError, GpuInstance, Want};
+use crate::gpu::{GpuContext, GpuError, GpuInstance, Want};
 
 /// What the user asked for (`--backend`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Backend {
-    /// Hardware GPU, else software adapter, else CPU.
+    /// The fastest engine: a hardware GPU, else the CPU engine.
     Auto,
     /// A hardware GPU or an error.
     Gpu,
@@ -94,16 +100,18 @@ pub fn choose(backend: Backend) -> Result<Choice, BackendError> {
         Backend::Auto => {
             let instance = GpuInstance::new();
             let adapters = instance.adapters();
-            let has_hardware = GpuInstance::pick(&adapters, Want::Hardware).is_some();
-            match instance.open(Want::PreferHardware) {
+            if GpuInstance::pick(&adapters, Want::Hardware).is_none() {
+                return Ok(Choice {
+                    target: Target::Cpu,
+                    reason: "--backend auto: no hardware GPU found, so the f64 CPU engine (faster \
+                             than the software adapter; `--backend software` asks for that)"
+                        .into(),
+                });
+            }
+            match instance.open(Want::Hardware) {
                 Ok(ctx) => {
-                    let why = if has_hardware {
-                        "found a hardware GPU"
-                    } else {
-                        "no hardware GPU found, so the software adapter"
-                    };
                     let reason = format!(
-                        "--backend auto: {why}: {} ({}, {})",
+                        "--backend auto: found a hardware GPU: {} ({}, {})",
                         ctx.summary().name,
                         ctx.summary().device_type,
                         ctx.summary().backend
@@ -116,7 +124,7 @@ pub fn choose(backend: Backend) -> Result<Choice, BackendError> {
                 Err(e) => Ok(Choice {
                     target: Target::Cpu,
                     reason: format!(
-                        "--backend auto: no usable GPU adapter ({e}); using the f64 CPU engine"
+                        "--backend auto: the hardware GPU cannot be opened ({e}); using the f64 CPU engine"
                     ),
                 }),
             }
@@ -221,6 +229,32 @@ mod tests {
         let opened = open_engine(Backend::Cpu, |_| {}).unwrap();
         assert!(opened.reason.contains("--backend cpu"), "{}", opened.reason);
         assert_eq!(opened.engine.name(), CpuEngine::new().name());
+    }
+
+    #[cfg(feature = "gpu")]
+    #[test]
+    fn auto_never_takes_the_software_adapter() {
+        let adapters = GpuInstance::new().adapters();
+        let opened = open_engine(Backend::Auto, |_| {}).unwrap();
+        if GpuInstance::pick(&adapters, Want::Hardware).is_none() {
+            assert_eq!(
+                opened.engine.name(),
+                CpuEngine::new().name(),
+                "{}",
+                opened.reason
+            );
+            assert!(
+                opened.reason.contains("no hardware GPU"),
+                "{}",
+                opened.reason
+            );
+        } else {
+            assert!(
+                opened.reason.contains("found a hardware GPU"),
+                "{}",
+                opened.reason
+            );
+        }
     }
 
     #[test]
