@@ -1,12 +1,12 @@
 //! CPU engine benchmarks: one loss-and-gradient evaluation (and a loss-only one) for the
-//! trainer issue's cases, and the whole 60-network scan trained for 500 iterations.
+//! peers' cases (shared/peers/common.py), and the whole 60-network scan trained for 500 iterations.
 //!
 //! `cargo bench --no-default-features --bench cpu_engine [-- gradient|scan]`. Each case also
 //! prints its mean wall time, the process CPU time per run (Linux, `/proc/self/stat`; on a
 //! shared machine wall time includes waiting for a core) and GFLOP/s by
 //! `Layout::flops_per_sample_gradient`.
 
-#[path = "common/problem.rs"]
+#[path = "../tests/common/problem.rs"]
 mod problem;
 
 use criterion::{criterion_group, criterion_main, Criterion};

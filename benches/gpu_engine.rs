@@ -1,7 +1,8 @@
-//! One gradient round of the GPU engine on the issue's benchmark problem, next to the CPU
+//! One gradient round of the GPU engine on the peers' benchmark problem, next to the CPU
 //! engine in the same run.
 //!
-//! Problem (issue 4): N samples, x uniform in [-1, 1]^I, y = sin(2 x0) cos(x1) + 0.3 x0 x1
+//! Problem (`tests/common/problem.rs`): N samples, x uniform in [-1, 1]^I,
+//! y = sin(2 x0) cos(x1) + 0.3 x0 x1
 //! (+ 0.2 x2^2 when I = 3). Cases:
 //! * `scan60`: the hidden-size scan, I = 2, H = 1..60, N = 10000 (60 networks per round);
 //! * `scan300`: the same scan with 5 restarts (300 networks per round);
@@ -14,6 +15,9 @@
 //!   "Gelem/s" reads as GFLOP/s.
 //! * `cargo bench --bench gpu_engine -- --table` (what `scripts/gpu_bench.sh` runs) checks the
 //!   GPU against the CPU engine on every case, times a few rounds of each and prints a table.
+
+#[path = "../tests/common/problem.rs"]
+mod problem;
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -61,18 +65,7 @@ impl Case {
         let x: Vec<f64> = (0..self.n * self.inputs)
             .map(|_| rng.uniform(-1.0, 1.0))
             .collect();
-        let y = x
-            .chunks(self.inputs)
-            .map(|r| {
-                let (x0, x1) = (r[0], r[1]);
-                let extra = if self.inputs == 3 {
-                    0.2 * r[2] * r[2]
-                } else {
-                    0.0
-                };
-                (2.0 * x0).sin() * x1.cos() + 0.3 * x0 * x1 + extra
-            })
-            .collect();
+        let y = x.chunks(self.inputs).map(problem::target).collect();
         Samples::new(self.inputs, x, y).unwrap()
     }
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """scipy's BFGS against vestim's on the same network, data and starting point.
 
-The problem (data and Nguyen-Widrow start) comes from vestim's `examples/scipy_problem.rs`, which
+The problem (data and Nguyen-Widrow start) comes from vestim's `benches/programs/scipy_problem.rs`, which
 also trains vestim's BFGS (Moré-Thuente line search, CPU engine) on it. scipy minimises the same
 mean squared error with `scipy.optimize.minimize(method="BFGS", jac=True)` (its defaults:
 gtol 1e-5 on the gradient's max-norm, the MINPACK line search with c1 = 1e-4, c2 = 0.9); the

@@ -1,7 +1,7 @@
 //! Error metrics of an estimate against its target: defined once, used by every evaluation,
 //! scan, robustness test and report.
 //!
-//! For a target `y` and an estimate `e` over one manoeuvre (`n` samples), as in issue 6 and
+//! For a target `y` and an estimate `e` over one manoeuvre (`n` samples), as defined for
 //! the figures of Khaled et al., "Vehicle Variable Estimation in Diagnostic Context":
 //!
 //! ```text

@@ -81,6 +81,24 @@ pub struct BaselineParams {
     pub g: f64,
 }
 
+impl BaselineParams {
+    /// Round E30-like numbers (1300 kg, 2.57 m wheelbase, 0.52 m CoG height, ...), not the
+    /// vehicle file's: a valid set for examples and tests, where any valid set must satisfy
+    /// the formulas' identities.
+    pub const EXAMPLE: BaselineParams = BaselineParams {
+        mass: 1300.0,
+        lf: 1.2,
+        lr: 1.37,
+        wheelbase: 2.57,
+        h_cog: 0.52,
+        track_front: 1.407,
+        track_rear: 1.415,
+        r_stat_front: 0.295,
+        r_stat_rear: 0.297,
+        g: 9.81,
+    };
+}
+
 impl From<&VehicleParams> for BaselineParams {
     /// The formulas' view of a vehicle: its geometry and mass, and the static loaded tire
     /// radius of each axle ([`VehicleParams::r_stat_front`], [`VehicleParams::r_stat_rear`]:
@@ -348,21 +366,9 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// E30-like numbers (not the vehicle file; any valid set must satisfy the identities).
+    /// The example parameters (any valid set must satisfy the identities).
     fn e30() -> Physics {
-        Physics::new(BaselineParams {
-            mass: 1300.0,
-            lf: 1.2,
-            lr: 1.37,
-            wheelbase: 2.57,
-            h_cog: 0.52,
-            track_front: 1.407,
-            track_rear: 1.415,
-            r_stat_front: 0.295,
-            r_stat_rear: 0.297,
-            g: 9.81,
-        })
-        .unwrap()
+        Physics::new(BaselineParams::EXAMPLE).unwrap()
     }
 
     fn close(a: f64, b: f64) -> bool {

@@ -140,18 +140,7 @@ mod tests {
 
     fn reference() -> Reference {
         Reference::new(ReferenceParams {
-            baseline: BaselineParams {
-                mass: 1300.0,
-                lf: 1.2,
-                lr: 1.37,
-                wheelbase: 2.57,
-                h_cog: 0.52,
-                track_front: 1.407,
-                track_rear: 1.415,
-                r_stat_front: 0.295,
-                r_stat_rear: 0.297,
-                g: 9.81,
-            },
+            baseline: BaselineParams::EXAMPLE,
             cornering_stiffness_rear: 100_000.0,
         })
         .unwrap()

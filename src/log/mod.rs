@@ -131,8 +131,8 @@ pub enum LogError {
 /// The samples live in one allocation, column after column, each column with room for
 /// `stride` samples. (One buffer rather than a vector per channel: a process that simulates
 /// many runs, a scan or a robustness study, gets the same memory back from the allocator run
-/// after run, where 56 separate columns were returned to the system and faulted in afresh at
-/// about 2 us per 4 KiB page: the bench's 60 s run went from 16.4 to 15.1 ms.)
+/// after run, where 56 separate columns were returned to the system and faulted in afresh;
+/// BENCHMARKS.md has the measurement.)
 #[derive(Debug, Clone)]
 pub struct Log {
     channels: Vec<ChannelInfo>,

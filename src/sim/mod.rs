@@ -135,8 +135,8 @@ pub fn simulate_with(
     let log_every = options.log_every;
     // Samples are gathered row by row in a block small enough for the L1 cache, and each
     // full block is appended to the log column by column ([`Log::push_rows`]). (A row-major
-    // buffer of the whole run, transposed at the end, measured about twice as slow: a 60 s log
-    // is 2.7 MB, and the pages of a second buffer of that size are faulted in afresh.)
+    // buffer of the whole run, transposed at the end, is slower: a 60 s log is 2.7 MB, and the
+    // pages of a second buffer of that size are faulted in afresh; see BENCHMARKS.md.)
     const BLOCK_ROWS: usize = 32;
     let mut log = Log::with_capacity(channels::catalogue(), run.expected_steps() / log_every + 1);
     let mut block = [[0.0; channels::COUNT]; BLOCK_ROWS];

@@ -16,7 +16,7 @@ pub fn write_problem(path: &Path, n: usize, seed: u64, units: bool) {
     };
     for k in 0..n {
         let (a, b) = (rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
-        let y = (2.0 * a).sin() * b.cos() + 0.3 * a * b;
+        let y = common::problem::target(&[a, b]);
         text.push_str(&format!("{},{a},{b},{}\n", k as f64 * 0.01, 10.0 * y + 3.0));
     }
     std::fs::write(path, text).unwrap();

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+pub mod problem;
+
 /// Whether a missing GPU adapter must fail the test run instead of skipping (set in CI).
 pub fn adapter_required() -> bool {
     std::env::var("VESTIM_REQUIRE_ADAPTER").is_ok_and(|v| v == "1")

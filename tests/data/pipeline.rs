@@ -11,19 +11,7 @@ use vestim::log::{ChannelInfo, Log};
 use vestim::metrics;
 
 fn physics() -> Physics {
-    Physics::new(BaselineParams {
-        mass: 1300.0,
-        lf: 1.2,
-        lr: 1.37,
-        wheelbase: 2.57,
-        h_cog: 0.52,
-        track_front: 1.407,
-        track_rear: 1.415,
-        r_stat_front: 0.295,
-        r_stat_rear: 0.297,
-        g: 9.81,
-    })
-    .unwrap()
+    Physics::new(BaselineParams::EXAMPLE).unwrap()
 }
 
 /// 40 s at 10 ms: a slalom (sinusoidal ay) at a slowly changing speed, with the targets the

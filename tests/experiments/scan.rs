@@ -18,7 +18,7 @@ use vestim::experiments::scan::{
 use vestim::log::{ChannelInfo, Log};
 use vestim::optim::train::TrainSettings;
 
-/// `y = sin(2a) cos(b) + 0.3 a b` along a smooth trajectory (the issue-4 benchmark function),
+/// `y = sin(2a) cos(b) + 0.3 a b` along a smooth trajectory (the peers' benchmark function),
 /// sampled every 10 ms like the simulator's logs.
 fn log(n: usize, phase: f64) -> Log {
     let ch = |name: &str, unit: &str| ChannelInfo {
@@ -31,7 +31,7 @@ fn log(n: usize, phase: f64) -> Log {
         let t = k as f64 * 0.01;
         let a = (0.7 * t + phase).sin() * (0.13 * t).cos();
         let b = (0.31 * t + 2.0 * phase).cos();
-        let y = (2.0 * a).sin() * b.cos() + 0.3 * a * b;
+        let y = common::problem::target(&[a, b]);
         for (c, v) in cols.iter_mut().zip([t, a, b, y]) {
             c.push(v);
         }

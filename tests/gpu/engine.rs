@@ -19,7 +19,7 @@ use vestim::gpu::GpuContext;
 use vestim::nn::Layout;
 use vestim::rng::Rng;
 
-/// The error bound of the issue: |g - g_f64|_inf / |g_f64|_inf per network, and likewise for
+/// The error bound of the GPU engine: |g - g_f64|_inf / |g_f64|_inf per network, and likewise for
 /// the loss.
 const TOLERANCE: f64 = 1e-4;
 
@@ -78,7 +78,7 @@ fn reference(layout: Layout, p: &[f64], s: &Samples) -> (f64, Vec<f64>) {
     (loss, g)
 }
 
-/// x uniform in [-1, 1]^I, y = sin(2 x0) cos(x1) + 0.3 x0 x1 (the issue's benchmark problem)
+/// x uniform in [-1, 1]^I, y = sin(2 x0) cos(x1) + 0.3 x0 x1 (the peers' benchmark problem)
 /// plus a little noise.
 fn samples(rng: &mut Rng, inputs: usize, n: usize) -> Samples {
     let x: Vec<f64> = (0..n * inputs).map(|_| rng.uniform(-1.0, 1.0)).collect();
@@ -86,7 +86,7 @@ fn samples(rng: &mut Rng, inputs: usize, n: usize) -> Samples {
         .chunks(inputs)
         .map(|r| {
             let x1 = r.get(1).copied().unwrap_or(0.5);
-            (2.0 * r[0]).sin() * x1.cos() + 0.3 * r[0] * x1 + 0.05 * rng.uniform(-1.0, 1.0)
+            common::problem::target(&[r[0], x1]) + 0.05 * rng.uniform(-1.0, 1.0)
         })
         .collect();
     Samples::new(inputs, x, y).unwrap()

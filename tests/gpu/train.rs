@@ -12,14 +12,11 @@ use vestim::nn::{init, Layout};
 use vestim::optim::{train, TrainJob, TrainResult, TrainSettings};
 use vestim::rng::Rng;
 
-/// The benchmark problem: x uniform in [-1, 1]^2, y = sin(2 x0) cos(x1) + 0.3 x0 x1.
+/// The peers' benchmark problem: x uniform in [-1, 1]^2, y = sin(2 x0) cos(x1) + 0.3 x0 x1.
 fn problem(n: usize, seed: u64) -> Samples {
     let mut rng = Rng::seed_from_u64(seed);
     let x: Vec<f64> = (0..2 * n).map(|_| rng.uniform(-1.0, 1.0)).collect();
-    let y = x
-        .chunks(2)
-        .map(|r| (2.0 * r[0]).sin() * r[1].cos() + 0.3 * r[0] * r[1])
-        .collect();
+    let y = x.chunks(2).map(crate::common::problem::target).collect();
     Samples::new(2, x, y).unwrap()
 }
 

@@ -11,7 +11,7 @@ fn problem(rng: &mut Rng, n: usize, inputs: usize, shift: f64) -> Samples {
     let x: Vec<f64> = (0..n * inputs).map(|_| rng.uniform(-1.0, 1.0)).collect();
     let y = x
         .chunks(inputs)
-        .map(|r| (2.0 * r[0]).sin() * r[inputs - 1].cos() + 0.3 * r[0] * r[inputs - 1] + shift)
+        .map(|r| crate::common::problem::target(r) + shift)
         .collect();
     Samples::new(inputs, x, y).unwrap()
 }

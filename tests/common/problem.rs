@@ -1,5 +1,6 @@
-//! The benchmark problem of the trainer issue, shared by `benches/cpu_engine.rs` and
-//! `examples/scipy_problem.rs` (and through it `scripts/scipy_compare.py`): `n` samples with `x`
+//! The peers' benchmark problem, shared by the integration tests, `benches/cpu_engine.rs`,
+//! `benches/gpu_engine.rs` and
+//! `benches/programs/scipy_problem.rs` (and through it `scripts/scipy_compare.py`): `n` samples with `x`
 //! uniform in `[-1, 1]^I` and `y = sin(2 x0) cos(x1) + 0.3 x0 x1 (+ 0.2 x2^2 when I = 3)`,
 //! trained on raw values (no normalisation; `x` already spans `[-1, 1]`).
 #![allow(dead_code)]

@@ -10,7 +10,7 @@
 //! loss, iterations, loss-and-gradient evaluations, best wall time over `--repeat` runs, stop
 //! reason, loss history) into `--out`.
 
-#[path = "../benches/common/problem.rs"]
+#[path = "../../tests/common/problem.rs"]
 mod problem;
 
 use clap::Parser;
