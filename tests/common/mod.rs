@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod problem;
+pub mod strategies;
 
 /// Whether a missing GPU adapter must fail the test run instead of skipping (set in CI).
 pub fn adapter_required() -> bool {

@@ -1,3 +1,4 @@
 //! Integration tests of `nn`.
 
 mod model;
+mod properties;
