@@ -304,6 +304,12 @@ pub fn find<'a>(specs: &'a [EstimatorSpec], name: &str) -> Option<&'a EstimatorS
     specs.iter().find(|s| s.name == name)
 }
 
+impl<'a> From<&'a EstimatorSpec> for Recipe<'a> {
+    fn from(spec: &'a EstimatorSpec) -> Self {
+        spec.recipe()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -370,11 +376,5 @@ mod tests {
             yaw.channels(),
             vec!["omega_fl", "omega_fr", "omega_rl", "ay", "yaw_rate"]
         );
-    }
-}
-
-impl<'a> From<&'a EstimatorSpec> for Recipe<'a> {
-    fn from(spec: &'a EstimatorSpec) -> Self {
-        spec.recipe()
     }
 }
