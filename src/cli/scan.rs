@@ -4,13 +4,17 @@
 use crate::cli::{interrupt, BackendArg};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use vestim::data::dataset::DatasetConfig;
 use vestim::engine::GradientEngine;
-use vestim::experiments::scan::{
-    self, paper_hidden, store, train::EngineTrainer, train::ScanDataset, EstimatorSummary,
-    RunOptions, ScanConfig, ScanPlan, ScanProgress, Shard,
+use vestim::experiments::scan::session::{
+    self, catalogue_datasets, OtherSettings, Session, SessionEvent,
 };
+use vestim::experiments::scan::{
+    self, train::ScanDataset, RunOptions, ScanPlan, ScanProgress, Shard,
+};
+use vestim::experiments::study::{self, DLC, TRAINING};
 use vestim::log::Log;
 use vestim::optim::train::TrainSettings;
 
@@ -121,22 +125,23 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         None => estimator_datasets(args)?,
     };
     let names = datasets.iter().map(|d| d.name.clone()).collect();
-    let plan = ScanPlan::new(names, hidden, args.restarts, args.seed)?;
-    let settings = TrainSettings::default()
-        .with_epochs(args.epochs)
-        .with_max_fail(args.max_fail)?;
+    let session = Session {
+        datasets: &datasets,
+        plan: ScanPlan::new(names, hidden, args.restarts, args.seed)?,
+        settings: TrainSettings::default()
+            .with_epochs(args.epochs)
+            .with_max_fail(args.max_fail)?,
+        run: RunOptions {
+            shard,
+            chunk_size: args.chunk,
+            persist_interval: Duration::ZERO,
+        },
+        checkpoint: Duration::from_secs_f64(args.checkpoint.max(0.0)),
+        tolerance: args.tolerance,
+        other_settings: OtherSettings::Refuse,
+    };
     let mut engine = engine(backend)?;
-    run_scan(
-        &mut *engine,
-        &datasets,
-        plan,
-        settings,
-        shard,
-        args.chunk,
-        Duration::from_secs_f64(args.checkpoint.max(0.0)),
-        &args.out,
-        args.tolerance,
-    )
+    run_session(&mut *engine, session, &args.out)
 }
 
 /// The dataset of `--data FILE --inputs .. --target ..`.
@@ -158,102 +163,24 @@ fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
 
 /// The datasets of `--estimator`: as `vestim reproduce` builds them for the same seed.
 fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
-    use vestim::data::dataset::{DatasetConfig, LabelledLog};
-    use vestim::estimators::spec::{catalogue, CatalogueConfig, Variable};
-    use vestim::experiments::reproduce::{DLC, TRAINING};
-    let all = catalogue(&CatalogueConfig::default());
-    let mut specs = Vec::new();
-    for name in &args.estimator {
-        let family: Vec<_> = Variable::ALL
-            .iter()
-            .filter(|v| v.name() == name && v.per_wheel())
-            .flat_map(|v| all.iter().filter(move |s| s.variable == *v))
-            .collect();
-        let found: Vec<_> = if family.is_empty() {
-            all.iter().filter(|s| &s.name == name).collect()
-        } else {
-            family
-        };
-        if found.is_empty() {
-            let names: Vec<&str> = all.iter().map(|s| s.name.as_str()).collect();
-            bail!(
-                "--estimator {name:?} is not in the catalogue; use one of {} or a family (fz, fy, slip)",
-                names.join(", ")
-            );
+    let specs = study::select_estimators(&args.estimator).context("--estimator")?;
+    let mut names = TRAINING.to_vec();
+    names.push(DLC);
+    let runs = study::builtin_or_saved(&names, args.logs.as_deref(), &mut |name, fraction| {
+        if fraction == 0.0 {
+            eprintln!("simulating {name}");
         }
-        for s in found {
-            if !specs
-                .iter()
-                .any(|x: &&vestim::estimators::spec::EstimatorSpec| x.name == s.name)
-            {
-                specs.push(s);
-            }
-        }
-    }
-    let mut logs: Vec<(String, Log)> = Vec::new();
-    for m in TRAINING.iter().chain([&DLC]) {
-        let log = match &args.logs {
-            Some(dir) => {
-                let p = dir.join(format!("{m}.csv"));
-                Log::read_csv(&p).with_context(|| format!("reading the {m} log"))?
-            }
-            None => {
-                let car = vestim::vehicle::VehicleParams::e30_325i();
-                let man = vestim::sim::Manoeuvre::builtin(m)?;
-                eprintln!("simulating {m}");
-                vestim::sim::simulate(&car, &man, &mut |_| {})
-                    .with_context(|| format!("simulating {m}"))?
-            }
-        };
-        logs.push((m.to_string(), log));
-    }
-    let labelled: Vec<LabelledLog<'_>> = logs
-        .iter()
-        .map(|(label, log)| LabelledLog { log, label })
-        .collect();
-    let (train, test) = labelled.split_at(TRAINING.len());
+    })?;
+    let logs = study::labelled(&runs);
+    let (train, test) = logs.split_at(TRAINING.len());
     let cfg = DatasetConfig::new(args.seed);
-    specs
-        .into_iter()
-        .map(|spec| {
-            ScanDataset::for_estimator(spec, train, Some(test[0]), &cfg)
-                .with_context(|| format!("building the data of {}", spec.name))
-        })
-        .collect()
+    Ok(catalogue_datasets(&specs, train, Some(test[0]), &cfg)?)
 }
 
-/// Opens or resumes the scan in `out`, trains what is missing with a progress bar, and, when
-/// the whole scan is done, writes the summary and plots.
-#[allow(clippy::too_many_arguments)]
-pub fn run_scan(
-    engine: &mut dyn GradientEngine,
-    datasets: &[ScanDataset],
-    plan: ScanPlan,
-    settings: TrainSettings,
-    shard: Shard,
-    chunk: usize,
-    checkpoint: Duration,
-    out: &std::path::Path,
-    tolerance: f64,
-) -> Result<()> {
-    let init = vestim::nn::Init::NguyenWidrow;
-    let config = ScanConfig::new(
-        plan,
-        shard,
-        EngineTrainer::ERROR_METRIC,
-        EngineTrainer::settings_text(&settings, init, datasets),
-    );
-    let (mut table, opened) = store::open(out, &config)?;
-    let files = store::ScanFiles::new(out, shard);
-    if let store::Opened::Resumed(n) = opened {
-        eprintln!(
-            "resuming {}: {n} networks already trained",
-            files.csv.display()
-        );
-    }
-    let mut trainer = EngineTrainer::new(engine, datasets, settings)?
-        .with_init(init)
-        .with_checkpoint(checkpoint);
+/// Runs `session` in `out` with a progress bar, and prints what it did and, when the whole
+/// scan is done, the summary and the files written.
+fn run_session(engine: &mut dyn GradientEngine, session: Session<'_>, out: &Path) -> Result<()> {
+    let shard = session.run.shard;
     let stop = interrupt::flag();
     let started = Instant::now();
     let bar = ProgressBar::new(0);
@@ -264,87 +191,62 @@ pub fn run_scan(
         .expect("a valid template")
         .progress_chars("=> "),
     );
-    let report = scan::run(
-        &mut table,
-        &mut trainer,
-        RunOptions {
-            shard,
-            chunk_size: chunk,
-            persist_interval: Duration::ZERO,
-        },
-        &mut |t| t.write_csv(&files.csv),
-        &mut |p| match p {
-            ScanProgress::Start { total, done, .. } => {
-                bar.set_length(total as u64);
-                bar.set_position(done as u64);
-                bar.reset_eta();
-            }
-            ScanProgress::Chunk { chunk, jobs } => {
-                bar.set_message(format!("chunk {chunk}: {jobs} in one batch"));
-            }
-            ScanProgress::Round { round, active } => {
-                bar.set_message(format!("round {round}, {active} training"));
-            }
-            ScanProgress::Finished { done, .. } => bar.set_position(done as u64),
+    let outcome = session::run_in(
+        out,
+        engine,
+        session,
+        &mut |e| match e {
+            SessionEvent::Note(n) => bar.suspend(|| eprintln!("{n}")),
+            SessionEvent::Progress(p) => show_progress(&bar, p),
         },
         &|| stop.load(std::sync::atomic::Ordering::SeqCst),
     )?;
     bar.finish_and_clear();
+    let report = outcome.report;
     eprintln!(
         "{} networks trained in {:.1} s on {}; {} were done before; {} missing",
         report.trained,
         started.elapsed().as_secs_f64(),
-        trainer_name(&trainer),
+        outcome.trainer,
         report.resumed,
         report.remaining
     );
-    println!("{}", files.csv.display());
+    println!("{}", outcome.files.csv.display());
     if report.interrupted {
         bail!(
             "interrupted with {} networks still to train; run the same command again to resume",
             report.remaining
         );
     }
-    if !shard.is_whole() {
+    if let Some((summaries, written)) = outcome.finished {
+        for line in scan::summary::summary_lines(&summaries) {
+            println!("{line}");
+        }
+        for p in written {
+            println!("{}", p.display());
+        }
+    } else if !shard.is_whole() {
         eprintln!(
             "shard {shard} is complete; when every shard is, run `vestim scan-merge {}`",
             out.display()
         );
-        return Ok(());
-    }
-    let (summaries, written) = store::write_outputs(out, &config, &table, tolerance)
-        .context("writing the scan summary and plots")?;
-    print_summary(&summaries);
-    for p in written {
-        println!("{}", p.display());
     }
     Ok(())
 }
 
-fn trainer_name(t: &EngineTrainer<'_>) -> String {
-    use vestim::experiments::scan::ChunkTrainer;
-    t.describe()
-}
-
-/// Prints one line per estimator: the chosen size, the best one, the paper's.
-pub fn print_summary(summaries: &[EstimatorSummary]) {
-    for s in summaries {
-        let show = |h: Option<usize>| h.map_or_else(|| "-".to_string(), |h| h.to_string());
-        let best = s
-            .best
-            .and_then(|h| s.size(h))
-            .map(|z| {
-                let v = vestim::report::table::fmt_sig(z.validation.median, 4);
-                format!(" (median validation RMSE {v})")
-            })
-            .unwrap_or_default();
-        println!(
-            "{}: chosen H = {} (within {:.0} % of the best), best H = {}{best}, paper H = {}",
-            s.estimator,
-            show(s.chosen),
-            s.tolerance * 100.0,
-            show(s.best),
-            show(paper_hidden(&s.estimator)),
-        );
+fn show_progress(bar: &ProgressBar, p: ScanProgress) {
+    match p {
+        ScanProgress::Start { total, done, .. } => {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+            bar.reset_eta();
+        }
+        ScanProgress::Chunk { chunk, jobs } => {
+            bar.set_message(format!("chunk {chunk}: {jobs} in one batch"));
+        }
+        ScanProgress::Round { round, active } => {
+            bar.set_message(format!("round {round}, {active} training"));
+        }
+        ScanProgress::Finished { done, .. } => bar.set_position(done as u64),
     }
 }

@@ -79,7 +79,9 @@ pub fn run(args: &Args) -> Result<()> {
     config.write(&files.json)?;
     let (summaries, written) = store::write_outputs(&out, &config, &table, args.tolerance)
         .context("writing the scan summary and plots")?;
-    super::scan::print_summary(&summaries);
+    for line in scan::summary::summary_lines(&summaries) {
+        println!("{line}");
+    }
     println!("{}", files.csv.display());
     for p in written {
         println!("{}", p.display());

@@ -4,13 +4,12 @@
 use crate::cli::BackendArg;
 use anyhow::{bail, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::{Path, PathBuf};
-use vestim::data::dataset::LabelledLog;
+use std::path::PathBuf;
 use vestim::data::trim::TrimRule;
 use vestim::estimators::spec::{catalogue, CatalogueConfig};
 use vestim::estimators::train::{train_estimators, RestartUse, TrainConfig, TrainProgress};
+use vestim::experiments::study::{self, Run, TRAINING};
 use vestim::fsio;
-use vestim::log::Log;
 use vestim::vehicle::VehicleParams;
 
 /// What `--keep` keeps of the restarts.
@@ -21,9 +20,6 @@ pub enum Keep {
     /// The restart with the lowest validation error.
     Best,
 }
-
-/// The simulated training manoeuvres (the paper's §3.1).
-pub const TRAINING_MANOEUVRES: [&str; 2] = ["slalom", "velocity_profile"];
 
 /// Arguments of `vestim train-estimators`.
 #[derive(Debug, clap::Args)]
@@ -95,28 +91,12 @@ pub struct Args {
     pub data: Vec<PathBuf>,
 }
 
-/// The vehicle of `--vehicle`, or the built-in one, with a label for reports.
-pub fn vehicle(path: Option<&Path>) -> Result<(VehicleParams, String)> {
-    match path {
-        Some(p) => Ok((VehicleParams::load(p)?, p.display().to_string())),
-        None => {
-            let v = VehicleParams::e30_325i();
-            let name = v.name.clone();
-            Ok((v, name))
-        }
-    }
-}
-
 /// The training logs: `--data` files, or the simulated training manoeuvres.
-fn training_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<(String, Log)>> {
+fn training_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<Run>> {
     if !args.data.is_empty() {
-        return args
-            .data
-            .iter()
-            .map(|p| Ok((p.display().to_string(), Log::read_csv(p)?)))
-            .collect();
+        return Ok(study::read_csv_logs(&args.data)?);
     }
-    crate::cli::evaluate::simulate_all(&TRAINING_MANOEUVRES, vehicle, 1.0)
+    crate::cli::evaluate::simulate_all(&TRAINING, vehicle, 1.0)
 }
 
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
@@ -126,12 +106,9 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
             args.validation
         );
     }
-    let (vehicle, vehicle_label) = vehicle(args.vehicle.as_deref())?;
+    let (vehicle, vehicle_label) = study::vehicle_or_builtin(args.vehicle.as_deref())?;
     let logs = training_logs(args, &vehicle)?;
-    let labelled: Vec<LabelledLog> = logs
-        .iter()
-        .map(|(label, log)| LabelledLog { label, log })
-        .collect();
+    let labelled = study::labelled(&logs);
     let specs = catalogue(&CatalogueConfig {
         fy_min_steering: args.fy_min_steering_deg.to_radians(),
         beta_hidden: args.beta_hidden,

@@ -160,7 +160,7 @@ pub fn integrated_svg(model: &IntegratedModel) -> String {
     svg.push_str(&format!(
         "<text x=\"{xi}\" y=\"30\" font-weight=\"bold\">measured inputs (read once)</text><text x=\"{xn}\" y=\"30\" font-weight=\"bold\">networks (inputs-hidden-output)</text><text x=\"{xo}\" y=\"30\" font-weight=\"bold\">estimates</text>\n"
     ));
-    let esc = crate::report::html::escape;
+    let esc = crate::report::escape::escape;
     for (k, name) in inputs.iter().enumerate() {
         let y = y_in(k);
         svg.push_str(&format!(

@@ -1,8 +1,10 @@
 //! Experiments on trained estimators: hidden-size scans, robustness tests, and the report that
 //! puts vestim's numbers beside the paper's.
 
+pub mod evaluation;
 pub mod figures;
 pub mod report;
 pub mod reproduce;
 pub mod robustness;
 pub mod scan;
+pub mod study;

@@ -176,7 +176,7 @@ impl Document {
                 Item::List(items) => {
                     let lis: String = items
                         .iter()
-                        .map(|i| format!("<li>{}</li>", crate::report::html::escape(i)))
+                        .map(|i| format!("<li>{}</li>", crate::report::escape::escape(i)))
                         .collect();
                     page.push(Block::Raw(format!("<ul>{lis}</ul>")));
                 }

@@ -2,6 +2,7 @@
 //! embedded as a base64 `data:` URI (RFC 2397, base64 of RFC 4648 §4), so the one file opens
 //! anywhere, offline, with nothing beside it.
 
+use super::escape::escape;
 use super::table::Table;
 use crate::fsio;
 use std::path::{Path, PathBuf};
@@ -161,22 +162,6 @@ body{font-family:'DejaVu Sans',Arial,sans-serif;max-width:1100px;margin:2em auto
 table{border-collapse:collapse;margin:1em 0}th,td{border:1px solid #ccc;padding:.3em .6em}th{background:#f3f3f3}\n\
 figure{margin:1.5em 0}figure img{max-width:100%;height:auto;border:1px solid #eee}figcaption{font-size:.9em;color:#555}\n\
 </style>\n";
-
-/// Escapes `& < > " '` for HTML text and attribute values.
-pub fn escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            _ => out.push(c),
-        }
-    }
-    out
-}
 
 /// Standard base64 with padding (RFC 4648 §4).
 pub fn base64(bytes: &[u8]) -> String {

@@ -120,7 +120,7 @@ impl Table {
             out.push_str(&format!(
                 "<th style=\"text-align:{}\">{}</th>",
                 style(*a),
-                super::html::escape(h)
+                super::escape::escape(h)
             ));
         }
         out.push_str("</tr></thead>\n<tbody>\n");
@@ -130,7 +130,7 @@ impl Table {
                 out.push_str(&format!(
                     "<td style=\"text-align:{}\">{}</td>",
                     style(*a),
-                    super::html::escape(c)
+                    super::escape::escape(c)
                 ));
             }
             out.push_str("</tr>\n");

@@ -5,12 +5,15 @@
 //! - [`plan`]: jobs, seeds, shards;
 //! - [`table`]: the results table, its CSV and description files, merging;
 //! - [`mod@run`]: the resumable runner over a batched [`run::ChunkTrainer`];
+//! - [`session`]: a whole scan in one folder (open or resume, train, summarise), as the
+//!   commands run it;
 //! - [`store`]: file names in the output folder, open-or-resume, the summary CSV;
 //! - [`train`]: the trainer over a gradient engine (one lock-step BFGS batch per chunk);
 //! - [`summary`]: medians and spreads over restarts, and the size rule.
 
 pub mod plan;
 pub mod run;
+pub mod session;
 pub mod store;
 pub mod summary;
 pub mod table;

@@ -157,6 +157,33 @@ pub fn choose_size(medians: &[(usize, f64)], tolerance: f64) -> Option<(usize, u
     Some((best_h, chosen))
 }
 
+/// One line per estimator, as the scan commands print them: the chosen size, the best one
+/// (with its median validation RMSE) and the paper's.
+pub fn summary_lines(summaries: &[EstimatorSummary]) -> Vec<String> {
+    let show = |h: Option<usize>| h.map_or_else(|| "-".to_string(), |h| h.to_string());
+    summaries
+        .iter()
+        .map(|s| {
+            let best = s
+                .best
+                .and_then(|h| s.size(h))
+                .map(|z| {
+                    let v = crate::report::table::fmt_sig(z.validation.median, 4);
+                    format!(" (median validation RMSE {v})")
+                })
+                .unwrap_or_default();
+            format!(
+                "{}: chosen H = {} (within {:.0} % of the best), best H = {}{best}, paper H = {}",
+                s.estimator,
+                show(s.chosen),
+                s.tolerance * 100.0,
+                show(s.best),
+                show(super::paper_hidden(&s.estimator)),
+            )
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,86 @@
+//! What a reproduction runs: the quick default and the full study.
+
+use crate::data::noise::NoiseKind;
+use crate::experiments::robustness::SweepSpec;
+
+/// The estimator shown for each family in per-family figures and scans (the wheels the paper
+/// shows: rear left for Fz, front left otherwise).
+pub const FAMILY_REPRESENTATIVES: [&str; 5] = ["fz_rl", "fy_fl", "slip_fl", "yaw_rate", "beta"];
+
+/// What to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReproduceConfig {
+    /// Master seed of every random draw.
+    pub seed: u64,
+    /// Estimators to train (catalogue names); empty trains the whole catalogue.
+    pub estimators: Vec<String>,
+    /// Most BFGS epochs of the main estimators.
+    pub epochs: usize,
+    /// Restarts of the main estimators (kept as an averaged ensemble).
+    pub restarts: usize,
+    /// Validation failures in a row that stop a network.
+    pub max_fail: usize,
+    /// Estimators whose hidden size is scanned (empty: no scan).
+    pub scan_estimators: Vec<String>,
+    /// Hidden sizes scanned.
+    pub scan_hidden: Vec<usize>,
+    /// Restarts per scanned size.
+    pub scan_restarts: usize,
+    /// Most epochs of a scanned network.
+    pub scan_epochs: usize,
+    /// The noise sweep.
+    pub sweep: SweepSpec,
+    /// Whether to simulate and evaluate the untrained conditions.
+    pub conditions: bool,
+    /// The scan's size rule tolerance (0.05: within 5 % of the best median).
+    pub tolerance: f64,
+    /// Whether this is the full run (for the report's wording).
+    pub full: bool,
+}
+
+impl ReproduceConfig {
+    /// The quick default: the whole catalogue trained as in the paper (trainbfg's 1000 epochs,
+    /// 3 restarts), the noise sweep at every 10 % with 3 draws, and a scan of every third size
+    /// up to 60 plus the paper's (23 sizes, 3 restarts, 500 epochs) of one estimator per
+    /// family; well under a minute on two CPU cores (see the README for measured times).
+    pub fn quick(seed: u64) -> Self {
+        let mut scan_hidden: Vec<usize> = (1..=60).step_by(3).collect();
+        scan_hidden.extend([19, 37, 40, 53, 60]);
+        scan_hidden.sort_unstable();
+        scan_hidden.dedup();
+        Self {
+            seed,
+            estimators: Vec::new(),
+            epochs: 1000,
+            restarts: 3,
+            max_fail: 20,
+            scan_estimators: FAMILY_REPRESENTATIVES.map(String::from).to_vec(),
+            scan_hidden,
+            scan_restarts: 3,
+            scan_epochs: 500,
+            sweep: SweepSpec {
+                kinds: NoiseKind::ALL.to_vec(),
+                levels: (0..=5).map(|k| k as f64 * 0.1).collect(),
+                seeds: 3,
+                seed,
+            },
+            conditions: true,
+            tolerance: 0.05,
+            full: false,
+        }
+    }
+
+    /// The complete study: 5 restarts for the main estimators, the scan of every size 1..60
+    /// with 10 restarts and 1000 epochs, the noise sweep at every 5 % with 5 draws.
+    pub fn full(seed: u64) -> Self {
+        Self {
+            restarts: 5,
+            scan_hidden: (1..=60).collect(),
+            scan_restarts: 10,
+            scan_epochs: 1000,
+            sweep: SweepSpec::full(5, seed),
+            full: true,
+            ..Self::quick(seed)
+        }
+    }
+}

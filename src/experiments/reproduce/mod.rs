@@ -1,0 +1,133 @@
+//! `vestim reproduce`: the paper's study end to end, from the built-in car to the written
+//! report.
+//!
+//! 1. **Simulate** the built-in BMW 325i (E30) through the training manoeuvres (slalom,
+//!    velocity profile; the advanced PID driver) and the test manoeuvres (double lane change;
+//!    cease manoeuvre, driven by the primitives), and the double lane change under each
+//!    untrained condition ([`super::robustness::conditions`]). Logs go to `logs/`.
+//! 2. **Train** every estimator of the catalogue in one lock-step batch
+//!    ([`crate::estimators::train`]) on the given engine (the GPU when there is one); the
+//!    integrated model goes to `estimators.json`.
+//! 3. **Evaluate** on the double lane change and the cease manoeuvre against the physical
+//!    baselines ([`crate::estimators::evaluate`]): `evaluation.csv`.
+//! 4. **Robustness**: the paper's eq. 5 at 20 % on every measured input, the noise sweep
+//!    (0-50 %, every noise model) and the untrained conditions ([`super::robustness`]):
+//!    `robustness.csv`, `noise-sweep.csv`.
+//! 5. **Scan** the hidden size of one estimator per family ([`super::scan`]), resumable in
+//!    `scan/`.
+//! 6. **Report**: every figure (`figures/`), `report.md` and a self-contained `report.html`
+//!    ([`super::report`]), with the paper's numbers beside vestim's.
+//!
+//! Every step is seeded from [`ReproduceConfig::seed`]; nothing in the written files depends
+//! on the clock, so the same seed (on the same engine) gives the same files, byte for byte.
+//! Timings are returned ([`Outputs::timings`]) for the caller to print or store apart.
+
+//!
+//! The module's files: [`config`] (what to run), [`progress`] (stages and events), [`stages`]
+//! (simulate, train, evaluate, robustness, scan), [`csv`] (the robustness CSV files),
+//! [`report_text`] (the report, section by section), [`paper`] (the paper's figures and
+//! claims), [`error`].
+
+mod config;
+mod csv;
+mod error;
+mod paper;
+mod progress;
+mod report_text;
+mod stages;
+
+pub use crate::experiments::study::{CEASE, DLC, TRAINING};
+pub use config::{ReproduceConfig, FAMILY_REPRESENTATIVES};
+pub use error::ReproduceError;
+pub use progress::{Event, Stage};
+
+use crate::engine::GradientEngine;
+use crate::estimators::reference::{Reference, ReferenceParams};
+use crate::experiments::study;
+use crate::vehicle::VehicleParams;
+use report_text::Study;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What a run wrote, and how long each stage took.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outputs {
+    /// `report.md`.
+    pub report_md: PathBuf,
+    /// `report.html`.
+    pub report_html: PathBuf,
+    /// Every other file written, in order.
+    pub files: Vec<PathBuf>,
+    /// Seconds per stage, in order.
+    pub timings: Vec<(Stage, f64)>,
+    /// The engine's name.
+    pub engine: String,
+}
+
+/// Runs the whole study into `out` (see the module documentation). `stop` is polled by the
+/// scan; an interruption leaves the scan resumable and returns [`ReproduceError::Interrupted`].
+pub fn reproduce(
+    cfg: &ReproduceConfig,
+    engine: &mut dyn GradientEngine,
+    out: &Path,
+    progress: &mut dyn FnMut(Event),
+    stop: &dyn Fn() -> bool,
+) -> Result<Outputs, ReproduceError> {
+    let mut timings = Vec::new();
+    let mut files = Vec::new();
+    let mut clock = Instant::now();
+    // Records a stage's time; stops the run there when asked to (between stages, nothing is
+    // half done; the scan itself stops between networks and resumes).
+    let mut lap = |stage: Stage, timings: &mut Vec<(Stage, f64)>| {
+        timings.push((stage, clock.elapsed().as_secs_f64()));
+        clock = Instant::now();
+        if stop() {
+            Err(ReproduceError::Interrupted(stage.name()))
+        } else {
+            Ok(())
+        }
+    };
+    let car = VehicleParams::e30_325i();
+    let specs = study::select_estimators(&cfg.estimators)?;
+
+    progress(Event::Stage(Stage::Simulate));
+    let logs = stages::simulate(cfg, &car, out, &mut files, progress)?;
+    lap(Stage::Simulate, &mut timings)?;
+
+    progress(Event::Stage(Stage::Train));
+    let train_cfg = stages::train_config(cfg);
+    let model = stages::train(&specs, &logs, &train_cfg, engine, out, &mut files, progress)?;
+    lap(Stage::Train, &mut timings)?;
+
+    progress(Event::Stage(Stage::Evaluate));
+    let reference = Reference::new(ReferenceParams::from_vehicle(&car))?;
+    let tests = stages::evaluate(&model, &reference, &logs, out, &mut files)?;
+    lap(Stage::Evaluate, &mut timings)?;
+
+    progress(Event::Stage(Stage::Robustness));
+    let robust = stages::robustness(
+        cfg, &model, &reference, &logs, &tests, out, &mut files, progress,
+    )?;
+    lap(Stage::Robustness, &mut timings)?;
+
+    progress(Event::Stage(Stage::Scan));
+    let scanned = stages::scan(
+        cfg, &specs, &logs, &train_cfg, engine, out, &mut files, progress, stop,
+    )?;
+    lap(Stage::Scan, &mut timings)?;
+
+    progress(Event::Stage(Stage::Report));
+    let results = (&logs, &tests, &robust, &scanned);
+    let study = Study::new(cfg, &car, &specs, &model, results, engine.name());
+    let doc = study.document(out, &mut files)?;
+    let [report_md, report_html] = doc.write(out)?;
+    // The report is written: a stop request now changes nothing.
+    let _ = lap(Stage::Report, &mut timings);
+    Ok(Outputs {
+        report_md,
+        report_html,
+        files,
+        timings,
+        engine: engine.name(),
+    })
+}

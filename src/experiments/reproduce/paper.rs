@@ -1,0 +1,272 @@
+//! The paper's claims in the report: the figures it shows (Figs. 4-7, 9 and 11), Table 3 of
+//! its numbers beside vestim's, and what the run's own data say about a claim it misses.
+
+use super::report_text::Study;
+use crate::estimators::evaluate::{self, paper_comparison, Evaluation, Method, PaperRow, Segment};
+use crate::experiments::evaluation::{combined, num, opt, paper_table};
+use crate::experiments::report::{Document, Item};
+use crate::experiments::study::{CEASE, DLC};
+use crate::metrics;
+use crate::report::table::fmt_sig;
+
+/// One of the paper's estimate-against-target figures.
+pub(super) struct PaperFigure {
+    pub stem: &'static str,
+    pub estimator: &'static str,
+    pub title: &'static str,
+    pub caption: &'static str,
+}
+
+/// Figs. 4-7 (double lane change), 9 (cease) and 11 (double lane change with eq. 5 noise).
+pub(super) const PAPER_FIGURES: [PaperFigure; 6] = [
+    PaperFigure {
+        stem: "fig4",
+        estimator: "fz_rl",
+        title: "Fig. 4: vertical force Fz, rear left, double lane change",
+        caption: "Fig. 4: vertical force Fz, rear left wheel, double lane change (paper: max error 10 %)",
+    },
+    PaperFigure {
+        stem: "fig5",
+        estimator: "fy_fl",
+        title: "Fig. 5: lateral force Fy, front left, double lane change",
+        caption: "Fig. 5: lateral force Fy, front left wheel, while turning (paper: mean error 15.8 %)",
+    },
+    PaperFigure {
+        stem: "fig6",
+        estimator: "slip_fl",
+        title: "Fig. 6: wheel slip, front left, double lane change",
+        caption: "Fig. 6: wheel slip, front left wheel, the network reading the estimated Fz (paper: within +-6 %)",
+    },
+    PaperFigure {
+        stem: "fig7",
+        estimator: "yaw_rate",
+        title: "Fig. 7: yaw rate, double lane change",
+        caption: "Fig. 7: yaw rate (paper: within +-5 %)",
+    },
+    PaperFigure {
+        stem: "fig9",
+        estimator: "fz_rl",
+        title: "Fig. 9: Fz rear left, cease manoeuvre (changed driver)",
+        caption: "Fig. 9: Fz rear left on the cease manoeuvre, driven by the primitives instead of the advanced driver the networks were trained with (paper: total error 3.86 %)",
+    },
+    PaperFigure {
+        stem: "fig11",
+        estimator: "fz_rl",
+        title: "Fig. 11: Fz rear left, double lane change, eq. 5 input error",
+        caption: "Fig. 11: Fz rear left on the double lane change with eq. 5 noise (20 %) on its inputs (paper: total error 1.9 %)",
+    },
+];
+
+impl Study<'_> {
+    /// Table 3 and the claims missed, each with what the data say about it.
+    pub(super) fn paper_section(&self, doc: &mut Document) {
+        doc.section("The paper's numbers beside vestim's");
+        // Each row with the evaluation its figure comes from.
+        let mut rows: Vec<(PaperRow, &Evaluation)> =
+            paper_comparison(&combined(&[self.eval_dlc, self.eval_cease]), DLC, CEASE)
+                .into_iter()
+                .map(|r| {
+                    let eval = if r.manoeuvre == CEASE {
+                        self.eval_cease
+                    } else {
+                        self.eval_dlc
+                    };
+                    (r, eval)
+                })
+                .collect();
+        rows.push((self.eq5_row(), self.eq5));
+        let paper_rows: Vec<PaperRow> = rows.iter().map(|(r, _)| r.clone()).collect();
+        let t = paper_table(&paper_rows);
+        doc.table("Table 3: errors in % (max, mean or total error as the paper reports each; for the tolerance bands the share of samples inside the band). The paper shows one wheel per figure; vestim reports the rear left for Fz, the front left otherwise, and the worst of the four wheels.", t);
+        let missed: Vec<String> = rows
+            .iter()
+            .filter(|(r, _)| r.met == Some(false))
+            .map(|(r, eval)| {
+                format!(
+                    "{}: vestim {} % against the paper's {} %{}",
+                    r.claim,
+                    opt(r.vestim),
+                    num(r.paper),
+                    miss_detail(r, eval)
+                )
+            })
+            .collect();
+        if rows
+            .iter()
+            .any(|(r, _)| r.met.is_none() && r.vestim.is_some())
+        {
+            doc.paragraph("Fig. 6 is judged in percentage points of slip: the paper plots slip in % (\"the maximum slip is well below 10 %\"), and on a lane change at constant speed a front wheel rolls freely, so its slip peaks near 0.001 and a band of 6 % of that peak is narrower than a wheel-speed sensor resolves. The full-scale reading is shown for completeness and marked \"-\".");
+        }
+        if missed.is_empty() {
+            doc.paragraph("Every figure the paper reports is matched or beaten.");
+        } else {
+            doc.paragraph("Not matched in this run:");
+            doc.push(Item::List(missed));
+        }
+    }
+
+    /// The paper's Fig. 11 claim: Fz total error with eq. 5 noise on the inputs, 1.9 %.
+    fn eq5_row(&self) -> PaperRow {
+        let mut r = paper_comparison(&self.eq5.table, DLC, CEASE)
+            .into_iter()
+            .next()
+            .expect("the comparison always has its rows");
+        let pick = |est: &str, method: Method| {
+            self.eq5
+                .table
+                .find(DLC, est, method, Segment::All)
+                .and_then(|r| r.metrics.as_ref())
+                .map(|m| m.total_error_pct)
+        };
+        let worst = self
+            .eq5
+            .table
+            .rows
+            .iter()
+            .filter(|r| {
+                r.estimator.starts_with("fz_")
+                    && r.method == Method::Network
+                    && r.segment == Segment::All
+            })
+            .filter_map(|r| r.metrics.as_ref().map(|m| m.total_error_pct))
+            .reduce(f64::max);
+        r.claim = "Fz total error with eq. 5 input error (Fig. 11)".into();
+        r.figure = evaluate::Figure::TotalError;
+        r.paper = 1.9;
+        r.vestim = pick("fz_rl", Method::Network);
+        r.vestim_worst = worst;
+        r.baseline = pick("fz_rl", Method::Baseline);
+        r.met = r.vestim.map(|v| v <= r.paper);
+        r
+    }
+}
+
+/// What the run's own data say about a figure it misses: for a tolerance band, how many
+/// samples lie outside it, when, and by how much at most; for every figure, the physical
+/// baseline's value on the same data. Empty when the series is not there.
+fn miss_detail(r: &PaperRow, eval: &Evaluation) -> String {
+    let mut out = String::new();
+    let series = eval.series.iter().find(|s| s.estimator == r.estimator);
+    let tolerance = eval
+        .table
+        .find(&r.manoeuvre, &r.estimator, Method::Network, Segment::All)
+        .and_then(|row| row.metrics.as_ref())
+        .map(|m| m.tolerance);
+    if let (evaluate::Figure::Within, Some(s), Some(tol)) = (r.figure, series, tolerance) {
+        if let Ok(excess) = metrics::band_excess(&s.target, &s.network, tol) {
+            let outside: Vec<usize> = (0..excess.len()).filter(|&k| excess[k] > 0.0).collect();
+            if let (Some(&first), Some(&last)) = (outside.first(), outside.last()) {
+                let k =
+                    outside
+                        .iter()
+                        .copied()
+                        .fold(first, |w, k| if excess[k] > excess[w] { k } else { w });
+                out.push_str(&format!(
+                    ": {} of {} samples lie outside the band, between t = {} and {} s, by at most {} {} (the band's half-width there: {} {})",
+                    outside.len(),
+                    excess.len(),
+                    fmt_sig(s.t[first], 3),
+                    fmt_sig(s.t[last], 3),
+                    fmt_sig(excess[k], 2),
+                    s.unit,
+                    fmt_sig(tol.half_width(s.target[k], metrics::peak(&s.target)), 2),
+                    s.unit
+                ));
+            }
+        }
+    }
+    if let Some(b) = r.baseline {
+        out.push_str(&format!(
+            "; the physical baseline has {} % on the same data",
+            num(b)
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimators::evaluate::{EstimateSeries, EvalRow, EvalTable, Figure};
+    use crate::estimators::spec::Variable;
+    use crate::metrics::Tolerance;
+
+    /// A yaw-rate evaluation whose estimate leaves a +-5 %-of-peak band at two samples.
+    fn yaw_case() -> (PaperRow, Evaluation) {
+        let t: Vec<f64> = (0..100).map(|k| k as f64 * 0.01).collect();
+        let target: Vec<f64> = t.iter().map(|s| 0.3 * (3.0 * s).sin()).collect();
+        let mut network = target.clone();
+        // Peak 0.3 rad/s, band +-0.015: 0.02 and 0.025 beyond the target at t = 0.40, 0.42 s.
+        network[40] += 0.02;
+        network[42] -= 0.025;
+        let tolerance = Tolerance::Relative {
+            fraction: 0.05,
+            floor_fraction: 1.0,
+        };
+        let metrics = metrics::compute_with(&target, &network, tolerance).unwrap();
+        let row = EvalRow {
+            manoeuvre: DLC.into(),
+            estimator: "yaw_rate".into(),
+            variable: Variable::YawRate,
+            method: Method::Network,
+            method_detail: "network".into(),
+            segment: Segment::All,
+            unit: "rad/s".into(),
+            metrics: Some(metrics),
+            within_abs_pct: None,
+        };
+        let eval = Evaluation {
+            table: EvalTable { rows: vec![row] },
+            series: vec![EstimateSeries {
+                estimator: "yaw_rate".into(),
+                unit: "rad/s".into(),
+                t,
+                baseline: target.clone(),
+                target,
+                network,
+                transient: vec![false; 100],
+            }],
+        };
+        let paper = PaperRow {
+            claim: "yaw rate within +-5 % (Fig. 7)".into(),
+            manoeuvre: DLC.into(),
+            variable: Variable::YawRate,
+            figure: Figure::Within,
+            estimator: "yaw_rate".into(),
+            paper: 100.0,
+            vestim: Some(metrics.within_pct),
+            vestim_worst: Some(metrics.within_pct),
+            baseline: Some(91.5),
+            met: Some(false),
+        };
+        (paper, eval)
+    }
+
+    #[test]
+    fn a_missed_band_says_how_many_samples_miss_when_and_by_how_much() {
+        let (row, eval) = yaw_case();
+        let text = miss_detail(&row, &eval);
+        assert!(text.contains("2 of 100 samples"), "{text}");
+        assert!(text.contains("between t = 0.400 and 0.420 s"), "{text}");
+        assert!(text.contains("by at most 0.010 rad/s"), "{text}");
+        assert!(text.contains("half-width there: 0.015 rad/s"), "{text}");
+        assert!(
+            text.ends_with("the physical baseline has 91.5 % on the same data"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn other_figures_and_missing_series_give_only_what_is_known() {
+        let (mut row, mut eval) = yaw_case();
+        row.figure = Figure::TotalError;
+        assert_eq!(
+            miss_detail(&row, &eval),
+            "; the physical baseline has 91.5 % on the same data"
+        );
+        row.figure = Figure::Within;
+        row.baseline = None;
+        eval.series.clear();
+        assert_eq!(miss_detail(&row, &eval), "");
+    }
+}
