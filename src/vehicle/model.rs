@@ -80,7 +80,7 @@ use super::drivetrain::{total_ratio, Engine};
 use super::fastmath;
 use super::lanes::{Lanes, Real, Scalar4};
 use super::params::{RollingRadius, VehicleError, VehicleParams};
-use super::tire::TireModel;
+use super::tire::{Coeffs4, TireModel};
 
 /// The fixed integration step \[s\].
 pub const DT: f64 = 1e-3;
@@ -690,336 +690,688 @@ impl Vehicle {
         self.step_lanes::<Scalar4>(inp, out)
     }
 
-    /// The step itself, its per-wheel arithmetic in the lanes `L` (inlined into both copies).
+    /// The step itself, its per-wheel arithmetic in the lanes `L` (inlined into both copies):
+    /// the suspension, steering and tire forces at the start of the step, the body's
+    /// accelerations from them, the observables, then the wheel spin and driveline, the body's
+    /// integration and the tires' relaxation with the new velocities.
     #[inline(always)]
-    #[allow(clippy::needless_range_loop)] // per-wheel arrays are indexed side by side
     fn step_lanes<L: Lanes>(&mut self, inp: &Inputs, out: Option<&mut Outputs>) {
         if inp.steering_wheel != self.steer_cache.0 {
-            let (dl, dr) = self.ackermann(inp.steering_wheel);
-            self.steer_cache = (inp.steering_wheel, dl, dr);
+            let (left, right) = self.ackermann(inp.steering_wheel);
+            self.steer_cache = (inp.steering_wheel, left, right);
         }
         let k = &self.k;
-        let dt = DT;
+        let state = &self.state;
+        let attitude = Attitude::of::<L>(state);
+        let corners = Corners::<L>::of(k, state);
+        let suspension = suspension_forces(k, state, &attitude, &corners);
+        let steer = road_wheel_angles(
+            k,
+            self.steer_cache.1,
+            self.steer_cache.2,
+            suspension.extension,
+        );
+        let speed = (state.vx * state.vx + state.vy * state.vy).sqrt();
+        let tires = tire_forces(k, &self.tire, self.mu, self.inv_mu, state, &corners, &steer);
+        let body = body_accelerations(k, state, &attitude, &corners, suspension.force, &tires);
+        let drive = Drive {
+            ratio: total_ratio(&self.params.driveline, inp.gear),
+            clutch_capacity: inp.clutch.clamp(0.0, 1.0) * k.clutch_cap,
+            engine_torque: self.engine.torque_near(
+                state.engine_speed,
+                inp.throttle,
+                &mut self.engine_hint,
+            ),
+        };
+        if let Some(o) = out {
+            *o = observe(
+                k,
+                inp,
+                state,
+                &attitude,
+                &steer,
+                &tires,
+                &body,
+                speed,
+                drive.engine_torque,
+            );
+        }
         let s = &mut self.state;
-        let mu = self.mu;
-        let c = L::splat;
-        let zero = c(0.0);
+        spin_wheels_and_engine(k, &self.engine, s, inp.brake, speed, &drive, &tires);
+        integrate_body(s, &attitude, &corners, &body);
+        self.steps += 1;
+        // (As i64: a signed conversion is one instruction; the same value below 2^63 steps.)
+        s.t = self.steps as i64 as f64 / 1000.0;
+        relax_slips(k, s, &corners, &steer, &tires);
+    }
+}
 
-        // --- Suspension -----------------------------------------------------------------
-        // Roll, pitch and heading side by side: the same values as `fastmath::sin_cos` of each.
-        let psi = if s.psi.abs() <= std::f64::consts::PI {
+/// Sines and cosines of the body's roll, pitch and heading at the start of a step.
+struct Attitude {
+    sin_roll: f64,
+    cos_roll: f64,
+    sin_pitch: f64,
+    cos_pitch: f64,
+    sin_heading: f64,
+    cos_heading: f64,
+}
+
+impl Attitude {
+    /// Roll, pitch and heading side by side in lanes: the same values as `fastmath::sin_cos`
+    /// of each.
+    #[inline(always)]
+    fn of<L: Lanes>(s: &State) -> Self {
+        let heading = if s.psi.abs() <= std::f64::consts::PI {
             s.psi
         } else {
             fastmath::reduce(s.psi)
         };
-        let (sines, cosines) = fastmath::sin_cos_lanes(L::new([s.roll, s.pitch, psi, 0.0]));
-        let ([sphi, sth, spsi, _], [cphi, cth, cpsi, _]) = (sines.to_array(), cosines.to_array());
-        let yw = L::new(k.yw);
-        let xw = L::new(k.xw);
-        let lx = L::new(k.lx);
-        let zu = L::new(s.zu);
-        let vzu = L::new(s.vzu);
-        let zc = c(s.z) + yw * c(sphi) - lx * c(sth);
-        let vzc = c(s.vz) + yw * c(cphi) * c(s.roll_rate) - lx * c(cth) * c(s.pitch_rate);
-        let ext = zc - zu;
-        let f = L::new(k.f0) - L::new(k.ks) * ext - L::new(k.cs) * (vzc - vzu);
-        // Bump and rebound stops (at most one of the two terms is non-zero).
-        let stop = L::new(k.stop);
-        let bump = stop * (-L::new(k.bump) - ext).max(zero);
-        let rebound = stop * (ext - L::new(k.rebound)).max(zero);
-        // Anti-roll bars: the partner's extension on the same axle, `karb (e_i - e_partner)`,
-        // pushes this corner down and the partner up by the same force.
-        let arb = L::new(k.karb4) * (ext - ext.swap_pairs());
-        let fs = f + bump - rebound - arb;
-
-        // --- Steering (Ackermann, toe, roll steer on the suspension roll of each axle) ------
-        let e = ext.to_array();
-        let susp_roll = [
-            (e[0] - e[1]) * k.inv_track[0],
-            (e[2] - e[3]) * k.inv_track[1],
-        ];
-        let delta = wheel_angles(k, self.steer_cache.1, self.steer_cache.2, susp_roll);
-        let (sin_d, cos_d) = fastmath::sin_cos_lanes(L::new(delta));
-
-        let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
-        let speed = (u * u + v * v).sqrt();
-
-        // --- Tires ----------------------------------------------------------------------
-        let defl = L::new(k.defl0) - zu;
-        let load = (c(k.kz) * defl - c(k.cz) * vzu).max(zero);
-        let on = defl.gt(zero);
-        let fz = L::select(on, load, zero);
-        let re = k.rolling_radius(defl);
-        let vxc = c(u) - c(r) * yw;
-        let vyc = c(v) + c(r) * xw;
-        let vxw = vxc * cos_d + vyc * sin_d;
-        let vyw = -vxc * sin_d + vyc * cos_d;
-        let avx = vxw.abs();
-        let co = self.tire.coefficients_lanes(fz);
-        let omega = L::new(s.omega);
-        let mut k_eff = L::new(s.kappa);
-        let mut a_eff = L::new(s.tan_alpha);
-        let mut cdx = [0.0; 4];
-        let mut cap_x = c(SLIP_STATE_LIMIT);
-        let mut cap_y = c(SLIP_STATE_LIMIT);
-        if L::any(avx.lt(c(DEFLECTION_LIMIT_SPEED))) {
-            // Near standstill (rare at speed): wheel by wheel.
-            let (avx_a, vxw_a, vyw_a, re_a) = (
-                avx.to_array(),
-                vxw.to_array(),
-                vyw.to_array(),
-                re.to_array(),
-            );
-            let (kx_a, ky_a, dx_a, dy_a) = (
-                co.kx.to_array(),
-                co.ky.to_array(),
-                co.dx.to_array(),
-                co.dy.to_array(),
-            );
-            let (mut ke, mut ae) = (k_eff.to_array(), a_eff.to_array());
-            let (mut cx_a, mut cy_a) = (cap_x.to_array(), cap_y.to_array());
-            for i in 0..4 {
-                let (avx, vxw, vyw) = (avx_a[i], vxw_a[i], vyw_a[i]);
-                if avx < LOW_SPEED {
-                    // Low-speed damping on the carcass deflection rate, faded out by LOW_SPEED.
-                    let q = avx / LOW_SPEED;
-                    let w = (1.0 - q * q) * (1.0 - q * q);
-                    let (kx, ky) = (kx_a[i].max(1.0), ky_a[i].max(1.0));
-                    cdx[i] = w * k.cdx / kx;
-                    ke[i] += cdx[i] * (s.omega[i] * re_a[i] - vxw - avx * s.kappa[i]);
-                    ae[i] += w * k.cdy / ky * (-vyw - avx * s.tan_alpha[i]);
-                }
-                if avx < DEFLECTION_LIMIT_SPEED {
-                    let q = avx / DEFLECTION_LIMIT_SPEED;
-                    let blend = q * q * (3.0 - 2.0 * q);
-                    let lx = mu * dx_a[i] / kx_a[i].max(1.0);
-                    let ly = mu * dy_a[i] / ky_a[i].max(1.0);
-                    cx_a[i] = lx + (SLIP_STATE_LIMIT - lx) * blend;
-                    cy_a[i] = ly + (SLIP_STATE_LIMIT - ly) * blend;
-                }
-            }
-            (k_eff, a_eff) = (L::new(ke), L::new(ae));
-            (cap_x, cap_y) = (L::new(cx_a), L::new(cy_a));
+        let (sines, cosines) = fastmath::sin_cos_lanes(L::new([s.roll, s.pitch, heading, 0.0]));
+        let ([sin_roll, sin_pitch, sin_heading, _], [cos_roll, cos_pitch, cos_heading, _]) =
+            (sines.to_array(), cosines.to_array());
+        Attitude {
+            sin_roll,
+            cos_roll,
+            sin_pitch,
+            cos_pitch,
+            sin_heading,
+            cos_heading,
         }
-        let (fx, fy) = self.tire.forces_lanes(&co, k_eff, a_eff, mu, self.inv_mu);
-        // Lift-off guard: no load, no force.
-        let fxw = L::select(on, fx, zero);
-        let fyw = L::select(on, fy, zero);
-        let fxv = fxw * cos_d - fyw * sin_d;
-        let fyv = fxw * sin_d + fyw * cos_d;
-        let mut hdamp = [0.0; 4];
-        if cdx.iter().any(|&c| c > 0.0) {
-            let (kx_a, ke, fxw_a, re_a) = (
-                co.kx.to_array(),
-                k_eff.to_array(),
-                fxw.to_array(),
-                re.to_array(),
-            );
-            for i in 0..4 {
-                if cdx[i] > 0.0 {
-                    // Linearised implicit damping in the wheel-spin equation: d(Fx)/d(omega) r.
-                    let kx = kx_a[i].max(1.0);
-                    let secant = if ke[i].abs() > 1e-6 {
-                        (fxw_a[i] / (ke[i] * kx)).clamp(0.0, 1.0)
-                    } else {
-                        1.0
-                    };
-                    hdamp[i] = dt * cdx[i] * kx * re_a[i] * re_a[i] * secant;
-                }
-            }
-        }
-
-        // --- Body accelerations -----------------------------------------------------------
-        let drag = k.aero * u * u.abs();
-        let sum_fxv = sum(fxv);
-        let sum_fyv = sum(fyv);
-        let mz = sum(xw * fyv - yw * fxv);
-        let fv_tire = fs + L::new(k.jr) * fyv + L::new(k.jp) * fxv;
-        let sum_fv = sum(fv_tire);
-        let hs = k.hs0 + s.z;
-        let cp = k.cp0 + hs * k.mu_tot;
-        let cr = k.cr0 + hs * k.mu_tot;
-        let pitch_rhs = -sum(lx * fv_tire) + (k.ex * sth * sum_fv - hs * sum_fxv);
-        let roll_rhs = sum(yw * fv_tire) + (k.ey * sphi * sum_fv + hs * sum_fyv);
-        // Longitudinal-pitch: [M, ms ex cth; -cp, Iy] [ax, thdd] = [b1, pitch_rhs].
-        let b1 = sum_fxv - drag + k.ms * k.ex * s.pitch_rate * s.pitch_rate * sth;
-        let a12 = k.ms * k.ex * cth;
-        let det_x = k.m * k.iys + a12 * cp;
-        let ax = (b1 * k.iys - a12 * pitch_rhs) / det_x;
-        let thdd = (k.m * pitch_rhs + cp * b1) / det_x;
-        // Lateral-roll: [M, -ms ey cphi; cr, Ix] [ay, phdd] = [b3, roll_rhs].
-        let b3 = sum_fyv - k.ms * k.ey * s.roll_rate * s.roll_rate * sphi;
-        let a12y = -k.ms * k.ey * cphi;
-        let det_y = k.m * k.ixs - a12y * cr;
-        let ay = (b3 * k.ixs - a12y * roll_rhs) / det_y;
-        let phdd = (k.m * roll_rhs - cr * b3) / det_y;
-        let rdot = mz * k.inv_iz;
-        let mu_c = L::new(k.mu_c);
-        let fv = fv_tire - mu_c * (L::new(k.jr) * c(ay) + L::new(k.jp) * c(ax));
-        let zdd = sum(fv) * k.inv_ms - k.g;
-        // The unsprung masses' inertia couples: lateral through the roll-centre links,
-        // longitudinal through the axles (front up, rear down under braking).
-        let couple = L::new(k.lat_couple) * c(ay) + L::new(k.lon_couple) * c(ax);
-        let zudd = (fz - fv + couple) * L::new(k.inv_mu_c) - c(k.g);
-
-        // --- Engine torque, clutch, wheels ------------------------------------------------
-        let it = total_ratio(&self.params.driveline, inp.gear);
-        let cap = inp.clutch.clamp(0.0, 1.0) * k.clutch_cap;
-        let te = self
-            .engine
-            .torque_near(s.engine_speed, inp.throttle, &mut self.engine_hint);
-
-        if let Some(o) = out {
-            // atan2(y, x) = atan(y / x) for x > 0 (these denominators are >= 1).
-            let den = avx.max(c(SLIP_SPEED_FLOOR));
-            let slip = (vxw - re * omega) / den;
-            let alpha = fastmath::atan(-vyw / den);
-            let fxv_acc = ax + k.acc_hx * (thdd * cth - s.pitch_rate * s.pitch_rate * sth);
-            let fyv_acc = ay - k.acc_hy * (phdd * cphi - s.roll_rate * s.roll_rate * sphi);
-            let fzv_acc = zdd + k.xs * thdd + k.g;
-            let tmp = sth * fxv_acc + cth * fzv_acc;
-            *o = Outputs {
-                t: s.t,
-                x: s.x,
-                y: s.y,
-                z: s.z,
-                distance: s.distance,
-                psi: s.psi,
-                yaw_rate: r,
-                roll: s.roll,
-                pitch: s.pitch,
-                roll_rate: s.roll_rate,
-                pitch_rate: s.pitch_rate,
-                vx: u,
-                vy: v,
-                speed,
-                ax: cth * fxv_acc - sth * fzv_acc,
-                ay: cphi * fyv_acc + sphi * tmp,
-                az: -sphi * fyv_acc + cphi * tmp,
-                ax_road: ax,
-                ay_road: ay,
-                beta: fastmath::atan(v / u.max(SLIP_SPEED_FLOOR)),
-                delta_sw: inp.steering_wheel,
-                delta,
-                throttle: inp.throttle,
-                brake: inp.brake,
-                gear: inp.gear as f64,
-                engine_speed: s.engine_speed,
-                engine_torque: te,
-                fx: fxw.to_array(),
-                fy: fyw.to_array(),
-                fz: fz.to_array(),
-                slip: slip.to_array(),
-                alpha: alpha.to_array(),
-                omega: s.omega,
-                r_eff: re.to_array(),
-            };
-        }
-
-        s.brake_level += k.brake_gain * (inp.brake.clamp(0.0, 1.0) - s.brake_level);
-        let fr = k.rr0 + k.rr2 * speed * speed;
-        let tf = (c(s.brake_level) * L::new(k.brake_max) + c(fr) * fz * re).to_array();
-        let torque = (-re * fxw).to_array();
-        let (re_a, fxw_a) = (re.to_array(), fxw.to_array());
-        // Front wheels: free.
-        for i in 0..2 {
-            s.omega[i] = wheel_update(s.omega[i], torque[i], tf[i], k.iw[i] + hdamp[i], dt);
-        }
-        let engaged = it > 0.0 && cap > 0.0;
-        if s.clutch_locked {
-            let wc = 0.5 * (s.omega[2] + s.omega[3]);
-            let stall = it * wc < 0.5 * self.engine.idle_speed();
-            if !engaged || te.abs() > cap || stall {
-                s.clutch_locked = false;
-            }
-        }
-        if s.clutch_locked {
-            // Engine, open differential and both rear wheels move together.
-            let j4 = 0.25 * self.engine.inertia * it * it;
-            let td = 0.5 * k.final_eff * it * te;
-            let (w2, w3) = (s.omega[2], s.omega[3]);
-            let t2 = td - re_a[2] * fxw_a[2] - tf[2] * w2.signum();
-            let t3 = td - re_a[3] * fxw_a[3] - tf[3] * w3.signum();
-            let a = k.iw[2] + hdamp[2] + j4;
-            let d = k.iw[3] + hdamp[3] + j4;
-            let det = a * d - j4 * j4;
-            let mut n2 = w2 + dt * (d * t2 - j4 * t3) / det;
-            let mut n3 = w3 + dt * (a * t3 - j4 * t2) / det;
-            if n2 * w2 < 0.0 {
-                n2 = 0.0;
-            }
-            if n3 * w3 < 0.0 {
-                n3 = 0.0;
-            }
-            s.omega[2] = n2;
-            s.omega[3] = n3;
-            s.engine_speed = it * 0.5 * (n2 + n3);
-        } else {
-            let slip_old = s.engine_speed - it * 0.5 * (s.omega[2] + s.omega[3]);
-            let tc = if !engaged {
-                0.0
-            } else if slip_old.abs() > 0.1 {
-                cap * slip_old.signum()
-            } else {
-                te.clamp(-cap, cap)
-            };
-            let tw = 0.5 * k.final_eff * it * tc;
-            for i in 2..4 {
-                s.omega[i] = wheel_update(
-                    s.omega[i],
-                    tw - re_a[i] * fxw_a[i],
-                    tf[i],
-                    k.iw[i] + hdamp[i],
-                    dt,
-                );
-            }
-            s.engine_speed = (s.engine_speed + dt * (te - tc) / self.engine.inertia).max(0.0);
-            if engaged {
-                let wc = it * 0.5 * (s.omega[2] + s.omega[3]);
-                let slip_new = s.engine_speed - wc;
-                let synced = slip_new * slip_old <= 0.0 || slip_new.abs() < 0.1;
-                if synced && wc >= 0.5 * self.engine.idle_speed() {
-                    s.engine_speed = wc;
-                    s.clutch_locked = cap >= te.abs();
-                }
-            }
-        }
-
-        // --- Integrate the body (semi-implicit Euler) --------------------------------------
-        s.vx = u + dt * (ax + v * r);
-        s.vy = v + dt * (ay - u * r);
-        s.yaw_rate = r + dt * rdot;
-        s.pitch_rate += dt * thdd;
-        s.roll_rate += dt * phdd;
-        s.vz += dt * zdd;
-        let vzu = vzu + c(dt) * zudd;
-        s.vzu = vzu.to_array();
-        s.zu = (zu + c(dt) * vzu).to_array();
-        s.pitch += dt * s.pitch_rate;
-        s.roll += dt * s.roll_rate;
-        s.z += dt * s.vz;
-        s.psi += dt * s.yaw_rate;
-        s.x += dt * (s.vx * cpsi - s.vy * spsi);
-        s.y += dt * (s.vx * spsi + s.vy * cpsi);
-        s.distance += dt * (s.vx * s.vx + s.vy * s.vy).sqrt();
-        self.steps += 1;
-        // (As i64: a signed conversion is one instruction; the same value below 2^63 steps.)
-        s.t = self.steps as i64 as f64 / 1000.0;
-
-        // --- Tire relaxation with the new velocities and wheel speeds -----------------------
-        let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
-        let vxc = c(u) - c(r) * yw;
-        let vyc = c(v) + c(r) * xw;
-        let vxw = vxc * cos_d + vyc * sin_d;
-        let vyw = -vxc * sin_d + vyc * cos_d;
-        let avx = vxw.abs();
-        let (dsx, dsy) = (c(k.dt_sigma_x), c(k.dt_sigma_y));
-        let one = c(1.0);
-        let kn = (L::new(s.kappa) + dsx * (L::new(s.omega) * re - vxw)) / (one + dsx * avx);
-        let an = (L::new(s.tan_alpha) - dsy * vyw) / (one + dsy * avx);
-        s.kappa = kn.max(-cap_x).min(cap_x).to_array();
-        s.tan_alpha = an.max(-cap_y).min(cap_y).to_array();
     }
+}
+
+/// The corners' positions and the unsprung masses' state, in lanes FL FR RL RR.
+struct Corners<L> {
+    /// Lateral positions `yw` \[m\].
+    y: L,
+    /// Longitudinal positions `xw` \[m\].
+    x: L,
+    /// Longitudinal positions relative to the sprung CoG `lx` \[m\].
+    x_from_cog: L,
+    /// Unsprung vertical displacements \[m\].
+    unsprung_z: L,
+    /// Unsprung vertical velocities \[m/s\].
+    unsprung_vz: L,
+}
+
+impl<L: Lanes> Corners<L> {
+    #[inline(always)]
+    fn of(k: &Consts, s: &State) -> Self {
+        Corners {
+            y: L::new(k.yw),
+            x: L::new(k.xw),
+            x_from_cog: L::new(k.lx),
+            unsprung_z: L::new(s.zu),
+            unsprung_vz: L::new(s.vzu),
+        }
+    }
+}
+
+/// Each corner's suspension at the start of a step.
+struct Suspension<L> {
+    /// Extension from static \[m\].
+    extension: L,
+    /// Force on the body: spring, damper, bump and rebound stops, anti-roll bar \[N\].
+    force: L,
+}
+
+#[inline(always)]
+fn suspension_forces<L: Lanes>(
+    k: &Consts,
+    s: &State,
+    att: &Attitude,
+    corners: &Corners<L>,
+) -> Suspension<L> {
+    let c = L::splat;
+    let zero = c(0.0);
+    let (y, x_from_cog) = (corners.y, corners.x_from_cog);
+    let body_z = c(s.z) + y * c(att.sin_roll) - x_from_cog * c(att.sin_pitch);
+    let body_vz = c(s.vz) + y * c(att.cos_roll) * c(s.roll_rate)
+        - x_from_cog * c(att.cos_pitch) * c(s.pitch_rate);
+    let extension = body_z - corners.unsprung_z;
+    let spring_damper =
+        L::new(k.f0) - L::new(k.ks) * extension - L::new(k.cs) * (body_vz - corners.unsprung_vz);
+    // Bump and rebound stops (at most one of the two terms is non-zero).
+    let stop = L::new(k.stop);
+    let bump = stop * (-L::new(k.bump) - extension).max(zero);
+    let rebound = stop * (extension - L::new(k.rebound)).max(zero);
+    // Anti-roll bars: the partner's extension on the same axle, `karb (e_i - e_partner)`,
+    // pushes this corner down and the partner up by the same force.
+    let anti_roll = L::new(k.karb4) * (extension - extension.swap_pairs());
+    Suspension {
+        extension,
+        force: spring_damper + bump - rebound - anti_roll,
+    }
+}
+
+/// The road-wheel angles of a step and their sines and cosines.
+struct Steer<L> {
+    /// FL FR RL RR \[rad\].
+    angles: [f64; 4],
+    sin: L,
+    cos: L,
+}
+
+/// Ackermann (`front_left`, `front_right`), toe and roll steer on the suspension roll of each
+/// axle.
+#[inline(always)]
+fn road_wheel_angles<L: Lanes>(
+    k: &Consts,
+    front_left: f64,
+    front_right: f64,
+    extension: L,
+) -> Steer<L> {
+    let e = extension.to_array();
+    let suspension_roll = [
+        (e[0] - e[1]) * k.inv_track[0],
+        (e[2] - e[3]) * k.inv_track[1],
+    ];
+    let angles = wheel_angles(k, front_left, front_right, suspension_roll);
+    let (sin, cos) = fastmath::sin_cos_lanes(L::new(angles));
+    Steer { angles, sin, cos }
+}
+
+/// Each contact patch's velocity in its wheel's frame, longitudinal and lateral, for the body
+/// velocities `vx`, `vy` and `yaw_rate`.
+#[inline(always)]
+fn wheel_frame_velocities<L: Lanes>(
+    vx: f64,
+    vy: f64,
+    yaw_rate: f64,
+    corners: &Corners<L>,
+    steer: &Steer<L>,
+) -> (L, L) {
+    let c = L::splat;
+    let corner_vx = c(vx) - c(yaw_rate) * corners.y;
+    let corner_vy = c(vy) + c(yaw_rate) * corners.x;
+    let longitudinal = corner_vx * steer.cos + corner_vy * steer.sin;
+    let lateral = -corner_vx * steer.sin + corner_vy * steer.cos;
+    (longitudinal, lateral)
+}
+
+/// What the tires do in a step, per wheel.
+struct TireForces<L> {
+    /// Vertical load \[N\].
+    fz: L,
+    /// Effective rolling radius \[m\].
+    radius: L,
+    /// Contact-patch velocity along the wheel \[m/s\].
+    vx_wheel: L,
+    /// Contact-patch velocity across the wheel \[m/s\].
+    vy_wheel: L,
+    /// `|vx_wheel|` \[m/s\].
+    speed_along: L,
+    /// Longitudinal and lateral force, wheel frame \[N\].
+    fx_wheel: L,
+    fy_wheel: L,
+    /// The same in the vehicle frame \[N\].
+    fx_vehicle: L,
+    fy_vehicle: L,
+    /// Bounds of the relaxed slips (tighter near standstill) \[-\].
+    kappa_bound: L,
+    tan_alpha_bound: L,
+    /// Extra wheel inertia of the implicit low-speed damping \[kg m^2\].
+    spin_damping: [f64; 4],
+}
+
+#[inline(always)]
+fn tire_forces<L: Lanes>(
+    k: &Consts,
+    tire: &TireModel,
+    mu: f64,
+    inv_mu: f64,
+    s: &State,
+    corners: &Corners<L>,
+    steer: &Steer<L>,
+) -> TireForces<L> {
+    let c = L::splat;
+    let zero = c(0.0);
+    let deflection = L::new(k.defl0) - corners.unsprung_z;
+    let load = (c(k.kz) * deflection - c(k.cz) * corners.unsprung_vz).max(zero);
+    let on_ground = deflection.gt(zero);
+    let fz = L::select(on_ground, load, zero);
+    let radius = k.rolling_radius(deflection);
+    let (vx_wheel, vy_wheel) = wheel_frame_velocities(s.vx, s.vy, s.yaw_rate, corners, steer);
+    let speed_along = vx_wheel.abs();
+    let coefficients = tire.coefficients_lanes(fz);
+    let slips = if L::any(speed_along.lt(c(DEFLECTION_LIMIT_SPEED))) {
+        // Near standstill (rare at speed): wheel by wheel.
+        low_speed_slips(k, mu, s, &coefficients, vx_wheel, vy_wheel, radius)
+    } else {
+        Slips {
+            kappa: L::new(s.kappa),
+            tan_alpha: L::new(s.tan_alpha),
+            kappa_bound: c(SLIP_STATE_LIMIT),
+            tan_alpha_bound: c(SLIP_STATE_LIMIT),
+            carcass_damping: [0.0; 4],
+        }
+    };
+    let (fx, fy) = tire.forces_lanes(&coefficients, slips.kappa, slips.tan_alpha, mu, inv_mu);
+    // Lift-off guard: no load, no force.
+    let fx_wheel = L::select(on_ground, fx, zero);
+    let fy_wheel = L::select(on_ground, fy, zero);
+    let spin_damping = if slips.carcass_damping.iter().any(|&d| d > 0.0) {
+        implicit_spin_damping(&slips, coefficients.kx, fx_wheel, radius)
+    } else {
+        [0.0; 4]
+    };
+    TireForces {
+        fz,
+        radius,
+        vx_wheel,
+        vy_wheel,
+        speed_along,
+        fx_wheel,
+        fy_wheel,
+        fx_vehicle: fx_wheel * steer.cos - fy_wheel * steer.sin,
+        fy_vehicle: fx_wheel * steer.sin + fy_wheel * steer.cos,
+        kappa_bound: slips.kappa_bound,
+        tan_alpha_bound: slips.tan_alpha_bound,
+        spin_damping,
+    }
+}
+
+/// The slips the tire forces are computed from, and their bounds.
+struct Slips<L> {
+    kappa: L,
+    tan_alpha: L,
+    kappa_bound: L,
+    tan_alpha_bound: L,
+    /// Low-speed damping gain of each carcass's longitudinal deflection (0 above
+    /// [`LOW_SPEED`]).
+    carcass_damping: [f64; 4],
+}
+
+/// Near standstill, wheel by wheel: low-speed damping on the carcass deflection rate (faded
+/// out by [`LOW_SPEED`]), and slip bounds that fall to the sliding limit of the deflection.
+#[inline(always)]
+fn low_speed_slips<L: Lanes>(
+    k: &Consts,
+    mu: f64,
+    s: &State,
+    coefficients: &Coeffs4<L>,
+    vx_wheel: L,
+    vy_wheel: L,
+    radius: L,
+) -> Slips<L> {
+    let (vx, vy, r) = (vx_wheel.to_array(), vy_wheel.to_array(), radius.to_array());
+    let (kx, ky) = (coefficients.kx.to_array(), coefficients.ky.to_array());
+    let (dx, dy) = (coefficients.dx.to_array(), coefficients.dy.to_array());
+    let (mut kappa, mut tan_alpha) = (s.kappa, s.tan_alpha);
+    let (mut kappa_bound, mut tan_alpha_bound) = ([SLIP_STATE_LIMIT; 4], [SLIP_STATE_LIMIT; 4]);
+    let mut carcass_damping = [0.0; 4];
+    for i in 0..4 {
+        let along = vx[i].abs();
+        if along < LOW_SPEED {
+            let q = along / LOW_SPEED;
+            let fade = (1.0 - q * q) * (1.0 - q * q);
+            let (kx, ky) = (kx[i].max(1.0), ky[i].max(1.0));
+            carcass_damping[i] = fade * k.cdx / kx;
+            kappa[i] += carcass_damping[i] * (s.omega[i] * r[i] - vx[i] - along * s.kappa[i]);
+            tan_alpha[i] += fade * k.cdy / ky * (-vy[i] - along * s.tan_alpha[i]);
+        }
+        if along < DEFLECTION_LIMIT_SPEED {
+            let q = along / DEFLECTION_LIMIT_SPEED;
+            let blend = q * q * (3.0 - 2.0 * q);
+            let sliding_x = mu * dx[i] / kx[i].max(1.0);
+            let sliding_y = mu * dy[i] / ky[i].max(1.0);
+            kappa_bound[i] = sliding_x + (SLIP_STATE_LIMIT - sliding_x) * blend;
+            tan_alpha_bound[i] = sliding_y + (SLIP_STATE_LIMIT - sliding_y) * blend;
+        }
+    }
+    Slips {
+        kappa: L::new(kappa),
+        tan_alpha: L::new(tan_alpha),
+        kappa_bound: L::new(kappa_bound),
+        tan_alpha_bound: L::new(tan_alpha_bound),
+        carcass_damping,
+    }
+}
+
+/// Linearised implicit damping in the wheel-spin equation, `d(Fx)/d(omega) r`, of the wheels
+/// with carcass damping, as extra inertia.
+#[inline(always)]
+fn implicit_spin_damping<L: Lanes>(slips: &Slips<L>, kx: L, fx_wheel: L, radius: L) -> [f64; 4] {
+    let (kx, kappa, fx, r) = (
+        kx.to_array(),
+        slips.kappa.to_array(),
+        fx_wheel.to_array(),
+        radius.to_array(),
+    );
+    let mut damping = [0.0; 4];
+    for i in 0..4 {
+        let gain = slips.carcass_damping[i];
+        if gain > 0.0 {
+            let kx = kx[i].max(1.0);
+            let secant = if kappa[i].abs() > 1e-6 {
+                (fx[i] / (kappa[i] * kx)).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            damping[i] = DT * gain * kx * r[i] * r[i] * secant;
+        }
+    }
+    damping
+}
+
+/// The body's and the unsprung masses' accelerations at the start of a step.
+struct BodyAccelerations<L> {
+    /// Road-plane acceleration, heading x and y \[m/s^2\].
+    ax: f64,
+    ay: f64,
+    /// Pitch, roll and yaw accelerations \[rad/s^2\].
+    pitch: f64,
+    roll: f64,
+    yaw: f64,
+    /// Sprung heave acceleration \[m/s^2\].
+    heave: f64,
+    /// Unsprung vertical accelerations \[m/s^2\].
+    unsprung: L,
+}
+
+/// Solves the coupled longitudinal-pitch and lateral-roll equations, then heave, yaw and the
+/// unsprung masses.
+#[inline(always)]
+fn body_accelerations<L: Lanes>(
+    k: &Consts,
+    s: &State,
+    att: &Attitude,
+    corners: &Corners<L>,
+    suspension_force: L,
+    tires: &TireForces<L>,
+) -> BodyAccelerations<L> {
+    let c = L::splat;
+    let (sphi, cphi, sth, cth) = (att.sin_roll, att.cos_roll, att.sin_pitch, att.cos_pitch);
+    let (fxv, fyv) = (tires.fx_vehicle, tires.fy_vehicle);
+    let u = s.vx;
+    let drag = k.aero * u * u.abs();
+    let sum_fxv = sum(fxv);
+    let sum_fyv = sum(fyv);
+    let yaw_moment = sum(corners.x * fyv - corners.y * fxv);
+    let fv_tire = suspension_force + L::new(k.jr) * fyv + L::new(k.jp) * fxv;
+    let sum_fv = sum(fv_tire);
+    let hs = k.hs0 + s.z;
+    let cp = k.cp0 + hs * k.mu_tot;
+    let cr = k.cr0 + hs * k.mu_tot;
+    let pitch_rhs = -sum(corners.x_from_cog * fv_tire) + (k.ex * sth * sum_fv - hs * sum_fxv);
+    let roll_rhs = sum(corners.y * fv_tire) + (k.ey * sphi * sum_fv + hs * sum_fyv);
+    // Longitudinal-pitch: [M, ms ex cth; -cp, Iy] [ax, thdd] = [b1, pitch_rhs].
+    let b1 = sum_fxv - drag + k.ms * k.ex * s.pitch_rate * s.pitch_rate * sth;
+    let a12 = k.ms * k.ex * cth;
+    let det_x = k.m * k.iys + a12 * cp;
+    let ax = (b1 * k.iys - a12 * pitch_rhs) / det_x;
+    let pitch = (k.m * pitch_rhs + cp * b1) / det_x;
+    // Lateral-roll: [M, -ms ey cphi; cr, Ix] [ay, phdd] = [b3, roll_rhs].
+    let b3 = sum_fyv - k.ms * k.ey * s.roll_rate * s.roll_rate * sphi;
+    let a12y = -k.ms * k.ey * cphi;
+    let det_y = k.m * k.ixs - a12y * cr;
+    let ay = (b3 * k.ixs - a12y * roll_rhs) / det_y;
+    let roll = (k.m * roll_rhs - cr * b3) / det_y;
+    let mu_c = L::new(k.mu_c);
+    let fv = fv_tire - mu_c * (L::new(k.jr) * c(ay) + L::new(k.jp) * c(ax));
+    let heave = sum(fv) * k.inv_ms - k.g;
+    // The unsprung masses' inertia couples: lateral through the roll-centre links,
+    // longitudinal through the axles (front up, rear down under braking).
+    let couple = L::new(k.lat_couple) * c(ay) + L::new(k.lon_couple) * c(ax);
+    let unsprung = (tires.fz - fv + couple) * L::new(k.inv_mu_c) - c(k.g);
+    BodyAccelerations {
+        ax,
+        ay,
+        pitch,
+        roll,
+        yaw: yaw_moment * k.inv_iz,
+        heave,
+        unsprung,
+    }
+}
+
+/// The driveline's demand in a step.
+struct Drive {
+    /// Total ratio of the selected gear (0 in neutral) \[-\].
+    ratio: f64,
+    /// Torque the clutch can carry \[N m\].
+    clutch_capacity: f64,
+    /// Engine torque \[N m\].
+    engine_torque: f64,
+}
+
+/// The observables at the start of a step.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn observe<L: Lanes>(
+    k: &Consts,
+    inp: &Inputs,
+    s: &State,
+    att: &Attitude,
+    steer: &Steer<L>,
+    tires: &TireForces<L>,
+    body: &BodyAccelerations<L>,
+    speed: f64,
+    engine_torque: f64,
+) -> Outputs {
+    let c = L::splat;
+    let (sphi, cphi, sth, cth) = (att.sin_roll, att.cos_roll, att.sin_pitch, att.cos_pitch);
+    let (ax, ay) = (body.ax, body.ay);
+    // atan2(y, x) = atan(y / x) for x > 0 (these denominators are >= 1).
+    let den = tires.speed_along.max(c(SLIP_SPEED_FLOOR));
+    let slip = (tires.vx_wheel - tires.radius * L::new(s.omega)) / den;
+    let alpha = fastmath::atan(-tires.vy_wheel / den);
+    // The accelerometer's specific force, heading frame, then rotated into the body.
+    let fxv_acc = ax + k.acc_hx * (body.pitch * cth - s.pitch_rate * s.pitch_rate * sth);
+    let fyv_acc = ay - k.acc_hy * (body.roll * cphi - s.roll_rate * s.roll_rate * sphi);
+    let fzv_acc = body.heave + k.xs * body.pitch + k.g;
+    let tmp = sth * fxv_acc + cth * fzv_acc;
+    Outputs {
+        t: s.t,
+        x: s.x,
+        y: s.y,
+        z: s.z,
+        distance: s.distance,
+        psi: s.psi,
+        yaw_rate: s.yaw_rate,
+        roll: s.roll,
+        pitch: s.pitch,
+        roll_rate: s.roll_rate,
+        pitch_rate: s.pitch_rate,
+        vx: s.vx,
+        vy: s.vy,
+        speed,
+        ax: cth * fxv_acc - sth * fzv_acc,
+        ay: cphi * fyv_acc + sphi * tmp,
+        az: -sphi * fyv_acc + cphi * tmp,
+        ax_road: ax,
+        ay_road: ay,
+        beta: fastmath::atan(s.vy / s.vx.max(SLIP_SPEED_FLOOR)),
+        delta_sw: inp.steering_wheel,
+        delta: steer.angles,
+        throttle: inp.throttle,
+        brake: inp.brake,
+        gear: inp.gear as f64,
+        engine_speed: s.engine_speed,
+        engine_torque,
+        fx: tires.fx_wheel.to_array(),
+        fy: tires.fy_wheel.to_array(),
+        fz: tires.fz.to_array(),
+        slip: slip.to_array(),
+        alpha: alpha.to_array(),
+        omega: s.omega,
+        r_eff: tires.radius.to_array(),
+    }
+}
+
+/// Brakes, rolling resistance, tire torques, clutch and engine over one step: the new wheel
+/// spin speeds, engine speed and clutch state.
+#[inline(always)]
+fn spin_wheels_and_engine<L: Lanes>(
+    k: &Consts,
+    engine: &Engine,
+    s: &mut State,
+    brake_pedal: f64,
+    speed: f64,
+    drive: &Drive,
+    tires: &TireForces<L>,
+) {
+    let c = L::splat;
+    s.brake_level += k.brake_gain * (brake_pedal.clamp(0.0, 1.0) - s.brake_level);
+    let rolling = k.rr0 + k.rr2 * speed * speed;
+    let (fz, radius, fx) = (tires.fz, tires.radius, tires.fx_wheel);
+    let wheels = Wheels {
+        friction: (c(s.brake_level) * L::new(k.brake_max) + c(rolling) * fz * radius).to_array(),
+        radius: radius.to_array(),
+        fx: fx.to_array(),
+        spin_damping: tires.spin_damping,
+    };
+    let tire_torque = (-radius * fx).to_array();
+    // Front wheels: free.
+    for i in 0..2 {
+        let inertia = k.iw[i] + wheels.spin_damping[i];
+        s.omega[i] = wheel_update(s.omega[i], tire_torque[i], wheels.friction[i], inertia, DT);
+    }
+    let engaged = drive.ratio > 0.0 && drive.clutch_capacity > 0.0;
+    if s.clutch_locked {
+        let wc = 0.5 * (s.omega[2] + s.omega[3]);
+        let stall = drive.ratio * wc < 0.5 * engine.idle_speed();
+        if !engaged || drive.engine_torque.abs() > drive.clutch_capacity || stall {
+            s.clutch_locked = false;
+        }
+    }
+    if s.clutch_locked {
+        spin_locked_driveline(k, engine, s, drive, &wheels);
+    } else {
+        spin_through_slipping_clutch(k, engine, s, drive, engaged, &wheels);
+    }
+}
+
+/// The rear wheels' torques apart from the driveline's, as arrays.
+struct Wheels {
+    /// Coulomb friction torque (brake and rolling resistance) \[N m\].
+    friction: [f64; 4],
+    /// Effective rolling radius \[m\].
+    radius: [f64; 4],
+    /// Longitudinal tire force, wheel frame \[N\].
+    fx: [f64; 4],
+    /// Extra inertia of the implicit low-speed damping \[kg m^2\].
+    spin_damping: [f64; 4],
+}
+
+/// Locked clutch: engine, open differential and both rear wheels move together.
+#[inline(always)]
+fn spin_locked_driveline(k: &Consts, engine: &Engine, s: &mut State, drive: &Drive, w: &Wheels) {
+    let it = drive.ratio;
+    let j4 = 0.25 * engine.inertia * it * it;
+    let td = 0.5 * k.final_eff * it * drive.engine_torque;
+    let (w2, w3) = (s.omega[2], s.omega[3]);
+    let t2 = td - w.radius[2] * w.fx[2] - w.friction[2] * w2.signum();
+    let t3 = td - w.radius[3] * w.fx[3] - w.friction[3] * w3.signum();
+    let a = k.iw[2] + w.spin_damping[2] + j4;
+    let d = k.iw[3] + w.spin_damping[3] + j4;
+    let det = a * d - j4 * j4;
+    let mut n2 = w2 + DT * (d * t2 - j4 * t3) / det;
+    let mut n3 = w3 + DT * (a * t3 - j4 * t2) / det;
+    if n2 * w2 < 0.0 {
+        n2 = 0.0;
+    }
+    if n3 * w3 < 0.0 {
+        n3 = 0.0;
+    }
+    s.omega[2] = n2;
+    s.omega[3] = n3;
+    s.engine_speed = it * 0.5 * (n2 + n3);
+}
+
+/// Open or slipping clutch: the clutch carries at most its capacity; it locks when the engine
+/// and the wheels' speeds meet.
+#[inline(always)]
+fn spin_through_slipping_clutch(
+    k: &Consts,
+    engine: &Engine,
+    s: &mut State,
+    drive: &Drive,
+    engaged: bool,
+    w: &Wheels,
+) {
+    let (it, cap, te) = (drive.ratio, drive.clutch_capacity, drive.engine_torque);
+    let slip_old = s.engine_speed - it * 0.5 * (s.omega[2] + s.omega[3]);
+    let clutch_torque = if !engaged {
+        0.0
+    } else if slip_old.abs() > 0.1 {
+        cap * slip_old.signum()
+    } else {
+        te.clamp(-cap, cap)
+    };
+    let wheel_torque = 0.5 * k.final_eff * it * clutch_torque;
+    for i in 2..4 {
+        s.omega[i] = wheel_update(
+            s.omega[i],
+            wheel_torque - w.radius[i] * w.fx[i],
+            w.friction[i],
+            k.iw[i] + w.spin_damping[i],
+            DT,
+        );
+    }
+    s.engine_speed = (s.engine_speed + DT * (te - clutch_torque) / engine.inertia).max(0.0);
+    if engaged {
+        let wc = it * 0.5 * (s.omega[2] + s.omega[3]);
+        let slip_new = s.engine_speed - wc;
+        let synced = slip_new * slip_old <= 0.0 || slip_new.abs() < 0.1;
+        if synced && wc >= 0.5 * engine.idle_speed() {
+            s.engine_speed = wc;
+            s.clutch_locked = cap >= te.abs();
+        }
+    }
+}
+
+/// Integrates the body and the unsprung masses over one step (semi-implicit Euler).
+#[inline(always)]
+fn integrate_body<L: Lanes>(
+    s: &mut State,
+    att: &Attitude,
+    corners: &Corners<L>,
+    acc: &BodyAccelerations<L>,
+) {
+    let c = L::splat;
+    let dt = DT;
+    let (u, v, r) = (s.vx, s.vy, s.yaw_rate);
+    s.vx = u + dt * (acc.ax + v * r);
+    s.vy = v + dt * (acc.ay - u * r);
+    s.yaw_rate = r + dt * acc.yaw;
+    s.pitch_rate += dt * acc.pitch;
+    s.roll_rate += dt * acc.roll;
+    s.vz += dt * acc.heave;
+    let vzu = corners.unsprung_vz + c(dt) * acc.unsprung;
+    s.vzu = vzu.to_array();
+    s.zu = (corners.unsprung_z + c(dt) * vzu).to_array();
+    s.pitch += dt * s.pitch_rate;
+    s.roll += dt * s.roll_rate;
+    s.z += dt * s.vz;
+    s.psi += dt * s.yaw_rate;
+    let (cpsi, spsi) = (att.cos_heading, att.sin_heading);
+    s.x += dt * (s.vx * cpsi - s.vy * spsi);
+    s.y += dt * (s.vx * spsi + s.vy * cpsi);
+    s.distance += dt * (s.vx * s.vx + s.vy * s.vy).sqrt();
+}
+
+/// Relaxes the tire slips towards the new velocities and wheel speeds (first order, implicit),
+/// within their bounds.
+#[inline(always)]
+fn relax_slips<L: Lanes>(
+    k: &Consts,
+    s: &mut State,
+    corners: &Corners<L>,
+    steer: &Steer<L>,
+    tires: &TireForces<L>,
+) {
+    let c = L::splat;
+    let (vx_wheel, vy_wheel) = wheel_frame_velocities(s.vx, s.vy, s.yaw_rate, corners, steer);
+    let speed_along = vx_wheel.abs();
+    let (dsx, dsy) = (c(k.dt_sigma_x), c(k.dt_sigma_y));
+    let one = c(1.0);
+    let kappa = (L::new(s.kappa) + dsx * (L::new(s.omega) * tires.radius - vx_wheel))
+        / (one + dsx * speed_along);
+    let tan_alpha = (L::new(s.tan_alpha) - dsy * vy_wheel) / (one + dsy * speed_along);
+    let (kb, ab) = (tires.kappa_bound, tires.tan_alpha_bound);
+    s.kappa = kappa.max(-kb).min(kb).to_array();
+    s.tan_alpha = tan_alpha.max(-ab).min(ab).to_array();
 }
 
 /// The sum of four lanes, in wheel order.
