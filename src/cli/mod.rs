@@ -53,9 +53,8 @@ pub enum Command {
     /// Reproduce the paper end to end: simulate, train, evaluate, robustness, scan, report.
     ///
     /// Writes OUT/report.md and a self-contained OUT/report.html with every figure and the
-    /// paper's numbers beside vestim's. Example: `vestim reproduce --out out` (quick: about a
-    /// minute on two cores with the software adapter, 12 s with `--backend cpu`), `vestim
-    /// reproduce --out out --full` (complete scans; about 80 s with `--backend cpu`).
+    /// paper's numbers beside vestim's. Examples: `vestim reproduce --out out` (quick), `vestim
+    /// reproduce --out out --full` (complete scans); BENCHMARKS.md has measured times.
     Reproduce(reproduce::Args),
     /// Simulate a manoeuvre with the full-vehicle model and write its log as CSV.
     #[command(long_about = simulate::LONG_ABOUT)]

@@ -220,7 +220,8 @@ pub const WET_FRICTION_SCALE: f64 = 0.5;
 /// thing each.
 pub const CONDITION_SPEED_SCALE: f64 = 0.75;
 
-/// The three untrained conditions of issue 7, for the car `base`, all at
+/// The three untrained conditions of the robustness tests (dry, loaded car, wet road), for
+/// the car `base`, all at
 /// [`CONDITION_SPEED_SCALE`].
 pub fn conditions(base: &VehicleParams) -> Vec<Condition> {
     let at_speed = |friction_scale: f64| SimOptions {

@@ -42,7 +42,7 @@ impl ReproduceConfig {
     /// The quick default: the whole catalogue trained as in the paper (trainbfg's 1000 epochs,
     /// 3 restarts), the noise sweep at every 10 % with 3 draws, and a scan of every third size
     /// up to 60 plus the paper's (23 sizes, 3 restarts, 500 epochs) of one estimator per
-    /// family; well under a minute on two CPU cores (see the README for measured times).
+    /// family (BENCHMARKS.md has measured times).
     pub fn quick(seed: u64) -> Self {
         let mut scan_hidden: Vec<usize> = (1..=60).step_by(3).collect();
         scan_hidden.extend([19, 37, 40, 53, 60]);

@@ -43,9 +43,9 @@ pub use progress::{Event, Stage};
 
 use crate::engine::GradientEngine;
 use crate::estimators::reference::{Reference, ReferenceParams};
-use crate::experiments::study;
 use crate::vehicle::VehicleParams;
 use report_text::Study;
+use stages::{Setup, Sink};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -74,7 +74,6 @@ pub fn reproduce(
     stop: &dyn Fn() -> bool,
 ) -> Result<Outputs, ReproduceError> {
     let mut timings = Vec::new();
-    let mut files = Vec::new();
     let mut clock = Instant::now();
     // Records a stage's time; stops the run there when asked to (between stages, nothing is
     // half done; the scan itself stops between networks and resumes).
@@ -88,37 +87,38 @@ pub fn reproduce(
         }
     };
     let car = VehicleParams::e30_325i();
-    let specs = study::select_estimators(&cfg.estimators)?;
+    let setup = Setup::new(cfg)?;
+    let mut sink = Sink {
+        out,
+        files: Vec::new(),
+        progress,
+    };
 
-    progress(Event::Stage(Stage::Simulate));
-    let logs = stages::simulate(cfg, &car, out, &mut files, progress)?;
+    (sink.progress)(Event::Stage(Stage::Simulate));
+    let logs = stages::simulate(cfg, &car, &mut sink)?;
     lap(Stage::Simulate, &mut timings)?;
 
-    progress(Event::Stage(Stage::Train));
-    let train_cfg = stages::train_config(cfg);
-    let model = stages::train(&specs, &logs, &train_cfg, engine, out, &mut files, progress)?;
+    (sink.progress)(Event::Stage(Stage::Train));
+    let model = stages::train(&setup, &logs, engine, &mut sink)?;
     lap(Stage::Train, &mut timings)?;
 
-    progress(Event::Stage(Stage::Evaluate));
+    (sink.progress)(Event::Stage(Stage::Evaluate));
     let reference = Reference::new(ReferenceParams::from_vehicle(&car))?;
-    let tests = stages::evaluate(&model, &reference, &logs, out, &mut files)?;
+    let tests = stages::evaluate(&model, &reference, &logs, &mut sink)?;
     lap(Stage::Evaluate, &mut timings)?;
 
-    progress(Event::Stage(Stage::Robustness));
-    let robust = stages::robustness(
-        cfg, &model, &reference, &logs, &tests, out, &mut files, progress,
-    )?;
+    (sink.progress)(Event::Stage(Stage::Robustness));
+    let robust = stages::robustness(cfg, &model, &reference, (&logs, &tests), &mut sink)?;
     lap(Stage::Robustness, &mut timings)?;
 
-    progress(Event::Stage(Stage::Scan));
-    let scanned = stages::scan(
-        cfg, &specs, &logs, &train_cfg, engine, out, &mut files, progress, stop,
-    )?;
+    (sink.progress)(Event::Stage(Stage::Scan));
+    let scanned = stages::scan(&setup, &logs, engine, &mut sink, stop)?;
     lap(Stage::Scan, &mut timings)?;
 
-    progress(Event::Stage(Stage::Report));
+    (sink.progress)(Event::Stage(Stage::Report));
     let results = (&logs, &tests, &robust, &scanned);
-    let study = Study::new(cfg, &car, &specs, &model, results, engine.name());
+    let study = Study::new(cfg, &car, &setup.specs, &model, results, engine.name());
+    let mut files = sink.files;
     let doc = study.document(out, &mut files)?;
     let [report_md, report_html] = doc.write(out)?;
     // The report is written: a stop request now changes nothing.

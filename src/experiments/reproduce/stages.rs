@@ -23,6 +23,27 @@ use crate::vehicle::VehicleParams;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+/// Where the stages write and report: the output folder, the files written so far, and the
+/// caller's progress callback.
+pub(super) struct Sink<'a> {
+    /// The output folder.
+    pub out: &'a Path,
+    /// Every file written, in order.
+    pub files: Vec<PathBuf>,
+    /// The caller's progress callback.
+    pub progress: &'a mut dyn FnMut(Event),
+}
+
+/// What is trained: the configuration, the chosen estimators and their training settings.
+pub(super) struct Setup<'a> {
+    /// The run's configuration.
+    pub cfg: &'a ReproduceConfig,
+    /// The estimators trained.
+    pub specs: Vec<EstimatorSpec>,
+    /// How they are trained.
+    pub train_cfg: TrainConfig,
+}
+
 /// The simulated logs.
 pub(super) struct Logs {
     /// The training manoeuvres, in [`TRAINING`] order.
@@ -39,13 +60,11 @@ pub(super) struct Logs {
 pub(super) fn simulate(
     cfg: &ReproduceConfig,
     car: &VehicleParams,
-    out: &Path,
-    files: &mut Vec<PathBuf>,
-    progress: &mut dyn FnMut(Event),
+    sink: &mut Sink<'_>,
 ) -> Result<Logs, ReproduceError> {
     let mut sim = |car: &VehicleParams, manoeuvre: &str, options: &SimOptions, label: &str| {
         let mut report = |fraction| {
-            progress(Event::Simulate {
+            (sink.progress)(Event::Simulate {
                 name: label.to_string(),
                 fraction,
             })
@@ -73,9 +92,9 @@ pub(super) fn simulate(
         conditions,
     };
     for (name, r) in logs.named() {
-        let p = out.join("logs").join(format!("{name}.csv"));
+        let p = sink.out.join("logs").join(format!("{name}.csv"));
         r.log.write_csv(&p)?;
-        files.push(p);
+        sink.files.push(p);
     }
     Ok(logs)
 }
@@ -98,29 +117,34 @@ impl Logs {
     }
 }
 
-/// The estimators' training configuration of `cfg`.
-pub(super) fn train_config(cfg: &ReproduceConfig) -> TrainConfig {
-    TrainConfig {
-        seed: cfg.seed,
-        epochs: cfg.epochs,
-        max_fail: cfg.max_fail,
-        restarts: cfg.restarts,
-        vehicle: Some("e30_325i (built-in)".into()),
-        ..TrainConfig::new(cfg.seed)
+impl<'a> Setup<'a> {
+    /// The estimators `cfg` names, trained as `cfg` says.
+    pub(super) fn new(cfg: &'a ReproduceConfig) -> Result<Self, ReproduceError> {
+        Ok(Setup {
+            cfg,
+            specs: study::select_estimators(&cfg.estimators)?,
+            train_cfg: TrainConfig {
+                seed: cfg.seed,
+                epochs: cfg.epochs,
+                max_fail: cfg.max_fail,
+                restarts: cfg.restarts,
+                vehicle: Some("e30_325i (built-in)".into()),
+                ..TrainConfig::new(cfg.seed)
+            },
+        })
     }
 }
 
 /// Trains `specs` on the training logs in one batch, and writes `out/estimators.json`.
 pub(super) fn train(
-    specs: &[EstimatorSpec],
+    setup: &Setup<'_>,
     logs: &Logs,
-    train_cfg: &TrainConfig,
     engine: &mut dyn GradientEngine,
-    out: &Path,
-    files: &mut Vec<PathBuf>,
-    progress: &mut dyn FnMut(Event),
+    sink: &mut Sink<'_>,
 ) -> Result<IntegratedModel, ReproduceError> {
     let train_logs = study::labelled(&logs.train);
+    let (specs, train_cfg) = (&setup.specs, &setup.train_cfg);
+    let progress = &mut sink.progress;
     let model = train_estimators(specs, &train_logs, train_cfg, engine, &mut |p| {
         if let TrainProgress::Round {
             round,
@@ -136,9 +160,9 @@ pub(super) fn train(
             })
         }
     })?;
-    let model_path = out.join("estimators.json");
+    let model_path = sink.out.join("estimators.json");
     fsio::atomic_write_bytes(&model_path, model.to_json().as_bytes())?;
-    files.push(model_path);
+    sink.files.push(model_path);
     Ok(model)
 }
 
@@ -156,8 +180,7 @@ pub(super) fn evaluate(
     model: &IntegratedModel,
     reference: &Reference,
     logs: &Logs,
-    out: &Path,
-    files: &mut Vec<PathBuf>,
+    sink: &mut Sink<'_>,
 ) -> Result<Tests, ReproduceError> {
     let opts = EvalOptions::default();
     let [dlc, cease] = [&logs.dlc, &logs.cease]
@@ -167,10 +190,9 @@ pub(super) fn evaluate(
         cease: cease?,
     };
     let both = evaluation::combined(&[&tests.dlc, &tests.cease]);
-    files.push(evaluation::write_metrics_csv(
-        &out.join("evaluation.csv"),
-        &both,
-    )?);
+    let path = sink.out.join("evaluation.csv");
+    sink.files
+        .push(evaluation::write_metrics_csv(&path, &both)?);
     Ok(tests)
 }
 
@@ -196,11 +218,8 @@ pub(super) fn robustness(
     cfg: &ReproduceConfig,
     model: &IntegratedModel,
     reference: &Reference,
-    logs: &Logs,
-    tests: &Tests,
-    out: &Path,
-    files: &mut Vec<PathBuf>,
-    progress: &mut dyn FnMut(Event),
+    (logs, tests): (&Logs, &Tests),
+    sink: &mut Sink<'_>,
 ) -> Result<Robustness, ReproduceError> {
     let opts = EvalOptions::default();
     let dlc = logs.dlc.labelled();
@@ -214,7 +233,7 @@ pub(super) fn robustness(
         &opts,
     )?;
     let sweep = robustness::sweep(model, reference, dlc, &cfg.sweep, &opts, &mut |d, t| {
-        progress(Event::Sweep { done: d, total: t })
+        (sink.progress)(Event::Sweep { done: d, total: t })
     })?;
     let conditions = logs
         .conditions
@@ -234,6 +253,8 @@ pub(super) fn robustness(
     let tables: Vec<&EvalTable> = named.iter().map(|(_, t)| *t).collect();
     let degradation = robustness::degradation(&tests.dlc.table, &tables);
     let test_names: Vec<String> = named.iter().map(|(n, _)| n.clone()).collect();
+    let out = sink.out;
+    let files = &mut sink.files;
     files.push(csv::write_degradation(
         &out.join("robustness.csv"),
         &degradation,
@@ -262,18 +283,14 @@ pub(super) struct Scanned {
 /// Scans the hidden size of the configured estimators that are trained, resumably in
 /// `out/scan` (a scan there with other settings is replaced: the folder is this command's own
 /// output), on the same data as the estimators.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn scan(
-    cfg: &ReproduceConfig,
-    specs: &[EstimatorSpec],
+    setup: &Setup<'_>,
     logs: &Logs,
-    train_cfg: &TrainConfig,
     engine: &mut dyn GradientEngine,
-    out: &Path,
-    files: &mut Vec<PathBuf>,
-    progress: &mut dyn FnMut(Event),
+    sink: &mut Sink<'_>,
     stop: &dyn Fn() -> bool,
 ) -> Result<Scanned, ReproduceError> {
+    let (cfg, specs, train_cfg) = (setup.cfg, &setup.specs, &setup.train_cfg);
     let scanned: Vec<EstimatorSpec> = cfg
         .scan_estimators
         .iter()
@@ -304,8 +321,9 @@ pub(super) fn scan(
         tolerance: cfg.tolerance,
         other_settings: OtherSettings::StartAfresh,
     };
+    let progress = &mut sink.progress;
     let outcome = session::run_in(
-        &out.join("scan"),
+        &sink.out.join("scan"),
         engine,
         session,
         &mut |e| match e {
@@ -317,8 +335,8 @@ pub(super) fn scan(
     let Some((summaries, written)) = outcome.finished else {
         return Err(ReproduceError::Interrupted("scan"));
     };
-    files.push(outcome.files.csv);
-    files.extend(written);
+    sink.files.push(outcome.files.csv);
+    sink.files.extend(written);
     Ok(Scanned {
         summaries,
         config: Some(outcome.config),
