@@ -8,7 +8,7 @@ use crate::data::noise::NoiseModel;
 use crate::estimators::evaluate::{Evaluation, Method, Segment};
 use crate::estimators::integrated::IntegratedModel;
 use crate::estimators::spec::EstimatorSpec;
-use crate::experiments::evaluation::{num, opt};
+use crate::experiments::evaluation::{baseline_label, num, opt};
 use crate::experiments::figures;
 use crate::experiments::report::{Document, Item};
 use crate::experiments::robustness::{self, Condition, DegradationRow, SweepPoint};
@@ -228,9 +228,8 @@ impl<'a> Study<'a> {
         files: &mut Vec<PathBuf>,
         fig_dir: &Path,
     ) -> Result<(), ReproduceError> {
-        // Robustness.
         doc.section("Robustness: changed driver (Fig. 9)");
-        self.estimate_figure(doc, files, &fig_dir, &PAPER_FIGURES[4], self.eval_cease)?;
+        self.estimate_figure(doc, files, fig_dir, &PAPER_FIGURES[4], self.eval_cease)?;
         doc.section("Robustness: input errors (Figs. 10-11)");
         doc.paragraph("Every measured input (accelerations, steering-wheel angle, wheel speeds, speed, yaw rate) is multiplied by its own factor drawn uniformly from [0.8, 1.2], the paper's eq. 5; targets stay clean. The paper applies eq. 5 to the accelerations of the Fz network only; here every estimator gets it on all its inputs. Independent errors of 20 % on the four wheel speeds swamp their left-right differences (a fraction of a percent of the wheel speed in a lane change), so every estimate built on wheel-speed differences, the yaw-rate network and eq. 4 alike, cannot survive them.");
         let noisy = robustness::noisy_log(
@@ -254,8 +253,8 @@ impl<'a> Study<'a> {
                 "Fig. 10: effect of 20 % inaccuracy (eq. 5) on ay.",
             );
         }
-        self.estimate_figure(doc, files, &fig_dir, &PAPER_FIGURES[5], self.eq5)?;
-        self.sweep_section(doc, files, &fig_dir)?;
+        self.estimate_figure(doc, files, fig_dir, &PAPER_FIGURES[5], self.eq5)?;
+        self.sweep_section(doc, files, fig_dir)?;
         Ok(())
     }
 
@@ -384,12 +383,7 @@ impl<'a> Study<'a> {
             ));
             return Ok(());
         };
-        let baseline = eval
-            .table
-            .rows
-            .iter()
-            .find(|r| r.estimator == estimator && r.method == Method::Baseline)
-            .map(|r| format!("baseline: {}", r.method_detail));
+        let baseline = baseline_label(eval, estimator);
         let paths = figures::write_estimate(
             &fig_dir.join(stem),
             title,
