@@ -1202,6 +1202,7 @@ fn observe<L: Lanes>(
 /// Brakes, rolling resistance, tire torques, clutch and engine over one step: the new wheel
 /// spin speeds, engine speed and clutch state.
 #[inline(always)]
+#[allow(clippy::needless_range_loop)] // per-wheel arrays are indexed side by side
 fn spin_wheels_and_engine<L: Lanes>(
     k: &Consts,
     engine: &Engine,
