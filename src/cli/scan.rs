@@ -7,13 +7,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use vestim::data::dataset::DatasetConfig;
+use vestim::data::TrainingSet;
 use vestim::engine::GradientEngine;
 use vestim::experiments::scan::session::{
     self, catalogue_datasets, OtherSettings, Session, SessionEvent,
 };
-use vestim::experiments::scan::{
-    self, train::ScanDataset, RunOptions, ScanPlan, ScanProgress, Shard,
-};
+use vestim::experiments::scan::{self, RunOptions, ScanPlan, ScanProgress, Shard};
 use vestim::experiments::study::{self, DLC, TRAINING};
 use vestim::log::Log;
 use vestim::optim::train::TrainSettings;
@@ -145,7 +144,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
 }
 
 /// The dataset of `--data FILE --inputs .. --target ..`.
-fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
+fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<TrainingSet> {
     let Some(target) = &args.target else {
         bail!("--data needs --target (the channel to estimate) and --inputs");
     };
@@ -157,12 +156,12 @@ fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
     let name = args.name.clone().unwrap_or_else(|| target.clone());
     let inputs: Vec<&str> = args.inputs.iter().map(String::as_str).collect();
     let split = vestim::data::split::SplitSpec::new(args.seed);
-    ScanDataset::from_logs(&name, &log, test.as_ref(), &inputs, target, &split)
+    TrainingSet::from_logs(&name, &log, test.as_ref(), &inputs, target, &split)
         .with_context(|| format!("building the scan data from {}", data.display()))
 }
 
 /// The datasets of `--estimator`: as `vestim reproduce` builds them for the same seed.
-fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
+fn estimator_datasets(args: &Args) -> Result<Vec<TrainingSet>> {
     let specs = study::select_estimators(&args.estimator).context("--estimator")?;
     let mut names = TRAINING.to_vec();
     names.push(DLC);

@@ -7,8 +7,9 @@ use super::run::{self, ChunkTrainer, RunError, RunOptions, RunReport, ScanProgre
 use super::store::{self, OutputError, ScanFiles};
 use super::summary::EstimatorSummary;
 use super::table::{ScanConfig, TableError};
-use super::train::{EngineTrainer, ScanDataset, ScanTrainError};
-use crate::data::dataset::{DatasetConfig, DatasetError, LabelledLog};
+use super::train::{EngineTrainer, ScanTrainError};
+use crate::data::dataset::{self, DatasetConfig, DatasetError, LabelledLog};
+use crate::data::TrainingSet;
 use crate::engine::GradientEngine;
 use crate::estimators::spec::EstimatorSpec;
 use crate::fsio::WriteError;
@@ -30,7 +31,7 @@ pub enum OtherSettings {
 #[derive(Debug, Clone)]
 pub struct Session<'a> {
     /// One dataset per estimator of the plan.
-    pub datasets: &'a [ScanDataset],
+    pub datasets: &'a [TrainingSet],
     /// The jobs.
     pub plan: ScanPlan,
     /// Training settings of every network.
@@ -180,9 +181,9 @@ pub fn catalogue_datasets(
     train: &[LabelledLog<'_>],
     test: Option<LabelledLog<'_>>,
     cfg: &DatasetConfig,
-) -> Result<Vec<ScanDataset>, DatasetError> {
+) -> Result<Vec<TrainingSet>, DatasetError> {
     specs
         .iter()
-        .map(|spec| ScanDataset::for_estimator(spec, train, test, cfg))
+        .map(|spec| dataset::build_with_test(spec, train, test, cfg))
         .collect()
 }
