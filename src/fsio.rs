@@ -3,6 +3,14 @@
 //! Every output vestim writes goes through [`atomic_write`]: the content is written to a
 //! temporary file in the same directory, flushed to disk, and renamed over the destination,
 //! so a crash or Ctrl-C leaves either the old file or the new one, never a torn mix.
+//!
+//! Destinations that are not regular files are written in place instead: `-` is standard
+//! output, and an existing device or pipe (`/dev/null`, `/dev/stdout`, a FIFO) is opened and
+//! written as it is, never replaced by a regular file.
+//!
+//! Folders that a command writes as a whole ([`OutputDir`]) are built aside and swapped in
+//! when complete, so a folder holds the files of one run only; [`same_file`] lets a command
+//! refuse an output that is one of its own inputs.
 
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
@@ -10,7 +18,7 @@ use std::path::{Path, PathBuf};
 
 /// An output file that could not be written.
 #[derive(Debug, thiserror::Error)]
-#[error("cannot write {path}: {source}. Check that the folder exists and is writable")]
+#[error("cannot write {}: {source}{}", display_path(path), hint(source))]
 pub struct WriteError {
     /// The destination.
     pub path: PathBuf,
@@ -19,8 +27,45 @@ pub struct WriteError {
     pub source: io::Error,
 }
 
+fn display_path(p: &Path) -> String {
+    if is_stdout(p) {
+        "standard output".into()
+    } else {
+        p.display().to_string()
+    }
+}
+
+/// How to fix a write error, in the user's terms.
+fn hint(e: &io::Error) -> &'static str {
+    match e.kind() {
+        io::ErrorKind::StorageFull => ". The device is full: free some space or write elsewhere",
+        io::ErrorKind::PermissionDenied => ". Check that the folder is writable",
+        io::ErrorKind::NotFound => ". Check that the folder exists",
+        io::ErrorKind::BrokenPipe
+        | io::ErrorKind::IsADirectory
+        | io::ErrorKind::NotADirectory
+        | io::ErrorKind::InvalidInput => "",
+        _ if e.raw_os_error() == Some(28) => {
+            ". The device is full: free some space or write elsewhere"
+        }
+        _ => ". Check that the folder exists and is writable",
+    }
+}
+
+/// True for the path `-`, which names standard output.
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// True when `path` exists and is neither a regular file nor a folder (a device, a FIFO, a
+/// socket): such a destination is written in place.
+pub fn is_special(path: &Path) -> bool {
+    fs::metadata(path).is_ok_and(|m| !m.is_file() && !m.is_dir())
+}
+
 /// Writes `path` atomically: `fill` writes the content into a buffered temporary file next to
-/// `path`, which is then synced and renamed over `path`. Parent folders are created.
+/// `path`, which is then synced and renamed over `path`. Parent folders are created. The
+/// path `-` writes to standard output, and an existing device or pipe is written in place.
 pub fn atomic_write<F>(path: &Path, fill: F) -> Result<(), WriteError>
 where
     F: FnOnce(&mut dyn Write) -> io::Result<()>,
@@ -29,8 +74,28 @@ where
         path: path.to_path_buf(),
         source,
     };
+    if is_stdout(path) {
+        let stdout = io::stdout();
+        let mut w = BufWriter::new(stdout.lock());
+        return fill(&mut w).and_then(|()| w.flush()).map_err(wrap);
+    }
+    if is_special(path) {
+        let result = (|| {
+            let file = fs::OpenOptions::new().write(true).open(path)?;
+            let mut w = BufWriter::new(file);
+            fill(&mut w)?;
+            w.flush()
+        })();
+        return result.map_err(wrap);
+    }
+    if path.is_dir() {
+        return Err(wrap(io::Error::new(
+            io::ErrorKind::IsADirectory,
+            "it is a folder, not a file; name a file",
+        )));
+    }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        fs::create_dir_all(parent).map_err(wrap)?;
+        create_folder(parent).map_err(wrap)?;
     }
     let tmp = temp_path(path);
     let result = (|| {
@@ -45,6 +110,274 @@ where
         let _ = fs::remove_file(&tmp);
     }
     result.map_err(wrap)
+}
+
+/// Creates `dir` and its parents, saying which part of the path is a file when one is.
+pub fn create_folder(dir: &Path) -> io::Result<()> {
+    for a in dir.ancestors() {
+        if a.as_os_str().is_empty() {
+            break;
+        }
+        match fs::metadata(a) {
+            Ok(m) if m.is_dir() => break,
+            Ok(_) => {
+                return Err(io::Error::new(
+                    io::ErrorKind::NotADirectory,
+                    format!(
+                        "{} is a file, not a folder; choose another output path",
+                        a.display()
+                    ),
+                ))
+            }
+            Err(_) => continue,
+        }
+    }
+    fs::create_dir_all(dir)
+}
+
+/// True when `a` and `b` name the same existing file (also through links or `..`).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    if is_stdout(a) || is_stdout(b) || is_special(a) || is_special(b) {
+        return false;
+    }
+    match (fs::canonicalize(a), fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// True when `inner` is `dir` or lies inside it (both resolved; `inner` must exist).
+pub fn is_within(inner: &Path, dir: &Path) -> bool {
+    match (fs::canonicalize(inner), fs::canonicalize(dir)) {
+        (Ok(i), Ok(d)) => i.starts_with(d),
+        _ => false,
+    }
+}
+
+/// An output that would overwrite one of the command's inputs.
+#[derive(Debug, thiserror::Error)]
+#[error("{out_option} {} is also the input {in_option} {}: writing it would replace the input. Choose another output path", .out.display(), .input.display())]
+pub struct OutputIsInput {
+    /// The output option, e.g. `--out`.
+    pub out_option: String,
+    /// The output path.
+    pub out: PathBuf,
+    /// The input option, e.g. `--data`.
+    pub in_option: String,
+    /// The input path.
+    pub input: PathBuf,
+}
+
+/// Refuses an output file that is one of `inputs` (option name and path each).
+pub fn refuse_output_over_input(
+    out_option: &str,
+    out: &Path,
+    inputs: &[(&str, &Path)],
+) -> Result<(), OutputIsInput> {
+    for (opt, p) in inputs {
+        if same_file(out, p) {
+            return Err(OutputIsInput {
+                out_option: out_option.into(),
+                out: out.to_path_buf(),
+                in_option: (*opt).into(),
+                input: p.to_path_buf(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Refuses an output folder that holds one of `inputs` or is one (a folder output replaces
+/// its whole content).
+pub fn refuse_folder_over_input(
+    out_option: &str,
+    out: &Path,
+    inputs: &[(&str, &Path)],
+) -> Result<(), OutputIsInput> {
+    for (opt, p) in inputs {
+        if is_within(p, out) {
+            return Err(OutputIsInput {
+                out_option: out_option.into(),
+                out: out.to_path_buf(),
+                in_option: (*opt).into(),
+                input: p.to_path_buf(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The marker file that says a folder was written by vestim as a whole.
+pub const OUTPUT_MARKER: &str = ".vestim-output";
+
+/// Why an output folder could not be prepared or put in place.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputDirError {
+    /// The path is a file.
+    #[error("{} is a file, not a folder; name a folder for the output (or remove the file)", .0.display())]
+    NotAFolder(PathBuf),
+    /// The folder holds files that vestim did not write.
+    #[error("{} already holds files that vestim did not write (no {OUTPUT_MARKER} in it); the output replaces the whole folder, so name a new or empty folder", .0.display())]
+    Foreign(PathBuf),
+    /// A file operation failed.
+    #[error(transparent)]
+    Write(#[from] WriteError),
+}
+
+/// A folder written as one consistent set: the command writes into [`OutputDir::path`], a
+/// staging folder beside the destination, and [`OutputDir::commit`] swaps it in. A run that
+/// fails leaves the previous folder untouched; a rerun never leaves files of an earlier run
+/// beside the new ones. Only an empty folder or one that vestim wrote (it holds
+/// [`OUTPUT_MARKER`]) is replaced.
+#[derive(Debug)]
+pub struct OutputDir {
+    dest: PathBuf,
+    staging: PathBuf,
+    old: PathBuf,
+}
+
+impl OutputDir {
+    /// Prepares the staging folder for `dest`. Entries named in `keep` (e.g. a resumable
+    /// scan) are moved from `dest` into the staging folder, so the new run continues them;
+    /// a staging folder left by a killed run is reused for them.
+    pub fn begin(dest: &Path, keep: &[&str]) -> Result<Self, OutputDirError> {
+        let wrap = |p: &Path| {
+            let p = p.to_path_buf();
+            move |source| WriteError { path: p, source }
+        };
+        let name = dest
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "out".into());
+        let parent = match dest.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let staging = parent.join(format!(".{name}.partial"));
+        let old = parent.join(format!(".{name}.old"));
+        // A swap cut short between its two renames: put the old folder back.
+        if !dest.exists() && old.is_dir() {
+            fs::rename(&old, dest).map_err(wrap(dest))?;
+        }
+        if dest.exists() {
+            if !dest.is_dir() {
+                return Err(OutputDirError::NotAFolder(dest.to_path_buf()));
+            }
+            let mut entries = fs::read_dir(dest).map_err(wrap(dest))?;
+            let empty = entries.next().is_none();
+            if !empty && !dest.join(OUTPUT_MARKER).exists() {
+                return Err(OutputDirError::Foreign(dest.to_path_buf()));
+            }
+        }
+        create_folder(&parent).map_err(wrap(&parent))?;
+        if staging.exists() {
+            // Left by a killed run: keep only what a rerun continues.
+            for e in fs::read_dir(&staging).map_err(wrap(&staging))?.flatten() {
+                let n = e.file_name();
+                if !keep.iter().any(|k| n == **k) {
+                    remove_any(&e.path()).map_err(wrap(&e.path()))?;
+                }
+            }
+        }
+        fs::create_dir_all(&staging).map_err(wrap(&staging))?;
+        for k in keep {
+            let from = dest.join(k);
+            if from.exists() {
+                let to = staging.join(k);
+                if to.exists() {
+                    remove_any(&to).map_err(wrap(&to))?;
+                }
+                fs::rename(&from, &to).map_err(wrap(&from))?;
+            }
+        }
+        Ok(Self {
+            dest: dest.to_path_buf(),
+            staging,
+            old,
+        })
+    }
+
+    /// Where the command writes its files.
+    pub fn path(&self) -> &Path {
+        &self.staging
+    }
+
+    /// The destination the folder will have.
+    pub fn dest(&self) -> &Path {
+        &self.dest
+    }
+
+    /// Puts the finished folder in place of the destination (the previous content is removed).
+    pub fn commit(self) -> Result<PathBuf, WriteError> {
+        let wrap = |p: &Path| {
+            let p = p.to_path_buf();
+            move |source| WriteError { path: p, source }
+        };
+        atomic_write_bytes(
+            &self.staging.join(OUTPUT_MARKER),
+            b"written by vestim as one set; the next run replaces this folder\n",
+        )?;
+        if self.old.exists() {
+            remove_any(&self.old).map_err(wrap(&self.old))?;
+        }
+        if self.dest.exists() {
+            fs::rename(&self.dest, &self.old).map_err(wrap(&self.dest))?;
+        }
+        fs::rename(&self.staging, &self.dest).map_err(wrap(&self.dest))?;
+        if self.old.exists() {
+            remove_any(&self.old).map_err(wrap(&self.old))?;
+        }
+        Ok(self.dest)
+    }
+
+    /// Gives up: the entries named in `keep` go back to the destination (so a resumable part
+    /// survives), the rest of the staging folder is removed, the destination is untouched.
+    pub fn abort(self, keep: &[&str]) {
+        let _ = fs::create_dir_all(&self.dest);
+        for k in keep {
+            let from = self.staging.join(k);
+            if from.exists() {
+                let to = self.dest.join(k);
+                if !to.exists() {
+                    let _ = fs::rename(&from, &to);
+                }
+            }
+        }
+        let _ = remove_any(&self.staging);
+        // An empty destination that did not exist before is not left behind.
+        let _ = fs::remove_dir(&self.dest);
+    }
+}
+
+fn remove_any(p: &Path) -> io::Result<()> {
+    if p.is_dir() {
+        fs::remove_dir_all(p)
+    } else {
+        fs::remove_file(p)
+    }
+}
+
+/// Records the files a command wrote into a folder that it shares with other runs (a scan's
+/// folder, where results are resumed in place): files listed by an earlier run but not
+/// written by this one are removed, so summaries and plots of another set never stay beside
+/// the new ones. Files not listed (the user's, or other shards') are never touched.
+pub fn update_manifest(dir: &Path, name: &str, written: &[PathBuf]) -> Result<(), WriteError> {
+    let manifest = dir.join(name);
+    let keep: Vec<String> = written
+        .iter()
+        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    if let Ok(old) = fs::read_to_string(&manifest) {
+        for line in old.lines().map(str::trim).filter(|l| !l.is_empty()) {
+            let safe = !line.contains('/') && !line.contains('\\') && !line.starts_with('.');
+            if safe && !keep.iter().any(|k| k == line) {
+                let _ = fs::remove_file(dir.join(line));
+            }
+        }
+    }
+    let mut text = keep.join("\n");
+    text.push('\n');
+    atomic_write_bytes(&manifest, text.as_bytes())
 }
 
 /// Writes bytes atomically (see [`atomic_write`]).

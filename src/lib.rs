@@ -20,6 +20,7 @@ pub mod nn;
 pub mod optim;
 pub mod plot;
 pub mod report;
+pub mod resources;
 pub mod rng;
 pub mod sim;
 pub mod vehicle;

@@ -1,5 +1,6 @@
 //! `vestim adapters`: what compute adapters exist and which one a backend choice picks.
 
+use crate::cli::output::outln;
 use crate::cli::BackendArg;
 use anyhow::{Context, Result};
 use vestim::backend::{self, Target};
@@ -18,14 +19,14 @@ pub struct Args {
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     list(args)?;
     let choice = backend::choose(backend.into()).context("choosing a compute backend")?;
-    println!("{}", choice.reason);
+    outln!("{}", choice.reason);
     match choice.target {
         #[cfg(feature = "gpu")]
         Target::Gpu(ctx) => {
             if args.check {
                 let n = vestim::gpu::roundtrip::self_test(&ctx, 100_003)
                     .context("the adapter self-test failed")?;
-                println!(
+                outln!(
                     "self-test: SAXPY on {n} floats matches the CPU on {}",
                     ctx.summary().name
                 );
@@ -33,7 +34,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         }
         Target::Cpu => {
             if args.check {
-                println!("self-test: nothing to check on the CPU engine");
+                outln!("self-test: nothing to check on the CPU engine");
             }
         }
     }
@@ -45,11 +46,11 @@ fn list(args: &Args) -> Result<()> {
     use vestim::gpu::{GpuInstance, Want};
     let adapters = GpuInstance::new().adapters();
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&adapters)?);
+        outln!("{}", serde_json::to_string_pretty(&adapters)?);
         return Ok(());
     }
     if adapters.is_empty() {
-        println!("no Vulkan adapters found (install mesa-vulkan-drivers and libvulkan1 for the software one)");
+        outln!("no Vulkan adapters found (install mesa-vulkan-drivers and libvulkan1 for the software one)");
     }
     let auto = GpuInstance::pick(&adapters, Want::PreferHardware).map(|a| a.index);
     for a in &adapters {
@@ -58,12 +59,16 @@ fn list(args: &Args) -> Result<()> {
         } else {
             ""
         };
-        println!("[{}] {}{mark}", a.index, a.name);
-        println!(
+        outln!("[{}] {}{mark}", a.index, a.name);
+        outln!(
             "    backend {}, type {} ({}), driver {} {}",
-            a.backend, a.device_type, a.class, a.driver, a.driver_info
+            a.backend,
+            a.device_type,
+            a.class,
+            a.driver,
+            a.driver_info
         );
-        println!(
+        outln!(
             "    subgroup size {}..{}; storage buffers/stage {}; max binding {} MiB; max buffer {} MiB",
             a.subgroup_min_size,
             a.subgroup_max_size,
@@ -71,7 +76,7 @@ fn list(args: &Args) -> Result<()> {
             a.limits.max_storage_buffer_binding_size >> 20,
             a.limits.max_buffer_size >> 20,
         );
-        println!(
+        outln!(
             "    workgroup memory {} B; invocations/workgroup {}; workgroups/dimension {}",
             a.limits.max_compute_workgroup_storage_size,
             a.limits.max_compute_invocations_per_workgroup,
@@ -84,9 +89,9 @@ fn list(args: &Args) -> Result<()> {
 #[cfg(not(feature = "gpu"))]
 fn list(args: &Args) -> Result<()> {
     if args.json {
-        println!("[]");
+        outln!("[]");
     } else {
-        println!("this vestim was built without the `gpu` feature: no adapters to list");
+        outln!("this vestim was built without the `gpu` feature: no adapters to list");
     }
     Ok(())
 }

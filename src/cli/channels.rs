@@ -1,5 +1,6 @@
 //! `vestim channels`: the log's channel catalogue.
 
+use crate::cli::output::outln;
 use vestim::log::channels;
 
 /// List the channels of a simulated log: name, unit, description.
@@ -21,14 +22,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let cat = channels::catalogue();
     if args.header {
         let h: Vec<String> = cat.iter().map(|c| c.header()).collect();
-        println!("{}", h.join(","));
+        outln!("{}", h.join(","));
         return Ok(());
     }
-    println!("{:<14} {:<7} description", "name", "unit");
+    outln!("{:<14} {:<7} description", "name", "unit");
     for c in &cat {
-        println!("{:<14} {:<7} {}", c.name, c.unit, c.description);
+        outln!("{:<14} {:<7} {}", c.name, c.unit, c.description);
     }
-    println!(
+    outln!(
         "\n{} channels; slip: {}",
         cat.len(),
         channels::slip_definition()

@@ -1,5 +1,6 @@
 //! `vestim estimate`: run the integrated estimator (the paper's Fig. 8) over a log.
 
+use crate::cli::output::note;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 use vestim::data::dataset::LabelledLog;
@@ -27,7 +28,7 @@ pub struct Args {
     /// A CSV log with vestim's channel names: simulated (`vestim simulate`) or measured.
     #[arg(long, value_name = "FILE")]
     pub data: PathBuf,
-    /// Where to write the estimates (CSV).
+    /// Where to write the estimates (CSV); `-` for standard output.
     #[arg(long, value_name = "FILE", default_value = "estimates.csv")]
     pub out: PathBuf,
 }
@@ -43,6 +44,11 @@ pub fn load_model(path: &std::path::Path) -> Result<IntegratedModel> {
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    vestim::fsio::refuse_output_over_input(
+        "--out",
+        &args.out,
+        &[("--model", &args.model), ("--data", &args.data)],
+    )?;
     let model = load_model(&args.model)?;
     let log = Log::read_csv(&args.data)?;
     let label = args.data.display().to_string();
@@ -51,7 +57,7 @@ pub fn run(args: &Args) -> Result<()> {
         log: &log,
     })?;
     est.write_csv(&args.out)?;
-    eprintln!(
+    note!(
         "estimated {} channels over {} rows of {} -> {}",
         model.estimators().len(),
         est.len(),

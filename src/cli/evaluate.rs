@@ -1,6 +1,7 @@
 //! `vestim evaluate`: every metric for every estimator and its physical baseline on the
 //! manoeuvres the networks never saw, as tables, CSV, JSON and figures.
 
+use crate::cli::output::{note, outln};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -58,10 +59,10 @@ pub struct Args {
     pub data: Vec<PathBuf>,
     /// Road friction scale of the simulated test manoeuvres (1 dry, 0.5 wet): the networks were
     /// trained on a dry road, the baselines assume nothing about friction.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::cli::values::friction)]
     pub friction: f64,
     /// Jerk above which a sample counts as transient [m/s^3].
-    #[arg(long, default_value_t = EvalOptions::default().transient_jerk)]
+    #[arg(long, default_value_t = EvalOptions::default().transient_jerk, value_parser = crate::cli::values::jerk)]
     pub transient_jerk: f64,
     /// Skip the figures (tables only).
     #[arg(long)]
@@ -280,16 +281,16 @@ pub fn run(args: &Args) -> Result<()> {
         )?;
     }
 
-    println!("## All samples the estimators are meant for\n");
-    println!("{}", summary_table(&table, Segment::All).to_markdown());
-    println!("## Transients (jerk above {} m/s^3)\n", args.transient_jerk);
-    println!(
+    outln!("## All samples the estimators are meant for\n");
+    outln!("{}", summary_table(&table, Segment::All).to_markdown());
+    outln!("## Transients (jerk above {} m/s^3)\n", args.transient_jerk);
+    outln!(
         "{}",
         summary_table(&table, Segment::Transient).to_markdown()
     );
     if !paper.is_empty() {
-        println!("## The paper's figures\n");
-        println!("{}", paper_table(&paper).to_markdown());
+        outln!("## The paper's figures\n");
+        outln!("{}", paper_table(&paper).to_markdown());
     }
 
     if !args.no_plots {
@@ -306,6 +307,6 @@ pub fn run(args: &Args) -> Result<()> {
         }
         bar.finish_and_clear();
     }
-    eprintln!("wrote {}", args.out.display());
+    note!("wrote {}", args.out.display());
     Ok(())
 }

@@ -2,6 +2,7 @@
 //! work is saved); a second one exits at once (files are still never torn: every write is
 //! atomic).
 
+use crate::cli::output::note;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
 
@@ -13,10 +14,10 @@ pub fn flag() -> &'static AtomicBool {
     INSTALLED.get_or_init(|| {
         ctrlc::set_handler(|| {
             if STOP.swap(true, Ordering::SeqCst) {
-                eprintln!("\ninterrupted again: exiting now; finished work is saved");
+                note!("\ninterrupted again: exiting now; finished work is saved");
                 std::process::exit(130);
             }
-            eprintln!(
+            note!(
                 "\ninterrupt: stopping at the next safe point and saving finished work (Ctrl-C again to quit now)"
             );
         })

@@ -1,6 +1,7 @@
 //! `vestim manoeuvres`: list the built-in manoeuvres, or print one (or the built-in car) as
 //! TOML to start your own from.
 
+use crate::cli::output::{out, outln};
 use anyhow::Context;
 use vestim::sim::manoeuvre::BUILTIN;
 use vestim::sim::Manoeuvre;
@@ -36,7 +37,7 @@ pub struct Args {
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if args.show_vehicle {
-        print!("{E30_325I_TOML}");
+        out!("{E30_325I_TOML}");
         return Ok(());
     }
     if let Some(name) = args.show {
@@ -47,18 +48,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 Manoeuvre::builtin_names().join(", ")
             )
         })?;
-        print!("{text}");
+        out!("{text}");
         return Ok(());
     }
-    println!("{:<20} {:>6} {:>8}  description", "name", "time", "samples");
+    outln!("{:<20} {:>6} {:>8}  description", "name", "time", "samples");
     for name in Manoeuvre::builtin_names() {
         let m = Manoeuvre::builtin(name)?;
         let (time, samples) = match m.duration {
             Some(d) => (format!("{d:.0} s"), format!("{:.0}", d * 100.0)),
             None => ("-".into(), "-".into()),
         };
-        println!("{:<20} {:>6} {:>8}  {}", name, time, samples, m.description);
+        outln!("{:<20} {:>6} {:>8}  {}", name, time, samples, m.description);
     }
-    println!("\nsimulate one with `vestim simulate <name>`; print its file with `vestim manoeuvres --show <name>`");
+    outln!("\nsimulate one with `vestim simulate <name>`; print its file with `vestim manoeuvres --show <name>`");
     Ok(())
 }

@@ -9,6 +9,7 @@ mod estimate;
 mod evaluate;
 mod interrupt;
 mod manoeuvres;
+pub mod output;
 mod predict;
 mod reproduce;
 mod scan;
@@ -16,6 +17,7 @@ mod scan_merge;
 mod simulate;
 mod train;
 mod train_estimators;
+pub mod values;
 
 /// Which engine trains and evaluates networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -136,10 +138,12 @@ pub fn run() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // A closed pipe is how a reader says it has seen enough: exit quietly (as ripgrep).
+        Err(e) if output::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            output::write_stderr(format_args!("error: {e}"));
             for cause in e.chain().skip(1) {
-                eprintln!("  caused by: {cause}");
+                output::write_stderr(format_args!("  caused by: {cause}"));
             }
             ExitCode::FAILURE
         }

@@ -1,8 +1,8 @@
 //! `vestim predict`: apply a saved model to a CSV and write its estimates as CSV.
 
+use crate::cli::output::note;
 use crate::cli::train::columns;
 use anyhow::{bail, Context, Result};
-use std::io::Write;
 use std::path::PathBuf;
 use vestim::log::{ChannelInfo, Log};
 use vestim::nn::Model;
@@ -16,15 +16,28 @@ pub struct Args {
     /// CSV with (at least) the model's input columns; `name [unit]` or plain header names.
     #[arg(long, value_name = "FILE")]
     pub data: PathBuf,
-    /// Where to write the estimates (CSV); standard output if absent.
+    /// Where to write the estimates (CSV); standard output if absent or `-`.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    if let Some(out) = &args.out {
+        vestim::fsio::refuse_output_over_input(
+            "--out",
+            out,
+            &[("--model", &args.model), ("--data", &args.data)],
+        )?;
+    }
     let model = Model::load(&args.model)?;
     let log =
         Log::read_csv(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    if log.is_empty() {
+        bail!(
+            "{} has a header but no data rows: there is nothing to estimate",
+            args.data.display()
+        );
+    }
     let names: Vec<String> = model.inputs.iter().map(|c| c.name.clone()).collect();
     let (_, x) = columns(&log, &names, &args.data)?;
     for (c, info) in model.inputs.iter().zip(&names) {
@@ -74,7 +87,7 @@ pub fn run(args: &Args) -> Result<()> {
             .map(|(e, y)| (e - y).powi(2))
             .sum::<f64>()
             / n;
-        eprintln!(
+        note!(
             "RMSE against the `{}` column: {:.4e} {}",
             model.output.name,
             mse.sqrt(),
@@ -83,19 +96,12 @@ pub fn run(args: &Args) -> Result<()> {
         cols.push(target);
     }
     let out = Log::from_columns(channels, cols).context("assembling the output table")?;
-    match &args.out {
-        Some(path) => {
-            out.write_csv(path)
-                .with_context(|| format!("writing {}", path.display()))?;
-            eprintln!("{} estimates written to {}", out.len(), path.display());
-        }
-        None => {
-            let stdout = std::io::stdout();
-            let mut w = stdout.lock();
-            out.write_csv_to(&mut w)
-                .context("writing to standard output")?;
-            w.flush()?;
-        }
+    // Standard output when --out is absent or `-`.
+    let path = args.out.clone().unwrap_or_else(|| PathBuf::from("-"));
+    out.write_csv(&path)
+        .with_context(|| format!("writing the estimates of {}", args.data.display()))?;
+    if !vestim::fsio::is_stdout(&path) {
+        note!("{} estimates written to {}", out.len(), path.display());
     }
     Ok(())
 }

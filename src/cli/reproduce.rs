@@ -1,5 +1,6 @@
 //! `vestim reproduce`: the paper's study end to end, written up as report.md and report.html.
 
+use crate::cli::output::{note, outln};
 use crate::cli::{interrupt, scan::engine, BackendArg};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -32,22 +33,22 @@ pub struct Args {
     #[arg(long, value_delimiter = ',')]
     pub estimators: Vec<String>,
     /// Hidden sizes of the scan instead of the mode's (e.g. `1..60`, `5,19,40`).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::hidden_list)]
     pub scan_hidden: Option<String>,
     /// Estimators whose hidden size is scanned (comma-separated; `none` for no scan).
     #[arg(long, value_delimiter = ',')]
     pub scan: Vec<String>,
     /// Restarts per scanned size instead of the mode's.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::restarts)]
     pub scan_restarts: Option<usize>,
     /// Most epochs per network (estimators and scan) instead of the mode's.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::epochs)]
     pub epochs: Option<usize>,
     /// Noise-sweep levels in % instead of the mode's (comma-separated, e.g. `0,20,50`).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = crate::cli::values::percent)]
     pub sweep_levels: Vec<f64>,
     /// Noise draws per sweep level instead of the mode's.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cli::values::seeds)]
     pub sweep_seeds: Option<usize>,
     /// Skip the untrained conditions (the double lane change at 60 km/h: dry, loaded car, wet road).
     #[arg(long)]
@@ -127,7 +128,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
                 bar.set_message(format!("round {round}: {active} networks training"))
             }
             Event::Scan(_) => {}
-            Event::Note(n) => bar.suspend(|| eprintln!("{n}")),
+            Event::Note(n) => bar.suspend(|| note!("{n}")),
         },
         &|| stop.load(Ordering::SeqCst),
     );
@@ -136,15 +137,15 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let total = started.elapsed().as_secs_f64();
     let mut timings = serde_json::Map::new();
     for (stage, secs) in &outputs.timings {
-        eprintln!("{:>10}: {secs:7.1} s", stage.name());
+        note!("{:>10}: {secs:7.1} s", stage.name());
         timings.insert(stage.name().into(), serde_json::json!(secs));
     }
-    eprintln!("{:>10}: {total:7.1} s on {}", "total", outputs.engine);
+    note!("{:>10}: {total:7.1} s on {}", "total", outputs.engine);
     timings.insert("total".into(), serde_json::json!(total));
     timings.insert("engine".into(), serde_json::json!(outputs.engine));
     let tpath = args.out.join("timings.json");
     vestim::fsio::atomic_write_bytes(&tpath, serde_json::to_string_pretty(&timings)?.as_bytes())?;
-    println!("{}", outputs.report_md.display());
-    println!("{}", outputs.report_html.display());
+    outln!("{}", outputs.report_md.display());
+    outln!("{}", outputs.report_html.display());
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! `vestim scan`: train every (estimator, H, restart) of a hidden-size scan as one batch,
 //! resumable and shardable.
 
+use crate::cli::output::{note, outln};
 use crate::cli::{interrupt, BackendArg};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -49,10 +50,10 @@ pub struct Args {
     #[arg(long, value_name = "FILE.csv", requires = "data")]
     pub test: Option<PathBuf>,
     /// Hidden sizes: `1..60`, `1..60:5`, `19,40` (ranges are inclusive).
-    #[arg(long, default_value = "1..60")]
+    #[arg(long, default_value = "1..60", value_parser = crate::cli::values::hidden_list)]
     pub hidden: String,
     /// Restarts (independent initialisations) per hidden size.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = crate::cli::values::restarts)]
     pub restarts: usize,
     /// Base seed: each network's seed is derived from (seed, estimator, H, restart).
     #[arg(long, default_value_t = 1)]
@@ -65,21 +66,21 @@ pub struct Args {
     pub shard: Option<String>,
     /// Networks per batch; 0 trains the whole shard as one batch. Smaller chunks lose less to
     /// a hard kill (finished networks are saved at least every --checkpoint seconds anyway).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = crate::cli::values::chunk)]
     pub chunk: usize,
     /// Seconds between saves of finished networks while a batch trains.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::values::checkpoint)]
     pub checkpoint: f64,
     /// Most BFGS epochs per network.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = crate::cli::values::epochs)]
     pub epochs: usize,
     /// Validation failures in a row that stop a network (early stopping; 20 as vestim's
     /// estimator training).
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = crate::cli::values::max_fail)]
     pub max_fail: usize,
     /// Size rule: the smallest H whose median validation error is within this fraction of
     /// the best median.
-    #[arg(long, default_value_t = 0.05, value_name = "FRACTION")]
+    #[arg(long, default_value_t = 0.05, value_name = "FRACTION", value_parser = crate::cli::values::tolerance)]
     pub tolerance: f64,
 }
 
@@ -88,7 +89,7 @@ pub struct Args {
 /// training to the CPU engine instead of ending it.
 pub fn engine(backend: BackendArg) -> Result<Box<dyn GradientEngine>> {
     let choice = vestim::backend::choose(backend.into()).context("choosing a compute backend")?;
-    eprintln!("{}", choice.reason);
+    note!("{}", choice.reason);
     match choice.target {
         vestim::backend::Target::Cpu => Ok(Box::new(vestim::engine::cpu::CpuEngine::new())),
         #[cfg(feature = "gpu")]
@@ -96,7 +97,7 @@ pub fn engine(backend: BackendArg) -> Result<Box<dyn GradientEngine>> {
             let gpu = match vestim::gpu::engine::GpuEngine::new(std::sync::Arc::new(ctx)) {
                 Ok(g) => g,
                 Err(e) if backend == BackendArg::Auto => {
-                    eprintln!("the GPU engine could not start ({e}); using the f64 CPU engine");
+                    note!("the GPU engine could not start ({e}); using the f64 CPU engine");
                     return Ok(Box::new(vestim::engine::cpu::CpuEngine::new()));
                 }
                 Err(e) => return Err(e).context("starting the GPU engine"),
@@ -104,7 +105,7 @@ pub fn engine(backend: BackendArg) -> Result<Box<dyn GradientEngine>> {
             let engine = vestim::engine::FallbackEngine::new(Box::new(gpu), || {
                 Ok(Box::new(vestim::engine::cpu::CpuEngine::new()) as Box<dyn GradientEngine>)
             })
-            .on_switch(|m| eprintln!("{m}"));
+            .on_switch(|m| note!("{m}"));
             Ok(Box::new(engine))
         }
     }
@@ -120,6 +121,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         Some(data) => vec![csv_dataset(args, data)?],
         None => estimator_datasets(args)?,
     };
+    check_memory(&datasets, &hidden, args.restarts, shard, args.chunk)?;
     let names = datasets.iter().map(|d| d.name.clone()).collect();
     let plan = ScanPlan::new(names, hidden, args.restarts, args.seed)?;
     let settings = TrainSettings::default()
@@ -139,6 +141,48 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     )
 }
 
+/// Refuses a batch that would not fit in memory, before anything is allocated or written.
+fn check_memory(
+    datasets: &[ScanDataset],
+    hidden: &[usize],
+    restarts: usize,
+    shard: Shard,
+    chunk: usize,
+) -> Result<()> {
+    use vestim::resources::{bfgs_network_bytes, mlp_params};
+    let per_size: Vec<u64> = datasets
+        .iter()
+        .flat_map(|d| {
+            hidden
+                .iter()
+                .map(|&h| bfgs_network_bytes(mlp_params(d.inputs, h)))
+        })
+        .collect();
+    let networks = (per_size.len() as u64).saturating_mul(restarts as u64) / shard.count as u64;
+    let need = if chunk == 0 {
+        per_size.iter().fold(0u64, |a, &b| {
+            a.saturating_add(b.saturating_mul(restarts as u64))
+        }) / shard.count as u64
+    } else {
+        per_size
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(0)
+            .saturating_mul(chunk as u64)
+    };
+    vestim::resources::check(
+        need,
+        None,
+        format!(
+            "a batch of {} networks",
+            if chunk == 0 { networks } else { chunk as u64 }
+        ),
+        "train in smaller batches with --chunk N, split the scan with --shard I/N, or use fewer --restarts",
+    )?;
+    Ok(())
+}
+
 /// The dataset of `--data FILE --inputs .. --target ..`.
 fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
     let Some(target) = &args.target else {
@@ -146,6 +190,10 @@ fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
     };
     if args.inputs.is_empty() {
         bail!("--data needs --inputs (comma-separated channel names)");
+    }
+    crate::cli::values::distinct_names("--inputs", &args.inputs)?;
+    if args.inputs.contains(target) {
+        bail!("the target `{target}` is also listed in --inputs; a network cannot read what it estimates");
     }
     let log = Log::read_csv(data)?;
     let test = args.test.as_deref().map(Log::read_csv).transpose()?;
@@ -200,7 +248,7 @@ fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
             None => {
                 let car = vestim::vehicle::VehicleParams::e30_325i();
                 let man = vestim::sim::Manoeuvre::builtin(m)?;
-                eprintln!("simulating {m}");
+                note!("simulating {m}");
                 vestim::sim::simulate(&car, &man, &mut |_| {})
                     .with_context(|| format!("simulating {m}"))?
             }
@@ -237,16 +285,21 @@ pub fn run_scan(
     tolerance: f64,
 ) -> Result<()> {
     let init = vestim::nn::Init::NguyenWidrow;
-    let config = ScanConfig::new(
+    let mut config = ScanConfig::new(
         plan,
         shard,
         EngineTrainer::ERROR_METRIC,
         EngineTrainer::settings_text(&settings, init, datasets),
     );
+    // Results of different engines are never mixed in one table (resume and merge check it).
+    config.settings.insert(
+        store::ENGINE_SETTING.into(),
+        store::engine_identity(&engine.name()),
+    );
     let (mut table, opened) = store::open(out, &config)?;
     let files = store::ScanFiles::new(out, shard);
     if let store::Opened::Resumed(n) = opened {
-        eprintln!(
+        note!(
             "resuming {}: {n} networks already trained",
             files.csv.display()
         );
@@ -290,7 +343,7 @@ pub fn run_scan(
         &|| stop.load(std::sync::atomic::Ordering::SeqCst),
     )?;
     bar.finish_and_clear();
-    eprintln!(
+    note!(
         "{} networks trained in {:.1} s on {}; {} were done before; {} missing",
         report.trained,
         started.elapsed().as_secs_f64(),
@@ -298,7 +351,7 @@ pub fn run_scan(
         report.resumed,
         report.remaining
     );
-    println!("{}", files.csv.display());
+    outln!("{}", files.csv.display());
     if report.interrupted {
         bail!(
             "interrupted with {} networks still to train; run the same command again to resume",
@@ -306,7 +359,7 @@ pub fn run_scan(
         );
     }
     if !shard.is_whole() {
-        eprintln!(
+        note!(
             "shard {shard} is complete; when every shard is, run `vestim scan-merge {}`",
             out.display()
         );
@@ -314,10 +367,24 @@ pub fn run_scan(
     }
     let (summaries, written) = store::write_outputs(out, &config, &table, tolerance)
         .context("writing the scan summary and plots")?;
+    record_outputs(out, &files, &written)?;
     print_summary(&summaries);
     for p in written {
-        println!("{}", p.display());
+        outln!("{}", p.display());
     }
+    Ok(())
+}
+
+/// Lists the files of a finished scan in its folder; summaries and plots of an earlier set
+/// (other estimators) that this run did not write are removed, results and shards never are.
+pub fn record_outputs(
+    out: &std::path::Path,
+    files: &store::ScanFiles,
+    written: &[PathBuf],
+) -> Result<()> {
+    let mut all = vec![files.csv.clone(), files.json.clone()];
+    all.extend(written.iter().cloned());
+    vestim::fsio::update_manifest(out, ".vestim-scan-files", &all)?;
     Ok(())
 }
 
@@ -338,7 +405,7 @@ pub fn print_summary(summaries: &[EstimatorSummary]) {
                 format!(" (median validation RMSE {v})")
             })
             .unwrap_or_default();
-        println!(
+        outln!(
             "{}: chosen H = {} (within {:.0} % of the best), best H = {}{best}, paper H = {}",
             s.estimator,
             show(s.chosen),

@@ -1,5 +1,6 @@
 //! `vestim scan-merge`: combine the shard results of a scan into the table of an unsharded run.
 
+use crate::cli::output::{note, outln};
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
 use vestim::experiments::scan::{self, store};
@@ -19,7 +20,7 @@ pub struct Args {
     pub partial: bool,
     /// Size rule: the smallest H whose median validation error is within this fraction of the
     /// best median.
-    #[arg(long, default_value_t = 0.05, value_name = "FRACTION")]
+    #[arg(long, default_value_t = 0.05, value_name = "FRACTION", value_parser = crate::cli::values::tolerance)]
     pub tolerance: f64,
 }
 
@@ -54,7 +55,7 @@ pub fn run(args: &Args) -> Result<()> {
     let parts = store::read_parts(&files)?;
     let (config, table) = scan::merge(&parts)?;
     let missing = table.missing();
-    eprintln!(
+    note!(
         "merged {} files: {} of {} jobs",
         parts.len(),
         table.len(),
@@ -72,17 +73,18 @@ pub fn run(args: &Args) -> Result<()> {
         if !args.partial {
             bail!("{msg}, or pass --partial");
         }
-        eprintln!("warning: {msg}");
+        note!("warning: {msg}");
     }
     let files = store::ScanFiles::new(&out, config.shard);
     table.write_csv(&files.csv)?;
     config.write(&files.json)?;
     let (summaries, written) = store::write_outputs(&out, &config, &table, args.tolerance)
         .context("writing the scan summary and plots")?;
+    super::scan::record_outputs(&out, &files, &written)?;
     super::scan::print_summary(&summaries);
-    println!("{}", files.csv.display());
+    outln!("{}", files.csv.display());
     for p in written {
-        println!("{}", p.display());
+        outln!("{}", p.display());
     }
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! `vestim simulate`: run a manoeuvre with the full-vehicle model and write its log as CSV.
 
+use crate::cli::output::note;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -37,20 +38,21 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub vehicle: Option<PathBuf>,
 
-    /// Output CSV; default: `<manoeuvre name>.csv` in the current directory.
+    /// Output CSV; default: `<manoeuvre name>.csv` in the current directory; `-` for standard
+    /// output (`vestim simulate dlc --out - | head`).
     #[arg(long, short, value_name = "FILE")]
     pub out: Option<PathBuf>,
 
     /// Multiplies the road friction of the manoeuvre (1 = dry asphalt, 0.5 = wet).
-    #[arg(long, default_value_t = 1.0, value_name = "SCALE")]
+    #[arg(long, default_value_t = 1.0, value_name = "SCALE", value_parser = crate::cli::values::friction)]
     pub friction: f64,
 
     /// Multiplies every target speed of the manoeuvre (initial, cruise, profile, end conditions).
-    #[arg(long, default_value_t = 1.0, value_name = "SCALE")]
+    #[arg(long, default_value_t = 1.0, value_name = "SCALE", value_parser = crate::cli::values::speed_scale)]
     pub speed_scale: f64,
 
     /// Multiplies the vehicle mass and inertias (payload), e.g. 1.2 for +20 %.
-    #[arg(long, default_value_t = 1.0, value_name = "SCALE")]
+    #[arg(long, default_value_t = 1.0, value_name = "SCALE", value_parser = crate::cli::values::mass_scale)]
     pub mass_scale: f64,
 
     /// Raises the centre of gravity by this many metres.
@@ -58,12 +60,13 @@ pub struct Args {
         long,
         default_value_t = 0.0,
         value_name = "METRES",
-        allow_negative_numbers = true
+        allow_negative_numbers = true,
+        value_parser = crate::cli::values::cog_raise
     )]
     pub cog_raise: f64,
 
     /// Log every n-th 1 ms step (10 = 100 Hz, the paper's rate).
-    #[arg(long, default_value_t = 10, value_name = "N")]
+    #[arg(long, default_value_t = 10, value_name = "N", value_parser = crate::cli::values::log_every)]
     pub log_every: usize,
 
     /// Do not draw a progress bar.
@@ -92,6 +95,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("{}.csv", manoeuvre.name)));
+    let manoeuvre_file = std::path::Path::new(&args.manoeuvre);
+    let mut inputs: Vec<(&str, &std::path::Path)> = vec![("MANOEUVRE", manoeuvre_file)];
+    if let Some(v) = &args.vehicle {
+        inputs.push(("--vehicle", v));
+    }
+    vestim::fsio::refuse_output_over_input("--out", &out, &inputs)?;
 
     let bar = if args.quiet {
         ProgressBar::hidden()
@@ -120,7 +129,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         log.column(name)
             .map(|c| c.iter().fold(0.0f64, |m, v| m.max(v.abs())))
     };
-    eprintln!(
+    note!(
         "{}: {} samples ({:.1} s simulated in {:.3} s, {:.0}x real time) on {}",
         manoeuvre.name,
         log.len(),
@@ -129,14 +138,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         simulated / elapsed.max(1e-9),
         car.name
     );
-    eprintln!(
+    note!(
         "  peak speed {:.1} km/h, |ax| {:.2} m/s^2, |ay| {:.2} m/s^2, |yaw rate| {:.3} rad/s",
         peak(channels::SPEED)? * 3.6,
         peak(channels::AX)?,
         peak(channels::AY)?,
         peak(channels::YAW_RATE)?
     );
-    eprintln!(
+    note!(
         "  wrote {} ({} channels; `vestim channels` lists them)",
         out.display(),
         log.channels().len()

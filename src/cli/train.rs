@@ -1,5 +1,6 @@
 //! `vestim train`: fit one network to columns of any CSV and save the model.
 
+use crate::cli::output::note;
 use crate::cli::BackendArg;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -21,27 +22,27 @@ pub struct Args {
     #[arg(long, value_name = "NAME")]
     pub target: String,
     /// Hidden tanh units (the paper uses 19 for Fz, 40 for Fy, 53 for slip, 37 for yaw rate).
-    #[arg(long, value_name = "H")]
+    #[arg(long, value_name = "H", value_parser = crate::cli::values::hidden)]
     pub hidden: usize,
     /// Seed of the 70/15/15 split and the initial weights; the same seed gives the same model.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Most BFGS iterations (trainbfg's `epochs`).
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = crate::cli::values::epochs)]
     pub epochs: usize,
     /// Stop when the training MSE (on outputs normalised to [-1, 1]) falls to this value.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = crate::cli::values::non_negative)]
     pub goal: f64,
     /// Stop when the gradient's 2-norm falls to this value.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, default_value_t = 1e-6, value_parser = crate::cli::values::non_negative)]
     pub min_grad: f64,
     /// Stop after this many validation checks in a row without improvement.
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = 6, value_parser = crate::cli::values::max_fail)]
     pub max_fail: usize,
     /// Percentages for training, validation and test, e.g. `70,15,15`; `100,0,0` trains on all
     /// rows without early stopping.
-    #[arg(long, value_delimiter = ',', default_values_t = [70.0, 15.0, 15.0], value_name = "T,V,E")]
-    pub split: Vec<f64>,
+    #[arg(long, default_value = "70,15,15", value_name = "T,V,E", value_parser = crate::cli::values::split)]
+    pub split: crate::cli::values::Split,
     /// Initial weights: Nguyen-Widrow (as MATLAB's initnw) or uniform in [-0.5, 0.5].
     #[arg(long, value_enum, default_value_t = InitArg::NguyenWidrow)]
     pub init: InitArg,
@@ -89,21 +90,33 @@ pub fn columns(log: &Log, names: &[String], path: &Path) -> Result<(Vec<Channel>
 }
 
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
-    if args.inputs.is_empty() || args.inputs.iter().any(|s| s.trim().is_empty()) {
-        bail!("--inputs needs one or more column names separated by commas, e.g. `--inputs ax,ay`");
-    }
-    if args.split.len() != 3 {
+    crate::cli::values::distinct_names("--inputs", &args.inputs)?;
+    if args.inputs.contains(&args.target) {
         bail!(
-            "--split needs three percentages (training, validation, test), e.g. `--split 70,15,15`"
+            "the target `{}` is also listed in --inputs; a network cannot read what it estimates",
+            args.target
         );
     }
-    if args.inputs.contains(&args.target) {
-        bail!("the target `{}` is also listed as an input", args.target);
-    }
+    vestim::fsio::refuse_output_over_input("--out", &args.out, &[("--data", &args.data)])?;
     let log =
         Log::read_csv(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
     if log.is_empty() {
-        bail!("{} has a header but no data rows", args.data.display());
+        bail!(
+            "{} has a header but no data rows; training needs rows of numbers",
+            args.data.display()
+        );
+    }
+    let [t_pct, v_pct, e_pct] = args.split.0;
+    // Each share needs at least one row, or it silently disappears.
+    for (pct, what) in [(v_pct, "validation"), (e_pct, "test")] {
+        if pct > 0.0 && ((log.len() as f64) * pct / 100.0).round() < 1.0 {
+            bail!(
+                "{} has {} rows: too few for a {what} share of {pct} % (--split {}); use more rows or --split 100,0,0 to train on every row without early stopping",
+                args.data.display(),
+                log.len(),
+                args.split
+            );
+        }
     }
     let (inputs, x) = columns(&log, &args.inputs, &args.data)?;
     let (mut out, y) = columns(&log, std::slice::from_ref(&args.target), &args.data)?;
@@ -122,15 +135,13 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         .context("--hidden")?
         .with_seed(args.seed)
         .with_init(init)?
-        .with_division(
-            Division::new(args.split[0], args.split[1], args.split[2]).context("--split")?,
-        )
+        .with_division(Division::new(t_pct, v_pct, e_pct).context("--split")?)
         .with_normalization(!args.no_normalize)
         .with_train(train);
 
     let mut engine = super::scan::engine(backend)?;
     if !args.quiet {
-        eprintln!(
+        note!(
             "training a {}-{}-1 network on {} rows of {} with the {} engine",
             inputs.len(),
             args.hidden,
@@ -172,11 +183,13 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     } else {
         format!(" {}", output.unit)
     };
-    eprintln!(
+    note!(
         "stopped after {} epochs ({}); kept epoch {}",
-        r.epochs, r.stop, r.best_epoch
+        r.epochs,
+        r.stop,
+        r.best_epoch
     );
-    eprintln!(
+    note!(
         "training RMSE {:.4e}{unit}{}{}",
         (r.loss_at_best() * scale).sqrt(),
         r.validation_loss
@@ -190,7 +203,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
             (v * scale).sqrt()
         )),
     );
-    eprintln!("model written to {}", args.out.display());
+    note!("model written to {}", args.out.display());
     Ok(())
 }
 

@@ -1,8 +1,9 @@
 //! `vestim train-estimators`: train every virtual sensor of the paper in one batch and save the
 //! integrated estimator.
 
+use crate::cli::output::{note, outln};
 use crate::cli::BackendArg;
-use anyhow::{bail, Result};
+use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use vestim::data::dataset::LabelledLog;
@@ -52,14 +53,14 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Most BFGS iterations per network (MATLAB trainbfg's `epochs`).
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = crate::cli::values::epochs)]
     pub epochs: usize,
     /// Consecutive validation failures that stop a network (trainbfg's `max_fail`; its 6 stops
     /// the slip networks far too early on block validation). The best-validation epoch is kept.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = crate::cli::values::max_fail)]
     pub max_fail: usize,
     /// Initialisations per estimator.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = crate::cli::values::restarts)]
     pub restarts: usize,
     /// What to keep of the restarts: `ensemble` averages them all (tamer where a test
     /// manoeuvre leaves the training data), `best` keeps the one with the lowest validation
@@ -67,25 +68,25 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Keep::Ensemble)]
     pub keep: Keep,
     /// Share of each training log held out (in 1 s blocks) for early stopping, in [0, 1).
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = 0.15, value_parser = crate::cli::values::share)]
     pub validation: f64,
     /// Trimming: keep a sample when its range-normalised inputs moved more than this from the
     /// last kept one (0 keeps everything that changes; see `vestim::data::trim`).
-    #[arg(long, default_value_t = TrimRule::default().input_step)]
+    #[arg(long, default_value_t = TrimRule::default().input_step, value_parser = crate::cli::values::trim_step)]
     pub trim_step: f64,
     /// Trimming: keep at least one sample in every N (0: no floor), so that long steady
     /// stretches keep their weight in the fit.
-    #[arg(long, default_value_t = TrimRule::default().max_gap)]
+    #[arg(long, default_value_t = TrimRule::default().max_gap, value_parser = crate::cli::values::gap)]
     pub trim_max_gap: usize,
     /// Do not trim the training logs at all.
     #[arg(long)]
     pub no_trim: bool,
     /// Hidden units of the body-sideslip network (the paper has none; `vestim scan --estimator
     /// beta` chooses one).
-    #[arg(long, default_value_t = CatalogueConfig::DEFAULT_BETA_HIDDEN)]
+    #[arg(long, default_value_t = CatalogueConfig::DEFAULT_BETA_HIDDEN, value_parser = crate::cli::values::hidden)]
     pub beta_hidden: usize,
     /// Smallest steering-wheel angle at which the Fy networks are trained [deg].
-    #[arg(long, default_value_t = CatalogueConfig::DEFAULT_FY_MIN_STEERING.to_degrees())]
+    #[arg(long, default_value_t = CatalogueConfig::DEFAULT_FY_MIN_STEERING.to_degrees(), value_parser = crate::cli::values::angle_deg)]
     pub fy_min_steering_deg: f64,
     /// Vehicle parameter file (TOML) to simulate with; the built-in E30 325i by default.
     #[arg(long, value_name = "FILE")]
@@ -120,12 +121,12 @@ fn training_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<(String, Lo
 }
 
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
-    if !(0.0..1.0).contains(&args.validation) {
-        bail!(
-            "--validation {} must be in [0, 1): it is the share of each training log held out",
-            args.validation
-        );
+    let mut inputs: Vec<(&str, &Path)> =
+        args.data.iter().map(|d| ("--data", d.as_path())).collect();
+    if let Some(v) = &args.vehicle {
+        inputs.push(("--vehicle", v));
     }
+    fsio::refuse_output_over_input("--out", &args.out, &inputs)?;
     let (vehicle, vehicle_label) = vehicle(args.vehicle.as_deref())?;
     let logs = training_logs(args, &vehicle)?;
     let labelled: Vec<LabelledLog> = logs
@@ -137,6 +138,28 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         beta_hidden: args.beta_hidden,
         ..CatalogueConfig::default()
     });
+    // The whole batch trains at once: check that it fits before anything is allocated.
+    let need = specs
+        .iter()
+        .map(|s| {
+            vestim::resources::bfgs_network_bytes(vestim::resources::mlp_params(
+                s.inputs.len(),
+                s.hidden,
+            ))
+        })
+        .fold(0u64, u64::saturating_add)
+        .saturating_mul(args.restarts as u64);
+    vestim::resources::check(
+        need,
+        None,
+        format!(
+            "training {} estimators with {} restarts each ({} networks in one batch)",
+            specs.len(),
+            args.restarts,
+            specs.len() * args.restarts
+        ),
+        "use fewer --restarts",
+    )?;
     let mut cfg = TrainConfig::new(args.seed);
     cfg.epochs = args.epochs;
     cfg.max_fail = args.max_fail;
@@ -170,7 +193,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         TrainProgress::Datasets(reports) => {
             bar.suspend(|| {
                 for r in reports {
-                    eprintln!("{r}");
+                    note!("{r}");
                 }
             });
         }
@@ -191,7 +214,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     bar.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
     fsio::atomic_write_bytes(&args.out, model.to_json().as_bytes())?;
-    eprintln!(
+    note!(
         "trained {} estimators ({} networks) on {} in {secs:.1} s",
         model.estimators().len(),
         model.estimators().len() * args.restarts,
@@ -199,7 +222,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     );
     for e in model.estimators() {
         let t = &e.training;
-        eprintln!(
+        note!(
             "  {:<9} {}-{}-1  restart {}/{}  {} epochs  train MSE {:.3e}  validation MSE {}  ({})",
             e.spec.name,
             e.spec.inputs.len(),
@@ -212,6 +235,6 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
             t.stop_reason
         );
     }
-    println!("{}", args.out.display());
+    outln!("{}", args.out.display());
     Ok(())
 }

@@ -533,11 +533,15 @@ pub fn reproduce(
             .with_max_fail(cfg.max_fail)
             .map_err(|e| ReproduceError::Scan(e.to_string()))?;
         let init = crate::nn::Init::NguyenWidrow;
-        let config = ScanConfig::new(
+        let mut config = ScanConfig::new(
             plan,
             Shard::WHOLE,
             EngineTrainer::ERROR_METRIC,
             EngineTrainer::settings_text(&settings, init, &datasets),
+        );
+        config.settings.insert(
+            store::ENGINE_SETTING.into(),
+            store::engine_identity(&engine.name()),
         );
         let scan_files = store::ScanFiles::new(&scan_dir, Shard::WHOLE);
         let (mut table, _) = match store::open(&scan_dir, &config) {

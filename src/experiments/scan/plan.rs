@@ -85,6 +85,13 @@ pub fn parse_hidden(text: &str) -> Result<Vec<usize>, PlanError> {
             if a > b {
                 return Err(range(format!("{item:?} runs downwards; write {b}..{a}")));
             }
+            // Bounded before the range is expanded (`1..18446744073709551615` must not allocate).
+            if b > crate::nn::layout::MAX_HIDDEN {
+                return Err(range(format!(
+                    "{b} hidden units is above the maximum of {}",
+                    crate::nn::layout::MAX_HIDDEN
+                )));
+            }
             out.extend((a..=b).step_by(step));
         } else {
             out.push(number(item, item)?);

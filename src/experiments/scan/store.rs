@@ -57,6 +57,19 @@ pub enum Opened {
 /// (re)written, so even an empty run leaves a resumable folder.
 pub fn open(dir: &Path, config: &ScanConfig) -> Result<(ScanTable, Opened), TableError> {
     let files = ScanFiles::new(dir, config.shard);
+    if files.csv.exists() && !files.json.exists() {
+        // Results without their description cannot be checked against this run: never
+        // overwrite or extend them blindly.
+        return Err(TableError::Incompatible {
+            a: files.csv.clone(),
+            b: PathBuf::from("this run's options"),
+            why: format!(
+                "{} is missing, so the results' settings are unknown; restore it, or move {} away (or pick another --out) to start afresh",
+                files.json.display(),
+                files.csv.display()
+            ),
+        });
+    }
     let (table, how) = if files.json.exists() {
         let old = ScanConfig::read(&files.json)?;
         if let Some(why) = old.incompatibility(config) {
@@ -78,6 +91,29 @@ pub fn open(dir: &Path, config: &ScanConfig) -> Result<(ScanTable, Opened), Tabl
     };
     config.write(&files.json)?;
     Ok((table, how))
+}
+
+/// The setting under which a scan description records the engine that trained it.
+pub const ENGINE_SETTING: &str = "engine";
+
+/// The part of an engine's name that changes its numbers: `cpu (2 threads, avx2)` gives
+/// `cpu (avx2)` (the thread count does not change results), a GPU engine its adapter, and a
+/// fallback wrapper the engine it starts on.
+pub fn engine_identity(name: &str) -> String {
+    let name = name
+        .split(" (falls back to the CPU")
+        .next()
+        .unwrap_or(name)
+        .trim();
+    if let Some(rest) = name.strip_prefix("cpu (") {
+        let parts: Vec<&str> = rest
+            .trim_end_matches(')')
+            .split(", ")
+            .filter(|p| !p.ends_with("thread") && !p.ends_with("threads"))
+            .collect();
+        return format!("cpu ({})", parts.join(", "));
+    }
+    name.to_string()
 }
 
 /// The shard results files (`scan.shard-*-of-*.csv`) in `dir`, sorted by shard index.

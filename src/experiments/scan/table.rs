@@ -120,7 +120,14 @@ impl ScanConfig {
         for k in keys {
             let (a, b) = (self.settings.get(k), other.settings.get(k));
             if a != b {
-                return Some(format!("setting {k}: {a:?} vs {b:?}"));
+                let show =
+                    |v: Option<&String>| v.map_or("not recorded".to_string(), |v| format!("`{v}`"));
+                let why = if k == "engine" {
+                    " (engines round differently, so their numbers are not comparable; run every part on one engine with --backend)"
+                } else {
+                    ""
+                };
+                return Some(format!("{k} {} vs {}{why}", show(a), show(b)));
             }
         }
         None
