@@ -237,6 +237,12 @@ fn with_gaps(
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    let mut inputs: Vec<(&str, &Path)> = vec![("--model", &args.model)];
+    inputs.extend(args.data.iter().map(|d| ("--data", d.as_path())));
+    if let Some(v) = &args.vehicle {
+        inputs.push(("--vehicle", v));
+    }
+    fsio::refuse_folder_over_input("--out", &args.out, &inputs)?;
     let model = crate::cli::estimate::load_model(&args.model)?;
     let (vehicle, _) = crate::cli::train_estimators::vehicle(args.vehicle.as_deref())?;
     let reference = Reference::new(ReferenceParams::from_vehicle(&vehicle))?;
@@ -264,33 +270,54 @@ pub fn run(args: &Args) -> Result<()> {
         Vec::new()
     };
 
+    // The folder is built aside and swapped in whole: a failed run leaves the old one, a
+    // rerun never leaves files of another run (a dry-road paper.csv beside wet-road tables).
+    let staged = fsio::OutputDir::begin(&args.out, &[])?;
+    let written = write_folder(args, staged.path(), &table, &paper, &evaluations);
+    if let Err(e) = written {
+        staged.abort(&[]);
+        return Err(e);
+    }
+    staged.commit()?;
+    note!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// Writes every file of the evaluation folder into `out`, and the tables to stdout.
+fn write_folder(
+    args: &Args,
+    out: &Path,
+    table: &EvalTable,
+    paper: &[PaperRow],
+    evaluations: &[(String, Evaluation)],
+) -> Result<()> {
     let mut csv = Table::new(EvalTable::headers());
     for row in table.cells() {
         csv.push_row(row).expect("one cell per header");
     }
-    fsio::atomic_write_bytes(&args.out.join("evaluation.csv"), csv.to_csv().as_bytes())?;
+    fsio::atomic_write_bytes(&out.join("evaluation.csv"), csv.to_csv().as_bytes())?;
     let json = serde_json::json!({ "rows": table.rows, "paper": paper });
     fsio::atomic_write_bytes(
-        &args.out.join("evaluation.json"),
+        &out.join("evaluation.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
     if !paper.is_empty() {
         fsio::atomic_write_bytes(
-            &args.out.join("paper.csv"),
-            paper_table(&paper).to_csv().as_bytes(),
+            &out.join("paper.csv"),
+            paper_table(paper).to_csv().as_bytes(),
         )?;
     }
 
     outln!("## All samples the estimators are meant for\n");
-    outln!("{}", summary_table(&table, Segment::All).to_markdown());
+    outln!("{}", summary_table(table, Segment::All).to_markdown());
     outln!("## Transients (jerk above {} m/s^3)\n", args.transient_jerk);
     outln!(
         "{}",
-        summary_table(&table, Segment::Transient).to_markdown()
+        summary_table(table, Segment::Transient).to_markdown()
     );
     if !paper.is_empty() {
         outln!("## The paper's figures\n");
-        outln!("{}", paper_table(&paper).to_markdown());
+        outln!("{}", paper_table(paper).to_markdown());
     }
 
     if !args.no_plots {
@@ -301,12 +328,11 @@ pub fn run(args: &Args) -> Result<()> {
                 .expect("a valid template")
                 .progress_chars("=> "),
         );
-        for (label, e) in &evaluations {
+        for (label, e) in evaluations {
             bar.set_message(label.clone());
-            write_plots(e, &args.out.join(folder_of(label)), &bar)?;
+            write_plots(e, &out.join(folder_of(label)), &bar)?;
         }
         bar.finish_and_clear();
     }
-    note!("wrote {}", args.out.display());
     Ok(())
 }

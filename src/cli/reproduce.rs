@@ -62,6 +62,37 @@ pub fn config(args: &Args) -> Result<ReproduceConfig> {
     } else {
         ReproduceConfig::quick(args.seed)
     };
+    let all: Vec<String> = vestim::estimators::spec::catalogue(
+        &vestim::estimators::spec::CatalogueConfig::default(),
+    )
+    .into_iter()
+    .map(|s| s.name)
+    .collect();
+    for name in &args.estimators {
+        if !all.contains(name) {
+            anyhow::bail!(
+                "--estimators {name}: no such estimator; choose from {}",
+                all.join(", ")
+            );
+        }
+    }
+    if args.scan.iter().any(|s| s == "none") && args.scan.len() > 1 {
+        anyhow::bail!("--scan none means no scan; do not list estimators beside it");
+    }
+    for name in args.scan.iter().filter(|s| *s != "none") {
+        if !all.contains(name) {
+            anyhow::bail!(
+                "--scan {name}: no such estimator; choose from {} (or `none`)",
+                all.join(", ")
+            );
+        }
+        if !args.estimators.is_empty() && !args.estimators.contains(name) {
+            anyhow::bail!(
+                "--scan {name}: the estimator is not trained in this run (--estimators {}); add it to --estimators or scan another",
+                args.estimators.join(",")
+            );
+        }
+    }
     cfg.estimators = args.estimators.clone();
     if args.scan.iter().any(|s| s == "none") {
         cfg.scan_estimators.clear();
@@ -91,6 +122,11 @@ pub fn config(args: &Args) -> Result<ReproduceConfig> {
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let cfg = config(args)?;
     let mut engine = engine(backend)?;
+    // OUT is built aside and swapped in whole when the run completes; its scan moves along so
+    // that a rerun resumes it.
+    const KEEP: &[&str] = &["scan"];
+    let staged = vestim::fsio::OutputDir::begin(&args.out, KEEP)?;
+    let dir = staged.path().to_path_buf();
     let stop = interrupt::flag();
     let bar = ProgressBar::new_spinner();
     bar.set_style(
@@ -102,7 +138,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let result = reproduce::reproduce(
         &cfg,
         &mut *engine,
-        &args.out,
+        &dir,
         &mut |e| match e {
             Event::Stage(s) => {
                 bar.set_prefix(s.name());
@@ -133,7 +169,13 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         &|| stop.load(Ordering::SeqCst),
     );
     bar.finish_and_clear();
-    let outputs = result.context("vestim reproduce")?;
+    let outputs = match result {
+        Ok(o) => o,
+        Err(e) => {
+            staged.abort(KEEP);
+            return Err(e).context("vestim reproduce");
+        }
+    };
     let total = started.elapsed().as_secs_f64();
     let mut timings = serde_json::Map::new();
     for (stage, secs) in &outputs.timings {
@@ -143,9 +185,11 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     note!("{:>10}: {total:7.1} s on {}", "total", outputs.engine);
     timings.insert("total".into(), serde_json::json!(total));
     timings.insert("engine".into(), serde_json::json!(outputs.engine));
-    let tpath = args.out.join("timings.json");
+    let tpath = dir.join("timings.json");
     vestim::fsio::atomic_write_bytes(&tpath, serde_json::to_string_pretty(&timings)?.as_bytes())?;
-    outln!("{}", outputs.report_md.display());
-    outln!("{}", outputs.report_html.display());
+    let out = staged.commit()?;
+    let moved = |p: &std::path::Path| out.join(p.strip_prefix(&dir).unwrap_or(p));
+    outln!("{}", moved(&outputs.report_md).display());
+    outln!("{}", moved(&outputs.report_html).display());
     Ok(())
 }

@@ -69,6 +69,11 @@ pub struct Args {
     #[arg(long, default_value_t = 10, value_name = "N", value_parser = crate::cli::values::log_every)]
     pub log_every: usize,
 
+    /// Keep simulating when the car loses control (rolls over, spins or runs away from the
+    /// driver's target speed) instead of stopping with an error; the log then shows it.
+    #[arg(long)]
+    pub allow_loss_of_control: bool,
+
     /// Do not draw a progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -90,6 +95,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         friction_scale: args.friction,
         speed_scale: args.speed_scale,
         log_every: args.log_every,
+        control_limits: (!args.allow_loss_of_control).then(Default::default),
     };
     let out = args
         .out

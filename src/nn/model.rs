@@ -353,10 +353,14 @@ impl Model {
             None => {
                 return Err(ModelError::Shape {
                     path: p(),
-                    what: format!(
-                        "\"version\" must be a whole number, found {:?}",
-                        header.version
-                    ),
+                    what: match &header.version {
+                        None => format!(
+                            "\"version\" is missing; a model file has \"version\": {FORMAT_VERSION}"
+                        ),
+                        Some(v) => format!(
+                            "\"version\" must be the whole number {FORMAT_VERSION}, found {v}"
+                        ),
+                    },
                 })
             }
         }

@@ -40,6 +40,124 @@ pub struct SimOptions {
     pub speed_scale: f64,
     /// Log every n-th 1 ms step (10 gives the paper's 100 Hz).
     pub log_every: usize,
+    /// Stop with [`SimError::LossOfControl`] when the car leaves these limits; `None` runs on
+    /// whatever happens (the log then may show a rollover or a spin).
+    pub control_limits: Option<ControlLimits>,
+}
+
+/// When a run counts as a car out of control: beyond these the model's assumptions (tires on
+/// the road, small angles, a driver who holds the car) no longer describe it, and its log is
+/// no longer a manoeuvre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlLimits {
+    /// Largest body roll angle \[rad\] (a road car rolls below 0.15 rad on its bump stops).
+    pub roll: f64,
+    /// Largest body sideslip angle \[rad\] above [`ControlLimits::min_speed`] (a spin).
+    pub sideslip: f64,
+    /// Longest time \[s\] both wheels of one side may carry less than
+    /// [`ControlLimits::lift_load`] (two-wheel lift: the onset of a rollover).
+    pub lift_time: f64,
+    /// Vertical load \[N\] below which a wheel counts as lifted.
+    pub lift_load: f64,
+    /// Speed above the driver's target \[m/s\] that counts as far from it (also at least
+    /// [`ControlLimits::speed_share`] of the target).
+    pub speed_excess: f64,
+    /// Share of the target speed that counts as far from it.
+    pub speed_share: f64,
+    /// Longest time \[s\] the speed may stay that far above the target.
+    pub speed_time: f64,
+    /// Speed \[m/s\] below which the sideslip is not judged (it is undefined at rest).
+    pub min_speed: f64,
+}
+
+impl Default for ControlLimits {
+    fn default() -> Self {
+        Self {
+            roll: 0.3,
+            sideslip: 0.35,
+            lift_time: 0.2,
+            lift_load: 50.0,
+            speed_excess: 3.0,
+            speed_share: 0.12,
+            speed_time: 1.5,
+            min_speed: 3.0,
+        }
+    }
+}
+
+/// Watches the logged samples for a car out of control.
+struct ControlMonitor {
+    limits: ControlLimits,
+    idx: [usize; 7],
+    lift_since: [Option<f64>; 2],
+    fast_since: Option<f64>,
+}
+
+impl ControlMonitor {
+    fn new(limits: ControlLimits) -> Self {
+        let cat = channels::catalogue();
+        let at = |n: &str| cat.iter().position(|c| c.name == n).expect("a catalogue channel");
+        Self {
+            limits,
+            idx: [
+                at(channels::ROLL),
+                at(channels::BETA),
+                at(channels::SPEED),
+                at(channels::FZ_FL),
+                at(channels::FZ_RL),
+                at(channels::FZ_FR),
+                at(channels::FZ_RR),
+            ],
+            lift_since: [None; 2],
+            fast_since: None,
+        }
+    }
+
+    /// The first limit the sample at `t` breaks, in words.
+    fn check(&mut self, t: f64, row: &[f64], target: Option<f64>) -> Option<String> {
+        let l = &self.limits;
+        let [roll, beta, speed, fl, rl, fr, rr] = self.idx.map(|i| row[i]);
+        if roll.abs() > l.roll {
+            return Some(format!(
+                "the body rolled {:.1} deg (limit {:.1} deg): the car is rolling over",
+                roll.to_degrees(),
+                l.roll.to_degrees()
+            ));
+        }
+        if speed > l.min_speed && beta.abs() > l.sideslip {
+            return Some(format!(
+                "the body sideslip reached {:.1} deg (limit {:.1} deg): the car is spinning",
+                beta.to_degrees(),
+                l.sideslip.to_degrees()
+            ));
+        }
+        for (k, (side, a, b)) in [("left", fl, rl), ("right", fr, rr)].into_iter().enumerate() {
+            if a < l.lift_load && b < l.lift_load {
+                let since = *self.lift_since[k].get_or_insert(t);
+                if t - since > l.lift_time {
+                    return Some(format!(
+                        "both {side} wheels have been off the ground since t = {since:.2} s: the car is tipping onto its side"
+                    ));
+                }
+            } else {
+                self.lift_since[k] = None;
+            }
+        }
+        match target {
+            Some(v) if speed - v > l.speed_excess.max(l.speed_share * v) => {
+                let since = *self.fast_since.get_or_insert(t);
+                if t - since > l.speed_time {
+                    return Some(format!(
+                        "the speed is {:.1} km/h against the driver's target of {:.1} km/h (since t = {since:.2} s): the driver no longer controls the car",
+                        speed * 3.6,
+                        v * 3.6
+                    ));
+                }
+            }
+            _ => self.fast_since = None,
+        }
+        None
+    }
 }
 
 impl Default for SimOptions {
@@ -48,6 +166,7 @@ impl Default for SimOptions {
             friction_scale: 1.0,
             speed_scale: 1.0,
             log_every: 10,
+            control_limits: Some(ControlLimits::default()),
         }
     }
 }
@@ -103,6 +222,14 @@ pub enum SimError {
         /// Speed at the time \[m/s\].
         speed: f64,
     },
+    /// The car left [`ControlLimits`]: it rolled over, spun or ran away from the driver.
+    #[error("the car lost control at t = {t:.2} s: {what}. The log would not show a drivable manoeuvre; lower the speed (--speed-scale) or the centre of gravity, raise the friction, or pass --allow-loss-of-control to keep simulating")]
+    LossOfControl {
+        /// Simulated time \[s\].
+        t: f64,
+        /// What happened.
+        what: String,
+    },
     /// The state became NaN or infinite (a bug or parameters far outside the model's range).
     #[error("the simulation diverged at t = {t:.3} s ({what} is not finite); check the vehicle parameters")]
     Diverged {
@@ -145,7 +272,9 @@ pub fn simulate_with(
     let duration = run.expected_duration();
     let mut step = 0usize;
     let mut until_log = 0usize;
+    let mut monitor = options.control_limits.map(ControlMonitor::new);
     while !run.finished() {
+        let target = monitor.as_ref().and_then(|_| run.target_speed());
         let record = until_log == 0;
         run.step(record.then_some(&mut out))?;
         if record {
@@ -157,6 +286,11 @@ pub fn simulate_with(
                     t: out.t,
                     what: channels::catalogue()[i].name.clone(),
                 });
+            }
+            if let Some(m) = monitor.as_mut() {
+                if let Some(what) = m.check(out.t, row, target) {
+                    return Err(SimError::LossOfControl { t: out.t, what });
+                }
             }
             filled += 1;
             if filled == BLOCK_ROWS {
@@ -288,6 +422,24 @@ impl Run {
     /// Simulated time \[s\].
     pub fn time(&self) -> f64 {
         self.steps as f64 * DT
+    }
+
+    /// The speed the driver aims at now \[m/s\], or `None` where the pedals are scripted.
+    pub fn target_speed(&self) -> Option<f64> {
+        let seg = self.manoeuvre.segments.get(self.segment)?;
+        let c = &self.clock;
+        match &seg.longitudinal {
+            Longitudinal::Cruise { speed } => Some(*speed),
+            Longitudinal::Ramp { to, time } => {
+                let f = (c.time / time).min(1.0);
+                Some(c.entry_speed + (to - c.entry_speed) * f)
+            }
+            Longitudinal::Profile { by, table } => Some(table.value(match by {
+                Axis::Time => c.time,
+                Axis::Distance => c.distance,
+            })),
+            Longitudinal::AccPedal { .. } => None,
+        }
     }
 
     /// Index of the current segment (0-based).

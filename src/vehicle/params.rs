@@ -340,19 +340,14 @@ impl VehicleParams {
         c.range("g", self.g, 9.0, 10.5, "m/s^2")?;
         c.range("body.mass", self.mass, 300.0, 5000.0, "kg")?;
         c.range("dimensions.wheelbase", self.wheelbase, 1.5, 5.0, "m")?;
+        // The file gives the axle loads as `body.front_weight_fraction` (lf and lr follow from
+        // it): judge that, so the message names what the user wrote.
         c.range(
-            "lf",
-            self.lf,
-            0.2 * self.wheelbase,
-            0.8 * self.wheelbase,
-            "m",
-        )?;
-        c.range(
-            "lr",
-            self.lr,
-            0.2 * self.wheelbase,
-            0.8 * self.wheelbase,
-            "m",
+            "body.front_weight_fraction",
+            self.front_weight_fraction(),
+            0.2,
+            0.8,
+            "",
         )?;
         if (self.lf + self.lr - self.wheelbase).abs() > 1e-6 * self.wheelbase {
             return Err(c.invalid(
@@ -367,13 +362,23 @@ impl VehicleParams {
         }
         c.range("dimensions.track_front", self.track_front, 0.8, 2.5, "m")?;
         c.range("dimensions.track_rear", self.track_rear, 0.8, 2.5, "m")?;
-        c.range(
-            "body.h_cog",
-            self.h_cog,
-            0.15,
-            0.6 * self.track_front.min(self.track_rear) + 0.3,
-            "m",
-        )?;
+        c.range("body.h_cog", self.h_cog, 0.15, 1.5, "m")?;
+        // A combination, not a range: the static stability factor track / (2 h_cog). Below 1
+        // the car tips over before its tires slide on a dry road, which this model (tires on
+        // the road, roll on springs) does not describe.
+        let track = self.track_front.min(self.track_rear);
+        let ssf = track / (2.0 * self.h_cog);
+        if ssf < 1.0 {
+            return Err(c.invalid(
+                "body.h_cog",
+                self.h_cog,
+                "m",
+                &format!(
+                    "with a track of {track} m the static stability factor track / (2 h_cog) is {ssf:.3}, below 1: the car would roll over before its tires slide. Lower body.h_cog to at most {:.3} m or widen the track",
+                    track / 2.0
+                ),
+            ));
+        }
         c.range(
             "dimensions.width",
             self.width,

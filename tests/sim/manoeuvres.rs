@@ -239,10 +239,16 @@ fn robustness_variants_run_heavy_wet_and_fast() {
         SimOptions::default(),
         SimOptions {
             friction_scale: 0.5,
+            // The heavy car spins on the wet road at 80 km/h: this test checks the model runs
+            // through it, not that the driver holds the car.
+            control_limits: None,
             ..SimOptions::default()
         },
         SimOptions {
             speed_scale: 1.1,
+            // The heavy car spins on the wet road at 80 km/h: this test checks the model runs
+            // through it, not that the driver holds the car.
+            control_limits: None,
             ..SimOptions::default()
         },
     ] {
@@ -260,6 +266,9 @@ fn robustness_variants_run_heavy_wet_and_fast() {
         &m,
         &SimOptions {
             friction_scale: 0.5,
+            // The heavy car spins on the wet road at 80 km/h: this test checks the model runs
+            // through it, not that the driver holds the car.
+            control_limits: None,
             ..SimOptions::default()
         },
         &mut |_| {},
@@ -276,6 +285,9 @@ fn robustness_variants_run_heavy_wet_and_fast() {
         &m,
         &SimOptions {
             speed_scale: 1.1,
+            // The heavy car spins on the wet road at 80 km/h: this test checks the model runs
+            // through it, not that the driver holds the car.
+            control_limits: None,
             ..SimOptions::default()
         },
         &mut |_| {},
