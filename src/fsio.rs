@@ -135,15 +135,66 @@ pub fn create_folder(dir: &Path) -> io::Result<()> {
     fs::create_dir_all(dir)
 }
 
+/// The absolute form of `p` with links resolved where the path exists; a path whose folders
+/// do not exist yet (`new/../d.csv`) is first cleaned of `x/..` pairs, as the system will
+/// resolve it once `new` is created.
+fn resolve(p: &Path) -> Option<PathBuf> {
+    if let Ok(c) = fs::canonicalize(p) {
+        return Some(c);
+    }
+    let abs = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        std::env::current_dir().ok()?.join(p)
+    };
+    let mut clean = PathBuf::new();
+    for c in abs.components() {
+        match c {
+            std::path::Component::ParentDir => {
+                clean.pop();
+            }
+            std::path::Component::CurDir => {}
+            other => clean.push(other),
+        }
+    }
+    fs::canonicalize(&clean).ok().or_else(|| {
+        let parent = fs::canonicalize(clean.parent()?).ok()?;
+        Some(parent.join(clean.file_name()?))
+    })
+}
+
 /// True when `a` and `b` name the same existing file (also through links or `..`).
 pub fn same_file(a: &Path, b: &Path) -> bool {
     if is_stdout(a) || is_stdout(b) || is_special(a) || is_special(b) {
         return false;
     }
-    match (fs::canonicalize(a), fs::canonicalize(b)) {
-        (Ok(x), Ok(y)) => x == y,
+    match (resolve(a), resolve(b)) {
+        (Some(x), Some(y)) => x == y,
         _ => false,
     }
+}
+
+/// Refuses a path whose folders include a file (`afile/out.csv`), naming the file.
+pub fn check_folders_of(path: &Path) -> Result<(), WriteError> {
+    for a in path
+        .ancestors()
+        .skip(1)
+        .filter(|a| !a.as_os_str().is_empty())
+    {
+        if a.exists() && !a.is_dir() {
+            return Err(WriteError {
+                path: path.to_path_buf(),
+                source: io::Error::new(
+                    io::ErrorKind::NotADirectory,
+                    format!(
+                        "{} is a file, not a folder; choose another output path",
+                        a.display()
+                    ),
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// True when `inner` is `dir` or lies inside it (both resolved; `inner` must exist).
@@ -236,6 +287,29 @@ pub struct OutputDir {
     old: PathBuf,
 }
 
+/// Checks, before any work, that `dest` can become an output folder: it is not a file, and
+/// it is absent, empty, or was written by vestim ([`OUTPUT_MARKER`]).
+pub fn check_output_folder(dest: &Path) -> Result<(), OutputDirError> {
+    for a in dest.ancestors().filter(|a| !a.as_os_str().is_empty()) {
+        if a.exists() && !a.is_dir() {
+            return Err(OutputDirError::NotAFolder(a.to_path_buf()));
+        }
+    }
+    if dest.is_dir() {
+        let empty = fs::read_dir(dest)
+            .map_err(|source| WriteError {
+                path: dest.to_path_buf(),
+                source,
+            })?
+            .next()
+            .is_none();
+        if !empty && !dest.join(OUTPUT_MARKER).exists() {
+            return Err(OutputDirError::Foreign(dest.to_path_buf()));
+        }
+    }
+    Ok(())
+}
+
 impl OutputDir {
     /// Prepares the staging folder for `dest`. Entries named in `keep` (e.g. a resumable
     /// scan) are moved from `dest` into the staging folder, so the new run continues them;
@@ -259,16 +333,7 @@ impl OutputDir {
         if !dest.exists() && old.is_dir() {
             fs::rename(&old, dest).map_err(wrap(dest))?;
         }
-        if dest.exists() {
-            if !dest.is_dir() {
-                return Err(OutputDirError::NotAFolder(dest.to_path_buf()));
-            }
-            let mut entries = fs::read_dir(dest).map_err(wrap(dest))?;
-            let empty = entries.next().is_none();
-            if !empty && !dest.join(OUTPUT_MARKER).exists() {
-                return Err(OutputDirError::Foreign(dest.to_path_buf()));
-            }
-        }
+        check_output_folder(dest)?;
         create_folder(&parent).map_err(wrap(&parent))?;
         if staging.exists() {
             // Left by a killed run: keep only what a rerun continues.

@@ -59,10 +59,10 @@ pub struct Args {
     pub data: Vec<PathBuf>,
     /// Road friction scale of the simulated test manoeuvres (1 dry, 0.5 wet): the networks were
     /// trained on a dry road, the baselines assume nothing about friction.
-    #[arg(long, default_value_t = 1.0, value_parser = crate::cli::values::friction)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, value_parser = crate::cli::values::friction)]
     pub friction: f64,
     /// Jerk above which a sample counts as transient [m/s^3].
-    #[arg(long, default_value_t = EvalOptions::default().transient_jerk, value_parser = crate::cli::values::jerk)]
+    #[arg(long, default_value_t = EvalOptions::default().transient_jerk, allow_hyphen_values = true, value_parser = crate::cli::values::jerk)]
     pub transient_jerk: f64,
     /// Skip the figures (tables only).
     #[arg(long)]
@@ -243,6 +243,7 @@ pub fn run(args: &Args) -> Result<()> {
         inputs.push(("--vehicle", v));
     }
     fsio::refuse_folder_over_input("--out", &args.out, &inputs)?;
+    fsio::check_output_folder(&args.out)?;
     let model = crate::cli::estimate::load_model(&args.model)?;
     let (vehicle, _) = crate::cli::train_estimators::vehicle(args.vehicle.as_deref())?;
     let reference = Reference::new(ReferenceParams::from_vehicle(&vehicle))?;
@@ -311,10 +312,7 @@ fn write_folder(
     outln!("## All samples the estimators are meant for\n");
     outln!("{}", summary_table(table, Segment::All).to_markdown());
     outln!("## Transients (jerk above {} m/s^3)\n", args.transient_jerk);
-    outln!(
-        "{}",
-        summary_table(table, Segment::Transient).to_markdown()
-    );
+    outln!("{}", summary_table(table, Segment::Transient).to_markdown());
     if !paper.is_empty() {
         outln!("## The paper's figures\n");
         outln!("{}", paper_table(paper).to_markdown());

@@ -27,28 +27,28 @@ pub struct Args {
     #[arg(long)]
     pub full: bool,
     /// Master seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = crate::cli::values::seed)]
     pub seed: u64,
     /// Train only these estimators (comma-separated catalogue names; default: all 14).
     #[arg(long, value_delimiter = ',')]
     pub estimators: Vec<String>,
     /// Hidden sizes of the scan instead of the mode's (e.g. `1..60`, `5,19,40`).
-    #[arg(long, value_parser = crate::cli::values::hidden_list)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::hidden_list)]
     pub scan_hidden: Option<String>,
     /// Estimators whose hidden size is scanned (comma-separated; `none` for no scan).
     #[arg(long, value_delimiter = ',')]
     pub scan: Vec<String>,
     /// Restarts per scanned size instead of the mode's.
-    #[arg(long, value_parser = crate::cli::values::restarts)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::restarts)]
     pub scan_restarts: Option<usize>,
     /// Most epochs per network (estimators and scan) instead of the mode's.
-    #[arg(long, value_parser = crate::cli::values::epochs)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::epochs)]
     pub epochs: Option<usize>,
     /// Noise-sweep levels in % instead of the mode's (comma-separated, e.g. `0,20,50`).
-    #[arg(long, value_delimiter = ',', value_parser = crate::cli::values::percent)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_parser = crate::cli::values::percent)]
     pub sweep_levels: Vec<f64>,
     /// Noise draws per sweep level instead of the mode's.
-    #[arg(long, value_parser = crate::cli::values::seeds)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::seeds)]
     pub sweep_seeds: Option<usize>,
     /// Skip the untrained conditions (the double lane change at 60 km/h: dry, loaded car, wet road).
     #[arg(long)]
@@ -62,12 +62,11 @@ pub fn config(args: &Args) -> Result<ReproduceConfig> {
     } else {
         ReproduceConfig::quick(args.seed)
     };
-    let all: Vec<String> = vestim::estimators::spec::catalogue(
-        &vestim::estimators::spec::CatalogueConfig::default(),
-    )
-    .into_iter()
-    .map(|s| s.name)
-    .collect();
+    let all: Vec<String> =
+        vestim::estimators::spec::catalogue(&vestim::estimators::spec::CatalogueConfig::default())
+            .into_iter()
+            .map(|s| s.name)
+            .collect();
     for name in &args.estimators {
         if !all.contains(name) {
             anyhow::bail!(
@@ -121,6 +120,7 @@ pub fn config(args: &Args) -> Result<ReproduceConfig> {
 
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let cfg = config(args)?;
+    vestim::fsio::check_output_folder(&args.out)?;
     let mut engine = engine(backend)?;
     // OUT is built aside and swapped in whole when the run completes; its scan moves along so
     // that a rerun resumes it.

@@ -50,13 +50,13 @@ pub struct Args {
     #[arg(long, value_name = "FILE.csv", requires = "data")]
     pub test: Option<PathBuf>,
     /// Hidden sizes: `1..60`, `1..60:5`, `19,40` (ranges are inclusive).
-    #[arg(long, default_value = "1..60", value_parser = crate::cli::values::hidden_list)]
+    #[arg(long, default_value = "1..60", allow_hyphen_values = true, value_parser = crate::cli::values::hidden_list)]
     pub hidden: String,
     /// Restarts (independent initialisations) per hidden size.
-    #[arg(long, default_value_t = 5, value_parser = crate::cli::values::restarts)]
+    #[arg(long, default_value_t = 5, allow_hyphen_values = true, value_parser = crate::cli::values::restarts)]
     pub restarts: usize,
     /// Base seed: each network's seed is derived from (seed, estimator, H, restart).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = crate::cli::values::seed)]
     pub seed: u64,
     /// Output folder (results, description, summary, plots).
     #[arg(long, default_value = "scan")]
@@ -66,21 +66,21 @@ pub struct Args {
     pub shard: Option<String>,
     /// Networks per batch; 0 trains the whole shard as one batch. Smaller chunks lose less to
     /// a hard kill (finished networks are saved at least every --checkpoint seconds anyway).
-    #[arg(long, default_value_t = 0, value_parser = crate::cli::values::chunk)]
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true, value_parser = crate::cli::values::chunk)]
     pub chunk: usize,
     /// Seconds between saves of finished networks while a batch trains.
-    #[arg(long, default_value_t = 30.0, value_parser = crate::cli::values::checkpoint)]
+    #[arg(long, default_value_t = 30.0, allow_hyphen_values = true, value_parser = crate::cli::values::checkpoint)]
     pub checkpoint: f64,
     /// Most BFGS epochs per network.
-    #[arg(long, default_value_t = 1000, value_parser = crate::cli::values::epochs)]
+    #[arg(long, default_value_t = 1000, allow_hyphen_values = true, value_parser = crate::cli::values::epochs)]
     pub epochs: usize,
     /// Validation failures in a row that stop a network (early stopping; 20 as vestim's
     /// estimator training).
-    #[arg(long, default_value_t = 20, value_parser = crate::cli::values::max_fail)]
+    #[arg(long, default_value_t = 20, allow_hyphen_values = true, value_parser = crate::cli::values::max_fail)]
     pub max_fail: usize,
     /// Size rule: the smallest H whose median validation error is within this fraction of
     /// the best median.
-    #[arg(long, default_value_t = 0.05, value_name = "FRACTION", value_parser = crate::cli::values::tolerance)]
+    #[arg(long, default_value_t = 0.05, value_name = "FRACTION", allow_hyphen_values = true, value_parser = crate::cli::values::tolerance)]
     pub tolerance: f64,
 }
 
@@ -117,6 +117,9 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         None => Shard::WHOLE,
     };
     let hidden = scan::parse_hidden(&args.hidden)?;
+    // Folder problems are reported before the (long) data preparation.
+    vestim::fsio::check_folders_of(&args.out.join("scan.json"))?;
+    store::check_resumable(&args.out, shard)?;
     let datasets = match &args.data {
         Some(data) => vec![csv_dataset(args, data)?],
         None => estimator_datasets(args)?,

@@ -20,7 +20,7 @@ pub struct Args {
     pub partial: bool,
     /// Size rule: the smallest H whose median validation error is within this fraction of the
     /// best median.
-    #[arg(long, default_value_t = 0.05, value_name = "FRACTION", value_parser = crate::cli::values::tolerance)]
+    #[arg(long, default_value_t = 0.05, value_name = "FRACTION", allow_hyphen_values = true, value_parser = crate::cli::values::tolerance)]
     pub tolerance: f64,
 }
 

@@ -44,15 +44,15 @@ pub struct Args {
     pub out: Option<PathBuf>,
 
     /// Multiplies the road friction of the manoeuvre (1 = dry asphalt, 0.5 = wet).
-    #[arg(long, default_value_t = 1.0, value_name = "SCALE", value_parser = crate::cli::values::friction)]
+    #[arg(long, default_value_t = 1.0, value_name = "SCALE", allow_hyphen_values = true, value_parser = crate::cli::values::friction)]
     pub friction: f64,
 
     /// Multiplies every target speed of the manoeuvre (initial, cruise, profile, end conditions).
-    #[arg(long, default_value_t = 1.0, value_name = "SCALE", value_parser = crate::cli::values::speed_scale)]
+    #[arg(long, default_value_t = 1.0, value_name = "SCALE", allow_hyphen_values = true, value_parser = crate::cli::values::speed_scale)]
     pub speed_scale: f64,
 
     /// Multiplies the vehicle mass and inertias (payload), e.g. 1.2 for +20 %.
-    #[arg(long, default_value_t = 1.0, value_name = "SCALE", value_parser = crate::cli::values::mass_scale)]
+    #[arg(long, default_value_t = 1.0, value_name = "SCALE", allow_hyphen_values = true, value_parser = crate::cli::values::mass_scale)]
     pub mass_scale: f64,
 
     /// Raises the centre of gravity by this many metres.
@@ -66,7 +66,7 @@ pub struct Args {
     pub cog_raise: f64,
 
     /// Log every n-th 1 ms step (10 = 100 Hz, the paper's rate).
-    #[arg(long, default_value_t = 10, value_name = "N", value_parser = crate::cli::values::log_every)]
+    #[arg(long, default_value_t = 10, value_name = "N", allow_hyphen_values = true, value_parser = crate::cli::values::log_every)]
     pub log_every: usize,
 
     /// Keep simulating when the car loses control (rolls over, spins or runs away from the

@@ -22,26 +22,26 @@ pub struct Args {
     #[arg(long, value_name = "NAME")]
     pub target: String,
     /// Hidden tanh units (the paper uses 19 for Fz, 40 for Fy, 53 for slip, 37 for yaw rate).
-    #[arg(long, value_name = "H", value_parser = crate::cli::values::hidden)]
+    #[arg(long, value_name = "H", allow_hyphen_values = true, value_parser = crate::cli::values::hidden)]
     pub hidden: usize,
     /// Seed of the 70/15/15 split and the initial weights; the same seed gives the same model.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true, value_parser = crate::cli::values::seed)]
     pub seed: u64,
     /// Most BFGS iterations (trainbfg's `epochs`).
-    #[arg(long, default_value_t = 1000, value_parser = crate::cli::values::epochs)]
+    #[arg(long, default_value_t = 1000, allow_hyphen_values = true, value_parser = crate::cli::values::epochs)]
     pub epochs: usize,
     /// Stop when the training MSE (on outputs normalised to [-1, 1]) falls to this value.
-    #[arg(long, default_value_t = 0.0, value_parser = crate::cli::values::non_negative)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = crate::cli::values::non_negative)]
     pub goal: f64,
     /// Stop when the gradient's 2-norm falls to this value.
-    #[arg(long, default_value_t = 1e-6, value_parser = crate::cli::values::non_negative)]
+    #[arg(long, default_value_t = 1e-6, allow_hyphen_values = true, value_parser = crate::cli::values::non_negative)]
     pub min_grad: f64,
     /// Stop after this many validation checks in a row without improvement.
-    #[arg(long, default_value_t = 6, value_parser = crate::cli::values::max_fail)]
+    #[arg(long, default_value_t = 6, allow_hyphen_values = true, value_parser = crate::cli::values::max_fail)]
     pub max_fail: usize,
     /// Percentages for training, validation and test, e.g. `70,15,15`; `100,0,0` trains on all
     /// rows without early stopping.
-    #[arg(long, default_value = "70,15,15", value_name = "T,V,E", value_parser = crate::cli::values::split)]
+    #[arg(long, default_value = "70,15,15", value_name = "T,V,E", allow_hyphen_values = true, value_parser = crate::cli::values::split)]
     pub split: crate::cli::values::Split,
     /// Initial weights: Nguyen-Widrow (as MATLAB's initnw) or uniform in [-0.5, 0.5].
     #[arg(long, value_enum, default_value_t = InitArg::NguyenWidrow)]

@@ -50,17 +50,17 @@ pub struct Args {
     #[arg(long, value_name = "FILE", default_value = "estimators.json")]
     pub out: PathBuf,
     /// Seed of the validation split and the initial weights.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = crate::cli::values::seed)]
     pub seed: u64,
     /// Most BFGS iterations per network (MATLAB trainbfg's `epochs`).
-    #[arg(long, default_value_t = 1000, value_parser = crate::cli::values::epochs)]
+    #[arg(long, default_value_t = 1000, allow_hyphen_values = true, value_parser = crate::cli::values::epochs)]
     pub epochs: usize,
     /// Consecutive validation failures that stop a network (trainbfg's `max_fail`; its 6 stops
     /// the slip networks far too early on block validation). The best-validation epoch is kept.
-    #[arg(long, default_value_t = 100, value_parser = crate::cli::values::max_fail)]
+    #[arg(long, default_value_t = 100, allow_hyphen_values = true, value_parser = crate::cli::values::max_fail)]
     pub max_fail: usize,
     /// Initialisations per estimator.
-    #[arg(long, default_value_t = 3, value_parser = crate::cli::values::restarts)]
+    #[arg(long, default_value_t = 3, allow_hyphen_values = true, value_parser = crate::cli::values::restarts)]
     pub restarts: usize,
     /// What to keep of the restarts: `ensemble` averages them all (tamer where a test
     /// manoeuvre leaves the training data), `best` keeps the one with the lowest validation
@@ -68,25 +68,25 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Keep::Ensemble)]
     pub keep: Keep,
     /// Share of each training log held out (in 1 s blocks) for early stopping, in [0, 1).
-    #[arg(long, default_value_t = 0.15, value_parser = crate::cli::values::share)]
+    #[arg(long, default_value_t = 0.15, allow_hyphen_values = true, value_parser = crate::cli::values::share)]
     pub validation: f64,
     /// Trimming: keep a sample when its range-normalised inputs moved more than this from the
     /// last kept one (0 keeps everything that changes; see `vestim::data::trim`).
-    #[arg(long, default_value_t = TrimRule::default().input_step, value_parser = crate::cli::values::trim_step)]
+    #[arg(long, default_value_t = TrimRule::default().input_step, allow_hyphen_values = true, value_parser = crate::cli::values::trim_step)]
     pub trim_step: f64,
     /// Trimming: keep at least one sample in every N (0: no floor), so that long steady
     /// stretches keep their weight in the fit.
-    #[arg(long, default_value_t = TrimRule::default().max_gap, value_parser = crate::cli::values::gap)]
+    #[arg(long, default_value_t = TrimRule::default().max_gap, allow_hyphen_values = true, value_parser = crate::cli::values::gap)]
     pub trim_max_gap: usize,
     /// Do not trim the training logs at all.
     #[arg(long)]
     pub no_trim: bool,
     /// Hidden units of the body-sideslip network (the paper has none; `vestim scan --estimator
     /// beta` chooses one).
-    #[arg(long, default_value_t = CatalogueConfig::DEFAULT_BETA_HIDDEN, value_parser = crate::cli::values::hidden)]
+    #[arg(long, default_value_t = CatalogueConfig::DEFAULT_BETA_HIDDEN, allow_hyphen_values = true, value_parser = crate::cli::values::hidden)]
     pub beta_hidden: usize,
     /// Smallest steering-wheel angle at which the Fy networks are trained [deg].
-    #[arg(long, default_value_t = CatalogueConfig::DEFAULT_FY_MIN_STEERING.to_degrees(), value_parser = crate::cli::values::angle_deg)]
+    #[arg(long, default_value_t = CatalogueConfig::DEFAULT_FY_MIN_STEERING.to_degrees(), allow_hyphen_values = true, value_parser = crate::cli::values::angle_deg)]
     pub fy_min_steering_deg: f64,
     /// Vehicle parameter file (TOML) to simulate with; the built-in E30 325i by default.
     #[arg(long, value_name = "FILE")]

@@ -142,6 +142,16 @@ floats! {
     percent: 0.0, 100.0, false, false;
 }
 
+/// A seed: any whole number from 0 to 2^64 - 1.
+pub fn seed(s: &str) -> Result<u64, String> {
+    s.trim().parse::<u64>().map_err(|_| {
+        format!(
+            "`{s}` is not a seed; expected a whole number in 0..={}",
+            u64::MAX
+        )
+    })
+}
+
 /// The three shares of `--split T,V,E` in percent, each in [0, 100], summing to 100.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Split(pub [f64; 3]);

@@ -96,7 +96,11 @@ struct ControlMonitor {
 impl ControlMonitor {
     fn new(limits: ControlLimits) -> Self {
         let cat = channels::catalogue();
-        let at = |n: &str| cat.iter().position(|c| c.name == n).expect("a catalogue channel");
+        let at = |n: &str| {
+            cat.iter()
+                .position(|c| c.name == n)
+                .expect("a catalogue channel")
+        };
         Self {
             limits,
             idx: [
@@ -131,7 +135,10 @@ impl ControlMonitor {
                 l.sideslip.to_degrees()
             ));
         }
-        for (k, (side, a, b)) in [("left", fl, rl), ("right", fr, rr)].into_iter().enumerate() {
+        for (k, (side, a, b)) in [("left", fl, rl), ("right", fr, rr)]
+            .into_iter()
+            .enumerate()
+        {
             if a < l.lift_load && b < l.lift_load {
                 let since = *self.lift_since[k].get_or_insert(t);
                 if t - since > l.lift_time {

@@ -1,6 +1,7 @@
 //! Integration tests of `cli`.
 
 mod adapters;
+mod bad_input;
 mod estimators;
 mod predict;
 mod simulate;

@@ -56,20 +56,8 @@ pub enum Opened {
 /// different scan (so numbers of different settings are never mixed). The description is
 /// (re)written, so even an empty run leaves a resumable folder.
 pub fn open(dir: &Path, config: &ScanConfig) -> Result<(ScanTable, Opened), TableError> {
+    check_resumable(dir, config.shard)?;
     let files = ScanFiles::new(dir, config.shard);
-    if files.csv.exists() && !files.json.exists() {
-        // Results without their description cannot be checked against this run: never
-        // overwrite or extend them blindly.
-        return Err(TableError::Incompatible {
-            a: files.csv.clone(),
-            b: PathBuf::from("this run's options"),
-            why: format!(
-                "{} is missing, so the results' settings are unknown; restore it, or move {} away (or pick another --out) to start afresh",
-                files.json.display(),
-                files.csv.display()
-            ),
-        });
-    }
     let (table, how) = if files.json.exists() {
         let old = ScanConfig::read(&files.json)?;
         if let Some(why) = old.incompatibility(config) {
@@ -91,6 +79,26 @@ pub fn open(dir: &Path, config: &ScanConfig) -> Result<(ScanTable, Opened), Tabl
     };
     config.write(&files.json)?;
     Ok((table, how))
+}
+
+/// Refuses a folder whose results of `shard` have lost their description: they cannot be
+/// checked against a run, so they are neither extended nor overwritten.
+pub fn check_resumable(dir: &Path, shard: Shard) -> Result<(), TableError> {
+    let files = ScanFiles::new(dir, shard);
+    if files.csv.exists() && !files.json.exists() {
+        // Results without their description cannot be checked against this run: never
+        // overwrite or extend them blindly.
+        return Err(TableError::Incompatible {
+            a: files.csv.clone(),
+            b: PathBuf::from("this run's options"),
+            why: format!(
+                "{} is missing, so the results' settings are unknown; restore it, or move {} away (or pick another --out) to start afresh",
+                files.json.display(),
+                files.csv.display()
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// The setting under which a scan description records the engine that trained it.
