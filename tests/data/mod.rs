@@ -1,3 +1,4 @@
 //! Integration tests of `data`.
 
+mod csv_fuzz;
 mod pipeline;

@@ -1,3 +1,4 @@
 //! Integration tests of `nn`.
 
 mod model;
+pub mod model_fuzz;

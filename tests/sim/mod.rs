@@ -1,3 +1,4 @@
 //! Integration tests of `sim`.
 
+mod manoeuvre_fuzz;
 mod manoeuvres;

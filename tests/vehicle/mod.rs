@@ -1,3 +1,4 @@
 //! Integration tests of `vehicle`.
 
+mod params_fuzz;
 mod physics;
