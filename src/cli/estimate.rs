@@ -43,14 +43,48 @@ pub fn load_model(path: &std::path::Path) -> Result<IntegratedModel> {
     )?)
 }
 
+/// Refuses a log whose header gives a channel the networks read in another unit than they
+/// were trained on (`ax [g]` for networks of `ax [m/s^2]`): they would read the numbers as
+/// their own unit. A header cell without a unit is taken to be in the networks' unit.
+pub fn check_units(model: &IntegratedModel, log: &Log, path: &std::path::Path) -> Result<()> {
+    for e in model.estimators() {
+        for net in &e.networks {
+            for input in &net.inputs {
+                let Some(i) = log.index_of(&input.name) else {
+                    continue;
+                };
+                let unit = &log.channels()[i].unit;
+                if !unit.is_empty() && !input.unit.is_empty() && *unit != input.unit {
+                    anyhow::bail!(
+                        "column `{}` of {} is in [{unit}] but the {} network was trained on [{}]; convert the column to [{}] (see `vestim channels`)",
+                        input.name,
+                        path.display(),
+                        e.spec.name,
+                        input.unit,
+                        input.unit
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 pub fn run(args: &Args) -> Result<()> {
     vestim::fsio::refuse_output_over_input(
         "--out",
         &args.out,
         &[("--model", &args.model), ("--data", &args.data)],
     )?;
-    let model = load_model(&args.model)?;
     let log = Log::read_csv(&args.data)?;
+    if log.is_empty() {
+        anyhow::bail!(
+            "{} has a header but no data rows: there is nothing to estimate",
+            args.data.display()
+        );
+    }
+    let model = load_model(&args.model)?;
+    check_units(&model, &log, &args.data)?;
     let label = args.data.display().to_string();
     let est = model.estimate(LabelledLog {
         label: &label,

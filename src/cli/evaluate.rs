@@ -245,15 +245,21 @@ pub fn run(args: &Args) -> Result<()> {
     fsio::refuse_folder_over_input("--out", &args.out, &inputs)?;
     fsio::check_output_folder(&args.out)?;
     let model = crate::cli::estimate::load_model(&args.model)?;
+    let data_logs: Vec<(String, Log)> = args
+        .data
+        .iter()
+        .map(|p| {
+            let log = Log::read_csv(p)?;
+            crate::cli::estimate::check_units(&model, &log, p)?;
+            Ok((p.display().to_string(), log))
+        })
+        .collect::<Result<_>>()?;
     let (vehicle, _) = crate::cli::train_estimators::vehicle(args.vehicle.as_deref())?;
     let reference = Reference::new(ReferenceParams::from_vehicle(&vehicle))?;
     let logs: Vec<(String, Log)> = if args.data.is_empty() {
         simulate_all(&TEST_MANOEUVRES, &vehicle, args.friction)?
     } else {
-        args.data
-            .iter()
-            .map(|p| Ok((p.display().to_string(), Log::read_csv(p)?)))
-            .collect::<Result<_>>()?
+        data_logs
     };
     let opts = EvalOptions {
         transient_jerk: args.transient_jerk,

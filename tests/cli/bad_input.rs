@@ -43,6 +43,11 @@ fn fixtures() -> &'static Path {
             "t [s],a [m],b [rad],y [N]\n0,0.1,0.2,3\n0.01,zero,0.2,3\n",
         )
         .unwrap();
+        std::fs::write(
+            dir.join("g.csv"),
+            "t [s],ax [g],ay [m/s^2]\n0,0.1,0.2\n0.01,0.1,0.2\n",
+        )
+        .unwrap();
         std::fs::write(dir.join("bad.json"), "{ \"format\": \"vestim-model\", ").unwrap();
         std::fs::write(dir.join("other.json"), "{\"format\": \"something-else\"}").unwrap();
         std::fs::write(dir.join("nover.json"), "{\"format\": \"vestim-mlp\"}").unwrap();

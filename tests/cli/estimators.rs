@@ -161,6 +161,32 @@ fn train_evaluate_and_estimate_on_user_csv_files() {
             c.name
         );
     }
+    // A header that gives a channel in another unit than the networks' is refused, naming it.
+    let text = std::fs::read_to_string(&dlc).unwrap();
+    let (header, rest) = text.split_once('\n').unwrap();
+    assert!(header.contains("ax [m/s^2]"), "{header}");
+    let g = dir.join("dlc-g.csv");
+    std::fs::write(
+        &g,
+        format!("{}\n{rest}", header.replace("ax [m/s^2]", "ax [g]")),
+    )
+    .unwrap();
+    let o = vestim(&[
+        "estimate",
+        "--model",
+        s(&model),
+        "--data",
+        s(&g),
+        "--out",
+        s(&dir.join("g-est.csv")),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("`ax`") && err.contains("[g]") && err.contains("[m/s^2]"),
+        "{err}"
+    );
+    assert!(!dir.join("g-est.csv").exists());
 }
 
 #[test]

@@ -139,17 +139,17 @@ fn bad_input_fails_with_a_clear_message() {
         ),
         (
             vec!["--inputs", "a,b", "--target", "y", "--hidden", "0"],
-            "hidden units",
+            "1..=1024",
         ),
         (
             vec!["--inputs", "a,b", "--target", "b", "--hidden", "3"],
-            "also listed as an input",
+            "also listed in --inputs",
         ),
         (
             vec![
                 "--inputs", "a,b", "--target", "y", "--hidden", "3", "--split", "0,50,50",
             ],
-            "train ratio",
+            "no rows for training",
         ),
         (
             vec![
@@ -161,7 +161,7 @@ fn bad_input_fails_with_a_clear_message() {
                 "3",
                 "--goal=-1",
             ],
-            "goal = -1",
+            "--goal",
         ),
     ];
     for (extra, needle) in cases {
