@@ -232,24 +232,24 @@ fn training_sets_are_harder_than_the_validation_set() {
 
 #[test]
 fn robustness_variants_run_heavy_wet_and_fast() {
+    // The loaded car and the wet road at 80 km/h spin (see `experiments::robustness`): this
+    // test checks that the model runs through them, not that the driver holds the car.
+    let free = || SimOptions {
+        control_limits: None,
+        ..SimOptions::default()
+    };
     let p = car().scaled_load(1.2, 0.05);
     let m = Manoeuvre::builtin("double_lane_change").unwrap();
     let base = simulate(&car(), &m, &mut |_| {}).unwrap();
     for opts in [
-        SimOptions::default(),
+        free(),
         SimOptions {
             friction_scale: 0.5,
-            // The heavy car spins on the wet road at 80 km/h: this test checks the model runs
-            // through it, not that the driver holds the car.
-            control_limits: None,
-            ..SimOptions::default()
+            ..free()
         },
         SimOptions {
             speed_scale: 1.1,
-            // The heavy car spins on the wet road at 80 km/h: this test checks the model runs
-            // through it, not that the driver holds the car.
-            control_limits: None,
-            ..SimOptions::default()
+            ..free()
         },
     ] {
         let log = simulate_with(&p, &m, &opts, &mut |_| {}).unwrap();
@@ -257,7 +257,7 @@ fn robustness_variants_run_heavy_wet_and_fast() {
         assert_physical("dlc variant", &log);
     }
     // A heavier car presses harder on the road at rest.
-    let heavy = simulate_with(&p, &m, &SimOptions::default(), &mut |_| {}).unwrap();
+    let heavy = simulate_with(&p, &m, &free(), &mut |_| {}).unwrap();
     let fz = |l: &Log| l.column(ch::FZ_RL).unwrap()[0];
     assert!((fz(&heavy) / fz(&base) - 1.2).abs() < 0.02);
     // On a road of half the grip the car cannot generate more than about half the lateral acceleration.
@@ -266,10 +266,7 @@ fn robustness_variants_run_heavy_wet_and_fast() {
         &m,
         &SimOptions {
             friction_scale: 0.5,
-            // The heavy car spins on the wet road at 80 km/h: this test checks the model runs
-            // through it, not that the driver holds the car.
-            control_limits: None,
-            ..SimOptions::default()
+            ..free()
         },
         &mut |_| {},
     )
@@ -285,10 +282,7 @@ fn robustness_variants_run_heavy_wet_and_fast() {
         &m,
         &SimOptions {
             speed_scale: 1.1,
-            // The heavy car spins on the wet road at 80 km/h: this test checks the model runs
-            // through it, not that the driver holds the car.
-            control_limits: None,
-            ..SimOptions::default()
+            ..free()
         },
         &mut |_| {},
     )
