@@ -127,7 +127,7 @@ impl ScanConfig {
                 } else {
                     ""
                 };
-                return Some(format!("{k} {} vs {}{why}", show(a), show(b)));
+                return Some(format!("setting {k}: {} vs {}{why}", show(a), show(b)));
             }
         }
         None
