@@ -3,7 +3,7 @@
 use crate::cli::output::outln;
 use crate::cli::BackendArg;
 use anyhow::{Context, Result};
-use vestim::backend::{self, Target};
+use vestim::engine::select::{self as backend, Target};
 
 /// Arguments of `vestim adapters`.
 #[derive(Debug, clap::Args)]
