@@ -19,6 +19,7 @@ pub mod nn;
 pub mod optim;
 pub mod plot;
 pub mod report;
+pub mod resources;
 pub mod rng;
 pub mod setting;
 pub mod sim;

@@ -1,5 +1,6 @@
 //! `vestim estimate`: run the integrated estimator (the paper's Fig. 8) over a log.
 
+use crate::cli::output::note;
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 use vestim::data::dataset::LabelledLog;
@@ -27,7 +28,7 @@ pub struct Args {
     /// A CSV log with vestim's channel names: simulated (`vestim simulate`) or measured.
     #[arg(long, value_name = "FILE")]
     pub data: PathBuf,
-    /// Where to write the estimates (CSV).
+    /// Where to write the estimates (CSV); `-` for standard output.
     #[arg(long, value_name = "FILE", default_value = "estimates.csv")]
     pub out: PathBuf,
 }
@@ -42,16 +43,55 @@ pub fn load_model(path: &std::path::Path) -> Result<IntegratedModel> {
     )?)
 }
 
+/// Refuses a log whose header gives a channel the networks read in another unit than they
+/// were trained on (`ax [g]` for networks of `ax [m/s^2]`): they would read the numbers as
+/// their own unit. A header cell without a unit is taken to be in the networks' unit.
+pub fn check_units(model: &IntegratedModel, log: &Log, path: &std::path::Path) -> Result<()> {
+    for e in model.estimators() {
+        for net in &e.networks {
+            for input in &net.inputs {
+                let Some(i) = log.index_of(&input.name) else {
+                    continue;
+                };
+                let unit = &log.channels()[i].unit;
+                if !unit.is_empty() && !input.unit.is_empty() && *unit != input.unit {
+                    anyhow::bail!(
+                        "column `{}` of {} is in [{unit}] but the {} network was trained on [{}]; convert the column to [{}] (see `vestim channels`)",
+                        input.name,
+                        path.display(),
+                        e.spec.name,
+                        input.unit,
+                        input.unit
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 pub fn run(args: &Args) -> Result<()> {
-    let model = load_model(&args.model)?;
+    vestim::fsio::refuse_output_over_input(
+        "--out",
+        &args.out,
+        &[("--model", &args.model), ("--data", &args.data)],
+    )?;
     let log = Log::read_csv(&args.data)?;
+    if log.is_empty() {
+        anyhow::bail!(
+            "{} has a header but no data rows: there is nothing to estimate",
+            args.data.display()
+        );
+    }
+    let model = load_model(&args.model)?;
+    check_units(&model, &log, &args.data)?;
     let label = args.data.display().to_string();
     let est = model.estimate(LabelledLog {
         label: &label,
         log: &log,
     })?;
     est.write_csv(&args.out)?;
-    eprintln!(
+    note!(
         "estimated {} channels over {} rows of {} -> {}",
         model.estimators().len(),
         est.len(),

@@ -1,15 +1,17 @@
 //! `vestim evaluate`: every metric for every estimator and its physical baseline on the
 //! manoeuvres the networks never saw, as tables, CSV, JSON and figures.
 
+use crate::cli::output::{note, outln};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use vestim::estimators::evaluate::{paper_comparison, EvalOptions, Segment};
 use vestim::estimators::reference::{Reference, ReferenceParams};
 use vestim::experiments::evaluation::{
     evaluate_runs, folder_name, paper_table, summary_table, write_estimate_figures, write_tables,
 };
 use vestim::experiments::study::{self, Run, CEASE, DLC, TEST};
+use vestim::fsio;
 use vestim::vehicle::VehicleParams;
 
 /// Arguments of `vestim evaluate`.
@@ -51,10 +53,10 @@ pub struct Args {
     pub data: Vec<PathBuf>,
     /// Road friction scale of the simulated test manoeuvres (1 dry, 0.5 wet): the networks were
     /// trained on a dry road, the baselines assume nothing about friction.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, value_parser = crate::cli::values::friction)]
     pub friction: f64,
     /// Jerk above which a sample counts as transient [m/s^3].
-    #[arg(long, default_value_t = EvalOptions::default().transient_jerk)]
+    #[arg(long, default_value_t = EvalOptions::default().transient_jerk, allow_hyphen_values = true, value_parser = crate::cli::values::jerk)]
     pub transient_jerk: f64,
     /// Skip the figures (tables only).
     #[arg(long)]
@@ -81,13 +83,24 @@ pub fn simulate_all(names: &[&str], vehicle: &VehicleParams, friction: f64) -> R
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    let mut inputs: Vec<(&str, &Path)> = vec![("--model", &args.model)];
+    inputs.extend(args.data.iter().map(|d| ("--data", d.as_path())));
+    if let Some(v) = &args.vehicle {
+        inputs.push(("--vehicle", v));
+    }
+    fsio::refuse_folder_over_input("--out", &args.out, &inputs)?;
+    fsio::check_output_folder(&args.out)?;
     let model = crate::cli::estimate::load_model(&args.model)?;
     let (vehicle, _) = study::vehicle_or_builtin(args.vehicle.as_deref())?;
     let reference = Reference::new(ReferenceParams::from_vehicle(&vehicle))?;
     let runs = if args.data.is_empty() {
         simulate_all(&TEST, &vehicle, args.friction)?
     } else {
-        study::read_csv_logs(&args.data)?
+        let runs = study::read_csv_logs(&args.data)?;
+        for (run, path) in runs.iter().zip(&args.data) {
+            crate::cli::estimate::check_units(&model, &run.log, path)?;
+        }
+        runs
     };
     let opts = EvalOptions {
         transient_jerk: args.transient_jerk,
@@ -98,21 +111,41 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         Vec::new()
     };
-    write_tables(&args.out, &evals.table, &paper)?;
 
-    println!("## All samples the estimators are meant for\n");
-    println!(
+    // The folder is built aside and swapped in whole: a failed run leaves the old one, a
+    // rerun never leaves files of another run (a dry-road paper.csv beside wet-road tables).
+    let staged = fsio::OutputDir::begin(&args.out, &[])?;
+    let written = write_folder(args, staged.path(), &evals, &paper);
+    if let Err(e) = written {
+        staged.abort(&[]);
+        return Err(e);
+    }
+    staged.commit()?;
+    note!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// Writes every file of the evaluation folder into `out`, and the tables to stdout.
+fn write_folder(
+    args: &Args,
+    out: &Path,
+    evals: &vestim::experiments::evaluation::Evaluations,
+    paper: &[vestim::estimators::evaluate::PaperRow],
+) -> Result<()> {
+    write_tables(out, &evals.table, paper)?;
+    outln!("## All samples the estimators are meant for\n");
+    outln!(
         "{}",
         summary_table(&evals.table, Segment::All).to_markdown()
     );
-    println!("## Transients (jerk above {} m/s^3)\n", args.transient_jerk);
-    println!(
+    outln!("## Transients (jerk above {} m/s^3)\n", args.transient_jerk);
+    outln!(
         "{}",
         summary_table(&evals.table, Segment::Transient).to_markdown()
     );
     if !paper.is_empty() {
-        println!("## The paper's figures\n");
-        println!("{}", paper_table(&paper).to_markdown());
+        outln!("## The paper's figures\n");
+        outln!("{}", paper_table(paper).to_markdown());
     }
 
     if !args.no_plots {
@@ -125,12 +158,11 @@ pub fn run(args: &Args) -> Result<()> {
         );
         for (label, e) in &evals.per_log {
             bar.set_message(label.clone());
-            let dir = args.out.join(folder_name(label));
+            let dir = out.join(folder_name(label));
             write_estimate_figures(e, &dir, &mut || bar.inc(1))
                 .with_context(|| format!("drawing the figures of {label}"))?;
         }
         bar.finish_and_clear();
     }
-    eprintln!("wrote {}", args.out.display());
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! `vestim reproduce`: the paper's study end to end, written up as report.md and report.html.
 
+use crate::cli::output::{note, outln};
 use crate::cli::{engine, interrupt, BackendArg};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -26,28 +27,28 @@ pub struct Args {
     #[arg(long)]
     pub full: bool,
     /// Master seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = crate::cli::values::seed)]
     pub seed: u64,
     /// Train only these estimators (comma-separated catalogue names; default: all 14).
     #[arg(long, value_delimiter = ',')]
     pub estimators: Vec<String>,
     /// Hidden sizes of the scan instead of the mode's (e.g. `1..60`, `5,19,40`).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::hidden_list)]
     pub scan_hidden: Option<String>,
     /// Estimators whose hidden size is scanned (comma-separated; `none` for no scan).
     #[arg(long, value_delimiter = ',')]
     pub scan: Vec<String>,
     /// Restarts per scanned size instead of the mode's.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::restarts)]
     pub scan_restarts: Option<usize>,
     /// Most epochs per network (estimators and scan) instead of the mode's.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::epochs)]
     pub epochs: Option<usize>,
     /// Noise-sweep levels in % instead of the mode's (comma-separated, e.g. `0,20,50`).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_parser = crate::cli::values::percent)]
     pub sweep_levels: Vec<f64>,
     /// Noise draws per sweep level instead of the mode's.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::seeds)]
     pub sweep_seeds: Option<usize>,
     /// Skip the untrained conditions (the double lane change at 60 km/h: dry, loaded car, wet road).
     #[arg(long)]
@@ -61,6 +62,36 @@ pub fn config(args: &Args) -> Result<ReproduceConfig> {
     } else {
         ReproduceConfig::quick(args.seed)
     };
+    let all: Vec<String> =
+        vestim::estimators::spec::catalogue(&vestim::estimators::spec::CatalogueConfig::default())
+            .into_iter()
+            .map(|s| s.name)
+            .collect();
+    for name in &args.estimators {
+        if !all.contains(name) {
+            anyhow::bail!(
+                "--estimators {name}: no such estimator; choose from {}",
+                all.join(", ")
+            );
+        }
+    }
+    if args.scan.iter().any(|s| s == "none") && args.scan.len() > 1 {
+        anyhow::bail!("--scan none means no scan; do not list estimators beside it");
+    }
+    for name in args.scan.iter().filter(|s| *s != "none") {
+        if !all.contains(name) {
+            anyhow::bail!(
+                "--scan {name}: no such estimator; choose from {} (or `none`)",
+                all.join(", ")
+            );
+        }
+        if !args.estimators.is_empty() && !args.estimators.contains(name) {
+            anyhow::bail!(
+                "--scan {name}: the estimator is not trained in this run (--estimators {}); add it to --estimators or scan another",
+                args.estimators.join(",")
+            );
+        }
+    }
     cfg.estimators = args.estimators.clone();
     if args.scan.iter().any(|s| s == "none") {
         cfg.scan_estimators.clear();
@@ -89,7 +120,13 @@ pub fn config(args: &Args) -> Result<ReproduceConfig> {
 
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let cfg = config(args)?;
+    vestim::fsio::check_output_folder(&args.out)?;
     let mut engine = engine(backend)?;
+    // OUT is built aside and swapped in whole when the run completes; its scan moves along so
+    // that a rerun resumes it.
+    const KEEP: &[&str] = &["scan"];
+    let staged = vestim::fsio::OutputDir::begin(&args.out, KEEP)?;
+    let dir = staged.path().to_path_buf();
     let stop = interrupt::flag();
     let bar = ProgressBar::new_spinner();
     bar.set_style(
@@ -101,7 +138,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let result = reproduce::reproduce(
         &cfg,
         &mut *engine,
-        &args.out,
+        &dir,
         &mut |e| match e {
             Event::Stage(s) => {
                 bar.set_prefix(s.name());
@@ -127,24 +164,32 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
                 bar.set_message(format!("round {round}: {active} networks training"))
             }
             Event::Scan(_) => {}
-            Event::Note(n) => bar.suspend(|| eprintln!("{n}")),
+            Event::Note(n) => bar.suspend(|| note!("{n}")),
         },
         &|| stop.load(Ordering::SeqCst),
     );
     bar.finish_and_clear();
-    let outputs = result.context("vestim reproduce")?;
+    let outputs = match result {
+        Ok(o) => o,
+        Err(e) => {
+            staged.abort(KEEP);
+            return Err(e).context("vestim reproduce");
+        }
+    };
     let total = started.elapsed().as_secs_f64();
     let mut timings = serde_json::Map::new();
     for (stage, secs) in &outputs.timings {
-        eprintln!("{:>10}: {secs:7.1} s", stage.name());
+        note!("{:>10}: {secs:7.1} s", stage.name());
         timings.insert(stage.name().into(), serde_json::json!(secs));
     }
-    eprintln!("{:>10}: {total:7.1} s on {}", "total", outputs.engine);
+    note!("{:>10}: {total:7.1} s on {}", "total", outputs.engine);
     timings.insert("total".into(), serde_json::json!(total));
     timings.insert("engine".into(), serde_json::json!(outputs.engine));
-    let tpath = args.out.join("timings.json");
+    let tpath = dir.join("timings.json");
     vestim::fsio::atomic_write_bytes(&tpath, serde_json::to_string_pretty(&timings)?.as_bytes())?;
-    println!("{}", outputs.report_md.display());
-    println!("{}", outputs.report_html.display());
+    let out = staged.commit()?;
+    let moved = |p: &std::path::Path| out.join(p.strip_prefix(&dir).unwrap_or(p));
+    outln!("{}", moved(&outputs.report_md).display());
+    outln!("{}", moved(&outputs.report_html).display());
     Ok(())
 }

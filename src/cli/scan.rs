@@ -1,6 +1,7 @@
 //! `vestim scan`: train every (estimator, H, restart) of a hidden-size scan as one batch,
 //! resumable and shardable.
 
+use crate::cli::output::{note, outln};
 use crate::cli::{interrupt, BackendArg};
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -52,13 +53,13 @@ pub struct Args {
     #[arg(long, value_name = "FILE.csv", requires = "data")]
     pub test: Option<PathBuf>,
     /// Hidden sizes: `1..60`, `1..60:5`, `19,40` (ranges are inclusive).
-    #[arg(long, default_value = "1..60")]
+    #[arg(long, default_value = "1..60", allow_hyphen_values = true, value_parser = crate::cli::values::hidden_list)]
     pub hidden: String,
     /// Restarts (independent initialisations) per hidden size.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, allow_hyphen_values = true, value_parser = crate::cli::values::restarts)]
     pub restarts: usize,
     /// Base seed: each network's seed is derived from (seed, estimator, H, restart).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = crate::cli::values::seed)]
     pub seed: u64,
     /// Output folder (results, description, summary, plots).
     #[arg(long, default_value = "scan")]
@@ -68,21 +69,21 @@ pub struct Args {
     pub shard: Option<String>,
     /// Networks per batch; 0 trains the whole shard as one batch. Smaller chunks lose less to
     /// a hard kill (finished networks are saved at least every --checkpoint seconds anyway).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true, value_parser = crate::cli::values::chunk)]
     pub chunk: usize,
     /// Seconds between saves of finished networks while a batch trains.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_hyphen_values = true, value_parser = crate::cli::values::checkpoint)]
     pub checkpoint: f64,
     /// Most BFGS epochs per network.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, allow_hyphen_values = true, value_parser = crate::cli::values::epochs)]
     pub epochs: usize,
     /// Validation failures in a row that stop a network (early stopping; 20 as vestim's
     /// estimator training).
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, allow_hyphen_values = true, value_parser = crate::cli::values::max_fail)]
     pub max_fail: usize,
     /// Size rule: the smallest H whose median validation error is within this fraction of
     /// the best median.
-    #[arg(long, default_value_t = 0.05, value_name = "FRACTION")]
+    #[arg(long, default_value_t = 0.05, value_name = "FRACTION", allow_hyphen_values = true, value_parser = crate::cli::values::tolerance)]
     pub tolerance: f64,
 }
 
@@ -92,10 +93,14 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         None => Shard::WHOLE,
     };
     let hidden = scan::parse_hidden(&args.hidden)?;
+    // Folder problems are reported before the (long) data preparation.
+    vestim::fsio::check_folders_of(&args.out.join("scan.json"))?;
+    vestim::experiments::scan::store::check_resumable(&args.out, shard)?;
     let datasets = match &args.data {
         Some(data) => vec![csv_dataset(args, data)?],
         None => estimator_datasets(args)?,
     };
+    check_memory(&datasets, &hidden, args.restarts, shard, args.chunk)?;
     let names = datasets.iter().map(|d| d.name.clone()).collect();
     let session = Session {
         datasets: &datasets,
@@ -116,6 +121,48 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     run_session(&mut *engine, session, &args.out)
 }
 
+/// Refuses a batch that would not fit in memory, before anything is allocated or written.
+fn check_memory(
+    datasets: &[TrainingSet],
+    hidden: &[usize],
+    restarts: usize,
+    shard: Shard,
+    chunk: usize,
+) -> Result<()> {
+    use vestim::resources::{bfgs_network_bytes, mlp_params};
+    let per_size: Vec<u64> = datasets
+        .iter()
+        .flat_map(|d| {
+            hidden
+                .iter()
+                .map(|&h| bfgs_network_bytes(mlp_params(d.inputs.len(), h)))
+        })
+        .collect();
+    let networks = (per_size.len() as u64).saturating_mul(restarts as u64) / shard.count as u64;
+    let need = if chunk == 0 {
+        per_size.iter().fold(0u64, |a, &b| {
+            a.saturating_add(b.saturating_mul(restarts as u64))
+        }) / shard.count as u64
+    } else {
+        per_size
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(0)
+            .saturating_mul(chunk as u64)
+    };
+    vestim::resources::check(
+        need,
+        None,
+        format!(
+            "a batch of {} networks",
+            if chunk == 0 { networks } else { chunk as u64 }
+        ),
+        "train in smaller batches with --chunk N, split the scan with --shard I/N, or use fewer --restarts",
+    )?;
+    Ok(())
+}
+
 /// The dataset of `--data FILE --inputs .. --target ..`.
 fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<TrainingSet> {
     let Some(target) = &args.target else {
@@ -123,6 +170,10 @@ fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<TrainingSet> {
     };
     if args.inputs.is_empty() {
         bail!("--data needs --inputs (comma-separated channel names)");
+    }
+    crate::cli::values::distinct_names("--inputs", &args.inputs)?;
+    if args.inputs.contains(target) {
+        bail!("the target `{target}` is also listed in --inputs; a network cannot read what it estimates");
     }
     let log = Log::read_csv(data)?;
     let test = args.test.as_deref().map(Log::read_csv).transpose()?;
@@ -140,7 +191,7 @@ fn estimator_datasets(args: &Args) -> Result<Vec<TrainingSet>> {
     names.push(DLC);
     let runs = study::builtin_or_saved(&names, args.logs.as_deref(), &mut |name, fraction| {
         if fraction == 0.0 {
-            eprintln!("simulating {name}");
+            note!("simulating {name}");
         }
     })?;
     let logs = study::labelled(&runs);
@@ -168,14 +219,14 @@ fn run_session(engine: &mut dyn GradientEngine, session: Session<'_>, out: &Path
         engine,
         session,
         &mut |e| match e {
-            SessionEvent::Note(n) => bar.suspend(|| eprintln!("{n}")),
+            SessionEvent::Note(n) => bar.suspend(|| note!("{n}")),
             SessionEvent::Progress(p) => show_progress(&bar, p),
         },
         &|| stop.load(std::sync::atomic::Ordering::SeqCst),
     )?;
     bar.finish_and_clear();
     let report = outcome.report;
-    eprintln!(
+    note!(
         "{} networks trained in {:.1} s on {}; {} were done before; {} missing",
         report.trained,
         started.elapsed().as_secs_f64(),
@@ -183,7 +234,7 @@ fn run_session(engine: &mut dyn GradientEngine, session: Session<'_>, out: &Path
         report.resumed,
         report.remaining
     );
-    println!("{}", outcome.files.csv.display());
+    outln!("{}", outcome.files.csv.display());
     if report.interrupted {
         bail!(
             "interrupted with {} networks still to train; run the same command again to resume",
@@ -191,18 +242,32 @@ fn run_session(engine: &mut dyn GradientEngine, session: Session<'_>, out: &Path
         );
     }
     if let Some((summaries, written)) = outcome.finished {
+        record_outputs(out, &outcome.files, &written)?;
         for line in scan::summary::summary_lines(&summaries) {
-            println!("{line}");
+            outln!("{line}");
         }
         for p in written {
-            println!("{}", p.display());
+            outln!("{}", p.display());
         }
     } else if !shard.is_whole() {
-        eprintln!(
+        note!(
             "shard {shard} is complete; when every shard is, run `vestim scan-merge {}`",
             out.display()
         );
     }
+    Ok(())
+}
+
+/// Lists the files of a finished scan in its folder; summaries and plots of an earlier set
+/// (other estimators) that this run did not write are removed, results and shards never are.
+pub fn record_outputs(
+    out: &std::path::Path,
+    files: &vestim::experiments::scan::store::ScanFiles,
+    written: &[PathBuf],
+) -> Result<()> {
+    let mut all = vec![files.csv.clone(), files.json.clone()];
+    all.extend(written.iter().cloned());
+    vestim::fsio::update_manifest(out, ".vestim-scan-files", &all)?;
     Ok(())
 }
 

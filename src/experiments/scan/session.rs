@@ -103,11 +103,16 @@ pub fn run_in(
     stop: &dyn Fn() -> bool,
 ) -> Result<Outcome, SessionError> {
     let shard = session.run.shard;
-    let config = ScanConfig::new(
+    let mut config = ScanConfig::new(
         session.plan,
         shard,
         EngineTrainer::ERROR_METRIC,
         EngineTrainer::settings_text(&session.settings, INIT, session.datasets),
+    );
+    // Results of different engines are never mixed in one table (resume and merge check it).
+    config.settings.insert(
+        store::ENGINE_SETTING.into(),
+        store::engine_identity(&engine.name()),
     );
     let files = ScanFiles::new(dir, shard);
     let mut table = match store::open(dir, &config) {
