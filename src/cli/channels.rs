@@ -1,6 +1,7 @@
 //! `vestim channels`: the log's channel catalogue.
 
-use vestim::log::channels;
+use std::path::Path;
+use vestim::log::{channels, map, Log};
 
 /// List the channels of a simulated log: name, unit, description.
 ///
@@ -10,15 +11,42 @@ use vestim::log::channels;
 /// `ay_road` are the kinematic accelerations in the road plane. Tire forces are in the wheel
 /// frame. Slip is the paper's eq. 3.
 #[derive(Debug, clap::Args)]
+#[command(after_long_help = "\
+Logs from a data logger (MDF 4 .mf4 or CSV) with their own channel names and units are read
+through a channel map: `vestim channels --map-template > map.toml`, edit the left-hand names
+and the units, then pass `--map map.toml` to train, predict, train-estimators, evaluate,
+estimate or scan.
+
+Examples:
+  vestim channels
+  vestim channels --header
+  vestim channels --map-template > car.toml")]
 pub struct Args {
     /// Print the CSV header line only.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "map_template")]
     pub header: bool,
+    /// Print a channel map (TOML) to fill in: logger channel names and units to vestim's.
+    #[arg(long)]
+    pub map_template: bool,
+}
+
+/// Reads a log (CSV or MDF 4, through a channel map when given) and tells on standard error
+/// what was resampled or left out.
+pub fn read_log(path: &Path, map: Option<&Path>) -> anyhow::Result<Log> {
+    let (log, report) = vestim::log::read_any_report(path, map)?;
+    for note in &report.notes {
+        eprintln!("note: {}: {note}", path.display());
+    }
+    Ok(log)
 }
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let cat = channels::catalogue();
+    if args.map_template {
+        print!("{}", map::template());
+        return Ok(());
+    }
     if args.header {
         let h: Vec<String> = cat.iter().map(|c| c.header()).collect();
         println!("{}", h.join(","));

@@ -4,7 +4,6 @@ use anyhow::{Context, Result};
 use std::path::PathBuf;
 use vestim::data::dataset::LabelledLog;
 use vestim::estimators::integrated::IntegratedModel;
-use vestim::log::Log;
 
 /// Arguments of `vestim estimate`.
 #[derive(Debug, clap::Args)]
@@ -27,6 +26,10 @@ pub struct Args {
     /// A CSV log with vestim's channel names: simulated (`vestim simulate`) or measured.
     #[arg(long, value_name = "FILE")]
     pub data: PathBuf,
+    /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
+    /// `vestim channels --map-template` prints one.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
     /// Where to write the estimates (CSV).
     #[arg(long, value_name = "FILE", default_value = "estimates.csv")]
     pub out: PathBuf,
@@ -44,7 +47,7 @@ pub fn load_model(path: &std::path::Path) -> Result<IntegratedModel> {
 
 pub fn run(args: &Args) -> Result<()> {
     let model = load_model(&args.model)?;
-    let log = Log::read_csv(&args.data)?;
+    let log = crate::cli::channels::read_log(&args.data, args.map.as_deref())?;
     let label = args.data.display().to_string();
     let est = model.estimate(LabelledLog {
         label: &label,

@@ -56,6 +56,10 @@ pub struct Args {
     /// (repeatable; CSV with vestim's channel names, targets included).
     #[arg(long = "data", value_name = "FILE")]
     pub data: Vec<PathBuf>,
+    /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
+    /// `vestim channels --map-template` prints one.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
     /// Road friction scale of the simulated test manoeuvres (1 dry, 0.5 wet): the networks were
     /// trained on a dry road, the baselines assume nothing about friction.
     #[arg(long, default_value_t = 1.0)]
@@ -244,7 +248,12 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         args.data
             .iter()
-            .map(|p| Ok((p.display().to_string(), Log::read_csv(p)?)))
+            .map(|p| {
+                Ok((
+                    p.display().to_string(),
+                    crate::cli::channels::read_log(p, args.map.as_deref())?,
+                ))
+            })
             .collect::<Result<_>>()?
     };
     let opts = EvalOptions {

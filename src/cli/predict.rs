@@ -16,6 +16,10 @@ pub struct Args {
     /// CSV with (at least) the model's input columns; `name [unit]` or plain header names.
     #[arg(long, value_name = "FILE")]
     pub data: PathBuf,
+    /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
+    /// `vestim channels --map-template` prints one.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
     /// Where to write the estimates (CSV); standard output if absent.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -23,8 +27,8 @@ pub struct Args {
 
 pub fn run(args: &Args) -> Result<()> {
     let model = Model::load(&args.model)?;
-    let log =
-        Log::read_csv(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    let log = crate::cli::channels::read_log(&args.data, args.map.as_deref())
+        .with_context(|| format!("reading {}", args.data.display()))?;
     let names: Vec<String> = model.inputs.iter().map(|c| c.name.clone()).collect();
     let (_, x) = columns(&log, &names, &args.data)?;
     for (c, info) in model.inputs.iter().zip(&names) {
@@ -35,6 +39,17 @@ pub fn run(args: &Args) -> Result<()> {
                 c.name,
                 args.data.display(),
                 c.unit
+            );
+        }
+    }
+    if let Some(i) = log.index_of(&model.output.name) {
+        let unit = &log.channels()[i].unit;
+        if !unit.is_empty() && !model.output.unit.is_empty() && unit != &model.output.unit {
+            bail!(
+                "target column `{}` of {} is in [{unit}] but the model estimates it in [{}]; convert it with --map",
+                model.output.name,
+                args.data.display(),
+                model.output.unit
             );
         }
     }

@@ -48,6 +48,10 @@ pub struct Args {
     /// With --data: a second log to report test errors on (never trained on).
     #[arg(long, value_name = "FILE.csv", requires = "data")]
     pub test: Option<PathBuf>,
+    /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
+    /// `vestim channels --map-template` prints one.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
     /// Hidden sizes: `1..60`, `1..60:5`, `19,40` (ranges are inclusive).
     #[arg(long, default_value = "1..60")]
     pub hidden: String,
@@ -147,8 +151,9 @@ fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
     if args.inputs.is_empty() {
         bail!("--data needs --inputs (comma-separated channel names)");
     }
-    let log = Log::read_csv(data)?;
-    let test = args.test.as_deref().map(Log::read_csv).transpose()?;
+    let read = |p: &std::path::Path| crate::cli::channels::read_log(p, args.map.as_deref());
+    let log = read(data)?;
+    let test = args.test.as_deref().map(read).transpose()?;
     let name = args.name.clone().unwrap_or_else(|| target.clone());
     let inputs: Vec<&str> = args.inputs.iter().map(String::as_str).collect();
     let split = vestim::data::split::SplitSpec::new(args.seed);
@@ -195,7 +200,8 @@ fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
         let log = match &args.logs {
             Some(dir) => {
                 let p = dir.join(format!("{m}.csv"));
-                Log::read_csv(&p).with_context(|| format!("reading the {m} log"))?
+                crate::cli::channels::read_log(&p, args.map.as_deref())
+                    .with_context(|| format!("reading the {m} log"))?
             }
             None => {
                 let car = vestim::vehicle::VehicleParams::e30_325i();

@@ -19,6 +19,7 @@ pub const LONG_ABOUT: &str = concat!(
     "Examples:\n",
     "  vestim simulate double_lane_change                  # writes double_lane_change.csv\n",
     "  vestim simulate slalom --out data/slalom.csv\n",
+    "  vestim simulate slalom --out slalom.mf4             # MDF 4 (asammdf, CANape, ... read it)\n",
     "  vestim simulate my_manoeuvre.toml --vehicle my_car.toml\n",
     "  vestim simulate double_lane_change --friction 0.5 --mass-scale 1.2 --cog-raise 0.05\n",
     "\n",
@@ -37,7 +38,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub vehicle: Option<PathBuf>,
 
-    /// Output CSV; default: `<manoeuvre name>.csv` in the current directory.
+    /// Output file: CSV, or MDF 4 when it ends in `.mf4`; default: `<manoeuvre name>.csv`.
     #[arg(long, short, value_name = "FILE")]
     pub out: Option<PathBuf>,
 
@@ -112,7 +113,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     .with_context(|| format!("simulating {} failed", manoeuvre.name))?;
     bar.finish_and_clear();
     let elapsed = start.elapsed().as_secs_f64();
-    log.write_csv(&out).context("cannot write the log")?;
+    log.write_any(&out).context("cannot write the log")?;
 
     let t = log.column(channels::T)?;
     let simulated = t.last().copied().unwrap_or(0.0) + 0.001 * args.log_every as f64;

@@ -14,6 +14,10 @@ pub struct Args {
     /// CSV file with a header line; columns may be `name [unit]` (as vestim's logs) or plain names.
     #[arg(long, value_name = "FILE")]
     pub data: PathBuf,
+    /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
+    /// `vestim channels --map-template` prints one.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
     /// Input columns, comma-separated (1 to 8), e.g. `ax,ay`.
     #[arg(long, value_delimiter = ',', required = true, value_name = "NAMES")]
     pub inputs: Vec<String>,
@@ -100,8 +104,8 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     if args.inputs.contains(&args.target) {
         bail!("the target `{}` is also listed as an input", args.target);
     }
-    let log =
-        Log::read_csv(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    let log = crate::cli::channels::read_log(&args.data, args.map.as_deref())
+        .with_context(|| format!("reading {}", args.data.display()))?;
     if log.is_empty() {
         bail!("{} has a header but no data rows", args.data.display());
     }

@@ -93,6 +93,10 @@ pub struct Args {
     /// Train on these logs instead of the simulated training manoeuvres (repeatable).
     #[arg(long = "data", value_name = "FILE")]
     pub data: Vec<PathBuf>,
+    /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
+    /// `vestim channels --map-template` prints one.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
 }
 
 /// The vehicle of `--vehicle`, or the built-in one, with a label for reports.
@@ -113,7 +117,12 @@ fn training_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<(String, Lo
         return args
             .data
             .iter()
-            .map(|p| Ok((p.display().to_string(), Log::read_csv(p)?)))
+            .map(|p| {
+                Ok((
+                    p.display().to_string(),
+                    crate::cli::channels::read_log(p, args.map.as_deref())?,
+                ))
+            })
             .collect();
     }
     crate::cli::evaluate::simulate_all(&TRAINING_MANOEUVRES, vehicle, 1.0)

@@ -18,6 +18,13 @@
 //! ```
 
 pub mod channels;
+pub mod map;
+pub mod mdf;
+pub mod read;
+pub mod units;
+
+pub use map::ChannelMap;
+pub use read::{read_any, read_any_report, ReadReport};
 
 use crate::fsio::{self, WriteError};
 use std::io::Write;
@@ -112,6 +119,64 @@ pub enum LogError {
     /// A file that cannot be written.
     #[error(transparent)]
     Write(#[from] WriteError),
+    /// An MDF file that cannot be read.
+    #[error(transparent)]
+    Mdf(#[from] mdf::MdfError),
+    /// The MDF writer failed (a vestim bug rather than bad input).
+    #[error("cannot encode the log as MDF 4: {0}")]
+    MdfWrite(String),
+    /// A channel map that cannot be used.
+    #[error("channel map {path}: {message}")]
+    Map {
+        /// The map file.
+        path: PathBuf,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
+    /// A unit that is not the one expected.
+    #[error("{path}: channel `{channel}` is in [{found}] but [{expected}] is expected; {hint}")]
+    Unit {
+        /// The log file.
+        path: PathBuf,
+        /// The channel.
+        channel: String,
+        /// The unit found.
+        found: String,
+        /// The unit expected.
+        expected: String,
+        /// How to fix it.
+        hint: String,
+    },
+    /// A channel the map names that the log does not have.
+    #[error("{path} has no channel `{logger}`, which the map {map} names as vestim's `{vestim}`. Channels in the log: {}", available.join(", "))]
+    MissingChannel {
+        /// The log file.
+        path: PathBuf,
+        /// The map file.
+        map: PathBuf,
+        /// The logger name the map gives.
+        logger: String,
+        /// The vestim channel it was to become.
+        vestim: String,
+        /// The channels the log has.
+        available: Vec<String>,
+    },
+    /// Channels that cannot be put on one time grid.
+    #[error("{path}: {message}")]
+    Resample {
+        /// The log file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// Gaps in channels, which vestim does not fill.
+    #[error("{path}: gaps that vestim will not interpolate across: {}. Cut the log, or set `gaps = \"drop\"` under [resample] in a channel map to leave those rows out", gaps.join("; "))]
+    Gaps {
+        /// The log file.
+        path: PathBuf,
+        /// One line per gap.
+        gaps: Vec<String>,
+    },
     /// A malformed CSV file: bad header, bad number, wrong number of fields.
     #[error("{path}:{line}:{column}: {message}")]
     Csv {
@@ -393,6 +458,18 @@ impl Log {
         }
         fsio::atomic_write(path, |w| self.write_csv_to(w))?;
         Ok(())
+    }
+
+    /// Writes the log as MDF 4 when `path` ends in `.mf4` or `.mdf`, else as CSV.
+    pub fn write_any(&self, path: &Path) -> Result<(), LogError> {
+        let mdf = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("mf4") || e.eq_ignore_ascii_case("mdf"));
+        if mdf {
+            self.write_mdf(path)
+        } else {
+            self.write_csv(path)
+        }
     }
 
     /// Writes the CSV text to any writer (no finiteness check; see [`Log::write_csv`]).

@@ -1,0 +1,765 @@
+//! ASAM MDF 4 files (`.mf4`): reading every numeric channel of every channel group with its
+//! time master, and writing a [`Log`] as one channel group that other tools read.
+//!
+//! The blocks (identification, header, data and channel groups, channels, conversions,
+//! texts) are parsed, and compressed `##DZ` data blocks (deflate and transposed deflate)
+//! inflated, by the `mdf4-rs` crate. vestim decodes the samples of a group's records itself,
+//! one channel at a time over the whole record buffer: the crate's own per-value decoder
+//! returns an enum per sample and does not follow `##DZ` blocks.
+//!
+//! Conversions: none and 1:1, linear and rational are applied here exactly as asammdf
+//! applies them (so the values agree bit for bit); algebraic and table conversions that give
+//! numbers go through the crate; value-to-text and range-to-text conversions keep the raw
+//! numeric value (a gear, a state) and say so in the channel's description. A channel of
+//! text, bytes or another non-numeric type is an error when it is asked for.
+
+use super::{ChannelInfo, Log, LogError};
+use crate::fsio;
+use mdf4_rs::blocks::{ChannelBlock, ChannelGroupBlock, ConversionBlock, ConversionType, DataType};
+use mdf4_rs::{Channel, DecodedValue, MdfWriter, MDF};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// What is wrong with an MDF file.
+#[derive(Debug, thiserror::Error)]
+pub enum MdfError {
+    /// Not an MDF file at all.
+    #[error("{path}: not an MDF file (it does not start with `MDF     `); vestim reads MDF 4 (.mf4) and CSV logs")]
+    NotMdf {
+        /// The file.
+        path: PathBuf,
+    },
+    /// An MDF 3 (or older) file.
+    #[error("{path}: MDF version {version}; vestim reads MDF 4.x. Convert it, e.g. with asammdf: `MDF(\"{name}\").convert(\"4.10\").save(\"{stem}.mf4\")`")]
+    OldVersion {
+        /// The file.
+        path: PathBuf,
+        /// The version found in the identification block.
+        version: String,
+        /// The file name.
+        name: String,
+        /// The file name without extension.
+        stem: String,
+    },
+    /// A file whose blocks cannot be parsed: truncated, corrupted, or using parts of the
+    /// standard vestim does not read.
+    #[error("{path}: cannot read the MDF blocks ({detail}); the file is truncated or corrupted, or was not finished by the logger")]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        detail: String,
+    },
+    /// A channel that vestim cannot turn into numbers.
+    #[error("{path}: channel `{channel}` (group {group}) holds {what}, not numbers; leave it out of the channel map")]
+    NotNumeric {
+        /// The file.
+        path: PathBuf,
+        /// The channel.
+        channel: String,
+        /// Its channel group (0-based, asammdf's numbering).
+        group: usize,
+        /// What it holds instead.
+        what: String,
+    },
+    /// The same channel name in more than one channel group.
+    #[error("{path}: channel `{channel}` appears in channel groups {first} and {second}; vestim cannot tell which one is meant")]
+    Ambiguous {
+        /// The file.
+        path: PathBuf,
+        /// The channel.
+        channel: String,
+        /// First group.
+        first: usize,
+        /// Second group.
+        second: usize,
+    },
+    /// A channel group without a time master channel.
+    #[error("{path}: channel group {group} has no time master channel, so its samples cannot be placed in time")]
+    NoTime {
+        /// The file.
+        path: PathBuf,
+        /// The group.
+        group: usize,
+    },
+}
+
+/// One channel as logged: its own time axis (shared with its channel group) and its
+/// physical values.
+#[derive(Debug, Clone)]
+pub struct Signal {
+    /// The channel's name in the file.
+    pub name: String,
+    /// Its unit as written in the file (empty when there is none).
+    pub unit: String,
+    /// Its comment (the text of an XML comment), possibly empty.
+    pub comment: String,
+    /// 0-based channel group index (counted over data groups, as asammdf does).
+    pub group: usize,
+    /// Time stamps [s] of the group's time master (shared between a group's signals).
+    pub time: Arc<Vec<f64>>,
+    /// Physical values, one per time stamp.
+    pub values: Vec<f64>,
+    /// True when a value-to-text conversion was left unapplied (values are the raw codes).
+    pub text_table: bool,
+}
+
+/// Reads the channels of an MDF 4 file. `wanted`: the channel names to decode (None: every
+/// numeric channel except the time masters). Names are looked up in every group; a wanted
+/// name that is absent is not an error here (the caller reports what is missing).
+pub fn read_signals(path: &Path, wanted: Option<&[&str]>) -> Result<Vec<Signal>, LogError> {
+    let mdf = open(path)?;
+    match quiet_catch(|| decode(path, &mdf, wanted)) {
+        Ok(r) => r,
+        Err(p) => Err(corrupt(path, p)),
+    }
+}
+
+/// The names of the data channels of an MDF 4 file (for messages), `name (group N)`.
+pub fn channel_names(path: &Path) -> Result<Vec<String>, LogError> {
+    let mdf = open(path)?;
+    let names = quiet_catch(|| {
+        let mut out = Vec::new();
+        for (gi, g) in mdf.channel_groups().iter().enumerate() {
+            for ch in g.channels() {
+                if !is_master(ch.block()) {
+                    out.push(format!("{} (group {gi})", name_of(&ch)));
+                }
+            }
+        }
+        out
+    });
+    names.map_err(|e| corrupt(path, e))
+}
+
+/// Checks the identification block, then parses the file's blocks.
+fn open(path: &Path) -> Result<MDF, LogError> {
+    let mut head = Vec::with_capacity(64 + 104);
+    {
+        use std::io::Read;
+        let f = std::fs::File::open(path).map_err(|source| LogError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        f.take(64 + 104)
+            .read_to_end(&mut head)
+            .map_err(|source| LogError::Read {
+                path: path.to_path_buf(),
+                source,
+            })?;
+    }
+    check_identification(path, &head)?;
+    let Some(p) = path.to_str() else {
+        return Err(corrupt(
+            path,
+            "the MDF reader needs a UTF-8 file name; rename the file".into(),
+        ));
+    };
+    // The crate indexes its buffer with addresses from the file; in a corrupted file that
+    // can panic. The panic is caught (silently) and reported as a corrupted file.
+    match quiet_catch(|| MDF::from_file(p)) {
+        Ok(Ok(m)) => Ok(m),
+        Ok(Err(e)) => Err(corrupt(path, format!("{e:?}"))),
+        Err(e) => Err(corrupt(path, e)),
+    }
+}
+
+fn corrupt(path: &Path, detail: String) -> LogError {
+    LogError::Mdf(MdfError::Corrupt {
+        path: path.to_path_buf(),
+        detail,
+    })
+}
+
+fn is_master(b: &ChannelBlock) -> bool {
+    b.channel_type == 2 || b.channel_type == 3
+}
+
+fn name_of(ch: &Channel<'_>) -> String {
+    ch.name().ok().flatten().unwrap_or_default()
+}
+
+/// True when `bytes` start like an MDF file (finished or not).
+pub fn looks_like_mdf(bytes: &[u8]) -> bool {
+    bytes.starts_with(b"MDF     ") || bytes.starts_with(b"UnFinMF ")
+}
+
+fn check_identification(path: &Path, bytes: &[u8]) -> Result<(), LogError> {
+    if !looks_like_mdf(bytes) {
+        return Err(LogError::Mdf(MdfError::NotMdf {
+            path: path.to_path_buf(),
+        }));
+    }
+    if bytes.len() < 64 + 104 {
+        return Err(corrupt(
+            path,
+            format!(
+                "{} bytes, shorter than the identification and header blocks",
+                bytes.len()
+            ),
+        ));
+    }
+    let version = bytes
+        .get(8..16)
+        .map(|v| {
+            String::from_utf8_lossy(v)
+                .trim_matches(['\0', ' '])
+                .to_owned()
+        })
+        .unwrap_or_default();
+    if !version.starts_with('4') {
+        let name = path
+            .file_name()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned());
+        let stem = path
+            .file_stem()
+            .map_or(String::new(), |n| n.to_string_lossy().into_owned());
+        return Err(LogError::Mdf(MdfError::OldVersion {
+            path: path.to_path_buf(),
+            version,
+            name,
+            stem,
+        }));
+    }
+    Ok(())
+}
+
+thread_local! {
+    static QUIET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f`, turning a panic into `Err(message)` without printing it. (A panic hook that
+/// stays silent only on this thread and only while `f` runs; elsewhere the previous hook.)
+fn quiet_catch<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    static INSTALL: std::sync::Once = std::sync::Once::new();
+    INSTALL.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET.with(|q| q.get()) {
+                previous(info);
+            }
+        }));
+    });
+    QUIET.with(|q| q.set(true));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    QUIET.with(|q| q.set(false));
+    r.map_err(|p| {
+        p.downcast_ref::<String>()
+            .cloned()
+            .or_else(|| p.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+            .unwrap_or_else(|| "malformed block".into())
+    })
+}
+
+/// Splits the records of a data group among its channel groups (records without ids).
+/// `sizes`: per channel group, its record id and record length without the id.
+fn split_records(
+    path: &Path,
+    data: Vec<u8>,
+    id_size: usize,
+    sizes: &[(u64, usize)],
+) -> Result<Vec<Vec<u8>>, LogError> {
+    if sizes.len() == 1 && id_size == 0 {
+        return Ok(vec![data]);
+    }
+    // Unsorted: records of several groups interleaved, each preceded by its record id.
+    let mut out = vec![Vec::new(); sizes.len()];
+    let mut pos = 0;
+    while pos + id_size <= data.len() {
+        let mut id = 0u64;
+        for (k, b) in data[pos..pos + id_size].iter().enumerate() {
+            id |= (*b as u64) << (8 * k);
+        }
+        let Some(g) = sizes.iter().position(|&(rid, _)| rid == id) else {
+            return Err(corrupt(
+                path,
+                format!("unknown record id {id} at byte {pos} of a data group"),
+            ));
+        };
+        let start = pos + id_size;
+        let end = start + sizes[g].1;
+        if end > data.len() {
+            break; // a last, incomplete record: truncated file (the record count tells)
+        }
+        out[g].extend_from_slice(&data[start..end]);
+        pos = end;
+    }
+    Ok(out)
+}
+
+/// The text of `<TX>` in an XML comment (`<CNcomment><TX>speed</TX></CNcomment>`), or the
+/// text itself.
+fn strip_xml(s: &str) -> String {
+    if let (Some(a), Some(b)) = (s.find("<TX>"), s.find("</TX>")) {
+        if a + 4 <= b {
+            return s[a + 4..b].trim().to_owned();
+        }
+    }
+    s.trim().trim_end_matches('\0').to_owned()
+}
+
+fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Vec<Signal>, LogError> {
+    let mut out: Vec<Signal> = Vec::new();
+    // The records of the current data group, split per channel group.
+    let mut current: Option<(*const u8, Vec<Vec<u8>>)> = None;
+    for (gi, g) in mdf.channel_groups().iter().enumerate() {
+        let channels = g.channels();
+        let needed = channels.iter().any(|ch| {
+            !is_master(ch.block()) && wanted.is_none_or(|w| w.contains(&name_of(ch).as_str()))
+        });
+        if !needed {
+            continue;
+        }
+        let dg = g.raw_data_group();
+        let key = dg as *const _ as *const u8;
+        if current.as_ref().is_none_or(|(k, _)| *k != key) {
+            let blocks = dg
+                .resolved_data_blocks(g.mmap())
+                .map_err(|e| corrupt(path, format!("data blocks of channel group {gi}: {e:?}")))?;
+            let mut data: Vec<u8> = Vec::with_capacity(blocks.iter().map(|b| b.data.len()).sum());
+            for b in &blocks {
+                data.extend_from_slice(b.data.as_slice());
+            }
+            let sizes: Vec<(u64, usize)> = dg
+                .channel_groups
+                .iter()
+                .map(|cg| {
+                    (
+                        cg.block.record_id,
+                        cg.block.record_size as usize + cg.block.invalidation_size as usize,
+                    )
+                })
+                .collect();
+            let split = split_records(path, data, dg.block.record_id_size as usize, &sizes)?;
+            current = Some((key, split));
+        }
+        let records = &current.as_ref().expect("set above").1;
+        let cg = g.raw_channel_group();
+        let k = dg
+            .channel_groups
+            .iter()
+            .position(|c| std::ptr::eq(c, cg))
+            .expect("the group belongs to its data group");
+        decode_group(
+            path,
+            &cg.block,
+            &channels,
+            &records[k],
+            g.mmap(),
+            gi,
+            wanted,
+            &mut out,
+        )?;
+    }
+    Ok(out)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn decode_group(
+    path: &Path,
+    cgb: &ChannelGroupBlock,
+    channels: &[Channel<'_>],
+    rec: &[u8],
+    mmap: &[u8],
+    group: usize,
+    wanted: Option<&[&str]>,
+    out: &mut Vec<Signal>,
+) -> Result<(), LogError> {
+    let record_size = cgb.record_size as usize + cgb.invalidation_size as usize;
+    let cycles = cgb.cycle_count as usize;
+    if record_size == 0 {
+        return Ok(());
+    }
+    let available = rec.len() / record_size;
+    if available < cycles {
+        return Err(corrupt(
+            path,
+            format!("channel group {group} promises {cycles} records but its data holds {available}; the file is truncated"),
+        ));
+    }
+    let n = cycles;
+    let master = channels
+        .iter()
+        .find(|c| is_master(c.block()) && c.block().sync_type == 1);
+    let Some(master) = master else {
+        return Err(LogError::Mdf(MdfError::NoTime {
+            path: path.to_path_buf(),
+            group,
+        }));
+    };
+    let mut time_values = None;
+    for ch in channels {
+        let b = ch.block();
+        if is_master(b) {
+            continue;
+        }
+        let name = name_of(ch);
+        if wanted.is_some_and(|w| !w.contains(&name.as_str())) {
+            continue;
+        }
+        if let Some(prev) = out.iter().find(|s| s.name == name) {
+            return Err(LogError::Mdf(MdfError::Ambiguous {
+                path: path.to_path_buf(),
+                channel: name,
+                first: prev.group,
+                second: group,
+            }));
+        }
+        let time = match &time_values {
+            Some(t) => Arc::clone(t),
+            None => {
+                let (t, _) = channel_values(
+                    path,
+                    master.block(),
+                    rec,
+                    record_size,
+                    n,
+                    mmap,
+                    group,
+                    "time",
+                )?;
+                let t = Arc::new(t);
+                time_values = Some(Arc::clone(&t));
+                t
+            }
+        };
+        let (mut values, text_table) =
+            channel_values(path, b, rec, record_size, n, mmap, group, &name)?;
+        let mut time_for = time;
+        // Invalid samples (invalidation bit set) are left out: they show up as gaps.
+        if b.flags & 0b10 != 0 && cgb.invalidation_size > 0 {
+            let base = cgb.record_size as usize;
+            let bit = b.pos_invalidation_bit as usize;
+            let valid: Vec<bool> = (0..n)
+                .map(|r| rec[r * record_size + base + bit / 8] >> (bit % 8) & 1 == 0)
+                .collect();
+            if valid.iter().any(|v| !v) {
+                let t: Vec<f64> = time_for
+                    .iter()
+                    .zip(&valid)
+                    .filter(|(_, v)| **v)
+                    .map(|(t, _)| *t)
+                    .collect();
+                values = values
+                    .into_iter()
+                    .zip(&valid)
+                    .filter(|(_, v)| **v)
+                    .map(|(x, _)| x)
+                    .collect();
+                time_for = Arc::new(t);
+            }
+        }
+        out.push(Signal {
+            unit: ch
+                .unit()
+                .ok()
+                .flatten()
+                .unwrap_or_default()
+                .trim()
+                .to_owned(),
+            comment: strip_xml(&ch.comment().ok().flatten().unwrap_or_default()),
+            name,
+            group,
+            time: time_for,
+            values,
+            text_table,
+        });
+    }
+    Ok(())
+}
+
+/// Decodes channel `b` over `n` records and applies its conversion. Returns the values and
+/// whether a text table was left unapplied.
+#[allow(clippy::too_many_arguments)]
+fn channel_values(
+    path: &Path,
+    b: &ChannelBlock,
+    rec: &[u8],
+    record_size: usize,
+    n: usize,
+    mmap: &[u8],
+    group: usize,
+    name: &str,
+) -> Result<(Vec<f64>, bool), LogError> {
+    let not_numeric = |what: &str| {
+        LogError::Mdf(MdfError::NotNumeric {
+            path: path.to_path_buf(),
+            channel: name.to_owned(),
+            group,
+            what: what.to_owned(),
+        })
+    };
+    let off = b.byte_offset as usize;
+    let bits = b.bit_count as usize;
+    let bit_off = b.bit_offset as usize;
+    let width = (bit_off + bits).div_ceil(8);
+    let virtual_channel = b.channel_type == 3 || b.channel_type == 6;
+    if !virtual_channel
+        && (off + width > record_size
+            || width > 8 && !matches!(b.data_type, DataType::FloatLE | DataType::FloatBE))
+    {
+        return Err(not_numeric(&format!(
+            "{bits}-bit values at byte {off} of {record_size}-byte records"
+        )));
+    }
+    let rows = (0..n).map(|r| &rec[r * record_size + off..r * record_size + off + width]);
+    let int_raw = |row: &[u8], be: bool| -> u64 {
+        let mut x = 0u64;
+        if be {
+            for &byte in row {
+                x = (x << 8) | byte as u64;
+            }
+        } else {
+            for (k, &byte) in row.iter().enumerate() {
+                x |= (byte as u64) << (8 * k);
+            }
+        }
+        let x = x >> bit_off;
+        if bits >= 64 {
+            x
+        } else {
+            x & ((1u64 << bits) - 1)
+        }
+    };
+    let raw: Vec<f64> = if virtual_channel {
+        (0..n).map(|r| r as f64).collect()
+    } else {
+        match b.data_type {
+            DataType::UnsignedIntegerLE | DataType::UnsignedIntegerBE => {
+                let be = matches!(b.data_type, DataType::UnsignedIntegerBE);
+                rows.map(|row| int_raw(row, be) as f64).collect()
+            }
+            DataType::SignedIntegerLE | DataType::SignedIntegerBE => {
+                let be = matches!(b.data_type, DataType::SignedIntegerBE);
+                let shift = 64 - bits.min(64);
+                rows.map(|row| (((int_raw(row, be) << shift) as i64) >> shift) as f64)
+                    .collect()
+            }
+            DataType::FloatLE | DataType::FloatBE if bit_off == 0 && (bits == 32 || bits == 64) => {
+                let be = matches!(b.data_type, DataType::FloatBE);
+                if bits == 64 {
+                    rows.map(|row| {
+                        let a: [u8; 8] = row.try_into().expect("8 bytes");
+                        if be {
+                            f64::from_be_bytes(a)
+                        } else {
+                            f64::from_le_bytes(a)
+                        }
+                    })
+                    .collect()
+                } else {
+                    rows.map(|row| {
+                        let a: [u8; 4] = row.try_into().expect("4 bytes");
+                        (if be {
+                            f32::from_be_bytes(a)
+                        } else {
+                            f32::from_le_bytes(a)
+                        }) as f64
+                    })
+                    .collect()
+                }
+            }
+            DataType::StringLatin1
+            | DataType::StringUtf8
+            | DataType::StringUtf16LE
+            | DataType::StringUtf16BE => return Err(not_numeric("text")),
+            DataType::FloatLE | DataType::FloatBE => {
+                return Err(not_numeric(&format!(
+                    "{bits}-bit floats (vestim reads 32 and 64)"
+                )))
+            }
+            other => return Err(not_numeric(&format!("{other:?} data"))),
+        }
+    };
+    if b.channel_type == 1 {
+        return Err(not_numeric("variable-length data (text or bytes)"));
+    }
+    match &b.conversion {
+        None => Ok((raw, false)),
+        Some(cc) => convert(cc, raw, mmap).map_err(|what| not_numeric(&what)),
+    }
+}
+
+/// Applies a conversion the way asammdf does (linear and rational bit for bit).
+fn convert(cc: &ConversionBlock, mut x: Vec<f64>, mmap: &[u8]) -> Result<(Vec<f64>, bool), String> {
+    let v = &cc.values;
+    match cc.conversion_type {
+        ConversionType::Identity => Ok((x, false)),
+        ConversionType::Linear if v.len() >= 2 => {
+            let (b, a) = (v[0], v[1]);
+            if (a, b) != (1.0, 0.0) {
+                for s in &mut x {
+                    *s *= a;
+                    if b != 0.0 {
+                        *s += b;
+                    }
+                }
+            }
+            Ok((x, false))
+        }
+        ConversionType::Rational if v.len() >= 6 => {
+            let (p1, p2, p3, p4, p5, p6) = (v[0], v[1], v[2], v[3], v[4], v[5]);
+            if (p1, p3, p4, p5) == (0.0, 0.0, 0.0, 0.0) {
+                if p2 != p6 {
+                    let k = p2 / p6;
+                    x.iter_mut().for_each(|s| *s *= k);
+                }
+            } else if (p2, p3, p4, p6) == (0.0, 0.0, 0.0, 0.0) {
+                if p1 != p5 {
+                    let k = p1 / p5;
+                    x.iter_mut().for_each(|s| *s *= k);
+                }
+            } else {
+                for s in &mut x {
+                    let q = *s * *s;
+                    *s = (p1 * q + p2 * *s + p3) / (p4 * q + p5 * *s + p6);
+                }
+            }
+            Ok((x, false))
+        }
+        ConversionType::ValueToText
+        | ConversionType::RangeToText
+        | ConversionType::BitfieldText => Ok((x, true)),
+        ConversionType::TextToValue | ConversionType::TextToText => Err("text".into()),
+        _ => {
+            // Algebraic and table conversions: the crate evaluates them sample by sample.
+            let mut out = Vec::with_capacity(x.len());
+            for s in x {
+                let phys = cc
+                    .apply_decoded(DecodedValue::Float(s), mmap)
+                    .map_err(|e| {
+                        format!(
+                            "values its {:?} conversion cannot convert ({e:?})",
+                            cc.conversion_type
+                        )
+                    })?;
+                match phys {
+                    DecodedValue::Float(f) => out.push(f),
+                    DecodedValue::UnsignedInteger(u) => out.push(u as f64),
+                    DecodedValue::SignedInteger(i) => out.push(i as f64),
+                    _ => return Err(format!("text from its {:?} conversion", cc.conversion_type)),
+                }
+            }
+            Ok((out, false))
+        }
+    }
+}
+
+impl Log {
+    /// Writes the log as MDF 4.10 through [`fsio::atomic_write`]: one channel group named
+    /// `vestim`, the `t` channel as its time master, every channel as a 64-bit float with
+    /// its name, unit and description (as the channel comment). The values are written as
+    /// they are, so asammdf reads back the same `f64` bits. The log must have a `t` channel.
+    pub fn write_mdf(&self, path: &Path) -> Result<(), LogError> {
+        let bytes = self.mdf_bytes()?;
+        fsio::atomic_write(path, |w| std::io::Write::write_all(w, &bytes))?;
+        Ok(())
+    }
+
+    /// The MDF 4 bytes that [`Log::write_mdf`] writes.
+    pub fn mdf_bytes(&self) -> Result<Vec<u8>, LogError> {
+        let t = self
+            .index_of(super::channels::T)
+            .ok_or_else(|| LogError::UnknownChannel {
+                name: super::channels::T.into(),
+                available: self.names().iter().map(|s| s.to_string()).collect(),
+            })?;
+        for (c, i) in self.channels().iter().zip(0..) {
+            if let Some((sample, &value)) = self
+                .column_at(i)
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !v.is_finite())
+            {
+                return Err(LogError::NonFinite {
+                    channel: c.name.clone(),
+                    sample,
+                    value,
+                });
+            }
+        }
+        // The master first, then the other channels in log order.
+        let order: Vec<usize> = std::iter::once(t)
+            .chain((0..self.channels().len()).filter(|&i| i != t))
+            .collect();
+        let fail = |e: mdf4_rs::Error| LogError::MdfWrite(format!("{e:?}"));
+        let mut w = MdfWriter::in_memory_with_capacity(self.len() * order.len() * 8 + 65536);
+        w.init_mdf_file().map_err(fail)?;
+        let cg = w.add_channel_group(None, |_| {}).map_err(fail)?;
+        w.set_channel_group_name(&cg, "vestim").map_err(fail)?;
+        let mut prev: Option<String> = None;
+        for &i in &order {
+            let info: &ChannelInfo = &self.channels()[i];
+            let id = w
+                .add_channel(&cg, prev.as_deref(), |ch| {
+                    ch.data_type = DataType::FloatLE;
+                    ch.name = Some(info.name.clone());
+                    ch.bit_count = 64;
+                })
+                .map_err(fail)?;
+            w.set_channel_unit(&id, &info.unit).map_err(fail)?;
+            w.set_channel_comment(&id, &info.description)
+                .map_err(fail)?;
+            if i == t {
+                w.set_time_channel(&id).map_err(fail)?;
+            }
+            prev = Some(id);
+        }
+        w.start_data_block_for_cg(&cg, 0).map_err(fail)?;
+        let columns: Vec<&[f64]> = order.iter().map(|&i| self.column_at(i)).collect();
+        let mut record = vec![DecodedValue::Float(0.0); order.len()];
+        for r in 0..self.len() {
+            for (slot, col) in record.iter_mut().zip(&columns) {
+                *slot = DecodedValue::Float(col[r]);
+            }
+            w.write_record(&cg, &record).map_err(fail)?;
+        }
+        w.finish_data_block(&cg).map_err(fail)?;
+        w.finalize().map_err(fail)?;
+        Ok(w.into_inner().into_inner())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn xml_comments_give_their_text() {
+        assert_eq!(
+            strip_xml("<CNcomment>\n<TX>vehicle speed</TX>\n</CNcomment>"),
+            "vehicle speed"
+        );
+        assert_eq!(strip_xml("plain\0"), "plain");
+    }
+
+    #[test]
+    fn written_mdf_reads_back_bit_for_bit() {
+        let mut log = Log::new(vec![
+            ChannelInfo::new("t", "s", "time"),
+            ChannelInfo::new("vx", "m/s", "speed"),
+        ]);
+        for k in 0..500 {
+            log.push_row(&[k as f64 * 0.01, 20.0 + (k as f64 * 0.37).sin() / 3.0]);
+        }
+        let dir = std::env::temp_dir().join(format!("vestim-mdf-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.mf4");
+        log.write_mdf(&path).unwrap();
+        let sig = read_signals(&path, None).unwrap();
+        assert_eq!(sig.len(), 1);
+        assert_eq!(sig[0].name, "vx");
+        assert_eq!(sig[0].unit, "m/s");
+        assert_eq!(sig[0].comment, "speed");
+        assert_eq!(sig[0].values, log.column("vx").unwrap());
+        assert_eq!(&sig[0].time[..], log.column("t").unwrap());
+        // Every truncation is a clear error, never a panic.
+        let bytes = std::fs::read(&path).unwrap();
+        for cut in [0, 10, 63, 100, 200, 1000, bytes.len() / 2, bytes.len() - 8] {
+            std::fs::write(&path, &bytes[..cut]).unwrap();
+            let e = read_signals(&path, None).unwrap_err().to_string();
+            assert!(e.contains("a.mf4"), "{cut}: {e}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

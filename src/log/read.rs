@@ -1,0 +1,459 @@
+//! One way in for every log: [`read_any`] reads a CSV or an MDF 4 file, through a channel map
+//! or not, and gives a [`Log`] with vestim's names, SI units and one time grid.
+//!
+//! Rules (the same for every command that reads logs):
+//! - The format is told by the file's first bytes (`MDF     ` is MDF, anything else CSV).
+//! - With a map, only the mapped channels are read, renamed to vestim's names and converted
+//!   from the map's unit to SI. A unit written in the file must agree with the map's.
+//! - Without a map, channels keep their names; one named like a vestim channel must be in
+//!   vestim's SI unit (or have no unit): `vx [km/h]` is an error that says how to map it.
+//! - MDF channels at different rates, or on different time masters, are interpolated
+//!   linearly onto `t0 + k / rate` (rate from the map, else 100 Hz) over the time that every
+//!   channel covers; channels that share one time master already at that rate are taken as
+//!   logged, bit for bit. A gap, an interval longer than twice a channel's median interval
+//!   (invalid samples count as missing), is never interpolated across: the read fails and
+//!   lists the gaps, or with `gaps = "drop"` in the map leaves out the grid rows inside gaps
+//!   and reports them.
+//! - CSV rows are taken as they are (one time base).
+
+use super::map::{ChannelMap, GapPolicy};
+use super::mdf::{self, Signal};
+use super::{channels, units, ChannelInfo, Log, LogError};
+use std::path::Path;
+
+/// What a read did beyond reading: resampling, dropped gaps, text tables left as codes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReadReport {
+    /// One sentence per note, for a person.
+    pub notes: Vec<String>,
+}
+
+/// Reads a CSV or MDF 4 log, through the channel map at `map` when given (see the module
+/// documentation for the rules).
+pub fn read_any(path: &Path, map: Option<&Path>) -> Result<Log, LogError> {
+    read_any_report(path, map).map(|(log, _)| log)
+}
+
+/// [`read_any`], with the report of what was resampled or dropped.
+pub fn read_any_report(path: &Path, map: Option<&Path>) -> Result<(Log, ReadReport), LogError> {
+    let map = map.map(ChannelMap::load).transpose()?;
+    read_with_map(path, map.as_ref())
+}
+
+/// [`read_any_report`] with a parsed map.
+pub fn read_with_map(path: &Path, map: Option<&ChannelMap>) -> Result<(Log, ReadReport), LogError> {
+    let mut head = [0u8; 8];
+    let n = {
+        use std::io::Read;
+        let mut f = std::fs::File::open(path).map_err(|source| LogError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        f.read(&mut head).map_err(|source| LogError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?
+    };
+    let is_mdf = mdf::looks_like_mdf(&head[..n])
+        || path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("mf4") || e.eq_ignore_ascii_case("mdf"));
+    let mut report = ReadReport::default();
+    let log = if is_mdf {
+        read_mdf(path, map, &mut report)?
+    } else {
+        let log = Log::read_csv(path)?;
+        match map {
+            Some(m) => map_csv(path, &log, m)?,
+            None => log,
+        }
+    };
+    check_catalogue_units(path, log, map.is_some()).map(|log| (log, report))
+}
+
+/// A channel named like a vestim channel must carry vestim's SI unit (or none).
+fn check_catalogue_units(path: &Path, mut log: Log, mapped: bool) -> Result<Log, LogError> {
+    for c in &mut log.channels {
+        let Some(info) = channels::describe(&c.name) else {
+            continue;
+        };
+        if c.unit.is_empty() || c.unit == info.unit {
+            continue;
+        }
+        match units::conversion(&c.unit, &info.unit) {
+            Ok((1.0, 0.0)) => c.unit = info.unit.clone(), // another spelling of the SI unit
+            _ => {
+                return Err(LogError::Unit {
+                    path: path.to_path_buf(),
+                    channel: c.name.clone(),
+                    found: c.unit.clone(),
+                    expected: info.unit.clone(),
+                    hint: if mapped {
+                        "the map must convert it".into()
+                    } else {
+                        format!(
+                            "nothing is converted without a map; pass --map FILE with the line `{0} = {{ vestim = \"{0}\", unit = \"{1}\" }}` (`vestim channels --map-template` prints a map)",
+                            c.name, c.unit
+                        )
+                    },
+                })
+            }
+        }
+    }
+    Ok(log)
+}
+
+/// The unit in the file agrees with the map's (the same spelling, or both mean the same).
+fn check_file_unit(
+    path: &Path,
+    logger: &str,
+    file_unit: &str,
+    map_unit: &str,
+) -> Result<(), LogError> {
+    if file_unit.is_empty() || file_unit == map_unit {
+        return Ok(());
+    }
+    let same = match (units::lookup(file_unit), units::lookup(map_unit)) {
+        (Some(a), Some(b)) => a.si == b.si && a.factor == b.factor && a.offset == b.offset,
+        _ => false,
+    };
+    if same {
+        return Ok(());
+    }
+    Err(LogError::Unit {
+        path: path.to_path_buf(),
+        channel: logger.to_owned(),
+        found: file_unit.to_owned(),
+        expected: map_unit.to_owned(),
+        hint: "the map says the logger writes it in that unit; correct the map's `unit`".into(),
+    })
+}
+
+fn mapped_info(e: &super::map::MapEntry) -> ChannelInfo {
+    let info = channels::describe(&e.vestim).expect("the map checked the name");
+    let description = if e.logger == e.vestim && e.unit == e.si {
+        info.description.clone()
+    } else {
+        format!(
+            "{} (logger channel {} [{}])",
+            info.description, e.logger, e.unit
+        )
+    };
+    ChannelInfo::new(&e.vestim, &info.unit, &description)
+}
+
+fn map_csv(path: &Path, log: &Log, map: &ChannelMap) -> Result<Log, LogError> {
+    let mut infos = Vec::new();
+    let mut cols = Vec::new();
+    let has_t_entry = map.entries.iter().any(|e| e.vestim == channels::T);
+    if !has_t_entry {
+        if let Some(i) = log.index_of(channels::T) {
+            infos.push(log.channels()[i].clone());
+            cols.push(log.column_at(i).to_vec());
+        }
+    }
+    for e in &map.entries {
+        let Some(i) = log.index_of(&e.logger) else {
+            return Err(missing(path, map, &e.logger, &e.vestim, log.names()));
+        };
+        check_file_unit(path, &e.logger, &log.channels()[i].unit, &e.unit)?;
+        let mut v = log.column_at(i).to_vec();
+        units::convert_in_place(&mut v, &e.unit, &e.si).expect("the map checked the unit");
+        infos.push(mapped_info(e));
+        cols.push(v);
+    }
+    Log::from_columns(infos, cols)
+}
+
+fn missing(
+    path: &Path,
+    map: &ChannelMap,
+    logger: &str,
+    vestim: &str,
+    available: Vec<&str>,
+) -> LogError {
+    LogError::MissingChannel {
+        path: path.to_path_buf(),
+        map: map.origin.clone(),
+        logger: logger.to_owned(),
+        vestim: vestim.to_owned(),
+        available: available.iter().map(|s| s.to_string()).collect(),
+    }
+}
+
+fn read_mdf(
+    path: &Path,
+    map: Option<&ChannelMap>,
+    report: &mut ReadReport,
+) -> Result<Log, LogError> {
+    let default_map = ChannelMap::default();
+    let wanted: Option<Vec<&str>> = map.map(|m| {
+        m.entries
+            .iter()
+            .filter(|e| e.vestim != channels::T)
+            .map(|e| e.logger.as_str())
+            .collect()
+    });
+    let mut signals = mdf::read_signals(path, wanted.as_deref())?;
+    let (infos, signals): (Vec<ChannelInfo>, Vec<Signal>) = match map {
+        Some(m) => {
+            let mut infos = Vec::new();
+            let mut picked = Vec::new();
+            for e in m.entries.iter().filter(|e| e.vestim != channels::T) {
+                let Some(k) = signals.iter().position(|s| s.name == e.logger) else {
+                    let names = mdf::channel_names(path)?;
+                    return Err(missing(
+                        path,
+                        m,
+                        &e.logger,
+                        &e.vestim,
+                        names.iter().map(String::as_str).collect(),
+                    ));
+                };
+                let mut s = signals.swap_remove(k);
+                check_file_unit(path, &e.logger, &s.unit, &e.unit)?;
+                units::convert_in_place(&mut s.values, &e.unit, &e.si)
+                    .expect("the map checked the unit");
+                if s.text_table {
+                    report.notes.push(format!(
+                        "`{}` has a value-to-text table; vestim uses its numeric codes",
+                        e.logger
+                    ));
+                }
+                infos.push(mapped_info(e));
+                picked.push(s);
+            }
+            (infos, picked)
+        }
+        None => {
+            let infos = signals
+                .iter()
+                .map(|s| match channels::describe(&s.name) {
+                    Some(c) if s.comment.is_empty() => {
+                        ChannelInfo::new(&s.name, &s.unit, &c.description)
+                    }
+                    _ => ChannelInfo::new(&s.name, &s.unit, &s.comment),
+                })
+                .collect();
+            (infos, signals)
+        }
+    };
+    let m = map.unwrap_or(&default_map);
+    let series: Vec<(&str, &[f64], &[f64])> = signals
+        .iter()
+        .map(|s| (s.name.as_str(), &s.time[..], &s.values[..]))
+        .collect();
+    let aligned = align(path, &series, m.rate_hz, m.gaps, report)?;
+    let mut all = vec![ChannelInfo::new(
+        channels::T,
+        "s",
+        "time (from the MDF time masters)",
+    )];
+    all.extend(infos);
+    let mut cols = vec![aligned.0];
+    cols.extend(aligned.1);
+    Log::from_columns(all, cols)
+}
+
+/// Brings series `(name, time, values)` onto one time grid (module documentation).
+/// Returns the grid and one column per series.
+pub fn align(
+    path: &Path,
+    series: &[(&str, &[f64], &[f64])],
+    rate_hz: f64,
+    gaps: GapPolicy,
+    report: &mut ReadReport,
+) -> Result<(Vec<f64>, Vec<Vec<f64>>), LogError> {
+    let fail = |message: String| LogError::Resample {
+        path: path.to_path_buf(),
+        message,
+    };
+    if series.is_empty() {
+        return Err(fail("no channels to read".into()));
+    }
+    for (name, t, v) in series {
+        if t.len() != v.len() {
+            return Err(fail(format!(
+                "`{name}` has {} values but {} time stamps",
+                v.len(),
+                t.len()
+            )));
+        }
+        if t.is_empty() {
+            return Err(fail(format!("`{name}` has no samples")));
+        }
+        if let Some(k) = t.windows(2).position(|w| !(w[1] > w[0])) {
+            return Err(fail(format!(
+                "`{name}`: time stamps do not increase at sample {} ({} s then {} s)",
+                k + 1,
+                t[k],
+                t[k + 1]
+            )));
+        }
+        if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+            return Err(fail(format!(
+                "`{name}` sample {k} is {}; logs hold finite numbers only",
+                v[k]
+            )));
+        }
+    }
+    let dt = 1.0 / rate_hz;
+    let first_t = series[0].1;
+    let shared = series
+        .iter()
+        .all(|(_, t, _)| std::ptr::eq(*t, first_t) || *t == first_t);
+    let uniform = first_t
+        .windows(2)
+        .all(|w| ((w[1] - w[0]) - dt).abs() <= 0.01 * dt);
+    if shared && uniform {
+        return Ok((
+            first_t.to_vec(),
+            series.iter().map(|(_, _, v)| v.to_vec()).collect(),
+        ));
+    }
+    let start = series
+        .iter()
+        .map(|(_, t, _)| t[0])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let end = series
+        .iter()
+        .map(|(_, t, _)| t[t.len() - 1])
+        .fold(f64::INFINITY, f64::min);
+    if start > end {
+        return Err(fail(format!(
+            "the channels do not overlap in time (the latest starts at {start} s, the earliest ends at {end} s)"
+        )));
+    }
+    let n = ((end - start) * rate_hz + 1e-9).floor() as usize + 1;
+    let grid: Vec<f64> = (0..n).map(|k| start + k as f64 * dt).collect();
+    let mut in_gap = vec![false; n];
+    let mut gap_list: Vec<String> = Vec::new();
+    let mut cols = Vec::with_capacity(series.len());
+    let mut rates = Vec::new();
+    for (name, t, v) in series {
+        let mut diffs: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        let period = if diffs.is_empty() {
+            dt
+        } else {
+            let mid = diffs.len() / 2;
+            *diffs.select_nth_unstable_by(mid, f64::total_cmp).1
+        };
+        rates.push(format!("{name} {:.4} Hz", 1.0 / period));
+        let mut col = Vec::with_capacity(n);
+        let mut j = 0usize;
+        for (k, &tk) in grid.iter().enumerate() {
+            while j + 1 < t.len() && t[j + 1] <= tk {
+                j += 1;
+            }
+            if t[j] == tk || j + 1 == t.len() {
+                col.push(v[j]);
+                continue;
+            }
+            let (t0, t1) = (t[j], t[j + 1]);
+            if t1 - t0 > 2.0 * period {
+                if !in_gap[k] && gap_list.len() < 20 {
+                    let note = format!(
+                        "`{name}` has no sample from {t0} s to {t1} s ({:.3} s)",
+                        t1 - t0
+                    );
+                    if gap_list.last() != Some(&note) {
+                        gap_list.push(note);
+                    }
+                }
+                in_gap[k] = true;
+            }
+            let w = (tk - t0) / (t1 - t0);
+            col.push(v[j] + w * (v[j + 1] - v[j]));
+        }
+        cols.push(col);
+    }
+    let dropped = in_gap.iter().filter(|g| **g).count();
+    if dropped > 0 {
+        gap_list.dedup();
+        match gaps {
+            GapPolicy::Error => {
+                return Err(LogError::Gaps {
+                    path: path.to_path_buf(),
+                    gaps: gap_list,
+                })
+            }
+            GapPolicy::Drop => {
+                report.notes.push(format!(
+                    "left out {dropped} of {n} grid rows inside gaps: {}",
+                    gap_list.join("; ")
+                ));
+                let keep = |c: Vec<f64>| -> Vec<f64> {
+                    c.into_iter()
+                        .zip(&in_gap)
+                        .filter(|(_, g)| !**g)
+                        .map(|(x, _)| x)
+                        .collect()
+                };
+                let grid = keep(grid);
+                let cols = cols.into_iter().map(keep).collect();
+                return Ok((grid, cols));
+            }
+        }
+    }
+    report.notes.push(format!(
+        "resampled {} channels onto {rate_hz} Hz from {start} s to {} s by linear interpolation (logged at {})",
+        series.len(),
+        grid[n - 1],
+        rates.join(", ")
+    ));
+    Ok((grid, cols))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slower_channels_are_interpolated_onto_the_grid() {
+        let t100: Vec<f64> = (0..11).map(|k| k as f64 * 0.01).collect();
+        let v100: Vec<f64> = t100.iter().map(|t| 3.0 * t).collect();
+        let t50: Vec<f64> = (0..6).map(|k| k as f64 * 0.02).collect();
+        let v50: Vec<f64> = t50.iter().map(|t| 1.0 - t).collect();
+        let mut r = ReadReport::default();
+        let (grid, cols) = align(
+            Path::new("x"),
+            &[("a", &t100, &v100), ("b", &t50, &v50)],
+            100.0,
+            GapPolicy::Error,
+            &mut r,
+        )
+        .unwrap();
+        assert_eq!(grid, t100);
+        assert_eq!(cols[0], v100, "samples on the grid are taken bit for bit");
+        for (t, b) in grid.iter().zip(&cols[1]) {
+            assert!((b - (1.0 - t)).abs() < 1e-12);
+        }
+        assert!(r.notes[0].contains("b 50.0000 Hz"), "{:?}", r.notes);
+    }
+
+    #[test]
+    fn gaps_are_errors_or_dropped_never_filled() {
+        let t: Vec<f64> = (0..20)
+            .filter(|k| !(8..12).contains(k))
+            .map(|k| k as f64 * 0.01)
+            .collect();
+        let v: Vec<f64> = t.iter().map(|t| t * t).collect();
+        let tf: Vec<f64> = (0..20).map(|k| k as f64 * 0.01).collect();
+        let vf = tf.clone();
+        let series = [("full", &tf[..], &vf[..]), ("holey", &t[..], &v[..])];
+        let mut r = ReadReport::default();
+        let e = align(Path::new("x.mf4"), &series, 100.0, GapPolicy::Error, &mut r)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`holey` has no sample from 0.07 s to 0.12 s"),
+            "{e}"
+        );
+        let (grid, cols) =
+            align(Path::new("x.mf4"), &series, 100.0, GapPolicy::Drop, &mut r).unwrap();
+        assert_eq!(grid.len(), 16);
+        assert!(!grid.iter().any(|&g| g > 0.075 && g < 0.115));
+        assert_eq!(cols[1].len(), 16);
+        assert!(r.notes[0].contains("left out 4 of 20"), "{:?}", r.notes);
+    }
+}
