@@ -125,6 +125,7 @@ def dump(path, out):
                 "group": gi,
                 "name": ch.name,
                 "unit": sig.unit,
+                "comment": sig.comment,
                 "timestamps": bits(sig.timestamps),
             }
             if sig.samples.dtype.kind in "SUO":

@@ -10,6 +10,7 @@ mod estimators;
 mod experiments;
 #[cfg(feature = "gpu")]
 mod gpu;
+mod log;
 mod nn;
 mod optim;
 mod report;

@@ -244,11 +244,7 @@ fn read_mdf(
         .map(|s| (s.name.as_str(), &s.time[..], &s.values[..]))
         .collect();
     let aligned = align(path, &series, m.rate_hz, m.gaps, report)?;
-    let mut all = vec![ChannelInfo::new(
-        channels::T,
-        "s",
-        "time (from the MDF time masters)",
-    )];
+    let mut all = vec![channels::describe(channels::T).expect("t is in the catalogue")];
     all.extend(infos);
     let mut cols = vec![aligned.0];
     cols.extend(aligned.1);
