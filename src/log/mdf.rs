@@ -16,6 +16,7 @@
 use super::{ChannelInfo, Log, LogError};
 use crate::fsio;
 use mdf4_rs::blocks::{ChannelBlock, ChannelGroupBlock, ConversionBlock, ConversionType, DataType};
+use mdf4_rs::parsing::ResolvedDataBlock;
 use mdf4_rs::{Channel, DecodedValue, MdfWriter, MDF};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -300,8 +301,10 @@ fn strip_xml(s: &str) -> String {
 
 fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Vec<Signal>, LogError> {
     let mut out: Vec<Signal> = Vec::new();
-    // The records of the current data group, split per channel group.
-    let mut current: Option<(*const u8, Vec<Vec<u8>>)> = None;
+    // The data blocks of the current data group and, when they cannot be used as they are
+    // (interleaved groups, records across block ends), its records split per channel group.
+    type Current<'a> = (*const u8, Vec<ResolvedDataBlock<'a>>, Option<Vec<Vec<u8>>>);
+    let mut current: Option<Current<'_>> = None;
     for (gi, g) in mdf.channel_groups().iter().enumerate() {
         let channels = g.channels();
         let needed = channels.iter().any(|ch| {
@@ -312,7 +315,21 @@ fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Vec<Signal>
         }
         let dg = g.raw_data_group();
         let key = dg as *const _ as *const u8;
-        if current.as_ref().is_none_or(|(k, _)| *k != key) {
+        if current.as_ref().is_none_or(|(k, _, _)| *k != key) {
+            let blocks = dg
+                .resolved_data_blocks(g.mmap())
+                .map_err(|e| corrupt(path, format!("data blocks of channel group {gi}: {e:?}")))?;
+            let id_size = dg.block.record_id_size as usize;
+            if dg.channel_groups.len() == 1 && id_size == 0 {
+                let size = dg.channel_groups[0].block.record_size as usize
+                    + dg.channel_groups[0].block.invalidation_size as usize;
+                if size > 0 && blocks.iter().all(|b| b.data.len() % size == 0) {
+                    // Whole records in every block: decoded in place, nothing copied.
+                    current = Some((key, blocks, None));
+                }
+            }
+        }
+        if current.as_ref().is_none_or(|(k, _, _)| *k != key) {
             let blocks = dg
                 .resolved_data_blocks(g.mmap())
                 .map_err(|e| corrupt(path, format!("data blocks of channel group {gi}: {e:?}")))?;
@@ -331,20 +348,24 @@ fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Vec<Signal>
                 })
                 .collect();
             let split = split_records(path, data, dg.block.record_id_size as usize, &sizes)?;
-            current = Some((key, split));
+            current = Some((key, Vec::new(), Some(split)));
         }
-        let records = &current.as_ref().expect("set above").1;
+        let (_, blocks, split) = current.as_ref().expect("set above");
         let cg = g.raw_channel_group();
         let k = dg
             .channel_groups
             .iter()
             .position(|c| std::ptr::eq(c, cg))
             .expect("the group belongs to its data group");
+        let chunks: Vec<&[u8]> = match split {
+            Some(split) => vec![&split[k][..]],
+            None => blocks.iter().map(|b| b.data.as_slice()).collect(),
+        };
         decode_group(
             path,
             &cg.block,
             &channels,
-            &records[k],
+            &chunks,
             g.mmap(),
             gi,
             wanted,
@@ -359,7 +380,7 @@ fn decode_group(
     path: &Path,
     cgb: &ChannelGroupBlock,
     channels: &[Channel<'_>],
-    rec: &[u8],
+    chunks: &[&[u8]],
     mmap: &[u8],
     group: usize,
     wanted: Option<&[&str]>,
@@ -370,7 +391,7 @@ fn decode_group(
     if record_size == 0 {
         return Ok(());
     }
-    let available = rec.len() / record_size;
+    let available: usize = chunks.iter().map(|c| c.len() / record_size).sum();
     if available < cycles {
         return Err(corrupt(
             path,
@@ -378,6 +399,11 @@ fn decode_group(
         ));
     }
     let n = cycles;
+    let rec: Vec<&[u8]> = chunks
+        .iter()
+        .flat_map(|c| c.chunks_exact(record_size))
+        .take(n)
+        .collect();
     let master = channels
         .iter()
         .find(|c| is_master(c.block()) && c.block().sync_type == 1);
@@ -411,7 +437,7 @@ fn decode_group(
                 let (t, _) = channel_values(
                     path,
                     master.block(),
-                    rec,
+                    &rec,
                     record_size,
                     n,
                     mmap,
@@ -424,14 +450,14 @@ fn decode_group(
             }
         };
         let (mut values, text_table) =
-            channel_values(path, b, rec, record_size, n, mmap, group, &name)?;
+            channel_values(path, b, &rec, record_size, n, mmap, group, &name)?;
         let mut time_for = time;
         // Invalid samples (invalidation bit set) are left out: they show up as gaps.
         if b.flags & 0b10 != 0 && cgb.invalidation_size > 0 {
             let base = cgb.record_size as usize;
             let bit = b.pos_invalidation_bit as usize;
             let valid: Vec<bool> = (0..n)
-                .map(|r| rec[r * record_size + base + bit / 8] >> (bit % 8) & 1 == 0)
+                .map(|r| rec[r][base + bit / 8] >> (bit % 8) & 1 == 0)
                 .collect();
             if valid.iter().any(|v| !v) {
                 let t: Vec<f64> = time_for
@@ -474,7 +500,7 @@ fn decode_group(
 fn channel_values(
     path: &Path,
     b: &ChannelBlock,
-    rec: &[u8],
+    rec: &[&[u8]],
     record_size: usize,
     n: usize,
     mmap: &[u8],
@@ -502,7 +528,7 @@ fn channel_values(
             "{bits}-bit values at byte {off} of {record_size}-byte records"
         )));
     }
-    let rows = (0..n).map(|r| &rec[r * record_size + off..r * record_size + off + width]);
+    let rows = rec.iter().map(|r| &r[off..off + width]);
     let int_raw = |row: &[u8], be: bool| -> u64 {
         let mut x = 0u64;
         if be {

@@ -243,12 +243,36 @@ fn read_mdf(
         .iter()
         .map(|s| (s.name.as_str(), &s.time[..], &s.values[..]))
         .collect();
-    let aligned = align(path, &series, m.rate_hz, m.gaps, report)?;
+    let aligned = if !series.is_empty() && on_one_grid(&series, m.rate_hz) {
+        // Taken as logged: the values move into the log uncopied.
+        drop(series);
+        let time = signals[0].time.to_vec();
+        (time, signals.into_iter().map(|s| s.values).collect())
+    } else {
+        align(path, &series, m.rate_hz, m.gaps, report)?
+    };
     let mut all = vec![channels::describe(channels::T).expect("t is in the catalogue")];
     all.extend(infos);
     let mut cols = vec![aligned.0];
     cols.extend(aligned.1);
     Log::from_columns(all, cols)
+}
+
+/// True when every series has the same time axis, increasing at `rate_hz` (within 1 % of
+/// the period): then the series are taken as logged.
+fn on_one_grid(series: &[(&str, &[f64], &[f64])], rate_hz: f64) -> bool {
+    let dt = 1.0 / rate_hz;
+    let first = series[0].1;
+    series
+        .iter()
+        .all(|(_, t, v)| (std::ptr::eq(*t, first) || *t == first) && v.len() == t.len())
+        && first.iter().all(|x| x.is_finite())
+        && series
+            .iter()
+            .all(|(_, _, v)| v.iter().all(|x| x.is_finite()))
+        && first
+            .windows(2)
+            .all(|w| ((w[1] - w[0]) - dt).abs() <= 0.01 * dt)
 }
 
 /// Brings series `(name, time, values)` onto one time grid (module documentation).
@@ -294,18 +318,9 @@ pub fn align(
         }
     }
     let dt = 1.0 / rate_hz;
-    let first_t = series[0].1;
-    let shared = series
-        .iter()
-        .all(|(_, t, _)| std::ptr::eq(*t, first_t) || *t == first_t);
-    let uniform = first_t
-        .windows(2)
-        .all(|w| ((w[1] - w[0]) - dt).abs() <= 0.01 * dt);
-    if shared && uniform {
-        return Ok((
-            first_t.to_vec(),
-            series.iter().map(|(_, _, v)| v.to_vec()).collect(),
-        ));
+    if on_one_grid(series, rate_hz) {
+        let t = series[0].1.to_vec();
+        return Ok((t, series.iter().map(|(_, _, v)| v.to_vec()).collect()));
     }
     let start = series
         .iter()
