@@ -4,9 +4,11 @@ use crate::cli::BackendArg;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::path::{Path, PathBuf};
+use vestim::data::divide::Division;
 use vestim::log::Log;
 use vestim::nn::{Channel, Init};
-use vestim::optim::{fit, Data, Division, FitSettings, TrainSettings};
+use vestim::optim::TrainSettings;
+use vestim::training::fit::{fit, Data, FitSettings};
 
 /// Arguments of `vestim train`.
 #[derive(Debug, clap::Args)]
@@ -132,7 +134,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         .with_normalization(!args.no_normalize)
         .with_train(train);
 
-    let mut engine = super::scan::engine(backend)?;
+    let mut engine = super::engine(backend)?;
     if !args.quiet {
         eprintln!(
             "training a {}-{}-1 network on {} rows of {} with the {} engine",

@@ -1,1 +1,4 @@
+//! Integration tests of `log`.
+
+mod csv;
 mod mdf;
