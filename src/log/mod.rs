@@ -145,7 +145,7 @@ pub enum LogError {
         /// The unit expected.
         expected: String,
         /// How to fix it.
-        hint: String,
+        hint: Box<str>,
     },
     /// A channel the map names that the log does not have.
     #[error("{path} has no channel `{logger}`, which the map {map} names as vestim's `{vestim}`. Channels in the log: {}", available.join(", "))]
@@ -159,7 +159,7 @@ pub enum LogError {
         /// The vestim channel it was to become.
         vestim: String,
         /// The channels the log has.
-        available: Vec<String>,
+        available: Box<[String]>,
     },
     /// Channels that cannot be put on one time grid.
     #[error("{path}: {message}")]

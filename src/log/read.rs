@@ -94,7 +94,7 @@ fn check_catalogue_units(path: &Path, mut log: Log, mapped: bool) -> Result<Log,
                         format!(
                             "nothing is converted without a map; pass --map FILE with the line `{0} = {{ vestim = \"{0}\", unit = \"{1}\" }}` (`vestim channels --map-template` prints a map)",
                             c.name, c.unit
-                        )
+                        ).into()
                     },
                 })
             }
