@@ -166,7 +166,7 @@ fn open(path: &Path) -> Result<MDF, LogError> {
 }
 
 fn corrupt(path: &Path, detail: String) -> LogError {
-    LogError::Mdf(MdfError::Corrupt {
+    LogError::from(MdfError::Corrupt {
         path: path.to_path_buf(),
         detail,
     })
@@ -187,7 +187,7 @@ pub fn looks_like_mdf(bytes: &[u8]) -> bool {
 
 fn check_identification(path: &Path, bytes: &[u8]) -> Result<(), LogError> {
     if !looks_like_mdf(bytes) {
-        return Err(LogError::Mdf(MdfError::NotMdf {
+        return Err(LogError::from(MdfError::NotMdf {
             path: path.to_path_buf(),
         }));
     }
@@ -215,7 +215,7 @@ fn check_identification(path: &Path, bytes: &[u8]) -> Result<(), LogError> {
         let stem = path
             .file_stem()
             .map_or(String::new(), |n| n.to_string_lossy().into_owned());
-        return Err(LogError::Mdf(MdfError::OldVersion {
+        return Err(LogError::from(MdfError::OldVersion {
             path: path.to_path_buf(),
             version,
             name,
@@ -408,7 +408,7 @@ fn decode_group(
         .iter()
         .find(|c| is_master(c.block()) && c.block().sync_type == 1);
     let Some(master) = master else {
-        return Err(LogError::Mdf(MdfError::NoTime {
+        return Err(LogError::from(MdfError::NoTime {
             path: path.to_path_buf(),
             group,
         }));
@@ -424,7 +424,7 @@ fn decode_group(
             continue;
         }
         if let Some(prev) = out.iter().find(|s| s.name == name) {
-            return Err(LogError::Mdf(MdfError::Ambiguous {
+            return Err(LogError::from(MdfError::Ambiguous {
                 path: path.to_path_buf(),
                 channel: name,
                 first: prev.group,
@@ -508,7 +508,7 @@ fn channel_values(
     name: &str,
 ) -> Result<(Vec<f64>, bool), LogError> {
     let not_numeric = |what: &str| {
-        LogError::Mdf(MdfError::NotNumeric {
+        LogError::from(MdfError::NotNumeric {
             path: path.to_path_buf(),
             channel: name.to_owned(),
             group,

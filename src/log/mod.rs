@@ -121,7 +121,7 @@ pub enum LogError {
     Write(#[from] WriteError),
     /// An MDF file that cannot be read.
     #[error(transparent)]
-    Mdf(#[from] mdf::MdfError),
+    Mdf(Box<mdf::MdfError>),
     /// The MDF writer failed (a vestim bug rather than bad input).
     #[error("cannot encode the log as MDF 4: {0}")]
     MdfWrite(String),
@@ -134,33 +134,11 @@ pub enum LogError {
         message: String,
     },
     /// A unit that is not the one expected.
-    #[error("{path}: channel `{channel}` is in [{found}] but [{expected}] is expected; {hint}")]
-    Unit {
-        /// The log file.
-        path: PathBuf,
-        /// The channel.
-        channel: String,
-        /// The unit found.
-        found: String,
-        /// The unit expected.
-        expected: String,
-        /// How to fix it.
-        hint: Box<str>,
-    },
+    #[error(transparent)]
+    Unit(Box<UnitMismatch>),
     /// A channel the map names that the log does not have.
-    #[error("{path} has no channel `{logger}`, which the map {map} names as vestim's `{vestim}`. Channels in the log: {}", available.join(", "))]
-    MissingChannel {
-        /// The log file.
-        path: PathBuf,
-        /// The map file.
-        map: PathBuf,
-        /// The logger name the map gives.
-        logger: String,
-        /// The vestim channel it was to become.
-        vestim: String,
-        /// The channels the log has.
-        available: Box<[String]>,
-    },
+    #[error(transparent)]
+    MissingChannel(Box<MissingChannel>),
     /// Channels that cannot be put on one time grid.
     #[error("{path}: {message}")]
     Resample {
@@ -189,6 +167,44 @@ pub enum LogError {
         /// What is wrong and how to fix it.
         message: String,
     },
+}
+
+impl From<mdf::MdfError> for LogError {
+    fn from(e: mdf::MdfError) -> Self {
+        LogError::Mdf(Box::new(e))
+    }
+}
+
+/// A unit that is not the one expected ([`LogError::Unit`]).
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: channel `{channel}` is in [{found}] but [{expected}] is expected; {hint}")]
+pub struct UnitMismatch {
+    /// The log file.
+    pub path: PathBuf,
+    /// The channel.
+    pub channel: String,
+    /// The unit found.
+    pub found: String,
+    /// The unit expected.
+    pub expected: String,
+    /// How to fix it.
+    pub hint: String,
+}
+
+/// A channel the map names that the log lacks ([`LogError::MissingChannel`]).
+#[derive(Debug, thiserror::Error)]
+#[error("{path} has no channel `{logger}`, which the map {map} names as vestim's `{vestim}`. Channels in the log: {}", available.join(", "))]
+pub struct MissingChannel {
+    /// The log file.
+    pub path: PathBuf,
+    /// The map file.
+    pub map: PathBuf,
+    /// The logger name the map gives.
+    pub logger: String,
+    /// The vestim channel it was to become.
+    pub vestim: String,
+    /// The channels the log has.
+    pub available: Vec<String>,
 }
 
 /// A column-major table of equally long `f64` channels (one column per channel).

@@ -83,7 +83,7 @@ fn check_catalogue_units(path: &Path, mut log: Log, mapped: bool) -> Result<Log,
         match units::conversion(&c.unit, &info.unit) {
             Ok((1.0, 0.0)) => c.unit = info.unit.clone(), // another spelling of the SI unit
             _ => {
-                return Err(LogError::Unit {
+                return Err(LogError::Unit(Box::new(super::UnitMismatch {
                     path: path.to_path_buf(),
                     channel: c.name.clone(),
                     found: c.unit.clone(),
@@ -94,9 +94,9 @@ fn check_catalogue_units(path: &Path, mut log: Log, mapped: bool) -> Result<Log,
                         format!(
                             "nothing is converted without a map; pass --map FILE with the line `{0} = {{ vestim = \"{0}\", unit = \"{1}\" }}` (`vestim channels --map-template` prints a map)",
                             c.name, c.unit
-                        ).into()
+                        )
                     },
-                })
+                })))
             }
         }
     }
@@ -120,13 +120,13 @@ fn check_file_unit(
     if same {
         return Ok(());
     }
-    Err(LogError::Unit {
+    Err(LogError::Unit(Box::new(super::UnitMismatch {
         path: path.to_path_buf(),
         channel: logger.to_owned(),
         found: file_unit.to_owned(),
         expected: map_unit.to_owned(),
         hint: "the map says the logger writes it in that unit; correct the map's `unit`".into(),
-    })
+    })))
 }
 
 fn mapped_info(e: &super::map::MapEntry) -> ChannelInfo {
@@ -172,13 +172,13 @@ fn missing(
     vestim: &str,
     available: Vec<&str>,
 ) -> LogError {
-    LogError::MissingChannel {
+    LogError::MissingChannel(Box::new(super::MissingChannel {
         path: path.to_path_buf(),
         map: map.origin.clone(),
         logger: logger.to_owned(),
         vestim: vestim.to_owned(),
         available: available.iter().map(|s| s.to_string()).collect(),
-    }
+    }))
 }
 
 fn read_mdf(
@@ -302,7 +302,10 @@ pub fn align(
         if t.is_empty() {
             return Err(fail(format!("`{name}` has no samples")));
         }
-        if let Some(k) = t.windows(2).position(|w| !(w[1] > w[0])) {
+        if let Some(k) = t
+            .windows(2)
+            .position(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
+        {
             return Err(fail(format!(
                 "`{name}`: time stamps do not increase at sample {} ({} s then {} s)",
                 k + 1,
