@@ -28,6 +28,10 @@ pub struct Args {
     /// A CSV log with vestim's channel names: simulated (`vestim simulate`) or measured.
     #[arg(long, value_name = "FILE")]
     pub data: PathBuf,
+    /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
+    /// `vestim channels --map-template` prints one.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
     /// Where to write the estimates (CSV); `-` for standard output.
     #[arg(long, value_name = "FILE", default_value = "estimates.csv")]
     pub out: PathBuf,
@@ -71,19 +75,20 @@ pub fn check_units(model: &IntegratedModel, log: &Log, path: &std::path::Path) -
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    vestim::fsio::refuse_output_over_input(
-        "--out",
-        &args.out,
-        &[("--model", &args.model), ("--data", &args.data)],
-    )?;
-    let log = Log::read_csv(&args.data)?;
+    let mut inputs: Vec<(&str, &std::path::Path)> =
+        vec![("--model", &args.model), ("--data", &args.data)];
+    if let Some(m) = &args.map {
+        inputs.push(("--map", m));
+    }
+    vestim::fsio::refuse_output_over_input("--out", &args.out, &inputs)?;
+    let model = load_model(&args.model)?;
+    let log = crate::cli::channels::read_log(&args.data, args.map.as_deref())?;
     if log.is_empty() {
         anyhow::bail!(
             "{} has a header but no data rows: there is nothing to estimate",
             args.data.display()
         );
     }
-    let model = load_model(&args.model)?;
     check_units(&model, &log, &args.data)?;
     let label = args.data.display().to_string();
     let est = model.estimate(LabelledLog {

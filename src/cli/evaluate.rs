@@ -51,6 +51,10 @@ pub struct Args {
     /// (repeatable; CSV with vestim's channel names, targets included).
     #[arg(long = "data", value_name = "FILE")]
     pub data: Vec<PathBuf>,
+    /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
+    /// `vestim channels --map-template` prints one.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
     /// Road friction scale of the simulated test manoeuvres (1 dry, 0.5 wet): the networks were
     /// trained on a dry road, the baselines assume nothing about friction.
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, value_parser = crate::cli::values::friction)]
@@ -96,9 +100,14 @@ pub fn run(args: &Args) -> Result<()> {
     let runs = if args.data.is_empty() {
         simulate_all(&TEST, &vehicle, args.friction)?
     } else {
-        let runs = study::read_csv_logs(&args.data)?;
-        for (run, path) in runs.iter().zip(&args.data) {
-            crate::cli::estimate::check_units(&model, &run.log, path)?;
+        let mut runs = Vec::with_capacity(args.data.len());
+        for p in &args.data {
+            let log = crate::cli::channels::read_log(p, args.map.as_deref())?;
+            crate::cli::estimate::check_units(&model, &log, p)?;
+            runs.push(study::Run {
+                label: p.display().to_string(),
+                log,
+            });
         }
         runs
     };

@@ -15,7 +15,7 @@ use vestim::experiments::scan::session::{
 };
 use vestim::experiments::scan::{self, RunOptions, ScanPlan, ScanProgress, Shard};
 use vestim::experiments::study::{self, DLC, TRAINING};
-use vestim::log::Log;
+
 use vestim::optim::train::TrainSettings;
 
 /// Arguments of `vestim scan`.
@@ -52,6 +52,10 @@ pub struct Args {
     /// With --data: a second log to report test errors on (never trained on).
     #[arg(long, value_name = "FILE.csv", requires = "data")]
     pub test: Option<PathBuf>,
+    /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
+    /// `vestim channels --map-template` prints one.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
     /// Hidden sizes: `1..60`, `1..60:5`, `19,40` (ranges are inclusive).
     #[arg(long, default_value = "1..60", allow_hyphen_values = true, value_parser = crate::cli::values::hidden_list)]
     pub hidden: String,
@@ -175,8 +179,9 @@ fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<TrainingSet> {
     if args.inputs.contains(target) {
         bail!("the target `{target}` is also listed in --inputs; a network cannot read what it estimates");
     }
-    let log = Log::read_csv(data)?;
-    let test = args.test.as_deref().map(Log::read_csv).transpose()?;
+    let read = |p: &std::path::Path| crate::cli::channels::read_log(p, args.map.as_deref());
+    let log = read(data)?;
+    let test = args.test.as_deref().map(read).transpose()?;
     let name = args.name.clone().unwrap_or_else(|| target.clone());
     let inputs: Vec<&str> = args.inputs.iter().map(String::as_str).collect();
     let split = vestim::data::split::SplitSpec::new(args.seed);
@@ -189,11 +194,16 @@ fn estimator_datasets(args: &Args) -> Result<Vec<TrainingSet>> {
     let specs = study::select_estimators(&args.estimator).context("--estimator")?;
     let mut names = TRAINING.to_vec();
     names.push(DLC);
-    let runs = study::builtin_or_saved(&names, args.logs.as_deref(), &mut |name, fraction| {
-        if fraction == 0.0 {
-            note!("simulating {name}");
-        }
-    })?;
+    let runs = study::builtin_or_saved(
+        &names,
+        args.logs.as_deref(),
+        args.map.as_deref(),
+        &mut |name, fraction| {
+            if fraction == 0.0 {
+                note!("simulating {name}");
+            }
+        },
+    )?;
     let logs = study::labelled(&runs);
     let (train, test) = logs.split_at(TRAINING.len());
     let cfg = DatasetConfig::new(args.seed);

@@ -90,12 +90,25 @@ pub struct Args {
     /// Train on these logs instead of the simulated training manoeuvres (repeatable).
     #[arg(long = "data", value_name = "FILE")]
     pub data: Vec<PathBuf>,
+    /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
+    /// `vestim channels --map-template` prints one.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
 }
 
 /// The training logs: `--data` files, or the simulated training manoeuvres.
 fn training_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<Run>> {
     if !args.data.is_empty() {
-        return Ok(study::read_csv_logs(&args.data)?);
+        return args
+            .data
+            .iter()
+            .map(|p| {
+                Ok(study::Run {
+                    label: p.display().to_string(),
+                    log: crate::cli::channels::read_log(p, args.map.as_deref())?,
+                })
+            })
+            .collect();
     }
     crate::cli::evaluate::simulate_all(&TRAINING, vehicle, 1.0)
 }

@@ -8,7 +8,7 @@ use crate::estimators::spec::{self, CatalogueConfig, EstimatorSpec, Variable};
 use crate::log::{Log, LogError};
 use crate::sim::{self, Manoeuvre, ManoeuvreError, SimError, SimOptions};
 use crate::vehicle::{VehicleError, VehicleParams};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The training manoeuvres (the paper's §3.1).
 pub const TRAINING: [&str; 2] = ["slalom", "velocity_profile"];
@@ -118,26 +118,13 @@ pub fn simulate_all(
         .collect()
 }
 
-/// Reads CSV logs (vestim's `name [unit]` header), each labelled by its path.
-pub fn read_csv_logs(paths: &[PathBuf]) -> Result<Vec<Run>, StudyLogError> {
-    paths
-        .iter()
-        .map(|p| {
-            let label = p.display().to_string();
-            let log = Log::read_csv(p).map_err(|source| StudyLogError::Read {
-                name: label.clone(),
-                source,
-            })?;
-            Ok(Run { label, log })
-        })
-        .collect()
-}
-
 /// The logs of the manoeuvres `names`, labelled by name: `DIR/NAME.csv` from `dir` (for
-/// example `vestim reproduce`'s OUT/logs), else simulated with the built-in car.
+/// example `vestim reproduce`'s OUT/logs, read through the channel map `map` if one is given),
+/// else simulated with the built-in car.
 pub fn builtin_or_saved(
     names: &[&str],
     dir: Option<&Path>,
+    map: Option<&Path>,
     progress: &mut dyn FnMut(&str, f64),
 ) -> Result<Vec<Run>, StudyLogError> {
     let Some(dir) = dir else {
@@ -146,12 +133,13 @@ pub fn builtin_or_saved(
     names
         .iter()
         .map(|name| {
-            let log = Log::read_csv(&dir.join(format!("{name}.csv"))).map_err(|source| {
-                StudyLogError::Read {
-                    name: name.to_string(),
-                    source,
-                }
-            })?;
+            let log =
+                crate::log::read_any(&dir.join(format!("{name}.csv")), map).map_err(|source| {
+                    StudyLogError::Read {
+                        name: name.to_string(),
+                        source,
+                    }
+                })?;
             Ok(Run {
                 label: name.to_string(),
                 log,

@@ -1,3 +1,4 @@
 //! Integration tests of `log`.
 
 mod csv;
+mod mdf;
