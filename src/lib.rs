@@ -11,6 +11,7 @@ pub mod data;
 pub mod engine;
 pub mod estimators;
 pub mod experiments;
+pub mod export;
 pub mod fsio;
 #[cfg(feature = "gpu")]
 pub mod gpu;

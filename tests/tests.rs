@@ -7,6 +7,7 @@ mod cli;
 mod data;
 mod engine;
 mod estimators;
+mod export;
 mod experiments;
 #[cfg(feature = "gpu")]
 mod gpu;

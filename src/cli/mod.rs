@@ -7,6 +7,7 @@ mod adapters;
 mod channels;
 mod estimate;
 mod evaluate;
+mod export;
 mod interrupt;
 mod manoeuvres;
 mod predict;
@@ -79,6 +80,11 @@ pub enum Command {
     ///
     /// Example: `vestim estimate --model estimators.json --data dlc.csv --out dlc-est.csv`.
     Estimate(estimate::Args),
+    /// Export a trained model as C99 source, an ONNX graph or an FMI 2.0 co-simulation FMU.
+    ///
+    /// Example: `vestim export --model estimators.json --format c --out export/c`. Outputs equal
+    /// `vestim estimate`'s (integrated estimator) or `vestim predict`'s (one network).
+    Export(export::Args),
     /// Train one network on columns of a CSV (70/15/15 split, BFGS, early stopping) and save it.
     ///
     /// Example: `vestim train --data log.csv --inputs ax,ay --target fz_fl --hidden 19
@@ -123,6 +129,7 @@ pub fn run() -> ExitCode {
     let result: anyhow::Result<()> = match cli.command {
         Command::Adapters(args) => adapters::run(&args, backend),
         Command::Estimate(args) => estimate::run(&args),
+        Command::Export(args) => export::run(&args),
         Command::TrainEstimators(args) => train_estimators::run(&args, backend),
         Command::Evaluate(args) => evaluate::run(&args),
         Command::Train(args) => train::run(&args, backend),

@@ -1,0 +1,165 @@
+//! The C export compiled with the system's `cc` (`-std=c99 -Wall -Wextra -Werror -pedantic`)
+//! and run on the test log by a small driver, in `double` and `float`, against `vestim
+//! estimate` and `vestim predict`.
+
+use super::{compare_outputs, fixture, manifest, ok, parse_table, s, write_inputs, TOL_F32, TOL_F64};
+use crate::common::{runtime_required, scratch_dir};
+use std::io::Write;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use vestim::export::Manifest;
+
+const FLAGS: [&str; 6] = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"];
+
+/// Whether `cc` runs; skips (or fails under CI) otherwise.
+pub fn cc_or_skip(test: &str) -> bool {
+    let ok = Command::new("cc")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        if runtime_required() {
+            panic!("{test}: required under CI: no C compiler (`cc`)");
+        }
+        eprintln!("SKIPPED {test}: no C compiler (`cc`)");
+    }
+    ok
+}
+
+/// A driver that reads the inputs CSV on stdin and prints every output with 17 digits.
+fn driver(m: &Manifest, prefix: &str, real: &str) -> String {
+    let ni = m.inputs.len();
+    let scan = vec!["%lf"; ni].join(",");
+    let args: Vec<String> = (0..ni).map(|k| format!("&v[{k}]")).collect();
+    let header: Vec<&str> = m.outputs.iter().map(|o| o.name.as_str()).collect();
+    let mut c = format!(
+        "#include <stdio.h>\n#include \"{prefix}.h\"\n\nint main(void)\n{{\n\
+         \x20   char header[4096];\n    double v[{ni}];\n    {prefix}_inputs in;\n    {prefix}_outputs out;\n\
+         \x20   if (fgets(header, sizeof header, stdin) == NULL) {{\n        return 1;\n    }}\n\
+         \x20   printf(\"{}\\n\");\n    while (scanf(\"{scan}\", {}) == {ni}) {{\n",
+        header.join(","),
+        args.join(", ")
+    );
+    for (k, i) in m.inputs.iter().enumerate() {
+        c.push_str(&format!("        in.{} = ({real})v[{k}];\n", i.c_name));
+    }
+    c.push_str(&format!(
+        "        if ({prefix}_estimate(&in, &out) != 0) {{\n            return 2;\n        }}\n"
+    ));
+    let fmt = vec!["%.17g"; m.outputs.len()].join(",");
+    let outs: Vec<String> = m
+        .outputs
+        .iter()
+        .map(|o| format!("(double)out.{}", o.c_name))
+        .collect();
+    c.push_str(&format!(
+        "        printf(\"{fmt}\\n\", {});\n    }}\n    return 0;\n}}\n",
+        outs.join(", ")
+    ));
+    c
+}
+
+fn cc(dir: &Path, args: &[&str]) {
+    let out = Command::new("cc")
+        .args(FLAGS)
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "cc {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Builds the driver for `prefix` in `dir` and runs it on the test log.
+fn run(dir: &Path, m: &Manifest, prefix: &str, real: &str) -> Vec<(String, Vec<f64>)> {
+    let fx = fixture();
+    std::fs::write(dir.join(format!("drive_{prefix}.c")), driver(m, prefix, real)).unwrap();
+    // The export alone, then the driver linked with it.
+    cc(dir, &["-c", &format!("{prefix}.c"), "-o", &format!("{prefix}.o")]);
+    let exe = format!("drive_{prefix}");
+    cc(
+        dir,
+        &[&format!("drive_{prefix}.c"), &format!("{prefix}.c"), "-o", &exe, "-lm"],
+    );
+    let inputs = dir.join("inputs.csv");
+    write_inputs(m, &fx.log, &inputs);
+    let mut child = Command::new(dir.join(&exe))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(&std::fs::read(&inputs).unwrap())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{exe} exited with {}", out.status);
+    let table = parse_table(&String::from_utf8(out.stdout).unwrap());
+    assert_eq!(table[0].1.len(), fx.log.len());
+    table
+}
+
+/// Static constant tables and functions only: no heap, no mutable global, only <math.h>.
+fn assert_self_contained(source: &str, prefix: &str) {
+    for line in source.lines() {
+        if line.starts_with("static ") && !line.starts_with("static const ") {
+            assert!(line.contains('('), "a file-scope variable: {line}");
+        }
+        if line.starts_with("#include") {
+            assert!(
+                line == format!("#include \"{prefix}.h\"") || line == "#include <math.h>",
+                "{line}"
+            );
+        }
+        for word in ["malloc", "calloc", "realloc", "free("] {
+            assert!(!line.contains(word), "{line}");
+        }
+    }
+}
+
+#[test]
+fn the_c_export_equals_vestim_estimate_in_double_and_float() {
+    if !cc_or_skip("the_c_export_equals_vestim_estimate_in_double_and_float") {
+        return;
+    }
+    let fx = fixture();
+    let dir = scratch_dir("export-c").join("c");
+    ok(&["export", "--model", s(&fx.model), "--format", "c", "--out", s(&dir)]);
+    let m = manifest(&dir);
+    assert_eq!(m.outputs.len(), 16, "14 estimators and 2 flags");
+    for prefix in ["vestim", "vestim_f32"] {
+        let source = std::fs::read_to_string(dir.join(format!("{prefix}.c"))).unwrap();
+        assert_self_contained(&source, prefix);
+    }
+    let header = std::fs::read_to_string(dir.join("vestim.h")).unwrap();
+    assert!(header.contains("double ax; /**< ax [m/s^2]"), "{header}");
+    assert!(header.contains("double fz_fl_est; /**< fz_fl_est [N]"));
+    let double = run(&dir, &m, "vestim", "double");
+    compare_outputs("C double", &m, &double, &fx.estimate, TOL_F64, 0.0);
+    let float = run(&dir, &m, "vestim_f32", "float");
+    compare_outputs("C float", &m, &float, &fx.estimate, TOL_F32, 1e-6);
+}
+
+#[test]
+fn the_c_export_of_one_network_equals_vestim_predict() {
+    if !cc_or_skip("the_c_export_of_one_network_equals_vestim_predict") {
+        return;
+    }
+    let fx = fixture();
+    let dir = scratch_dir("export-c-net").join("fz");
+    ok(&[
+        "export", "--model", s(&fx.network), "--format", "c", "--name", "fz", "--out", s(&dir),
+    ]);
+    let m = manifest(&dir);
+    assert_eq!(m.model_kind, "network");
+    assert_eq!(m.outputs[0].name, "fz_fl_est");
+    let double = run(&dir, &m, "fz", "double");
+    compare_outputs("C network double", &m, &double, &fx.predict, TOL_F64, 0.0);
+    let float = run(&dir, &m, "fz_f32", "float");
+    compare_outputs("C network float", &m, &float, &fx.predict, TOL_F32, 0.0);
+}

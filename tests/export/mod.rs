@@ -1,0 +1,341 @@
+//! `vestim export` checked by the runtimes that will run the exports: the C compiled with the
+//! system's `cc`, the ONNX graphs in onnxruntime, the FMU in FMPy, each on a simulated log
+//! and compared with `vestim estimate` (and `vestim predict`) on the same log: `double`
+//! within 1e-12 of each output's peak, `float` within 1e-5.
+//!
+//! One small model is trained once for all of these tests (a few BFGS iterations, an
+//! ensemble of two restarts) through the real binary.
+
+mod bad_input;
+mod c;
+mod fmu;
+mod onnx;
+
+use crate::common::{scratch_dir, vestim_bin};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+use vestim::data::dataset::LabelledLog;
+use vestim::estimators::integrated::{FzSource, IntegratedModel};
+use vestim::export::{plan::Plan, Manifest};
+use vestim::log::Log;
+use vestim::sim::{simulate, Manoeuvre};
+use vestim::vehicle::VehicleParams;
+
+/// Tolerance of a `double` export, relative to each output's peak.
+pub const TOL_F64: f64 = 1e-12;
+/// Tolerance of a `float` export.
+pub const TOL_F32: f64 = 1e-5;
+
+pub fn vestim(args: &[&str]) -> Output {
+    Command::new(vestim_bin())
+        .args(args)
+        .output()
+        .expect("run vestim")
+}
+
+pub fn ok(args: &[&str]) -> Output {
+    let out = vestim(args);
+    assert!(
+        out.status.success(),
+        "vestim {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The trained models, the test log and vestim's own estimates on it.
+pub struct Fixture {
+    /// The scratch folder.
+    pub dir: PathBuf,
+    /// The integrated estimator (`train-estimators`).
+    pub model: PathBuf,
+    /// A single network (`train`): fz_fl from ax, ay.
+    pub network: PathBuf,
+    /// The test log (the double lane change) as CSV.
+    pub log_csv: PathBuf,
+    /// The test log.
+    pub log: Log,
+    /// `vestim estimate --model model --data log_csv`.
+    pub estimate: Log,
+    /// `vestim predict --model network --data log_csv`.
+    pub predict: Log,
+}
+
+/// Trains the models once (about a second of training on two cores).
+pub fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = scratch_dir("export-fixture");
+        let v = VehicleParams::e30_325i();
+        let sim = |n: &str| simulate(&v, &Manoeuvre::builtin(n).unwrap(), &mut |_| {}).unwrap();
+        let slalom = dir.join("slalom.csv");
+        sim("slalom").slice(0..1200).write_csv(&slalom).unwrap();
+        let vprof = dir.join("vprof.csv");
+        sim("velocity_profile")
+            .slice(0..2500)
+            .write_csv(&vprof)
+            .unwrap();
+        let log = sim("double_lane_change");
+        let log_csv = dir.join("dlc.csv");
+        log.write_csv(&log_csv).unwrap();
+        let model = dir.join("estimators.json");
+        ok(&[
+            "--backend",
+            "cpu",
+            "train-estimators",
+            "--data",
+            s(&slalom),
+            "--data",
+            s(&vprof),
+            "--epochs",
+            "8",
+            "--restarts",
+            "2",
+            "--beta-hidden",
+            "6",
+            "--out",
+            s(&model),
+        ]);
+        let network = dir.join("fz_fl.json");
+        ok(&[
+            "--backend",
+            "cpu",
+            "train",
+            "--data",
+            s(&slalom),
+            "--inputs",
+            "ax,ay",
+            "--target",
+            "fz_fl",
+            "--hidden",
+            "7",
+            "--epochs",
+            "10",
+            "--quiet",
+            "--out",
+            s(&network),
+        ]);
+        let est = dir.join("estimate.csv");
+        ok(&[
+            "estimate",
+            "--model",
+            s(&model),
+            "--data",
+            s(&log_csv),
+            "--out",
+            s(&est),
+        ]);
+        let pred = dir.join("predict.csv");
+        ok(&[
+            "predict",
+            "--model",
+            s(&network),
+            "--data",
+            s(&log_csv),
+            "--out",
+            s(&pred),
+        ]);
+        Fixture {
+            estimate: Log::read_csv(&est).unwrap(),
+            predict: Log::read_csv(&pred).unwrap(),
+            dir,
+            model,
+            network,
+            log_csv,
+            log,
+        }
+    })
+}
+
+/// Reads an export's manifest.
+pub fn manifest(dir: &Path) -> Manifest {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("export.json")).unwrap()).unwrap()
+}
+
+/// The manifest's inputs as columns of the test log, written as CSV (header of names).
+pub fn write_inputs(m: &Manifest, log: &Log, path: &Path) {
+    let cols: Vec<&[f64]> = m
+        .inputs
+        .iter()
+        .map(|i| log.column(&i.name).unwrap())
+        .collect();
+    let mut text = m
+        .inputs
+        .iter()
+        .map(|i| i.name.as_str())
+        .collect::<Vec<_>>()
+        .join(",");
+    text.push('\n');
+    for r in 0..log.len() {
+        let row: Vec<String> = cols.iter().map(|c| format!("{}", c[r])).collect();
+        text.push_str(&row.join(","));
+        text.push('\n');
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// Parses CSV text of numbers with a header of names into named columns.
+pub fn parse_table(text: &str) -> Vec<(String, Vec<f64>)> {
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .expect("a header")
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .collect();
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
+    for line in lines.filter(|l| !l.trim().is_empty()) {
+        for (k, v) in line.split(',').enumerate() {
+            cols[k].push(v.trim().parse().unwrap_or_else(|e| panic!("{v:?}: {e}")));
+        }
+    }
+    header.into_iter().zip(cols).collect()
+}
+
+/// Asserts that `got` equals `want` within `tol` of the peak of `want`, for an output
+/// that varies (a constant would make the comparison say little).
+pub fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
+    assert_eq!(got.len(), want.len(), "{what}: lengths");
+    let peak = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let (lo, hi) = want
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    assert!(hi > lo, "{what}: vestim's output is constant ({lo})");
+    let (worst, at) = got
+        .iter()
+        .zip(want)
+        .enumerate()
+        .map(|(k, (g, w))| ((g - w).abs(), k))
+        .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+    assert!(
+        worst <= tol * peak,
+        "{what}: worst error {worst:e} at row {at} ({} vs {}) exceeds {tol:e} x peak {peak:e}",
+        got[at],
+        want[at]
+    );
+}
+
+/// Compares every output of an export (columns by name) with vestim's estimate; `flag_slack`
+/// lets a 0/1 flag differ where its input lies within that relative distance of the
+/// threshold (single precision rounds the input).
+pub fn compare_outputs(
+    what: &str,
+    m: &Manifest,
+    got: &[(String, Vec<f64>)],
+    want: &Log,
+    tol: f64,
+    flag_slack: f64,
+) {
+    let fx = fixture();
+    for o in &m.outputs {
+        let g = &got
+            .iter()
+            .find(|(n, _)| *n == o.name)
+            .unwrap_or_else(|| panic!("{what}: no output {}", o.name))
+            .1;
+        let w = want.column(&o.name).unwrap();
+        if o.unit == "-" {
+            let (channel, threshold) = flag_threshold(&o.name);
+            let x = fx.log.column(&channel).unwrap();
+            for r in 0..w.len() {
+                let near = (x[r].abs() - threshold).abs() <= flag_slack * threshold;
+                assert!(
+                    g[r] == w[r] || near,
+                    "{what}: flag {} row {r}: {} vs {}",
+                    o.name,
+                    g[r],
+                    w[r]
+                );
+            }
+            assert!(w.contains(&0.0) && w.contains(&1.0), "{}", o.name);
+        } else {
+            assert_close(&format!("{what}: {}", o.name), g, w, tol);
+        }
+    }
+}
+
+/// The channel and threshold of a validity flag of the fixture's model.
+fn flag_threshold(name: &str) -> (String, f64) {
+    let model = IntegratedModel::from_json(
+        &std::fs::read_to_string(&fixture().model).unwrap(),
+        "m.json",
+    )
+    .unwrap();
+    let plan = Plan::from_integrated(&model, "vestim").unwrap();
+    let o = plan
+        .outputs
+        .iter()
+        .find(|o| o.signal.name == name)
+        .unwrap();
+    match o.kind {
+        vestim::export::plan::OutputKind::Flag { input, threshold } => {
+            (plan.inputs[input].name.clone(), threshold)
+        }
+        _ => panic!("{name} is not a flag"),
+    }
+}
+
+/// The comparisons measure something: on the test log the clamping, the Fz-to-slip wiring
+/// and the ensemble each change the estimate by far more than the tolerances, so an export
+/// that left one out would fail.
+#[test]
+fn the_test_log_exercises_clamping_wiring_and_ensembles() {
+    let fx = fixture();
+    let model =
+        IntegratedModel::from_json(&std::fs::read_to_string(&fx.model).unwrap(), "m.json").unwrap();
+    let plan = Plan::from_integrated(&model, "vestim").unwrap();
+    let cols: Vec<&[f64]> = plan
+        .inputs
+        .iter()
+        .map(|i| fx.log.column(&i.name).unwrap())
+        .collect();
+    let rows = |p: &Plan| -> Vec<Vec<f64>> {
+        (0..fx.log.len())
+            .map(|r| p.evaluate(&cols.iter().map(|c| c[r]).collect::<Vec<_>>()))
+            .collect()
+    };
+    let biggest_change = |p: &Plan| -> f64 {
+        let a = rows(p);
+        let mut worst = 0.0f64;
+        for (k, o) in plan.outputs.iter().enumerate() {
+            let want = fx.estimate.column(&o.signal.name).unwrap();
+            let peak = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (r, w) in want.iter().enumerate() {
+                worst = worst.max((a[r][k] - w).abs() / peak);
+            }
+        }
+        worst
+    };
+    // The plan itself matches the estimate.
+    assert!(biggest_change(&plan) <= TOL_F64);
+    let mut unclamped = plan.clone();
+    unclamped.estimators.iter_mut().for_each(|e| e.clamp = false);
+    assert!(biggest_change(&unclamped) > 100.0 * TOL_F32);
+    let mut first_only = plan.clone();
+    first_only
+        .estimators
+        .iter_mut()
+        .for_each(|e| e.nets.truncate(1));
+    assert!(biggest_change(&first_only) > 100.0 * TOL_F32);
+    // Logged instead of estimated Fz into the slip networks.
+    let log = LabelledLog {
+        label: "dlc",
+        log: &fx.log,
+    };
+    let logged = model.run(log, FzSource::Logged).unwrap();
+    let chained = model.run(log, FzSource::Estimated).unwrap();
+    let (a, b) = (logged.get("slip_fl").unwrap(), chained.get("slip_fl").unwrap());
+    let peak = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let change = a
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(change > 100.0 * TOL_F32 * peak, "{change} vs {peak}");
+}
