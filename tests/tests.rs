@@ -7,8 +7,8 @@ mod cli;
 mod data;
 mod engine;
 mod estimators;
-mod export;
 mod experiments;
+mod export;
 #[cfg(feature = "gpu")]
 mod gpu;
 mod nn;

@@ -246,6 +246,9 @@ pub enum ReproduceError {
     /// A file could not be written.
     #[error(transparent)]
     Write(#[from] WriteError),
+    /// The integrated estimator could not be exported (C, ONNX, FMU).
+    #[error(transparent)]
+    Export(#[from] crate::export::ExportError),
     /// A log could not be written.
     #[error(transparent)]
     Log(#[from] crate::log::LogError),
@@ -436,6 +439,11 @@ pub fn reproduce(
     })?;
     let model_path = out.join("estimators.json");
     fsio::atomic_write_bytes(&model_path, model.to_json().as_bytes())?;
+    files.extend(crate::export::export_all(
+        &model,
+        &model_path,
+        &out.join("export"),
+    )?);
     files.push(model_path);
     lap(Stage::Train, &mut timings)?;
 

@@ -261,19 +261,32 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
         c.push_str("};\n\n");
     }
     let tanh = p.math("tanh");
+    // In float the output sum is compensated (Kahan): the slip networks' outputs are small
+    // differences of large terms, and a plain float sum lost up to 1.5e-5 of their peak on
+    // the double lane change, the compensated one 0.9e-5 (do not build with -ffast-math,
+    // which may remove the compensation).
+    let (comp_decl, accumulate) = match p {
+        Precision::F64 => (String::new(), format!("        y += w2[h] * {tanh}(a);\n")),
+        Precision::F32 => (
+            format!("    {t} lost = {};\n", lit(0.0)),
+            format!(
+                "        {{\n            {t} term = w2[h] * {tanh}(a) - lost;\n            {t} sum = y + term;\n            lost = (sum - y) - term;\n            y = sum;\n        }}\n"
+            ),
+        ),
+    };
     c.push_str(&format!(
         "#define MAX_INPUTS {max_inputs}\n\n\
          static {t} net_eval(const struct net *n, const {t} *x)\n{{\n\
          \x20   {t} u[MAX_INPUTS];\n    const {t} *w1 = n->params;\n\
          \x20   const {t} *b1 = w1 + n->hidden * n->inputs;\n    const {t} *w2 = b1 + n->hidden;\n\
-         \x20   {t} y = w2[n->hidden];\n    int i, h;\n\
+         \x20   {t} y = w2[n->hidden];\n{comp_decl}    int i, h;\n\
          \x20   for (i = 0; i < n->inputs; ++i) {{\n        {t} v = x[i];\n\
          \x20       if (n->normalised) {{\n            const {t} *r = n->in_map + 4 * i;\n\
          \x20           if (n->clamped) {{\n                v = v < r[0] ? r[0] : (v > r[1] ? r[1] : v);\n            }}\n\
          \x20           v = (v - r[0]) * r[2] + r[3];\n        }}\n        u[i] = v;\n    }}\n\
          \x20   for (h = 0; h < n->hidden; ++h) {{\n        {t} a = b1[h];\n\
          \x20       for (i = 0; i < n->inputs; ++i) {{\n            a += w1[h * n->inputs + i] * u[i];\n        }}\n\
-         \x20       y += w2[h] * {tanh}(a);\n    }}\n\
+         {accumulate}    }}\n\
          \x20   return n->normalised ? (y + n->out_offset) / n->out_gain + n->out_lo : y;\n}}\n\n\
          /* The mean of an ensemble's outputs. */\n\
          static {t} ensemble(const struct net *nets, int count, const {t} *x)\n{{\n\
@@ -336,7 +349,10 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
     for o in &plan.outputs {
         let v = match o.kind {
             OutputKind::Estimator(k) => format!("e[{k}]"),
-            OutputKind::Flag { input: a, threshold } => format!(
+            OutputKind::Flag {
+                input: a,
+                threshold,
+            } => format!(
                 "{}({}) >= {} ? {} : {}",
                 p.math("fabs"),
                 input(a),

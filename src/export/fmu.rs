@@ -256,7 +256,9 @@ pub fn wrapper_source(plan: &Plan, c: &CCode, guid: &str) -> String {
          \x20   {pre}_inputs in;\n    {pre}_outputs out;\n    int dirty;\n    int status;\n    fmi2Real time;\n}} instance;\n\n"
     ));
     // Value reference -> field.
-    s.push_str("static fmi2Real *input_ref(instance *m, fmi2ValueReference vr)\n{\n    switch (vr) {\n");
+    s.push_str(
+        "static fmi2Real *input_ref(instance *m, fmi2ValueReference vr)\n{\n    switch (vr) {\n",
+    );
     for (k, i) in plan.inputs.iter().enumerate() {
         s.push_str(&format!("    case {k}: return &m->in.{};\n", i.ident));
     }
@@ -709,14 +711,7 @@ pub fn build_binary(name: &str, sources: &[(String, String)]) -> Result<Vec<u8>,
             .unwrap_or_else(|| "cc".into());
         let lib = format!("{name}.so");
         let mut args: Vec<String> = [
-            "-std=c99",
-            "-O2",
-            "-fPIC",
-            "-shared",
-            "-Wall",
-            "-Wextra",
-            "-o",
-            &lib,
+            "-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-o", &lib,
         ]
         .iter()
         .map(|s| s.to_string())

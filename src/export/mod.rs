@@ -283,7 +283,10 @@ pub fn render(
     match format {
         Format::C => {
             let mut bytes = [0; 2];
-            for (k, p) in [c::Precision::F64, c::Precision::F32].into_iter().enumerate() {
+            for (k, p) in [c::Precision::F64, c::Precision::F32]
+                .into_iter()
+                .enumerate()
+            {
                 let code = c::generate(plan, p, origin);
                 bytes[k] = code.table_bytes;
                 files.push((code.header_name, code.header.into_bytes()));

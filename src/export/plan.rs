@@ -181,10 +181,43 @@ pub struct Plan {
 }
 
 const C_KEYWORDS: [&str; 37] = [
-    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else",
-    "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register",
-    "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef",
-    "union", "unsigned", "void", "volatile", "while", "_Bool", "_Complex", "_Imaginary",
+    "auto",
+    "break",
+    "case",
+    "char",
+    "const",
+    "continue",
+    "default",
+    "do",
+    "double",
+    "else",
+    "enum",
+    "extern",
+    "float",
+    "for",
+    "goto",
+    "if",
+    "inline",
+    "int",
+    "long",
+    "register",
+    "restrict",
+    "return",
+    "short",
+    "signed",
+    "sizeof",
+    "static",
+    "struct",
+    "switch",
+    "typedef",
+    "union",
+    "unsigned",
+    "void",
+    "volatile",
+    "while",
+    "_Bool",
+    "_Complex",
+    "_Imaginary",
 ];
 
 /// Whether `s` is a C identifier that is not a keyword.
@@ -657,7 +690,11 @@ mod tests {
             }
         }
         // The slip network reads the Fz network.
-        let slip = plan.estimators.iter().find(|e| e.name == "slip_fl").unwrap();
+        let slip = plan
+            .estimators
+            .iter()
+            .find(|e| e.name == "slip_fl")
+            .unwrap();
         assert!(slip
             .sources
             .iter()
@@ -672,6 +709,9 @@ mod tests {
             .iter()
             .map(|&i| plan.inputs[i].name.as_str())
             .collect();
-        assert!(deps.contains(&"ax") && deps.contains(&"omega_fl"), "{deps:?}");
+        assert!(
+            deps.contains(&"ax") && deps.contains(&"omega_fl"),
+            "{deps:?}"
+        );
     }
 }

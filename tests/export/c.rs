@@ -2,14 +2,23 @@
 //! and run on the test log by a small driver, in `double` and `float`, against `vestim
 //! estimate` and `vestim predict`.
 
-use super::{compare_outputs, fixture, manifest, ok, parse_table, s, write_inputs, TOL_F32, TOL_F64};
+use super::{
+    compare_outputs, fixture, manifest, ok, parse_table, s, write_inputs, TOL_F32, TOL_F64,
+};
 use crate::common::{runtime_required, scratch_dir};
-use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use vestim::export::Manifest;
+use vestim::log::Log;
 
-const FLAGS: [&str; 6] = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"];
+const FLAGS: [&str; 6] = [
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+    "-pedantic",
+    "-O2",
+];
 
 /// Whether `cc` runs; skips (or fails under CI) otherwise.
 pub fn cc_or_skip(test: &str) -> bool {
@@ -74,33 +83,39 @@ fn cc(dir: &Path, args: &[&str]) {
 }
 
 /// Builds the driver for `prefix` in `dir` and runs it on the test log.
-fn run(dir: &Path, m: &Manifest, prefix: &str, real: &str) -> Vec<(String, Vec<f64>)> {
-    let fx = fixture();
-    std::fs::write(dir.join(format!("drive_{prefix}.c")), driver(m, prefix, real)).unwrap();
+fn run(dir: &Path, m: &Manifest, prefix: &str, real: &str, log: &Log) -> Vec<(String, Vec<f64>)> {
+    std::fs::write(
+        dir.join(format!("drive_{prefix}.c")),
+        driver(m, prefix, real),
+    )
+    .unwrap();
     // The export alone, then the driver linked with it.
-    cc(dir, &["-c", &format!("{prefix}.c"), "-o", &format!("{prefix}.o")]);
+    cc(
+        dir,
+        &["-c", &format!("{prefix}.c"), "-o", &format!("{prefix}.o")],
+    );
     let exe = format!("drive_{prefix}");
     cc(
         dir,
-        &[&format!("drive_{prefix}.c"), &format!("{prefix}.c"), "-o", &exe, "-lm"],
+        &[
+            &format!("drive_{prefix}.c"),
+            &format!("{prefix}.c"),
+            "-o",
+            &exe,
+            "-lm",
+        ],
     );
     let inputs = dir.join("inputs.csv");
-    write_inputs(m, &fx.log, &inputs);
-    let mut child = Command::new(dir.join(&exe))
-        .stdin(Stdio::piped())
+    write_inputs(m, log, &inputs);
+    let child = Command::new(dir.join(&exe))
+        .stdin(Stdio::from(std::fs::File::open(&inputs).unwrap()))
         .stdout(Stdio::piped())
         .spawn()
-        .unwrap();
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(&std::fs::read(&inputs).unwrap())
         .unwrap();
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "{exe} exited with {}", out.status);
     let table = parse_table(&String::from_utf8(out.stdout).unwrap());
-    assert_eq!(table[0].1.len(), fx.log.len());
+    assert_eq!(table[0].1.len(), log.len());
     table
 }
 
@@ -129,7 +144,15 @@ fn the_c_export_equals_vestim_estimate_in_double_and_float() {
     }
     let fx = fixture();
     let dir = scratch_dir("export-c").join("c");
-    ok(&["export", "--model", s(&fx.model), "--format", "c", "--out", s(&dir)]);
+    ok(&[
+        "export",
+        "--model",
+        s(&fx.model),
+        "--format",
+        "c",
+        "--out",
+        s(&dir),
+    ]);
     let m = manifest(&dir);
     assert_eq!(m.outputs.len(), 16, "14 estimators and 2 flags");
     for prefix in ["vestim", "vestim_f32"] {
@@ -139,10 +162,18 @@ fn the_c_export_equals_vestim_estimate_in_double_and_float() {
     let header = std::fs::read_to_string(dir.join("vestim.h")).unwrap();
     assert!(header.contains("double ax; /**< ax [m/s^2]"), "{header}");
     assert!(header.contains("double fz_fl_est; /**< fz_fl_est [N]"));
-    let double = run(&dir, &m, "vestim", "double");
-    compare_outputs("C double", &m, &double, &fx.estimate, TOL_F64, 0.0);
-    let float = run(&dir, &m, "vestim_f32", "float");
-    compare_outputs("C float", &m, &float, &fx.estimate, TOL_F32, 1e-6);
+    let double = run(&dir, &m, "vestim", "double", &fx.log);
+    compare_outputs("C double", &m, &double, &fx.estimate, &fx.log, TOL_F64, 0.0);
+    let float = run(&dir, &m, "vestim_f32", "float", &fx.log_f32);
+    compare_outputs(
+        "C float",
+        &m,
+        &float,
+        &fx.estimate_f32,
+        &fx.log_f32,
+        TOL_F32,
+        1e-6,
+    );
 }
 
 #[test]
@@ -153,13 +184,30 @@ fn the_c_export_of_one_network_equals_vestim_predict() {
     let fx = fixture();
     let dir = scratch_dir("export-c-net").join("fz");
     ok(&[
-        "export", "--model", s(&fx.network), "--format", "c", "--name", "fz", "--out", s(&dir),
+        "export",
+        "--model",
+        s(&fx.network),
+        "--format",
+        "c",
+        "--name",
+        "fz",
+        "--out",
+        s(&dir),
     ]);
     let m = manifest(&dir);
     assert_eq!(m.model_kind, "network");
     assert_eq!(m.outputs[0].name, "fz_fl_est");
-    let double = run(&dir, &m, "fz", "double");
-    compare_outputs("C network double", &m, &double, &fx.predict, TOL_F64, 0.0);
-    let float = run(&dir, &m, "fz_f32", "float");
-    compare_outputs("C network float", &m, &float, &fx.predict, TOL_F32, 0.0);
+    let double = run(&dir, &m, "fz", "double", &fx.log);
+    compare_outputs(
+        "C network double",
+        &m,
+        &double,
+        &fx.predict,
+        &fx.log,
+        TOL_F64,
+        0.0,
+    );
+    let float = run(&dir, &m, "fz_f32", "float", &fx.log_f32);
+    let (want, log) = (&fx.predict_f32, &fx.log_f32);
+    compare_outputs("C network float", &m, &float, want, log, TOL_F32, 0.0);
 }

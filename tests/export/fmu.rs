@@ -54,7 +54,15 @@ fn the_fmu_passes_fmpy_validation_and_simulates_like_vestim_estimate() {
     }
     let fx = fixture();
     let dir = scratch_dir("export-fmu").join("fmu");
-    ok(&["export", "--model", s(&fx.model), "--format", "fmu", "--out", s(&dir)]);
+    ok(&[
+        "export",
+        "--model",
+        s(&fx.model),
+        "--format",
+        "fmu",
+        "--out",
+        s(&dir),
+    ]);
     let m = manifest(&dir);
     assert_eq!(m.files, vec!["vestim.fmu"]);
     let inputs = dir.join("inputs.csv");
@@ -84,17 +92,30 @@ fn the_fmu_passes_fmpy_validation_and_simulates_like_vestim_estimate() {
     // step from t_k to t_k+1 (inputs of t_k): row r + 1 holds the estimate of sample r.
     assert_eq!(table[0].1.len(), n, "one row per sample");
     for (k, time) in table[0].1.iter().enumerate() {
-        assert!((time - t[k]).abs() < 1e-9, "row {k}: time {time} vs {}", t[k]);
+        assert!(
+            (time - t[k]).abs() < 1e-9,
+            "row {k}: time {time} vs {}",
+            t[k]
+        );
     }
     for o in &m.outputs {
         let got = &table.iter().find(|(c, _)| *c == o.name).unwrap().1;
         let want = fx.estimate.column(&o.name).unwrap();
         let peak = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        assert!((got[0] - want[0]).abs() <= TOL_F64 * peak, "{} at t0", o.name);
-        if o.unit == "-" {
+        assert!(
+            (got[0] - want[0]).abs() <= TOL_F64 * peak,
+            "{} at t0",
+            o.name
+        );
+        if super::flag_threshold(&o.name).is_some() {
             assert_eq!(got[1..], want[..n - 1], "{}", o.name);
         } else {
-            assert_close(&format!("FMU: {}", o.name), &got[1..], &want[..n - 1], TOL_F64);
+            assert_close(
+                &format!("FMU: {}", o.name),
+                &got[1..],
+                &want[..n - 1],
+                TOL_F64,
+            );
         }
     }
 }

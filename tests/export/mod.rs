@@ -50,8 +50,6 @@ pub fn s(p: &Path) -> &str {
 
 /// The trained models, the test log and vestim's own estimates on it.
 pub struct Fixture {
-    /// The scratch folder.
-    pub dir: PathBuf,
     /// The integrated estimator (`train-estimators`).
     pub model: PathBuf,
     /// A single network (`train`): fz_fl from ax, ay.
@@ -64,6 +62,13 @@ pub struct Fixture {
     pub estimate: Log,
     /// `vestim predict --model network --data log_csv`.
     pub predict: Log,
+    /// The test log with every value rounded to single precision: what a `float` export
+    /// reads (a float input cannot hold more).
+    pub log_f32: Log,
+    /// `vestim estimate` on `log_f32`.
+    pub estimate_f32: Log,
+    /// `vestim predict` on `log_f32`.
+    pub predict_f32: Log,
 }
 
 /// Trains the models once (about a second of training on two cores).
@@ -120,30 +125,42 @@ pub fn fixture() -> &'static Fixture {
             "--out",
             s(&network),
         ]);
-        let est = dir.join("estimate.csv");
-        ok(&[
-            "estimate",
-            "--model",
-            s(&model),
-            "--data",
-            s(&log_csv),
-            "--out",
-            s(&est),
-        ]);
-        let pred = dir.join("predict.csv");
-        ok(&[
-            "predict",
-            "--model",
-            s(&network),
-            "--data",
-            s(&log_csv),
-            "--out",
-            s(&pred),
-        ]);
+        let log_f32 = {
+            let cols = (0..log.channels().len())
+                .map(|i| {
+                    log.column_at(i)
+                        .iter()
+                        .map(|&v| f64::from(v as f32))
+                        .collect()
+                })
+                .collect();
+            Log::from_columns(log.channels().to_vec(), cols).unwrap()
+        };
+        let log_f32_csv = dir.join("dlc-f32.csv");
+        log_f32.write_csv(&log_f32_csv).unwrap();
+        let run = |cmd: &str, model: &Path, data: &Path, out: &str| {
+            let out = dir.join(out);
+            ok(&[
+                cmd,
+                "--model",
+                s(model),
+                "--data",
+                s(data),
+                "--out",
+                s(&out),
+            ]);
+            Log::read_csv(&out).unwrap()
+        };
+        let estimate = run("estimate", &model, &log_csv, "estimate.csv");
+        let predict = run("predict", &network, &log_csv, "predict.csv");
+        let estimate_f32 = run("estimate", &model, &log_f32_csv, "estimate-f32.csv");
+        let predict_f32 = run("predict", &network, &log_f32_csv, "predict-f32.csv");
         Fixture {
-            estimate: Log::read_csv(&est).unwrap(),
-            predict: Log::read_csv(&pred).unwrap(),
-            dir,
+            estimate,
+            predict,
+            log_f32,
+            estimate_f32,
+            predict_f32,
             model,
             network,
             log_csv,
@@ -222,7 +239,8 @@ pub fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
     );
 }
 
-/// Compares every output of an export (columns by name) with vestim's estimate; `flag_slack`
+/// Compares every output of an export (columns by name) with vestim's estimate on the log
+/// `input`; `flag_slack`
 /// lets a 0/1 flag differ where its input lies within that relative distance of the
 /// threshold (single precision rounds the input).
 pub fn compare_outputs(
@@ -230,10 +248,10 @@ pub fn compare_outputs(
     m: &Manifest,
     got: &[(String, Vec<f64>)],
     want: &Log,
+    input: &Log,
     tol: f64,
     flag_slack: f64,
 ) {
-    let fx = fixture();
     for o in &m.outputs {
         let g = &got
             .iter()
@@ -241,9 +259,8 @@ pub fn compare_outputs(
             .unwrap_or_else(|| panic!("{what}: no output {}", o.name))
             .1;
         let w = want.column(&o.name).unwrap();
-        if o.unit == "-" {
-            let (channel, threshold) = flag_threshold(&o.name);
-            let x = fx.log.column(&channel).unwrap();
+        if let Some((channel, threshold)) = flag_threshold(&o.name) {
+            let x = input.column(&channel).unwrap();
             for r in 0..w.len() {
                 let near = (x[r].abs() - threshold).abs() <= flag_slack * threshold;
                 assert!(
@@ -254,31 +271,26 @@ pub fn compare_outputs(
                     w[r]
                 );
             }
-            assert!(w.contains(&0.0) && w.contains(&1.0), "{}", o.name);
         } else {
             assert_close(&format!("{what}: {}", o.name), g, w, tol);
         }
     }
 }
 
-/// The channel and threshold of a validity flag of the fixture's model.
-fn flag_threshold(name: &str) -> (String, f64) {
+/// The channel and threshold of a validity flag of the fixture's model, if `name` is one.
+pub fn flag_threshold(name: &str) -> Option<(String, f64)> {
     let model = IntegratedModel::from_json(
         &std::fs::read_to_string(&fixture().model).unwrap(),
         "m.json",
     )
     .unwrap();
     let plan = Plan::from_integrated(&model, "vestim").unwrap();
-    let o = plan
-        .outputs
-        .iter()
-        .find(|o| o.signal.name == name)
-        .unwrap();
+    let o = plan.outputs.iter().find(|o| o.signal.name == name)?;
     match o.kind {
         vestim::export::plan::OutputKind::Flag { input, threshold } => {
-            (plan.inputs[input].name.clone(), threshold)
+            Some((plan.inputs[input].name.clone(), threshold))
         }
-        _ => panic!("{name} is not a flag"),
+        _ => None,
     }
 }
 
@@ -313,10 +325,16 @@ fn the_test_log_exercises_clamping_wiring_and_ensembles() {
         }
         worst
     };
+    // The turning flag switches on the test log.
+    let turning = fx.estimate.column("turning").unwrap();
+    assert!(turning.contains(&0.0) && turning.contains(&1.0));
     // The plan itself matches the estimate.
     assert!(biggest_change(&plan) <= TOL_F64);
     let mut unclamped = plan.clone();
-    unclamped.estimators.iter_mut().for_each(|e| e.clamp = false);
+    unclamped
+        .estimators
+        .iter_mut()
+        .for_each(|e| e.clamp = false);
     assert!(biggest_change(&unclamped) > 100.0 * TOL_F32);
     let mut first_only = plan.clone();
     first_only
@@ -331,7 +349,10 @@ fn the_test_log_exercises_clamping_wiring_and_ensembles() {
     };
     let logged = model.run(log, FzSource::Logged).unwrap();
     let chained = model.run(log, FzSource::Estimated).unwrap();
-    let (a, b) = (logged.get("slip_fl").unwrap(), chained.get("slip_fl").unwrap());
+    let (a, b) = (
+        logged.get("slip_fl").unwrap(),
+        chained.get("slip_fl").unwrap(),
+    );
     let peak = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let change = a
         .iter()

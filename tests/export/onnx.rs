@@ -1,10 +1,13 @@
 //! The ONNX export checked by `onnx.checker` (full check) and run in onnxruntime on the test
 //! log, in `double` and `float`, against `vestim estimate` and `vestim predict`.
 
-use super::{compare_outputs, fixture, manifest, ok, parse_table, s, write_inputs, TOL_F32, TOL_F64};
+use super::{
+    compare_outputs, fixture, manifest, ok, parse_table, s, write_inputs, TOL_F32, TOL_F64,
+};
 use crate::common::{python_with, scratch_dir};
 use std::path::Path;
 use std::process::Command;
+use vestim::log::Log;
 
 /// Checks the model, checks names and units against the manifest, runs it on the inputs CSV
 /// and prints the outputs as CSV (17 significant digits).
@@ -34,13 +37,12 @@ for row in zip(*outs):
     print(",".join(repr(float(v)) for v in row))
 "#;
 
-fn run(py: &Path, dir: &Path, file: &str, dtype: &str) -> Vec<(String, Vec<f64>)> {
-    let fx = fixture();
+fn run(py: &Path, dir: &Path, file: &str, dtype: &str, log: &Log) -> Vec<(String, Vec<f64>)> {
     let m = manifest(dir);
     let script = dir.join("run_onnx.py");
     std::fs::write(&script, SCRIPT).unwrap();
     let inputs = dir.join("inputs.csv");
-    write_inputs(&m, &fx.log, &inputs);
+    write_inputs(&m, log, &inputs);
     let out = Command::new(py)
         .arg(&script)
         .arg(dir.join(file))
@@ -65,12 +67,29 @@ fn the_onnx_export_runs_in_onnxruntime_and_equals_vestim_estimate() {
     };
     let fx = fixture();
     let dir = scratch_dir("export-onnx").join("onnx");
-    ok(&["export", "--model", s(&fx.model), "--format", "onnx", "--out", s(&dir)]);
+    ok(&[
+        "export",
+        "--model",
+        s(&fx.model),
+        "--format",
+        "onnx",
+        "--out",
+        s(&dir),
+    ]);
     let m = manifest(&dir);
-    let double = run(&py, &dir, "vestim.onnx", "float64");
-    compare_outputs("ONNX double", &m, &double, &fx.estimate, TOL_F64, 0.0);
-    let float = run(&py, &dir, "vestim_f32.onnx", "float32");
-    compare_outputs("ONNX float", &m, &float, &fx.estimate, TOL_F32, 1e-6);
+    let double = run(&py, &dir, "vestim.onnx", "float64", &fx.log);
+    compare_outputs(
+        "ONNX double",
+        &m,
+        &double,
+        &fx.estimate,
+        &fx.log,
+        TOL_F64,
+        0.0,
+    );
+    let float = run(&py, &dir, "vestim_f32.onnx", "float32", &fx.log_f32);
+    let (want, log) = (&fx.estimate_f32, &fx.log_f32);
+    compare_outputs("ONNX float", &m, &float, want, log, TOL_F32, 1e-6);
 }
 
 #[test]
@@ -81,8 +100,27 @@ fn the_onnx_export_of_one_network_equals_vestim_predict() {
     };
     let fx = fixture();
     let dir = scratch_dir("export-onnx-net").join("onnx");
-    ok(&["export", "--model", s(&fx.network), "--format", "onnx", "--out", s(&dir)]);
+    ok(&[
+        "export",
+        "--model",
+        s(&fx.network),
+        "--format",
+        "onnx",
+        "--out",
+        s(&dir),
+    ]);
     let m = manifest(&dir);
-    let double = run(&py, &dir, "vestim.onnx", "float64");
-    compare_outputs("ONNX network double", &m, &double, &fx.predict, TOL_F64, 0.0);
+    let double = run(&py, &dir, "vestim.onnx", "float64", &fx.log);
+    compare_outputs(
+        "ONNX network double",
+        &m,
+        &double,
+        &fx.predict,
+        &fx.log,
+        TOL_F64,
+        0.0,
+    );
+    let float = run(&py, &dir, "vestim_f32.onnx", "float32", &fx.log_f32);
+    let (want, log) = (&fx.predict_f32, &fx.log_f32);
+    compare_outputs("ONNX network float", &m, &float, want, log, TOL_F32, 0.0);
 }

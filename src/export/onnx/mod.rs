@@ -113,10 +113,7 @@ fn value_info(s: &Signal, elem: Elem) -> ValueInfoProto {
             }),
         }),
         doc_string: Some(format!("[{}] {}", s.unit, s.description)),
-        metadata_props: vec![
-            entry("unit", &s.unit),
-            entry("description", &s.description),
-        ],
+        metadata_props: vec![entry("unit", &s.unit), entry("description", &s.description)],
     }
 }
 
@@ -257,7 +254,10 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
                 let e = estimates[k].clone();
                 g.node("Squeeze", &[&e, "axis_1"], name);
             }
-            OutputKind::Flag { input: a, threshold } => {
+            OutputKind::Flag {
+                input: a,
+                threshold,
+            } => {
                 let abs = g.node("Abs", &[&input(a)], &format!("{name}:abs"));
                 let t = g.constant(&format!("{name}:threshold"), &[], &[threshold]);
                 let b = g.node("GreaterOrEqual", &[&abs, &t], &format!("{name}:bool"));
