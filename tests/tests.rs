@@ -15,4 +15,5 @@ mod nn;
 mod optim;
 mod report;
 mod sim;
+mod training;
 mod vehicle;

@@ -6,10 +6,11 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+use vestim::data::TrainingSet;
 use vestim::engine::GradientEngine;
 use vestim::experiments::scan::{
-    self, paper_hidden, store, train::EngineTrainer, train::ScanDataset, EstimatorSummary,
-    RunOptions, ScanConfig, ScanPlan, ScanProgress, Shard,
+    self, paper_hidden, store, train::EngineTrainer, EstimatorSummary, RunOptions, ScanConfig,
+    ScanPlan, ScanProgress, Shard,
 };
 use vestim::log::Log;
 use vestim::optim::train::TrainSettings;
@@ -83,33 +84,6 @@ pub struct Args {
     pub tolerance: f64,
 }
 
-/// Makes the engine `--backend` asks for, saying on stderr which and why. A GPU engine is
-/// wrapped in [`vestim::engine::FallbackEngine`], so a device failure mid-run moves the
-/// training to the CPU engine instead of ending it.
-pub fn engine(backend: BackendArg) -> Result<Box<dyn GradientEngine>> {
-    let choice = vestim::backend::choose(backend.into()).context("choosing a compute backend")?;
-    eprintln!("{}", choice.reason);
-    match choice.target {
-        vestim::backend::Target::Cpu => Ok(Box::new(vestim::engine::cpu::CpuEngine::new())),
-        #[cfg(feature = "gpu")]
-        vestim::backend::Target::Gpu(ctx) => {
-            let gpu = match vestim::gpu::engine::GpuEngine::new(std::sync::Arc::new(ctx)) {
-                Ok(g) => g,
-                Err(e) if backend == BackendArg::Auto => {
-                    eprintln!("the GPU engine could not start ({e}); using the f64 CPU engine");
-                    return Ok(Box::new(vestim::engine::cpu::CpuEngine::new()));
-                }
-                Err(e) => return Err(e).context("starting the GPU engine"),
-            };
-            let engine = vestim::engine::FallbackEngine::new(Box::new(gpu), || {
-                Ok(Box::new(vestim::engine::cpu::CpuEngine::new()) as Box<dyn GradientEngine>)
-            })
-            .on_switch(|m| eprintln!("{m}"));
-            Ok(Box::new(engine))
-        }
-    }
-}
-
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let shard = match &args.shard {
         Some(s) => Shard::parse(s)?,
@@ -125,7 +99,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let settings = TrainSettings::default()
         .with_epochs(args.epochs)
         .with_max_fail(args.max_fail)?;
-    let mut engine = engine(backend)?;
+    let mut engine = crate::cli::engine(backend)?;
     run_scan(
         &mut *engine,
         &datasets,
@@ -140,7 +114,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
 }
 
 /// The dataset of `--data FILE --inputs .. --target ..`.
-fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
+fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<TrainingSet> {
     let Some(target) = &args.target else {
         bail!("--data needs --target (the channel to estimate) and --inputs");
     };
@@ -152,12 +126,12 @@ fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<ScanDataset> {
     let name = args.name.clone().unwrap_or_else(|| target.clone());
     let inputs: Vec<&str> = args.inputs.iter().map(String::as_str).collect();
     let split = vestim::data::split::SplitSpec::new(args.seed);
-    ScanDataset::from_logs(&name, &log, test.as_ref(), &inputs, target, &split)
+    TrainingSet::from_logs(&name, &log, test.as_ref(), &inputs, target, &split)
         .with_context(|| format!("building the scan data from {}", data.display()))
 }
 
 /// The datasets of `--estimator`: as `vestim reproduce` builds them for the same seed.
-fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
+fn estimator_datasets(args: &Args) -> Result<Vec<TrainingSet>> {
     use vestim::data::dataset::{DatasetConfig, LabelledLog};
     use vestim::estimators::spec::{catalogue, CatalogueConfig, Variable};
     use vestim::experiments::reproduce::{DLC, TRAINING};
@@ -216,7 +190,7 @@ fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
     specs
         .into_iter()
         .map(|spec| {
-            ScanDataset::for_estimator(spec, train, Some(test[0]), &cfg)
+            vestim::data::dataset::build_with_test(spec, train, Some(test[0]), &cfg)
                 .with_context(|| format!("building the data of {}", spec.name))
         })
         .collect()
@@ -227,7 +201,7 @@ fn estimator_datasets(args: &Args) -> Result<Vec<ScanDataset>> {
 #[allow(clippy::too_many_arguments)]
 pub fn run_scan(
     engine: &mut dyn GradientEngine,
-    datasets: &[ScanDataset],
+    datasets: &[TrainingSet],
     plan: ScanPlan,
     settings: TrainSettings,
     shard: Shard,
