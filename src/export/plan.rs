@@ -10,7 +10,7 @@
 
 use crate::data::features::Feature;
 use crate::estimators::integrated::IntegratedModel;
-use crate::estimators::spec::SampleFilter;
+use crate::data::SampleFilter;
 use crate::log::channels;
 use crate::nn::{Layout, Model, Normalization};
 
