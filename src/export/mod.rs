@@ -249,12 +249,11 @@ pub struct Manifest {
     pub fmu_guid: Option<String>,
 }
 
-/// The files of one export, rendered in memory: (file name, bytes), and the manifest.
-pub fn render(
-    plan: &Plan,
-    format: Format,
-    origin: &str,
-) -> Result<(Vec<(String, Vec<u8>)>, Manifest), ExportError> {
+/// Files rendered in memory: (file name, bytes).
+pub type Files = Vec<(String, Vec<u8>)>;
+
+/// The files of one export, rendered in memory, and the manifest.
+pub fn render(plan: &Plan, format: Format, origin: &str) -> Result<(Files, Manifest), ExportError> {
     let mut manifest = Manifest {
         format: MANIFEST_FORMAT.into(),
         version: MANIFEST_VERSION,
@@ -279,7 +278,7 @@ pub fn render(
         onnx_opset: None,
         fmu_guid: None,
     };
-    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut files: Files = Vec::new();
     match format {
         Format::C => {
             let mut bytes = [0; 2];

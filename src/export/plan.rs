@@ -9,8 +9,8 @@
 //! Pure: no I/O.
 
 use crate::data::features::Feature;
-use crate::estimators::integrated::IntegratedModel;
 use crate::data::SampleFilter;
+use crate::estimators::integrated::IntegratedModel;
 use crate::log::channels;
 use crate::nn::{Layout, Model, Normalization};
 
