@@ -11,6 +11,7 @@ mod experiments;
 mod export;
 #[cfg(feature = "gpu")]
 mod gpu;
+mod log;
 mod nn;
 mod optim;
 mod report;
