@@ -8,6 +8,7 @@ mod data;
 mod engine;
 mod estimators;
 mod experiments;
+mod export;
 #[cfg(feature = "gpu")]
 mod gpu;
 mod log;

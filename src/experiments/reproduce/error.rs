@@ -43,6 +43,9 @@ pub enum ReproduceError {
     /// A file could not be written.
     #[error(transparent)]
     Write(#[from] WriteError),
+    /// The integrated estimator could not be exported (C, ONNX, FMU).
+    #[error(transparent)]
+    Export(#[from] crate::export::ExportError),
     /// A log could not be written.
     #[error(transparent)]
     Log(#[from] crate::log::LogError),

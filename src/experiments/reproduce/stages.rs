@@ -162,6 +162,11 @@ pub(super) fn train(
     })?;
     let model_path = sink.out.join("estimators.json");
     fsio::atomic_write_bytes(&model_path, model.to_json().as_bytes())?;
+    sink.files.extend(crate::export::export_all(
+        &model,
+        &model_path,
+        &sink.out.join("export"),
+    )?);
     sink.files.push(model_path);
     Ok(model)
 }
