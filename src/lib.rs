@@ -8,6 +8,7 @@
 
 pub mod backend;
 pub mod data;
+pub mod diagnose;
 pub mod engine;
 pub mod estimators;
 pub mod experiments;

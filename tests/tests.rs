@@ -5,6 +5,7 @@ mod common;
 
 mod cli;
 mod data;
+mod diagnose;
 mod engine;
 mod estimators;
 mod experiments;

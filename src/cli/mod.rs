@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 mod adapters;
 mod channels;
+mod diagnose;
 mod estimate;
 mod evaluate;
 mod interrupt;
@@ -99,6 +100,12 @@ pub enum Command {
     /// The merged `scan.csv` equals the table an unsharded run writes. Examples:
     /// `vestim scan-merge out/scan`, `vestim scan-merge a/scan.shard-1-of-2.csv b/scan.shard-2-of-2.csv --out merged`.
     ScanMerge(scan_merge::Args),
+    /// Detect and isolate sensor faults with the virtual sensors, or run the fault campaign.
+    ///
+    /// Examples: `vestim diagnose --model estimators.json --data dlc.csv --sensor gyro --kind
+    /// bias --size '2 deg/s' --onset 3 --out diag`, `vestim diagnose --model estimators.json
+    /// --campaign --out campaign`.
+    Diagnose(diagnose::Args),
     /// List the GPU adapters wgpu finds, their compute limits, and which one --backend picks.
     ///
     /// Examples: `vestim adapters`, `vestim --backend software adapters --check`.
@@ -123,6 +130,7 @@ pub fn run() -> ExitCode {
     let result: anyhow::Result<()> = match cli.command {
         Command::Adapters(args) => adapters::run(&args, backend),
         Command::Estimate(args) => estimate::run(&args),
+        Command::Diagnose(args) => diagnose::run(&args),
         Command::TrainEstimators(args) => train_estimators::run(&args, backend),
         Command::Evaluate(args) => evaluate::run(&args),
         Command::Train(args) => train::run(&args, backend),

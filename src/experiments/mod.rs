@@ -1,6 +1,7 @@
 //! Experiments on trained estimators: hidden-size scans, robustness tests, and the report that
 //! puts vestim's numbers beside the paper's.
 
+pub mod diagnosis;
 pub mod figures;
 pub mod report;
 pub mod reproduce;

@@ -1,0 +1,486 @@
+//! Calibration on fault-free training logs, and the diagnosis of one log with it.
+//!
+//! [`calibrate`] takes the fault-free logs the estimators were trained on (with the sensors'
+//! measurement noise added, several seeded draws) and
+//!
+//! 1. fits the physical relations' coefficients ([`super::residual::fit_coefficients`]);
+//! 2. fits each residual's error model ([`super::detect::ErrorModel`]) by least squares of the
+//!    squared residual on the squared excitations (coefficients kept non-negative), its floor
+//!    at least the yaw-rate network's own validation error;
+//! 3. sets each residual's CUSUM threshold to the larger of Siegmund's threshold for the
+//!    stated false-alarm rate ([`super::detect::siegmund_threshold`], shared among the 16
+//!    one-sided sums) and [`CalibrationConfig::margin`] times the largest fault-free statistic
+//!    seen on the calibration logs (the residuals are not white: manoeuvre errors are slow);
+//! 4. measures the fault signature matrix: the mean response of every normalised residual to a
+//!    bias on each sensor ([`signature_bias`]).
+//!
+//! [`diagnose`] then runs the residuals, the CUSUMs and the isolation causally over a log.
+
+use super::detect::{normalise, siegmund_threshold, Cusum, ErrorModel};
+use super::fault::{Fault, FaultKind};
+use super::isolate;
+use super::residual::{self, Coefficients, Geometry, NetworkEstimates, Residuals, Signals, COUNT};
+use super::{DiagnoseError, ResidualSet, Sensor};
+use crate::estimators::integrated::IntegratedModel;
+use serde::{Deserialize, Serialize};
+
+/// How to calibrate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationConfig {
+    /// The CUSUM reference value, in sigmas.
+    pub nu: f64,
+    /// The stated false-alarm rate \[1/h\].
+    pub false_alarms_per_hour: f64,
+    /// Factor above the largest fault-free statistic of the calibration logs.
+    pub margin: f64,
+    /// Measurement noise of each sensor added to the calibration logs.
+    pub noise: [f64; 8],
+    /// Seeded noise draws per calibration log.
+    pub draws: usize,
+    /// Seed of the draws.
+    pub seed: u64,
+    /// Factor on a network residual's sigma while its inputs are outside the training range.
+    pub envelope: f64,
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        CalibrationConfig {
+            nu: 1.0,
+            false_alarms_per_hour: 1.0,
+            margin: 1.5,
+            noise: residual::SENSOR_NOISE,
+            draws: 2,
+            seed: 0,
+            envelope: 3.0,
+        }
+    }
+}
+
+/// Everything a diagnosis needs besides the model, saved as `calibration.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Calibration {
+    /// Which residuals.
+    pub set: ResidualSet,
+    /// The car's geometry.
+    pub geometry: Geometry,
+    /// The fitted relations.
+    pub coefficients: Coefficients,
+    /// Error model per residual.
+    pub models: [ErrorModel; COUNT],
+    /// CUSUM reference value.
+    pub nu: f64,
+    /// CUSUM threshold per residual.
+    pub thresholds: [f64; COUNT],
+    /// The largest fault-free CUSUM statistic per residual on the calibration logs.
+    pub calibration_max: [f64; COUNT],
+    /// Fault signature matrix: `signatures[sensor][residual]`, the mean normalised response to
+    /// the bias [`signature_bias`] of each sensor.
+    pub signatures: [[f64; COUNT]; 8],
+    /// The configuration used.
+    pub config: CalibrationConfig,
+    /// The calibration logs' labels and total duration \[s\].
+    pub calibrated_on: Vec<String>,
+    /// Fault-free time calibrated on, all draws \[s\].
+    pub seconds: f64,
+}
+
+/// The bias injected on each sensor to measure its signature (SI units): 2 deg/s, 0.5 m/s^2,
+/// 0.5 m/s^2, 1 rad/s per wheel, 2 deg.
+pub fn signature_bias(s: Sensor) -> f64 {
+    match s {
+        Sensor::YawRate => 2f64.to_radians(),
+        Sensor::Ax | Sensor::Ay => 0.5,
+        Sensor::Wheel(_) => 1.0,
+        Sensor::SteeringWheel => 2f64.to_radians(),
+    }
+}
+
+/// Residuals of `signals` in `set` (running the networks when the set needs them).
+pub fn residuals_of(
+    set: ResidualSet,
+    model: Option<&IntegratedModel>,
+    geometry: &Geometry,
+    coefficients: &Coefficients,
+    signals: &Signals,
+) -> Result<Residuals, DiagnoseError> {
+    let net = match (set, model) {
+        (ResidualSet::Network, Some(m)) => Some(NetworkEstimates::compute(m, signals)?),
+        (ResidualSet::Network, None) => {
+            return Err(DiagnoseError::Calibration(
+                "the network residuals need a model (--model estimators.json)".into(),
+            ))
+        }
+        _ => None,
+    };
+    Ok(residual::compute(
+        set,
+        geometry,
+        coefficients,
+        signals,
+        net.as_ref(),
+    ))
+}
+
+/// Non-negative least squares of `y` on the columns of `x` (few columns): ordinary least
+/// squares, dropping the most negative coefficient until none is negative.
+fn nnls(x: &[Vec<f64>], y: &[f64]) -> Vec<f64> {
+    let p = x.len();
+    let mut active: Vec<bool> = vec![true; p];
+    loop {
+        let idx: Vec<usize> = (0..p).filter(|&i| active[i]).collect();
+        let m = idx.len();
+        let mut a = vec![vec![0.0; m]; m];
+        let mut b = vec![0.0; m];
+        for (r, yv) in y.iter().enumerate() {
+            for (i, &ci) in idx.iter().enumerate() {
+                b[i] += x[ci][r] * yv;
+                for (j, &cj) in idx.iter().enumerate() {
+                    a[i][j] += x[ci][r] * x[cj][r];
+                }
+            }
+        }
+        let sol = solve(a, b);
+        let mut out = vec![0.0; p];
+        for (i, &ci) in idx.iter().enumerate() {
+            out[ci] = sol[i];
+        }
+        match idx
+            .iter()
+            .copied()
+            .filter(|&i| out[i] < 0.0)
+            .min_by(|&a, &b| out[a].total_cmp(&out[b]))
+        {
+            Some(worst) if m > 1 => active[worst] = false,
+            Some(_) => return vec![0.0; p],
+            None => return out,
+        }
+    }
+}
+
+/// Gaussian elimination with partial pivoting (tiny systems); singular directions get 0.
+fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
+    let n = b.len();
+    for c in 0..n {
+        let piv = (c..n)
+            .max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))
+            .expect("rows");
+        a.swap(c, piv);
+        b.swap(c, piv);
+        if a[c][c].abs() < 1e-300 {
+            continue;
+        }
+        for r in c + 1..n {
+            let f = a[r][c] / a[c][c];
+            for k in c..n {
+                a[r][k] -= f * a[c][k];
+            }
+            b[r] -= f * b[c];
+        }
+    }
+    let mut x = vec![0.0; n];
+    for c in (0..n).rev() {
+        if a[c][c].abs() < 1e-300 {
+            continue;
+        }
+        let s: f64 = (c + 1..n).map(|k| a[c][k] * x[k]).sum();
+        x[c] = (b[c] - s) / a[c][c];
+    }
+    x
+}
+
+/// The yaw-rate network's validation error as a standard deviation \[rad/s\], if known.
+pub fn yaw_validation_sigma(model: &IntegratedModel) -> Option<f64> {
+    let e = model
+        .estimators()
+        .iter()
+        .find(|e| e.spec.name == "yaw_rate")?;
+    let mse = e.training.validation_loss?;
+    let scale = e.networks.first()?.normalization.as_ref()?.mse_scale();
+    Some((mse * scale).sqrt())
+}
+
+/// Calibrates `set` on the fault-free `logs` (`(label, signals)`, noise-free as simulated).
+pub fn calibrate(
+    set: ResidualSet,
+    model: Option<&IntegratedModel>,
+    geometry: Geometry,
+    logs: &[(String, Signals)],
+    cfg: &CalibrationConfig,
+) -> Result<Calibration, DiagnoseError> {
+    if logs.is_empty() {
+        return Err(DiagnoseError::Calibration("no calibration log".into()));
+    }
+    // Noisy draws of every log.
+    let mut draws: Vec<Signals> = Vec::new();
+    for (label, s) in logs {
+        for d in 0..cfg.draws.max(1) {
+            let mut n = s.clone();
+            n.add_noise(
+                &cfg.noise,
+                crate::rng::stream_seed(cfg.seed, &format!("calibration {label} {d}")),
+            );
+            draws.push(n);
+        }
+    }
+    let refs: Vec<&Signals> = draws.iter().collect();
+    let coefficients = residual::fit_coefficients(&refs);
+    let res: Vec<Residuals> = draws
+        .iter()
+        .map(|s| residuals_of(set, model, &geometry, &coefficients, s))
+        .collect::<Result<_, _>>()?;
+    let skip = residual::WINDOW;
+    let val_sigma = match (set, model) {
+        (ResidualSet::Network, Some(m)) => yaw_validation_sigma(m),
+        _ => None,
+    };
+    let mut models = [ErrorModel {
+        mean: 0.0,
+        s0: 1.0,
+        jerk: 0.0,
+        load_x: 0.0,
+        load_y: 0.0,
+        steer: 0.0,
+        spread: 0.0,
+        envelope: cfg.envelope,
+        outside_floor: 0.0,
+        scale: 1.0,
+    }; COUNT];
+    for (i, m) in models.iter_mut().enumerate() {
+        let mut vals = Vec::new();
+        for r in &res {
+            vals.extend(r.values[i][skip..].iter().copied());
+        }
+        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+        let y: Vec<f64> = vals.iter().map(|v| (v - mean).powi(2)).collect();
+        let mut cols: Vec<Vec<f64>> =
+            vec![vec![1.0; y.len()], vec![], vec![], vec![], vec![], vec![]];
+        for r in &res {
+            for k in skip..r.jerk.len() {
+                cols[1].push(r.jerk[k].powi(2));
+                cols[2].push(r.load_x[k].powi(2));
+                cols[3].push(r.load_y[k].powi(2));
+                cols[4].push(r.steer_rate[k].powi(2));
+                // The ensemble's spread speaks for the yaw residual only.
+                cols[5].push(if i == 0 { r.spread[k].powi(2) } else { 0.0 });
+            }
+        }
+        let coef = nnls(&cols, &y);
+        // Floor: the error in the calmest quarter of the samples (by the modelled excitation).
+        let excite: Vec<f64> = (0..y.len())
+            .map(|k| (1..cols.len()).map(|c| coef[c] * cols[c][k]).sum::<f64>())
+            .collect();
+        let mut order: Vec<usize> = (0..y.len()).collect();
+        order.sort_by(|a, b| excite[*a].total_cmp(&excite[*b]));
+        let calm = &order[..(y.len() / 4).max(1)];
+        let calm_var = calm.iter().map(|k| y[*k]).sum::<f64>() / calm.len() as f64;
+        let s0 = coef[0].max(calm_var).max(1e-24).sqrt();
+        let mut em = ErrorModel {
+            mean,
+            s0,
+            jerk: coef[1].max(0.0).sqrt(),
+            load_x: coef[2].max(0.0).sqrt(),
+            load_y: coef[3].max(0.0).sqrt(),
+            steer: coef[4].max(0.0).sqrt(),
+            spread: coef[5].max(0.0).sqrt(),
+            envelope: cfg.envelope,
+            outside_floor: if i == 0 {
+                3.0 * val_sigma.unwrap_or(0.0)
+            } else {
+                0.0
+            },
+            scale: 1.0,
+        };
+        let mut zs: Vec<f64> = Vec::with_capacity(y.len());
+        for r in &res {
+            for k in skip..r.jerk.len() {
+                zs.push(((r.values[i][k] - mean) / em.sigma(r, k)).abs());
+            }
+        }
+        em.scale = crate::diagnose::campaign::quantile(&zs, 0.999)
+            .unwrap_or(1.0)
+            .max(1e-6);
+        *m = em;
+    }
+    // Thresholds.
+    let dt = (logs[0].1.t[1] - logs[0].1.t[0]).max(1e-6);
+    let arl = 2.0 * COUNT as f64 * 3600.0 / dt / cfg.false_alarms_per_hour;
+    // The normalised residuals are white noise of standard deviation about 1/scale where
+    // the sensors' noise dominates: Siegmund's threshold for that noise, in z units.
+    let h_white = |m: &ErrorModel| siegmund_threshold(cfg.nu * m.scale, arl) / m.scale;
+    let mut cal_max = [0.0f64; COUNT];
+    for r in &res {
+        let z = normalise(r, &models);
+        for i in 0..COUNT {
+            let mut c = Cusum::new(cfg.nu, f64::INFINITY);
+            for (k, v) in z[i].iter().enumerate().skip(skip) {
+                c.step(*v, k);
+                cal_max[i] = cal_max[i].max(c.statistic());
+            }
+        }
+    }
+    let thresholds: [f64; COUNT] =
+        std::array::from_fn(|i| h_white(&models[i]).max(cfg.margin * cal_max[i]));
+    // Signatures.
+    let mut signatures = [[0.0; COUNT]; 8];
+    for (si, s) in Sensor::ALL.iter().enumerate() {
+        let mut sum = [0.0; COUNT];
+        let mut count = 0usize;
+        for (d, base) in draws.iter().zip(&res) {
+            let mut f = d.clone();
+            f.apply(&[Fault {
+                sensor: *s,
+                kind: FaultKind::Bias,
+                onset: d.t[0],
+                duration: None,
+                size: Some(signature_bias(*s)),
+                rate: 0.0,
+                seed: 0,
+            }]);
+            let r = residuals_of(set, model, &geometry, &coefficients, &f)?;
+            let (z1, z0) = (normalise(&r, &models), normalise(base, &models));
+            for i in 0..COUNT {
+                sum[i] += z1[i][skip..]
+                    .iter()
+                    .zip(&z0[i][skip..])
+                    .map(|(a, b)| a - b)
+                    .sum::<f64>();
+            }
+            count += d.len() - skip;
+        }
+        signatures[si] = sum.map(|v| v / count as f64);
+    }
+    Ok(Calibration {
+        set,
+        geometry,
+        coefficients,
+        models,
+        nu: cfg.nu,
+        thresholds,
+        calibration_max: cal_max,
+        signatures,
+        config: cfg.clone(),
+        calibrated_on: logs.iter().map(|(l, _)| l.clone()).collect(),
+        seconds: draws.iter().map(|d| d.t[d.len() - 1] - d.t[0]).sum::<f64>(),
+    })
+}
+
+/// One alarm: when, from which residual, and what the isolation says.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Alarm {
+    /// Sample of the alarm.
+    pub sample: usize,
+    /// Its time \[s\].
+    pub time: f64,
+    /// The residual whose CUSUM crossed first.
+    pub residual: String,
+    /// The estimated change time \[s\].
+    pub change_time: f64,
+    /// The isolated sensor.
+    pub sensor: Sensor,
+    /// The isolation scores of every sensor ([`Sensor::ALL`] order).
+    pub scores: [f64; 8],
+    /// The kind of fault.
+    pub kind: FaultKind,
+    /// When the kind was decided \[s\].
+    pub kind_time: f64,
+}
+
+/// A diagnosis of one log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Diagnosis {
+    /// The raw residuals.
+    pub residuals: Residuals,
+    /// The normalised residuals.
+    pub z: [Vec<f64>; COUNT],
+    /// Each CUSUM's statistic over its threshold (1 = alarm).
+    pub statistic: [Vec<f64>; COUNT],
+    /// The alarms, in time order.
+    pub alarms: Vec<Alarm>,
+}
+
+/// Alarms within this long of the previous one with the same sensor are the same episode \[s\].
+pub const EPISODE: f64 = 2.0;
+
+/// Runs the diagnosis causally over `signals`: residuals, CUSUMs (thresholds times
+/// `threshold_scale`) and, at each alarm, the isolation. After an alarm every CUSUM restarts.
+pub fn diagnose(
+    cal: &Calibration,
+    model: Option<&IntegratedModel>,
+    signals: &Signals,
+    threshold_scale: f64,
+) -> Result<Diagnosis, DiagnoseError> {
+    let r = residuals_of(cal.set, model, &cal.geometry, &cal.coefficients, signals)?;
+    Ok(diagnose_residuals(cal, signals, r, threshold_scale))
+}
+
+/// [`diagnose`] on residuals already computed.
+pub fn diagnose_residuals(
+    cal: &Calibration,
+    signals: &Signals,
+    r: Residuals,
+    threshold_scale: f64,
+) -> Diagnosis {
+    let z = normalise(&r, &cal.models);
+    let n = signals.len();
+    let mut cusums: Vec<Cusum> = cal
+        .thresholds
+        .iter()
+        .map(|h| Cusum::new(cal.nu, h * threshold_scale))
+        .collect();
+    let mut statistic: [Vec<f64>; COUNT] = std::array::from_fn(|_| vec![0.0; n]);
+    let mut alarms: Vec<Alarm> = Vec::new();
+    let mut last_hit: Option<(Sensor, f64)> = None;
+    let skip = residual::WINDOW;
+    for k in skip..n {
+        let mut hit: Option<(usize, usize)> = None;
+        for i in 0..COUNT {
+            let c = cusums[i].step(z[i][k], k);
+            statistic[i][k] = cusums[i].statistic() / cusums[i].h;
+            if let (Some(x), None) = (c, hit) {
+                hit = Some((i, x.start));
+            }
+        }
+        let Some((i, start)) = hit else { continue };
+        let v = isolate::mean_vector(&z, start, k);
+        let scores = isolate::scores(&v, &cal.signatures);
+        let sensor = isolate::best(&scores);
+        let t_kind = signals.t[k] + isolate::KIND_DELAY;
+        let kend = signals.t.partition_point(|t| *t <= t_kind).min(n) - 1;
+        let kind = isolate::kind(
+            sensor,
+            signals.sensor(sensor),
+            &signals.t,
+            &r,
+            &z,
+            &cal.models,
+            start,
+            kend.max(k),
+        );
+        for c in &mut cusums {
+            c.reset(k + 1);
+        }
+        let same_episode =
+            last_hit.is_some_and(|(s, t)| s == sensor && signals.t[k] - t <= EPISODE);
+        last_hit = Some((sensor, signals.t[k]));
+        if same_episode {
+            continue;
+        }
+        alarms.push(Alarm {
+            sample: k,
+            time: signals.t[k],
+            residual: residual::NAMES[i].into(),
+            change_time: signals.t[start],
+            sensor,
+            scores,
+            kind,
+            kind_time: signals.t[kend.max(k)],
+        });
+    }
+    Diagnosis {
+        residuals: r,
+        z,
+        statistic,
+        alarms,
+    }
+}

@@ -1,0 +1,491 @@
+//! Residuals: each measured signal against what the other signals, the integrated estimator's
+//! networks and simple physical relations say it should be.
+//!
+//! With `psi'` the gyro, `vx` the reference speed, `w_i` the wheel speeds, `d` the
+//! steering-wheel angle, `i_s` the steering ratio and `N = 10` samples (0.1 s at 100 Hz):
+//!
+//! - `yaw = psi' - psi'_hat`: the yaw-rate network of the integrated estimator (network set)
+//!   or eq. 4, `r_stat,R (w_rr - w_rl) / b_R` (physics set);
+//! - `ay = ay - k_ay vx psi'`: the steady turn; `k_ay` (fitted on the calibration logs, about
+//!   1) takes the roll's `g sin(roll)` in the accelerometer up;
+//! - `ax = mean_N(ax) - k_ax (vx(t) - vx(t - N dt)) / (N dt)`: both averaged over the same
+//!   past window, so the difference has no lag;
+//! - `delta = d - (c1 ay / max(vx, 10 m/s)^2 + c2 ay)`: the single-track steady state (the
+//!   Ackermann term `i_s l ay/vx^2` and the self-steer gradient), `c1`, `c2` fitted; it reads
+//!   no gyro, so a gyro fault and a steering fault do not share it;
+//! - `wheel_w = R_w w_w - v_w`, `v_w` the wheel's longitudinal speed from `vx`, `psi'` and, at
+//!   the front, the road-wheel angle `d / i_s`: `(vx -+ psi' b/2) cos(d/i_s) + l_F psi'
+//!   sin(d/i_s)`; `R_w` the static loaded radius, in both sets. (The rolling radius at the Fz
+//!   networks' vertical force was tried for the network set: it raised false alarms on the
+//!   cease manoeuvre's braking to a stop.) In m/s.
+//!
+//! Everything at sample `k` reads samples `k - N ..= k` only: the residuals are causal. The
+//! networks are static maps of the current sample, so evaluating them over the whole log in
+//! one call gives every sample what a call per sample would.
+
+use super::{DiagnoseError, ResidualSet, Sensor};
+use crate::data::features::Feature;
+use crate::estimators::integrated::{IntegratedModel, TrainedEstimator};
+use crate::log::channels::{self, Wheel};
+use crate::log::{ChannelInfo, Log};
+use crate::vehicle::VehicleParams;
+use serde::{Deserialize, Serialize};
+
+/// Number of residuals.
+pub const COUNT: usize = 8;
+/// The residuals' names, in order.
+pub const NAMES: [&str; COUNT] = [
+    "yaw", "ay", "ax", "delta", "wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr",
+];
+/// The residuals' units.
+pub const UNITS: [&str; COUNT] = ["rad/s", "m/s^2", "m/s^2", "rad", "m/s", "m/s", "m/s", "m/s"];
+/// The residual that belongs to each sensor of [`Sensor::ALL`] (its own relation).
+pub const PRIMARY: [usize; 8] = [0, 2, 1, 4, 5, 6, 7, 3];
+/// Window of the `ax` residual and of the excitation's derivatives (samples).
+pub const WINDOW: usize = 10;
+/// Speed floor of the curvature `ay/vx^2` \[m/s\].
+pub const SPEED_FLOOR: f64 = 10.0;
+
+/// The measured signals of a log in SI units: time, the reference speed and the eight sensors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Signals {
+    /// Time \[s\].
+    pub t: Vec<f64>,
+    /// Longitudinal reference speed \[m/s\].
+    pub vx: Vec<f64>,
+    /// The sensors, in [`Sensor::ALL`] order.
+    pub sensors: [Vec<f64>; 8],
+}
+
+impl Signals {
+    /// The signals of `log` (vestim channel names, SI units; `label` names it in errors).
+    pub fn from_log(log: &Log, label: &str) -> Result<Signals, DiagnoseError> {
+        let col = |name: &str, unit: &str| -> Result<Vec<f64>, DiagnoseError> {
+            let c = log.column(name).map_err(|_| DiagnoseError::Log {
+                label: label.into(),
+                reason: format!(
+                    "no channel `{name}` [{unit}], which the diagnosis reads; its channels are: {}",
+                    log.names().join(", ")
+                ),
+            })?;
+            let info = &log.channels()[log.index_of(name).expect("found")];
+            if !info.unit.is_empty() && info.unit != unit {
+                return Err(DiagnoseError::Log {
+                    label: label.into(),
+                    reason: format!(
+                        "channel `{name}` is in {}, expected {unit}; convert it first",
+                        info.unit
+                    ),
+                });
+            }
+            if let Some(k) = c.iter().position(|v| !v.is_finite()) {
+                return Err(DiagnoseError::Log {
+                    label: label.into(),
+                    reason: format!("channel `{name}` is {} in row {k}; clean that row", c[k]),
+                });
+            }
+            Ok(c.to_vec())
+        };
+        let t = col(channels::T, "s")?;
+        if let Some(k) = t.windows(2).position(|w| w[1] <= w[0]) {
+            return Err(DiagnoseError::Log {
+                label: label.into(),
+                reason: format!("time does not increase at row {}", k + 1),
+            });
+        }
+        if t.len() < 2 * WINDOW {
+            return Err(DiagnoseError::Log {
+                label: label.into(),
+                reason: format!(
+                    "{} samples is too short to diagnose (at least {})",
+                    t.len(),
+                    2 * WINDOW
+                ),
+            });
+        }
+        let vx = col(channels::VX, "m/s")?;
+        let mut sensors: [Vec<f64>; 8] = Default::default();
+        for (k, s) in Sensor::ALL.iter().enumerate() {
+            sensors[k] = col(s.name(), s.unit())?;
+        }
+        Ok(Signals { t, vx, sensors })
+    }
+
+    /// Samples.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    /// Whether there is no sample.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// The signal of one sensor.
+    pub fn sensor(&self, s: Sensor) -> &[f64] {
+        &self.sensors[s.index()]
+    }
+
+    /// The signals as a log (channels `t`, `vx` and the sensors' names).
+    pub fn to_log(&self) -> Log {
+        let mut infos = vec![
+            ChannelInfo::new(channels::T, "s", "time"),
+            ChannelInfo::new(channels::VX, "m/s", "longitudinal reference speed"),
+        ];
+        let mut cols = vec![self.t.clone(), self.vx.clone()];
+        for s in Sensor::ALL {
+            infos.push(ChannelInfo::new(s.name(), s.unit(), s.describe()));
+            cols.push(self.sensor(s).to_vec());
+        }
+        Log::from_columns(infos, cols).expect("columns of equal length")
+    }
+
+    /// Applies faults in place (see [`super::fault`]).
+    pub fn apply(&mut self, faults: &[super::Fault]) {
+        for f in faults {
+            let i = f.sensor.index();
+            f.apply(&self.t, &mut self.sensors[i]);
+        }
+    }
+
+    /// Adds white measurement noise of standard deviation `sigma[i]` to sensor `i` (seeded).
+    pub fn add_noise(&mut self, sigma: &[f64; 8], seed: u64) {
+        for (i, s) in Sensor::ALL.iter().enumerate() {
+            let mut rng = crate::rng::Rng::for_stream(seed, crate::rng::name_stream(s.name()));
+            for v in &mut self.sensors[i] {
+                *v += sigma[i] * rng.normal();
+            }
+        }
+    }
+}
+
+/// Typical measurement noise of the sensors (standard deviation at 100 Hz): a MEMS gyro
+/// 0.1 deg/s, accelerometers 0.03 m/s^2, wheel-speed sensors 0.05 rad/s, the steering-wheel
+/// angle 0.05 deg.
+pub const SENSOR_NOISE: [f64; 8] = [
+    0.1 * std::f64::consts::PI / 180.0,
+    0.03,
+    0.03,
+    0.05,
+    0.05,
+    0.05,
+    0.05,
+    0.05 * std::f64::consts::PI / 180.0,
+];
+
+/// The vehicle data the relations need (SI).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Geometry {
+    /// CoG to front axle \[m\].
+    pub lf: f64,
+    /// Front track \[m\].
+    pub track_front: f64,
+    /// Rear track \[m\].
+    pub track_rear: f64,
+    /// Steering ratio \[-\].
+    pub steering_ratio: f64,
+    /// Static loaded radius per wheel \[m\].
+    pub r_stat: [f64; 4],
+    /// Free tire radius \[m\].
+    pub r_free: f64,
+    /// Tire vertical stiffness \[N/m\].
+    pub k_z: f64,
+    /// Reference deflection of the rolling-radius law \[m\].
+    pub defl_ref: f64,
+    /// Rolling-radius law coefficients (B, D, F).
+    pub rolling: [f64; 3],
+}
+
+impl From<&VehicleParams> for Geometry {
+    fn from(v: &VehicleParams) -> Self {
+        let (rf, rr) = (v.r_stat_front(), v.r_stat_rear());
+        let rr_law = &v.tire.rolling_radius;
+        Geometry {
+            lf: v.lf,
+            track_front: v.track_front,
+            track_rear: v.track_rear,
+            steering_ratio: v.steering.ratio,
+            r_stat: [rf, rf, rr, rr],
+            r_free: v.tire.radius,
+            k_z: v.tire.vertical_stiffness,
+            defl_ref: v.mass * v.g / (4.0 * v.tire.vertical_stiffness),
+            rolling: [rr_law.b, rr_law.d, rr_law.f],
+        }
+    }
+}
+
+/// Coefficients of the physical relations, fitted on fault-free logs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Coefficients {
+    /// `ay` against `vx psi'`.
+    pub k_ay: f64,
+    /// `ax` against `dvx/dt`.
+    pub k_ax: f64,
+    /// `delta_sw` against `ay/vx^2` and `ay`.
+    pub c_delta: [f64; 2],
+}
+
+impl Default for Coefficients {
+    fn default() -> Self {
+        Coefficients {
+            k_ay: 1.0,
+            k_ax: 1.0,
+            c_delta: [0.0, 0.0],
+        }
+    }
+}
+
+/// What the networks say over a log.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct NetworkEstimates {
+    /// Yaw rate, the ensemble mean \[rad/s\].
+    pub yaw: Vec<f64>,
+    /// Standard deviation of the ensemble members' yaw rates (0 for a single network).
+    pub yaw_spread: Vec<f64>,
+    /// Whether any yaw-rate input was outside its training range (clamped).
+    pub yaw_outside: Vec<bool>,
+}
+
+fn find<'a>(model: &'a IntegratedModel, name: &str) -> Result<&'a TrainedEstimator, DiagnoseError> {
+    model
+        .estimators()
+        .iter()
+        .find(|e| e.spec.name == name)
+        .ok_or_else(|| DiagnoseError::Calibration(format!("the model has no estimator `{name}`, which the network residuals need; train the whole catalogue with `vestim train-estimators`")))
+}
+
+/// Runs one estimator's networks over a log: `(mean, member spread, any input clamped)`.
+fn run_estimator(
+    e: &TrainedEstimator,
+    log: &Log,
+) -> Result<(Vec<f64>, Vec<f64>, Vec<bool>), DiagnoseError> {
+    let cols = e
+        .spec
+        .inputs
+        .iter()
+        .map(|f: &Feature| f.evaluate(log, "signals"))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|err| DiagnoseError::Calibration(err.to_string()))?;
+    let n = log.len();
+    let ni = cols.len();
+    let mut x = Vec::with_capacity(n * ni);
+    for r in 0..n {
+        x.extend(cols.iter().map(|c| c[r]));
+    }
+    let mut outside = vec![false; n];
+    let mut outs: Vec<Vec<f64>> = Vec::with_capacity(e.networks.len());
+    for m in &e.networks {
+        let xi: Vec<f64> = match &m.normalization {
+            Some(norm) if !norm.inputs.is_empty() => x
+                .iter()
+                .enumerate()
+                .map(|(k, v)| {
+                    let r = &norm.inputs[k % ni];
+                    if *v < r.min || *v > r.max {
+                        outside[k / ni] = true;
+                    }
+                    v.clamp(r.min, r.max)
+                })
+                .collect(),
+            _ => x.clone(),
+        };
+        outs.push(m.predict(&xi).map_err(|err| {
+            DiagnoseError::Calibration(format!("estimator {}: {err}", e.spec.name))
+        })?);
+    }
+    let k = outs.len() as f64;
+    let mut mean = vec![0.0; n];
+    let mut spread = vec![0.0; n];
+    for r in 0..n {
+        let m = outs.iter().map(|o| o[r]).sum::<f64>() / k;
+        mean[r] = m;
+        spread[r] = (outs.iter().map(|o| (o[r] - m).powi(2)).sum::<f64>() / k).sqrt();
+    }
+    Ok((mean, spread, outside))
+}
+
+impl NetworkEstimates {
+    /// The yaw-rate network of `model` over `signals`.
+    pub fn compute(model: &IntegratedModel, signals: &Signals) -> Result<Self, DiagnoseError> {
+        let log = signals.to_log();
+        let (yaw, yaw_spread, yaw_outside) = run_estimator(find(model, "yaw_rate")?, &log)?;
+        Ok(NetworkEstimates {
+            yaw,
+            yaw_spread,
+            yaw_outside,
+        })
+    }
+}
+
+/// Residuals over a log, raw (in their units), with the excitation signals the error model
+/// reads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Residuals {
+    /// Which set.
+    pub set: ResidualSet,
+    /// `values[i][k]`: residual `i` at sample `k`.
+    pub values: [Vec<f64>; COUNT],
+    /// Transient excitation: the jerk `sqrt(dax/dt^2 + day/dt^2)` over the window \[m/s^3\].
+    pub jerk: Vec<f64>,
+    /// Longitudinal load `|ax|` \[m/s^2\].
+    pub load_x: Vec<f64>,
+    /// Lateral load `|ay|` \[m/s^2\].
+    pub load_y: Vec<f64>,
+    /// Steering rate `|d delta_sw/dt|` over the window \[rad/s\].
+    pub steer_rate: Vec<f64>,
+    /// Network uncertainty of the yaw residual: the ensemble spread (0 in the physics set).
+    pub spread: Vec<f64>,
+    /// Whether the yaw network's inputs were outside its training range.
+    pub outside: Vec<bool>,
+    /// The networks' outputs the residuals used (network set).
+    pub estimates: Option<NetworkEstimates>,
+}
+
+/// The residuals of `signals` (see the module documentation); `net` must be given for the
+/// network set.
+pub fn compute(
+    set: ResidualSet,
+    g: &Geometry,
+    c: &Coefficients,
+    signals: &Signals,
+    net: Option<&NetworkEstimates>,
+) -> Residuals {
+    let n = signals.len();
+    let s = |x: Sensor| signals.sensor(x);
+    let (psi, ax, ay, d) = (
+        s(Sensor::YawRate),
+        s(Sensor::Ax),
+        s(Sensor::Ay),
+        s(Sensor::SteeringWheel),
+    );
+    let (t, vx) = (&signals.t, &signals.vx);
+    let mut values: [Vec<f64>; COUNT] = std::array::from_fn(|_| vec![0.0; n]);
+    let mut jerk = vec![0.0; n];
+    let mut load_x = vec![0.0; n];
+    let mut load_y = vec![0.0; n];
+    let mut steer_rate = vec![0.0; n];
+    let mut ax_sum = 0.0;
+    for k in 0..n {
+        // Yaw.
+        let psi_hat = match (set, net) {
+            (ResidualSet::Network, Some(e)) => e.yaw[k],
+            _ => {
+                g.r_stat[3] * s(Sensor::Wheel(Wheel::RR))[k] / g.track_rear
+                    - g.r_stat[2] * s(Sensor::Wheel(Wheel::RL))[k] / g.track_rear
+            }
+        };
+        values[0][k] = psi[k] - psi_hat;
+        values[1][k] = ay[k] - c.k_ay * vx[k] * psi[k];
+        // ax over the past window (shorter at the start).
+        ax_sum += ax[k];
+        if k >= WINDOW {
+            ax_sum -= ax[k - WINDOW];
+        }
+        let j = k.saturating_sub(WINDOW);
+        let (mean_ax, dvdt) = ax_window(k, ax_sum, t, vx);
+        values[2][k] = mean_ax - c.k_ax * dvdt;
+        let curv = ay[k] / vx[k].abs().max(SPEED_FLOOR).powi(2);
+        values[3][k] = d[k] - (c.c_delta[0] * curv + c.c_delta[1] * ay[k]);
+        // Wheels.
+        let dw = d[k] / g.steering_ratio;
+        let (cd, sd) = (dw.cos(), dw.sin());
+        for w in Wheel::ALL {
+            let i = w.index();
+            let half = if w.is_front() {
+                g.track_front
+            } else {
+                g.track_rear
+            } / 2.0;
+            let side = if w.is_left() { -1.0 } else { 1.0 };
+            let along = vx[k] + side * psi[k] * half;
+            let v_w = if w.is_front() {
+                along * cd + g.lf * psi[k] * sd
+            } else {
+                along
+            };
+            let radius = g.r_stat[i];
+            values[4 + i][k] = radius * s(Sensor::Wheel(w))[k] - v_w;
+        }
+        // Excitation.
+        if k > j {
+            let dt = t[k] - t[j];
+            jerk[k] = (((ax[k] - ax[j]) / dt).powi(2) + ((ay[k] - ay[j]) / dt).powi(2)).sqrt();
+            steer_rate[k] = ((d[k] - d[j]) / dt).abs();
+        }
+        load_x[k] = ax[k].abs();
+        load_y[k] = ay[k].abs();
+    }
+    let (spread, outside) = match (set, net) {
+        (ResidualSet::Network, Some(e)) => (e.yaw_spread.clone(), e.yaw_outside.clone()),
+        _ => (vec![0.0; n], vec![false; n]),
+    };
+    Residuals {
+        set,
+        values,
+        jerk,
+        load_x,
+        load_y,
+        steer_rate,
+        spread,
+        outside,
+        estimates: net.cloned(),
+    }
+}
+
+/// The mean of `ax` over the window ending at `k` (`ax_sum` its sum) and the speed's
+/// difference quotient over the same span.
+fn ax_window(k: usize, ax_sum: f64, t: &[f64], vx: &[f64]) -> (f64, f64) {
+    let j = k.saturating_sub(WINDOW);
+    let count = if k >= WINDOW { WINDOW } else { k + 1 };
+    let dvdt = if k > j {
+        (vx[k] - vx[j]) / (t[k] - t[j])
+    } else {
+        0.0
+    };
+    (ax_sum / count as f64, dvdt)
+}
+
+/// Least-squares fit of the relations' coefficients on fault-free `logs`.
+pub fn fit_coefficients(logs: &[&Signals]) -> Coefficients {
+    // ay ~ k vx psi'; ax ~ k dvx/dt (windowed); delta ~ c1 psi'/vx + c2 ay.
+    let (mut sxy_ay, mut sxx_ay, mut sxy_ax, mut sxx_ax) = (0.0, 0.0, 0.0, 0.0);
+    let mut a = [[0.0; 2]; 2];
+    let mut b = [0.0; 2];
+    for s in logs {
+        let psi = s.sensor(Sensor::YawRate);
+        let ay = s.sensor(Sensor::Ay);
+        let d = s.sensor(Sensor::SteeringWheel);
+        let ax = s.sensor(Sensor::Ax);
+        let mut ax_sum: f64 = ax[..WINDOW.min(ax.len())].iter().sum();
+        for k in WINDOW..s.len() {
+            let x_ay = s.vx[k] * psi[k];
+            sxy_ay += ay[k] * x_ay;
+            sxx_ay += x_ay * x_ay;
+            ax_sum += ax[k] - ax[k - WINDOW];
+            let (mean_ax, dvdt) = ax_window(k, ax_sum, &s.t, &s.vx);
+            sxy_ax += mean_ax * dvdt;
+            sxx_ax += dvdt * dvdt;
+            let f = [ay[k] / s.vx[k].abs().max(SPEED_FLOOR).powi(2), ay[k]];
+            for i in 0..2 {
+                b[i] += f[i] * d[k];
+                for j in 0..2 {
+                    a[i][j] += f[i] * f[j];
+                }
+            }
+        }
+    }
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    let c_delta = if det.abs() > 1e-300 {
+        [
+            (b[0] * a[1][1] - b[1] * a[0][1]) / det,
+            (a[0][0] * b[1] - a[1][0] * b[0]) / det,
+        ]
+    } else {
+        [0.0, 0.0]
+    };
+    Coefficients {
+        k_ay: if sxx_ay > 0.0 { sxy_ay / sxx_ay } else { 1.0 },
+        k_ax: if sxx_ax > 0.0 { sxy_ax / sxx_ax } else { 1.0 },
+        c_delta,
+    }
+}

@@ -1,0 +1,919 @@
+//! The diagnosis study: calibration on the simulated training manoeuvres, the fault campaign
+//! over the test manoeuvres and conditions, its tables, figures and targets, and the
+//! report's diagnosis section ([`report_section`], called by `vestim reproduce`).
+//!
+//! The maths is in [`crate::diagnose`]; this module simulates, writes files and plots.
+
+use super::report::Item;
+use super::reproduce::{CEASE, DLC, TRAINING};
+use super::robustness;
+use crate::diagnose::calibrate::{self, Calibration, CalibrationConfig, Diagnosis};
+use crate::diagnose::campaign::{self, display_size, Campaign, CampaignConfig};
+use crate::diagnose::residual::{Geometry, Signals, NAMES};
+use crate::diagnose::{DiagnoseError, FaultKind, ResidualSet, Sensor};
+use crate::estimators::integrated::IntegratedModel;
+use crate::fsio;
+use crate::log::channels::Wheel;
+use crate::plot::{self, Figure, Line, TimeSeries};
+use crate::report::table::{fmt_sig, Table};
+use crate::sim::{self, Manoeuvre, SimOptions};
+use crate::vehicle::VehicleParams;
+use std::path::{Path, PathBuf};
+
+/// An error of the study: the diagnosis itself, a figure or a file.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// The diagnosis.
+    #[error(transparent)]
+    Diagnose(#[from] DiagnoseError),
+    /// A figure.
+    #[error("figure {name}: {source}")]
+    Plot {
+        /// The figure.
+        name: String,
+        /// Why.
+        #[source]
+        source: plot::PlotError,
+    },
+    /// A file.
+    #[error(transparent)]
+    Write(#[from] fsio::WriteError),
+}
+
+fn simulate(car: &VehicleParams, name: &str, opts: &SimOptions) -> Result<Signals, DiagnoseError> {
+    let m = Manoeuvre::builtin(name).map_err(|e| DiagnoseError::Simulate {
+        name: name.into(),
+        reason: e.to_string(),
+    })?;
+    let log =
+        sim::simulate_with(car, &m, opts, &mut |_| {}).map_err(|e| DiagnoseError::Simulate {
+            name: name.into(),
+            reason: e.to_string(),
+        })?;
+    Signals::from_log(&log, name)
+}
+
+/// The fault-free calibration logs: the training manoeuvres of the built-in car.
+pub fn calibration_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, DiagnoseError> {
+    TRAINING
+        .iter()
+        .map(|m| Ok((m.to_string(), simulate(car, m, &SimOptions::default())?)))
+        .collect()
+}
+
+/// The test logs: the double lane change, the cease manoeuvre and the double lane change at
+/// 60 km/h, loaded and wet ([`robustness::conditions`]).
+pub fn test_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, DiagnoseError> {
+    let mut out = vec![
+        (DLC.to_string(), simulate(car, DLC, &SimOptions::default())?),
+        (
+            CEASE.to_string(),
+            simulate(car, CEASE, &SimOptions::default())?,
+        ),
+    ];
+    for c in robustness::conditions(car) {
+        out.push((
+            format!("{DLC} ({})", c.name),
+            simulate(&c.vehicle, DLC, &c.options)?,
+        ));
+    }
+    Ok(out)
+}
+
+/// Calibrates `set` on the built-in car's training manoeuvres.
+pub fn calibrate_builtin(
+    set: ResidualSet,
+    model: Option<&IntegratedModel>,
+    seed: u64,
+) -> Result<Calibration, DiagnoseError> {
+    let car = VehicleParams::e30_325i();
+    let logs = calibration_logs(&car)?;
+    calibrate::calibrate(
+        set,
+        model,
+        Geometry::from(&car),
+        &logs,
+        &CalibrationConfig {
+            seed,
+            ..CalibrationConfig::default()
+        },
+    )
+}
+
+/// A campaign with both residual sets, and their calibrations.
+pub struct Study {
+    /// The campaign.
+    pub campaign: Campaign,
+    /// Network calibration.
+    pub network: Calibration,
+    /// Physics calibration.
+    pub physics: Calibration,
+    /// One example diagnosis per figure: (title, log label, fault, diagnosis, signals).
+    pub examples: Vec<Example>,
+}
+
+/// One diagnosis shown as a figure.
+pub struct Example {
+    /// File stem.
+    pub stem: String,
+    /// What it shows.
+    pub title: String,
+    /// The fault's onset \[s\].
+    pub onset: f64,
+    /// The residual plotted.
+    pub residual: usize,
+    /// The signals' time.
+    pub t: Vec<f64>,
+    /// The diagnosis.
+    pub diagnosis: Diagnosis,
+}
+
+/// Calibrates both sets and runs the campaign over the test manoeuvres.
+pub fn run_study(
+    model: &IntegratedModel,
+    cfg: &CampaignConfig,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Study, DiagnoseError> {
+    let car = VehicleParams::e30_325i();
+    let network = calibrate_builtin(ResidualSet::Network, Some(model), cfg.seed)?;
+    let physics = calibrate_builtin(ResidualSet::Physics, None, cfg.seed)?;
+    let logs = test_logs(&car)?;
+    let campaign = campaign::run(cfg, Some(model), &[&network, &physics], &logs, progress)?;
+    // Examples on the double lane change: a 2 deg/s gyro bias and a dropout of omega_rl.
+    let mut examples = Vec::new();
+    let (label, base) = &logs[0];
+    for (stem, sensor, kind, size, residual) in [
+        (
+            "diagnosis-gyro-bias",
+            Sensor::YawRate,
+            FaultKind::Bias,
+            Some(2f64.to_radians()),
+            0,
+        ),
+        (
+            "diagnosis-wheel-dropout",
+            Sensor::Wheel(Wheel::RL),
+            FaultKind::Dropout,
+            None,
+            6,
+        ),
+    ] {
+        let onset = 3.0;
+        let mut s = base.clone();
+        s.add_noise(&network.config.noise, cfg.seed);
+        let f = crate::diagnose::Fault {
+            sensor,
+            kind,
+            onset,
+            duration: Some(cfg.duration),
+            size,
+            rate: cfg.spike_rate,
+            seed: cfg.seed,
+        };
+        s.apply(&[f]);
+        let d = calibrate::diagnose(&network, Some(model), &s, 1.0)?;
+        examples.push(Example {
+            stem: stem.into(),
+            title: format!(
+                "{label}: {}, residual {} (network set)",
+                f.describe(),
+                NAMES[residual]
+            ),
+            onset,
+            residual,
+            t: s.t.clone(),
+            diagnosis: d,
+        });
+    }
+    Ok(Study {
+        campaign,
+        network,
+        physics,
+        examples,
+    })
+}
+
+fn pct(v: f64) -> String {
+    format!("{:.1}", v * 100.0)
+}
+
+fn opt(v: Option<f64>, f: impl Fn(f64) -> String) -> String {
+    v.map(f).unwrap_or_else(|| "-".into())
+}
+
+/// The summary table (one row per set, sensor, kind and size).
+pub fn summary_table(c: &Campaign) -> Table {
+    let mut t = Table::new([
+        "set",
+        "sensor",
+        "kind",
+        "size",
+        "unit",
+        "runs",
+        "detected %",
+        "within 1 s %",
+        "median delay [s]",
+        "p95 delay [s]",
+        "isolated %",
+        "kind right %",
+    ]);
+    for r in c.summary() {
+        let (v, u) = r
+            .size
+            .map(|s| display_size(r.sensor, r.kind, s))
+            .unwrap_or((f64::NAN, "-"));
+        t.push_row([
+            r.set.name().to_string(),
+            r.sensor.name().to_string(),
+            r.kind.name().to_string(),
+            if v.is_nan() {
+                "-".into()
+            } else {
+                fmt_sig(v, 3)
+            },
+            u.to_string(),
+            r.cases.to_string(),
+            pct(r.detection_rate),
+            pct(r.detected_within_1s),
+            opt(r.delay_median, |v| format!("{v:.2}")),
+            opt(r.delay_p95, |v| format!("{v:.2}")),
+            opt(r.isolation_accuracy, pct),
+            opt(r.kind_accuracy, pct),
+        ])
+        .expect("12 cells");
+    }
+    t
+}
+
+/// The sensor confusion matrix of `set` (rows: true sensor; columns: isolated).
+pub fn confusion_table(c: &Campaign, set: ResidualSet) -> Table {
+    let mut h = vec!["true \\ isolated".to_string()];
+    h.extend(Sensor::ALL.iter().map(|s| s.name().to_string()));
+    h.push("accuracy %".into());
+    let mut t = Table::new(h);
+    let m = c.confusion(set);
+    for (i, s) in Sensor::ALL.iter().enumerate() {
+        let total: usize = m[i].iter().sum();
+        let mut row = vec![s.name().to_string()];
+        row.extend(m[i].iter().map(|v| v.to_string()));
+        row.push(if total > 0 {
+            pct(m[i][i] as f64 / total as f64)
+        } else {
+            "-".into()
+        });
+        t.push_row(row).expect("cells");
+    }
+    t
+}
+
+/// The kind confusion matrix of `set` (runs isolated to the right sensor).
+pub fn kind_table(c: &Campaign, set: ResidualSet) -> Table {
+    let mut h = vec!["true \\ named".to_string()];
+    h.extend(FaultKind::ALL.iter().map(|k| k.name().to_string()));
+    let mut t = Table::new(h);
+    let m = c.kind_confusion(set);
+    for (i, k) in FaultKind::ALL.iter().enumerate() {
+        let mut row = vec![k.name().to_string()];
+        row.extend(m[i].iter().map(|v| v.to_string()));
+        t.push_row(row).expect("cells");
+    }
+    t
+}
+
+/// Fault-free alarms per test log and set.
+pub fn false_alarm_table(c: &Campaign) -> Table {
+    let mut t = Table::new(["set", "log", "hours", "alarms", "per hour", "sensors named"]);
+    for f in &c.fault_free {
+        let mut names: Vec<&str> = f.alarm_sensors.iter().map(|s| s.name()).collect();
+        names.dedup();
+        t.push_row([
+            f.set.name().to_string(),
+            f.log.clone(),
+            format!("{:.3}", f.seconds / 3600.0),
+            f.alarms.to_string(),
+            format!("{:.2}", f.alarms as f64 / (f.seconds / 3600.0)),
+            names.join(" "),
+        ])
+        .expect("6 cells");
+    }
+    for set in [ResidualSet::Network, ResidualSet::Physics] {
+        let (n, h, r) = c.false_alarms_per_hour(set);
+        t.push_row([
+            set.name().to_string(),
+            "all".into(),
+            format!("{h:.3}"),
+            n.to_string(),
+            format!("{r:.2}"),
+            String::new(),
+        ])
+        .expect("6 cells");
+    }
+    t
+}
+
+/// Smallest detectable size per sensor and kind (>= 95 % detected), both sets.
+pub fn smallest_table(c: &Campaign) -> Table {
+    let mut t = Table::new([
+        "sensor",
+        "kind",
+        "unit",
+        "network",
+        "physics",
+        "network / physics",
+    ]);
+    for s in &c.config.sensors {
+        for k in &c.config.kinds {
+            if !k.needs_size() {
+                continue;
+            }
+            let get = |set| c.smallest_detectable(set, *s, *k, 0.95, None);
+            let (n, p) = (get(ResidualSet::Network), get(ResidualSet::Physics));
+            let unit = display_size(*s, *k, 1.0).1;
+            let shown = |v: Option<f64>| opt(v, |x| fmt_sig(display_size(*s, *k, x).0, 3));
+            t.push_row([
+                s.name().to_string(),
+                k.name().to_string(),
+                unit.to_string(),
+                shown(n),
+                shown(p),
+                match (n, p) {
+                    (Some(a), Some(b)) => format!("{:.2}", a / b),
+                    _ => "-".into(),
+                },
+            ])
+            .expect("6 cells");
+        }
+    }
+    t
+}
+
+/// One target and what was measured.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Target {
+    /// The target in words.
+    pub target: String,
+    /// What was measured.
+    pub measured: String,
+    /// Met or not.
+    pub met: bool,
+    /// When missed: by how much and why.
+    pub note: String,
+}
+
+/// The four targets, checked on the campaign.
+pub fn targets(study: &Study) -> Vec<Target> {
+    let c = &study.campaign;
+    let mut out = Vec::new();
+    let (n, h, r) = c.false_alarms_per_hour(ResidualSet::Network);
+    let worst = c
+        .fault_free
+        .iter()
+        .filter(|f| f.set == ResidualSet::Network && f.alarms > 0)
+        .map(|f| format!("{} ({} alarms)", f.log, f.alarms))
+        .collect::<Vec<_>>()
+        .join(", ");
+    out.push(Target {
+        target: "at most 1 false alarm per hour of fault-free driving (network set)".into(),
+        measured: format!("{n} alarms in {h:.2} h = {r:.2} per hour"),
+        met: r <= 1.0,
+        note: if r <= 1.0 {
+            String::new()
+        } else {
+            format!("{:.1}x the target; alarms on {worst}: manoeuvres harder than the calibration logs, where a residual's error exceeds its calibrated model", r)
+        },
+    });
+    let gyro = |set: ResidualSet| {
+        let cs: Vec<_> = c
+            .cases
+            .iter()
+            .filter(|x| {
+                x.set == set
+                    && x.fault.sensor == Sensor::YawRate
+                    && x.fault.kind == FaultKind::Bias
+                    && x.fault
+                        .size
+                        .is_some_and(|s| (s.to_degrees() - 2.0).abs() < 1e-9)
+            })
+            .collect();
+        let ok = cs
+            .iter()
+            .filter(|x| x.delay.is_some_and(|d| d <= 1.0) && x.isolated == Some(Sensor::YawRate))
+            .count();
+        (ok, cs.len())
+    };
+    let (ok, all) = gyro(ResidualSet::Network);
+    let rate = ok as f64 / all.max(1) as f64;
+    out.push(Target {
+        target: "2 deg/s gyro bias detected within 1 s and isolated to the gyro in >= 95 % of runs"
+            .into(),
+        measured: format!("{ok} of {all} runs ({})", pct(rate) + " %"),
+        met: rate >= 0.95,
+        note: if rate >= 0.95 {
+            String::new()
+        } else {
+            miss_reason(c, ResidualSet::Network, Sensor::YawRate, FaultKind::Bias)
+        },
+    });
+    let cs: Vec<_> = c
+        .cases
+        .iter()
+        .filter(|x| {
+            x.set == ResidualSet::Network
+                && matches!(x.fault.sensor, Sensor::Wheel(_))
+                && x.fault.kind == FaultKind::Dropout
+        })
+        .collect();
+    let ok = cs
+        .iter()
+        .filter(|x| x.delay.is_some_and(|d| d <= 0.2) && x.isolated == Some(x.fault.sensor))
+        .count();
+    let rate = ok as f64 / cs.len().max(1) as f64;
+    out.push(Target {
+        target: "wheel-speed dropout detected within 0.2 s and isolated to the right wheel in >= 95 % of runs".into(),
+        measured: format!("{ok} of {} runs ({} %)", cs.len(), pct(rate)),
+        met: rate >= 0.95,
+        note: if rate >= 0.95 {
+            String::new()
+        } else {
+            format!("{:.1} points short", (0.95 - rate) * 100.0)
+        },
+    });
+    let n = c.smallest_detectable(
+        ResidualSet::Network,
+        Sensor::YawRate,
+        FaultKind::Bias,
+        0.95,
+        None,
+    );
+    let p = c.smallest_detectable(
+        ResidualSet::Physics,
+        Sensor::YawRate,
+        FaultKind::Bias,
+        0.95,
+        None,
+    );
+    let (met, measured, note) = match (n, p) {
+        (Some(a), Some(b)) => (
+            a <= 0.5 * b,
+            format!(
+                "network {:.3} deg/s, physics {:.3} deg/s (ratio {:.2})",
+                a.to_degrees(),
+                b.to_degrees(),
+                a / b
+            ),
+            if a <= 0.5 * b {
+                String::new()
+            } else {
+                format!("ratio {:.2} instead of <= 0.5: the gyro bias is seen by the ay and delta residuals too, which both sets share; the yaw residual decides only below their reach", a / b)
+            },
+        ),
+        (Some(a), None) => (
+            true,
+            format!(
+                "network {:.3} deg/s, physics: none of the grid",
+                a.to_degrees()
+            ),
+            String::new(),
+        ),
+        _ => (
+            false,
+            "network: none of the grid".into(),
+            "no size of the grid is detected in 95 % of runs".into(),
+        ),
+    };
+    out.push(Target {
+        target: "smallest detectable gyro bias with network residuals <= half the physics-only one"
+            .into(),
+        measured,
+        met,
+        note,
+    });
+    out
+}
+
+fn miss_reason(c: &Campaign, set: ResidualSet, s: Sensor, k: FaultKind) -> String {
+    let cs: Vec<_> = c
+        .cases
+        .iter()
+        .filter(|x| {
+            x.set == set
+                && x.fault.sensor == s
+                && x.fault.kind == k
+                && x.fault
+                    .size
+                    .is_some_and(|v| (v.to_degrees() - 2.0).abs() < 1e-9)
+        })
+        .collect();
+    let missed = cs.iter().filter(|x| x.delay.is_none()).count();
+    let late = cs
+        .iter()
+        .filter(|x| x.delay.is_some_and(|d| d > 1.0))
+        .count();
+    let wrong = cs
+        .iter()
+        .filter(|x| x.delay.is_some() && x.isolated != Some(s))
+        .map(|x| {
+            format!(
+                "{} on {}",
+                x.isolated.map(|s| s.name()).unwrap_or("-"),
+                x.log
+            )
+        })
+        .collect::<Vec<_>>();
+    format!(
+        "{missed} missed, {late} later than 1 s, {} isolated elsewhere ({})",
+        wrong.len(),
+        wrong.join(", ")
+    )
+}
+
+/// The targets as a table.
+pub fn targets_table(ts: &[Target]) -> Table {
+    let mut t = Table::new(["target", "measured", "met", "where missed"]);
+    for x in ts {
+        t.push_row([
+            x.target.clone(),
+            x.measured.clone(),
+            if x.met { "yes" } else { "no" }.to_string(),
+            x.note.clone(),
+        ])
+        .expect("4 cells");
+    }
+    t
+}
+
+/// The fault signature matrix of a calibration, as a table (mean normalised response).
+pub fn signature_table(cal: &Calibration) -> Table {
+    let mut h = vec!["sensor (bias)".to_string()];
+    h.extend(NAMES.iter().map(|s| s.to_string()));
+    let mut t = Table::new(h);
+    for (i, s) in Sensor::ALL.iter().enumerate() {
+        let mut row = vec![s.name().to_string()];
+        row.extend(cal.signatures[i].iter().map(|v| format!("{v:.2}")));
+        t.push_row(row).expect("cells");
+    }
+    t
+}
+
+fn plot_err(name: &str) -> impl FnOnce(plot::PlotError) -> StudyError + '_ {
+    move |source| StudyError::Plot {
+        name: name.into(),
+        source,
+    }
+}
+
+/// Writes one figure as PNG and SVG; returns the PNG path.
+fn figure(fig: &Figure, dir: &Path, stem: &str) -> Result<PathBuf, StudyError> {
+    let [png, _] = plot::write_png_and_svg(fig, &dir.join(stem)).map_err(plot_err(stem))?;
+    Ok(png)
+}
+
+/// Writes every figure of the study into `dir`; returns the PNG paths with captions.
+pub fn write_figures(study: &Study, dir: &Path) -> Result<Vec<(PathBuf, String)>, StudyError> {
+    let mut out = Vec::new();
+    for ex in &study.examples {
+        let d = &ex.diagnosis;
+        let stat = &d.statistic[ex.residual];
+        let zmax = stat.iter().fold(1.0f64, |m, v| m.max(*v)).min(5.0);
+        let ones = vec![1.0; ex.t.len()];
+        let clipped: Vec<f64> = stat.iter().map(|v| v.min(5.0)).collect();
+        let onset_x = [ex.onset, ex.onset];
+        let onset_y = [0.0, zmax];
+        let alarm = d.alarms.iter().find(|a| a.time >= ex.onset);
+        let ax = alarm.map(|a| [a.time, a.time]).unwrap_or([f64::NAN; 2]);
+        let mut lines = vec![
+            Line::new(
+                format!("CUSUM of {} / threshold", NAMES[ex.residual]),
+                &ex.t,
+                &clipped,
+            ),
+            Line::new("threshold", &ex.t, &ones),
+            Line::new("fault onset", &onset_x, &onset_y),
+        ];
+        if alarm.is_some() {
+            lines.push(Line::new(
+                format!(
+                    "alarm: {} {}",
+                    alarm.map(|a| a.sensor.name()).unwrap_or(""),
+                    alarm.map(|a| a.kind.name()).unwrap_or("")
+                ),
+                &ax,
+                &onset_y,
+            ));
+        }
+        let fig = Figure::TimeSeries(TimeSeries {
+            title: ex.title.clone(),
+            x_label: "t [s]".into(),
+            y_label: "statistic / threshold [-] (clipped at 5)".into(),
+            lines,
+        });
+        let p = figure(&fig, dir, &ex.stem)?;
+        out.push((p, ex.title.clone()));
+        // The normalised residual itself.
+        let z = &d.z[ex.residual];
+        let zc: Vec<f64> = z.iter().map(|v| v.clamp(-50.0, 50.0)).collect();
+        let fig = Figure::TimeSeries(TimeSeries {
+            title: format!("{}: normalised residual", ex.title),
+            x_label: "t [s]".into(),
+            y_label: format!("z {} [-] (clipped at +-50)", NAMES[ex.residual]),
+            lines: vec![
+                Line::new("z", &ex.t, &zc),
+                Line::new("fault onset", &onset_x, &[-3.0, 3.0]),
+            ],
+        });
+        let stem = format!("{}-z", ex.stem);
+        let p = figure(&fig, dir, &stem)?;
+        out.push((p, format!("{}: normalised residual", ex.title)));
+    }
+    let c = &study.campaign;
+    // Detection rate and time to detect against size, per sensor, for the bias.
+    for kind in [FaultKind::Bias, FaultKind::Drift, FaultKind::Noise] {
+        let rows = c.summary();
+        let mut data: Vec<(String, Vec<f64>, Vec<f64>, Vec<f64>)> = Vec::new();
+        for s in &c.config.sensors {
+            for set in [ResidualSet::Network, ResidualSet::Physics] {
+                if !matches!(s, Sensor::YawRate) && set == ResidualSet::Physics {
+                    continue;
+                }
+                let mut pts: Vec<(f64, f64, f64)> = rows
+                    .iter()
+                    .filter(|r| r.set == set && r.sensor == *s && r.kind == kind)
+                    .filter_map(|r| {
+                        r.size.map(|z| {
+                            let (v, _) = display_size(*s, kind, z);
+                            (v, r.detection_rate, r.delay_median.unwrap_or(f64::NAN))
+                        })
+                    })
+                    .collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                if pts.is_empty() {
+                    continue;
+                }
+                // Sizes relative to the grid's largest, so every sensor shares one axis.
+                let top = pts.last().expect("nonempty").0;
+                data.push((
+                    format!("{} ({})", s.name(), set.name()),
+                    pts.iter().map(|p| p.0 / top).collect(),
+                    pts.iter().map(|p| p.1 * 100.0).collect(),
+                    pts.iter().map(|p| p.2).collect(),
+                ));
+            }
+        }
+        if data.is_empty() {
+            continue;
+        }
+        for (what, idx, ylab) in [
+            ("detection rate", 2usize, "detected [%]"),
+            ("time to detect", 3, "median time to detect [s]"),
+        ] {
+            let lines: Vec<Line> = data
+                .iter()
+                .map(|(l, x, r, d)| Line::new(l.clone(), x, if idx == 2 { r } else { d }))
+                .collect();
+            let title = format!(
+                "{what} against {} size (relative to each grid's largest)",
+                kind.name()
+            );
+            let fig = Figure::TimeSeries(TimeSeries {
+                title: title.clone(),
+                x_label: "size / largest size of the grid [-]".into(),
+                y_label: ylab.into(),
+                lines,
+            });
+            let stem = format!("diagnosis-{}-{}", what.replace(' ', "-"), kind.name());
+            out.push((figure(&fig, dir, &stem)?, title));
+        }
+    }
+    // The gyro bias in its own unit, both sets.
+    {
+        let rows = c.summary();
+        let mut data = Vec::new();
+        for set in [ResidualSet::Network, ResidualSet::Physics] {
+            let mut pts: Vec<(f64, f64, f64)> = rows
+                .iter()
+                .filter(|r| {
+                    r.set == set && r.sensor == Sensor::YawRate && r.kind == FaultKind::Bias
+                })
+                .filter_map(|r| {
+                    r.size.map(|z| {
+                        (
+                            z.to_degrees(),
+                            r.detection_rate * 100.0,
+                            r.delay_median.unwrap_or(f64::NAN),
+                        )
+                    })
+                })
+                .collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            data.push((set, pts));
+        }
+        let xs: Vec<Vec<f64>> = data
+            .iter()
+            .map(|(_, p)| p.iter().map(|q| q.0).collect())
+            .collect();
+        let rs: Vec<Vec<f64>> = data
+            .iter()
+            .map(|(_, p)| p.iter().map(|q| q.1).collect())
+            .collect();
+        let ds: Vec<Vec<f64>> = data
+            .iter()
+            .map(|(_, p)| p.iter().map(|q| q.2).collect())
+            .collect();
+        if xs.iter().any(|x| !x.is_empty()) {
+            for (stem, ys, ylab, title) in [
+                (
+                    "diagnosis-gyro-bias-detection",
+                    &rs,
+                    "detected [%]",
+                    "gyro bias: detection rate against size, network and physics residuals",
+                ),
+                (
+                    "diagnosis-gyro-bias-delay",
+                    &ds,
+                    "median time to detect [s]",
+                    "gyro bias: time to detect against size, network and physics residuals",
+                ),
+            ] {
+                let lines = data
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (set, _))| Line::new(set.name(), &xs[i], &ys[i]))
+                    .collect();
+                let fig = Figure::TimeSeries(TimeSeries {
+                    title: title.into(),
+                    x_label: "gyro bias [deg/s]".into(),
+                    y_label: ylab.into(),
+                    lines,
+                });
+                out.push((figure(&fig, dir, stem)?, title.into()));
+            }
+        }
+    }
+    // ROC per sensor.
+    for s in &c.config.sensors {
+        let curves: Vec<(ResidualSet, Vec<f64>, Vec<f64>)> =
+            [ResidualSet::Network, ResidualSet::Physics]
+                .into_iter()
+                .map(|set| {
+                    let mut pts = c.roc(set, *s);
+                    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+                    (
+                        set,
+                        pts.iter().map(|p| p.0).collect(),
+                        pts.iter().map(|p| p.1 * 100.0).collect(),
+                    )
+                })
+                .collect();
+        let lines = curves
+            .iter()
+            .map(|(set, x, y)| Line::new(set.name(), x, y))
+            .collect();
+        let title = format!("ROC over the threshold: {} (all kinds and sizes)", s.name());
+        let fig = Figure::TimeSeries(TimeSeries {
+            title: title.clone(),
+            x_label: "false alarms per hour of fault-free driving".into(),
+            y_label: "detected [%]".into(),
+            lines,
+        });
+        out.push((
+            figure(&fig, dir, &format!("diagnosis-roc-{}", s.name()))?,
+            title,
+        ));
+    }
+    Ok(out)
+}
+
+/// Writes the campaign's CSV and JSON files into `dir`; returns their paths.
+pub fn write_tables(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, StudyError> {
+    let c = &study.campaign;
+    let mut files = Vec::new();
+    let mut put = |name: &str, text: String| -> Result<(), StudyError> {
+        let p = dir.join(name);
+        fsio::atomic_write_bytes(&p, text.as_bytes())?;
+        files.push(p);
+        Ok(())
+    };
+    let mut cases = Table::new([
+        "set",
+        "log",
+        "sensor",
+        "kind",
+        "size_si",
+        "onset_s",
+        "duration_s",
+        "detected",
+        "delay_s",
+        "isolated",
+        "kind_named",
+        "early_alarms",
+    ]);
+    for x in &c.cases {
+        cases
+            .push_row([
+                x.set.name().to_string(),
+                x.log.clone(),
+                x.fault.sensor.name().to_string(),
+                x.fault.kind.name().to_string(),
+                x.fault.size.map(|v| format!("{v:e}")).unwrap_or_default(),
+                format!("{}", x.fault.onset),
+                x.fault.duration.map(|v| v.to_string()).unwrap_or_default(),
+                x.delay.is_some().to_string(),
+                x.delay.map(|v| format!("{v:.2}")).unwrap_or_default(),
+                x.isolated.map(|s| s.name().to_string()).unwrap_or_default(),
+                x.kind.map(|k| k.name().to_string()).unwrap_or_default(),
+                x.early_alarms.to_string(),
+            ])
+            .expect("12 cells");
+    }
+    put("cases.csv", cases.to_csv())?;
+    put("summary.csv", summary_table(c).to_csv())?;
+    put("false-alarms.csv", false_alarm_table(c).to_csv())?;
+    put("smallest-detectable.csv", smallest_table(c).to_csv())?;
+    for set in [ResidualSet::Network, ResidualSet::Physics] {
+        put(
+            &format!("confusion-{}.csv", set.name()),
+            confusion_table(c, set).to_csv(),
+        )?;
+        put(
+            &format!("kind-confusion-{}.csv", set.name()),
+            kind_table(c, set).to_csv(),
+        )?;
+    }
+    put("targets.csv", targets_table(&targets(study)).to_csv())?;
+    let json = serde_json::json!({
+        "config": c.config,
+        "summary": c.summary(),
+        "false_alarms": c.fault_free,
+        "targets": targets(study),
+        "confusion_network": c.confusion(ResidualSet::Network),
+        "confusion_physics": c.confusion(ResidualSet::Physics),
+    });
+    put(
+        "campaign.json",
+        serde_json::to_string_pretty(&json).expect("json") + "\n",
+    )?;
+    put(
+        "calibration-network.json",
+        serde_json::to_string_pretty(&study.network).expect("json") + "\n",
+    )?;
+    put(
+        "calibration-physics.json",
+        serde_json::to_string_pretty(&study.physics).expect("json") + "\n",
+    )?;
+    Ok(files)
+}
+
+/// The report's diagnosis section: runs the quick campaign with `model`, writes its figures
+/// into `fig_dir` (whose name, relative to the report, is `fig_rel`) and returns the items.
+pub fn report_section(
+    model: &IntegratedModel,
+    fig_dir: &Path,
+    fig_rel: &Path,
+    seed: u64,
+) -> Result<Vec<Item>, StudyError> {
+    let cfg = CampaignConfig::quick(seed);
+    let study = run_study(model, &cfg, &mut |_, _| {})?;
+    let figs = write_figures(&study, fig_dir)?;
+    let c = &study.campaign;
+    let mut items = vec![
+        Item::Heading(2, "Diagnosis: sensor faults found by the virtual sensors".into()),
+        Item::Paragraph(format!(
+            "The paper proposes its estimators as inputs of a vehicle supervision system. Here they serve as analytical redundancy: residuals between each measured signal (gyro, accelerometers, wheel speeds, steering-wheel angle) and what the networks and simple physical relations say it should be, a CUSUM per residual with thresholds calibrated on the fault-free training logs (with sensor noise) for {} false alarm per hour, and isolation by the direction of the residuals' response (the fault signature matrix below). A quick campaign ({} fault runs per residual set over the double lane change, the cease manoeuvre and the double lane change at 60 km/h, loaded and wet; {:.2} h of fault-free driving per set) compares the network residuals with physics-only ones (eq. 4 with the static radius for the gyro, the static radius for the wheels). `vestim diagnose --campaign` runs the full grid.",
+            study.network.config.false_alarms_per_hour,
+            c.cases.len() / 2,
+            c.false_alarms_per_hour(ResidualSet::Network).1,
+        )),
+        Item::Table {
+            caption: "Targets".into(),
+            table: targets_table(&targets(&study)),
+        },
+        Item::Table {
+            caption: "Fault signature matrix (network set): mean normalised response of each residual to a bias on each sensor (2 deg/s, 0.5 m/s^2, 1 rad/s, 2 deg)".into(),
+            table: signature_table(&study.network),
+        },
+        Item::Table {
+            caption: "False alarms on fault-free driving".into(),
+            table: false_alarm_table(c),
+        },
+        Item::Table {
+            caption: "Smallest fault detected in at least 95 % of runs".into(),
+            table: smallest_table(c),
+        },
+        Item::Table {
+            caption: "Isolation confusion matrix, network set (detected runs)".into(),
+            table: confusion_table(c, ResidualSet::Network),
+        },
+        Item::Table {
+            caption: "Fault kind confusion matrix, network set (runs isolated to the right sensor)".into(),
+            table: kind_table(c, ResidualSet::Network),
+        },
+    ];
+    for (p, caption) in figs {
+        let name = p.file_name().expect("file").to_owned();
+        items.push(Item::Figure {
+            file: fig_rel.join(name),
+            caption,
+        });
+    }
+    Ok(items)
+}

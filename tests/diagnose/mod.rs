@@ -1,0 +1,3 @@
+//! Diagnosis: fault models, calibration, detection, isolation, the campaign.
+mod faults;
+mod pipeline;

@@ -1,0 +1,211 @@
+//! Calibration, detection and isolation end to end on short simulated logs, with a cheaply
+//! trained yaw-rate network (the only network the residuals read).
+
+use std::sync::OnceLock;
+use vestim::data::dataset::LabelledLog;
+use vestim::diagnose::calibrate::{self, Calibration, CalibrationConfig};
+use vestim::diagnose::campaign::{self, CampaignConfig};
+use vestim::diagnose::residual::{Geometry, Signals, SENSOR_NOISE};
+use vestim::diagnose::{Fault, FaultKind, ResidualSet, Sensor};
+use vestim::engine::cpu::CpuEngine;
+use vestim::estimators::integrated::IntegratedModel;
+use vestim::estimators::spec::{catalogue, CatalogueConfig};
+use vestim::estimators::train::{train_estimators, TrainConfig};
+use vestim::experiments::diagnosis::calibration_logs;
+use vestim::log::channels::Wheel;
+use vestim::sim::{simulate, Manoeuvre};
+use vestim::vehicle::VehicleParams;
+
+struct Setup {
+    model: IntegratedModel,
+    logs: Vec<(String, Signals)>,
+    network: Calibration,
+    physics: Calibration,
+}
+
+fn setup() -> &'static Setup {
+    static S: OnceLock<Setup> = OnceLock::new();
+    S.get_or_init(|| {
+        let car = VehicleParams::e30_325i();
+        let sim = |m: &str| simulate(&car, &Manoeuvre::builtin(m).unwrap(), &mut |_| {}).unwrap();
+        let (sl, vp) = (sim("slalom"), sim("velocity_profile"));
+        let specs: Vec<_> = catalogue(&CatalogueConfig::default())
+            .into_iter()
+            .filter(|s| s.name == "yaw_rate")
+            .collect();
+        let cfg = TrainConfig {
+            epochs: 150,
+            restarts: 2,
+            ..TrainConfig::new(5)
+        };
+        let logs = [
+            LabelledLog {
+                label: "slalom",
+                log: &sl,
+            },
+            LabelledLog {
+                label: "velocity_profile",
+                log: &vp,
+            },
+        ];
+        let model =
+            train_estimators(&specs, &logs, &cfg, &mut CpuEngine::new(), &mut |_| {}).unwrap();
+        let cal_logs = calibration_logs(&car).unwrap();
+        let cc = CalibrationConfig {
+            seed: 3,
+            ..CalibrationConfig::default()
+        };
+        let g = Geometry::from(&car);
+        let network =
+            calibrate::calibrate(ResidualSet::Network, Some(&model), g, &cal_logs, &cc).unwrap();
+        let physics = calibrate::calibrate(ResidualSet::Physics, None, g, &cal_logs, &cc).unwrap();
+        Setup {
+            model,
+            logs: cal_logs,
+            network,
+            physics,
+        }
+    })
+}
+
+/// A fresh noise draw (not one of the calibration's) of calibration log `i`.
+fn noisy(i: usize, seed: u64) -> Signals {
+    let mut s = setup().logs[i].1.clone();
+    s.add_noise(&SENSOR_NOISE, seed);
+    s
+}
+
+fn fault(sensor: Sensor, kind: FaultKind, size: Option<f64>, onset: f64) -> Fault {
+    Fault {
+        sensor,
+        kind,
+        onset,
+        duration: Some(3.0),
+        size,
+        rate: 2.0,
+        seed: 1,
+    }
+}
+
+#[test]
+fn a_fault_free_log_raises_no_alarm_at_the_calibrated_threshold() {
+    let s = setup();
+    for (cal, model) in [(&s.network, Some(&s.model)), (&s.physics, None)] {
+        for i in 0..2 {
+            let d = calibrate::diagnose(cal, model, &noisy(i, 1234 + i as u64), 1.0).unwrap();
+            assert!(
+                d.alarms.is_empty(),
+                "{} set, {}: {:?}",
+                cal.set.name(),
+                s.logs[i].0,
+                d.alarms
+            );
+            // The threshold is not loose beyond use: at a tenth of it the same log alarms.
+            let d = calibrate::diagnose(cal, model, &noisy(i, 1234 + i as u64), 0.1).unwrap();
+            assert!(
+                !d.alarms.is_empty(),
+                "{} set: no alarm even at 0.1 x the threshold",
+                cal.set.name()
+            );
+        }
+    }
+}
+
+#[test]
+fn a_large_gyro_bias_is_detected_and_isolated_to_the_gyro() {
+    let s = setup();
+    let mut sig = noisy(1, 77);
+    let f = fault(
+        Sensor::YawRate,
+        FaultKind::Bias,
+        Some(8f64.to_radians()),
+        20.0,
+    );
+    sig.apply(&[f]);
+    let d = calibrate::diagnose(&s.network, Some(&s.model), &sig, 1.0).unwrap();
+    let a = d
+        .alarms
+        .iter()
+        .find(|a| a.time >= 20.0)
+        .expect("an alarm after the onset");
+    assert!(
+        d.alarms.iter().all(|a| a.time >= 20.0),
+        "alarm before the onset: {:?}",
+        d.alarms
+    );
+    assert!(a.time - 20.0 <= 1.0, "detected after {} s", a.time - 20.0);
+    assert_eq!(a.sensor, Sensor::YawRate, "{a:?}");
+    assert_eq!(a.kind, FaultKind::Bias, "{a:?}");
+}
+
+#[test]
+fn a_wheel_speed_dropout_is_detected_and_isolated_to_its_wheel() {
+    let s = setup();
+    for (w, onset) in [(Wheel::RR, 8.0), (Wheel::FL, 12.0)] {
+        let mut sig = noisy(0, 99);
+        sig.apply(&[fault(Sensor::Wheel(w), FaultKind::Dropout, None, onset)]);
+        for (cal, model) in [(&s.network, Some(&s.model)), (&s.physics, None)] {
+            let d = calibrate::diagnose(cal, model, &sig, 1.0).unwrap();
+            let a = &d.alarms[0];
+            assert!(
+                a.time >= onset && a.time - onset <= 0.2,
+                "{w:?} {}: {a:?}",
+                cal.set.name()
+            );
+            assert_eq!(a.sensor, Sensor::Wheel(w), "{}: {a:?}", cal.set.name());
+            assert_eq!(a.kind, FaultKind::Dropout);
+        }
+    }
+}
+
+#[test]
+fn the_campaign_is_deterministic_per_seed() {
+    let s = setup();
+    // A short test log: the first 12 s of the double lane change.
+    let car = VehicleParams::e30_325i();
+    let log = simulate(
+        &car,
+        &Manoeuvre::builtin("double_lane_change").unwrap(),
+        &mut |_| {},
+    )
+    .unwrap();
+    let log = log.slice(0..1200);
+    let logs = vec![(
+        "dlc 12 s".to_string(),
+        Signals::from_log(&log, "dlc").unwrap(),
+    )];
+    let cfg = |seed| CampaignConfig {
+        sensors: vec![Sensor::YawRate, Sensor::Wheel(Wheel::RL)],
+        kinds: vec![FaultKind::Bias, FaultKind::Noise, FaultKind::Dropout],
+        fault_free_draws: 2,
+        threshold_scales: vec![0.5, 1.0, 2.0],
+        ..CampaignConfig::quick(seed)
+    };
+    let run = |seed| {
+        campaign::run(
+            &cfg(seed),
+            Some(&s.model),
+            &[&s.network, &s.physics],
+            &logs,
+            &mut |_, _| {},
+        )
+        .unwrap()
+    };
+    let (a, b, c) = (run(4), run(4), run(5));
+    assert_eq!(a, b);
+    assert_ne!(a, c, "another seed draws other noise and onsets");
+    assert_eq!(a.summary(), b.summary());
+    // 2 sets x (gyro: bias 6 sizes + noise 3 + dropout 1; wheel: 3 + 3 + 1).
+    assert_eq!(a.cases.len(), 2 * (10 + 7));
+    // The dropout is found in every run, at once, on its wheel.
+    for c in a
+        .cases
+        .iter()
+        .filter(|c| c.fault.kind == FaultKind::Dropout && c.fault.sensor != Sensor::YawRate)
+    {
+        assert!(
+            c.delay.is_some_and(|d| d <= 0.2) && c.isolated == Some(c.fault.sensor),
+            "{c:?}"
+        );
+    }
+}
