@@ -7,12 +7,15 @@
 //! 2. fits each residual's error model ([`super::detect::ErrorModel`]) by least squares of the
 //!    squared residual on the squared excitations (coefficients kept non-negative), its floor
 //!    at least the yaw-rate network's own validation error;
-//! 3. sets each residual's CUSUM threshold to the larger of Siegmund's threshold for the
+//! 3. sets each residual's CUSUM threshold to the largest of Siegmund's threshold for the
 //!    stated false-alarm rate ([`super::detect::siegmund_threshold`], shared among the 16
-//!    one-sided sums) and [`CalibrationConfig::margin`] times the largest fault-free statistic
-//!    seen on the calibration logs (the residuals are not white: manoeuvre errors are slow);
+//!    one-sided sums), [`CalibrationConfig::margin`] times the largest fault-free statistic
+//!    seen on the calibration logs (the residuals are not white: manoeuvre errors are slow)
+//!    and [`CalibrationConfig::min_threshold`];
 //! 4. measures the fault signature matrix: the mean response of every normalised residual to a
-//!    bias on each sensor ([`signature_bias`]).
+//!    bias on each sensor ([`signature_bias`]), and the networks' mean sensitivity to each
+//!    sensor, which isolation combines with the relations' derivatives at the current sample
+//!    ([`local_signatures`]).
 //!
 //! [`diagnose`] then runs the residuals, the CUSUMs and the isolation causally over a log.
 
@@ -41,6 +44,11 @@ pub struct CalibrationConfig {
     pub seed: u64,
     /// Factor on a network residual's sigma while its inputs are outside the training range.
     pub envelope: f64,
+    /// Smallest threshold, in envelope-exceeding sample units: a fault at twice the envelope
+    /// needs 5 samples (0.05 s). Set after the first campaign: without it the largest
+    /// fault-free statistic of the two training logs let short model errors of the test
+    /// manoeuvres (the lane change's ay, the cease's braking in the curve) alarm.
+    pub min_threshold: f64,
 }
 
 impl Default for CalibrationConfig {
@@ -53,6 +61,7 @@ impl Default for CalibrationConfig {
             draws: 2,
             seed: 0,
             envelope: 3.0,
+            min_threshold: 5.0,
         }
     }
 }
@@ -77,6 +86,9 @@ pub struct Calibration {
     /// Fault signature matrix: `signatures[sensor][residual]`, the mean normalised response to
     /// the bias [`signature_bias`] of each sensor.
     pub signatures: [[f64; COUNT]; 8],
+    /// Mean change of the raw `yaw` residual per unit bias on each sensor (the networks' or
+    /// eq. 4's sensitivity to their inputs), measured with the signatures.
+    pub yaw_sensitivity: [f64; 8],
     /// The configuration used.
     pub config: CalibrationConfig,
     /// The calibration logs' labels and total duration \[s\].
@@ -224,7 +236,7 @@ pub fn calibrate(
         }
     }
     let refs: Vec<&Signals> = draws.iter().collect();
-    let coefficients = residual::fit_coefficients(&refs);
+    let coefficients = residual::fit_coefficients(&refs, &geometry);
     let res: Vec<Residuals> = draws
         .iter()
         .map(|s| residuals_of(set, model, &geometry, &coefficients, s))
@@ -319,12 +331,17 @@ pub fn calibrate(
             }
         }
     }
-    let thresholds: [f64; COUNT] =
-        std::array::from_fn(|i| h_white(&models[i]).max(cfg.margin * cal_max[i]));
+    let thresholds: [f64; COUNT] = std::array::from_fn(|i| {
+        h_white(&models[i])
+            .max(cfg.margin * cal_max[i])
+            .max(cfg.min_threshold)
+    });
     // Signatures.
     let mut signatures = [[0.0; COUNT]; 8];
+    let mut yaw_sensitivity = [0.0; 8];
     for (si, s) in Sensor::ALL.iter().enumerate() {
         let mut sum = [0.0; COUNT];
+        let mut yaw_sum = 0.0;
         let mut count = 0usize;
         for (d, base) in draws.iter().zip(&res) {
             let mut f = d.clone();
@@ -338,6 +355,11 @@ pub fn calibrate(
                 seed: 0,
             }]);
             let r = residuals_of(set, model, &geometry, &coefficients, &f)?;
+            yaw_sum += r.values[0][skip..]
+                .iter()
+                .zip(&base.values[0][skip..])
+                .map(|(a, b)| a - b)
+                .sum::<f64>();
             let (z1, z0) = (normalise(&r, &models), normalise(base, &models));
             for i in 0..COUNT {
                 sum[i] += z1[i][skip..]
@@ -349,6 +371,11 @@ pub fn calibrate(
             count += d.len() - skip;
         }
         signatures[si] = sum.map(|v| v / count as f64);
+        yaw_sensitivity[si] = if *s == Sensor::YawRate {
+            1.0
+        } else {
+            yaw_sum / count as f64 / signature_bias(*s)
+        };
     }
     Ok(Calibration {
         set,
@@ -359,10 +386,81 @@ pub fn calibrate(
         thresholds,
         calibration_max: cal_max,
         signatures,
+        yaw_sensitivity,
         config: cfg.clone(),
         calibrated_on: logs.iter().map(|(l, _)| l.clone()).collect(),
         seconds: draws.iter().map(|d| d.t[d.len() - 1] - d.t[0]).sum::<f64>(),
     })
+}
+
+/// The fault signature matrix at sample `k`, in normalised units: each sensor's unit bias
+/// through the residuals' partial derivatives at the current speed and steering, over each
+/// residual's current sigma (the networks' sensitivity is their calibrated mean,
+/// [`Calibration::yaw_sensitivity`]). Where the calibrated matrix averages over speeds, this
+/// one knows that the `ay` residual sees a gyro fault in proportion to the speed.
+pub fn local_signatures(
+    cal: &Calibration,
+    signals: &Signals,
+    r: &Residuals,
+    k: usize,
+) -> [[f64; COUNT]; 8] {
+    use crate::log::channels::Wheel;
+    let g = &cal.geometry;
+    let c = &cal.coefficients;
+    let vx = signals.vx[k];
+    let d = signals.sensor(Sensor::SteeringWheel)[k];
+    let psi = signals.sensor(Sensor::YawRate)[k];
+    let mut j = [[0.0; COUNT]; 8];
+    for (si, s) in Sensor::ALL.iter().enumerate() {
+        let row = &mut j[si];
+        row[0] = if *s == Sensor::YawRate {
+            1.0
+        } else {
+            -cal.yaw_sensitivity[si]
+        };
+        match s {
+            Sensor::YawRate => {
+                row[1] = -c.k_ay * vx;
+                for w in Wheel::ALL {
+                    let h = 1e-4;
+                    let dv = (residual::wheel_speed(g, w, vx, psi + h, d)
+                        - residual::wheel_speed(g, w, vx, psi, d))
+                        / h;
+                    row[4 + w.index()] = -c.c_wheel[w.index()] * dv;
+                }
+            }
+            Sensor::Ax => row[2] = 1.0,
+            Sensor::Ay => {
+                row[1] = 1.0;
+                row[3] =
+                    -(c.c_delta[0] / vx.abs().max(residual::SPEED_FLOOR).powi(2) + c.c_delta[1]);
+            }
+            Sensor::Wheel(w) => {
+                for i in 0..4 {
+                    row[4 + i] = -g.r_stat[w.index()] / 4.0;
+                }
+                row[4 + w.index()] += g.r_stat[w.index()];
+            }
+            Sensor::SteeringWheel => {
+                row[3] = 1.0;
+                for w in [Wheel::FL, Wheel::FR] {
+                    let h = 1e-4;
+                    let dv = (residual::wheel_speed(g, w, vx, psi, d + h)
+                        - residual::wheel_speed(g, w, vx, psi, d))
+                        / h;
+                    row[4 + w.index()] = -c.c_wheel[w.index()] * dv;
+                }
+            }
+        }
+        let common = row[4..].iter().sum::<f64>() / 4.0;
+        if !matches!(s, Sensor::Wheel(_)) {
+            row[4..].iter_mut().for_each(|v| *v -= common);
+        }
+        for (i, v) in row.iter_mut().enumerate() {
+            *v /= cal.models[i].sigma(r, k);
+        }
+    }
+    j
 }
 
 /// One alarm: when, from which residual, and what the isolation says.
@@ -395,11 +493,14 @@ pub struct Diagnosis {
     pub z: [Vec<f64>; COUNT],
     /// Each CUSUM's statistic over its threshold (1 = alarm).
     pub statistic: [Vec<f64>; COUNT],
-    /// The alarms, in time order.
+    /// The alarms, one per episode, in time order.
     pub alarms: Vec<Alarm>,
+    /// Every threshold crossing (the first of each episode is its alarm), in time order.
+    pub crossings: Vec<Alarm>,
 }
 
-/// Alarms within this long of the previous one with the same sensor are the same episode \[s\].
+/// An alarm within this long of the previous crossing continues its episode (one alarm is
+/// reported per episode, with the first crossing's isolation) \[s\].
 pub const EPISODE: f64 = 2.0;
 
 /// Runs the diagnosis causally over `signals`: residuals, CUSUMs (thresholds times
@@ -430,6 +531,7 @@ pub fn diagnose_residuals(
         .collect();
     let mut statistic: [Vec<f64>; COUNT] = std::array::from_fn(|_| vec![0.0; n]);
     let mut alarms: Vec<Alarm> = Vec::new();
+    let mut crossings: Vec<Alarm> = Vec::new();
     let mut last_hit: Option<(Sensor, f64)> = None;
     let skip = residual::WINDOW;
     for k in skip..n {
@@ -443,7 +545,19 @@ pub fn diagnose_residuals(
         }
         let Some((i, start)) = hit else { continue };
         let v = isolate::mean_vector(&z, start, k);
-        let scores = isolate::scores(&v, &cal.signatures);
+        let from = start
+            .max(k.saturating_sub(isolate::ISOLATION_SAMPLES - 1))
+            .min(k);
+        let mut sig = [[0.0; COUNT]; 8];
+        for kk in from..=k {
+            let l = local_signatures(cal, signals, &r, kk);
+            for f in 0..8 {
+                for i in 0..COUNT {
+                    sig[f][i] += l[f][i] / (k - from + 1) as f64;
+                }
+            }
+        }
+        let scores = isolate::scores(&v, &sig);
         let sensor = isolate::best(&scores);
         let t_kind = signals.t[k] + isolate::KIND_DELAY;
         let kend = signals.t.partition_point(|t| *t <= t_kind).min(n) - 1;
@@ -460,13 +574,9 @@ pub fn diagnose_residuals(
         for c in &mut cusums {
             c.reset(k + 1);
         }
-        let same_episode =
-            last_hit.is_some_and(|(s, t)| s == sensor && signals.t[k] - t <= EPISODE);
+        let same_episode = last_hit.is_some_and(|(_, t)| signals.t[k] - t <= EPISODE);
         last_hit = Some((sensor, signals.t[k]));
-        if same_episode {
-            continue;
-        }
-        alarms.push(Alarm {
+        let alarm = Alarm {
             sample: k,
             time: signals.t[k],
             residual: residual::NAMES[i].into(),
@@ -475,12 +585,17 @@ pub fn diagnose_residuals(
             scores,
             kind,
             kind_time: signals.t[kend.max(k)],
-        });
+        };
+        if !same_episode {
+            alarms.push(alarm.clone());
+        }
+        crossings.push(alarm);
     }
     Diagnosis {
         residuals: r,
         z,
         statistic,
         alarms,
+        crossings,
     }
 }

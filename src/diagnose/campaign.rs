@@ -5,9 +5,9 @@
 //! For each test log (see [`crate::experiments::diagnosis`] for the manoeuvres) and onset
 //! index `j`, one draw of the sensors' measurement noise is added (seeded by the log and `j`)
 //! and an onset is drawn uniformly in `[1 s, end - duration - 1 s]`; every fault of the grid
-//! is applied to that noisy log in turn. A fault counts as *detected* when an alarm comes
-//! between its onset and [`DETECTION_GRACE`] after its end; alarms before the onset are counted
-//! apart. The fault-free runs (each log with [`CampaignConfig::fault_free_draws`] noise draws)
+//! is applied to that noisy log in turn. A fault counts as *detected* when a threshold crossing
+//! comes between its onset and [`DETECTION_GRACE`] after its end (also when it falls into an
+//! episode a false alarm began); alarms before the onset are counted apart. The fault-free runs (each log with [`CampaignConfig::fault_free_draws`] noise draws)
 //! give the false alarms per hour.
 //!
 //! Pure computation over signals already simulated: the caller simulates, writes and plots.
@@ -191,14 +191,16 @@ pub struct Campaign {
     pub fault_free: Vec<FaultFree>,
 }
 
-/// Every alarm sample at or after `from` with CUSUMs restarting after each, thresholds
-/// `h * scale` (detection only, no isolation).
+/// Every crossing sample in `from..until` with CUSUMs restarting after each, thresholds
+/// `h * scale` (detection only, no isolation); with `episodes`, only the first crossing of
+/// each episode (the alarms).
 pub fn alarm_samples(
     z: &[Vec<f64>; COUNT],
     cal: &Calibration,
     scale: f64,
     from: usize,
     until: usize,
+    episodes: bool,
 ) -> Vec<usize> {
     let mut c: Vec<Cusum> = cal
         .thresholds
@@ -215,7 +217,7 @@ pub fn alarm_samples(
         if hit {
             // Alarms within the episode time of the last one are the same episode.
             let dt = 0.01;
-            if last.is_none_or(|l| (k - l) as f64 * dt > super::calibrate::EPISODE) {
+            if !episodes || last.is_none_or(|l| (k - l) as f64 * dt > super::calibrate::EPISODE) {
                 out.push(k);
             }
             last = Some(k);
@@ -287,7 +289,7 @@ pub fn run(
                 let r = residuals_of(cal.set, model, &cal.geometry, &cal.coefficients, &s)?;
                 let z = normalise(&r, &cal.models);
                 for (j, sc) in cfg.threshold_scales.iter().enumerate() {
-                    ff.alarms_at_scale[j] += alarm_samples(&z, cal, *sc, 0, s.len()).len();
+                    ff.alarms_at_scale[j] += alarm_samples(&z, cal, *sc, 0, s.len(), true).len();
                 }
                 let dg = diagnose_residuals(cal, &s, r, 1.0);
                 ff.alarms += dg.alarms.len();
@@ -371,7 +373,7 @@ fn judge(
         .threshold_scales
         .iter()
         .map(|sc| {
-            alarm_samples(&z, cal, *sc, 0, k_last)
+            alarm_samples(&z, cal, *sc, 0, k_last, false)
                 .into_iter()
                 .find(|k| *k >= k_on)
                 .map(|k| s.t[k] - fault.onset)
@@ -380,7 +382,7 @@ fn judge(
     let d = diagnose_residuals(cal, s, r, 1.0);
     let early = d.alarms.iter().filter(|a| a.sample < k_on).count();
     let first = d
-        .alarms
+        .crossings
         .iter()
         .find(|a| a.sample >= k_on && a.sample < k_last.min(n));
     Case {

@@ -4,7 +4,10 @@
 //! # Which sensor
 //!
 //! Each sensor's fault moves the normalised residuals along its own direction, the column
-//! `s_f` of the fault signature matrix ([`super::calibrate`] measures it by injecting a bias).
+//! `s_f` of the fault signature matrix at the current operating point
+//! ([`super::calibrate::local_signatures`]: the relations' derivatives at the current speed
+//! and steering, the networks' calibrated sensitivity, over each residual's current sigma,
+//! averaged over the window).
 //! At an alarm, the residuals' mean `v` over the last [`ISOLATION_SAMPLES`] samples (at most
 //! back to the estimated change) is compared with every column: the sensor is the one of the
 //! largest `|v . s_f| / (|v| |s_f|)` (directional residuals; Gertler, "Fault Detection and

@@ -11,10 +11,12 @@
 //! - `ax = mean_N(ax) - k_ax (vx(t) - vx(t - N dt)) / (N dt)`: both averaged over the same
 //!   past window, so the difference has no lag;
 //! - `delta = d - (c1 ay / max(vx, 10 m/s)^2 + c2 ay)`: the single-track steady state (the
-//!   Ackermann term `i_s l ay/vx^2` and the self-steer gradient), `c1`, `c2` fitted; it reads
+//!   Ackermann term, `c1 = i_s l` from the geometry, and the self-steer gradient `c2`,
+//!   fitted); it reads
 //!   no gyro, so a gyro fault and a steering fault do not share it;
-//! - `wheel_w = R_w w_w - v_w`, `v_w` the wheel's longitudinal speed from `vx`, `psi'` and, at
-//!   the front, the road-wheel angle `d / i_s`: `(vx -+ psi' b/2) cos(d/i_s) + l_F psi'
+//! - `wheel_w = r_stat w_w - c_w v_w` (`c_w` fitted, about 1), `v_w` the wheel's longitudinal speed from `vx`, `psi'` and, at
+//!   the front, the road-wheel angle `d / i_s`, less the mean of the four (a change common to
+//!   all wheels, such as a loaded car's smaller rolling radius, is no sensor fault): `(vx -+ psi' b/2) cos(d/i_s) + l_F psi'
 //!   sin(d/i_s)`; `R_w` the static loaded radius, in both sets. (The rolling radius at the Fz
 //!   networks' vertical force was tried for the network set: it raised false alarms on the
 //!   cease manoeuvre's braking to a stop.) In m/s.
@@ -184,6 +186,8 @@ pub struct Geometry {
     pub track_rear: f64,
     /// Steering ratio \[-\].
     pub steering_ratio: f64,
+    /// Wheelbase \[m\].
+    pub wheelbase: f64,
     /// Static loaded radius per wheel \[m\].
     pub r_stat: [f64; 4],
     /// Free tire radius \[m\].
@@ -205,6 +209,7 @@ impl From<&VehicleParams> for Geometry {
             track_front: v.track_front,
             track_rear: v.track_rear,
             steering_ratio: v.steering.ratio,
+            wheelbase: v.wheelbase,
             r_stat: [rf, rf, rr, rr],
             r_free: v.tire.radius,
             k_z: v.tire.vertical_stiffness,
@@ -221,8 +226,12 @@ pub struct Coefficients {
     pub k_ay: f64,
     /// `ax` against `dvx/dt`.
     pub k_ax: f64,
-    /// `delta_sw` against `ay/vx^2` and `ay`.
+    /// `delta_sw` against `ay/vx^2` (the Ackermann term `i_s l`, from the geometry) and `ay`
+    /// (the self-steer gradient, fitted).
     pub c_delta: [f64; 2],
+    /// Each wheel's `r_stat w` against its kinematic speed (the rolling radius differs from
+    /// the static one by a percent or two, and the driven wheels slip).
+    pub c_wheel: [f64; 4],
 }
 
 impl Default for Coefficients {
@@ -231,7 +240,25 @@ impl Default for Coefficients {
             k_ay: 1.0,
             k_ax: 1.0,
             c_delta: [0.0, 0.0],
+            c_wheel: [1.0; 4],
         }
+    }
+}
+
+/// The longitudinal speed of wheel `w`'s centre along its heading \[m/s\].
+pub fn wheel_speed(g: &Geometry, w: Wheel, vx: f64, psi: f64, d_sw: f64) -> f64 {
+    let half = if w.is_front() {
+        g.track_front
+    } else {
+        g.track_rear
+    } / 2.0;
+    let side = if w.is_left() { -1.0 } else { 1.0 };
+    let along = vx + side * psi * half;
+    if w.is_front() {
+        let dw = d_sw / g.steering_ratio;
+        along * dw.cos() + g.lf * psi * dw.sin()
+    } else {
+        along
     }
 }
 
@@ -387,24 +414,17 @@ pub fn compute(
         let curv = ay[k] / vx[k].abs().max(SPEED_FLOOR).powi(2);
         values[3][k] = d[k] - (c.c_delta[0] * curv + c.c_delta[1] * ay[k]);
         // Wheels.
-        let dw = d[k] / g.steering_ratio;
-        let (cd, sd) = (dw.cos(), dw.sin());
         for w in Wheel::ALL {
             let i = w.index();
-            let half = if w.is_front() {
-                g.track_front
-            } else {
-                g.track_rear
-            } / 2.0;
-            let side = if w.is_left() { -1.0 } else { 1.0 };
-            let along = vx[k] + side * psi[k] * half;
-            let v_w = if w.is_front() {
-                along * cd + g.lf * psi[k] * sd
-            } else {
-                along
-            };
+            let v_w = wheel_speed(g, w, vx[k], psi[k], d[k]);
             let radius = g.r_stat[i];
-            values[4 + i][k] = radius * s(Sensor::Wheel(w))[k] - v_w;
+            values[4 + i][k] = radius * s(Sensor::Wheel(w))[k] - c.c_wheel[i] * v_w;
+        }
+        // Without the four wheels' common part: a load or tire change that moves every
+        // rolling radius alike is no sensor fault.
+        let common = (4..8).map(|i| values[i][k]).sum::<f64>() / 4.0;
+        for v in values.iter_mut().skip(4) {
+            v[k] -= common;
         }
         // Excitation.
         if k > j {
@@ -446,11 +466,12 @@ fn ax_window(k: usize, ax_sum: f64, t: &[f64], vx: &[f64]) -> (f64, f64) {
 }
 
 /// Least-squares fit of the relations' coefficients on fault-free `logs`.
-pub fn fit_coefficients(logs: &[&Signals]) -> Coefficients {
+pub fn fit_coefficients(logs: &[&Signals], g: &Geometry) -> Coefficients {
     // ay ~ k vx psi'; ax ~ k dvx/dt (windowed); delta ~ c1 psi'/vx + c2 ay.
     let (mut sxy_ay, mut sxx_ay, mut sxy_ax, mut sxx_ax) = (0.0, 0.0, 0.0, 0.0);
     let mut a = [[0.0; 2]; 2];
     let mut b = [0.0; 2];
+    let (mut wxy, mut wxx) = ([0.0; 4], [0.0; 4]);
     for s in logs {
         let psi = s.sensor(Sensor::YawRate);
         let ay = s.sensor(Sensor::Ay);
@@ -465,6 +486,12 @@ pub fn fit_coefficients(logs: &[&Signals]) -> Coefficients {
             let (mean_ax, dvdt) = ax_window(k, ax_sum, &s.t, &s.vx);
             sxy_ax += mean_ax * dvdt;
             sxx_ax += dvdt * dvdt;
+            for w in Wheel::ALL {
+                let i = w.index();
+                let v = wheel_speed(g, w, s.vx[k], psi[k], d[k]);
+                wxy[i] += g.r_stat[i] * s.sensor(Sensor::Wheel(w))[k] * v;
+                wxx[i] += v * v;
+            }
             let f = [ay[k] / s.vx[k].abs().max(SPEED_FLOOR).powi(2), ay[k]];
             for i in 0..2 {
                 b[i] += f[i] * d[k];
@@ -474,18 +501,19 @@ pub fn fit_coefficients(logs: &[&Signals]) -> Coefficients {
             }
         }
     }
-    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-    let c_delta = if det.abs() > 1e-300 {
-        [
-            (b[0] * a[1][1] - b[1] * a[0][1]) / det,
-            (a[0][0] * b[1] - a[1][0] * b[0]) / det,
-        ]
+    // The training turns are all at one speed, so ay/vx^2 and ay cannot be told apart there:
+    // the Ackermann term comes from the geometry, only the self-steer gradient is fitted.
+    let c1 = g.steering_ratio * g.wheelbase;
+    let c2 = if a[1][1] > 0.0 {
+        (b[1] - c1 * a[0][1]) / a[1][1]
     } else {
-        [0.0, 0.0]
+        0.0
     };
+    let c_delta = [c1, c2];
     Coefficients {
         k_ay: if sxx_ay > 0.0 { sxy_ay / sxx_ay } else { 1.0 },
         k_ax: if sxx_ax > 0.0 { sxy_ax / sxx_ax } else { 1.0 },
         c_delta,
+        c_wheel: std::array::from_fn(|i| if wxx[i] > 0.0 { wxy[i] / wxx[i] } else { 1.0 }),
     }
 }
