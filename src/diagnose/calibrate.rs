@@ -558,7 +558,7 @@ pub fn diagnose_residuals(
             }
         }
         let scores = isolate::scores(&v, &sig);
-        let sensor = isolate::best(&scores);
+        let sensor = isolate::refine_wheel(isolate::best(&scores), &v);
         let t_kind = signals.t[k] + isolate::KIND_DELAY;
         let kend = signals.t.partition_point(|t| *t <= t_kind).min(n) - 1;
         let kind = isolate::kind(

@@ -64,12 +64,13 @@ impl CampaignConfig {
         }
     }
 
-    /// The quick campaign of `vestim reproduce`: one onset, every other size.
+    /// The quick campaign of `vestim reproduce`: one onset, every other size, 4 fault-free
+    /// draws per log.
     pub fn quick(seed: u64) -> Self {
         CampaignConfig {
             onsets: 1,
             coarse: true,
-            fault_free_draws: 10,
+            fault_free_draws: 4,
             ..Self::full(seed)
         }
     }

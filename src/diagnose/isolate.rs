@@ -11,7 +11,8 @@
 //! At an alarm, the residuals' mean `v` over the last [`ISOLATION_SAMPLES`] samples (at most
 //! back to the estimated change) is compared with every column: the sensor is the one of the
 //! largest `|v . s_f| / (|v| |s_f|)` (directional residuals; Gertler, "Fault Detection and
-//! Diagnosis in Engineering Systems", 1998, ch. 7).
+//! Diagnosis in Engineering Systems", 1998, ch. 7); among the wheels, the one whose own
+//! residual moved most ([`refine_wheel`]).
 //!
 //! # Which kind
 //!
@@ -59,6 +60,24 @@ pub fn best(scores: &[f64; 8]) -> Sensor {
         }
     }
     Sensor::ALL[k]
+}
+
+/// When the best direction is a wheel's, the wheel whose own residual moved most: a wheel
+/// fault moves its own residual three times as much as the others (the common part is
+/// removed), while the yaw residual, which the front wheels share with opposite signs, can
+/// make the two front wheels' directions alike.
+pub fn refine_wheel(best: Sensor, v: &[f64; COUNT]) -> Sensor {
+    use crate::log::channels::Wheel;
+    if !matches!(best, Sensor::Wheel(_)) {
+        return best;
+    }
+    let mut k = 0;
+    for i in 1..4 {
+        if v[4 + i].abs() > v[4 + k].abs() {
+            k = i;
+        }
+    }
+    Sensor::Wheel(Wheel::ALL[k])
 }
 
 /// The mean normalised residual vector over `start..=end`, at most the last

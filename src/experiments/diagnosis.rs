@@ -411,7 +411,12 @@ pub fn targets(study: &Study) -> Vec<Target> {
         note: if rate >= 0.95 {
             String::new()
         } else {
-            miss_reason(c, ResidualSet::Network, Sensor::YawRate, FaultKind::Bias)
+            miss_reason(
+                study,
+                ResidualSet::Network,
+                Sensor::YawRate,
+                FaultKind::Bias,
+            )
         },
     });
     let cs: Vec<_> = c
@@ -464,7 +469,12 @@ pub fn targets(study: &Study) -> Vec<Target> {
             if a <= 0.5 * b {
                 String::new()
             } else {
-                format!("ratio {:.2} instead of <= 0.5: the gyro bias is seen by the ay and delta residuals too, which both sets share; the yaw residual decides only below their reach", a / b)
+                format!(
+                    "ratio {:.2} instead of <= 0.5: the yaw residual's calm-driving error envelope (99.9 % of the training logs) is {:.2} deg/s with the network and {:.2} deg/s with eq. 4, so a bias below it does not accumulate in either, and both sets then detect it through the ay residual they share",
+                    a / b,
+                    envelope_deg(&study.network),
+                    envelope_deg(&study.physics)
+                )
             },
         ),
         (Some(a), None) => (
@@ -491,7 +501,13 @@ pub fn targets(study: &Study) -> Vec<Target> {
     out
 }
 
-fn miss_reason(c: &Campaign, set: ResidualSet, s: Sensor, k: FaultKind) -> String {
+/// The yaw residual's error envelope in calm driving \[deg/s\].
+fn envelope_deg(cal: &Calibration) -> f64 {
+    (cal.models[0].s0 * cal.models[0].scale).to_degrees()
+}
+
+fn miss_reason(study: &Study, set: ResidualSet, s: Sensor, k: FaultKind) -> String {
+    let c = &study.campaign;
     let cs: Vec<_> = c
         .cases
         .iter()
@@ -521,9 +537,11 @@ fn miss_reason(c: &Campaign, set: ResidualSet, s: Sensor, k: FaultKind) -> Strin
         })
         .collect::<Vec<_>>();
     format!(
-        "{missed} missed, {late} later than 1 s, {} isolated elsewhere ({})",
+        "{missed} missed, {late} later than 1 s, {} isolated elsewhere ({}); 2 deg/s is below the yaw residual's calm-driving error envelope ({:.2} deg/s, network), so only the ay residual (its envelope about {:.2} m/s^2) sees it, and only at speed",
         wrong.len(),
-        wrong.join(", ")
+        wrong.join(", "),
+        envelope_deg(&study.network),
+        study.network.models[1].s0 * study.network.models[1].scale
     )
 }
 

@@ -240,6 +240,9 @@ pub enum ReproduceError {
     /// The scan failed.
     #[error("hidden-size scan: {0}")]
     Scan(String),
+    /// The diagnosis campaign failed.
+    #[error("diagnosis: {0}")]
+    Diagnosis(String),
     /// The baselines' parameters are invalid.
     #[error("physical baselines: {0}")]
     Physics(#[from] crate::estimators::physics::PhysicsError),
@@ -610,7 +613,17 @@ pub fn reproduce(
         scan_config: scan_config.as_ref(),
         engine: engine.name(),
     };
-    let doc = study.document(out, &mut files)?;
+    let mut doc = study.document(out, &mut files)?;
+    if model.estimators().iter().any(|e| e.spec.name == "yaw_rate") {
+        let items = super::diagnosis::report_section(
+            &model,
+            &out.join("figures"),
+            Path::new("figures"),
+            cfg.seed,
+        );
+        doc.items
+            .extend(items.map_err(|e| ReproduceError::Diagnosis(e.to_string()))?);
+    }
     let [report_md, report_html] = doc.write(out)?;
     // The report is written: a stop request now changes nothing.
     let _ = lap(Stage::Report, &mut timings);
