@@ -11,8 +11,10 @@ mod estimators;
 mod experiments;
 #[cfg(feature = "gpu")]
 mod gpu;
+mod log;
 mod nn;
 mod optim;
 mod report;
 mod sim;
+mod training;
 mod vehicle;
