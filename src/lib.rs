@@ -7,6 +7,7 @@
 //! and no GPU; file formats and the GPU sit at the edges.
 
 pub mod data;
+pub mod diagnose;
 pub mod engine;
 pub mod estimators;
 pub mod experiments;

@@ -34,6 +34,9 @@ pub enum ReproduceError {
     /// The scan's plan or training settings are invalid.
     #[error("hidden-size scan: {0}")]
     ScanSetup(String),
+    /// The diagnosis campaign failed.
+    #[error("diagnosis: {0}")]
+    Diagnosis(String),
     /// The scan failed.
     #[error("hidden-size scan: {0}")]
     Scan(#[from] SessionError),

@@ -119,7 +119,17 @@ pub fn reproduce(
     let results = (&logs, &tests, &robust, &scanned);
     let study = Study::new(cfg, &car, &setup.specs, &model, results, engine.name());
     let mut files = sink.files;
-    let doc = study.document(out, &mut files)?;
+    let mut doc = study.document(out, &mut files)?;
+    if model.estimators().iter().any(|e| e.spec.name == "yaw_rate") {
+        let items = super::diagnosis::report_section(
+            &model,
+            &out.join("figures"),
+            Path::new("figures"),
+            cfg.seed,
+        );
+        doc.items
+            .extend(items.map_err(|e| ReproduceError::Diagnosis(e.to_string()))?);
+    }
     let [report_md, report_html] = doc.write(out)?;
     // The report is written: a stop request now changes nothing.
     let _ = lap(Stage::Report, &mut timings);
