@@ -201,21 +201,21 @@ pub fn run(args: &Args) -> Result<()> {
         ));
         cols.push(d.residuals.values[i].clone());
     }
-    for i in 0..COUNT {
+    for (name, z) in NAMES.iter().zip(&d.z) {
         infos.push(ChannelInfo::new(
-            &format!("z_{}", NAMES[i]),
+            &format!("z_{name}"),
             "-",
             "normalised residual",
         ));
-        cols.push(d.z[i].clone());
+        cols.push(z.clone());
     }
-    for i in 0..COUNT {
+    for (name, s) in NAMES.iter().zip(&d.statistic) {
         infos.push(ChannelInfo::new(
-            &format!("cusum_{}", NAMES[i]),
+            &format!("cusum_{name}"),
             "-",
             "CUSUM statistic over its threshold (1 = alarm)",
         ));
-        cols.push(d.statistic[i].clone());
+        cols.push(s.clone());
     }
     let res = Log::from_columns(infos, cols).expect("equal lengths");
     res.write_csv(&out.join("residuals.csv"))?;

@@ -171,6 +171,7 @@ fn nnls(x: &[Vec<f64>], y: &[f64]) -> Vec<f64> {
 }
 
 /// Gaussian elimination with partial pivoting (tiny systems); singular directions get 0.
+#[allow(clippy::needless_range_loop)] // index arithmetic over rows and columns reads as the maths
 fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
     let n = b.len();
     for c in 0..n {

@@ -86,7 +86,7 @@ impl CampaignConfig {
             all.iter()
                 .enumerate()
                 .filter(|(i, v)| {
-                    (all.len() - 1 - i) % 2 == 0
+                    (all.len() - 1 - i).is_multiple_of(2)
                         || (sensor == Sensor::YawRate
                             && kind == FaultKind::Bias
                             && (v.to_degrees() - 2.0).abs() < 1e-9)
@@ -195,6 +195,7 @@ pub struct Campaign {
 /// Every crossing sample in `from..until` with CUSUMs restarting after each, thresholds
 /// `h * scale` (detection only, no isolation); with `episodes`, only the first crossing of
 /// each episode (the alarms).
+#[allow(clippy::needless_range_loop)] // index arithmetic over rows and columns reads as the maths
 pub fn alarm_samples(
     z: &[Vec<f64>; COUNT],
     cal: &Calibration,

@@ -91,6 +91,7 @@ pub fn mean_vector(z: &[Vec<f64>; COUNT], start: usize, end: usize) -> [f64; COU
 }
 
 /// The kind of fault on `sensor` over samples `start..=end` (see the module documentation).
+#[allow(clippy::too_many_arguments)] // the signal, its residuals and their error model, one episode
 pub fn kind(
     sensor: Sensor,
     x: &[f64],

@@ -281,11 +281,12 @@ fn find<'a>(model: &'a IntegratedModel, name: &str) -> Result<&'a TrainedEstimat
         .ok_or_else(|| DiagnoseError::Calibration(format!("the model has no estimator `{name}`, which the network residuals need; train the whole catalogue with `vestim train-estimators`")))
 }
 
+/// One estimator over a log: its ensemble mean, the members' spread, and whether any input was
+/// clamped to the training range, per sample.
+type EstimatorRun = (Vec<f64>, Vec<f64>, Vec<bool>);
+
 /// Runs one estimator's networks over a log: `(mean, member spread, any input clamped)`.
-fn run_estimator(
-    e: &TrainedEstimator,
-    log: &Log,
-) -> Result<(Vec<f64>, Vec<f64>, Vec<bool>), DiagnoseError> {
+fn run_estimator(e: &TrainedEstimator, log: &Log) -> Result<EstimatorRun, DiagnoseError> {
     let cols = e
         .spec
         .inputs

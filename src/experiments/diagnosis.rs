@@ -20,6 +20,9 @@ use crate::sim::{self, Manoeuvre, SimOptions};
 use crate::vehicle::VehicleParams;
 use std::path::{Path, PathBuf};
 
+/// A named curve: its label, x values, y values and a third series drawn with it.
+type Curve = (String, Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// An error of the study: the diagnosis itself, a figure or a file.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
@@ -647,7 +650,7 @@ pub fn write_figures(study: &Study, dir: &Path) -> Result<Vec<(PathBuf, String)>
     // Detection rate and time to detect against size, per sensor, for the bias.
     for kind in [FaultKind::Bias, FaultKind::Drift, FaultKind::Noise] {
         let rows = c.summary();
-        let mut data: Vec<(String, Vec<f64>, Vec<f64>, Vec<f64>)> = Vec::new();
+        let mut data: Vec<Curve> = Vec::new();
         for s in &c.config.sensors {
             for set in [ResidualSet::Network, ResidualSet::Physics] {
                 if !matches!(s, Sensor::YawRate) && set == ResidualSet::Physics {
