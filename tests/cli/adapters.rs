@@ -1,15 +1,7 @@
 //! `vestim adapters` and backend selection, through the real binary.
 
 use crate::common;
-
-use std::process::Command;
-
-fn vestim(args: &[&str]) -> std::process::Output {
-    Command::new(common::vestim_bin())
-        .args(args)
-        .output()
-        .expect("run vestim")
-}
+use crate::common::cli::vestim;
 
 #[test]
 fn help_lists_the_subcommands_and_the_backend_option() {

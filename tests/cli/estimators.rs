@@ -3,31 +3,14 @@
 //! then the built-in simulated manoeuvres with a handful of epochs.
 
 use crate::common;
+use crate::common::cli::{ok, vestim};
 
-use common::{scratch_dir, vestim_bin};
+use common::scratch_dir;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use vestim::estimators::integrated::IntegratedModel;
 use vestim::log::{ChannelInfo, Log};
 use vestim::sim::{simulate, Manoeuvre};
 use vestim::vehicle::VehicleParams;
-
-fn vestim(args: &[&str]) -> Output {
-    Command::new(vestim_bin())
-        .args(args)
-        .output()
-        .expect("run vestim")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let out = vestim(args);
-    assert!(
-        out.status.success(),
-        "vestim {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
 
 /// Short logs of the built-in manoeuvres as CSV files: 12 s of slalom, the first 25 s of the
 /// velocity profile, and the double lane change.

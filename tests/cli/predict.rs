@@ -1,19 +1,7 @@
 //! `vestim predict` driven through the real binary.
 
 use crate::common;
-
-use std::process::{Command, Output};
-
-fn vestim(args: &[&str]) -> Output {
-    Command::new(common::vestim_bin())
-        .args(args)
-        .output()
-        .expect("run vestim")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use crate::common::cli::{stderr, vestim};
 
 /// Writes `y = sin(2 a) + b^2` on a grid and trains a small model on it.
 fn trained(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {

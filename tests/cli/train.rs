@@ -1,9 +1,9 @@
 //! `vestim train` driven through the real binary.
 
 use crate::common;
+use crate::common::cli::{stderr, vestim};
 
 use std::path::Path;
-use std::process::{Command, Output};
 
 /// A CSV of `y = sin(2 a) cos(b) + 0.3 a b` on `n` seeded random points, with units in the
 /// header when `units` is set.
@@ -20,17 +20,6 @@ pub fn write_problem(path: &Path, n: usize, seed: u64, units: bool) {
         text.push_str(&format!("{},{a},{b},{}\n", k as f64 * 0.01, 10.0 * y + 3.0));
     }
     std::fs::write(path, text).unwrap();
-}
-
-fn vestim(args: &[&str]) -> Output {
-    Command::new(common::vestim_bin())
-        .args(args)
-        .output()
-        .expect("run vestim")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 #[test]

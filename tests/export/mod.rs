@@ -11,9 +11,9 @@ mod c;
 mod fmu;
 mod onnx;
 
-use crate::common::{scratch_dir, vestim_bin};
+pub use crate::common::cli::{ok, vestim};
+use crate::common::scratch_dir;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::sync::OnceLock;
 use vestim::data::dataset::LabelledLog;
 use vestim::estimators::integrated::{FzSource, IntegratedModel};
@@ -26,23 +26,6 @@ use vestim::vehicle::VehicleParams;
 pub const TOL_F64: f64 = 1e-12;
 /// Tolerance of a `float` export.
 pub const TOL_F32: f64 = 1e-5;
-
-pub fn vestim(args: &[&str]) -> Output {
-    Command::new(vestim_bin())
-        .args(args)
-        .output()
-        .expect("run vestim")
-}
-
-pub fn ok(args: &[&str]) -> Output {
-    let out = vestim(args);
-    assert!(
-        out.status.success(),
-        "vestim {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
 
 pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()

@@ -7,9 +7,10 @@
 //! The files are generated at test time by scripts/mdf_fixtures.py (asammdf from
 //! scripts/requirements-test.txt); without it the tests skip, under CI they fail.
 
-use crate::common::{python_with, scratch_dir, vestim_bin};
+use crate::common::cli::{ok, vestim};
+use crate::common::{python_with, scratch_dir};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 use vestim::log::mdf::read_signals;
 use vestim::log::{read_any, read_any_report, Log};
 
@@ -26,20 +27,6 @@ fn script(py: &Path, args: &[&str]) {
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-fn vestim(args: &[&str]) -> Output {
-    Command::new(vestim_bin()).args(args).output().unwrap()
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = vestim(args);
-    assert!(
-        o.status.success(),
-        "vestim {args:?}:\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
 }
 
 struct Dumped {
