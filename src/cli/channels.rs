@@ -34,11 +34,22 @@ pub struct Args {
 /// Reads a log (CSV or MDF 4, through a channel map when given) and tells on standard error
 /// what was resampled or left out.
 pub fn read_log(path: &Path, map: Option<&Path>) -> anyhow::Result<Log> {
-    let (log, report) = vestim::log::read_any_report(path, map)?;
+    let read = vestim::log::read_any_report(path, map)?;
+    Ok(noted(path, read))
+}
+
+/// Reads a table whose columns are the user's own ([`vestim::log::read_table_report`]), and
+/// prints the notes of the read.
+pub fn read_table(path: &Path, map: Option<&Path>) -> anyhow::Result<Log> {
+    let read = vestim::log::read_table_report(path, map)?;
+    Ok(noted(path, read))
+}
+
+fn noted(path: &Path, (log, report): (Log, vestim::log::ReadReport)) -> Log {
     for note in &report.notes {
         note!("note: {}: {note}", path.display());
     }
-    Ok(log)
+    log
 }
 
 /// Runs the subcommand.

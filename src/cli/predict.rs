@@ -34,7 +34,7 @@ pub fn run(args: &Args, backend: crate::cli::BackendArg) -> Result<()> {
         )?;
     }
     let model = Model::load(&args.model)?;
-    let log = crate::cli::channels::read_log(&args.data, args.map.as_deref())
+    let log = crate::cli::channels::read_table(&args.data, args.map.as_deref())
         .with_context(|| format!("reading {}", args.data.display()))?;
     if log.is_empty() {
         bail!(

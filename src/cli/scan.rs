@@ -179,7 +179,7 @@ fn csv_dataset(args: &Args, data: &std::path::Path) -> Result<TrainingSet> {
     if args.inputs.contains(target) {
         bail!("the target `{target}` is also listed in --inputs; a network cannot read what it estimates");
     }
-    let read = |p: &std::path::Path| crate::cli::channels::read_log(p, args.map.as_deref());
+    let read = |p: &std::path::Path| crate::cli::channels::read_table(p, args.map.as_deref());
     let log = read(data)?;
     let test = args.test.as_deref().map(read).transpose()?;
     let name = args.name.clone().unwrap_or_else(|| target.clone());

@@ -111,7 +111,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     if args.inputs.contains(&args.target) {
         bail!("the target `{}` is also listed as an input", args.target);
     }
-    let log = crate::cli::channels::read_log(&args.data, args.map.as_deref())
+    let log = crate::cli::channels::read_table(&args.data, args.map.as_deref())
         .with_context(|| format!("reading {}", args.data.display()))?;
     if log.is_empty() {
         bail!(

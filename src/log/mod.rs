@@ -24,7 +24,7 @@ pub mod read;
 pub mod units;
 
 pub use map::ChannelMap;
-pub use read::{read_any, read_any_report, ReadReport};
+pub use read::{read_any, read_any_report, read_table_report, ReadReport};
 
 use crate::fsio::{self, WriteError};
 use std::io::Write;

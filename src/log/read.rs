@@ -40,8 +40,24 @@ pub fn read_any_report(path: &Path, map: Option<&Path>) -> Result<(Log, ReadRepo
     read_with_map(path, map.as_ref())
 }
 
+/// [`read_any_report`] for a table whose columns are the user's own (`vestim train`,
+/// `predict`, `scan --data`): the same reading and map, but a column that happens to share a
+/// vestim channel's name (`y`, `t`) keeps its unit; the model records it and `predict` checks
+/// it against the model's.
+pub fn read_table_report(path: &Path, map: Option<&Path>) -> Result<(Log, ReadReport), LogError> {
+    let map = map.map(ChannelMap::load).transpose()?;
+    let (log, report) = read_raw(path, map.as_ref())?;
+    Ok((log, report))
+}
+
 /// [`read_any_report`] with a parsed map.
 pub fn read_with_map(path: &Path, map: Option<&ChannelMap>) -> Result<(Log, ReadReport), LogError> {
+    let (log, report) = read_raw(path, map)?;
+    check_catalogue_units(path, log, map.is_some()).map(|log| (log, report))
+}
+
+/// Reads and maps, without the catalogue's unit rule.
+fn read_raw(path: &Path, map: Option<&ChannelMap>) -> Result<(Log, ReadReport), LogError> {
     let mut head = [0u8; 8];
     let n = {
         use std::io::Read;
@@ -68,7 +84,7 @@ pub fn read_with_map(path: &Path, map: Option<&ChannelMap>) -> Result<(Log, Read
             None => log,
         }
     };
-    check_catalogue_units(path, log, map.is_some()).map(|log| (log, report))
+    Ok((log, report))
 }
 
 /// A channel named like a vestim channel must carry vestim's SI unit (or none).
