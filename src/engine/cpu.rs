@@ -315,47 +315,57 @@ fn dispatch<const I: usize>(
     grad: &mut [f64],
 ) -> f64 {
     let chunk = set.chunk::<I>(c);
-    let h = r.layout.hidden;
+    let (h, p, g) = (r.layout.hidden, r.params, r.gradient);
     #[cfg(target_arch = "x86_64")]
     match isa {
         Isa::Avx512 => {
             if let Some(t) = crate::simd::Avx512::detect() {
-                return if r.gradient {
-                    x86::gradient_avx512::<I>(t, h, r.params, &chunk, scratch, grad)
-                } else {
-                    x86::loss_avx512::<I>(t, h, r.params, &chunk)
-                };
+                return x86::avx512::<I>(t, g, h, p, &chunk, scratch, grad);
             }
         }
         Isa::Avx2 => {
             if let Some(t) = crate::simd::Avx2Fma::detect() {
-                return if r.gradient {
-                    x86::gradient_avx2::<I>(t, h, r.params, &chunk, scratch, grad)
-                } else {
-                    x86::loss_avx2::<I>(t, h, r.params, &chunk)
-                };
+                return x86::avx2::<I>(t, g, h, p, &chunk, scratch, grad);
             }
         }
         Isa::Portable => {}
     }
+    #[cfg(not(target_arch = "x86_64"))]
     let _ = isa;
-    if r.gradient {
-        kernel::gradient_chunk::<I, _>(Portable, h, r.params, &chunk, scratch, grad)
+    chunk_sums::<I, _>(Portable, g, h, p, &chunk, scratch, grad)
+}
+
+/// The raw sums of one chunk with the activation `act`: [`kernel::gradient_chunk`] when
+/// `gradient`, else [`kernel::loss_chunk`] (which leaves `grad` alone).
+#[inline(always)]
+fn chunk_sums<const I: usize, A: kernel::Activation>(
+    act: A,
+    gradient: bool,
+    h: usize,
+    p: &[f64],
+    c: &Chunk<'_, I>,
+    scratch: &mut Vec<V>,
+    grad: &mut [f64],
+) -> f64 {
+    if gradient {
+        kernel::gradient_chunk::<I, A>(act, h, p, c, scratch, grad)
     } else {
-        kernel::loss_chunk::<I, _>(Portable, h, r.params, &chunk)
+        kernel::loss_chunk::<I, A>(act, h, p, c)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    //! The portable kernels compiled once more with wider vector instructions enabled, each
-    //! behind a safe function that takes the token proving those instructions exist.
-    use super::kernel::{self, Chunk, Portable, V};
+    //! [`super::chunk_sums`] compiled once more with wider vector instructions enabled, each
+    //! copy behind a safe function that takes the token proving those instructions exist.
+    use super::chunk_sums;
+    use super::kernel::{Chunk, Portable, V};
     use crate::simd::{Avx2Fma, Avx512};
 
-    /// [`kernel::gradient_chunk`] compiled for AVX-512, with the AVX-512 activation.
-    pub fn gradient_avx512<const I: usize>(
+    /// The sums compiled for AVX-512, with the AVX-512 activation.
+    pub fn avx512<const I: usize>(
         t: Avx512,
+        gradient: bool,
         h: usize,
         p: &[f64],
         c: &Chunk<'_, I>,
@@ -365,31 +375,23 @@ mod x86 {
         #[target_feature(enable = "avx512f,avx512dq")]
         unsafe fn run<const I: usize>(
             t: Avx512,
+            gradient: bool,
             h: usize,
             p: &[f64],
             c: &Chunk<'_, I>,
             s: &mut Vec<V>,
             g: &mut [f64],
         ) -> f64 {
-            kernel::gradient_chunk::<I, _>(t, h, p, c, s, g)
+            chunk_sums::<I, _>(t, gradient, h, p, c, s, g)
         }
         // SAFETY: the token proves AVX-512F and DQ.
-        unsafe { run::<I>(t, h, p, c, s, g) }
+        unsafe { run::<I>(t, gradient, h, p, c, s, g) }
     }
 
-    /// [`kernel::loss_chunk`] compiled for AVX-512, with the AVX-512 activation.
-    pub fn loss_avx512<const I: usize>(t: Avx512, h: usize, p: &[f64], c: &Chunk<'_, I>) -> f64 {
-        #[target_feature(enable = "avx512f,avx512dq")]
-        unsafe fn run<const I: usize>(t: Avx512, h: usize, p: &[f64], c: &Chunk<'_, I>) -> f64 {
-            kernel::loss_chunk::<I, _>(t, h, p, c)
-        }
-        // SAFETY: the token proves AVX-512F and DQ.
-        unsafe { run::<I>(t, h, p, c) }
-    }
-
-    /// [`kernel::gradient_chunk`] compiled for AVX2 and FMA (portable activation).
-    pub fn gradient_avx2<const I: usize>(
+    /// The sums compiled for AVX2 and FMA (portable activation).
+    pub fn avx2<const I: usize>(
         _t: Avx2Fma,
+        gradient: bool,
         h: usize,
         p: &[f64],
         c: &Chunk<'_, I>,
@@ -398,26 +400,17 @@ mod x86 {
     ) -> f64 {
         #[target_feature(enable = "avx2,fma")]
         unsafe fn run<const I: usize>(
+            gradient: bool,
             h: usize,
             p: &[f64],
             c: &Chunk<'_, I>,
             s: &mut Vec<V>,
             g: &mut [f64],
         ) -> f64 {
-            kernel::gradient_chunk::<I, _>(Portable, h, p, c, s, g)
+            chunk_sums::<I, _>(Portable, gradient, h, p, c, s, g)
         }
         // SAFETY: the token proves AVX2 and FMA.
-        unsafe { run::<I>(h, p, c, s, g) }
-    }
-
-    /// [`kernel::loss_chunk`] compiled for AVX2 and FMA (portable activation).
-    pub fn loss_avx2<const I: usize>(_t: Avx2Fma, h: usize, p: &[f64], c: &Chunk<'_, I>) -> f64 {
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn run<const I: usize>(h: usize, p: &[f64], c: &Chunk<'_, I>) -> f64 {
-            kernel::loss_chunk::<I, _>(Portable, h, p, c)
-        }
-        // SAFETY: the token proves AVX2 and FMA.
-        unsafe { run::<I>(h, p, c) }
+        unsafe { run::<I>(gradient, h, p, c, s, g) }
     }
 }
 
