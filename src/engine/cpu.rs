@@ -5,9 +5,10 @@
 //! into tasks of one network and one fixed chunk of [`CHUNK_SAMPLES`] samples; rayon runs the
 //! tasks on its threads, each task returns raw partial sums, and the partials of a network are
 //! added in chunk order. The chunking does not depend on the number of threads, so results are
-//! bit-identical run to run and from 1 to any number of threads. The AVX2 and portable paths
-//! share their lane arithmetic and agree bit for bit; the AVX-512 path has its own `tanh`
-//! (within 3.5e-15 of `f64::tanh`) and agrees with them to a few 1e-15 (see [`kernel`]).
+//! bit-identical run to run and from 1 to any number of threads. The paths share their lane
+//! arithmetic and differ only in the activation: the portable and AVX2 `tanh` are within
+//! 4.5e-16 of `f64::tanh`, the AVX-512 one within 3.5e-15, so the paths agree to a few 1e-15
+//! (see [`kernel`]).
 //!
 //! A loss-only request ([`Request::gradient`] `false`) runs the forward pass alone and computes
 //! nothing for the gradient; the activation dominates both passes, so on AVX-512 it issues
@@ -359,7 +360,7 @@ mod x86 {
     //! [`super::chunk_sums`] compiled once more with wider vector instructions enabled, each
     //! copy behind a safe function that takes the token proving those instructions exist.
     use super::chunk_sums;
-    use super::kernel::{Chunk, Portable, V};
+    use super::kernel::{Chunk, V};
     use crate::simd::{Avx2Fma, Avx512};
 
     /// The sums compiled for AVX-512, with the AVX-512 activation.
@@ -388,9 +389,9 @@ mod x86 {
         unsafe { run::<I>(t, gradient, h, p, c, s, g) }
     }
 
-    /// The sums compiled for AVX2 and FMA (portable activation).
+    /// The sums compiled for AVX2 and FMA, with the AVX2 activation.
     pub fn avx2<const I: usize>(
-        _t: Avx2Fma,
+        t: Avx2Fma,
         gradient: bool,
         h: usize,
         p: &[f64],
@@ -400,6 +401,7 @@ mod x86 {
     ) -> f64 {
         #[target_feature(enable = "avx2,fma")]
         unsafe fn run<const I: usize>(
+            t: Avx2Fma,
             gradient: bool,
             h: usize,
             p: &[f64],
@@ -407,10 +409,10 @@ mod x86 {
             s: &mut Vec<V>,
             g: &mut [f64],
         ) -> f64 {
-            chunk_sums::<I, _>(Portable, gradient, h, p, c, s, g)
+            chunk_sums::<I, _>(t, gradient, h, p, c, s, g)
         }
         // SAFETY: the token proves AVX2 and FMA.
-        unsafe { run::<I>(gradient, h, p, c, s, g) }
+        unsafe { run::<I>(t, gradient, h, p, c, s, g) }
     }
 }
 

@@ -208,19 +208,19 @@ fn instruction_set_paths_agree() {
         }
         engine.set_isa(isa).unwrap();
         let other = engine.evaluate(&reqs).unwrap();
-        if isa == Isa::Avx2 {
-            // Same lane arithmetic, wider registers: the same bits.
-            assert_eq!(bits(&portable), bits(&other));
-        } else {
-            // AVX-512 has its own tanh (portable within 4.5e-16 of the true value, AVX-512 within
-            // 3.5e-15; see engine::cpu::kernel).
-            for (a, b) in portable.iter().zip(&other) {
-                assert!((a.loss - b.loss).abs() <= 1e-13 * a.loss);
-                let gmax = a.gradient.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                for (x, y) in a.gradient.iter().zip(&b.gradient) {
-                    assert!((x - y).abs() <= 1e-12 * gmax);
-                }
+        // Each wide path has its own tanh (portable and AVX2 within 4.5e-16 of the true value,
+        // AVX-512 within 3.5e-15; see engine::cpu::kernel); the rest of the lane arithmetic is
+        // the same, so the results agree to rounding.
+        for (a, b) in portable.iter().zip(&other) {
+            assert!((a.loss - b.loss).abs() <= 1e-13 * a.loss, "{}", isa.name());
+            let gmax = a.gradient.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (x, y) in a.gradient.iter().zip(&b.gradient) {
+                assert!((x - y).abs() <= 1e-12 * gmax, "{}", isa.name());
             }
+        }
+        // ... and they are not the portable path under another name.
+        if isa == Isa::Avx2 {
+            assert_ne!(bits(&portable), bits(&other), "the AVX2 path ran the portable tanh");
         }
     }
 }

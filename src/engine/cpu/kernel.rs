@@ -6,8 +6,8 @@
 //! ([`tanh`]), and keeps the activations of the block in a small scratch buffer; the backward
 //! pass walks the hidden units again and accumulates per-lane partial sums. Every arithmetic
 //! step is a plain IEEE operation or a fused multiply-add (`f64::mul_add`), applied lane by lane
-//! in a fixed order, so the AVX2+FMA and portable paths give bit-identical results; the
-//! AVX-512 path has its own activation ([`avx512`]) and agrees to a few 1e-15.
+//! in a fixed order; each instruction set has its own activation ([`avx2`], [`avx512`], the
+//! portable [`tanh`]), so the paths agree to a few 1e-15.
 //!
 //! The kernels work with `s = (1 - tanh a) / 2 = 1 / (1 + e^(2a))` instead of `t = tanh a`:
 //! it is what the AVX-512 `tanh` computes before its last step `t = 1 - 2 s`, and that step
@@ -78,6 +78,112 @@ impl Activation for crate::simd::Avx512 {
     fn half_one_minus_tanh(self, a: &V) -> V {
         // SAFETY: a token exists only where AVX-512F and DQ were detected.
         unsafe { avx512::half_one_minus_tanh8(a) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Activation for crate::simd::Avx2Fma {
+    #[inline(always)]
+    fn half_one_minus_tanh(self, a: &V) -> V {
+        // SAFETY: a token exists only where AVX2 and FMA were detected.
+        unsafe { avx2::half_one_minus_tanh8(a) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub mod avx2 {
+    //! `tanh` for AVX2 and FMA, designed for what those instructions offer: no 16-entry
+    //! permute (so no table), no `vscalefpd` (so `2^n` by integer adds and shifts into the
+    //! exponent field) and no f64 reciprocal estimate (so one `vdivpd`, which runs on the
+    //! divider beside the FMA pipes). 19 instructions per four values, 18 of them on the FMA
+    //! and vector-integer pipes.
+    use super::{LANES, LOG2E, TANH_CLAMP, V};
+    use std::arch::x86_64::*;
+
+    /// `2^u` on `|u| <= 1/2`, constant term first: `1 + c1 u + ... + c10 u^10`, the ten
+    /// coefficients a minimax fit of the relative error (Lawson's iteratively reweighted least
+    /// squares on 600 Chebyshev nodes, 40-digit mpmath), relative error 2.2e-16 with the
+    /// coefficients rounded to f64. The constant term is exactly 1 so that `tanh(0) = 0`.
+    const EXP2_POLY: [f64; 11] = [
+        1.0,
+        0.693_147_180_559_949_2,
+        0.240_226_506_959_091,
+        0.055_504_108_664_481_77,
+        0.009_618_129_107_983_141,
+        0.001_333_355_822_580_661_8,
+        0.000_154_035_299_942_636_7,
+        1.525_265_942_445_067_5e-5,
+        1.321_565_357_905_002_6e-6,
+        1.020_832_355_558_971_2e-7,
+        7.038_183_077_769_051e-9,
+    ];
+
+    /// `1.5 * 2^52`: adding it rounds to an integer `n`, held in the low mantissa bits.
+    const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+    /// `q = (1 - tanh x) / 2 = 1 / (1 + 2^y)`, `y = 2 log2(e) x`, for four lanes: `x` clamped
+    /// to `|x| <= 19.1` (so `|y| <= 55.2` and every `2^n` is a normal number); `y = n + u`
+    /// with `n` the nearest integer and `|u| <= 1/2` (Muller, "Elementary Functions", 3rd ed.
+    /// 2016, ch. 11); `2^u` by the degree-10 polynomial; `2^n` built as the bits `(n + 1023)
+    /// << 52` from the rounding constant's low mantissa bits; `1 + 2^n p(u)` as one fused
+    /// multiply-add; the reciprocal by one correctly rounded division.
+    ///
+    /// Instructions per four values: clamp 2, reduction 3, polynomial 10, `2^n` 2 (integer
+    /// add and shift), `1 + 2^y` 1, division 1: 19. Since `|dq/q| <= |de/e| / 4` for `e =
+    /// 2^y`, the result's absolute error stays near one rounding of `q` (measured against
+    /// `f64::tanh` for the derived `tanh`: see `tests::avx2_tanh_matches_std`). `x = 0` gives
+    /// exactly `1/2`, `+-inf` and huge values give exactly `0` and `1`, NaN propagates
+    /// (`vminpd`/`vmaxpd` return the NaN operand placed second, and NaN stays NaN through the
+    /// polynomial and the multiply-add whatever the exponent bits are).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn half_one_minus_tanh4(x: __m256d) -> __m256d {
+        let one = _mm256_set1_pd(1.0);
+        let x = _mm256_min_pd(_mm256_set1_pd(TANH_CLAMP), x);
+        let x = _mm256_max_pd(_mm256_set1_pd(-TANH_CLAMP), x);
+        let c = _mm256_set1_pd(2.0 * LOG2E);
+        let magic = _mm256_set1_pd(ROUND_MAGIC);
+        let kb = _mm256_fmadd_pd(x, c, magic);
+        // n exactly; u = y - n in [-1/2, 1/2] with one rounding.
+        let n = _mm256_sub_pd(kb, magic);
+        let u = _mm256_fmsub_pd(x, c, n);
+        let mut p = _mm256_set1_pd(EXP2_POLY[10]);
+        for c in EXP2_POLY[..10].iter().rev() {
+            p = _mm256_fmadd_pd(p, u, _mm256_set1_pd(*c));
+        }
+        // kb's mantissa is 2^51 + n; shifting left by 52 keeps the low 12 bits of n + 1023,
+        // which lie in [968, 1079]: the biased exponent of 2^n, with a zero sign bit.
+        let e = _mm256_add_epi64(_mm256_castpd_si256(kb), _mm256_set1_epi64x(1023));
+        let scale = _mm256_castsi256_pd(_mm256_slli_epi64::<52>(e));
+        let d = _mm256_fmadd_pd(p, scale, one);
+        _mm256_div_pd(one, d)
+    }
+
+    /// [`half_one_minus_tanh4`] on the two halves of a lane vector.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn half_one_minus_tanh8(a: &V) -> V {
+        let lo = half_one_minus_tanh4(_mm256_loadu_pd(a.as_ptr()));
+        let hi = half_one_minus_tanh4(_mm256_loadu_pd(a.as_ptr().add(4)));
+        let mut out = [0.0; LANES];
+        _mm256_storeu_pd(out.as_mut_ptr(), lo);
+        _mm256_storeu_pd(out.as_mut_ptr().add(4), hi);
+        out
+    }
+
+    /// `tanh x = 1 - 2 q` of one value with [`half_one_minus_tanh8`] (for tests).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn tanh1(x: f64) -> f64 {
+        (-2.0f64).mul_add(half_one_minus_tanh8(&[x; LANES])[0], 1.0)
     }
 }
 
@@ -412,6 +518,39 @@ mod tests {
             assert!(t(x).abs() <= 1.0, "|tanh({x})| > 1");
             assert!(t(x).is_finite());
         }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_tanh_matches_std() {
+        if crate::simd::Avx2Fma::detect().is_none() {
+            eprintln!("skipped: this CPU has no AVX2 and FMA");
+            return;
+        }
+        // SAFETY: the features were detected above.
+        let t = |x: f64| unsafe { avx2::tanh1(x) };
+        let (worst, at) = crate::nn::activation::tests::worst_tanh_error(t);
+        eprintln!("avx2 tanh: worst absolute error {worst:e} at x = {at}");
+        assert!(worst < 1e-15, "worst absolute error {worst:e} at x = {at}");
+        assert_eq!(t(0.0), 0.0);
+        assert_eq!(t(f64::INFINITY), 1.0);
+        assert_eq!(t(f64::NEG_INFINITY), -1.0);
+        assert_eq!(t(1e300), 1.0);
+        assert_eq!(t(-1e300), -1.0);
+        assert!(t(f64::NAN).is_nan());
+        assert!(t(-f64::NAN).is_nan());
+        for k in 0..20_000 {
+            let x = (k as f64 - 10_000.0) * 0.002_7;
+            assert!(t(x).abs() <= 1.0, "|tanh({x})| > 1");
+        }
+        // Each lane is computed on its own.
+        let a: V = [-30.0, -1.0, -0.25, 0.0, 1e-9, 0.5, 3.0, f64::NAN];
+        // SAFETY: as above.
+        let s = unsafe { avx2::half_one_minus_tanh8(&a) };
+        for l in 0..7 {
+            assert!((s[l] - 0.5 * (1.0 - a[l].tanh())).abs() < 1e-15, "lane {l}");
+        }
+        assert!(s[7].is_nan());
     }
 
     #[test]
