@@ -15,7 +15,9 @@ use std::sync::OnceLock;
 pub struct Features {
     /// AVX2 and FMA (four f64 lanes per register and fused multiply-add).
     pub avx2_fma: bool,
-    /// AVX-512F and AVX-512DQ (eight f64 lanes, `vrcp14pd`, `vscalefpd`).
+    /// AVX-512F and AVX-512DQ (eight f64 lanes, `vrcp14pd`, `vscalefpd`), on a processor that
+    /// also has AVX2 and FMA (every AVX-512 processor does; the kernels' AVX-512 copies use
+    /// AVX2 code for f32).
     pub avx512: bool,
 }
 
@@ -30,7 +32,9 @@ fn detect_now() -> Features {
     Features {
         avx2_fma: std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma"),
         avx512: std::is_x86_feature_detected!("avx512f")
-            && std::is_x86_feature_detected!("avx512dq"),
+            && std::is_x86_feature_detected!("avx512dq")
+            && std::is_x86_feature_detected!("avx2")
+            && std::is_x86_feature_detected!("fma"),
     }
 }
 
@@ -52,7 +56,7 @@ impl Avx2Fma {
     }
 }
 
-/// Proof that this processor runs AVX-512F and AVX-512DQ instructions; only
+/// Proof that this processor runs AVX-512F and AVX-512DQ instructions, and AVX2 and FMA; only
 /// [`Avx512::detect`] makes one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Avx512 {
@@ -60,7 +64,7 @@ pub struct Avx512 {
 }
 
 impl Avx512 {
-    /// A token if the processor has AVX-512F and AVX-512DQ.
+    /// A token if the processor has AVX-512F and AVX-512DQ (and AVX2 and FMA).
     pub fn detect() -> Option<Self> {
         detected().avx512.then_some(Self { _detected: () })
     }

@@ -32,7 +32,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
                 );
             }
         }
-        Target::Cpu => {
+        Target::Cpu(_) => {
             if args.check {
                 outln!("self-test: nothing to check on the CPU engine");
             }

@@ -33,6 +33,9 @@ pub enum BackendArg {
     Software,
     /// The f64 CPU reference engine (multi-threaded).
     Cpu,
+    /// The CPU engine in f32: about twice as fast, gradients within about 1e-5 of the f64
+    /// engine's (sums over chunks and the optimiser stay in f64).
+    CpuF32,
 }
 
 /// vestim builds neural-network virtual sensors for cars.
@@ -138,6 +141,7 @@ impl From<BackendArg> for vestim::engine::Backend {
             BackendArg::Gpu => Self::Gpu,
             BackendArg::Software => Self::Software,
             BackendArg::Cpu => Self::Cpu,
+            BackendArg::CpuF32 => Self::CpuF32,
         }
     }
 }

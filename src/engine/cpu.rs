@@ -21,7 +21,7 @@ use super::{
     validate_requests, EngineError, Evaluation, GradientEngine, Request, Samples, SamplesId,
 };
 use crate::nn::Layout;
-use kernel::{Chunk, Portable, BLOCK_SAMPLES, V};
+use kernel::{Chunk, Portable, Real, BLOCK_SAMPLES, LANES, LANES_F32, V, V32};
 use rayon::prelude::*;
 use std::cell::RefCell;
 
@@ -72,34 +72,36 @@ impl Isa {
     }
 }
 
-/// A sample set in the engine's own layout.
+/// A sample set in the engine's own layout, with elements of type `T`.
 #[derive(Debug, Clone)]
-struct Packed {
+struct Packed<T> {
     inputs: usize,
     /// Real samples.
     n: usize,
     /// `inputs` columns of `padded` values each, then nothing else.
-    x: Vec<f64>,
-    y: Vec<f64>,
-    w: Vec<f64>,
+    x: Vec<T>,
+    y: Vec<T>,
+    w: Vec<T>,
     padded: usize,
 }
 
-impl Packed {
+impl<T: Real> Packed<T> {
     fn new(s: &Samples) -> Self {
         let n = s.len();
         let padded = n.div_ceil(BLOCK_SAMPLES) * BLOCK_SAMPLES;
         let inputs = s.inputs();
-        let mut x = vec![0.0; inputs * padded];
+        let mut x = vec![T::ZERO; inputs * padded];
         for (k, row) in s.x().chunks_exact(inputs).enumerate() {
             for (i, &v) in row.iter().enumerate() {
-                x[i * padded + k] = v;
+                x[i * padded + k] = T::from_f64(v);
             }
         }
-        let mut y = vec![0.0; padded];
-        y[..n].copy_from_slice(s.y());
-        let mut w = vec![0.0; padded];
-        w[..n].fill(1.0);
+        let mut y = vec![T::ZERO; padded];
+        for (d, &v) in y.iter_mut().zip(s.y()) {
+            *d = T::from_f64(v);
+        }
+        let mut w = vec![T::ZERO; padded];
+        w[..n].fill(T::from_f64(1.0));
         Self {
             inputs,
             n,
@@ -114,7 +116,7 @@ impl Packed {
         self.padded.div_ceil(CHUNK_SAMPLES)
     }
 
-    fn chunk<const I: usize>(&self, c: usize) -> Chunk<'_, I> {
+    fn chunk<const I: usize>(&self, c: usize) -> Chunk<'_, T, I> {
         let lo = c * CHUNK_SAMPLES;
         let hi = (lo + CHUNK_SAMPLES).min(self.padded);
         let x = std::array::from_fn(|i| &self.x[i * self.padded + lo..i * self.padded + hi]);
@@ -122,6 +124,56 @@ impl Packed {
             x,
             y: &self.y[lo..hi],
             w: &self.w[lo..hi],
+        }
+    }
+}
+
+/// A packed set in the engine's precision.
+#[derive(Debug, Clone)]
+enum Set {
+    F64(Packed<f64>),
+    F32(Packed<f32>),
+}
+
+impl Set {
+    fn inputs(&self) -> usize {
+        match self {
+            Set::F64(p) => p.inputs,
+            Set::F32(p) => p.inputs,
+        }
+    }
+    fn n(&self) -> usize {
+        match self {
+            Set::F64(p) => p.n,
+            Set::F32(p) => p.n,
+        }
+    }
+    fn chunks(&self) -> usize {
+        match self {
+            Set::F64(p) => p.chunks(),
+            Set::F32(p) => p.chunks(),
+        }
+    }
+}
+
+/// The element type of the CPU engine's arithmetic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Precision {
+    /// f64 throughout: the reference engine.
+    #[default]
+    F64,
+    /// Samples, parameters and the kernels' per-lane sums in f32 (twice the lanes per
+    /// register); each chunk's lane sums, the sum over chunks, the gradient's final factors and
+    /// the optimiser in f64, as in the GPU engine.
+    F32,
+}
+
+impl Precision {
+    /// "f64" or "f32".
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
         }
     }
 }
@@ -142,9 +194,10 @@ impl Packed {
 /// assert_eq!(out[0].gradient.len(), layout.len());
 /// ```
 pub struct CpuEngine {
-    sets: Vec<Packed>,
+    sets: Vec<Set>,
     pool: Option<rayon::ThreadPool>,
     isa: Isa,
+    precision: Precision,
 }
 
 impl std::fmt::Debug for CpuEngine {
@@ -153,6 +206,7 @@ impl std::fmt::Debug for CpuEngine {
             .field("sets", &self.sets.len())
             .field("threads", &self.threads())
             .field("isa", &self.isa)
+            .field("precision", &self.precision)
             .finish()
     }
 }
@@ -170,6 +224,7 @@ impl CpuEngine {
             sets: Vec::new(),
             pool: None,
             isa: Isa::detect(),
+            precision: Precision::F64,
         }
     }
 
@@ -188,7 +243,24 @@ impl CpuEngine {
             sets: Vec::new(),
             pool: Some(pool),
             isa: Isa::detect(),
+            precision: Precision::F64,
         })
+    }
+
+    /// The same engine computing in `precision` (for an engine without sample sets yet).
+    pub fn with_precision(mut self, precision: Precision) -> Result<Self, EngineError> {
+        if !self.sets.is_empty() {
+            return Err(EngineError::Other(
+                "the CPU engine's precision is chosen before any sample set is added".into(),
+            ));
+        }
+        self.precision = precision;
+        Ok(self)
+    }
+
+    /// The element type of the arithmetic.
+    pub fn precision(&self) -> Precision {
+        self.precision
     }
 
     /// Selects the instruction-set path (for tests and benchmarks; results are identical).
@@ -221,11 +293,20 @@ impl CpuEngine {
             .enumerate()
             .flat_map(|(k, r)| (0..self.sets[r.samples.0].chunks()).map(move |c| (k, c)))
             .collect();
+        // The f32 kernels read f32 parameters: rounded once per request, not per chunk.
+        let params32: Vec<Vec<f32>> = match self.precision {
+            Precision::F64 => Vec::new(),
+            Precision::F32 => requests
+                .iter()
+                .map(|r| r.params.iter().map(|&p| p as f32).collect())
+                .collect(),
+        };
         let partials: Vec<Partial> = tasks
             .par_iter()
             .map(|&(k, c)| {
                 let r = &requests[k];
-                chunk_partial(self.isa, r, &self.sets[r.samples.0], c)
+                let p32 = params32.get(k).map_or(&[][..], |p| &p[..]);
+                chunk_partial(self.isa, r, &self.sets[r.samples.0], p32, c)
             })
             .collect();
         let mut out = Vec::with_capacity(requests.len());
@@ -245,7 +326,7 @@ impl CpuEngine {
                     *s += g;
                 }
             }
-            let inv_n = 1.0 / set.n as f64;
+            let inv_n = 1.0 / set.n() as f64;
             if r.gradient {
                 finish_gradient(&r.layout, r.params, 2.0 * inv_n, &mut sums);
             }
@@ -282,76 +363,118 @@ struct Partial {
 
 thread_local! {
     static SCRATCH: RefCell<Vec<V>> = const { RefCell::new(Vec::new()) };
+    static SCRATCH_F32: RefCell<Vec<V32>> = const { RefCell::new(Vec::new()) };
 }
 
-fn chunk_partial(isa: Isa, r: &Request<'_>, set: &Packed, c: usize) -> Partial {
+fn chunk_partial(isa: Isa, r: &Request<'_>, set: &Set, p32: &[f32], c: usize) -> Partial {
     let mut grad = if r.gradient {
         vec![0.0; r.layout.len()]
     } else {
         Vec::new()
     };
-    let loss = SCRATCH.with(|s| {
-        let mut scratch = s.borrow_mut();
-        match r.layout.inputs {
-            1 => dispatch::<1>(isa, r, set, c, &mut scratch, &mut grad),
-            2 => dispatch::<2>(isa, r, set, c, &mut scratch, &mut grad),
-            3 => dispatch::<3>(isa, r, set, c, &mut scratch, &mut grad),
-            4 => dispatch::<4>(isa, r, set, c, &mut scratch, &mut grad),
-            5 => dispatch::<5>(isa, r, set, c, &mut scratch, &mut grad),
-            6 => dispatch::<6>(isa, r, set, c, &mut scratch, &mut grad),
-            7 => dispatch::<7>(isa, r, set, c, &mut scratch, &mut grad),
-            8 => dispatch::<8>(isa, r, set, c, &mut scratch, &mut grad),
-            n => unreachable!("Layout guarantees 1..=8 inputs, got {n}"),
-        }
-    });
+    let (h, g) = (r.layout.hidden, r.gradient);
+    let loss = match set {
+        Set::F64(s) => SCRATCH.with(|sc| {
+            by_inputs::<f64, LANES>(isa, g, h, r.params, s, c, &mut sc.borrow_mut(), &mut grad)
+        }),
+        Set::F32(s) => SCRATCH_F32.with(|sc| {
+            by_inputs::<f32, LANES_F32>(isa, g, h, p32, s, c, &mut sc.borrow_mut(), &mut grad)
+        }),
+    };
     Partial { loss, grad }
 }
 
-fn dispatch<const I: usize>(
+/// The kernels for inputs `1..=8` (a const parameter, so that the loops over inputs unroll).
+#[allow(clippy::too_many_arguments)]
+fn by_inputs<T: Kernels<L>, const L: usize>(
     isa: Isa,
-    r: &Request<'_>,
-    set: &Packed,
+    gradient: bool,
+    hidden: usize,
+    params: &[T],
+    set: &Packed<T>,
     c: usize,
-    scratch: &mut Vec<V>,
+    scratch: &mut Vec<[T; L]>,
     grad: &mut [f64],
 ) -> f64 {
-    let chunk = set.chunk::<I>(c);
-    let (h, p, g) = (r.layout.hidden, r.params, r.gradient);
-    #[cfg(target_arch = "x86_64")]
-    match isa {
-        Isa::Avx512 => {
-            if let Some(t) = crate::simd::Avx512::detect() {
-                return x86::avx512::<I>(t, g, h, p, &chunk, scratch, grad);
+    macro_rules! with_inputs {
+        ($($i:literal)*) => {
+            match set.inputs {
+                $($i => T::chunk_sums::<$i>(isa, gradient, hidden, params, &set.chunk::<$i>(c), scratch, grad),)*
+                n => unreachable!("Layout guarantees 1..=8 inputs, got {n}"),
             }
-        }
-        Isa::Avx2 => {
-            if let Some(t) = crate::simd::Avx2Fma::detect() {
-                return x86::avx2::<I>(t, g, h, p, &chunk, scratch, grad);
-            }
-        }
-        Isa::Portable => {}
+        };
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = isa;
-    chunk_sums::<I, _>(Portable, g, h, p, &chunk, scratch, grad)
+    with_inputs!(1 2 3 4 5 6 7 8)
 }
+
+/// An element type with the kernels compiled for every instruction-set path: `f64` with
+/// [`LANES`] lanes and `f32` with [`LANES_F32`].
+trait Kernels<const L: usize>: Real {
+    /// The raw sums of one chunk on the `isa` path: [`kernel::gradient_chunk`] when
+    /// `gradient`, else [`kernel::loss_chunk`] (which leaves `grad` alone).
+    fn chunk_sums<const I: usize>(
+        isa: Isa,
+        gradient: bool,
+        h: usize,
+        p: &[Self],
+        c: &Chunk<'_, Self, I>,
+        scratch: &mut Vec<[Self; L]>,
+        grad: &mut [f64],
+    ) -> f64;
+}
+
+macro_rules! impl_kernels {
+    ($t:ty, $l:expr) => {
+        impl Kernels<$l> for $t {
+            fn chunk_sums<const I: usize>(
+                isa: Isa,
+                gradient: bool,
+                h: usize,
+                p: &[$t],
+                c: &Chunk<'_, $t, I>,
+                scratch: &mut Vec<[$t; $l]>,
+                grad: &mut [f64],
+            ) -> f64 {
+                #[cfg(target_arch = "x86_64")]
+                match isa {
+                    Isa::Avx512 => {
+                        if let Some(t) = crate::simd::Avx512::detect() {
+                            return x86::avx512::<$t, $l, I>(t, gradient, h, p, c, scratch, grad);
+                        }
+                    }
+                    Isa::Avx2 => {
+                        if let Some(t) = crate::simd::Avx2Fma::detect() {
+                            return x86::avx2::<$t, $l, I>(t, gradient, h, p, c, scratch, grad);
+                        }
+                    }
+                    Isa::Portable => {}
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                let _ = isa;
+                chunk_sums::<$t, $l, I, _>(Portable, gradient, h, p, c, scratch, grad)
+            }
+        }
+    };
+}
+impl_kernels!(f64, LANES);
+impl_kernels!(f32, LANES_F32);
 
 /// The raw sums of one chunk with the activation `act`: [`kernel::gradient_chunk`] when
 /// `gradient`, else [`kernel::loss_chunk`] (which leaves `grad` alone).
 #[inline(always)]
-fn chunk_sums<const I: usize, A: kernel::Activation>(
+fn chunk_sums<T: Real, const L: usize, const I: usize, A: kernel::Activation<T, L>>(
     act: A,
     gradient: bool,
     h: usize,
-    p: &[f64],
-    c: &Chunk<'_, I>,
-    scratch: &mut Vec<V>,
+    p: &[T],
+    c: &Chunk<'_, T, I>,
+    scratch: &mut Vec<[T; L]>,
     grad: &mut [f64],
 ) -> f64 {
     if gradient {
-        kernel::gradient_chunk::<I, A>(act, h, p, c, scratch, grad)
+        kernel::gradient_chunk::<T, L, I, A>(act, h, p, c, scratch, grad)
     } else {
-        kernel::loss_chunk::<I, A>(act, h, p, c)
+        kernel::loss_chunk::<T, L, I, A>(act, h, p, c)
     }
 }
 
@@ -360,79 +483,98 @@ mod x86 {
     //! [`super::chunk_sums`] compiled once more with wider vector instructions enabled, each
     //! copy behind a safe function that takes the token proving those instructions exist.
     use super::chunk_sums;
-    use super::kernel::{Chunk, V};
+    use super::kernel::{Activation, Chunk, Real};
     use crate::simd::{Avx2Fma, Avx512};
 
     /// The sums compiled for AVX-512, with the AVX-512 activation.
-    pub fn avx512<const I: usize>(
+    pub fn avx512<T: Real, const L: usize, const I: usize>(
         t: Avx512,
         gradient: bool,
         h: usize,
-        p: &[f64],
-        c: &Chunk<'_, I>,
-        s: &mut Vec<V>,
+        p: &[T],
+        c: &Chunk<'_, T, I>,
+        s: &mut Vec<[T; L]>,
         g: &mut [f64],
-    ) -> f64 {
-        #[target_feature(enable = "avx512f,avx512dq")]
-        unsafe fn run<const I: usize>(
+    ) -> f64
+    where
+        Avx512: Activation<T, L>,
+    {
+        #[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
+        unsafe fn run<T: Real, const L: usize, const I: usize>(
             t: Avx512,
             gradient: bool,
             h: usize,
-            p: &[f64],
-            c: &Chunk<'_, I>,
-            s: &mut Vec<V>,
+            p: &[T],
+            c: &Chunk<'_, T, I>,
+            s: &mut Vec<[T; L]>,
             g: &mut [f64],
-        ) -> f64 {
-            chunk_sums::<I, _>(t, gradient, h, p, c, s, g)
+        ) -> f64
+        where
+            Avx512: Activation<T, L>,
+        {
+            chunk_sums::<T, L, I, _>(t, gradient, h, p, c, s, g)
         }
-        // SAFETY: the token proves AVX-512F and DQ.
-        unsafe { run::<I>(t, gradient, h, p, c, s, g) }
+        // SAFETY: the token proves AVX-512F and DQ, and AVX2 and FMA.
+        unsafe { run::<T, L, I>(t, gradient, h, p, c, s, g) }
     }
 
     /// The sums compiled for AVX2 and FMA, with the AVX2 activation.
-    pub fn avx2<const I: usize>(
+    pub fn avx2<T: Real, const L: usize, const I: usize>(
         t: Avx2Fma,
         gradient: bool,
         h: usize,
-        p: &[f64],
-        c: &Chunk<'_, I>,
-        s: &mut Vec<V>,
+        p: &[T],
+        c: &Chunk<'_, T, I>,
+        s: &mut Vec<[T; L]>,
         g: &mut [f64],
-    ) -> f64 {
+    ) -> f64
+    where
+        Avx2Fma: Activation<T, L>,
+    {
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn run<const I: usize>(
+        unsafe fn run<T: Real, const L: usize, const I: usize>(
             t: Avx2Fma,
             gradient: bool,
             h: usize,
-            p: &[f64],
-            c: &Chunk<'_, I>,
-            s: &mut Vec<V>,
+            p: &[T],
+            c: &Chunk<'_, T, I>,
+            s: &mut Vec<[T; L]>,
             g: &mut [f64],
-        ) -> f64 {
-            chunk_sums::<I, _>(t, gradient, h, p, c, s, g)
+        ) -> f64
+        where
+            Avx2Fma: Activation<T, L>,
+        {
+            chunk_sums::<T, L, I, _>(t, gradient, h, p, c, s, g)
         }
         // SAFETY: the token proves AVX2 and FMA.
-        unsafe { run::<I>(t, gradient, h, p, c, s, g) }
+        unsafe { run::<T, L, I>(t, gradient, h, p, c, s, g) }
     }
 }
 
 impl GradientEngine for CpuEngine {
     fn name(&self) -> String {
         let t = self.threads();
+        let precision = match self.precision {
+            Precision::F64 => String::new(),
+            p => format!(" {}", p.name()),
+        };
         format!(
-            "cpu ({t} thread{}, {})",
+            "cpu{precision} ({t} thread{}, {})",
             if t == 1 { "" } else { "s" },
             self.isa.name()
         )
     }
 
     fn add_samples(&mut self, samples: &Samples) -> Result<SamplesId, EngineError> {
-        self.sets.push(Packed::new(samples));
+        self.sets.push(match self.precision {
+            Precision::F64 => Set::F64(Packed::new(samples)),
+            Precision::F32 => Set::F32(Packed::new(samples)),
+        });
         Ok(SamplesId(self.sets.len() - 1))
     }
 
     fn evaluate(&mut self, requests: &[Request<'_>]) -> Result<Vec<Evaluation>, EngineError> {
-        validate_requests(requests, |id| self.sets.get(id.0).map(|s| s.inputs))?;
+        validate_requests(requests, |id| self.sets.get(id.0).map(Set::inputs))?;
         Ok(match &self.pool {
             Some(pool) => pool.install(|| self.run_batch(requests)),
             None => self.run_batch(requests),

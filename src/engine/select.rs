@@ -7,7 +7,7 @@
 //! kernels on any machine). `gpu` and `software` insist on that kind of adapter and fail
 //! clearly without one, and a device failure under them is an error, not a silent switch.
 
-use crate::engine::cpu::CpuEngine;
+use crate::engine::cpu::{CpuEngine, Precision};
 #[cfg(feature = "gpu")]
 use crate::engine::FallbackEngine;
 #[cfg(feature = "gpu")]
@@ -27,6 +27,8 @@ pub enum Backend {
     Software,
     /// The f64 CPU engine.
     Cpu,
+    /// The CPU engine in f32 (twice the lanes; sums over chunks and the optimiser in f64).
+    CpuF32,
 }
 
 /// Where work will run.
@@ -34,8 +36,8 @@ pub enum Target {
     /// A GPU context (hardware or software adapter).
     #[cfg(feature = "gpu")]
     Gpu(GpuContext),
-    /// The CPU engine.
-    Cpu,
+    /// The CPU engine, in this precision.
+    Cpu(Precision),
 }
 
 /// The outcome of [`choose`]: where work runs and a sentence saying why.
@@ -65,8 +67,12 @@ pub enum BackendError {
 pub fn choose(backend: Backend) -> Result<Choice, BackendError> {
     match backend {
         Backend::Cpu => Ok(Choice {
-            target: Target::Cpu,
+            target: Target::Cpu(Precision::F64),
             reason: "--backend cpu: using the f64 CPU engine".into(),
+        }),
+        Backend::CpuF32 => Ok(Choice {
+            target: Target::Cpu(Precision::F32),
+            reason: "--backend cpu-f32: using the f32 CPU engine".into(),
         }),
         #[cfg(feature = "gpu")]
         Backend::Gpu | Backend::Software => {
@@ -102,7 +108,7 @@ pub fn choose(backend: Backend) -> Result<Choice, BackendError> {
             let adapters = instance.adapters();
             if GpuInstance::pick(&adapters, Want::Hardware).is_none() {
                 return Ok(Choice {
-                    target: Target::Cpu,
+                    target: Target::Cpu(Precision::F64),
                     reason: "--backend auto: no hardware GPU found, so the f64 CPU engine (faster \
                              than the software adapter; `--backend software` asks for that)"
                         .into(),
@@ -122,7 +128,7 @@ pub fn choose(backend: Backend) -> Result<Choice, BackendError> {
                     })
                 }
                 Err(e) => Ok(Choice {
-                    target: Target::Cpu,
+                    target: Target::Cpu(Precision::F64),
                     reason: format!(
                         "--backend auto: the hardware GPU cannot be opened ({e}); using the f64 CPU engine"
                     ),
@@ -131,7 +137,7 @@ pub fn choose(backend: Backend) -> Result<Choice, BackendError> {
         }
         #[cfg(not(feature = "gpu"))]
         Backend::Auto => Ok(Choice {
-            target: Target::Cpu,
+            target: Target::Cpu(Precision::F64),
             reason: "--backend auto: built without GPU support; using the f64 CPU engine".into(),
         }),
     }
@@ -161,8 +167,8 @@ pub fn open_engine(
 ) -> Result<OpenedEngine, BackendError> {
     let choice = choose(backend)?;
     match choice.target {
-        Target::Cpu => {
-            let engine = CpuEngine::new();
+        Target::Cpu(precision) => {
+            let engine = CpuEngine::new().with_precision(precision)?;
             Ok(OpenedEngine {
                 reason: format!("{}: {}", choice.reason, engine.name()),
                 engine: Box::new(engine),

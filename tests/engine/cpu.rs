@@ -1,6 +1,6 @@
 //! The CPU reference engine against the plain per-sample formulas and against itself.
 
-use vestim::engine::cpu::{CpuEngine, Isa, CHUNK_SAMPLES};
+use vestim::engine::cpu::{CpuEngine, Isa, Precision, CHUNK_SAMPLES};
 use vestim::engine::{EngineError, Evaluation, GradientEngine, Request, Samples, SamplesId};
 use vestim::nn::{mlp, Layout};
 use vestim::rng::Rng;
@@ -220,7 +220,11 @@ fn instruction_set_paths_agree() {
         }
         // ... and they are not the portable path under another name.
         if isa == Isa::Avx2 {
-            assert_ne!(bits(&portable), bits(&other), "the AVX2 path ran the portable tanh");
+            assert_ne!(
+                bits(&portable),
+                bits(&other),
+                "the AVX2 path ran the portable tanh"
+            );
         }
     }
 }
@@ -313,4 +317,125 @@ fn inference_through_the_trait_is_the_models_own_forward_pass() {
     let raw = engine.predict(layout, &params, &x).unwrap();
     assert_eq!(raw, Mlp::new(layout, params).unwrap().outputs(&x).unwrap());
     assert!(vestim::engine::predict_model(&mut engine, &model, &x[..3]).is_err());
+}
+
+fn f32_engine(threads: usize) -> CpuEngine {
+    CpuEngine::with_threads(threads)
+        .unwrap()
+        .with_precision(Precision::F32)
+        .unwrap()
+}
+
+#[test]
+fn the_f32_engine_agrees_with_the_f64_engine() {
+    // As the GPU engine is checked: the loss to a relative 1e-5 and every gradient component
+    // to 1e-4 of the largest, on every shape (f32 has a relative precision of 6e-8; per-lane
+    // sums of up to 64 terms in f32, then f64).
+    let mut rng = Rng::seed_from_u64(8);
+    let mut e64 = CpuEngine::new();
+    let mut e32 = f32_engine(2);
+    assert!(e32.name().contains("f32"), "{}", e32.name());
+    for &(ni, nh, n) in CASES {
+        let layout = Layout::new(ni, nh).unwrap();
+        let s = random_samples(&mut rng, ni, n);
+        let (a, b) = (e64.add_samples(&s).unwrap(), e32.add_samples(&s).unwrap());
+        let p = random_params(&mut rng, &layout);
+        let x = eval(&mut e64, layout, a, &p, true);
+        let y = eval(&mut e32, layout, b, &p, true);
+        assert!(
+            (x.loss - y.loss).abs() <= 1e-5 * x.loss,
+            "I={ni} H={nh} N={n}: loss f64 {} f32 {}",
+            x.loss,
+            y.loss
+        );
+        let gmax = x.gradient.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (k, (u, v)) in x.gradient.iter().zip(&y.gradient).enumerate() {
+            assert!(
+                (u - v).abs() <= 1e-4 * gmax,
+                "I={ni} H={nh} N={n} param {k}: f64 {u} f32 {v}"
+            );
+        }
+        // The f32 engine really computes in f32: not the f64 result.
+        assert_ne!(x.loss.to_bits(), y.loss.to_bits());
+        let lone = eval(&mut e32, layout, b, &p, false);
+        assert_eq!(lone.loss.to_bits(), y.loss.to_bits());
+    }
+}
+
+#[test]
+fn the_f32_engine_is_deterministic_across_threads_and_paths() {
+    let mut reference = None;
+    for threads in [1, 2, 3] {
+        for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+            if !isa.is_supported() {
+                continue;
+            }
+            let mut rng = Rng::seed_from_u64(9);
+            let mut engine = f32_engine(threads);
+            engine.set_isa(isa).unwrap();
+            let batch = mixed_batch(&mut rng, &mut engine);
+            let got = bits(&engine.evaluate(&requests(&batch)).unwrap());
+            // One f32 activation on every path, the same lane arithmetic: the same bits.
+            match &reference {
+                None => reference = Some(got),
+                Some(r) => assert_eq!(r, &got, "{threads} threads, {}", isa.name()),
+            }
+        }
+    }
+}
+
+#[test]
+fn the_precision_is_chosen_before_samples_are_added() {
+    let mut rng = Rng::seed_from_u64(10);
+    let mut engine = CpuEngine::new();
+    engine
+        .add_samples(&random_samples(&mut rng, 2, 10))
+        .unwrap();
+    let err = engine.with_precision(Precision::F32).unwrap_err();
+    assert!(err.to_string().contains("before any sample set"), "{err}");
+}
+
+#[test]
+fn training_in_f32_reaches_the_f64_final_loss() {
+    use vestim::optim::train::{train, TrainJob, TrainSettings};
+    let settings = TrainSettings::default()
+        .with_epochs(300)
+        .with_min_grad(0.0)
+        .unwrap();
+    let mut rng = Rng::seed_from_u64(11);
+    let s = random_samples(&mut rng, 2, 3000);
+    let mut finals = Vec::new();
+    for precision in [Precision::F64, Precision::F32] {
+        let mut engine = CpuEngine::new().with_precision(precision).unwrap();
+        let id = engine.add_samples(&s).unwrap();
+        let jobs: Vec<TrainJob> = [3usize, 10, 25]
+            .iter()
+            .map(|&h| {
+                let layout = Layout::new(2, h).unwrap();
+                let mut r = Rng::seed_from_u64(h as u64);
+                TrainJob {
+                    layout,
+                    params: random_params(&mut r, &layout)
+                        .iter()
+                        .map(|v| v * 0.5)
+                        .collect(),
+                    train: id,
+                    validation: None,
+                }
+            })
+            .collect();
+        let start = eval(&mut engine, jobs[0].layout, id, &jobs[0].params, false).loss;
+        let out = train(&mut engine, jobs, &settings, &mut |_| {}).unwrap();
+        let losses: Vec<f64> = out.iter().map(|r| r.loss_at_best()).collect();
+        assert!(
+            losses[0] < 0.5 * start,
+            "{precision:?} did not learn: {losses:?}"
+        );
+        finals.push(losses);
+    }
+    // Within 2x network by network (the noise floor here is the targets' 0.3 N(0,1) noise:
+    // both reach it).
+    for (a, b) in finals[0].iter().zip(&finals[1]) {
+        assert!(b / a < 2.0 && a / b < 2.0, "f64 {a} f32 {b}");
+    }
 }

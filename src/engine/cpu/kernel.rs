@@ -32,39 +32,98 @@
 // onto registers.
 #![allow(clippy::needless_range_loop)]
 
-/// Samples per lane vector.
-pub const LANES: usize = 8;
 /// Lane vectors per block (the forward pass keeps `BLOCK` independent `tanh` chains in flight).
 pub const BLOCK: usize = 4;
-/// Samples per block; sample sets are padded to a multiple of this.
-pub const BLOCK_SAMPLES: usize = LANES * BLOCK;
+/// f64 samples per lane vector (one AVX-512 register, two AVX2 registers).
+pub const LANES: usize = 8;
+/// f32 samples per lane vector: the same 64 bytes as [`LANES`] f64.
+pub const LANES_F32: usize = 16;
+/// The most samples per block of either precision; sample sets are padded to a multiple of this.
+pub const BLOCK_SAMPLES: usize = LANES_F32 * BLOCK;
 
-/// One lane vector.
+/// One f64 lane vector.
 pub type V = [f64; LANES];
+/// One f32 lane vector.
+pub type V32 = [f32; LANES_F32];
 
-const ZERO: V = [0.0; LANES];
+/// The arithmetic the kernels need of their element type: f64 (the reference engine) and f32
+/// (twice the lanes per register). The kernels are one source for both.
+pub trait Real:
+    Copy
+    + PartialEq
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Neg<Output = Self>
+    + std::ops::AddAssign
+    + Send
+    + Sync
+    + 'static
+{
+    /// 0.
+    const ZERO: Self;
+    /// `self * a + b` with one rounding.
+    fn mul_add(self, a: Self, b: Self) -> Self;
+    /// The nearest value of this type.
+    fn from_f64(x: f64) -> Self;
+    /// Exactly.
+    fn to_f64(self) -> f64;
+}
+
+impl Real for f64 {
+    const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
+    }
+    #[inline(always)]
+    fn from_f64(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Real for f32 {
+    const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f32::mul_add(self, a, b)
+    }
+    #[inline(always)]
+    fn from_f64(x: f64) -> Self {
+        x as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
 
 use crate::nn::activation::{tanh, LOG2E, TANH_CLAMP};
 
-/// The activation `s = (1 - tanh a) / 2` of a lane vector (see the module docs), the one
-/// instruction-set-specific step of the kernels. The kernels are generic over it: [`Portable`]
-/// evaluates the portable [`tanh`] lane by lane; the AVX-512 token [`crate::simd::Avx512`] runs
-/// [`avx512::half_one_minus_tanh8`]. A wide activation needs a token, and only feature
-/// detection makes tokens, so safe code cannot run AVX-512 instructions on a processor
-/// without them.
-pub trait Activation: Copy {
+/// The activation `s = (1 - tanh a) / 2` of a lane vector of `L` values of type `T` (see the
+/// module docs), the one instruction-set-specific step of the kernels. The kernels are generic
+/// over it: [`Portable`] evaluates a portable function lane by lane; the tokens
+/// [`crate::simd::Avx2Fma`] and [`crate::simd::Avx512`] run [`avx2`] and [`avx512`]. A wide
+/// activation needs a token, and only feature detection makes tokens, so safe code cannot run
+/// wide instructions on a processor without them.
+pub trait Activation<T: Real, const L: usize>: Copy {
     /// `(1 - tanh a) / 2`, lane by lane.
-    fn half_one_minus_tanh(self, a: &V) -> V;
+    fn half_one_minus_tanh(self, a: &[T; L]) -> [T; L];
 }
 
-/// The portable activation: [`tanh`] lane by lane, for any processor.
+/// The portable activation, for any processor: [`tanh`] lane by lane in f64,
+/// [`half_one_minus_tanh_f32`] in f32.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Portable;
 
-impl Activation for Portable {
+impl Activation<f64, LANES> for Portable {
     #[inline(always)]
     fn half_one_minus_tanh(self, a: &V) -> V {
-        let mut s = ZERO;
+        let mut s = [0.0; LANES];
         for l in 0..LANES {
             s[l] = (-0.5f64).mul_add(tanh(a[l]), 0.5);
         }
@@ -72,8 +131,67 @@ impl Activation for Portable {
     }
 }
 
+impl Activation<f32, LANES_F32> for Portable {
+    #[inline(always)]
+    fn half_one_minus_tanh(self, a: &V32) -> V32 {
+        let mut s = [0.0; LANES_F32];
+        for l in 0..LANES_F32 {
+            s[l] = half_one_minus_tanh_f32(a[l]);
+        }
+        s
+    }
+}
+
+/// `|x|` above which `tanh(x)` rounds to `+-1` in f32 (`tanh(9.1) = 1 - 2.5e-8`).
+pub const TANH_CLAMP_F32: f32 = 9.1;
+
+/// `2^u` on `|u| <= 1/2` in f32, constant term first: a degree-6 minimax fit of the relative
+/// error (as [`avx2`]'s f64 polynomial, coefficients rounded to f32), relative error 1.6e-8.
+pub const EXP2_POLY_F32: [f32; 7] = [
+    1.0,
+    0.693_147_2,
+    0.240_226_48,
+    0.055_503_324,
+    0.009_618_438,
+    0.001_339_887_6,
+    0.000_153_533_58,
+];
+
+/// `1.5 * 2^23`: adding it rounds a small f32 to an integer held in the low mantissa bits.
+pub const ROUND_MAGIC_F32: f32 = 12_582_912.0;
+
+/// `(1 - tanh x) / 2 = 1 / (1 + 2^y)`, `y = 2 log2(e) x`, in f32, without branches: `x`
+/// clamped to `|x| <= 9.1`, `y = n + u` with `|u| <= 1/2`, [`EXP2_POLY_F32`] for `2^u`, the
+/// exponent bits `(n + 127) << 23` for `2^n`, one division. The same steps as the AVX2 f32
+/// activation ([`avx2::half_one_minus_tanh16`]), so the two agree bit for bit; absolute error
+/// of the derived `tanh` below 2.5e-7 (tested against `f64::tanh`).
+#[inline(always)]
+pub fn half_one_minus_tanh_f32(x: f32) -> f32 {
+    // NaN fails both comparisons and goes on as NaN.
+    let x = if x > TANH_CLAMP_F32 {
+        TANH_CLAMP_F32
+    } else {
+        x
+    };
+    let x = if x < -TANH_CLAMP_F32 {
+        -TANH_CLAMP_F32
+    } else {
+        x
+    };
+    let c = (2.0 * LOG2E) as f32;
+    let kb = x.mul_add(c, ROUND_MAGIC_F32);
+    let n = kb - ROUND_MAGIC_F32;
+    let u = x.mul_add(c, -n);
+    let mut p = EXP2_POLY_F32[6];
+    for c in EXP2_POLY_F32[..6].iter().rev() {
+        p = p.mul_add(u, *c);
+    }
+    let scale = f32::from_bits(kb.to_bits().wrapping_add(127) << 23);
+    1.0 / p.mul_add(scale, 1.0)
+}
+
 #[cfg(target_arch = "x86_64")]
-impl Activation for crate::simd::Avx512 {
+impl Activation<f64, LANES> for crate::simd::Avx512 {
     #[inline(always)]
     fn half_one_minus_tanh(self, a: &V) -> V {
         // SAFETY: a token exists only where AVX-512F and DQ were detected.
@@ -82,11 +200,29 @@ impl Activation for crate::simd::Avx512 {
 }
 
 #[cfg(target_arch = "x86_64")]
-impl Activation for crate::simd::Avx2Fma {
+impl Activation<f32, LANES_F32> for crate::simd::Avx512 {
+    #[inline(always)]
+    fn half_one_minus_tanh(self, a: &V32) -> V32 {
+        // SAFETY: an AVX-512 token exists only where AVX2 and FMA were detected too.
+        unsafe { avx2::half_one_minus_tanh16(a) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Activation<f64, LANES> for crate::simd::Avx2Fma {
     #[inline(always)]
     fn half_one_minus_tanh(self, a: &V) -> V {
         // SAFETY: a token exists only where AVX2 and FMA were detected.
         unsafe { avx2::half_one_minus_tanh8(a) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Activation<f32, LANES_F32> for crate::simd::Avx2Fma {
+    #[inline(always)]
+    fn half_one_minus_tanh(self, a: &V32) -> V32 {
+        // SAFETY: a token exists only where AVX2 and FMA were detected.
+        unsafe { avx2::half_one_minus_tanh16(a) }
     }
 }
 
@@ -174,6 +310,49 @@ pub mod avx2 {
         let mut out = [0.0; LANES];
         _mm256_storeu_pd(out.as_mut_ptr(), lo);
         _mm256_storeu_pd(out.as_mut_ptr().add(4), hi);
+        out
+    }
+
+    /// The f32 activation [`super::half_one_minus_tanh_f32`] on eight lanes, step for step
+    /// (so bit for bit): clamp 2, reduction 3, polynomial 6, `2^n` 2, `1 + 2^y` 1, division 1:
+    /// 15 instructions per eight values.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn half_one_minus_tanh_ps(x: __m256) -> __m256 {
+        use super::{EXP2_POLY_F32, ROUND_MAGIC_F32, TANH_CLAMP_F32};
+        let one = _mm256_set1_ps(1.0);
+        // vminps/vmaxps return the second operand when one is NaN: NaN goes on as NaN.
+        let x = _mm256_min_ps(_mm256_set1_ps(TANH_CLAMP_F32), x);
+        let x = _mm256_max_ps(_mm256_set1_ps(-TANH_CLAMP_F32), x);
+        let c = _mm256_set1_ps((2.0 * LOG2E) as f32);
+        let magic = _mm256_set1_ps(ROUND_MAGIC_F32);
+        let kb = _mm256_fmadd_ps(x, c, magic);
+        let n = _mm256_sub_ps(kb, magic);
+        let u = _mm256_fmsub_ps(x, c, n);
+        let mut p = _mm256_set1_ps(EXP2_POLY_F32[6]);
+        for c in EXP2_POLY_F32[..6].iter().rev() {
+            p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(*c));
+        }
+        let e = _mm256_add_epi32(_mm256_castps_si256(kb), _mm256_set1_epi32(127));
+        let scale = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(e));
+        _mm256_div_ps(one, _mm256_fmadd_ps(p, scale, one))
+    }
+
+    /// [`half_one_minus_tanh_ps`] on the two halves of an f32 lane vector.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn half_one_minus_tanh16(a: &super::V32) -> super::V32 {
+        let lo = half_one_minus_tanh_ps(_mm256_loadu_ps(a.as_ptr()));
+        let hi = half_one_minus_tanh_ps(_mm256_loadu_ps(a.as_ptr().add(8)));
+        let mut out = [0.0; super::LANES_F32];
+        _mm256_storeu_ps(out.as_mut_ptr(), lo);
+        _mm256_storeu_ps(out.as_mut_ptr().add(8), hi);
         out
     }
 
@@ -314,77 +493,89 @@ pub mod avx512 {
 
 /// Views of one chunk of a packed sample set: input `i` of sample `s` is `x[i][s]`; `w[s]` is 1
 /// for a real sample and 0 for padding. Lengths are equal and a multiple of [`BLOCK_SAMPLES`].
-pub struct Chunk<'a, const I: usize> {
+pub struct Chunk<'a, T, const I: usize> {
     /// Inputs, one slice per input.
-    pub x: [&'a [f64]; I],
+    pub x: [&'a [T]; I],
     /// Targets.
-    pub y: &'a [f64],
+    pub y: &'a [T],
     /// Sample weights (1 or 0).
-    pub w: &'a [f64],
+    pub w: &'a [T],
+}
+
+/// Copies lane vector `k` of the block starting at `base` out of `v`.
+#[inline(always)]
+fn lanes<T: Real, const L: usize>(v: &[T], base: usize, k: usize) -> [T; L] {
+    let mut out = [T::ZERO; L];
+    out.copy_from_slice(&v[base + k * L..base + (k + 1) * L]);
+    out
 }
 
 /// Raw sums of one chunk, in the network's parameter layout (see the module docs): on return
 /// `grad[w1(h,i)] = sum r s (1-s) x_i`, `grad[b1(h)] = sum r s (1-s)`, `grad[w2(h)] = sum r s`,
-/// `grad[b2] = sum r`; the return value is `sum r^2`. `scratch` is resized as needed.
+/// `grad[b2] = sum r`; the return value is `sum r^2`. Each sum is accumulated per lane in `T`
+/// and the lanes are added in f64 in a fixed order ([`lane_sum`]). `params` are the network's
+/// parameters in `T`; `scratch` is resized as needed.
 #[inline(always)]
-pub fn gradient_chunk<const I: usize, A: Activation>(
+pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
     act: A,
     hidden: usize,
-    params: &[f64],
-    chunk: &Chunk<'_, I>,
-    scratch: &mut Vec<V>,
+    params: &[T],
+    chunk: &Chunk<'_, T, I>,
+    scratch: &mut Vec<[T; L]>,
     grad: &mut [f64],
 ) -> f64 {
+    let zero = [T::ZERO; L];
     let h_n = hidden;
     let (w1, rest) = params.split_at(h_n * I);
     let (b1, rest) = rest.split_at(h_n);
     let (w2, rest) = rest.split_at(h_n);
     let b2 = output_offset(rest[0], w2);
+    let minus_two = T::from_f64(-2.0);
     let stride = I + 2;
     let need = h_n * BLOCK + h_n * stride;
     if scratch.len() < need {
-        scratch.resize(need, ZERO);
+        scratch.resize(need, zero);
     }
     let (tbuf, acc) = scratch.split_at_mut(h_n * BLOCK);
     let acc = &mut acc[..h_n * stride];
-    acc.fill(ZERO);
-    let mut loss = ZERO;
-    let mut rsum = ZERO;
+    acc.fill(zero);
+    let mut loss = zero;
+    let mut rsum = zero;
     let n = chunk.y.len();
-    debug_assert_eq!(n % BLOCK_SAMPLES, 0);
-    for base in (0..n).step_by(BLOCK_SAMPLES) {
-        let mut xv = [[ZERO; BLOCK]; I];
+    debug_assert_eq!(n % (L * BLOCK), 0);
+    for base in (0..n).step_by(L * BLOCK) {
+        let mut xv = [[zero; BLOCK]; I];
         for i in 0..I {
             for k in 0..BLOCK {
-                xv[i][k].copy_from_slice(&chunk.x[i][base + k * LANES..base + (k + 1) * LANES]);
+                xv[i][k] = lanes(chunk.x[i], base, k);
             }
         }
-        let mut out = [[b2; LANES]; BLOCK];
+        let mut out = [[b2; L]; BLOCK];
         for ((row, tb), (&bh, &vh)) in w1
             .chunks_exact(I)
             .zip(tbuf.chunks_exact_mut(BLOCK))
             .zip(b1.iter().zip(w2))
         {
-            let vh = -2.0 * vh;
+            let vh = minus_two * vh;
             for k in 0..BLOCK {
-                let mut a = [bh; LANES];
+                let mut a = [bh; L];
                 for i in 0..I {
-                    for l in 0..LANES {
+                    for l in 0..L {
                         a[l] = row[i].mul_add(xv[i][k][l], a[l]);
                     }
                 }
                 let t = act.half_one_minus_tanh(&a);
                 tb[k] = t;
-                for l in 0..LANES {
+                for l in 0..L {
                     out[k][l] = vh.mul_add(t[l], out[k][l]);
                 }
             }
         }
-        let mut e = [ZERO; BLOCK];
+        let mut e = [zero; BLOCK];
         for k in 0..BLOCK {
-            let y = &chunk.y[base + k * LANES..base + (k + 1) * LANES];
-            let w = &chunk.w[base + k * LANES..base + (k + 1) * LANES];
-            for l in 0..LANES {
+            let y: [T; L] = lanes(chunk.y, base, k);
+            let w: [T; L] = lanes(chunk.w, base, k);
+            for l in 0..L {
                 let r = out[k][l] - y[l];
                 let er = r * w[l];
                 e[k][l] = er;
@@ -395,10 +586,10 @@ pub fn gradient_chunk<const I: usize, A: Activation>(
         for (a, tb) in acc.chunks_exact_mut(stride).zip(tbuf.chunks_exact(BLOCK)) {
             let mut gw2 = a[0];
             let mut gb1 = a[1];
-            let mut gw1 = [ZERO; I];
+            let mut gw1 = [zero; I];
             gw1.copy_from_slice(&a[2..]);
             for k in 0..BLOCK {
-                for l in 0..LANES {
+                for l in 0..L {
                     let s = tb[k][l];
                     let es = e[k][l] * s;
                     gw2[l] += es;
@@ -425,48 +616,50 @@ pub fn gradient_chunk<const I: usize, A: Activation>(
     lane_sum(&loss)
 }
 
-/// `sum r^2` of one chunk (forward pass only).
+/// `sum r^2` of one chunk (forward pass only), accumulated as in [`gradient_chunk`].
 #[inline(always)]
-pub fn loss_chunk<const I: usize, A: Activation>(
+pub fn loss_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
     act: A,
     hidden: usize,
-    params: &[f64],
-    chunk: &Chunk<'_, I>,
+    params: &[T],
+    chunk: &Chunk<'_, T, I>,
 ) -> f64 {
+    let zero = [T::ZERO; L];
     let h_n = hidden;
     let (w1, rest) = params.split_at(h_n * I);
     let (b1, rest) = rest.split_at(h_n);
     let (w2, rest) = rest.split_at(h_n);
     let b2 = output_offset(rest[0], w2);
-    let mut loss = ZERO;
+    let minus_two = T::from_f64(-2.0);
+    let mut loss = zero;
     let n = chunk.y.len();
-    for base in (0..n).step_by(BLOCK_SAMPLES) {
-        let mut xv = [[ZERO; BLOCK]; I];
+    for base in (0..n).step_by(L * BLOCK) {
+        let mut xv = [[zero; BLOCK]; I];
         for i in 0..I {
             for k in 0..BLOCK {
-                xv[i][k].copy_from_slice(&chunk.x[i][base + k * LANES..base + (k + 1) * LANES]);
+                xv[i][k] = lanes(chunk.x[i], base, k);
             }
         }
-        let mut out = [[b2; LANES]; BLOCK];
+        let mut out = [[b2; L]; BLOCK];
         for (row, (&bh, &vh)) in w1.chunks_exact(I).zip(b1.iter().zip(w2)) {
-            let vh = -2.0 * vh;
+            let vh = minus_two * vh;
             for k in 0..BLOCK {
-                let mut a = [bh; LANES];
+                let mut a = [bh; L];
                 for i in 0..I {
-                    for l in 0..LANES {
+                    for l in 0..L {
                         a[l] = row[i].mul_add(xv[i][k][l], a[l]);
                     }
                 }
                 let t = act.half_one_minus_tanh(&a);
-                for l in 0..LANES {
+                for l in 0..L {
                     out[k][l] = vh.mul_add(t[l], out[k][l]);
                 }
             }
         }
         for k in 0..BLOCK {
-            let y = &chunk.y[base + k * LANES..base + (k + 1) * LANES];
-            let w = &chunk.w[base + k * LANES..base + (k + 1) * LANES];
-            for l in 0..LANES {
+            let y: [T; L] = lanes(chunk.y, base, k);
+            let w: [T; L] = lanes(chunk.w, base, k);
+            for l in 0..L {
                 let r = out[k][l] - y[l];
                 loss[l] = (r * w[l]).mul_add(r, loss[l]);
             }
@@ -478,14 +671,26 @@ pub fn loss_chunk<const I: usize, A: Activation>(
 /// `b2 + sum_h w2[h]`, summed in `h` order: the output with every `s_h = 0` (see the module
 /// docs).
 #[inline(always)]
-fn output_offset(b2: f64, w2: &[f64]) -> f64 {
+fn output_offset<T: Real>(b2: T, w2: &[T]) -> T {
     w2.iter().fold(b2, |acc, &v| acc + v)
 }
 
-/// Sum of the lanes in a fixed pairwise order.
+/// Sum of the lanes in f64, in a fixed pairwise order (neighbours first:
+/// `((v0 + v1) + (v2 + v3)) + ...`). `L` is a power of two.
 #[inline(always)]
-fn lane_sum(v: &V) -> f64 {
-    ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]))
+fn lane_sum<T: Real, const L: usize>(v: &[T; L]) -> f64 {
+    let mut w = [0.0f64; L];
+    for l in 0..L {
+        w[l] = v[l].to_f64();
+    }
+    let mut len = L;
+    while len > 1 {
+        len /= 2;
+        for l in 0..len {
+            w[l] = w[2 * l] + w[2 * l + 1];
+        }
+    }
+    w[0]
 }
 
 #[cfg(test)]
@@ -553,9 +758,78 @@ mod tests {
         assert!(s[7].is_nan());
     }
 
+    /// Worst absolute error of the f32 `tanh` derived from `s` (`1 - 2 s`, in f64) against
+    /// `f64::tanh` at every f32 on a grid of `[-12, 12]` and near 0.
+    fn worst_f32_error(s: impl Fn(f32) -> f32) -> (f64, f32) {
+        let mut worst = (0.0f64, 0.0f32);
+        let mut check = |x: f32| {
+            let t = 1.0 - 2.0 * f64::from(s(x));
+            let err = (t - f64::from(x).tanh()).abs();
+            if err > worst.0 {
+                worst = (err, x);
+            }
+        };
+        for k in 0..=240_000 {
+            check(-12.0 + k as f32 * 1e-4);
+        }
+        for k in 0..=100_000 {
+            check((k as f32 - 50_000.0) * 1e-6);
+        }
+        for x in [0.0, 1e-30, 1e-8, 9.0, 9.1, 9.2, 50.0, 1e30, f32::MAX] {
+            check(x);
+            check(-x);
+        }
+        worst
+    }
+
+    #[test]
+    fn f32_activation_is_accurate_and_exact_where_it_must_be() {
+        let (worst, at) = worst_f32_error(half_one_minus_tanh_f32);
+        eprintln!("f32 tanh: worst absolute error {worst:e} at x = {at}");
+        assert!(worst < 2.5e-7, "worst absolute error {worst:e} at x = {at}");
+        assert_eq!(half_one_minus_tanh_f32(0.0), 0.5);
+        assert_eq!(
+            half_one_minus_tanh_f32(f32::INFINITY),
+            half_one_minus_tanh_f32(TANH_CLAMP_F32)
+        );
+        assert_eq!(half_one_minus_tanh_f32(f32::NEG_INFINITY), 1.0);
+        assert!(half_one_minus_tanh_f32(f32::NAN).is_nan());
+        for k in 0..20_000 {
+            let s = half_one_minus_tanh_f32((k as f32 - 10_000.0) * 0.002);
+            assert!((0.0..=1.0).contains(&s));
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_f32_activation_is_the_portable_one_bit_for_bit() {
+        let Some(t) = crate::simd::Avx2Fma::detect() else {
+            eprintln!("skipped: this CPU has no AVX2 and FMA");
+            return;
+        };
+        let mut k = 0u32;
+        while k < 400_000 {
+            let a: V32 = std::array::from_fn(|l| ((k + l as u32) as f32 - 200_000.0) * 6.1e-5);
+            let wide = Activation::<f32, LANES_F32>::half_one_minus_tanh(t, &a);
+            let port = Activation::<f32, LANES_F32>::half_one_minus_tanh(Portable, &a);
+            for l in 0..LANES_F32 {
+                assert_eq!(wide[l].to_bits(), port[l].to_bits(), "x = {}", a[l]);
+            }
+            k += LANES_F32 as u32;
+        }
+        let a: V32 = std::array::from_fn(|l| if l == 3 { f32::NAN } else { l as f32 });
+        let wide = Activation::<f32, LANES_F32>::half_one_minus_tanh(t, &a);
+        assert!(wide[3].is_nan());
+    }
+
     #[test]
     fn lane_sum_adds_every_lane() {
         let v = [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0];
         assert_eq!(lane_sum(&v), 255.0);
+        let v32: V32 = std::array::from_fn(|l| (1u32 << l) as f32);
+        assert_eq!(lane_sum(&v32), 65535.0);
+        // The fixed order: neighbours first.
+        let v = [1e16, 1.0, -1e16, 1.0, 0.0, 0.0, 0.0, 0.0];
+        assert_eq!(lane_sum(&v), ((1e16 + 1.0) + (-1e16 + 1.0)));
     }
 }
