@@ -1,13 +1,17 @@
 //! The CPU engine's inner loops: loss and gradient of one network on one chunk of samples.
 //!
-//! Samples are processed eight at a time ("lanes", one AVX-512 register of f64, two AVX2
-//! registers) in blocks of [`BLOCK`] lane vectors. For each block the forward pass walks the
-//! hidden units, evaluating the activation on whole lane vectors with a branch-free polynomial
-//! ([`tanh`]), and keeps the activations of the block in a small scratch buffer; the backward
-//! pass walks the hidden units again and accumulates per-lane partial sums. Every arithmetic
-//! step is a plain IEEE operation or a fused multiply-add (`f64::mul_add`), applied lane by lane
-//! in a fixed order; each instruction set has its own activation ([`avx2`], [`avx512`], the
-//! portable [`tanh`]), so the paths agree to a few 1e-15.
+//! One source serves both precisions ([`Real`]): f64 samples are processed eight at a time
+//! ("lanes", one AVX-512 register, two AVX2 registers), f32 samples sixteen at a time (the same
+//! 64 bytes), in blocks of [`BLOCK`] lane vectors. For each block the forward pass walks the
+//! hidden units, evaluating the activation on whole lane vectors with a branch-free polynomial,
+//! and keeps the activations of the block in a small scratch buffer; the backward pass walks
+//! the hidden units again and accumulates per-lane partial sums, which are added in f64 in a
+//! fixed order at the end of the chunk (`lane_sum`). Every arithmetic step is a plain IEEE
+//! operation or a fused multiply-add, applied lane by lane in a fixed order. Each instruction
+//! set has its own f64 activation ([`avx2`], [`avx512`], the portable [`tanh`]), so the f64
+//! paths agree to a few 1e-15; the f32 activation is one function
+//! ([`half_one_minus_tanh_f32`], [`avx2::half_one_minus_tanh16`]), so the f32 paths agree bit
+//! for bit.
 //!
 //! The kernels work with `s = (1 - tanh a) / 2 = 1 / (1 + e^(2a))` instead of `t = tanh a`:
 //! it is what the AVX-512 `tanh` computes before its last step `t = 1 - 2 s`, and that step
@@ -23,10 +27,25 @@
 //!
 //! so the per-sample work of the backward pass is four multiply-adds and adds per hidden unit
 //! plus one per input, and the factors `w2[h]`, `4` and `2/N` are applied once per network
-//! ([`crate::engine::cpu`]'s `finish_gradient`). Per eight (sample, hidden unit) pairs and `I`
-//! inputs the AVX-512 gradient kernel issues `I + 1` (forward sums) `+ 18` (activation) `+ 4 +
-//! I` (backward sums) vector instructions, `2 I + 23` (it was `2 I + 26` with the previous
-//! `tanh` and the `1 - 2 s` step in the loop); the loss-only kernel `I + 19` (was `I + 22`).
+//! ([`crate::engine::cpu`]'s `finish_gradient`).
+//!
+//! **Instruction counts** per lane vector of (sample, hidden unit) pairs with `I` inputs:
+//!
+//! | path | pairs per register | forward sums | activation | backward sums | gradient | loss only | of which FMA-class (gradient / loss) |
+//! |---|---|---|---|---|---|---|---|
+//! | AVX-512 f64 | 8 | `I + 1` | 18 | `4 + I` | `2 I + 23` | `I + 19` | - |
+//! | AVX2 f64 | 4 | `I + 1` | 18 + `vdivpd` | `4 + I` | `2 I + 24` | `I + 20` | `2 I + 16` / `I + 14` |
+//! | AVX2 f32 | 8 | `I + 1` | 14 + `vdivps` | `4 + I` | `2 I + 20` | `I + 16` | `2 I + 12` / `I + 10` |
+//!
+//! The FMA-class instructions (fused multiply-adds and multiplies: the forward sums, the
+//! reduction, the polynomial and `1 + 2^y` of the activation, and `e s`, `e s (1 - s)` and
+//! the input terms of the backward pass) can only issue on the two FMA pipes of an AMD Zen or
+//! Intel core; the clamps, subtractions, integer exponent steps and plain adds go to the other
+//! pipes and the division to the divider. Two FMA-class instructions per cycle is therefore the
+//! kernels' limit on AVX2: 2.5 cycles per pair for f64 with `I = 2`, 1 cycle for f32.
+//! `benches/programs/kernel_roofline.rs` measures the FMA rate of the core it runs on and the
+//! kernels' time against that limit (BENCHMARKS.md has the figures). The loss-only kernel skips
+//! the backward sums: `I + 4` fewer instructions per vector.
 
 // Lanes and blocks are indexed explicitly: the fixed-size loops are what the vectoriser maps
 // onto registers.
@@ -149,7 +168,7 @@ pub const TANH_CLAMP_F32: f32 = 9.1;
 /// error (as [`avx2`]'s f64 polynomial, coefficients rounded to f32), relative error 1.6e-8.
 pub const EXP2_POLY_F32: [f32; 7] = [
     1.0,
-    0.693_147_2,
+    std::f32::consts::LN_2,
     0.240_226_48,
     0.055_503_324,
     0.009_618_438,
@@ -298,7 +317,7 @@ pub mod avx2 {
         _mm256_div_pd(one, d)
     }
 
-    /// [`half_one_minus_tanh4`] on the two halves of a lane vector.
+    /// `half_one_minus_tanh4` on the two halves of a lane vector.
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
@@ -341,7 +360,7 @@ pub mod avx2 {
         _mm256_div_ps(one, _mm256_fmadd_ps(p, scale, one))
     }
 
-    /// [`half_one_minus_tanh_ps`] on the two halves of an f32 lane vector.
+    /// `half_one_minus_tanh_ps` on the two halves of an f32 lane vector.
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
@@ -513,7 +532,7 @@ fn lanes<T: Real, const L: usize>(v: &[T], base: usize, k: usize) -> [T; L] {
 /// Raw sums of one chunk, in the network's parameter layout (see the module docs): on return
 /// `grad[w1(h,i)] = sum r s (1-s) x_i`, `grad[b1(h)] = sum r s (1-s)`, `grad[w2(h)] = sum r s`,
 /// `grad[b2] = sum r`; the return value is `sum r^2`. Each sum is accumulated per lane in `T`
-/// and the lanes are added in f64 in a fixed order ([`lane_sum`]). `params` are the network's
+/// and the lanes are added in f64 in a fixed order (`lane_sum`). `params` are the network's
 /// parameters in `T`; `scratch` is resized as needed.
 #[inline(always)]
 pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
