@@ -3,6 +3,8 @@
 
 pub mod evaluate;
 pub mod integrated;
+pub mod kalman;
+pub mod kalman_fit;
 pub mod physics;
 pub mod reference;
 pub mod spec;

@@ -4,6 +4,7 @@
 pub mod diagnosis;
 pub mod evaluation;
 pub mod figures;
+pub mod kalman;
 pub mod report;
 pub mod reproduce;
 pub mod robustness;

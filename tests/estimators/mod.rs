@@ -1,4 +1,5 @@
 //! Integration tests of `estimators`.
 
+mod kalman;
 mod physics;
 mod pipeline;

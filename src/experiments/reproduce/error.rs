@@ -37,6 +37,9 @@ pub enum ReproduceError {
     /// The diagnosis campaign failed.
     #[error("diagnosis: {0}")]
     Diagnosis(String),
+    /// The Kalman filter baseline failed.
+    #[error("Kalman filter baseline: {0}")]
+    Kalman(String),
     /// The scan failed.
     #[error("hidden-size scan: {0}")]
     Scan(#[from] SessionError),

@@ -31,6 +31,7 @@
 mod config;
 mod csv;
 mod error;
+mod kalman;
 mod paper;
 mod progress;
 mod report_text;
@@ -120,6 +121,8 @@ pub fn reproduce(
     let study = Study::new(cfg, &car, &setup.specs, &model, results, engine.name());
     let mut files = sink.files;
     let mut doc = study.document(out, &mut files)?;
+    let tested = (&logs, &tests, &robust);
+    kalman::section(&mut doc, &car, &setup.specs, tested, out, &mut files)?;
     if model.estimators().iter().any(|e| e.spec.name == "yaw_rate") {
         let items = super::diagnosis::report_section(
             &model,
