@@ -16,16 +16,18 @@ use vestim::metrics;
 use vestim::sim::SimOptions;
 use vestim::vehicle::VehicleParams;
 
-struct Fixture {
-    car: VehicleParams,
-    train: Vec<Run>,
-    dlc: Run,
-    circle: Run,
-    wheels: FittedFilter,
-    gyro: FittedFilter,
+/// The simulated logs and the two filters tuned on the training logs (shared with
+/// tests/experiments/kalman.rs).
+pub(crate) struct Fixture {
+    pub car: VehicleParams,
+    pub train: Vec<Run>,
+    pub dlc: Run,
+    pub circle: Run,
+    pub wheels: FittedFilter,
+    pub gyro: FittedFilter,
 }
 
-fn fixture() -> &'static Fixture {
+pub(crate) fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
         let car = VehicleParams::e30_325i();

@@ -1,5 +1,5 @@
 //! Integration tests of `estimators`.
 
-mod kalman;
+pub(crate) mod kalman;
 mod physics;
 mod pipeline;

@@ -1,5 +1,6 @@
 //! Integration tests of `experiments`.
 
+mod kalman;
 mod reproduce;
 mod robustness;
 mod scan;

@@ -202,3 +202,27 @@ fn headless_chromium_renders_every_figure_of_the_report() {
             .join("\n")
     );
 }
+
+#[test]
+fn the_report_puts_the_kalman_filter_beside_networks_and_formulas() {
+    let dir = study();
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(
+        md.contains("Table 6") && md.contains("Kalman filter"),
+        "report.md lacks Table 6"
+    );
+    // The reduced study trains the yaw rate and the sideslip (no Fy): one row each on the
+    // double lane change, the cease manoeuvre and the three conditions.
+    let csv = std::fs::read_to_string(dir.join("kalman.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert!(lines.next().unwrap().contains("kalman_total_error_pct"));
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 10, "{csv}");
+    assert!(rows
+        .iter()
+        .all(|r| r.contains(",yaw_rate,") || r.contains(",beta,")));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("kalman.json")).unwrap()).unwrap();
+    assert!(json["filters"]["wheel_speeds"]["params"]["front"]["stiffness"].is_number());
+    assert_eq!(json["rows"].as_array().unwrap().len(), 10);
+}
