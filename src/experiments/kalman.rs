@@ -143,6 +143,24 @@ pub fn evaluate_kalman(
     Ok(rows)
 }
 
+/// The whole comparison: tunes both filters on `train` (the car `vehicle`), runs them on each
+/// test `(condition name, log, evaluation table of that log)` and returns the filters and the
+/// rows of every condition, in order. Estimators not in `specs` are left out.
+pub fn kalman_comparison(
+    train: &[LabelledLog<'_>],
+    vehicle: &VehicleParams,
+    specs: &[EstimatorSpec],
+    tests: &[(&str, LabelledLog<'_>, &EvalTable)],
+) -> Result<(KalmanFilters, Vec<ComparisonRow>), KalmanStudyError> {
+    let filters = fit_filters(train, vehicle, &CatalogueConfig::default())?;
+    let mut rows = Vec::new();
+    for &(name, log, table) in tests {
+        let k = evaluate_kalman(&filters, specs, log)?;
+        rows.extend(compare(name, table, &k));
+    }
+    Ok((filters, rows))
+}
+
 /// One estimator on one condition: network, formula and Kalman filter side by side.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ComparisonRow {

@@ -4,11 +4,13 @@
 
 use super::stages::{Logs, Robustness, Tests};
 use super::ReproduceError;
-use crate::estimators::spec::{CatalogueConfig, EstimatorSpec};
+use crate::data::dataset::LabelledLog;
+use crate::estimators::evaluate::EvalTable;
+use crate::estimators::spec::EstimatorSpec;
 use crate::experiments::evaluation::num;
-use crate::experiments::kalman::{self, ComparisonRow, KalmanFilters};
+use crate::experiments::kalman::{self, KalmanFilters};
 use crate::experiments::report::Document;
-use crate::experiments::study::{self, DLC};
+use crate::experiments::study::{self, Run, DLC};
 use crate::fsio;
 use crate::vehicle::VehicleParams;
 use std::path::{Path, PathBuf};
@@ -24,21 +26,20 @@ pub(super) fn section(
     out: &Path,
     files: &mut Vec<PathBuf>,
 ) -> Result<(), ReproduceError> {
-    let err = |e: kalman::KalmanStudyError| ReproduceError::Kalman(e.to_string());
     let train = study::labelled(&logs.train);
-    let filters = kalman::fit_filters(&train, car, &CatalogueConfig::default()).map_err(err)?;
-    let mut tests_named = vec![
-        ("double lane change".to_string(), &logs.dlc, &tests.dlc),
-        ("cease".to_string(), &logs.cease, &tests.cease),
+    let mut named: Vec<(String, &Run, &EvalTable)> = vec![
+        ("double lane change".into(), &logs.dlc, &tests.dlc.table),
+        ("cease".into(), &logs.cease, &tests.cease.table),
     ];
     for ((c, run), (_, eval)) in logs.conditions.iter().zip(&robust.conditions) {
-        tests_named.push((format!("{DLC} ({})", c.name), run, eval));
+        named.push((format!("{DLC} ({})", c.name), run, &eval.table));
     }
-    let mut rows: Vec<ComparisonRow> = Vec::new();
-    for (name, run, eval) in &tests_named {
-        let k = kalman::evaluate_kalman(&filters, specs, run.labelled()).map_err(err)?;
-        rows.extend(kalman::compare(name, &eval.table, &k));
-    }
+    let tested: Vec<(&str, LabelledLog<'_>, &EvalTable)> = named
+        .iter()
+        .map(|(n, r, t)| (n.as_str(), r.labelled(), *t))
+        .collect();
+    let (filters, rows) = kalman::kalman_comparison(&train, car, specs, &tested)
+        .map_err(|e| ReproduceError::Kalman(e.to_string()))?;
     if rows.is_empty() {
         return Ok(());
     }
@@ -68,8 +69,20 @@ fn describe(f: &KalmanFilters) -> String {
     let w = &f.wheel_speeds;
     let p = &w.params;
     let n = |v: f64| num(v);
+    let smallest = f
+        .gyro
+        .report
+        .grid
+        .iter()
+        .map(|p| p.noise.r_yaw)
+        .fold(f64::INFINITY, f64::min);
+    let edge = if f.gyro.params.noise.r_yaw == smallest {
+        "; r_yaw is the grid's smallest: on the training logs the gyro is best trusted fully"
+    } else {
+        ""
+    };
     format!(
-        "The vehicle-dynamics engineer's standard estimator of sideslip and lateral forces: an extended Kalman filter on the single-track model (state: lateral velocity and yaw rate; cubic axle tires; measurements: the lateral accelerometer and a yaw rate), run causally sample by sample (src/estimators/kalman.rs). The car's documented data are known (mass {} kg, yaw inertia {} kg m^2, axle distances, steering ratio {}); everything else is fitted on the training manoeuvres only, never on a test: by least squares the axle tires (front C = {} N/rad, E = {} N/rad^3, residual {} %; rear C = {} N/rad, E = {} N/rad^3, residual {} %, on {} samples), the accelerometer's gain over the road-plane acceleration ({}), the wheel-speed yaw rate (r cos(delta) = {} (omega_FR - omega_FL) + {} v_x a_y) and how each axle's force divides between its wheels (the share of the load transfer, front {} and rear {}, and the toe force, front {} N and rear {} N); and the noise levels by a grid of {} points scored on the training logs. Two filters read the sensors the networks read: one the front wheel speeds for its yaw rate (no gyro; judged on the yaw rate and the lateral forces), chosen q_vy = {}, q_r = {}, r_yaw = {} (training score {} %); one the gyro (judged on the sideslip, as the sideslip network reads the gyro), chosen q_vy = {}, q_r = {}, r_yaw = {} (training score {} %).",
+        "The vehicle-dynamics engineer's standard estimator of sideslip and lateral forces: an extended Kalman filter on the single-track model (state: lateral velocity and yaw rate; cubic axle tires; measurements: the lateral accelerometer and a yaw rate), run causally sample by sample (src/estimators/kalman.rs). The car's documented data are known (mass {} kg, yaw inertia {} kg m^2, axle distances, steering ratio {}); everything else is fitted on the training manoeuvres only, never on a test: by least squares the axle tires (front C = {} N/rad, E = {} N/rad^3, residual {} %; rear C = {} N/rad, E = {} N/rad^3, residual {} %, on {} samples), the accelerometer's gain over the road-plane acceleration ({}), the wheel-speed yaw rate (r cos(delta) = {} (omega_FR - omega_FL) + ({}) v_x a_y) and how each axle's force divides between its wheels (the share of the load transfer, front {} and rear {}, and the toe force, front {} N and rear {} N); and the noise levels by a grid of {} points scored on the training logs. Two filters read the sensors the networks read: one the front wheel speeds for its yaw rate (no gyro; judged on the yaw rate and the lateral forces), chosen q_vy = {}, q_r = {}, r_yaw = {} (training score {} %); one the gyro (judged on the sideslip, as the sideslip network reads the gyro), chosen q_vy = {}, q_r = {}, r_yaw = {} (training score {} %{}). kalman.csv has every metric of Table 6, kalman.json the fitted parameters, the scored grid and the rows.",
         n(p.car.mass),
         n(p.car.yaw_inertia),
         n(p.car.steering_ratio),
@@ -96,5 +109,6 @@ fn describe(f: &KalmanFilters) -> String {
         n(f.gyro.params.noise.q_r),
         n(f.gyro.params.noise.r_yaw),
         n(f.gyro.report.score),
+        edge,
     )
 }
