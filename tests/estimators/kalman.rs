@@ -185,8 +185,28 @@ fn on_a_simulated_steady_corner_the_filter_converges_to_the_simulator() {
         "yaw rate error up to {:.2} %",
         100.0 * worst_r
     );
-    // A filter that ignored its measurements (or a constant) would not be this close: beta
-    // on the circle spans more than a degree.
+    // Crude estimates fail the same bands: the kinematic sideslip l_R r / v_x, and eq. 4 for
+    // the yaw rate (rear wheel speeds, static radius).
+    let vx = log.column("vx").unwrap();
+    let lr = f.car.lr;
+    let worst_kin = rows
+        .iter()
+        .map(|&i| (lr * r[i] / vx[i] - beta[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(worst_kin > 0.25_f64.to_radians(), "kinematic {worst_kin}");
+    let p = Physics::new(BaselineParams::from(&f.car)).unwrap();
+    let eq4 = p
+        .yaw_rate_series(
+            log.column("omega_rl").unwrap(),
+            log.column("omega_rr").unwrap(),
+        )
+        .unwrap();
+    let worst_eq4 = rows
+        .iter()
+        .map(|&i| ((eq4[i] - r[i]) / r[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(worst_eq4 > 0.05, "eq. 4 within {:.2} %", 100.0 * worst_eq4);
+    // A constant would not be this close either: beta on the circle spans more than a degree.
     let span = rows.iter().map(|&i| beta[i]).fold(f64::MIN, f64::max)
         - rows.iter().map(|&i| beta[i]).fold(f64::MAX, f64::min);
     assert!(span > 4.0 * 0.25_f64.to_radians(), "beta span {span}");
