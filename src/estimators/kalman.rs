@@ -234,7 +234,8 @@ impl KalmanParams {
     /// Default speed floor: 2 m/s, the catalogue's minimum speed for sideslip.
     pub const DEFAULT_MIN_SPEED: f64 = 2.0;
     /// Default substeps: 10, i.e. 1 ms at 100 Hz (the simulator's step; the model's fastest
-    /// eigenvalue, about `-(C_F + C_R) / (m v_x)`, is near -70 1/s at 2 m/s).
+    /// eigenvalue, about `-(C_F + C_R) / (m v_x)`, is near -74 1/s at 2 m/s with the stiffnesses
+    /// fitted on the E30's training logs, 95.7 and 108.8 kN/rad).
     pub const DEFAULT_SUBSTEPS: usize = 10;
 
     /// Checks every parameter.
