@@ -1,4 +1,5 @@
 //! Integration tests of `estimators`.
 
+pub(crate) mod kalman;
 mod physics;
 mod pipeline;
