@@ -1,13 +1,22 @@
-//! CPU engine benchmarks: one loss-and-gradient evaluation (and a loss-only one) for the
-//! peers' cases (shared/peers/common.py), and the whole 60-network scan trained for 500 iterations.
+//! CPU engine benchmarks on the peers' exact problem (shared/peers/common.py: their data and
+//! starting weights, loaded from `target/peers-problem/`, see `benches/common/peers_problem.rs`):
+//! one loss-and-gradient evaluation (and a loss-only one) for the peers' three cases, and the
+//! whole 60-network scan trained for 500 iterations.
 //!
-//! `cargo bench --no-default-features --bench cpu_engine [-- gradient|scan]`. Each case also
-//! prints its mean wall time, the process CPU time per run (Linux, `/proc/self/stat`; on a
-//! shared machine wall time includes waiting for a core) and GFLOP/s by
-//! `Layout::flops_per_sample_gradient`.
+//! ```text
+//! python3 scripts/peers_problem.py --peers ../shared/peers      # once: writes the problem
+//! cargo bench --no-default-features --bench cpu_engine [-- gradient|scan]
+//! ```
+//!
+//! Each case also prints its mean wall time, the process CPU time per run (Linux,
+//! `/proc/self/stat`; on a shared machine wall time includes waiting for a core) and GFLOP/s by
+//! `Layout::flops_per_sample_gradient` (the peers' count, `4IH + 9H + 5` plus `H` tanh); the
+//! scan prints its final losses in the peers' units (`0.5 mean r^2`).
 
-#[path = "../tests/common/problem.rs"]
-mod problem;
+#[path = "common/peers_problem.rs"]
+mod peers_problem;
+
+use peers_problem::{peers_loss, PeersProblem, CASES, SAMPLES as N, SCAN_HIDDEN, SCAN_INPUTS};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::time::{Duration, Instant};
@@ -16,7 +25,13 @@ use vestim::engine::{GradientEngine, Request};
 use vestim::nn::Layout;
 use vestim::optim::train::{train, TrainJob, TrainSettings};
 
-const N: usize = 10_000;
+/// The peers' problem, or a clear stop naming the command that writes it.
+fn peers() -> PeersProblem {
+    PeersProblem::open().unwrap_or_else(|e| {
+        eprintln!("error: {e}");
+        std::process::exit(2)
+    })
+}
 
 /// User plus system CPU seconds of this process so far (0 where `/proc` is missing).
 fn cpu_seconds() -> f64 {
@@ -44,7 +59,7 @@ fn timed(name: &str, iters: u64, flops: f64, mut run: impl FnMut()) -> Duration 
     let per = wall.as_secs_f64() / iters as f64;
     if wall.as_secs_f64() > 0.5 {
         println!(
-            "{name}: {:.1} us wall per run, {:.1} us CPU per run, {:.1} GFLOP/s (gradient-flop count)",
+            "{name}: {:.1} us wall per run, {:.1} us CPU per run, {:.1} GFLOP/s (peers' flop count)",
             per * 1e6,
             cpu / iters as f64 * 1e6,
             flops / per / 1e9
@@ -56,11 +71,13 @@ fn timed(name: &str, iters: u64, flops: f64, mut run: impl FnMut()) -> Duration 
 fn gradient(c: &mut Criterion) {
     let mut group = c.benchmark_group("gradient");
     group.measurement_time(Duration::from_secs(4));
-    for (ni, nh) in [(2, 19), (2, 40), (3, 53)] {
+    let peers = peers();
+    for (ni, nh, n) in CASES {
         let mut engine = CpuEngine::new();
-        let id = engine.add_samples(&problem::samples(ni, N, 1)).unwrap();
+        let id = engine.add_samples(&peers.samples(ni, n).unwrap()).unwrap();
         let layout = Layout::new(ni, nh).unwrap();
-        let p = problem::start(&layout, 1);
+        let p = peers.start(&layout).unwrap();
+        peers.check_start(&mut engine, id, n, layout, &p).unwrap();
         let flops = (layout.flops_per_sample_gradient() * N) as f64;
         for gradient in [true, false] {
             let req = [Request {
@@ -90,14 +107,21 @@ fn scan(c: &mut Criterion) {
         .with_epochs(500)
         .with_min_grad(0.0)
         .unwrap();
+    let peers = peers();
     let mut engine = CpuEngine::new();
-    let id = engine.add_samples(&problem::samples(2, N, 1)).unwrap();
-    let jobs: Vec<TrainJob> = (1..=60)
+    let id = engine
+        .add_samples(&peers.samples(SCAN_INPUTS, N).unwrap())
+        .unwrap();
+    let jobs: Vec<TrainJob> = SCAN_HIDDEN
         .map(|h| {
-            let layout = Layout::new(2, h).unwrap();
+            let layout = Layout::new(SCAN_INPUTS, h).unwrap();
+            let params = peers.start(&layout).unwrap();
+            peers
+                .check_start(&mut engine, id, N, layout, &params)
+                .unwrap();
             TrainJob {
                 layout,
-                params: problem::start(&layout, 1),
+                params,
                 train: id,
                 validation: None,
             }
@@ -125,12 +149,22 @@ fn scan(c: &mut Criterion) {
                 .sum();
             let evaluations: usize = results.iter().map(|r| r.evaluations).sum();
             let rounds = results.iter().map(|r| r.evaluations).max().unwrap_or(0);
+            let mut losses: Vec<f64> = results
+                .iter()
+                .map(|r| peers_loss(r.loss[r.epochs]))
+                .collect();
+            let at = |h: usize| losses[h - 1];
+            let (l1, l10, l30, l60) = (at(1), at(10), at(30), at(60));
+            losses.sort_by(f64::total_cmp);
             println!(
                 "scan: {per:.2} s wall, {:.2} s CPU per scan; {evaluations} network evaluations in {rounds} rounds, \
-                 {:.1} GFLOP, {:.1} GFLOP/s (gradient-flop count)",
+                 {:.1} GFLOP, {:.1} GFLOP/s (peers' flop count); final loss (0.5 mean r^2) H=1 {l1:.3e}, \
+                 H=10 {l10:.3e}, H=30 {l30:.3e}, H=60 {l60:.3e}, median {:.3e}, best {:.3e}",
                 (cpu_seconds() - c0) / iters as f64,
                 flops / 1e9,
-                flops / per / 1e9
+                flops / per / 1e9,
+                losses[losses.len() / 2],
+                losses[0]
             );
             wall
         })

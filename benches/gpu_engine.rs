@@ -1,24 +1,33 @@
 //! One gradient round of the GPU engine on the peers' benchmark problem, next to the CPU
 //! engine in the same run.
 //!
-//! Problem (`tests/common/problem.rs`): N samples, x uniform in [-1, 1]^I,
-//! y = sin(2 x0) cos(x1) + 0.3 x0 x1
-//! (+ 0.2 x2^2 when I = 3). Cases:
-//! * `scan60`: the hidden-size scan, I = 2, H = 1..60, N = 10000 (60 networks per round);
-//! * `scan300`: the same scan with 5 restarts (300 networks per round);
+//! Problem: the peers' exact data and starting weights (shared/peers/common.py, loaded from
+//! `target/peers-problem/` or `$VESTIM_PEERS_PROBLEM`, written by `scripts/peers_problem.py`;
+//! see `benches/common/peers_problem.rs`): N = 10000 samples, x uniform in [-1, 1]^I,
+//! y = sin(2 x0) cos(x1) + 0.3 x0 x1. Cases:
+//! * `scan60`: the hidden-size scan, I = 2, H = 1..60, N = 10000 (60 networks per round), each
+//!   from the peers' start;
+//! * `scan300`: the same 60 networks five times (300 per round; the peers define one start per
+//!   hidden size, so the five copies start alike);
 //! * `wide`: large networks, I = 8, H = 256, N = 10000 (256 networks on a hardware GPU, 16 on
-//!   a software adapter), for the fraction of peak.
+//!   a software adapter), for the fraction of peak. The peers define nothing this wide: its
+//!   data are x uniform in [-1, 1]^8 with the same target (of x0, x1) from vestim's generator,
+//!   and its starts U(-1, 1) (output weights U(-1, 1) / sqrt(H)).
 //!
-//! Two modes:
+//! Flops are the peers' count (`Layout::flops_per_sample_gradient`, `4IH + 9H + 5` plus `H`
+//! tanh). Two modes:
 //! * `cargo bench --bench gpu_engine` runs criterion on `scan60` and `scan300` (GPU and CPU);
-//!   throughput is reported in flops (`Layout::flops_per_sample_gradient`), so criterion's
-//!   "Gelem/s" reads as GFLOP/s.
+//!   throughput is reported in flops, so criterion's "Gelem/s" reads as GFLOP/s.
 //! * `cargo bench --bench gpu_engine -- --table` (what `scripts/gpu_bench.sh` runs) checks the
 //!   GPU against the CPU engine on every case, times a few rounds of each and prints a table.
 
 #[path = "../tests/common/problem.rs"]
 mod problem;
 
+#[path = "common/peers_problem.rs"]
+mod peers_problem;
+
+use peers_problem::PeersProblem;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -59,8 +68,19 @@ impl Case {
         }
     }
 
-    /// The benchmark problem's samples.
-    fn samples(&self, seed: u64) -> Samples {
+    /// Whether the peers define this case's data and starts (I = 2 and hidden sizes of the scan).
+    fn is_peers(&self) -> bool {
+        self.name.starts_with("scan")
+    }
+
+    /// The benchmark problem's samples: the peers' for the scans, vestim's generator (`seed`)
+    /// for `wide`.
+    fn samples(&self, peers: &PeersProblem, seed: u64) -> Samples {
+        if self.is_peers() {
+            return peers
+                .samples(self.inputs, self.n)
+                .unwrap_or_else(|e| fail(e));
+        }
         let mut rng = Rng::seed_from_u64(seed);
         let x: Vec<f64> = (0..self.n * self.inputs)
             .map(|_| rng.uniform(-1.0, 1.0))
@@ -69,9 +89,16 @@ impl Case {
         Samples::new(self.inputs, x, y).unwrap()
     }
 
-    /// A starting point per network: first layer U(-1, 1) (inputs are in [-1, 1]), output
-    /// weights U(-1, 1) / sqrt(H).
-    fn params(&self, seed: u64) -> Vec<Vec<f64>> {
+    /// A starting point per network: the peers' for the scans; for `wide` first layer
+    /// U(-1, 1) (inputs are in [-1, 1]), output weights U(-1, 1) / sqrt(H).
+    fn params(&self, peers: &PeersProblem, seed: u64) -> Vec<Vec<f64>> {
+        if self.is_peers() {
+            return self
+                .layouts
+                .iter()
+                .map(|l| peers.start(l).unwrap_or_else(|e| fail(e)))
+                .collect();
+        }
         let mut rng = Rng::seed_from_u64(seed);
         self.layouts
             .iter()
@@ -94,6 +121,12 @@ impl Case {
             .map(|l| (l.flops_per_sample_gradient() * self.n) as f64)
             .sum()
     }
+}
+
+/// Stops the bench with the loader's message (it names the command that writes the problem).
+fn fail(e: peers_problem::ProblemError) -> ! {
+    eprintln!("error: {e}");
+    std::process::exit(2)
 }
 
 fn requests<'a>(case: &Case, id: SamplesId, params: &'a [Vec<f64>]) -> Vec<Request<'a>> {
@@ -122,11 +155,12 @@ fn gpu_engine() -> Option<GpuEngine> {
 fn criterion_benches(c: &mut Criterion) {
     let mut gpu = gpu_engine();
     let mut cpu = CpuEngine::new();
+    let peers = PeersProblem::open().unwrap_or_else(|e| fail(e));
     let mut group = c.benchmark_group("gradient_round");
     group.sample_size(10);
     for case in [Case::scan(1), Case::scan(5)] {
-        let samples = case.samples(1);
-        let params = case.params(2);
+        let samples = case.samples(&peers, 1);
+        let params = case.params(&peers, 2);
         group.throughput(Throughput::Elements(case.flops() as u64));
         if let Some(gpu) = gpu.as_mut() {
             let id = gpu.add_samples(&samples).unwrap();
@@ -203,6 +237,7 @@ fn table() {
     let hardware = gpu.context().summary().class == AdapterClass::Hardware;
     let peak = fp32_peak(&gpu.context().summary().name);
     let mut cpu = CpuEngine::new();
+    let peers = PeersProblem::open().unwrap_or_else(|e| fail(e));
     println!("GPU engine: {}", gpu.name());
     println!("CPU engine: {}", cpu.name());
     let cases = [
@@ -213,12 +248,17 @@ fn table() {
     let mut rows = Vec::new();
     let mut worst_error: f64 = 0.0;
     for case in &cases {
-        let samples = case.samples(1);
-        let params = case.params(2);
+        let samples = case.samples(&peers, 1);
+        let params = case.params(&peers, 2);
         let gid = gpu.add_samples(&samples).unwrap();
         let cid = cpu.add_samples(&samples).unwrap();
         let greqs = requests(case, gid, &params);
         let creqs = requests(case, cid, &params);
+        if case.is_peers() {
+            peers
+                .check_start(&mut cpu, cid, case.n, case.layouts[0], &params[0])
+                .unwrap_or_else(|e| fail(e));
+        }
         let g = gpu.evaluate(&greqs).unwrap();
         let c = cpu.evaluate(&creqs).unwrap();
         let (el, eg) = max_relative_error(&g, &c);

@@ -3,7 +3,9 @@
 # a machine with an NVIDIA H100.
 #
 # What it does, in order:
-#   1. builds, in release mode, the bench `gpu_engine` and the GPU integration tests
+#   1. builds, in release mode, the bench `gpu_engine` and the GPU integration tests, and writes
+#      the peers' problem (their data and starts, scripts/peers_problem.py, numpy needed: $PY,
+#      else /tmp/peers-venv/bin/python, else python3) into target/gpu-bench/peers-problem
 #      (skipped with --prebuilt);
 #   2. runs the GPU integration tests on the best adapter (VESTIM_REQUIRE_ADAPTER=1: no adapter
 #      is a failure): f64 agreement, bit-identical reruns, loss-only = gradient loss, predict,
@@ -49,6 +51,11 @@ build() {
         echo "build failed; rerun 'cargo bench --bench gpu_engine --no-run' to see why" >&2
         exit 1
     fi
+    local py=${PY:-}
+    if [ -z "$py" ]; then
+        if [ -x /tmp/peers-venv/bin/python ]; then py=/tmp/peers-venv/bin/python; else py=python3; fi
+    fi
+    "$py" scripts/peers_problem.py --peers "${PEERS:-../shared/peers}" --out "$out/peers-problem"
     cp "$bench" "$out/gpu_engine"
     cp "$tests" "$out/gpu_engine_tests"
     strip "$out/gpu_engine" "$out/gpu_engine_tests" 2>/dev/null || true
@@ -82,6 +89,7 @@ case "$mode" in
 esac
 
 vulkan
+export VESTIM_PEERS_PROBLEM=${VESTIM_PEERS_PROBLEM:-$out/peers-problem}
 echo "== GPU integration tests"
 VESTIM_REQUIRE_ADAPTER=1 "$out/gpu_engine_tests" --test-threads 1
 echo "== gradient rounds: GPU engine against the CPU engine"

@@ -93,9 +93,14 @@ impl Layout {
     }
 
     /// Floating-point operations of one sample's loss and gradient, the figure used for GFLOP/s:
-    /// about `4HI + 9H` multiply-adds and adds (forward and backward) plus `H` tanh.
+    /// the peers' count (`shared/peers/common.py`, `flops_per_sample`), so that GFLOP/s compare
+    /// with theirs: `4HI + 9H + 5` adds and multiplies plus `H` tanh counted as one flop each,
+    /// `4HI + 10H + 5` in all. Forward `2HI + 2H + 3 + H` (first layer, output layer, residual,
+    /// square and sum, tanh), backward `2HI + 7H + 2` (output weights and bias, `dz` of each
+    /// unit, first layer and its biases, the residual's scale). Until issue 19 vestim counted
+    /// `4HI + 9H`, 5-7 % less on the peers' cases.
     pub const fn flops_per_sample_gradient(&self) -> usize {
-        4 * self.hidden * self.inputs + 9 * self.hidden
+        4 * self.hidden * self.inputs + 10 * self.hidden + 5
     }
 }
 
@@ -115,6 +120,17 @@ mod tests {
                 assert_eq!(l.b2() + 1, l.len());
             }
         }
+    }
+
+    #[test]
+    fn flop_count_is_the_peers() {
+        // shared/peers/common.py, flops_per_sample: 347 for I=2, H=19; 1171 for I=3, H=53.
+        assert_eq!(Layout::new(2, 19).unwrap().flops_per_sample_gradient(), 347);
+        assert_eq!(
+            Layout::new(3, 53).unwrap().flops_per_sample_gradient(),
+            1171
+        );
+        assert_eq!(Layout::new(2, 1).unwrap().flops_per_sample_gradient(), 23);
     }
 
     #[test]

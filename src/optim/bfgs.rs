@@ -216,9 +216,20 @@ pub struct Bfgs {
     g: DVector<f64>,
     h: DMatrix<f64>,
     d: DVector<f64>,
+    /// `d = -H g` is already computed for the current `H` and `g` (by the fused update).
+    d_ready: bool,
     trial: DVector<f64>,
-    /// Lowest value seen in the current search, with its step and gradient.
-    best: Option<(f64, f64, DVector<f64>)>,
+    /// The gradient at the last trial point.
+    trial_g: DVector<f64>,
+    /// Lowest value seen in the current search, with its step; its gradient is `best_g`.
+    best: Option<(f64, f64)>,
+    best_g: DVector<f64>,
+    /// Scratch of the update: the step `s`, `y = g+ - g`, `H y` and `u`, kept so that an
+    /// iteration allocates nothing.
+    s: DVector<f64>,
+    y: DVector<f64>,
+    hy: DVector<f64>,
+    u: DVector<f64>,
     phase: Phase,
     /// `y's / y'y` of the last accepted update; `None` before the first.
     gamma: Option<f64>,
@@ -244,7 +255,14 @@ impl Bfgs {
             g: DVector::zeros(n),
             h: DMatrix::identity(n, n),
             d: DVector::zeros(n),
+            d_ready: false,
+            trial_g: DVector::zeros(n),
             best: None,
+            best_g: DVector::zeros(n),
+            s: DVector::zeros(n),
+            y: DVector::zeros(n),
+            hy: DVector::zeros(n),
+            u: DVector::zeros(n),
             phase: Phase::Start,
             gamma: None,
             h_fresh: true,
@@ -322,11 +340,11 @@ impl Bfgs {
             }
             Phase::Search(mut ls) => {
                 let stp = ls.step();
-                let gv = DVector::from_column_slice(g);
-                let slope = gv.dot(&self.d);
-                if f.is_finite() && slope.is_finite() && self.best.as_ref().is_none_or(|b| f < b.0)
-                {
-                    self.best = Some((f, stp, gv.clone()));
+                self.trial_g.copy_from_slice(g);
+                let slope = self.trial_g.dot(&self.d);
+                if f.is_finite() && slope.is_finite() && self.best.is_none_or(|b| f < b.0) {
+                    self.best = Some((f, stp));
+                    self.best_g.copy_from(&self.trial_g);
                 }
                 match ls.tell(f, slope) {
                     LineSearchStatus::Evaluate(next) => {
@@ -334,11 +352,11 @@ impl Bfgs {
                         self.phase = Phase::Search(ls);
                         Ok(BfgsStatus::Evaluate)
                     }
-                    LineSearchStatus::Converged => Ok(self.accept(stp, f, gv)),
+                    LineSearchStatus::Converged => Ok(self.accept(stp, f, false)),
                     LineSearchStatus::Failed(_) => {
                         self.stats.line_search_warnings += 1;
                         match self.best.take() {
-                            Some((fb, sb, gb)) if fb < self.f => Ok(self.accept(sb, fb, gb)),
+                            Some((fb, sb)) if fb < self.f => Ok(self.accept(sb, fb, true)),
                             _ => Ok(self.search_failed()),
                         }
                     }
@@ -375,12 +393,15 @@ impl Bfgs {
         self.h.fill(0.0);
         self.h.fill_diagonal(gamma);
         self.h_fresh = true;
+        self.d_ready = false;
         self.stats.resets += 1;
     }
 
     /// Computes the direction and the first trial; false if no descent direction exists.
     fn start_search(&mut self) -> bool {
-        self.d.gemv(-1.0, &self.h, &self.g, 0.0);
+        if !std::mem::take(&mut self.d_ready) {
+            self.d.gemv(-1.0, &self.h, &self.g, 0.0);
+        }
         let gd = self.g.dot(&self.d);
         let eps = self.settings.descent_eps;
         let descent = gd < -eps * self.g.norm() * self.d.norm();
@@ -409,16 +430,27 @@ impl Bfgs {
         }
     }
 
-    /// Accepts the step `stp` with value `f` and gradient `g`, updates `H`.
-    fn accept(&mut self, stp: f64, f: f64, g: DVector<f64>) -> BfgsStatus {
-        let s = &self.d * stp;
-        let y = &g - &self.g;
-        self.x += &s;
+    /// Accepts the step `stp` with value `f` and the gradient of the last trial (or, with
+    /// `best`, of the best trial of the search), updates `H`.
+    fn accept(&mut self, stp: f64, f: f64, best: bool) -> BfgsStatus {
+        let g = if best { &self.best_g } else { &self.trial_g };
+        // s = stp d, y = g+ - g, x += s, elementwise as nalgebra's `&d * stp`, `&g+ - &g`, `+=`.
+        for (((s, y), (&d, &gn)), (x, g0)) in self
+            .s
+            .iter_mut()
+            .zip(self.y.iter_mut())
+            .zip(self.d.iter().zip(g.iter()))
+            .zip(self.x.iter_mut().zip(self.g.iter_mut()))
+        {
+            *s = d * stp;
+            *y = gn - *g0;
+            *x += *s;
+            *g0 = gn;
+        }
         self.f = f;
-        self.g = g;
         self.failures = 0;
         self.stats.iterations += 1;
-        self.update(&s, &y);
+        self.update();
         self.after_iterate()
     }
 
@@ -435,8 +467,13 @@ impl Bfgs {
         }
     }
 
-    /// The BFGS update of `H` (N&W 6.17), skipped when the curvature is too small.
-    fn update(&mut self, s: &DVector<f64>, y: &DVector<f64>) {
+    /// The BFGS update of `H` (N&W 6.17) with `s` and `y` of the step just accepted, skipped
+    /// when the curvature is too small. The pass that updates `H` also computes the next
+    /// direction `d = -H+ g+` column by column (`d_ready`), in the order and with the
+    /// operations of nalgebra's `gemv`, so that the direction is bit for bit the one a separate
+    /// `gemv` gives and `H` is read once less per iteration.
+    fn update(&mut self) {
+        let (s, y) = (&self.s, &self.y);
         let sy = s.dot(y);
         let yy = y.dot(y);
         let curved = sy > self.settings.curvature_eps * s.norm() * yy.sqrt();
@@ -452,26 +489,154 @@ impl Bfgs {
         }
         self.gamma = Some(gamma);
         let rho = 1.0 / sy;
-        let hy = &self.h * y;
-        let yhy = y.dot(&hy);
+        times_vector(self.h.as_slice(), y.as_slice(), self.hy.as_mut_slice());
+        let yhy = y.dot(&self.hy);
         let c = rho + rho * rho * yhy;
         // H += c s s' - rho (Hy s' + s (Hy)') = u s' + s u' with u = (c/2) s - rho Hy, a
         // symmetric rank-2 update. Each entry gets u_i s_j + s_i u_j, a sum of the same two
         // products for (i, j) and (j, i), so H stays exactly symmetric; the loop runs down
         // contiguous columns.
-        let u: DVector<f64> = s * (0.5 * c) - hy * rho;
-        let (u, s) = (u.as_slice(), s.as_slice());
-        let n = s.len();
-        for (col, (&sj, &uj)) in self
-            .h
-            .as_mut_slice()
-            .chunks_exact_mut(n)
-            .zip(s.iter().zip(u))
-        {
-            for ((h, &ui), &si) in col.iter_mut().zip(u).zip(s) {
-                *h += ui * sj + si * uj;
+        for ((u, &si), &hyi) in self.u.iter_mut().zip(s.iter()).zip(self.hy.iter()) {
+            *u = si * (0.5 * c) - hyi * rho;
+        }
+        rank2_and_direction(
+            self.h.as_mut_slice(),
+            self.u.as_slice(),
+            s.as_slice(),
+            self.g.as_slice(),
+            self.d.as_mut_slice(),
+        );
+        self.d_ready = true;
+        self.h_fresh = false;
+    }
+}
+
+/// `hy = H y` for the column-major `n x n` matrix `h`, with the operations and in the order of
+/// nalgebra's `gemv(1, H, y, 0)` (which `&H * y` runs for one column): `hy_i = (1 h_i0) y_0`,
+/// then `hy_i = (1 h_ij) y_j + 1 hy_i` for `j = 1..n` (multiplying by one is exact, so the
+/// factors are left out). Compiled for AVX2 where the processor has it: the same operations
+/// four lanes wide, without fused multiply-adds, so the result is bit for bit the same.
+fn times_vector(h: &[f64], y: &[f64], hy: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::Avx2Fma::detect().is_some() {
+        #[target_feature(enable = "avx2")]
+        unsafe fn run(h: &[f64], y: &[f64], hy: &mut [f64]) {
+            times_vector_body(h, y, hy);
+        }
+        // SAFETY: the token exists, so the processor has AVX2.
+        unsafe { run(h, y, hy) };
+        return;
+    }
+    times_vector_body(h, y, hy);
+}
+
+#[inline(always)]
+fn times_vector_body(h: &[f64], y: &[f64], hy: &mut [f64]) {
+    let n = y.len();
+    let mut cols = h.chunks_exact(n).zip(y);
+    if let Some((col, &y0)) = cols.next() {
+        for (o, &hij) in hy.iter_mut().zip(col) {
+            *o = hij * y0;
+        }
+    }
+    for (col, &yj) in cols {
+        for (o, &hij) in hy.iter_mut().zip(col) {
+            *o += hij * yj;
+        }
+    }
+}
+
+/// The symmetric rank-2 update `H += u s' + s u'` (entry `h_ij += u_i s_j + s_i u_j`, down
+/// contiguous columns) and, in the same pass, the next direction `d = -H g` with the
+/// operations and in the order of nalgebra's `gemv(-1, H, g, 0)`: `d_i = (-1 h_i0) g_0`, then
+/// `d_i = (-1 h_ij) g_j + 1 d_i` (negation and multiplying by one are exact). AVX2 where the
+/// processor has it, bit for bit the same as the portable copy (no fused multiply-adds).
+fn rank2_and_direction(h: &mut [f64], u: &[f64], s: &[f64], g: &[f64], d: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::Avx2Fma::detect().is_some() {
+        #[target_feature(enable = "avx2")]
+        unsafe fn run(h: &mut [f64], u: &[f64], s: &[f64], g: &[f64], d: &mut [f64]) {
+            rank2_and_direction_body(h, u, s, g, d);
+        }
+        // SAFETY: the token exists, so the processor has AVX2.
+        unsafe { run(h, u, s, g, d) };
+        return;
+    }
+    rank2_and_direction_body(h, u, s, g, d);
+}
+
+#[inline(always)]
+fn rank2_and_direction_body(h: &mut [f64], u: &[f64], s: &[f64], g: &[f64], d: &mut [f64]) {
+    let n = s.len();
+    let mut cols = h.chunks_exact_mut(n).zip(s.iter().zip(u).zip(g));
+    if let Some((col, ((&sj, &uj), &gj))) = cols.next() {
+        for (((h, &ui), &si), di) in col.iter_mut().zip(u).zip(s).zip(d.iter_mut()) {
+            *h += ui * sj + si * uj;
+            *di = -*h * gj;
+        }
+    }
+    for (col, ((&sj, &uj), &gj)) in cols {
+        for (((h, &ui), &si), di) in col.iter_mut().zip(u).zip(s).zip(d.iter_mut()) {
+            *h += ui * sj + si * uj;
+            *di += -*h * gj;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// The update's own loops give bit for bit what nalgebra's `&H * y` and `gemv(-1, H, g, 0)`
+    /// gave before them, on every path (AVX2 where present, and the portable body).
+    #[test]
+    fn update_loops_match_nalgebra_bit_for_bit() {
+        let mut rng = Rng::seed_from_u64(19);
+        for n in [1, 2, 3, 5, 6, 7, 77, 241] {
+            let mut r = |scale: f64| DVector::from_fn(n, |_, _| scale * rng.uniform(-1.0, 1.0));
+            let (y, g, u, s) = (r(1e-3), r(1.0), r(10.0), r(1e-2));
+            let h = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3) % 11) as f64 / 3.0 - 1.7);
+
+            let want_hy = &h * &y;
+            let mut hy = vec![0.0; n];
+            times_vector(h.as_slice(), y.as_slice(), &mut hy);
+            assert_eq!(bits(&hy), bits(want_hy.as_slice()), "H y, n = {n}");
+            times_vector_body(h.as_slice(), y.as_slice(), &mut hy);
+            assert_eq!(bits(&hy), bits(want_hy.as_slice()), "H y portable, n = {n}");
+
+            let mut want_h = h.clone();
+            for (col, (&sj, &uj)) in want_h
+                .as_mut_slice()
+                .chunks_exact_mut(n)
+                .zip(s.iter().zip(u.iter()))
+            {
+                for ((h, &ui), &si) in col.iter_mut().zip(u.iter()).zip(s.iter()) {
+                    *h += ui * sj + si * uj;
+                }
+            }
+            let mut want_d = DVector::zeros(n);
+            want_d.gemv(-1.0, &want_h, &g, 0.0);
+            for portable in [false, true] {
+                let (mut h2, mut d) = (h.clone(), vec![0.0; n]);
+                let (hs, us, ss, gs) =
+                    (h2.as_mut_slice(), u.as_slice(), s.as_slice(), g.as_slice());
+                if portable {
+                    rank2_and_direction_body(hs, us, ss, gs, &mut d);
+                } else {
+                    rank2_and_direction(hs, us, ss, gs, &mut d);
+                }
+                assert_eq!(bits(h2.as_slice()), bits(want_h.as_slice()), "H+, n = {n}");
+                assert_eq!(
+                    bits(&d),
+                    bits(want_d.as_slice()),
+                    "d, n = {n}, portable {portable}"
+                );
             }
         }
-        self.h_fresh = false;
     }
 }

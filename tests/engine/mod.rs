@@ -1,3 +1,4 @@
 //! Integration tests of `engine`.
 
 mod cpu;
+mod peers_problem;
