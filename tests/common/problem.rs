@@ -1,8 +1,9 @@
-//! The peers' benchmark problem, shared by the integration tests, `benches/cpu_engine.rs`,
-//! `benches/gpu_engine.rs` and
-//! `benches/programs/scipy_problem.rs` (and through it `scripts/scipy_compare.py`): `n` samples with `x`
-//! uniform in `[-1, 1]^I` and `y = sin(2 x0) cos(x1) + 0.3 x0 x1 (+ 0.2 x2^2 when I = 3)`,
-//! trained on raw values (no normalisation; `x` already spans `[-1, 1]`).
+//! The peers' target function and a small problem of vestim's own for the integration tests
+//! (and the target of `benches/gpu_engine.rs`'s `wide` case): `n` samples with `x` uniform in
+//! `[-1, 1]^I` from vestim's generator and `y = sin(2 x0) cos(x1) + 0.3 x0 x1 (+ 0.2 x2^2 when
+//! I = 3)`, trained on raw values (no normalisation; `x` already spans `[-1, 1]`). The benches
+//! that compare with the peers load the peers' exact data and starts instead
+//! (`benches/common/peers_problem.rs`).
 #![allow(dead_code)]
 
 use vestim::engine::Samples;
