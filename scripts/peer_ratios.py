@@ -269,7 +269,7 @@ def single_part(a, R, res, md):
         goals += ["--goal", f"{I},{H},{r['loss']!r}"]
     v = R.vestim("vestim_single", "single", "--repeat", reps, *goals)
     md.append("\n### One network to scipy's final loss (scipy BFGS maxiter 500, gtol 1e-6, 1 BLAS thread; "
-              "median wall)\n")
+              f"vestim: engine {v['engine']}; median wall)\n")
     md.append("| case | scipy: loss / nit / nfev / s | vestim to that loss: nit / nfev / s | ratio |")
     md.append("|---|---|---|---|")
     rows = []
@@ -305,8 +305,8 @@ def scan_part(a, R, res, md):
     if a.torch:
         tb = R.peer_part("torch_scan", "torch-scan", "--scan-maxiter", it)
         v.append(R.vestim("vestim_scan_2", "scan", "--epochs", it))
-    md.append(f"\n### The 60-network scan (I=2, H=1..60, {it} iterations; vestim: min_grad 0, all networks "
-              f"in one process; vestim's time: mean of the runs next to each peer)\n")
+    md.append(f"\n### The 60-network scan (I=2, H=1..60, {it} iterations; vestim: engine {v[0]['engine']}, "
+              f"min_grad 0, all networks in one process; vestim's time: mean of the runs next to each peer)\n")
     md.append("| peer | peer wall | vestim wall | ratio | vestim's final loss <= peer's | median vestim / peer loss |")
     md.append("|---|---|---|---|---|---|")
     rows = []
