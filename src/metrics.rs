@@ -381,6 +381,57 @@ pub fn compute_with(y: &[f64], e: &[f64], tolerance: Tolerance) -> Result<Metric
     })
 }
 
+/// A figure over several seeds (training runs that differ only in their seed): the median of
+/// the per-seed figures, the smallest and the largest, and how many seeds there were.
+///
+/// The median of an even number of figures is the mean of the two middle ones.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SeedStats {
+    /// Median of the per-seed figures.
+    pub median: f64,
+    /// Smallest per-seed figure.
+    pub min: f64,
+    /// Largest per-seed figure.
+    pub max: f64,
+    /// Number of seeds.
+    pub seeds: usize,
+}
+
+impl SeedStats {
+    /// The per-seed figure furthest on the bad side: the largest for an error
+    /// (`higher_is_better` false), the smallest for a share within tolerance.
+    pub fn worst(&self, higher_is_better: bool) -> f64 {
+        if higher_is_better {
+            self.min
+        } else {
+            self.max
+        }
+    }
+}
+
+/// The median, minimum and maximum of per-seed figures; `None` for none, or when a figure is
+/// not finite (a NaN would make the order meaningless). Pure: the order of `figures` does not
+/// matter.
+pub fn seed_stats(figures: &[f64]) -> Option<SeedStats> {
+    if figures.is_empty() || figures.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let mut v = figures.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let median = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    };
+    Some(SeedStats {
+        median,
+        min: v[0],
+        max: v[n - 1],
+        seeds: n,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

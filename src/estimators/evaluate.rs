@@ -13,9 +13,22 @@
 //!   [`super::physics`]), the quasi-static axle split for Fy and the linear single-track
 //!   sideslip ([`super::reference`]), which the paper does not have;
 //!
+//! - for slip also eq. 3 with the load-dependent effective rolling radius
+//!   ([`Reference::slip_loaded`]) beside the static radius;
+//!
 //! each over all filtered samples ([`Segment::All`]) and over the transients
 //! ([`Segment::Transient`]: samples where the jerk `sqrt(dax/dt^2 + day/dt^2)` exceeds a
-//! threshold), where the quasi-static baselines' assumptions break.
+//! threshold), where the quasi-static baselines' assumptions break, and for slip over the
+//! samples where the wheel really slips ([`Segment::Slipping`]: `|slip| >` [`SLIPPING`]).
+//!
+//! Every tolerance band is full scale: `+-fraction` of the target's peak over the test
+//! ([`crate::estimators::spec::tolerance_of`]). On the slipping samples the peak is the same
+//! as the whole test's (the peak sample slips), so slip "within +-6 %" there is within 6 % of
+//! the test's peak `|slip|`.
+//!
+//! Several evaluations of models that differ only in their training seed combine into one
+//! table of medians with each metric's minimum and maximum over the seeds
+//! ([`EvalTable::over_seeds`], [`crate::metrics::seed_stats`]).
 //!
 //! Pure: the table and the plotted series come back as values; the CLI prints and writes them.
 
@@ -24,7 +37,7 @@ use super::physics::BaselineError;
 use super::reference::Reference;
 use super::spec::{EstimatorSpec, Variable};
 use crate::data::dataset::{self, DatasetError, LabelledLog};
-use crate::metrics::{self, Metrics, MetricsError};
+use crate::metrics::{self, Metrics, MetricsError, SeedStats};
 use serde::{Deserialize, Serialize};
 
 /// Which samples a row's metrics cover.
@@ -35,7 +48,14 @@ pub enum Segment {
     All,
     /// Of those, the ones where the jerk exceeds [`EvalOptions::transient_jerk`].
     Transient,
+    /// Slip estimators only: the samples where `|slip|` exceeds [`SLIPPING`] (traction and
+    /// braking).
+    Slipping,
 }
+
+/// The `|slip|` above which a sample counts as slipping (1 %): traction or braking, not a
+/// free-rolling wheel.
+pub const SLIPPING: f64 = 0.01;
 
 impl Segment {
     /// `all` or `transient`.
@@ -43,6 +63,7 @@ impl Segment {
         match self {
             Segment::All => "all",
             Segment::Transient => "transient",
+            Segment::Slipping => "slipping",
         }
     }
 }
@@ -57,6 +78,8 @@ pub enum Method {
     NetworkSimulatedFz,
     /// The physical baseline or reference.
     Baseline,
+    /// Slip only: eq. 3 with the load-dependent effective rolling radius.
+    BaselineLoadedRadius,
 }
 
 impl Method {
@@ -66,6 +89,7 @@ impl Method {
             Method::Network => "network",
             Method::NetworkSimulatedFz => "network (simulated Fz in)",
             Method::Baseline => "baseline",
+            Method::BaselineLoadedRadius => "baseline (loaded radius)",
         }
     }
 }
@@ -98,20 +122,62 @@ pub struct EvalRow {
     pub segment: Segment,
     /// The target's unit.
     pub unit: String,
-    /// Every metric; `None` when the segment has no sample (or a zero target).
+    /// Every metric; `None` when the segment has no sample (or a zero target). In a table
+    /// over seeds, each metric is the median over the seeds.
     pub metrics: Option<Metrics>,
-    /// Share of samples within [`absolute_band`] of the variable, in %, where it has one.
-    pub within_abs_pct: Option<f64>,
+    /// In a table over seeds: the seeds and each metric's smallest and largest value.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeds: Option<SeedSpread>,
 }
 
-/// A second, absolute tolerance band for the variables whose paper figure is ambiguous: slip is
-/// itself a percentage, so the paper's "slip within +-6 %" also reads as an error of at most
-/// 6 percentage points of slip (0.06). Reported beside the full-scale band.
-pub fn absolute_band(variable: Variable) -> Option<f64> {
-    match variable {
-        Variable::Slip => Some(0.06),
-        _ => None,
+/// The spread over seeds of one row's metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeedSpread {
+    /// The training seeds, in the order given.
+    pub seeds: Vec<u64>,
+    /// Each metric's smallest value over the seeds.
+    pub min: Metrics,
+    /// Each metric's largest value over the seeds.
+    pub max: Metrics,
+}
+
+/// Metrics whose every field is `stat` over the fields of `ms` (all with the first's tolerance).
+fn fieldwise(ms: &[Metrics], stat: impl Fn(SeedStats) -> f64) -> Metrics {
+    let f = |get: fn(&Metrics) -> f64| {
+        let v: Vec<f64> = ms.iter().map(get).collect();
+        metrics::seed_stats(&v).map_or(f64::NAN, &stat)
+    };
+    Metrics {
+        n: f(|m| m.n as f64).round() as usize,
+        max_error_pct: f(|m| m.max_error_pct),
+        mean_error_pct: f(|m| m.mean_error_pct),
+        total_error_pct: f(|m| m.total_error_pct),
+        rmse: f(|m| m.rmse),
+        max_abs_error: f(|m| m.max_abs_error),
+        bias: f(|m| m.bias),
+        within_pct: f(|m| m.within_pct),
+        tolerance: ms[0].tolerance,
     }
+}
+
+/// Tables over seeds that do not line up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SeedTableError {
+    /// No table at all.
+    #[error("no evaluation to combine over seeds; give at least one seed")]
+    Empty,
+    /// The tables hold different rows.
+    #[error("the evaluation of seed {seed} has other rows than seed {first}'s (row {row}: {what}); evaluate models of the same estimators on the same logs")]
+    Mismatch {
+        /// The first seed.
+        first: u64,
+        /// The seed that differs.
+        seed: u64,
+        /// The row index.
+        row: usize,
+        /// What differs.
+        what: String,
+    },
 }
 
 /// Every row of one or more evaluations.
@@ -133,7 +199,10 @@ impl EvalTable {
             "tolerance",
         ];
         h.extend(Metrics::COLUMNS);
-        h.extend(["abs_band", "within_abs_pct"]);
+        h.push("seeds");
+        for (lo, hi) in &SPREAD_COLUMNS[1..] {
+            h.extend([*lo, *hi]);
+        }
         h
     }
 
@@ -156,11 +225,95 @@ impl EvalTable {
                     }
                     None => c.extend((0..=Metrics::COLUMNS.len()).map(|_| String::new())),
                 }
-                c.push(absolute_band(r.variable).map_or(String::new(), |b| format!("{b}")));
-                c.push(r.within_abs_pct.map_or(String::new(), |v| format!("{v}")));
+                let spread = r.seeds.as_ref();
+                c.push(spread.map_or("1".into(), |s| {
+                    s.seeds
+                        .iter()
+                        .map(|x| x.to_string())
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                }));
+                // Without a spread (one model) the minimum and maximum are the value itself.
+                let (lo, hi) = match (spread, &r.metrics) {
+                    (Some(s), Some(_)) => (Some(s.min.values()), Some(s.max.values())),
+                    (None, Some(m)) => (Some(m.values()), Some(m.values())),
+                    _ => (None, None),
+                };
+                for k in 1..Metrics::COLUMNS.len() {
+                    for side in [lo, hi] {
+                        c.push(side.map_or(String::new(), |v| format!("{}", v[k])));
+                    }
+                }
                 c
             })
             .collect()
+    }
+
+    /// The table of medians over several seeds' evaluations of the same estimators on the
+    /// same logs: each row's metrics are the per-field medians of that row over the seeds
+    /// ([`crate::metrics::seed_stats`]), with their minimum and maximum in
+    /// [`EvalRow::seeds`]. One seed gives its own table with a spread of zero width.
+    pub fn over_seeds(tables: &[(u64, &EvalTable)]) -> Result<EvalTable, SeedTableError> {
+        let (first, base) = *tables.first().ok_or(SeedTableError::Empty)?;
+        for (seed, t) in &tables[1..] {
+            let mismatch = |row: usize, what: String| SeedTableError::Mismatch {
+                first,
+                seed: *seed,
+                row,
+                what,
+            };
+            if t.rows.len() != base.rows.len() {
+                return Err(mismatch(
+                    t.rows.len().min(base.rows.len()),
+                    format!("{} rows against {}", t.rows.len(), base.rows.len()),
+                ));
+            }
+            for (i, (a, b)) in base.rows.iter().zip(&t.rows).enumerate() {
+                if (&a.manoeuvre, &a.estimator, a.method, a.segment)
+                    != (&b.manoeuvre, &b.estimator, b.method, b.segment)
+                {
+                    return Err(mismatch(
+                        i,
+                        format!(
+                            "{} {} {} {} against {} {} {} {}",
+                            b.manoeuvre,
+                            b.estimator,
+                            b.method.name(),
+                            b.segment.name(),
+                            a.manoeuvre,
+                            a.estimator,
+                            a.method.name(),
+                            a.segment.name()
+                        ),
+                    ));
+                }
+            }
+        }
+        let seeds: Vec<u64> = tables.iter().map(|(s, _)| *s).collect();
+        let rows = base
+            .rows
+            .iter()
+            .enumerate()
+            .map(|(i, row)| {
+                let ms: Vec<Metrics> = tables
+                    .iter()
+                    .filter_map(|(_, t)| t.rows[i].metrics)
+                    .collect();
+                let mut out = row.clone();
+                out.metrics = None;
+                out.seeds = None;
+                if !ms.is_empty() {
+                    out.metrics = Some(fieldwise(&ms, |s| s.median));
+                    out.seeds = Some(SeedSpread {
+                        seeds: seeds.clone(),
+                        min: fieldwise(&ms, |s| s.min),
+                        max: fieldwise(&ms, |s| s.max),
+                    });
+                }
+                out
+            })
+            .collect();
+        Ok(EvalTable { rows })
     }
 
     /// The row for one estimator, method and segment of a manoeuvre.
@@ -179,6 +332,19 @@ impl EvalTable {
         })
     }
 }
+
+/// The names of each metric's minimum and maximum columns over seeds, in the order of
+/// [`Metrics::COLUMNS`] (the first, `n`, has none).
+const SPREAD_COLUMNS: [(&str, &str); 8] = [
+    ("", ""),
+    ("max_error_pct_min", "max_error_pct_max"),
+    ("mean_error_pct_min", "mean_error_pct_max"),
+    ("total_error_pct_min", "total_error_pct_max"),
+    ("rmse_min", "rmse_max"),
+    ("max_abs_error_min", "max_abs_error_max"),
+    ("bias_min", "bias_max"),
+    ("within_pct_min", "within_pct_max"),
+];
 
 /// A tolerance band in words: `+-5% (floor 10% of peak)`.
 pub fn describe_tolerance(t: &metrics::Tolerance) -> String {
@@ -378,10 +544,27 @@ pub fn evaluate(
             baseline_name(spec.variable).to_string(),
             base.clone(),
         ));
+        if spec.variable == Variable::Slip && reference.has_loaded_radius() {
+            let loaded = loaded_slip_series(spec, reference, &col)?;
+            methods.push((
+                Method::BaselineLoadedRadius,
+                "eq. 3 (effective rolling radius at eq. 1's load)".to_string(),
+                pick(&loaded),
+            ));
+        }
+        let segments: &[Segment] = if spec.variable == Variable::Slip {
+            &[Segment::All, Segment::Transient, Segment::Slipping]
+        } else {
+            &[Segment::All, Segment::Transient]
+        };
         for (method, detail, est) in &methods {
-            for segment in [Segment::All, Segment::Transient] {
+            for &segment in segments {
                 let keep: Vec<usize> = (0..ex.len())
-                    .filter(|&i| segment == Segment::All || tr[i])
+                    .filter(|&i| match segment {
+                        Segment::All => true,
+                        Segment::Transient => tr[i],
+                        Segment::Slipping => ex.target[i].abs() > SLIPPING,
+                    })
                     .collect();
                 let y: Vec<f64> = keep.iter().map(|&i| ex.target[i]).collect();
                 let e: Vec<f64> = keep.iter().map(|&i| est[i]).collect();
@@ -397,15 +580,8 @@ pub fn evaluate(
                         })
                     }
                 };
-                let within_abs_pct = match (absolute_band(spec.variable), &m) {
-                    (Some(band), Some(_)) => Some(
-                        metrics::within_pct(&y, &e, metrics::Tolerance::absolute(band))
-                            .expect("validated by compute_with"),
-                    ),
-                    _ => None,
-                };
                 table.rows.push(EvalRow {
-                    within_abs_pct,
+                    seeds: None,
                     manoeuvre: log.label.into(),
                     estimator: spec.name.clone(),
                     variable: spec.variable,
@@ -436,6 +612,28 @@ fn pick_bool(v: &[bool], rows: &[usize]) -> Vec<bool> {
 
 /// Looks up a column by name for a named consumer (for error messages).
 type ColumnOf<'a> = dyn Fn(&str, &str) -> Result<&'a [f64], EvaluateError> + 'a;
+
+/// Eq. 3 with the load-dependent effective rolling radius of a slip estimator's wheel over
+/// the whole log ([`Reference::slip_loaded`]).
+fn loaded_slip_series<'a>(
+    spec: &EstimatorSpec,
+    reference: &Reference,
+    col: &ColumnOf<'a>,
+) -> Result<Vec<f64>, EvaluateError> {
+    let who = "eq. 3 with the loaded radius";
+    let w = spec.wheel_index().expect("slip is per wheel");
+    let wheel = crate::log::channels::Wheel::ALL[w];
+    let omega_name = crate::log::channels::wheel(crate::log::channels::Quantity::Omega, wheel);
+    let (vx, ax, ay) = (col("vx", who)?, col("ax", who)?, col("ay", who)?);
+    let omega = col(omega_name, who)?;
+    Ok((0..vx.len())
+        .map(|i| {
+            reference
+                .slip_loaded(wheel, vx[i], omega[i], ax[i], ay[i])
+                .expect("checked by has_loaded_radius")
+        })
+        .collect())
+}
 
 /// The baseline of `spec` over the whole log.
 fn baseline_series<'a>(
@@ -495,27 +693,29 @@ pub enum Figure {
     MeanError,
     /// `total_error_pct`.
     TotalError,
-    /// `within_pct` (of the estimator's tolerance band).
+    /// `within_pct` (of the estimator's full-scale tolerance band).
     Within,
-    /// `within_abs_pct` (of [`absolute_band`]).
-    WithinAbsolute,
 }
 
 impl Figure {
-    fn of(self, r: &EvalRow) -> Option<f64> {
-        let m = r.metrics.as_ref()?;
-        Some(match self {
+    /// The figure in a set of metrics.
+    pub fn of_metrics(self, m: &Metrics) -> f64 {
+        match self {
             Figure::MaxError => m.max_error_pct,
             Figure::MeanError => m.mean_error_pct,
             Figure::TotalError => m.total_error_pct,
             Figure::Within => m.within_pct,
-            Figure::WithinAbsolute => r.within_abs_pct?,
-        })
+        }
     }
 
-    fn better(self) -> Better {
+    fn of(self, r: &EvalRow) -> Option<f64> {
+        r.metrics.as_ref().map(|m| self.of_metrics(m))
+    }
+
+    /// Whether a smaller or a larger value is better.
+    pub fn better(self) -> Better {
         match self {
-            Figure::Within | Figure::WithinAbsolute => Better::Higher,
+            Figure::Within => Better::Higher,
             _ => Better::Lower,
         }
     }
@@ -532,45 +732,75 @@ pub struct PaperRow {
     pub variable: Variable,
     /// The metric.
     pub figure: Figure,
+    /// Which samples.
+    pub segment: Segment,
     /// The estimator whose value is [`PaperRow::vestim`] (the wheel the paper shows).
     pub estimator: String,
     /// The paper's value [%]: the error, or for bands the share the paper implies (100 %: "the
     /// estimate is within the band").
     pub paper: f64,
     /// vestim's value on the wheel the paper shows (RL for Fz, as its Figs. 4 and 9), or on the
-    /// single estimator.
+    /// single estimator; over seeds, the median of the per-seed values.
     pub vestim: Option<f64>,
-    /// vestim's worst value over the four wheels (per-wheel variables).
+    /// Over seeds: the smallest and the largest per-seed value of [`PaperRow::vestim`] (equal
+    /// to it for one seed).
+    pub vestim_range: Option<(f64, f64)>,
+    /// The number of seeds the figure is the median of.
+    pub seeds: usize,
+    /// vestim's worst value over the four wheels (per-wheel variables), of the medians.
     pub vestim_worst: Option<f64>,
     /// The physical baseline's value on the same wheel, if it has one.
     pub baseline: Option<f64>,
-    /// Whether vestim's shown-wheel value matches or beats the paper's.
+    /// A second baseline, where the variable has one (slip: eq. 3 with the loaded radius).
+    pub baseline_alt: Option<f64>,
+    /// Whether vestim's shown-wheel value (the median over seeds) matches or beats the paper's.
     pub met: Option<bool>,
 }
 
 impl PaperRow {
     /// Column names of [`PaperRow::cells`].
-    pub const HEADERS: [&'static str; 7] = [
+    pub const HEADERS: [&'static str; 8] = [
         "paper figure",
         "manoeuvre",
         "paper %",
-        "vestim %",
+        "vestim % (median [min-max] over seeds)",
+        "worst seed %",
         "vestim worst wheel %",
         "physical baseline %",
-        "matched",
+        "matched (median)",
     ];
+
+    /// The per-seed value furthest on the bad side (the largest error, the smallest share).
+    pub fn worst_seed(&self) -> Option<f64> {
+        self.vestim_range
+            .map(|(lo, hi)| match self.figure.better() {
+                Better::Lower => hi,
+                Better::Higher => lo,
+            })
+    }
 
     /// The row as text cells, numbers written by `num`, a missing value or an unjudged
     /// figure as `-`.
-    pub fn cells(&self, num: impl Fn(f64) -> String) -> [String; 7] {
+    pub fn cells(&self, num: impl Fn(f64) -> String) -> [String; 8] {
         let opt = |v: Option<f64>| v.map_or_else(|| "-".to_string(), &num);
+        let vestim = match (self.vestim, self.vestim_range) {
+            (Some(v), Some((lo, hi))) if self.seeds > 1 => {
+                format!("{} [{}-{}]", num(v), num(lo), num(hi))
+            }
+            (v, _) => opt(v),
+        };
+        let baseline = match (self.baseline, self.baseline_alt) {
+            (b, Some(alt)) => format!("{} (static radius) / {} (loaded radius)", opt(b), num(alt)),
+            (b, None) => opt(b),
+        };
         [
             self.claim.clone(),
             self.manoeuvre.clone(),
             num(self.paper),
-            opt(self.vestim),
+            vestim,
+            opt(self.worst_seed()),
             opt(self.vestim_worst),
-            opt(self.baseline),
+            baseline,
             self.met
                 .map_or("-", |m| if m { "yes" } else { "no" })
                 .to_string(),
@@ -579,123 +809,152 @@ impl PaperRow {
 }
 
 /// The paper's figures (§4 and §5.1) beside vestim's, from an evaluation table holding the
-/// double lane change (`dlc`) and the cease manoeuvre (`cease`):
+/// double lane change (`dlc`) and the cease manoeuvre (`cease`), one model's or the medians
+/// over seeds ([`EvalTable::over_seeds`]):
 ///
 /// | claim | paper |
 /// |---|---|
 /// | Fz max error, DLC (Fig. 4, rear left) | 10 % |
 /// | Fy mean error, DLC (Fig. 5) | 15.8 % |
-/// | slip within +-6 % of its peak, DLC (Fig. 6; shown, not judged) | all samples |
-/// | slip within +-0.06 (6 % points; the reading that is judged) | all samples |
+/// | slip within +-6 % of its peak, DLC (Fig. 6) | all samples |
+/// | slip within +-6 % of its peak, cease, samples with `|slip| > 1 %` | all samples |
 /// | yaw rate within +-5 %, DLC (Fig. 7) | all samples |
 /// | Fz total error, cease (Fig. 9) | 3.86 % |
 ///
 /// The paper shows one wheel per figure without always saying which; vestim reports the rear
 /// left for Fz (the paper's Fig. 4 and eq. 1), the front left otherwise, and the worst wheel.
 ///
-/// Fig. 6 is judged in percentage points of slip (`met` is `None` for the full-scale reading):
-/// the paper plots slip in % ("the maximum slip is well below 10 %"), and on a lane change at
-/// constant speed a front wheel rolls freely, so its slip peak is of the order of 1e-3 and a
-/// band of 6 % of that peak (about 6e-5) is narrower than any wheel-speed sensor resolves.
+/// Slip's +-6 % is read as 6 % of the test's peak `|slip|` (full scale). On a lane change at
+/// constant speed a wheel hardly slips (peaks near 0.001), so the paper's band is also judged
+/// where slip is large: the cease manoeuvre's traction and braking phases
+/// ([`Segment::Slipping`]), on the driven rear left wheel. An absolute band of 0.06 is not
+/// used: eq. 3 with the static radius, whose total error is thousands of percent, passes it.
 pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperRow> {
-    let claims: [(&str, &str, Variable, Figure, f64, &str, bool); 6] = [
+    type Claim<'a> = (&'a str, &'a str, Variable, Figure, Segment, f64, &'a str);
+    let claims: [Claim; 6] = [
         (
             "Fz max error (Fig. 4)",
             dlc,
             Variable::Fz,
             Figure::MaxError,
+            Segment::All,
             10.0,
             "fz_rl",
-            true,
         ),
         (
             "Fy mean error (Fig. 5)",
             dlc,
             Variable::Fy,
             Figure::MeanError,
+            Segment::All,
             15.8,
             "fy_fl",
-            true,
         ),
         (
-            "slip within +-6 % of its peak (Fig. 6, full-scale reading; not judged)",
+            "slip within +-6 % of its peak (Fig. 6)",
             dlc,
             Variable::Slip,
             Figure::Within,
+            Segment::All,
             100.0,
             "slip_fl",
-            false,
         ),
         (
-            "slip within +-0.06 (Fig. 6 read in % points)",
-            dlc,
+            "slip within +-6 % of its peak, traction and braking (|slip| > 1 %; Fig. 6's band where slip is large)",
+            cease,
             Variable::Slip,
-            Figure::WithinAbsolute,
+            Figure::Within,
+            Segment::Slipping,
             100.0,
-            "slip_fl",
-            true,
+            "slip_rl",
         ),
         (
             "yaw rate within +-5 % (Fig. 7)",
             dlc,
             Variable::YawRate,
             Figure::Within,
+            Segment::All,
             100.0,
             "yaw_rate",
-            true,
         ),
         (
             "Fz total error (Fig. 9)",
             cease,
             Variable::Fz,
             Figure::TotalError,
+            Segment::All,
             3.86,
             "fz_rl",
-            true,
         ),
     ];
     claims
         .iter()
-        .map(|&(claim, man, variable, figure, paper, shown, judged)| {
-            let value = |estimator: &str, method: Method| {
-                table
-                    .find(man, estimator, method, Segment::All)
-                    .and_then(|r| figure.of(r))
-            };
-            let vestim = value(shown, Method::Network);
-            let wheels: Vec<f64> = table
-                .rows
-                .iter()
-                .filter(|r| {
-                    r.manoeuvre == man
-                        && r.variable == variable
-                        && r.method == Method::Network
-                        && r.segment == Segment::All
-                })
-                .filter_map(|r| figure.of(r))
-                .collect();
-            let vestim_worst = match figure.better() {
-                Better::Lower => wheels.iter().copied().reduce(f64::max),
-                Better::Higher => wheels.iter().copied().reduce(f64::min),
-            };
-            let met = vestim.filter(|_| judged).map(|v| match figure.better() {
-                Better::Lower => v <= paper,
-                Better::Higher => v >= paper,
-            });
-            PaperRow {
-                claim: claim.into(),
-                manoeuvre: man.into(),
-                variable,
-                figure,
-                estimator: shown.into(),
-                paper,
-                vestim,
-                vestim_worst,
-                baseline: value(shown, Method::Baseline),
-                met,
-            }
+        .map(|&(claim, man, variable, figure, segment, paper, shown)| {
+            paper_row(table, (claim, man, variable, figure, segment, paper, shown))
         })
         .collect()
+}
+
+/// One claim of [`paper_comparison`] read from `table`.
+fn paper_row(
+    table: &EvalTable,
+    (claim, man, variable, figure, segment, paper, shown): (
+        &str,
+        &str,
+        Variable,
+        Figure,
+        Segment,
+        f64,
+        &str,
+    ),
+) -> PaperRow {
+    let row = |estimator: &str, method: Method| table.find(man, estimator, method, segment);
+    let value = |estimator: &str, method: Method| row(estimator, method).and_then(|r| figure.of(r));
+    let shown_row = row(shown, Method::Network);
+    let vestim = shown_row.and_then(|r| figure.of(r));
+    let vestim_range = shown_row.and_then(|r| match (&r.seeds, &r.metrics) {
+        (Some(s), Some(_)) => Some((figure.of_metrics(&s.min), figure.of_metrics(&s.max))),
+        (None, Some(m)) => Some((figure.of_metrics(m), figure.of_metrics(m))),
+        _ => None,
+    });
+    let seeds = shown_row
+        .and_then(|r| r.seeds.as_ref())
+        .map_or(1, |s| s.seeds.len());
+    let wheels: Vec<f64> = table
+        .rows
+        .iter()
+        .filter(|r| {
+            r.manoeuvre == man
+                && r.variable == variable
+                && r.method == Method::Network
+                && r.segment == segment
+        })
+        .filter_map(|r| figure.of(r))
+        .collect();
+    let vestim_worst = match figure.better() {
+        Better::Lower => wheels.iter().copied().reduce(f64::max),
+        Better::Higher => wheels.iter().copied().reduce(f64::min),
+    };
+    let met = vestim.map(|v| match figure.better() {
+        Better::Lower => v <= paper,
+        Better::Higher => v >= paper,
+    });
+    PaperRow {
+        claim: claim.into(),
+        manoeuvre: man.into(),
+        variable,
+        figure,
+        segment,
+        estimator: shown.into(),
+        paper,
+        vestim,
+        vestim_range,
+        seeds,
+        vestim_worst,
+        baseline: value(shown, Method::Baseline),
+        baseline_alt: value(shown, Method::BaselineLoadedRadius),
+        met,
+    }
 }
 
 #[cfg(test)]
@@ -735,12 +994,13 @@ mod tests {
                 .iter()
                 .filter(|r| r.estimator == spec.name)
                 .collect();
-            let methods = if spec.variable == Variable::Slip {
-                3
+            // Slip: network, network fed the logged Fz, two baselines; over three segments.
+            let (methods, segments) = if spec.variable == Variable::Slip {
+                (4, 3)
             } else {
-                2
+                (2, 2)
             };
-            assert_eq!(rows.len(), 2 * methods, "{}", spec.name);
+            assert_eq!(rows.len(), segments * methods, "{}", spec.name);
             let ex = dataset::extract(spec, log).unwrap();
             let all = e
                 .table
@@ -752,10 +1012,14 @@ mod tests {
                 .find("synthetic", &spec.name, Method::Network, Segment::Transient)
                 .unwrap();
             assert!(tr.metrics.map_or(0, |m| m.n) <= ex.len());
-            assert_eq!(
-                all.within_abs_pct.is_some(),
-                spec.variable == Variable::Slip
-            );
+            if spec.variable == Variable::Slip {
+                let slipping = e
+                    .table
+                    .find("synthetic", &spec.name, Method::Network, Segment::Slipping)
+                    .unwrap();
+                let large = ex.target.iter().filter(|s| s.abs() > SLIPPING).count();
+                assert_eq!(slipping.metrics.map_or(0, |m| m.n), large);
+            }
             let s = e.series.iter().find(|s| s.estimator == spec.name).unwrap();
             assert_eq!(s.t.len(), ex.len());
             assert_eq!(s.target, ex.target);
@@ -817,10 +1081,12 @@ mod tests {
         assert_eq!(yaw.vestim, Some(y.within_pct));
         assert_eq!(yaw.met, Some(y.within_pct >= 100.0));
         assert_eq!(rows[5].manoeuvre, "cease");
-        let full_scale_slip = rows
+        // Every figure is judged on the full-scale band, the slip also where it is large.
+        assert!(rows
             .iter()
-            .find(|r| r.variable == Variable::Slip && r.figure == Figure::Within)
-            .unwrap();
-        assert_eq!(full_scale_slip.met, None, "shown, not judged");
+            .all(|r| r.figure != Figure::Within || r.met.is_some() || r.vestim.is_none()));
+        assert!(rows
+            .iter()
+            .any(|r| r.variable == Variable::Slip && r.segment == Segment::Slipping));
     }
 }

@@ -34,8 +34,28 @@
 //!
 //! It assumes the linear tire range (small slip angles), steady state and a dry road whose
 //! stiffness is `c_R`; below [`Reference::min_speed`] it returns 0.
+//!
+//! # Slip: eq. 3 with the load-dependent effective rolling radius
+//!
+//! Eq. 3 with the static loaded radius ([`Physics::slip`]) mistakes the tire's rolling radius
+//! for its loaded radius: a radial tire rolls on a radius much closer to the free one (the belt
+//! hardly stretches), so the wheel turns slower than `v / r_stat` and the formula reads a slip
+//! of a few percent where there is none. [`Reference::slip_loaded`] uses what a user with the
+//! tire's data sheet knows: the free radius `r0`, the vertical stiffness `k_z`, the MF-Swift
+//! effective-radius coefficients of the tire (`BREFF`, `DREFF`, `FREFF`; typical values are
+//! published with MF-Tyre, [`RollingRadius::TYPICAL`]) and the wheel's load from eq. 1:
+//!
+//! ```text
+//! F_z = eq. 1 (a_x, a_y)      delta = F_z / k_z      delta_ref = m g / (4 k_z)
+//! rho = delta / delta_ref     r_e = r0 - delta_ref (FREFF rho + DREFF atan(BREFF rho))
+//! s = (v_x - r_e omega) / max(|v_x|, v_floor)
+//! ```
+//!
+//! It still only knows the CoG speed (it errs in turns) and eq. 1's quasi-static loads.
 
 use super::physics::{BaselineParams, Physics, PhysicsError};
+use crate::log::channels::Wheel;
+use crate::vehicle::params::RollingRadius;
 use crate::vehicle::VehicleParams;
 use serde::{Deserialize, Serialize};
 
@@ -46,6 +66,25 @@ pub struct ReferenceParams {
     pub baseline: BaselineParams,
     /// Cornering stiffness of the rear axle, both tires together, at the static load [N/rad].
     pub cornering_stiffness_rear: f64,
+    /// The tire's effective rolling radius against its load, for the loaded-radius eq. 3
+    /// ([`Reference::slip_loaded`]); `None` leaves that baseline out.
+    pub rolling: Option<TireRolling>,
+}
+
+/// What a tire's data sheet says about its effective rolling radius: free radius, vertical
+/// stiffness and the MF-Swift coefficients (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TireRolling {
+    /// Free (unloaded) radius \[m\].
+    pub free_radius: f64,
+    /// Vertical stiffness \[N/m\].
+    pub vertical_stiffness: f64,
+    /// `BREFF` \[-\].
+    pub breff: f64,
+    /// `DREFF` \[-\].
+    pub dreff: f64,
+    /// `FREFF` \[-\].
+    pub freff: f64,
 }
 
 impl ReferenceParams {
@@ -56,6 +95,13 @@ impl ReferenceParams {
         ReferenceParams {
             baseline: BaselineParams::from(v),
             cornering_stiffness_rear: 2.0 * v.tire.pacejka.coefficients(rear_load).ky,
+            rolling: Some(TireRolling {
+                free_radius: v.tire.radius,
+                vertical_stiffness: v.tire.vertical_stiffness,
+                breff: v.tire.rolling_radius.b,
+                dreff: v.tire.rolling_radius.d,
+                freff: v.tire.rolling_radius.f,
+            }),
         }
     }
 }
@@ -66,6 +112,7 @@ pub struct Reference {
     physics: Physics,
     c_rear: f64,
     min_speed: f64,
+    rolling: Option<TireRolling>,
 }
 
 impl Reference {
@@ -82,10 +129,26 @@ impl Reference {
                 value: c,
             });
         }
+        if let Some(t) = &params.rolling {
+            for (name, value) in [
+                ("free_radius", t.free_radius),
+                ("vertical_stiffness", t.vertical_stiffness),
+            ] {
+                if !(value.is_finite() && value > 0.0) {
+                    return Err(PhysicsError::BadParameter { name, value });
+                }
+            }
+            for (name, value) in [("breff", t.breff), ("dreff", t.dreff), ("freff", t.freff)] {
+                if !(value.is_finite() && value >= 0.0) {
+                    return Err(PhysicsError::BadParameter { name, value });
+                }
+            }
+        }
         Ok(Reference {
             physics,
             c_rear: c,
             min_speed: Self::DEFAULT_MIN_SPEED,
+            rolling: params.rolling,
         })
     }
 
@@ -122,6 +185,34 @@ impl Reference {
         ]
     }
 
+    /// Whether the loaded-radius eq. 3 is available (the tire's rolling data are known).
+    pub fn has_loaded_radius(&self) -> bool {
+        self.rolling.is_some()
+    }
+
+    /// The effective rolling radius \[m\] of a tire carrying `fz` \[N\] (see the module
+    /// documentation); `None` without the tire's rolling data.
+    pub fn rolling_radius(&self, fz: f64) -> Option<f64> {
+        let t = self.rolling?;
+        let p = self.physics.params();
+        let defl_ref = p.mass * p.g / (4.0 * t.vertical_stiffness);
+        let shape = RollingRadius {
+            b: t.breff,
+            d: t.dreff,
+            f: t.freff,
+        };
+        Some(shape.radius(t.free_radius, fz / t.vertical_stiffness, defl_ref))
+    }
+
+    /// Eq. 3 with the load-dependent effective rolling radius at eq. 1's load: slip \[-\] of
+    /// `wheel` spinning at `omega` \[rad/s\] while the CoG moves at `vx` \[m/s\] with
+    /// accelerations `ax`, `ay` \[m/s^2\]; `None` without the tire's rolling data.
+    pub fn slip_loaded(&self, wheel: Wheel, vx: f64, omega: f64, ax: f64, ay: f64) -> Option<f64> {
+        let fz = self.physics.fz(ax, ay)[wheel.index()];
+        let r = self.rolling_radius(fz)?;
+        Some((vx - r * omega) / vx.abs().max(self.physics.slip_speed_floor()))
+    }
+
     /// Body sideslip angle \[rad\] from `ay` \[m/s^2\], `yaw_rate` \[rad/s\] and `vx` \[m/s\].
     pub fn beta(&self, ay: f64, yaw_rate: f64, vx: f64) -> f64 {
         if vx.abs() < self.min_speed {
@@ -142,6 +233,7 @@ mod tests {
         Reference::new(ReferenceParams {
             baseline: BaselineParams::EXAMPLE,
             cornering_stiffness_rear: 100_000.0,
+            rolling: None,
         })
         .unwrap()
     }
@@ -205,7 +297,8 @@ mod tests {
         assert!(matches!(
             Reference::new(ReferenceParams {
                 baseline: p,
-                cornering_stiffness_rear: 0.0
+                cornering_stiffness_rear: 0.0,
+                rolling: None,
             }),
             Err(PhysicsError::BadParameter { .. })
         ));
