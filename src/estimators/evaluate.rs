@@ -830,7 +830,6 @@ impl PaperRow {
 /// ([`Segment::Slipping`]), on the driven rear left wheel. An absolute band of 0.06 is not
 /// used: eq. 3 with the static radius, whose total error is thousands of percent, passes it.
 pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperRow> {
-    type Claim<'a> = (&'a str, &'a str, Variable, Figure, Segment, f64, &'a str);
     let claims: [Claim; 6] = [
         (
             "Fz max error (Fig. 4)",
@@ -895,18 +894,16 @@ pub fn paper_comparison(table: &EvalTable, dlc: &str, cease: &str) -> Vec<PaperR
         .collect()
 }
 
-/// One claim of [`paper_comparison`] read from `table`.
-fn paper_row(
+/// A claim of the paper: its words, the manoeuvre, the variable, the metric, the samples, the
+/// paper's value and the estimator shown.
+pub type Claim<'a> = (&'a str, &'a str, Variable, Figure, Segment, f64, &'a str);
+
+/// One claim read from `table` (one model's or the medians over seeds): the shown
+/// estimator's value, its range over seeds, the worst wheel, the baselines, and whether the
+/// value (the median) meets the paper's.
+pub fn paper_row(
     table: &EvalTable,
-    (claim, man, variable, figure, segment, paper, shown): (
-        &str,
-        &str,
-        Variable,
-        Figure,
-        Segment,
-        f64,
-        &str,
-    ),
+    (claim, man, variable, figure, segment, paper, shown): Claim<'_>,
 ) -> PaperRow {
     let row = |estimator: &str, method: Method| table.find(man, estimator, method, segment);
     let value = |estimator: &str, method: Method| row(estimator, method).and_then(|r| figure.of(r));

@@ -177,38 +177,87 @@ pub fn train_estimators(
     engine: &mut dyn GradientEngine,
     progress: &mut dyn FnMut(&TrainProgress),
 ) -> Result<IntegratedModel, TrainError> {
+    let mut models = train_estimators_over_seeds(specs, logs, cfg, &[cfg.seed], engine, progress)?;
+    Ok(models.remove(0))
+}
+
+/// Trains `specs` on `logs` once per seed of `seeds`, every seed's networks in one lock-step
+/// batch on `engine` (`seeds x estimators x restarts` networks), and returns one model per
+/// seed, in the order of `seeds`. Each seed `s` trains exactly as [`train_estimators`] with
+/// `cfg.seed = s` (its own validation blocks and initial weights; `cfg.seed` itself is not
+/// used): a network's training does not depend on the rest of its batch.
+pub fn train_estimators_over_seeds(
+    specs: &[EstimatorSpec],
+    logs: &[LabelledLog<'_>],
+    cfg: &TrainConfig,
+    seeds: &[u64],
+    engine: &mut dyn GradientEngine,
+    progress: &mut dyn FnMut(&TrainProgress),
+) -> Result<Vec<IntegratedModel>, TrainError> {
     if cfg.restarts == 0 {
         return Err(TrainError::Setting("restarts must be at least 1".into()));
+    }
+    if seeds.is_empty() {
+        return Err(TrainError::Setting("give at least one seed".into()));
+    }
+    if let Some((i, s)) = seeds
+        .iter()
+        .enumerate()
+        .find(|(i, s)| seeds[..*i].contains(s))
+    {
+        return Err(TrainError::Setting(format!(
+            "seed {s} is listed twice (position {}); give each seed once",
+            i + 1
+        )));
     }
     let settings = TrainSettings::default()
         .with_epochs(cfg.epochs)
         .with_max_fail(cfg.max_fail)
         .and_then(|s| s.with_min_grad(cfg.min_grad))
         .map_err(|e| TrainError::Setting(e.to_string()))?;
-    let built = specs
+    let configs: Vec<TrainConfig> = seeds
         .iter()
-        .map(|s| dataset::build(s, logs, &cfg.dataset))
-        .collect::<Result<Vec<_>, _>>()?;
-    progress(&TrainProgress::Datasets(
-        built.iter().map(|d| d.report.clone()).collect(),
-    ));
-    let fingerprints: Vec<String> = built
-        .iter()
-        .map(|d| fingerprint(d.set.width(), &d.set.train.x, &d.set.train.y))
+        .map(|&seed| {
+            let mut c = cfg.clone();
+            c.seed = seed;
+            c.dataset.split.seed = seed;
+            c
+        })
         .collect();
-    let (sets, reports): (Vec<_>, Vec<_>) = built.into_iter().map(|d| (d.set, d.report)).unzip();
+    let mut sets = Vec::with_capacity(seeds.len() * specs.len());
+    let mut reports = Vec::with_capacity(sets.capacity());
+    let mut fingerprints = Vec::with_capacity(sets.capacity());
+    for c in &configs {
+        let built = specs
+            .iter()
+            .map(|s| dataset::build(s, logs, &c.dataset))
+            .collect::<Result<Vec<_>, _>>()?;
+        if reports.is_empty() {
+            progress(&TrainProgress::Datasets(
+                built.iter().map(|d| d.report.clone()).collect(),
+            ));
+        }
+        for d in built {
+            fingerprints.push(fingerprint(d.set.width(), &d.set.train.x, &d.set.train.y));
+            sets.push(d.set);
+            reports.push(d.report);
+        }
+    }
     let workspace = Workspace::new(engine, sets, NormPolicy::Learning)?;
 
-    let mut starts = Vec::with_capacity(specs.len() * cfg.restarts);
-    for (k, spec) in specs.iter().enumerate() {
-        let stream = stream_seed(cfg.seed, &spec.name);
-        for r in 0..cfg.restarts {
-            starts.push(Start {
-                set: k,
-                hidden: spec.hidden,
-                init: Init::NguyenWidrow,
-                rng: Rng::for_stream(stream, r as u64),
-            });
+    let per_seed = specs.len() * cfg.restarts;
+    let mut starts = Vec::with_capacity(seeds.len() * per_seed);
+    for (j, c) in configs.iter().enumerate() {
+        for (k, spec) in specs.iter().enumerate() {
+            let stream = stream_seed(c.seed, &spec.name);
+            for r in 0..cfg.restarts {
+                starts.push(Start {
+                    set: j * specs.len() + k,
+                    hidden: spec.hidden,
+                    init: Init::NguyenWidrow,
+                    rng: Rng::for_stream(stream, r as u64),
+                });
+            }
         }
     }
     let networks = starts.len();
@@ -239,82 +288,114 @@ pub fn train_estimators(
     })?;
 
     let engine_name = engine.name();
-    let mut estimators = Vec::with_capacity(specs.len());
-    for (k, (spec, report)) in specs.iter().zip(reports).enumerate() {
-        let group = &results[k * cfg.restarts..(k + 1) * cfg.restarts];
-        let (restart, best) = group
-            .iter()
-            .enumerate()
-            .min_by(|a, b| score(a.1).total_cmp(&score(b.1)))
-            .expect("restarts >= 1");
-        let err = |reason: String| TrainError::Data {
-            estimator: spec.name.clone(),
-            reason,
-        };
-        let layout = workspace.layout(k, spec.hidden)?;
-        let members: Vec<(usize, &TrainResult)> = match cfg.use_restarts {
-            RestartUse::Best => vec![(restart, best)],
-            RestartUse::Ensemble => group.iter().enumerate().collect(),
-        };
-        let (_, _, _, n_train, n_val) = report.totals();
-        let mut networks = Vec::with_capacity(members.len());
-        let mut mlps = Vec::with_capacity(members.len());
-        for (r, res) in &members {
-            let mlp = Mlp::new(layout, res.params.clone()).map_err(|e| err(e.to_string()))?;
-            let info = TrainingInfo {
-                data_fingerprint: fingerprints[k].clone(),
-                seed: cfg.seed,
-                init: format!("nguyen-widrow (restart {r} of {})", cfg.restarts),
-                engine: engine_name.clone(),
-                samples: [n_train, n_val, 0],
-                epochs: res.epochs,
-                best_epoch: res.best_epoch,
-                evaluations: res.evaluations,
-                stop_reason: res.stop.to_string(),
-                loss: res.loss.clone(),
-                validation_loss: res.validation_loss.clone(),
-                test_loss: None,
-            };
-            mlps.push(mlp.clone());
-            networks.push(
-                workspace
-                    .model(k, mlp, Some(info))
-                    .map_err(|e| err(e.to_string()))?,
-            );
+    let mut reports = reports.into_iter();
+    let mut models = Vec::with_capacity(seeds.len());
+    for (j, c) in configs.iter().enumerate() {
+        let mut estimators = Vec::with_capacity(specs.len());
+        for (k, spec) in specs.iter().enumerate() {
+            let set = j * specs.len() + k;
+            let report = reports.next().expect("one report per set");
+            let at = j * per_seed + k * cfg.restarts;
+            let group = &results[at..at + cfg.restarts];
+            estimators.push(kept_estimator(
+                &workspace,
+                set,
+                spec,
+                report,
+                group,
+                c,
+                &fingerprints[set],
+                &engine_name,
+            )?);
         }
-        let train = workspace
-            .samples(k, Which::Train)
-            .expect("a workspace set has training samples");
-        let train_loss = mean_mse(&mlps, train).map_err(&err)?;
-        let validation_loss = match workspace.samples(k, Which::Validation) {
-            Some(v) => Some(mean_mse(&mlps, v).map_err(&err)?),
-            None => None,
+        let metadata = TrainingMetadata {
+            vestim_version: env!("CARGO_PKG_VERSION").into(),
+            seed: c.seed,
+            epochs: c.epochs,
+            engine: engine_name.clone(),
+            trained_on: logs.iter().map(|l| l.label.to_string()).collect(),
+            vehicle: c.vehicle.clone(),
+            settings: serde_json::to_value(c).expect("a config always serialises"),
         };
-        estimators.push(TrainedEstimator {
-            spec: spec.clone(),
-            networks,
-            dataset: report,
-            training: TrainingSummary {
-                stop_reason: best.stop.to_string(),
-                epochs: best.epochs,
-                train_loss,
-                validation_loss,
-                restart,
-                restarts: cfg.restarts,
-                members: members.len(),
-            },
-        });
+        models.push(IntegratedModel::new(estimators, metadata)?);
     }
-    let metadata = TrainingMetadata {
-        vestim_version: env!("CARGO_PKG_VERSION").into(),
-        seed: cfg.seed,
-        epochs: cfg.epochs,
-        engine: engine_name,
-        trained_on: logs.iter().map(|l| l.label.to_string()).collect(),
-        vehicle: cfg.vehicle.clone(),
-        settings: serde_json::to_value(cfg).expect("a config always serialises"),
+    Ok(models)
+}
+
+/// What is kept of one estimator's restarts (`group`, trained on workspace set `set`).
+#[allow(clippy::too_many_arguments)]
+fn kept_estimator(
+    workspace: &Workspace,
+    set: usize,
+    spec: &EstimatorSpec,
+    report: DatasetReport,
+    group: &[TrainResult],
+    cfg: &TrainConfig,
+    fingerprint: &str,
+    engine_name: &str,
+) -> Result<TrainedEstimator, TrainError> {
+    let (restart, best) = group
+        .iter()
+        .enumerate()
+        .min_by(|a, b| score(a.1).total_cmp(&score(b.1)))
+        .expect("restarts >= 1");
+    let err = |reason: String| TrainError::Data {
+        estimator: spec.name.clone(),
+        reason,
     };
-    Ok(IntegratedModel::new(estimators, metadata)?)
+    let layout = workspace.layout(set, spec.hidden)?;
+    let members: Vec<(usize, &TrainResult)> = match cfg.use_restarts {
+        RestartUse::Best => vec![(restart, best)],
+        RestartUse::Ensemble => group.iter().enumerate().collect(),
+    };
+    let (_, _, _, n_train, n_val) = report.totals();
+    let mut networks = Vec::with_capacity(members.len());
+    let mut mlps = Vec::with_capacity(members.len());
+    for (r, res) in &members {
+        let mlp = Mlp::new(layout, res.params.clone()).map_err(|e| err(e.to_string()))?;
+        let info = TrainingInfo {
+            data_fingerprint: fingerprint.to_string(),
+            seed: cfg.seed,
+            init: format!("nguyen-widrow (restart {r} of {})", cfg.restarts),
+            engine: engine_name.to_string(),
+            samples: [n_train, n_val, 0],
+            epochs: res.epochs,
+            best_epoch: res.best_epoch,
+            evaluations: res.evaluations,
+            stop_reason: res.stop.to_string(),
+            loss: res.loss.clone(),
+            validation_loss: res.validation_loss.clone(),
+            test_loss: None,
+        };
+        mlps.push(mlp.clone());
+        networks.push(
+            workspace
+                .model(set, mlp, Some(info))
+                .map_err(|e| err(e.to_string()))?,
+        );
+    }
+    let train = workspace
+        .samples(set, Which::Train)
+        .expect("a workspace set has training samples");
+    let train_loss = mean_mse(&mlps, train).map_err(&err)?;
+    let validation_loss = match workspace.samples(set, Which::Validation) {
+        Some(v) => Some(mean_mse(&mlps, v).map_err(&err)?),
+        None => None,
+    };
+    Ok(TrainedEstimator {
+        spec: spec.clone(),
+        networks,
+        dataset: report,
+        training: TrainingSummary {
+            stop_reason: best.stop.to_string(),
+            epochs: best.epochs,
+            train_loss,
+            validation_loss,
+            restart,
+            restarts: cfg.restarts,
+            members: members.len(),
+        },
+    })
 }
 
 #[cfg(test)]

@@ -314,17 +314,19 @@ impl SweepSpec {
     }
 }
 
-/// Runs the sweep on `clean` (the double lane change), calling `progress(done, total)` after
-/// each evaluation. Points come in the order kind, level, estimator, method.
+/// Runs the sweep on `clean` (the double lane change) for every model of `models` (the same
+/// estimators trained with different seeds; each draw of noise is the same for all), calling
+/// `progress(done, total)` after each evaluation. Each point is the median over the models
+/// and the draws. Points come in the order kind, level, estimator, method.
 pub fn sweep(
-    model: &IntegratedModel,
+    models: &[&IntegratedModel],
     reference: &Reference,
     clean: LabelledLog<'_>,
     spec: &SweepSpec,
     opts: &EvalOptions,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Vec<SweepPoint>, RobustnessError> {
-    let total = spec.len();
+    let total = spec.len() * models.len();
     let mut done = 0;
     let mut out = Vec::new();
     for &kind in &spec.kinds {
@@ -332,19 +334,14 @@ pub fn sweep(
             let model_at = kind.at_level(level);
             let mut tables = Vec::new();
             for k in 0..spec.seeds.max(1) {
-                tables.push(
-                    evaluate_noisy(
-                        model,
-                        reference,
-                        clean,
-                        &model_at,
-                        spec.draw_seed(kind, l, k),
-                        opts,
-                    )?
-                    .table,
-                );
-                done += 1;
-                progress(done, total);
+                for model in models {
+                    let draw = spec.draw_seed(kind, l, k);
+                    tables.push(
+                        evaluate_noisy(model, reference, clean, &model_at, draw, opts)?.table,
+                    );
+                    done += 1;
+                    progress(done, total);
+                }
             }
             for row in tables[0]
                 .rows

@@ -1,6 +1,7 @@
 //! What a reproduction runs: the quick default and the full study.
 
 use crate::data::noise::NoiseKind;
+use crate::estimators::train::TrainConfig;
 use crate::experiments::robustness::SweepSpec;
 
 /// The estimator shown for each family in per-family figures and scans (the wheels the paper
@@ -10,8 +11,11 @@ pub const FAMILY_REPRESENTATIVES: [&str; 5] = ["fz_rl", "fy_fl", "slip_fl", "yaw
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReproduceConfig {
-    /// Master seed of every random draw.
+    /// Master seed of every random draw but the estimators' training (the noise, the scan).
     pub seed: u64,
+    /// The estimators' training seeds: every figure is the median over them, with its range.
+    /// All seeds' networks train in one batch.
+    pub seeds: Vec<u64>,
     /// Estimators to train (catalogue names); empty trains the whole catalogue.
     pub estimators: Vec<String>,
     /// Most BFGS epochs of the main estimators.
@@ -39,8 +43,17 @@ pub struct ReproduceConfig {
 }
 
 impl ReproduceConfig {
-    /// The quick default: the whole catalogue trained as in the paper (trainbfg's 1000 epochs,
-    /// 3 restarts), the noise sweep at every 10 % with 3 draws, and a scan of every third size
+    /// The number of training seeds by default, quick and full.
+    pub const DEFAULT_SEEDS: usize = 5;
+
+    /// `k` consecutive seeds from `seed`: `seed, seed + 1, ...` (wrapping at 2^64).
+    pub fn consecutive_seeds(seed: u64, k: usize) -> Vec<u64> {
+        (0..k as u64).map(|i| seed.wrapping_add(i)).collect()
+    }
+
+    /// The quick default: the whole catalogue trained with the library's defaults
+    /// ([`TrainConfig::new`]: trainbfg's 1000 epochs, 3 restarts as an ensemble, early stop
+    /// after 100 validation failures) over [`Self::DEFAULT_SEEDS`] seeds from `seed`, the noise sweep at every 10 % with 3 draws, and a scan of every third size
     /// up to 60 plus the paper's (23 sizes, 3 restarts, 500 epochs) of one estimator per
     /// family (BENCHMARKS.md has measured times).
     pub fn quick(seed: u64) -> Self {
@@ -48,12 +61,14 @@ impl ReproduceConfig {
         scan_hidden.extend([19, 37, 40, 53, 60]);
         scan_hidden.sort_unstable();
         scan_hidden.dedup();
+        let train = TrainConfig::new(seed);
         Self {
             seed,
+            seeds: Self::consecutive_seeds(seed, Self::DEFAULT_SEEDS),
             estimators: Vec::new(),
-            epochs: 1000,
-            restarts: 3,
-            max_fail: 20,
+            epochs: train.epochs,
+            restarts: train.restarts,
+            max_fail: train.max_fail,
             scan_estimators: FAMILY_REPRESENTATIVES.map(String::from).to_vec(),
             scan_hidden,
             scan_restarts: 3,
@@ -70,7 +85,7 @@ impl ReproduceConfig {
         }
     }
 
-    /// The complete study: 5 restarts for the main estimators, the scan of every size 1..60
+    /// The complete study: 5 restarts for the main estimators (over the same seeds), the scan of every size 1..60
     /// with 10 restarts and 1000 epochs, the noise sweep at every 5 % with 5 draws.
     pub fn full(seed: u64) -> Self {
         Self {

@@ -35,6 +35,9 @@ pub enum ReproduceError {
     #[error("hidden-size scan: {0}")]
     ScanSetup(String),
     /// The diagnosis campaign failed.
+    #[error("evaluation over seeds: {0}")]
+    Seeds(String),
+    /// The diagnosis campaign failed.
     #[error("diagnosis: {0}")]
     Diagnosis(String),
     /// The scan failed.

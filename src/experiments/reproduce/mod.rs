@@ -5,11 +5,15 @@
 //!    velocity profile; the advanced PID driver) and the test manoeuvres (double lane change;
 //!    cease manoeuvre, driven by the primitives), and the double lane change under each
 //!    untrained condition ([`super::robustness::conditions`]). Logs go to `logs/`.
-//! 2. **Train** every estimator of the catalogue in one lock-step batch
-//!    ([`crate::estimators::train`]) on the given engine (the GPU when there is one); the
-//!    integrated model goes to `estimators.json`.
-//! 3. **Evaluate** on the double lane change and the cease manoeuvre against the physical
-//!    baselines ([`crate::estimators::evaluate`]): `evaluation.csv`.
+//! 2. **Train** every estimator of the catalogue once per training seed
+//!    ([`ReproduceConfig::seeds`], 5 by default), all seeds' networks in one lock-step batch
+//!    ([`crate::estimators::train::train_estimators_over_seeds`]) on the given engine (the GPU
+//!    when there is one); the first seed's integrated model goes to `estimators.json`, every
+//!    seed's to `estimators.seed-S.json`.
+//! 3. **Evaluate** every seed's model on the double lane change and the cease manoeuvre against
+//!    the physical baselines ([`crate::estimators::evaluate`]); every figure from here on is
+//!    the median over the seeds with its minimum and maximum
+//!    ([`crate::estimators::evaluate::EvalTable::over_seeds`]): `evaluation.csv`.
 //! 4. **Robustness**: the paper's eq. 5 at 20 % on every measured input, the noise sweep
 //!    (0-50 %, every noise model) and the untrained conditions ([`super::robustness`]):
 //!    `robustness.csv`, `noise-sweep.csv`.
@@ -38,6 +42,7 @@ mod stages;
 
 pub use crate::experiments::study::{CEASE, DLC, TRAINING};
 pub use config::{ReproduceConfig, FAMILY_REPRESENTATIVES};
+pub use stages::seed_model_path;
 pub use error::ReproduceError;
 pub use progress::{Event, Stage};
 
@@ -99,16 +104,16 @@ pub fn reproduce(
     lap(Stage::Simulate, &mut timings)?;
 
     (sink.progress)(Event::Stage(Stage::Train));
-    let model = stages::train(&setup, &logs, engine, &mut sink)?;
+    let trained = stages::train(&setup, &logs, engine, &mut sink)?;
     lap(Stage::Train, &mut timings)?;
 
     (sink.progress)(Event::Stage(Stage::Evaluate));
     let reference = Reference::new(ReferenceParams::from_vehicle(&car))?;
-    let tests = stages::evaluate(&model, &reference, &logs, &mut sink)?;
+    let tests = stages::evaluate(&trained, &reference, &logs, &mut sink)?;
     lap(Stage::Evaluate, &mut timings)?;
 
     (sink.progress)(Event::Stage(Stage::Robustness));
-    let robust = stages::robustness(cfg, &model, &reference, (&logs, &tests), &mut sink)?;
+    let robust = stages::robustness(cfg, &trained, &reference, (&logs, &tests), &mut sink)?;
     lap(Stage::Robustness, &mut timings)?;
 
     (sink.progress)(Event::Stage(Stage::Scan));
@@ -117,12 +122,13 @@ pub fn reproduce(
 
     (sink.progress)(Event::Stage(Stage::Report));
     let results = (&logs, &tests, &robust, &scanned);
-    let study = Study::new(cfg, &car, &setup.specs, &model, results, engine.name());
+    let model = trained.first();
+    let study = Study::new(cfg, &car, &setup.specs, model, results, engine.name());
     let mut files = sink.files;
     let mut doc = study.document(out, &mut files)?;
     if model.estimators().iter().any(|e| e.spec.name == "yaw_rate") {
         let items = super::diagnosis::report_section(
-            &model,
+            model,
             &out.join("figures"),
             Path::new("figures"),
             cfg.seed,

@@ -77,26 +77,23 @@ impl Study<'_> {
         rows.push((self.eq5_row(), self.eq5));
         let paper_rows: Vec<PaperRow> = rows.iter().map(|(r, _)| r.clone()).collect();
         let t = paper_table(&paper_rows);
-        doc.table("Table 3: errors in % (max, mean or total error as the paper reports each; for the tolerance bands the share of samples inside the band). The paper shows one wheel per figure; vestim reports the rear left for Fz, the front left otherwise, and the worst of the four wheels.", t);
+        let seeds = self.seeds_text();
+        doc.table(format!("Table 3: errors in % (max, mean or total error as the paper reports each; for the tolerance bands the share of samples inside the band, the band being a share of the test's peak |value|, full scale). Each vestim figure is the median over {seeds}, with the smallest and largest per-seed value in brackets; \"worst seed\" is the per-seed value furthest on the bad side, and \"matched\" judges the median. The paper shows one wheel per figure; vestim reports the rear left for Fz, the front left otherwise (the driven rear left for slip where it is large), and the worst of the four wheels (of the medians)."), t);
         let missed: Vec<String> = rows
             .iter()
             .filter(|(r, _)| r.met == Some(false))
             .map(|(r, eval)| {
                 format!(
-                    "{}: vestim {} % against the paper's {} %{}",
+                    "{}: vestim {} % (median; worst seed {} %) against the paper's {} %{}",
                     r.claim,
                     opt(r.vestim),
+                    opt(r.worst_seed()),
                     num(r.paper),
-                    miss_detail(r, eval)
+                    miss_detail(r, eval, self.first_seed())
                 )
             })
             .collect();
-        if rows
-            .iter()
-            .any(|(r, _)| r.met.is_none() && r.vestim.is_some())
-        {
-            doc.paragraph("Fig. 6 is judged in percentage points of slip: the paper plots slip in % (\"the maximum slip is well below 10 %\"), and on a lane change at constant speed a front wheel rolls freely, so its slip peaks near 0.001 and a band of 6 % of that peak is narrower than a wheel-speed sensor resolves. The full-scale reading is shown for completeness and marked \"-\".");
-        }
+        doc.paragraph("Slip \"within +-6 %\" is read as within 6 % of the test's peak |slip| (full scale), judged on the double lane change as the paper's Fig. 6 and on the cease manoeuvre's traction and braking samples (|slip| > 1 %), where slip is large: on a lane change at constant speed a wheel hardly slips (its peak is near 0.001). Eq. 3 is shown with the static loaded radius, as the paper, and with the load-dependent effective rolling radius at eq. 1's load (a radial tire rolls on nearly its free radius; see `vestim::estimators::reference`).");
         if missed.is_empty() {
             doc.paragraph("Every figure the paper reports is matched or beaten.");
         } else {
@@ -107,44 +104,25 @@ impl Study<'_> {
 
     /// The paper's Fig. 11 claim: Fz total error with eq. 5 noise on the inputs, 1.9 %.
     fn eq5_row(&self) -> PaperRow {
-        let mut r = paper_comparison(&self.eq5.table, DLC, CEASE)
-            .into_iter()
-            .next()
-            .expect("the comparison always has its rows");
-        let pick = |est: &str, method: Method| {
-            self.eq5
-                .table
-                .find(DLC, est, method, Segment::All)
-                .and_then(|r| r.metrics.as_ref())
-                .map(|m| m.total_error_pct)
-        };
-        let worst = self
-            .eq5
-            .table
-            .rows
-            .iter()
-            .filter(|r| {
-                r.estimator.starts_with("fz_")
-                    && r.method == Method::Network
-                    && r.segment == Segment::All
-            })
-            .filter_map(|r| r.metrics.as_ref().map(|m| m.total_error_pct))
-            .reduce(f64::max);
-        r.claim = "Fz total error with eq. 5 input error (Fig. 11)".into();
-        r.figure = evaluate::Figure::TotalError;
-        r.paper = 1.9;
-        r.vestim = pick("fz_rl", Method::Network);
-        r.vestim_worst = worst;
-        r.baseline = pick("fz_rl", Method::Baseline);
-        r.met = r.vestim.map(|v| v <= r.paper);
-        r
+        evaluate::paper_row(
+            &self.eq5.table,
+            (
+                "Fz total error with eq. 5 input error (Fig. 11)",
+                DLC,
+                crate::estimators::spec::Variable::Fz,
+                evaluate::Figure::TotalError,
+                Segment::All,
+                1.9,
+                "fz_rl",
+            ),
+        )
     }
 }
 
 /// What the run's own data say about a figure it misses: for a tolerance band, how many
 /// samples lie outside it, when, and by how much at most; for every figure, the physical
 /// baseline's value on the same data. Empty when the series is not there.
-fn miss_detail(r: &PaperRow, eval: &Evaluation) -> String {
+fn miss_detail(r: &PaperRow, eval: &Evaluation, seed: u64) -> String {
     let mut out = String::new();
     let series = eval.series.iter().find(|s| s.estimator == r.estimator);
     let tolerance = eval
@@ -152,7 +130,8 @@ fn miss_detail(r: &PaperRow, eval: &Evaluation) -> String {
         .find(&r.manoeuvre, &r.estimator, Method::Network, Segment::All)
         .and_then(|row| row.metrics.as_ref())
         .map(|m| m.tolerance);
-    if let (evaluate::Figure::Within, Some(s), Some(tol)) = (r.figure, series, tolerance) {
+    let whole = r.segment == Segment::All;
+    if let (evaluate::Figure::Within, Some(s), Some(tol), true) = (r.figure, series, tolerance, whole) {
         if let Ok(excess) = metrics::band_excess(&s.target, &s.network, tol) {
             let outside: Vec<usize> = (0..excess.len()).filter(|&k| excess[k] > 0.0).collect();
             if let (Some(&first), Some(&last)) = (outside.first(), outside.last()) {
@@ -162,7 +141,7 @@ fn miss_detail(r: &PaperRow, eval: &Evaluation) -> String {
                         .copied()
                         .fold(first, |w, k| if excess[k] > excess[w] { k } else { w });
                 out.push_str(&format!(
-                    ": {} of {} samples lie outside the band, between t = {} and {} s, by at most {} {} (the band's half-width there: {} {})",
+                    ": with seed {seed}, {} of {} samples lie outside the band, between t = {} and {} s, by at most {} {} (the band's half-width there: {} {})",
                     outside.len(),
                     excess.len(),
                     fmt_sig(s.t[first], 3),
@@ -213,7 +192,7 @@ mod tests {
             segment: Segment::All,
             unit: "rad/s".into(),
             metrics: Some(metrics),
-            within_abs_pct: None,
+            seeds: None,
         };
         let eval = Evaluation {
             table: EvalTable { rows: vec![row] },
@@ -232,11 +211,15 @@ mod tests {
             manoeuvre: DLC.into(),
             variable: Variable::YawRate,
             figure: Figure::Within,
+            segment: Segment::All,
             estimator: "yaw_rate".into(),
             paper: 100.0,
             vestim: Some(metrics.within_pct),
+            vestim_range: Some((metrics.within_pct, metrics.within_pct)),
+            seeds: 1,
             vestim_worst: Some(metrics.within_pct),
             baseline: Some(91.5),
+            baseline_alt: None,
             met: Some(false),
         };
         (paper, eval)
@@ -245,8 +228,8 @@ mod tests {
     #[test]
     fn a_missed_band_says_how_many_samples_miss_when_and_by_how_much() {
         let (row, eval) = yaw_case();
-        let text = miss_detail(&row, &eval);
-        assert!(text.contains("2 of 100 samples"), "{text}");
+        let text = miss_detail(&row, &eval, 1);
+        assert!(text.contains("with seed 1, 2 of 100 samples"), "{text}");
         assert!(text.contains("between t = 0.400 and 0.420 s"), "{text}");
         assert!(text.contains("by at most 0.010 rad/s"), "{text}");
         assert!(text.contains("half-width there: 0.015 rad/s"), "{text}");
@@ -261,12 +244,12 @@ mod tests {
         let (mut row, mut eval) = yaw_case();
         row.figure = Figure::TotalError;
         assert_eq!(
-            miss_detail(&row, &eval),
+            miss_detail(&row, &eval, 1),
             "; the physical baseline has 91.5 % on the same data"
         );
         row.figure = Figure::Within;
         row.baseline = None;
         eval.series.clear();
-        assert_eq!(miss_detail(&row, &eval), "");
+        assert_eq!(miss_detail(&row, &eval, 1), "");
     }
 }

@@ -75,6 +75,25 @@ impl<'a> Study<'a> {
         }
     }
 
+    /// The training seeds in words: `5 training seeds (1-5)` or `seed 1`.
+    pub(super) fn seeds_text(&self) -> String {
+        let s = &self.cfg.seeds;
+        let consecutive = s.windows(2).all(|w| w[1] == w[0].wrapping_add(1));
+        match s.len() {
+            0 | 1 => format!("training seed {}", self.first_seed()),
+            n if consecutive => format!("{n} training seeds ({}-{})", s[0], s[n - 1]),
+            n => format!(
+                "{n} training seeds ({})",
+                s.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+            ),
+        }
+    }
+
+    /// The first training seed: its model is the one drawn, exported and diagnosed.
+    pub(super) fn first_seed(&self) -> u64 {
+        self.cfg.seeds.first().copied().unwrap_or(self.cfg.seed)
+    }
+
     pub(super) fn has(&self, name: &str) -> bool {
         self.specs.iter().any(|s| s.name == name)
     }
@@ -89,9 +108,10 @@ impl<'a> Study<'a> {
         let mut doc =
             Document::new("vestim: Vehicle Variable Estimation in Diagnostic Context, reproduced");
         doc.paragraph(format!(
-            "This report was written by `vestim reproduce{}` with seed {}. It re-runs the study of Khaled et al., \"Vehicle Variable Estimation in Diagnostic Context\", on vestim's own simulator of the paper's car (a 1988 BMW 325i, E30: {:.0} kg, wheelbase {:.3} m, centre of gravity {:.2} m high) instead of veDyna, and extends it with the tests the paper leaves for future work. The same seed on the same engine gives the same report, byte for byte.",
+            "This report was written by `vestim reproduce{}` with seed {} and {}: every figure is the median over the training seeds, with its smallest and largest value in brackets where tables have room; the plotted estimates, Table 2, Fig. 8, the export and the diagnosis are those of the first seed's model. It re-runs the study of Khaled et al., \"Vehicle Variable Estimation in Diagnostic Context\", on vestim's own simulator of the paper's car (a 1988 BMW 325i, E30: {:.0} kg, wheelbase {:.3} m, centre of gravity {:.2} m high) instead of veDyna, and extends it with the tests the paper leaves for future work. The same seed on the same engine gives the same report, byte for byte.",
             if self.cfg.full { " --full" } else { "" },
             self.cfg.seed,
+            self.seeds_text(),
             self.car.mass,
             self.car.wheelbase,
             self.car.h_cog,
@@ -184,8 +204,9 @@ impl<'a> Study<'a> {
         }
         doc.table(
             format!(
-                "Table 2: the estimators, trained together as one batch of {} networks ({} restarts each, whose outputs are averaged as an ensemble; at most {} BFGS epochs, early stopping after {} validation failures; stop and epochs are those of the restart best on validation) on {}.",
-                self.specs.len() * self.cfg.restarts,
+                "Table 2: the estimators of the first seed ({}); every seed's, {} networks in all, trained together as one batch ({} restarts each, whose outputs are averaged as an ensemble; at most {} BFGS epochs, early stopping after {} validation failures; stop and epochs are those of the restart best on validation) on {}.",
+                self.first_seed(),
+                self.specs.len() * self.cfg.restarts * self.cfg.seeds.len().max(1),
                 self.cfg.restarts,
                 self.cfg.epochs,
                 self.cfg.max_fail,

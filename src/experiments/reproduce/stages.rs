@@ -10,7 +10,7 @@ use crate::estimators::evaluate::{EvalOptions, EvalTable, Evaluation};
 use crate::estimators::integrated::IntegratedModel;
 use crate::estimators::reference::Reference;
 use crate::estimators::spec::EstimatorSpec;
-use crate::estimators::train::{train_estimators, TrainConfig, TrainProgress};
+use crate::estimators::train::{train_estimators_over_seeds, TrainConfig, TrainProgress};
 use crate::experiments::evaluation;
 use crate::experiments::robustness::{self, Condition, DegradationRow, SweepPoint};
 use crate::experiments::scan::session::{self, OtherSettings, Session, SessionEvent};
@@ -124,7 +124,6 @@ impl<'a> Setup<'a> {
             cfg,
             specs: study::select_estimators(&cfg.estimators)?,
             train_cfg: TrainConfig {
-                seed: cfg.seed,
                 epochs: cfg.epochs,
                 max_fail: cfg.max_fail,
                 restarts: cfg.restarts,
@@ -135,17 +134,46 @@ impl<'a> Setup<'a> {
     }
 }
 
-/// Trains `specs` on the training logs in one batch, and writes `out/estimators.json`.
+/// The trained models, one per seed.
+pub(super) struct Trained {
+    /// Each seed with its model, in the order of [`ReproduceConfig::seeds`].
+    pub models: Vec<(u64, IntegratedModel)>,
+}
+
+impl Trained {
+    /// The first seed's model: the one exported, drawn and diagnosed.
+    pub fn first(&self) -> &IntegratedModel {
+        &self.models[0].1
+    }
+}
+
+/// The file of one seed's model beside `path` (`estimators.json` -> `estimators.seed-3.json`).
+pub fn seed_model_path(path: &Path, seed: u64) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "estimators".into());
+    let name = match path.extension() {
+        Some(ext) => format!("{stem}.seed-{seed}.{}", ext.to_string_lossy()),
+        None => format!("{stem}.seed-{seed}"),
+    };
+    path.with_file_name(name)
+}
+
+/// Trains `specs` on the training logs, every seed's networks in one batch, and writes
+/// `out/estimators.json` (the first seed's model, exported to `out/export`) and, with more
+/// than one seed, every seed's model as `out/estimators.seed-S.json`.
 pub(super) fn train(
     setup: &Setup<'_>,
     logs: &Logs,
     engine: &mut dyn GradientEngine,
     sink: &mut Sink<'_>,
-) -> Result<IntegratedModel, ReproduceError> {
+) -> Result<Trained, ReproduceError> {
     let train_logs = study::labelled(&logs.train);
     let (specs, train_cfg) = (&setup.specs, &setup.train_cfg);
+    let seeds = &setup.cfg.seeds;
     let progress = &mut sink.progress;
-    let model = train_estimators(specs, &train_logs, train_cfg, engine, &mut |p| {
+    let models = train_estimators_over_seeds(specs, &train_logs, train_cfg, seeds, engine, &mut |p| {
         if let TrainProgress::Round {
             round,
             active,
@@ -160,18 +188,29 @@ pub(super) fn train(
             })
         }
     })?;
+    let trained = Trained {
+        models: seeds.iter().copied().zip(models).collect(),
+    };
     let model_path = sink.out.join("estimators.json");
-    fsio::atomic_write_bytes(&model_path, model.to_json().as_bytes())?;
+    fsio::atomic_write_bytes(&model_path, trained.first().to_json().as_bytes())?;
     sink.files.extend(crate::export::export_all(
-        &model,
+        trained.first(),
         &model_path,
         &sink.out.join("export"),
     )?);
-    sink.files.push(model_path);
-    Ok(model)
+    sink.files.push(model_path.clone());
+    if trained.models.len() > 1 {
+        for (seed, m) in &trained.models {
+            let p = seed_model_path(&model_path, *seed);
+            fsio::atomic_write_bytes(&p, m.to_json().as_bytes())?;
+            sink.files.push(p);
+        }
+    }
+    Ok(trained)
 }
 
-/// The evaluations on the two test manoeuvres.
+/// The evaluations on the two test manoeuvres: medians over seeds, with the first seed's
+/// series for the figures.
 pub(super) struct Tests {
     /// On the double lane change.
     pub dlc: Evaluation,
@@ -179,20 +218,46 @@ pub(super) struct Tests {
     pub cease: Evaluation,
 }
 
-/// Evaluates `model` on the double lane change and the cease manoeuvre, and writes
-/// `out/evaluation.csv`.
+/// Evaluates every seed's model on `log` and combines the tables over the seeds; the series
+/// are the first seed's.
+pub(super) fn evaluate_over_seeds(
+    trained: &Trained,
+    log: &dyn Fn(&IntegratedModel, u64) -> Result<Evaluation, ReproduceError>,
+) -> Result<Evaluation, ReproduceError> {
+    let evals = trained
+        .models
+        .iter()
+        .map(|(s, m)| Ok((*s, log(m, *s)?)))
+        .collect::<Result<Vec<_>, ReproduceError>>()?;
+    let tables: Vec<(u64, &EvalTable)> = evals.iter().map(|(s, e)| (*s, &e.table)).collect();
+    let table = EvalTable::over_seeds(&tables)
+        .map_err(|e| ReproduceError::Seeds(e.to_string()))?;
+    let series = evals.into_iter().next().expect("one seed at least").1.series;
+    Ok(Evaluation { table, series })
+}
+
+/// Evaluates every seed's model on the double lane change and the cease manoeuvre, and writes
+/// `out/evaluation.csv` (medians over seeds with their ranges).
 pub(super) fn evaluate(
-    model: &IntegratedModel,
+    trained: &Trained,
     reference: &Reference,
     logs: &Logs,
     sink: &mut Sink<'_>,
 ) -> Result<Tests, ReproduceError> {
     let opts = EvalOptions::default();
-    let [dlc, cease] = [&logs.dlc, &logs.cease]
-        .map(|r| crate::estimators::evaluate::evaluate(model, reference, r.labelled(), &opts));
+    let on = |run: &Run| {
+        evaluate_over_seeds(trained, &|m, _| {
+            Ok(crate::estimators::evaluate::evaluate(
+                m,
+                reference,
+                run.labelled(),
+                &opts,
+            )?)
+        })
+    };
     let tests = Tests {
-        dlc: dlc?,
-        cease: cease?,
+        dlc: on(&logs.dlc)?,
+        cease: on(&logs.cease)?,
     };
     let both = evaluation::combined(&[&tests.dlc, &tests.cease]);
     let path = sink.out.join("evaluation.csv");
@@ -221,30 +286,41 @@ pub(super) struct Robustness {
 /// and `out/noise-sweep.csv`.
 pub(super) fn robustness(
     cfg: &ReproduceConfig,
-    model: &IntegratedModel,
+    trained: &Trained,
     reference: &Reference,
     (logs, tests): (&Logs, &Tests),
     sink: &mut Sink<'_>,
 ) -> Result<Robustness, ReproduceError> {
     let opts = EvalOptions::default();
     let dlc = logs.dlc.labelled();
+    // The same noise for every seed's model: the seeds differ only in training.
     let eq5_seed = scan::job_seed(cfg.seed, "eq5", 0, 0);
-    let eq5 = robustness::evaluate_noisy(
-        model,
-        reference,
-        dlc,
-        &NoiseModel::PAPER_EQ5,
-        eq5_seed,
-        &opts,
-    )?;
-    let sweep = robustness::sweep(model, reference, dlc, &cfg.sweep, &opts, &mut |d, t| {
+    let eq5 = evaluate_over_seeds(trained, &|m, _| {
+        Ok(robustness::evaluate_noisy(
+            m,
+            reference,
+            dlc,
+            &NoiseModel::PAPER_EQ5,
+            eq5_seed,
+            &opts,
+        )?)
+    })?;
+    let models: Vec<&IntegratedModel> = trained.models.iter().map(|(_, m)| m).collect();
+    let sweep = robustness::sweep(&models, reference, dlc, &cfg.sweep, &opts, &mut |d, t| {
         (sink.progress)(Event::Sweep { done: d, total: t })
     })?;
     let conditions = logs
         .conditions
         .iter()
         .map(|(c, r)| {
-            let e = crate::estimators::evaluate::evaluate(model, reference, r.labelled(), &opts)?;
+            let e = evaluate_over_seeds(trained, &|m, _| {
+                Ok(crate::estimators::evaluate::evaluate(
+                    m,
+                    reference,
+                    r.labelled(),
+                    &opts,
+                )?)
+            })?;
             Ok((c.clone(), e))
         })
         .collect::<Result<Vec<_>, ReproduceError>>()?;
