@@ -8,8 +8,10 @@ use std::path::{Path, PathBuf};
 use vestim::estimators::evaluate::{paper_comparison, EvalOptions, Segment};
 use vestim::estimators::reference::{Reference, ReferenceParams};
 use vestim::experiments::evaluation::{
-    evaluate_runs, folder_name, paper_table, summary_table, write_estimate_figures, write_tables,
+    evaluate_runs_over_seeds, folder_name, paper_table, summary_table, write_estimate_figures,
+    write_tables,
 };
+use vestim::experiments::reproduce::seed_model_path;
 use vestim::experiments::study::{self, Run, CEASE, DLC, TEST};
 use vestim::fsio;
 use vestim::vehicle::VehicleParams;
@@ -21,13 +23,22 @@ For each estimator of the model and each test log, on the samples the estimator 
 (Fy only while turning, slip and sideslip only while moving), vestim reports the maximum,
 mean and total error in % (max|e-y|/max|y|, mean|e-y|/mean|y|, ||e-y||/||y||), the RMSE
 in the signal's unit, the bias and the share of samples within the tolerance band (a share
-of the target's peak: slip +-6 %, yaw rate +-5 %, others +-10 %), for
+of the target's peak over the test, full scale: slip +-6 %, yaw rate +-5 %, others +-10 %), for
   - the network inside the integrated estimator (slip networks read the estimated Fz),
   - the slip networks alone, fed the logged Fz they were trained on,
-  - the physical baseline: eq. 1 (Fz), eq. 3 (slip), eq. 4 (yaw rate) of the paper, and
-    vestim's references for Fy (axle split by load) and sideslip (linear single-track),
-both over all samples and over the transients (jerk above --transient-jerk), where the
-quasi-static baselines' assumptions break.
+  - the physical baseline: eq. 1 (Fz), eq. 3 (slip, with the static radius and with the
+    load-dependent effective rolling radius), eq. 4 (yaw rate) of the paper, and vestim's
+    references for Fy (axle split by load) and sideslip (linear single-track),
+over all samples, over the transients (jerk above --transient-jerk), where the quasi-static
+baselines' assumptions break, and for slip over the samples where |slip| > 1 % (traction
+and braking).
+
+Over seeds: with --seeds K (K seeds from --seed on, a range A..B or a list A,B,C) the models
+written by `vestim train-estimators --seeds` are read (--model estimators.json reads
+estimators.seed-S.json for each seed S), each is evaluated, and every metric is reported as
+the median over the seeds with its minimum and maximum (the tables show `median [min-max]`,
+the CSV and JSON have `_min` and `_max` columns); the paper's figures are judged on the
+median, with the worst seed beside it. The figures are drawn for the first seed's model.
 
 Written to --out: evaluation.csv and evaluation.json (every row), paper.csv (the paper's
 figures beside vestim's) and one PNG and one SVG per estimator and manoeuvre
@@ -36,11 +47,19 @@ Figs. 4-7 and 9).
 
 Examples:
   vestim evaluate --model estimators.json
+  vestim train-estimators --seeds 5 --out est.json && vestim evaluate --model est.json --seeds 5
   vestim evaluate --model estimators.json --data measured.csv --out eval-measured")]
 pub struct Args {
-    /// The integrated-estimator file written by `vestim train-estimators`.
+    /// The integrated-estimator file written by `vestim train-estimators` (with --seeds: the
+    /// `--out` given to `train-estimators --seeds`, whose FILE.seed-S.json files are read).
     #[arg(long, value_name = "FILE")]
     pub model: PathBuf,
+    /// The first seed of --seeds K.
+    #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = crate::cli::values::seed)]
+    pub seed: u64,
+    /// Evaluate one model per seed: K (K seeds from --seed on), a range A..B or a list A,B,C.
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::seeds)]
+    pub seeds: Option<crate::cli::values::Seeds>,
     /// Output folder.
     #[arg(long, value_name = "DIR", default_value = "evaluation")]
     pub out: PathBuf,
@@ -87,14 +106,44 @@ pub fn simulate_all(names: &[&str], vehicle: &VehicleParams, friction: f64) -> R
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    let mut inputs: Vec<(&str, &Path)> = vec![("--model", &args.model)];
+    let paths: Vec<(u64, PathBuf)> = match &args.seeds {
+        Some(s) => s
+            .resolve(args.seed)
+            .into_iter()
+            .map(|seed| (seed, seed_model_path(&args.model, seed)))
+            .collect(),
+        None => vec![(args.seed, args.model.clone())],
+    };
+    let mut inputs: Vec<(&str, &Path)> = paths
+        .iter()
+        .map(|(_, p)| ("--model", p.as_path()))
+        .collect();
     inputs.extend(args.data.iter().map(|d| ("--data", d.as_path())));
     if let Some(v) = &args.vehicle {
         inputs.push(("--vehicle", v));
     }
     fsio::refuse_folder_over_input("--out", &args.out, &inputs)?;
     fsio::check_output_folder(&args.out)?;
-    let model = crate::cli::estimate::load_model(&args.model)?;
+    let mut models = Vec::with_capacity(paths.len());
+    for (seed, path) in &paths {
+        if args.seeds.is_some() && !path.exists() {
+            anyhow::bail!(
+                "--seeds: {} does not exist; train every seed first with `vestim train-estimators --seeds ... --out {}` (it writes one file per seed), or evaluate one model without --seeds",
+                path.display(),
+                args.model.display()
+            );
+        }
+        let model = crate::cli::estimate::load_model(path)?;
+        if args.seeds.is_some() && model.metadata.seed != *seed {
+            anyhow::bail!(
+                "{} was trained with seed {}, not {seed}; name the seeds it was trained with in --seeds",
+                path.display(),
+                model.metadata.seed
+            );
+        }
+        models.push((*seed, model));
+    }
+    let model = &models[0].1;
     let (vehicle, _) = study::vehicle_or_builtin(args.vehicle.as_deref())?;
     let reference = Reference::new(ReferenceParams::from_vehicle(&vehicle))?;
     let runs = if args.data.is_empty() {
@@ -103,7 +152,7 @@ pub fn run(args: &Args) -> Result<()> {
         let mut runs = Vec::with_capacity(args.data.len());
         for p in &args.data {
             let log = crate::cli::channels::read_log(p, args.map.as_deref())?;
-            crate::cli::estimate::check_units(&model, &log, p)?;
+            crate::cli::estimate::check_units(model, &log, p)?;
             runs.push(study::Run {
                 label: p.display().to_string(),
                 log,
@@ -114,7 +163,9 @@ pub fn run(args: &Args) -> Result<()> {
     let opts = EvalOptions {
         transient_jerk: args.transient_jerk,
     };
-    let evals = evaluate_runs(&model, &reference, &runs, &opts)?;
+    let refs: Vec<(u64, &vestim::estimators::integrated::IntegratedModel)> =
+        models.iter().map(|(s, m)| (*s, m)).collect();
+    let evals = evaluate_runs_over_seeds(&refs, &reference, &runs, &opts)?;
     let paper = if args.data.is_empty() && args.friction == 1.0 {
         paper_comparison(&evals.table, DLC, CEASE)
     } else {

@@ -14,7 +14,12 @@ use vestim::experiments::scan::ScanProgress;
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
     vestim reproduce --out out\n  \
-    vestim reproduce --out out-full --full --seed 7\n\
+    vestim reproduce --out out-full --full --seed 7\n  \
+    vestim reproduce --out out-1 --seeds 1          (one training seed: quicker, one draw)\n  \
+    vestim reproduce --out out-s --seeds 11..20     (ten training seeds)\n\
+    Every estimator is trained once per training seed (5 from --seed on by default), all\n\
+    seeds' networks in one batch, and every figure is the median over the seeds with its\n\
+    smallest and largest value; Table 3 judges the median and shows the worst seed.\n\
     Writes OUT/report.md and a self-contained OUT/report.html (every figure embedded), with the\n\
     logs, the trained estimators, every table as CSV and the figures beside them; the same\n\
     seed gives the same files. Stage timings go to OUT/timings.json and stderr.")]
@@ -26,9 +31,12 @@ pub struct Args {
     /// for the estimators, the noise sweep at every 5 % (much longer without a GPU).
     #[arg(long)]
     pub full: bool,
-    /// Master seed.
+    /// Master seed: the first training seed, the noise draws and the scan.
     #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = crate::cli::values::seed)]
     pub seed: u64,
+    /// Training seeds: K (K seeds from --seed on; default 5), a range A..B or a list A,B,C.
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::seeds)]
+    pub seeds: Option<crate::cli::values::Seeds>,
     /// Train only these estimators (comma-separated catalogue names; default: all 14).
     #[arg(long, value_delimiter = ',')]
     pub estimators: Vec<String>,
@@ -48,7 +56,7 @@ pub struct Args {
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_parser = crate::cli::values::percent)]
     pub sweep_levels: Vec<f64>,
     /// Noise draws per sweep level instead of the mode's.
-    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::seeds)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::draws)]
     pub sweep_seeds: Option<usize>,
     /// Skip the untrained conditions (the double lane change at 60 km/h: dry, loaded car, wet road).
     #[arg(long)]
@@ -91,6 +99,9 @@ pub fn config(args: &Args) -> Result<ReproduceConfig> {
                 args.estimators.join(",")
             );
         }
+    }
+    if let Some(s) = &args.seeds {
+        cfg.seeds = s.resolve(args.seed);
     }
     cfg.estimators = args.estimators.clone();
     if args.scan.iter().any(|s| s == "none") {

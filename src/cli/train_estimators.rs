@@ -8,7 +8,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use vestim::data::trim::TrimRule;
 use vestim::estimators::spec::{catalogue, CatalogueConfig};
-use vestim::estimators::train::{train_estimators, RestartUse, TrainConfig, TrainProgress};
+use vestim::estimators::train::{
+    train_estimators_over_seeds, RestartUse, TrainConfig, TrainProgress,
+};
+use vestim::experiments::reproduce::seed_model_path;
 use vestim::experiments::study::{self, Run, TRAINING};
 use vestim::fsio;
 use vestim::vehicle::VehicleParams;
@@ -37,26 +40,38 @@ with vestim's channel names and a `name [unit]` header). Each log is filtered, t
 split into training and validation blocks on its own. The double lane change and the cease
 manoeuvre are never used here; judge the result with `vestim evaluate`.
 
+Seeds: --seeds K trains the whole catalogue once per seed (K seeds from --seed on, or a
+range A..B or a list A,B,C), every seed's networks in one batch, and writes one model per
+seed beside --out: estimators.json -> estimators.seed-1.json, estimators.seed-2.json, ...
+`vestim evaluate --model estimators.json --seeds K` (the same seeds) then reports every figure
+as the median over the seeds with its range. The defaults (epochs, max-fail, restarts) are
+the library's, the same as `vestim reproduce`'s.
+
 Examples:
   vestim train-estimators --out estimators.json
+  vestim train-estimators --seeds 5 --out estimators.json   (estimators.seed-1..5.json)
   vestim --backend cpu train-estimators --epochs 300 --seed 7
   vestim train-estimators --data slalom.csv --data accel.csv --out measured.json")]
 pub struct Args {
     /// Where to write the integrated estimator (one JSON file).
     #[arg(long, value_name = "FILE", default_value = "estimators.json")]
     pub out: PathBuf,
-    /// Seed of the validation split and the initial weights.
+    /// Seed of the validation split and the initial weights (the first seed with --seeds).
     #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = crate::cli::values::seed)]
     pub seed: u64,
+    /// Train once per seed: K (K seeds from --seed on), a range A..B or a list A,B,C; writes
+    /// OUT's stem.seed-S.json for each seed S instead of OUT.
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::seeds)]
+    pub seeds: Option<crate::cli::values::Seeds>,
     /// Most BFGS iterations per network (MATLAB trainbfg's `epochs`).
-    #[arg(long, default_value_t = 1000, allow_hyphen_values = true, value_parser = crate::cli::values::epochs)]
+    #[arg(long, default_value_t = TrainConfig::new(1).epochs, allow_hyphen_values = true, value_parser = crate::cli::values::epochs)]
     pub epochs: usize,
     /// Consecutive validation failures that stop a network (trainbfg's `max_fail`; its 6 stops
     /// the slip networks far too early on block validation). The best-validation epoch is kept.
-    #[arg(long, default_value_t = 100, allow_hyphen_values = true, value_parser = crate::cli::values::max_fail)]
+    #[arg(long, default_value_t = TrainConfig::new(1).max_fail, allow_hyphen_values = true, value_parser = crate::cli::values::max_fail)]
     pub max_fail: usize,
     /// Initialisations per estimator.
-    #[arg(long, default_value_t = 3, allow_hyphen_values = true, value_parser = crate::cli::values::restarts)]
+    #[arg(long, default_value_t = TrainConfig::new(1).restarts, allow_hyphen_values = true, value_parser = crate::cli::values::restarts)]
     pub restarts: usize,
     /// What to keep of the restarts: `ensemble` averages them all (tamer where a test
     /// manoeuvre leaves the training data), `best` keeps the one with the lowest validation
@@ -119,7 +134,18 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     if let Some(v) = &args.vehicle {
         inputs.push(("--vehicle", v));
     }
-    fsio::refuse_output_over_input("--out", &args.out, &inputs)?;
+    let seeds = args.seeds.as_ref().map(|s| s.resolve(args.seed));
+    let outs: Vec<PathBuf> = match &seeds {
+        Some(seeds) => seeds
+            .iter()
+            .map(|s| seed_model_path(&args.out, *s))
+            .collect(),
+        None => vec![args.out.clone()],
+    };
+    for out in &outs {
+        fsio::refuse_output_over_input("--out", out, &inputs)?;
+    }
+    let seeds = seeds.unwrap_or_else(|| vec![args.seed]);
     let (vehicle, vehicle_label) = study::vehicle_or_builtin(args.vehicle.as_deref())?;
     let logs = training_logs(args, &vehicle)?;
     let labelled = study::labelled(&logs);
@@ -138,17 +164,19 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
             ))
         })
         .fold(0u64, u64::saturating_add)
-        .saturating_mul(args.restarts as u64);
+        .saturating_mul(args.restarts as u64)
+        .saturating_mul(seeds.len() as u64);
     vestim::resources::check(
         need,
         None,
         format!(
-            "training {} estimators with {} restarts each ({} networks in one batch)",
+            "training {} estimators with {} restarts each over {} seeds ({} networks in one batch)",
             specs.len(),
             args.restarts,
-            specs.len() * args.restarts
+            seeds.len(),
+            specs.len() * args.restarts * seeds.len()
         ),
-        "use fewer --restarts",
+        "use fewer --restarts or --seeds",
     )?;
     let mut cfg = TrainConfig::new(args.seed);
     cfg.epochs = args.epochs;
@@ -179,52 +207,64 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
-    let model = train_estimators(&specs, &labelled, &cfg, engine.as_mut(), &mut |p| match p {
-        TrainProgress::Datasets(reports) => {
-            bar.suspend(|| {
-                for r in reports {
-                    note!("{r}");
+    let models =
+        train_estimators_over_seeds(&specs, &labelled, &cfg, &seeds, engine.as_mut(), &mut |p| {
+            match p {
+                TrainProgress::Datasets(reports) => {
+                    bar.suspend(|| {
+                        for r in reports {
+                            note!("{r}");
+                        }
+                    });
                 }
-            });
-        }
-        TrainProgress::Round {
-            round,
-            active,
-            networks,
-            epochs_done,
-            epochs_total,
-        } => {
-            bar.set_length(*epochs_total as u64);
-            bar.set_position(*epochs_done as u64);
-            bar.set_message(format!(
-                "round {round}, {active} of {networks} networks active"
-            ));
-        }
-    })?;
+                TrainProgress::Round {
+                    round,
+                    active,
+                    networks,
+                    epochs_done,
+                    epochs_total,
+                } => {
+                    bar.set_length(*epochs_total as u64);
+                    bar.set_position(*epochs_done as u64);
+                    bar.set_message(format!(
+                        "round {round}, {active} of {networks} networks active"
+                    ));
+                }
+            }
+        })?;
     bar.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
-    fsio::atomic_write_bytes(&args.out, model.to_json().as_bytes())?;
-    note!(
-        "trained {} estimators ({} networks) on {} in {secs:.1} s",
-        model.estimators().len(),
-        model.estimators().len() * args.restarts,
-        model.metadata.engine
-    );
-    for e in model.estimators() {
-        let t = &e.training;
-        note!(
-            "  {:<9} {}-{}-1  restart {}/{}  {} epochs  train MSE {:.3e}  validation MSE {}  ({})",
-            e.spec.name,
-            e.spec.inputs.len(),
-            e.spec.hidden,
-            t.restart + 1,
-            t.restarts,
-            t.epochs,
-            t.train_loss,
-            t.validation_loss.map_or("-".into(), |v| format!("{v:.3e}")),
-            t.stop_reason
-        );
+    for (model, out) in models.iter().zip(&outs) {
+        fsio::atomic_write_bytes(out, model.to_json().as_bytes())?;
     }
-    outln!("{}", args.out.display());
+    note!(
+        "trained {} estimators ({} networks) over {} seed{} on {} in {secs:.1} s",
+        specs.len(),
+        specs.len() * args.restarts * seeds.len(),
+        seeds.len(),
+        if seeds.len() == 1 { "" } else { "s" },
+        engine.name()
+    );
+    for ((model, out), seed) in models.iter().zip(&outs).zip(&seeds) {
+        if seeds.len() > 1 {
+            note!("seed {seed}:");
+        }
+        for e in model.estimators() {
+            let t = &e.training;
+            note!(
+                "  {:<9} {}-{}-1  restart {}/{}  {} epochs  train MSE {:.3e}  validation MSE {}  ({})",
+                e.spec.name,
+                e.spec.inputs.len(),
+                e.spec.hidden,
+                t.restart + 1,
+                t.restarts,
+                t.epochs,
+                t.train_loss,
+                t.validation_loss.map_or("-".into(), |v| format!("{v:.3e}")),
+                t.stop_reason
+            );
+        }
+        outln!("{}", out.display());
+    }
     Ok(())
 }

@@ -13,7 +13,7 @@ pub const MAX_EPOCHS: usize = 1_000_000;
 pub const MAX_RESTARTS: usize = 10_000;
 /// Largest hidden layer (the network layout's own bound).
 pub const MAX_HIDDEN: usize = vestim::nn::layout::MAX_HIDDEN;
-/// Largest number of noise draws per sweep level.
+/// Largest number of noise draws per sweep level, and of training seeds.
 pub const MAX_SEEDS: usize = 10_000;
 
 fn parse_float(s: &str) -> Result<f64, String> {
@@ -112,7 +112,7 @@ counts! {
     /// Trim floor (0: none): 0..=1e6 samples.
     gap: 0, 1_000_000;
     /// Noise draws per level: 1..=10000.
-    seeds: 1, MAX_SEEDS;
+    draws: 1, MAX_SEEDS;
 }
 
 floats! {
@@ -150,6 +150,66 @@ pub fn seed(s: &str) -> Result<u64, String> {
             u64::MAX
         )
     })
+}
+
+/// The training seeds of `--seeds`: a count of consecutive seeds from `--seed`, or the seeds
+/// themselves.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Seeds {
+    /// `K`: `K` seeds from `--seed` on (`--seed`, `--seed` + 1, ...).
+    Count(usize),
+    /// `A..B` (inclusive) or `A,B,C`: exactly these seeds.
+    List(Vec<u64>),
+}
+
+impl Seeds {
+    /// The seeds, with `base` the value of `--seed`.
+    pub fn resolve(&self, base: u64) -> Vec<u64> {
+        match self {
+            Seeds::Count(k) => (0..*k as u64).map(|i| base.wrapping_add(i)).collect(),
+            Seeds::List(v) => v.clone(),
+        }
+    }
+}
+
+/// Parses `--seeds`: `K` (1..=10000 consecutive seeds from `--seed`), `A..B` (every seed from A
+/// to B inclusive, at most 10000) or `A,B,C` (distinct seeds).
+pub fn seeds(s: &str) -> Result<Seeds, String> {
+    let t = s.trim();
+    let how = "expected K (that many seeds from --seed on, 1..=10000), a range A..B or a list A,B,C, e.g. --seeds 5, --seeds 1..5 or --seeds 1,7,42";
+    if let Some((a, b)) = t.split_once("..") {
+        let (a, b) = (
+            seed(a).map_err(|e| format!("{e}; {how}"))?,
+            seed(b).map_err(|e| format!("{e}; {how}"))?,
+        );
+        if b < a {
+            return Err(format!("`{s}` is an empty range ({b} < {a}); {how}"));
+        }
+        if b - a >= MAX_SEEDS as u64 {
+            return Err(format!(
+                "`{s}` has {} seeds; at most {MAX_SEEDS}",
+                (b - a).saturating_add(1)
+            ));
+        }
+        return Ok(Seeds::List((a..=b).collect()));
+    }
+    if t.contains(',') {
+        let mut v: Vec<u64> = Vec::new();
+        for part in t.split(',') {
+            let x = seed(part).map_err(|e| format!("{e}; {how}"))?;
+            if v.contains(&x) {
+                return Err(format!("`{s}` lists seed {x} twice; give each seed once"));
+            }
+            v.push(x);
+        }
+        if v.len() > MAX_SEEDS {
+            return Err(format!("`{s}` has {} seeds; at most {MAX_SEEDS}", v.len()));
+        }
+        return Ok(Seeds::List(v));
+    }
+    count_in(t, 1..=MAX_SEEDS)
+        .map(Seeds::Count)
+        .map_err(|e| format!("{e}; {how}"))
 }
 
 /// The three shares of `--split T,V,E` in percent, each in [0, 100], summing to 100.
@@ -225,7 +285,7 @@ mod tests {
         assert!(angle_deg("-5").unwrap_err().contains("[0, 90]"));
         assert!(split("80,30,10").unwrap_err().contains("sums to 120"));
         assert_eq!(split("70,15,15").unwrap(), Split([70.0, 15.0, 15.0]));
-        assert_eq!(seeds("3").unwrap(), 3);
-        assert!(seeds("0").is_err());
+        assert_eq!(draws("3").unwrap(), 3);
+        assert!(draws("0").is_err());
     }
 }

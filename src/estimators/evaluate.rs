@@ -444,6 +444,9 @@ pub enum EvaluateError {
         /// The channels it has.
         available: String,
     },
+    /// Evaluations of several seeds' models that do not line up.
+    #[error(transparent)]
+    Seeds(#[from] SeedTableError),
     /// Metrics failed (a NaN estimate, say).
     #[error("{label}: estimator {estimator} ({method}): {source}")]
     Metrics {

@@ -55,6 +55,39 @@ pub fn evaluate_runs(
     })
 }
 
+/// Evaluates the models of several training seeds (`(seed, model)`, the same estimators) on
+/// each run: each log's table is the medians over the seeds with their ranges
+/// ([`EvalTable::over_seeds`]); its series are the first seed's, for the figures.
+pub fn evaluate_runs_over_seeds(
+    models: &[(u64, &IntegratedModel)],
+    reference: &Reference,
+    runs: &[Run],
+    opts: &EvalOptions,
+) -> Result<Evaluations, EvaluateError> {
+    let each = models
+        .iter()
+        .map(|(s, m)| Ok((*s, evaluate_runs(m, reference, runs, opts)?)))
+        .collect::<Result<Vec<_>, EvaluateError>>()?;
+    let mut per_log = Vec::with_capacity(runs.len());
+    for (i, run) in runs.iter().enumerate() {
+        let tables: Vec<(u64, &EvalTable)> = each
+            .iter()
+            .map(|(s, e)| (*s, &e.per_log[i].1.table))
+            .collect();
+        let table = EvalTable::over_seeds(&tables)?;
+        let series = each
+            .first()
+            .map(|(_, e)| e.per_log[i].1.series.clone())
+            .unwrap_or_default();
+        per_log.push((run.label.clone(), Evaluation { table, series }));
+    }
+    let evals: Vec<&Evaluation> = per_log.iter().map(|(_, e)| e).collect();
+    Ok(Evaluations {
+        table: combined(&evals),
+        per_log,
+    })
+}
+
 /// The rows of several evaluations in one table, in order.
 pub fn combined(evals: &[&Evaluation]) -> EvalTable {
     EvalTable {
@@ -80,7 +113,8 @@ pub fn write_metrics_csv(path: &Path, table: &EvalTable) -> Result<PathBuf, Writ
     Ok(path.to_path_buf())
 }
 
-/// The compact table of one segment: the main metrics of every row.
+/// The compact table of one segment: the main metrics of every row; over several seeds each
+/// is the median with `[min-max]` beside it.
 pub fn summary_table(table: &EvalTable, segment: Segment) -> Table {
     let mut t = Table::new([
         "manoeuvre",
@@ -100,15 +134,21 @@ pub fn summary_table(table: &EvalTable, segment: Segment) -> Table {
             r.estimator.clone(),
             r.method.name().to_string(),
         ];
+        let spread = r.seeds.as_ref().filter(|s| s.seeds.len() > 1);
+        let cell =
+            |f: fn(&crate::metrics::Metrics) -> f64, m: &crate::metrics::Metrics| match spread {
+                Some(s) => format!("{} [{}-{}]", num(f(m)), num(f(&s.min)), num(f(&s.max))),
+                None => num(f(m)),
+            };
         match &r.metrics {
             Some(m) => cells.extend([
                 m.n.to_string(),
-                num(m.max_error_pct),
-                num(m.mean_error_pct),
-                num(m.total_error_pct),
-                num(m.rmse),
+                cell(|m| m.max_error_pct, m),
+                cell(|m| m.mean_error_pct, m),
+                cell(|m| m.total_error_pct, m),
+                cell(|m| m.rmse, m),
                 r.unit.clone(),
-                num(m.within_pct),
+                cell(|m| m.within_pct, m),
             ]),
             None => cells.extend(["0", "", "", "", "", r.unit.as_str(), ""].map(String::from)),
         }

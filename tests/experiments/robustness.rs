@@ -173,10 +173,17 @@ fn the_sweep_starts_at_the_clean_error_and_covers_every_point() {
         seed: 1,
     };
     let mut calls = 0;
-    let points = robustness::sweep(&f.model, &f.reference, dlc(f), &spec, &opts, &mut |d, t| {
-        calls += 1;
-        assert!(d <= t);
-    })
+    let points = robustness::sweep(
+        &[&f.model],
+        &f.reference,
+        dlc(f),
+        &spec,
+        &opts,
+        &mut |d, t| {
+            calls += 1;
+            assert!(d <= t);
+        },
+    )
     .unwrap();
     assert_eq!(calls, spec.len());
     // 2 kinds x 2 levels x 3 estimators x (network, baseline).

@@ -42,9 +42,9 @@ mod stages;
 
 pub use crate::experiments::study::{CEASE, DLC, TRAINING};
 pub use config::{ReproduceConfig, FAMILY_REPRESENTATIVES};
-pub use stages::seed_model_path;
 pub use error::ReproduceError;
 pub use progress::{Event, Stage};
+pub use stages::seed_model_path;
 
 use crate::engine::GradientEngine;
 use crate::estimators::reference::{Reference, ReferenceParams};

@@ -131,7 +131,9 @@ fn miss_detail(r: &PaperRow, eval: &Evaluation, seed: u64) -> String {
         .and_then(|row| row.metrics.as_ref())
         .map(|m| m.tolerance);
     let whole = r.segment == Segment::All;
-    if let (evaluate::Figure::Within, Some(s), Some(tol), true) = (r.figure, series, tolerance, whole) {
+    if let (evaluate::Figure::Within, Some(s), Some(tol), true) =
+        (r.figure, series, tolerance, whole)
+    {
         if let Ok(excess) = metrics::band_excess(&s.target, &s.network, tol) {
             let outside: Vec<usize> = (0..excess.len()).filter(|&k| excess[k] > 0.0).collect();
             if let (Some(&first), Some(&last)) = (outside.first(), outside.last()) {

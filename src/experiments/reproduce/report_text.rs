@@ -84,7 +84,10 @@ impl<'a> Study<'a> {
             n if consecutive => format!("{n} training seeds ({}-{})", s[0], s[n - 1]),
             n => format!(
                 "{n} training seeds ({})",
-                s.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(", ")
+                s.iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         }
     }

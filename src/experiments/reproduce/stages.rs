@@ -173,21 +173,22 @@ pub(super) fn train(
     let (specs, train_cfg) = (&setup.specs, &setup.train_cfg);
     let seeds = &setup.cfg.seeds;
     let progress = &mut sink.progress;
-    let models = train_estimators_over_seeds(specs, &train_logs, train_cfg, seeds, engine, &mut |p| {
-        if let TrainProgress::Round {
-            round,
-            active,
-            networks,
-            ..
-        } = p
-        {
-            progress(Event::Train {
-                round: *round,
-                active: *active,
-                networks: *networks,
-            })
-        }
-    })?;
+    let models =
+        train_estimators_over_seeds(specs, &train_logs, train_cfg, seeds, engine, &mut |p| {
+            if let TrainProgress::Round {
+                round,
+                active,
+                networks,
+                ..
+            } = p
+            {
+                progress(Event::Train {
+                    round: *round,
+                    active: *active,
+                    networks: *networks,
+                })
+            }
+        })?;
     let trained = Trained {
         models: seeds.iter().copied().zip(models).collect(),
     };
@@ -230,9 +231,13 @@ pub(super) fn evaluate_over_seeds(
         .map(|(s, m)| Ok((*s, log(m, *s)?)))
         .collect::<Result<Vec<_>, ReproduceError>>()?;
     let tables: Vec<(u64, &EvalTable)> = evals.iter().map(|(s, e)| (*s, &e.table)).collect();
-    let table = EvalTable::over_seeds(&tables)
-        .map_err(|e| ReproduceError::Seeds(e.to_string()))?;
-    let series = evals.into_iter().next().expect("one seed at least").1.series;
+    let table = EvalTable::over_seeds(&tables).map_err(|e| ReproduceError::Seeds(e.to_string()))?;
+    let series = evals
+        .into_iter()
+        .next()
+        .expect("one seed at least")
+        .1
+        .series;
     Ok(Evaluation { table, series })
 }
 
