@@ -13,6 +13,7 @@ mod export;
 #[cfg(feature = "gpu")]
 mod gpu;
 mod log;
+mod metrics;
 mod nn;
 mod optim;
 mod report;

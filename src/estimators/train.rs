@@ -67,13 +67,30 @@ pub struct TrainConfig {
 
 impl TrainConfig {
     /// 1000 epochs (trainbfg's default), `max_fail` 100, `min_grad` 1e-6, 3 restarts kept as
-    /// an ensemble, the dataset defaults; all seeded by `seed`.
+    /// an ensemble, the dataset defaults; all seeded by `seed`. The one definition of the
+    /// training defaults: `vestim train-estimators` and `vestim reproduce` both use it.
     ///
     /// `max_fail` is far above trainbfg's 6: the validation blocks are whole seconds of driving
     /// with events of their own (a brake application, a launch), so the validation error
-    /// fluctuates from epoch to epoch while the network still improves; with 6 or 20 the slip
-    /// networks stopped after 30 to 50 epochs, at 2 to 8 times the held-out error they reach
-    /// with 100. The network kept is the best-validation epoch in any case.
+    /// fluctuates from epoch to epoch while the network still improves. The network kept is
+    /// the best-validation epoch in any case. Chosen on validation data only (the ensemble's
+    /// MSE on the normalised validation blocks of the training manoeuvres, never the test
+    /// manoeuvres): the median over seeds 1-5 of each estimator's validation MSE, as the
+    /// geometric mean over the 14 estimators relative to `max_fail` 20, with the CPU engine's
+    /// training time of one seed (`vestim --backend cpu train-estimators --seed S --max-fail
+    /// M`, 2-core host shared with other builds, load 2-4):
+    ///
+    /// | `max_fail` | validation MSE vs 20 | seconds per seed |
+    /// |---|---|---|
+    /// | 20 | 1 | 2.8-3.2 |
+    /// | 50 | 0.51 | 6.3-9.1 |
+    /// | 100 | 0.36 | 9.1-12.3 |
+    /// | 200 | 0.30 | 14.5-25.6 |
+    ///
+    /// The Fz networks are the same with any of them (within 1 %); slip, Fy and sideslip gain
+    /// most (slip 2 to 10 times lower from 20 to 100). 200 validates 17 % better than 100 at
+    /// twice the time, which five seeds of the quick `reproduce` cannot afford within its two
+    /// minutes on a 2-core machine; 100 is the default, `--max-fail 200` trains longer.
     pub fn new(seed: u64) -> Self {
         TrainConfig {
             seed,

@@ -466,6 +466,41 @@ const CASES: &[Case] = &[
         &["--log-every", "1..=1000"],
     ),
     case(
+        "reproduce --out r --seeds 0",
+        USAGE,
+        &["--seeds", "1..=10000"],
+    ),
+    case(
+        "reproduce --out r --seeds 5..1",
+        USAGE,
+        &["--seeds", "empty range"],
+    ),
+    case(
+        "reproduce --out r --seeds 1..20000",
+        USAGE,
+        &["--seeds", "at most 10000"],
+    ),
+    case(
+        "train-estimators --seeds 1,2,1",
+        USAGE,
+        &["--seeds", "seed 1 twice"],
+    ),
+    case(
+        "train-estimators --seeds x",
+        USAGE,
+        &["--seeds", "A..B", "A,B,C"],
+    ),
+    case(
+        "evaluate --model m.json --seeds 1..-2",
+        USAGE,
+        &["--seeds", "not a seed"],
+    ),
+    case(
+        "evaluate --model m.json --seeds 2 --out ev",
+        FAIL,
+        &["m.seed-1.json does not exist", "train-estimators --seeds"],
+    ),
+    case(
         "reproduce --out r --sweep-seeds 0",
         USAGE,
         &["--sweep-seeds", "1..=10000"],

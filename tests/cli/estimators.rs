@@ -91,8 +91,9 @@ fn train_evaluate_and_estimate_on_user_csv_files() {
         serde_json::from_str(&std::fs::read_to_string(eval.join("evaluation.json")).unwrap())
             .unwrap();
     let rows = json["rows"].as_array().unwrap();
-    // 14 estimators x (network, baseline) + 4 slip networks fed the logged Fz, x 2 segments.
-    assert_eq!(rows.len(), (14 * 2 + 4) * 2);
+    // 10 estimators x (network, baseline) x (all, transient), and 4 slip estimators x (network,
+    // network fed the logged Fz, static and loaded-radius eq. 3) x (all, transient, slipping).
+    assert_eq!(rows.len(), 10 * 2 * 2 + 4 * 4 * 3);
     for spec in m.specs() {
         for ext in ["png", "svg"] {
             let f = eval.join("dlc").join(format!("{}.{ext}", spec.name));
@@ -249,10 +250,23 @@ fn a_log_without_a_needed_channel_is_refused_naming_the_channel_and_the_file() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("not an integrated-estimator file"));
 }
 
+/// The cells of `column` in the CSV rows whose first four cells are `key`.
+fn csv_cell(csv: &str, key: [&str; 4], column: &str) -> f64 {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = header.iter().position(|h| *h == column).unwrap();
+    let row: Vec<&str> = lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .find(|c| c[..4] == key)
+        .unwrap_or_else(|| panic!("no row {key:?}"));
+    row[at].parse().unwrap()
+}
+
 #[test]
-fn the_builtin_manoeuvres_train_and_evaluate_with_the_papers_table() {
+fn the_builtin_manoeuvres_train_and_evaluate_over_seeds_with_the_papers_table() {
     let dir = scratch_dir("est-cli-builtin");
     let model = dir.join("m.json");
+    // Two seeds in one batch: one file per seed beside --out.
     ok(&[
         "--backend",
         "cpu",
@@ -261,20 +275,35 @@ fn the_builtin_manoeuvres_train_and_evaluate_with_the_papers_table() {
         "15",
         "--restarts",
         "1",
+        "--seed",
+        "4",
+        "--seeds",
+        "2",
         "--out",
         s(&model),
     ]);
-    let m =
-        IntegratedModel::from_json(&std::fs::read_to_string(&model).unwrap(), "m.json").unwrap();
-    assert_eq!(
-        m.metadata.trained_on,
-        vec!["slalom".to_string(), "velocity_profile".to_string()]
+    assert!(
+        !model.exists(),
+        "with --seeds only the seed files are written"
     );
+    for seed in [4, 5] {
+        let p = dir.join(format!("m.seed-{seed}.json"));
+        let m = IntegratedModel::from_json(&std::fs::read_to_string(&p).unwrap(), "m").unwrap();
+        assert_eq!(m.metadata.seed, seed);
+        assert_eq!(
+            m.metadata.trained_on,
+            vec!["slalom".to_string(), "velocity_profile".to_string()]
+        );
+    }
     let eval = dir.join("eval");
     let out = ok(&[
         "evaluate",
         "--model",
         s(&model),
+        "--seed",
+        "4",
+        "--seeds",
+        "4..5",
         "--out",
         s(&eval),
         "--no-plots",
@@ -283,6 +312,11 @@ fn the_builtin_manoeuvres_train_and_evaluate_with_the_papers_table() {
     assert!(stdout.contains("The paper's figures"), "{stdout}");
     let paper = std::fs::read_to_string(eval.join("paper.csv")).unwrap();
     assert!(paper.contains("Fz total error (Fig. 9)") && paper.contains("cease"));
+    assert!(paper.contains("median [min-max] over seeds") && paper.contains("worst seed"));
+    assert!(
+        paper.contains("traction and braking"),
+        "slip judged where it is large"
+    );
     assert_eq!(paper.lines().count(), 1 + 6);
     let csv = std::fs::read_to_string(eval.join("evaluation.csv")).unwrap();
     assert!(csv.contains("double_lane_change,") && csv.contains("cease,"));
@@ -290,6 +324,27 @@ fn the_builtin_manoeuvres_train_and_evaluate_with_the_papers_table() {
         !eval.join("double_lane_change").exists(),
         "--no-plots draws nothing"
     );
+    // Each figure over the seeds is the median of the per-seed figures (of two: their mean),
+    // with their minimum and maximum.
+    let mut per_seed = Vec::new();
+    for seed in [4, 5] {
+        let one = dir.join(format!("eval-{seed}"));
+        let m = dir.join(format!("m.seed-{seed}.json"));
+        ok(&["evaluate", "--model", s(&m), "--out", s(&one), "--no-plots"]);
+        per_seed.push(std::fs::read_to_string(one.join("evaluation.csv")).unwrap());
+    }
+    for key in [
+        ["double_lane_change", "fz_rl", "network", "all"],
+        ["cease", "slip_rl", "network", "slipping"],
+    ] {
+        for metric in ["total_error_pct", "within_pct"] {
+            let v: Vec<f64> = per_seed.iter().map(|c| csv_cell(c, key, metric)).collect();
+            let got = |col: &str| csv_cell(&csv, key, col);
+            assert!((got(metric) - 0.5 * (v[0] + v[1])).abs() <= 1e-9 * (1.0 + v[0].abs()));
+            assert_eq!(got(&format!("{metric}_min")), v[0].min(v[1]));
+            assert_eq!(got(&format!("{metric}_max")), v[0].max(v[1]));
+        }
+    }
 }
 
 #[test]

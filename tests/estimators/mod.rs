@@ -1,4 +1,5 @@
 //! Integration tests of `estimators`.
 
+mod evaluate;
 mod physics;
 mod pipeline;

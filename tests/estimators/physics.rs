@@ -124,3 +124,41 @@ fn eq4_and_eq3_err_by_the_load_dependent_rolling_radius() {
         );
     }
 }
+
+#[test]
+fn eq3_with_the_loaded_rolling_radius_reads_the_slip_that_the_static_radius_misses() {
+    use vestim::estimators::reference::{Reference, ReferenceParams};
+    let v = VehicleParams::e30_325i();
+    let r = Reference::new(ReferenceParams::from_vehicle(&v)).unwrap();
+    for (steer, seconds) in [(0.0, 3.0), (0.5, 4.0)] {
+        let out = coast(steer, 20.0, seconds, 1.0);
+        for w in Wheel::ALL {
+            let i = w.index();
+            // At the model's own load the formula's radius is the model's radius.
+            for o in &out {
+                let radius = r.rolling_radius(o.fz[i]).unwrap();
+                assert!(
+                    (radius - o.r_eff[i]).abs() < 2e-4,
+                    "{w:?}: {radius} vs {}",
+                    o.r_eff[i]
+                );
+            }
+            let true_slip = mean(out.iter().map(|o| o.slip[i]));
+            let loaded = mean(
+                out.iter()
+                    .map(|o| r.slip_loaded(w, o.vx, o.omega[i], o.ax, o.ay).unwrap()),
+            );
+            let stat = mean(out.iter().map(|o| r.physics().slip(w, o.vx, o.omega[i])));
+            let (e_loaded, e_stat) = ((loaded - true_slip).abs(), (stat - true_slip).abs());
+            // The static radius reads a slip of a few percent on a freely rolling wheel.
+            assert!(
+                e_stat > 0.01,
+                "{w:?} steer {steer}: static eq. 3 off by {e_stat}"
+            );
+            assert!(
+                e_loaded < 0.2 * e_stat && e_loaded < 3e-3,
+                "{w:?} steer {steer}: loaded {e_loaded:.5}, static {e_stat:.5}"
+            );
+        }
+    }
+}
