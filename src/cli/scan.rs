@@ -83,7 +83,7 @@ pub struct Args {
     pub epochs: usize,
     /// Validation failures in a row that stop a network (early stopping; 20 as vestim's
     /// estimator training).
-    #[arg(long, default_value_t = 20, allow_hyphen_values = true, value_parser = crate::cli::values::max_fail)]
+    #[arg(long, default_value_t = vestim::experiments::scan::DEFAULT_MAX_FAIL, allow_hyphen_values = true, value_parser = crate::cli::values::max_fail)]
     pub max_fail: usize,
     /// Size rule: the smallest H whose median validation error is within this fraction of
     /// the best median.

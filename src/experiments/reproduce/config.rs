@@ -32,6 +32,9 @@ pub struct ReproduceConfig {
     pub scan_restarts: usize,
     /// Most epochs of a scanned network.
     pub scan_epochs: usize,
+    /// Validation failures in a row that stop a scanned network
+    /// ([`crate::experiments::scan::DEFAULT_MAX_FAIL`], as `vestim scan`).
+    pub scan_max_fail: usize,
     /// The noise sweep.
     pub sweep: SweepSpec,
     /// Whether to simulate and evaluate the untrained conditions.
@@ -73,6 +76,7 @@ impl ReproduceConfig {
             scan_hidden,
             scan_restarts: 3,
             scan_epochs: 500,
+            scan_max_fail: crate::experiments::scan::DEFAULT_MAX_FAIL,
             sweep: SweepSpec {
                 kinds: NoiseKind::ALL.to_vec(),
                 levels: (0..=5).map(|k| k as f64 * 0.1).collect(),

@@ -400,7 +400,7 @@ pub(super) fn scan(
             .map_err(|e| setup(&e))?,
         settings: TrainSettings::default()
             .with_epochs(cfg.scan_epochs)
-            .with_max_fail(cfg.max_fail)
+            .with_max_fail(cfg.scan_max_fail)
             .map_err(|e| setup(&e))?,
         run: RunOptions::default(),
         checkpoint: Duration::from_secs(10),

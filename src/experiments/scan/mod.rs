@@ -19,6 +19,12 @@ pub mod summary;
 pub mod table;
 pub mod train;
 
+/// Validation failures in a row that stop a scanned network, by default (`vestim scan` and
+/// the scan of `vestim reproduce`). Lower than the estimators' (100,
+/// [`crate::estimators::train::TrainConfig::new`]): a scan compares sizes over many networks,
+/// where the time matters more than the last few percent of each network's validation error.
+pub const DEFAULT_MAX_FAIL: usize = 20;
+
 pub use plan::{job_seed, parse_hidden, Job, JobKey, PlanError, ScanPlan, Shard};
 pub use run::{run, ChunkTrainer, RunError, RunOptions, RunReport, ScanProgress, TrainEvent};
 pub use summary::{choose_size, summarise, EstimatorSummary, SizeSummary, Spread};
