@@ -8,8 +8,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// The reduced study: the four Fz networks, the yaw rate and the sideslip, 40 epochs, one
-/// restart, a scan of two sizes, the noise sweep at 0 and 20 % with one draw.
-const REDUCED: [&str; 16] = [
+/// restart, two training seeds, a scan of two sizes, the noise sweep at 0 and 20 % with one
+/// draw.
+const REDUCED: [&str; 18] = [
     "--estimators",
     "fz_fl,fz_fr,fz_rl,fz_rr,yaw_rate,beta",
     "--epochs",
@@ -26,6 +27,8 @@ const REDUCED: [&str; 16] = [
     "1",
     "--seed",
     "5",
+    "--seeds",
+    "2",
 ];
 
 fn reproduce(out: &Path) -> String {
@@ -81,6 +84,8 @@ fn the_report_and_its_tables_are_written() {
         "report.md",
         "report.html",
         "estimators.json",
+        "estimators.seed-5.json",
+        "estimators.seed-6.json",
         "evaluation.csv",
         "robustness.csv",
         "noise-sweep.csv",
@@ -98,7 +103,16 @@ fn the_report_and_its_tables_are_written() {
     }
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     for needle in [
-        "Fig. 4", "Fig. 8", "Fig. 9", "Fig. 10", "Fig. 11", "3.86", "15.8", "paper H",
+        "Fig. 4",
+        "Fig. 8",
+        "Fig. 9",
+        "Fig. 10",
+        "Fig. 11",
+        "3.86",
+        "15.8",
+        "paper H",
+        "median over 2 training seeds (5-6)",
+        "worst seed",
     ] {
         assert!(md.contains(needle), "report.md lacks {needle:?}");
     }

@@ -140,7 +140,7 @@ impl<'a> Study<'a> {
         self.degradation_section(&mut doc, files, &fig_dir)?;
         self.scan_section(&mut doc);
         doc.section("Files");
-        doc.paragraph("logs/*.csv (simulated manoeuvres), estimators.json (the integrated estimator), evaluation.csv (every metric for every estimator and baseline), robustness.csv, noise-sweep.csv, scan/ (scan table, summary and plots), figures/ (PNG and SVG).");
+        doc.paragraph("logs/*.csv (simulated manoeuvres), estimators.json (the first seed's integrated estimator), estimators.seed-S.json (every seed's, with more than one seed; `vestim evaluate --model estimators.json --seeds ...` reads them), evaluation.csv (every metric for every estimator and baseline: the median over seeds with `_min` and `_max` columns), robustness.csv, noise-sweep.csv, scan/ (scan table, summary and plots), figures/ (PNG and SVG).");
         Ok(doc)
     }
 
