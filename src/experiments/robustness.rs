@@ -315,9 +315,9 @@ impl SweepSpec {
 }
 
 /// Runs the sweep on `clean` (the double lane change) for every model of `models` (the same
-/// estimators trained with different seeds; each draw of noise is the same for all), calling
-/// `progress(done, total)` after each evaluation. Each point is the median over the models
-/// and the draws. Points come in the order kind, level, estimator, method.
+/// estimators trained with different seeds), `spec.seeds` noise draws each (every model its
+/// own draws), calling `progress(done, total)` after each evaluation. Each point is the median
+/// over the models and their draws. Points come in the order kind, level, estimator, method.
 pub fn sweep(
     models: &[&IntegratedModel],
     reference: &Reference,
@@ -334,8 +334,9 @@ pub fn sweep(
             let model_at = kind.at_level(level);
             let mut tables = Vec::new();
             for k in 0..spec.seeds.max(1) {
-                for model in models {
-                    let draw = spec.draw_seed(kind, l, k);
+                for (j, model) in models.iter().enumerate() {
+                    // Each model gets draws of its own (with one model, draw k as before).
+                    let draw = spec.draw_seed(kind, l, j * spec.seeds.max(1) + k);
                     tables.push(
                         evaluate_noisy(model, reference, clean, &model_at, draw, opts)?.table,
                     );

@@ -56,7 +56,7 @@ impl ReproduceConfig {
 
     /// The quick default: the whole catalogue trained with the library's defaults
     /// ([`TrainConfig::new`]: trainbfg's 1000 epochs, 3 restarts as an ensemble, early stop
-    /// after 100 validation failures) over [`Self::DEFAULT_SEEDS`] seeds from `seed`, the noise sweep at every 10 % with 3 draws, and a scan of every third size
+    /// after 100 validation failures) over [`Self::DEFAULT_SEEDS`] seeds from `seed`, the noise sweep at every 10 % with one draw per seed, and a scan of every third size
     /// up to 60 plus the paper's (23 sizes, 3 restarts, 500 epochs) of one estimator per
     /// family (BENCHMARKS.md has measured times).
     pub fn quick(seed: u64) -> Self {
@@ -80,7 +80,8 @@ impl ReproduceConfig {
             sweep: SweepSpec {
                 kinds: NoiseKind::ALL.to_vec(),
                 levels: (0..=5).map(|k| k as f64 * 0.1).collect(),
-                seeds: 3,
+                // One draw per training seed: the median is over 5 (seed, noise) pairs.
+                seeds: 1,
                 seed,
             },
             conditions: true,

@@ -444,7 +444,7 @@ impl<'a> Study<'a> {
         let draws = spec.seeds.max(1);
         doc.section("Robustness: noise level sweep");
         doc.paragraph(format!(
-            "The paper leaves \"an exhaustive study of the tolerance limit\" for future work. Each noise model disturbs every measured input at levels {} % ({draws} draw{} per level, median shown): eq. 5's uniform factor in [1 - L, 1 + L]; additive Gaussian noise of standard deviation L times the signal's RMS; a constant bias of L times the RMS; quantisation to a step of L times the RMS. One figure per estimator family; noise-sweep.csv has every estimator and baseline.",
+            "The paper leaves \"an exhaustive study of the tolerance limit\" for future work. Each noise model disturbs every measured input at levels {} % ({draws} draw{} per level and training seed, each seed its own; the median over seeds and draws shown): eq. 5's uniform factor in [1 - L, 1 + L]; additive Gaussian noise of standard deviation L times the signal's RMS; a constant bias of L times the RMS; quantisation to a step of L times the RMS. One figure per estimator family; noise-sweep.csv has every estimator and baseline.",
             spec.levels.iter().map(|l| fmt_sig(l * 100.0, 2)).collect::<Vec<_>>().join(", "),
             if draws == 1 { "" } else { "s" },
         ));
