@@ -382,6 +382,10 @@ pub struct DegradationRow {
     pub nominal: Option<f64>,
     /// Total error [%] under each test, in the order of the tests given to [`degradation`].
     pub tests: Vec<Option<f64>>,
+    /// Over seeds: the smallest and largest per-seed total error on the nominal manoeuvre.
+    pub nominal_range: Option<(f64, f64)>,
+    /// Over seeds: the smallest and largest per-seed total error under each test.
+    pub test_ranges: Vec<Option<(f64, f64)>>,
 }
 
 impl DegradationRow {
@@ -402,12 +406,21 @@ impl DegradationRow {
 /// beside its value on the nominal table. `nominal` and every test table hold one manoeuvre
 /// each (their first row's); rows follow `nominal`'s order.
 pub fn degradation(nominal: &EvalTable, tests: &[&EvalTable]) -> Vec<DegradationRow> {
-    let pick = |t: &EvalTable, estimator: &str, method: Method| {
+    let find = |t: &'_ EvalTable, estimator: &str, method: Method| -> Option<EvalRow> {
         t.rows
             .iter()
             .find(|r| r.estimator == estimator && r.method == method && r.segment == Segment::All)
-            .and_then(|r| r.metrics.as_ref())
+            .cloned()
+    };
+    let pick = |t: &EvalTable, estimator: &str, method: Method| {
+        find(t, estimator, method)
+            .and_then(|r| r.metrics)
             .map(|m| m.total_error_pct)
+    };
+    let range_of = |r: &EvalRow| match (&r.seeds, &r.metrics) {
+        (Some(s), Some(_)) => Some((s.min.total_error_pct, s.max.total_error_pct)),
+        (None, Some(m)) => Some((m.total_error_pct, m.total_error_pct)),
+        _ => None,
     };
     nominal
         .rows
@@ -422,6 +435,11 @@ pub fn degradation(nominal: &EvalTable, tests: &[&EvalTable]) -> Vec<Degradation
             tests: tests
                 .iter()
                 .map(|t| pick(t, &r.estimator, r.method))
+                .collect(),
+            nominal_range: range_of(r),
+            test_ranges: tests
+                .iter()
+                .map(|t| find(t, &r.estimator, r.method).and_then(|x| range_of(&x)))
                 .collect(),
         })
         .collect()

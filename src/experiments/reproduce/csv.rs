@@ -7,7 +7,8 @@ use crate::report::table::Table;
 use std::path::{Path, PathBuf};
 
 /// `robustness.csv`: per estimator and method, the nominal total error and the total error
-/// under each of `tests`, at full precision (empty where there is none).
+/// under each of `tests`, at full precision (empty where there is none): the median over
+/// seeds, with the smallest and largest per-seed value in the `_min` and `_max` columns.
 pub(super) fn write_degradation(
     path: &Path,
     rows: &[DegradationRow],
@@ -17,20 +18,24 @@ pub(super) fn write_degradation(
         "estimator".to_string(),
         "method".to_string(),
         "nominal_total_error_pct".to_string(),
+        "nominal_total_error_pct_min".to_string(),
+        "nominal_total_error_pct_max".to_string(),
     ];
-    headers.extend(tests.iter().map(|t| format!("{t} total_error_pct")));
+    for t in tests {
+        headers.push(format!("{t} total_error_pct"));
+        headers.push(format!("{t} total_error_pct_min"));
+        headers.push(format!("{t} total_error_pct_max"));
+    }
     let mut t = Table::new(headers);
+    let f = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
     for r in rows {
-        let mut cells = vec![
-            r.estimator.clone(),
-            r.method.name().to_string(),
-            r.nominal.map_or(String::new(), |v| v.to_string()),
-        ];
-        cells.extend(
-            r.tests
-                .iter()
-                .map(|v| v.map_or(String::new(), |v| v.to_string())),
-        );
+        let mut cells = vec![r.estimator.clone(), r.method.name().to_string()];
+        let ranges = std::iter::once(r.nominal_range).chain(r.test_ranges.iter().copied());
+        for (v, range) in std::iter::once(r.nominal).chain(r.tests.iter().copied()).zip(ranges) {
+            cells.push(f(v));
+            cells.push(f(range.map(|x| x.0)));
+            cells.push(f(range.map(|x| x.1)));
+        }
         t.push_row(cells).expect("one cell per header");
     }
     fsio::atomic_write_bytes(path, t.to_csv().as_bytes())?;

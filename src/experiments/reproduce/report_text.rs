@@ -298,15 +298,22 @@ impl<'a> Study<'a> {
         headers.extend(self.test_names.iter().cloned());
         let mut t = Table::new(headers);
         for r in self.degradation {
+            let several = self.cfg.seeds.len() > 1;
+            let range = |r: Option<(f64, f64)>| match r {
+                Some((lo, hi)) if several => format!(" [{}-{}]", num(lo), num(hi)),
+                _ => String::new(),
+            };
             let mut cells = vec![
                 r.estimator.clone(),
                 r.method.name().to_string(),
-                opt(r.nominal),
+                format!("{}{}", opt(r.nominal), range(r.nominal_range)),
             ];
-            for (v, f) in r.tests.iter().zip(r.factors()) {
+            for ((v, f), rg) in r.tests.iter().zip(r.factors()).zip(&r.test_ranges) {
                 cells.push(match (v, f) {
-                    (Some(v), Some(f)) => format!("{} (x{})", num(*v), fmt_sig(f, 2)),
-                    (Some(v), None) => num(*v),
+                    (Some(v), Some(f)) => {
+                        format!("{} (x{}){}", num(*v), fmt_sig(f, 2), range(*rg))
+                    }
+                    (Some(v), None) => format!("{}{}", num(*v), range(*rg)),
                     _ => "-".into(),
                 });
             }
@@ -317,7 +324,7 @@ impl<'a> Study<'a> {
             .iter()
             .map(|(c, _)| format!("{}: {}", c.name, c.description))
             .collect();
-        doc.table("Table 5: total error ||e - y|| / ||y|| in % on the double lane change, and under each test (in brackets: how many times the nominal error). The baselines keep the nominal car's parameters.", t);
+        doc.table(format!("Table 5: total error ||e - y|| / ||y|| in % on the double lane change, and under each test (in round brackets: how many times the nominal error), the median over {} with the per-seed range in square brackets. The baselines keep the nominal car's parameters.", self.seeds_text()), t);
         if !conds.is_empty() {
             doc.push(Item::List(conds));
         }
