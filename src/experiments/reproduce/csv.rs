@@ -31,7 +31,10 @@ pub(super) fn write_degradation(
     for r in rows {
         let mut cells = vec![r.estimator.clone(), r.method.name().to_string()];
         let ranges = std::iter::once(r.nominal_range).chain(r.test_ranges.iter().copied());
-        for (v, range) in std::iter::once(r.nominal).chain(r.tests.iter().copied()).zip(ranges) {
+        for (v, range) in std::iter::once(r.nominal)
+            .chain(r.tests.iter().copied())
+            .zip(ranges)
+        {
             cells.push(f(v));
             cells.push(f(range.map(|x| x.0)));
             cells.push(f(range.map(|x| x.1)));
