@@ -288,4 +288,18 @@ mod tests {
         assert_eq!(draws("3").unwrap(), 3);
         assert!(draws("0").is_err());
     }
+
+    #[test]
+    fn seeds_are_a_count_from_the_seed_a_range_or_a_list() {
+        assert_eq!(seeds("5").unwrap(), Seeds::Count(5));
+        assert_eq!(seeds("5").unwrap().resolve(3), vec![3, 4, 5, 6, 7]);
+        assert_eq!(seeds("4..6").unwrap().resolve(100), vec![4, 5, 6]);
+        assert_eq!(seeds("9,2,40").unwrap().resolve(1), vec![9, 2, 40]);
+        assert_eq!(seeds("1").unwrap().resolve(u64::MAX), vec![u64::MAX]);
+        assert!(seeds("0").unwrap_err().contains("1..=10000"));
+        assert!(seeds("6..4").unwrap_err().contains("empty range"));
+        assert!(seeds("3,3").unwrap_err().contains("twice"));
+        assert!(seeds("0..10000").unwrap_err().contains("at most 10000"));
+        assert!(seeds("a..b").unwrap_err().contains("not a seed"));
+    }
 }
