@@ -300,7 +300,8 @@ impl<'a> Study<'a> {
         for r in self.degradation {
             let several = self.cfg.seeds.len() > 1;
             let range = |r: Option<(f64, f64)>| match r {
-                Some((lo, hi)) if several => format!(" [{}-{}]", num(lo), num(hi)),
+                // A baseline is the same for every seed: no range to show.
+                Some((lo, hi)) if several && lo != hi => format!(" [{}-{}]", num(lo), num(hi)),
                 _ => String::new(),
             };
             let mut cells = vec![
