@@ -137,8 +137,11 @@ pub fn summary_table(table: &EvalTable, segment: Segment) -> Table {
         let spread = r.seeds.as_ref().filter(|s| s.seeds.len() > 1);
         let cell =
             |f: fn(&crate::metrics::Metrics) -> f64, m: &crate::metrics::Metrics| match spread {
-                Some(s) => format!("{} [{}-{}]", num(f(m)), num(f(&s.min)), num(f(&s.max))),
-                None => num(f(m)),
+                // A range of zero width (a baseline, the same for every seed) is not shown.
+                Some(s) if f(&s.min) != f(&s.max) => {
+                    format!("{} [{}-{}]", num(f(m)), num(f(&s.min)), num(f(&s.max)))
+                }
+                _ => num(f(m)),
             };
         match &r.metrics {
             Some(m) => cells.extend([
