@@ -314,17 +314,19 @@ impl SweepSpec {
     }
 }
 
-/// Runs the sweep on `clean` (the double lane change), calling `progress(done, total)` after
-/// each evaluation. Points come in the order kind, level, estimator, method.
+/// Runs the sweep on `clean` (the double lane change) for every model of `models` (the same
+/// estimators trained with different seeds), `spec.seeds` noise draws each (every model its
+/// own draws), calling `progress(done, total)` after each evaluation. Each point is the median
+/// over the models and their draws. Points come in the order kind, level, estimator, method.
 pub fn sweep(
-    model: &IntegratedModel,
+    models: &[&IntegratedModel],
     reference: &Reference,
     clean: LabelledLog<'_>,
     spec: &SweepSpec,
     opts: &EvalOptions,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Vec<SweepPoint>, RobustnessError> {
-    let total = spec.len();
+    let total = spec.len() * models.len();
     let mut done = 0;
     let mut out = Vec::new();
     for &kind in &spec.kinds {
@@ -332,19 +334,15 @@ pub fn sweep(
             let model_at = kind.at_level(level);
             let mut tables = Vec::new();
             for k in 0..spec.seeds.max(1) {
-                tables.push(
-                    evaluate_noisy(
-                        model,
-                        reference,
-                        clean,
-                        &model_at,
-                        spec.draw_seed(kind, l, k),
-                        opts,
-                    )?
-                    .table,
-                );
-                done += 1;
-                progress(done, total);
+                for (j, model) in models.iter().enumerate() {
+                    // Each model gets draws of its own (with one model, draw k as before).
+                    let draw = spec.draw_seed(kind, l, j * spec.seeds.max(1) + k);
+                    tables.push(
+                        evaluate_noisy(model, reference, clean, &model_at, draw, opts)?.table,
+                    );
+                    done += 1;
+                    progress(done, total);
+                }
             }
             for row in tables[0]
                 .rows
@@ -384,6 +382,10 @@ pub struct DegradationRow {
     pub nominal: Option<f64>,
     /// Total error [%] under each test, in the order of the tests given to [`degradation`].
     pub tests: Vec<Option<f64>>,
+    /// Over seeds: the smallest and largest per-seed total error on the nominal manoeuvre.
+    pub nominal_range: Option<(f64, f64)>,
+    /// Over seeds: the smallest and largest per-seed total error under each test.
+    pub test_ranges: Vec<Option<(f64, f64)>>,
 }
 
 impl DegradationRow {
@@ -404,12 +406,21 @@ impl DegradationRow {
 /// beside its value on the nominal table. `nominal` and every test table hold one manoeuvre
 /// each (their first row's); rows follow `nominal`'s order.
 pub fn degradation(nominal: &EvalTable, tests: &[&EvalTable]) -> Vec<DegradationRow> {
-    let pick = |t: &EvalTable, estimator: &str, method: Method| {
+    let find = |t: &'_ EvalTable, estimator: &str, method: Method| -> Option<EvalRow> {
         t.rows
             .iter()
             .find(|r| r.estimator == estimator && r.method == method && r.segment == Segment::All)
-            .and_then(|r| r.metrics.as_ref())
+            .cloned()
+    };
+    let pick = |t: &EvalTable, estimator: &str, method: Method| {
+        find(t, estimator, method)
+            .and_then(|r| r.metrics)
             .map(|m| m.total_error_pct)
+    };
+    let range_of = |r: &EvalRow| match (&r.seeds, &r.metrics) {
+        (Some(s), Some(_)) => Some((s.min.total_error_pct, s.max.total_error_pct)),
+        (None, Some(m)) => Some((m.total_error_pct, m.total_error_pct)),
+        _ => None,
     };
     nominal
         .rows
@@ -424,6 +435,11 @@ pub fn degradation(nominal: &EvalTable, tests: &[&EvalTable]) -> Vec<Degradation
             tests: tests
                 .iter()
                 .map(|t| pick(t, &r.estimator, r.method))
+                .collect(),
+            nominal_range: range_of(r),
+            test_ranges: tests
+                .iter()
+                .map(|t| find(t, &r.estimator, r.method).and_then(|x| range_of(&x)))
                 .collect(),
         })
         .collect()

@@ -75,6 +75,28 @@ impl<'a> Study<'a> {
         }
     }
 
+    /// The training seeds in words: `5 training seeds (1-5)` or `seed 1`.
+    pub(super) fn seeds_text(&self) -> String {
+        let s = &self.cfg.seeds;
+        let consecutive = s.windows(2).all(|w| w[1] == w[0].wrapping_add(1));
+        match s.len() {
+            0 | 1 => format!("training seed {}", self.first_seed()),
+            n if consecutive => format!("{n} training seeds ({}-{})", s[0], s[n - 1]),
+            n => format!(
+                "{n} training seeds ({})",
+                s.iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        }
+    }
+
+    /// The first training seed: its model is the one drawn, exported and diagnosed.
+    pub(super) fn first_seed(&self) -> u64 {
+        self.cfg.seeds.first().copied().unwrap_or(self.cfg.seed)
+    }
+
     pub(super) fn has(&self, name: &str) -> bool {
         self.specs.iter().any(|s| s.name == name)
     }
@@ -89,9 +111,10 @@ impl<'a> Study<'a> {
         let mut doc =
             Document::new("vestim: Vehicle Variable Estimation in Diagnostic Context, reproduced");
         doc.paragraph(format!(
-            "This report was written by `vestim reproduce{}` with seed {}. It re-runs the study of Khaled et al., \"Vehicle Variable Estimation in Diagnostic Context\", on vestim's own simulator of the paper's car (a 1988 BMW 325i, E30: {:.0} kg, wheelbase {:.3} m, centre of gravity {:.2} m high) instead of veDyna, and extends it with the tests the paper leaves for future work. The same seed on the same engine gives the same report, byte for byte.",
+            "This report was written by `vestim reproduce{}` with seed {} and {}: every figure is the median over the training seeds, with its smallest and largest value in brackets where tables have room; the plotted estimates, Table 2, Fig. 8, the export and the diagnosis are those of the first seed's model. It re-runs the study of Khaled et al., \"Vehicle Variable Estimation in Diagnostic Context\", on vestim's own simulator of the paper's car (a 1988 BMW 325i, E30: {:.0} kg, wheelbase {:.3} m, centre of gravity {:.2} m high) instead of veDyna, and extends it with the tests the paper leaves for future work. The same seed on the same engine gives the same report, byte for byte.",
             if self.cfg.full { " --full" } else { "" },
             self.cfg.seed,
+            self.seeds_text(),
             self.car.mass,
             self.car.wheelbase,
             self.car.h_cog,
@@ -117,7 +140,7 @@ impl<'a> Study<'a> {
         self.degradation_section(&mut doc, files, &fig_dir)?;
         self.scan_section(&mut doc);
         doc.section("Files");
-        doc.paragraph("logs/*.csv (simulated manoeuvres), estimators.json (the integrated estimator), evaluation.csv (every metric for every estimator and baseline), robustness.csv, noise-sweep.csv, scan/ (scan table, summary and plots), figures/ (PNG and SVG).");
+        doc.paragraph("logs/*.csv (simulated manoeuvres), estimators.json (the first seed's integrated estimator), estimators.seed-S.json (every seed's, with more than one seed; `vestim evaluate --model estimators.json --seeds ...` reads them), evaluation.csv (every metric for every estimator and baseline: the median over seeds with `_min` and `_max` columns), robustness.csv, noise-sweep.csv, scan/ (scan table, summary and plots), figures/ (PNG and SVG).");
         Ok(doc)
     }
 
@@ -184,8 +207,9 @@ impl<'a> Study<'a> {
         }
         doc.table(
             format!(
-                "Table 2: the estimators, trained together as one batch of {} networks ({} restarts each, whose outputs are averaged as an ensemble; at most {} BFGS epochs, early stopping after {} validation failures; stop and epochs are those of the restart best on validation) on {}.",
-                self.specs.len() * self.cfg.restarts,
+                "Table 2: the estimators of the first seed ({}); every seed's, {} networks in all, trained together as one batch ({} restarts each, whose outputs are averaged as an ensemble; at most {} BFGS epochs, early stopping after {} validation failures; stop and epochs are those of the restart best on validation) on {}.",
+                self.first_seed(),
+                self.specs.len() * self.cfg.restarts * self.cfg.seeds.len().max(1),
                 self.cfg.restarts,
                 self.cfg.epochs,
                 self.cfg.max_fail,
@@ -274,15 +298,23 @@ impl<'a> Study<'a> {
         headers.extend(self.test_names.iter().cloned());
         let mut t = Table::new(headers);
         for r in self.degradation {
+            let several = self.cfg.seeds.len() > 1;
+            let range = |r: Option<(f64, f64)>| match r {
+                // A baseline is the same for every seed: no range to show.
+                Some((lo, hi)) if several && lo != hi => format!(" [{}-{}]", num(lo), num(hi)),
+                _ => String::new(),
+            };
             let mut cells = vec![
                 r.estimator.clone(),
                 r.method.name().to_string(),
-                opt(r.nominal),
+                format!("{}{}", opt(r.nominal), range(r.nominal_range)),
             ];
-            for (v, f) in r.tests.iter().zip(r.factors()) {
+            for ((v, f), rg) in r.tests.iter().zip(r.factors()).zip(&r.test_ranges) {
                 cells.push(match (v, f) {
-                    (Some(v), Some(f)) => format!("{} (x{})", num(*v), fmt_sig(f, 2)),
-                    (Some(v), None) => num(*v),
+                    (Some(v), Some(f)) => {
+                        format!("{} (x{}){}", num(*v), fmt_sig(f, 2), range(*rg))
+                    }
+                    (Some(v), None) => format!("{}{}", num(*v), range(*rg)),
                     _ => "-".into(),
                 });
             }
@@ -293,7 +325,7 @@ impl<'a> Study<'a> {
             .iter()
             .map(|(c, _)| format!("{}: {}", c.name, c.description))
             .collect();
-        doc.table("Table 5: total error ||e - y|| / ||y|| in % on the double lane change, and under each test (in brackets: how many times the nominal error). The baselines keep the nominal car's parameters.", t);
+        doc.table(format!("Table 5: total error ||e - y|| / ||y|| in % on the double lane change, and under each test (in round brackets: how many times the nominal error), the median over {} with the per-seed range in square brackets. The baselines keep the nominal car's parameters.", self.seeds_text()), t);
         if !conds.is_empty() {
             doc.push(Item::List(conds));
         }
@@ -420,7 +452,7 @@ impl<'a> Study<'a> {
         let draws = spec.seeds.max(1);
         doc.section("Robustness: noise level sweep");
         doc.paragraph(format!(
-            "The paper leaves \"an exhaustive study of the tolerance limit\" for future work. Each noise model disturbs every measured input at levels {} % ({draws} draw{} per level, median shown): eq. 5's uniform factor in [1 - L, 1 + L]; additive Gaussian noise of standard deviation L times the signal's RMS; a constant bias of L times the RMS; quantisation to a step of L times the RMS. One figure per estimator family; noise-sweep.csv has every estimator and baseline.",
+            "The paper leaves \"an exhaustive study of the tolerance limit\" for future work. Each noise model disturbs every measured input at levels {} % ({draws} draw{} per level and training seed, each seed its own; the median over seeds and draws shown): eq. 5's uniform factor in [1 - L, 1 + L]; additive Gaussian noise of standard deviation L times the signal's RMS; a constant bias of L times the RMS; quantisation to a step of L times the RMS. One figure per estimator family; noise-sweep.csv has every estimator and baseline.",
             spec.levels.iter().map(|l| fmt_sig(l * 100.0, 2)).collect::<Vec<_>>().join(", "),
             if draws == 1 { "" } else { "s" },
         ));
