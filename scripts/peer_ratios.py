@@ -203,56 +203,64 @@ def fx(r):
 
 def gradient_part(a, R, res, md):
     q = ["--rounds", "3", "--min-time", "0.05"] if a.quick else []
-    v = [R.vestim("vestim_gradient_0", "gradient", *q)]
+
+    def both(k):
+        """vestim's f64 engine, then its f32 engine, back to back."""
+        return (R.vestim(f"vestim_gradient_{k}", "gradient", *q),
+                R.vestim(f"vestim_gradient_f32_{k}", "gradient", "--precision", "f32", *q))
+
+    v = [both(0)]
     numpy = R.peer_script("numpy", "bench_numpy.py", *q)
-    v.append(R.vestim("vestim_gradient_1", "gradient", *q))
+    v.append(both(1))
     torch = None
     if a.torch:
         torch = R.peer_part("torch_fg", "torch-fg", *(["--rounds", "3", "--min-time", "0.05"] if a.quick
                                                       else ["--rounds", "7", "--min-time", "0.2"]))
-        v.append(R.vestim("vestim_gradient_2", "gradient", *q))
+        v.append(both(2))
 
-    def vt(k, runs):
-        return statistics.mean(r["cases"][k]["median"] for r in runs)
+    def vt(k, runs, p):
+        return statistics.mean(r[p]["cases"][k]["median"] for r in runs)
 
     rows = []
     md.append("\n### Loss + gradient per call (median of rounds; vestim: mean of the runs next to each peer)\n")
-    md.append("| case | vestim 1 thr | vestim 2 thr | vestim loss only, 2 thr | numpy f64 1 thr | "
-              "1 thr: vs numpy f64 | numpy f64 / f32, 2 thr | torch f32 manual / autograd, 2 thr | "
-              "fastest peer (any dtype, impl, threads) | 2 thr: vs fastest peer |")
-    md.append("|---|---|---|---|---|---|---|---|---|---|")
+    md.append(f"vestim engines: {v[0][0]['engine']} and {v[0][1]['engine']}.\n")
+    md.append("| case | vestim f64 1 thr | vestim f64 2 thr | vestim f32 1 thr | vestim f32 2 thr | "
+              "vestim f64 loss only, 2 thr | numpy f64 1 thr | 1 thr f64: vs numpy f64 | numpy f64 / f32, 2 thr | "
+              "torch f32 manual / autograd, 2 thr | fastest peer (any dtype, impl, threads) | "
+              "2 thr: f64 / f32 vs fastest peer |")
+    md.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for I, H, N in CASES:
         c = case_name(I, H, N)
-        vn1 = vt(f"{c}|loss_grad|t1", v[:2])
-        vn2 = vt(f"{c}|loss_grad|t2", v[:2])
-        vall2 = statistics.median(r["cases"][f"{c}|loss_grad|t2"]["median"] for r in v)
-        vonly = statistics.median(r["cases"][f"{c}|loss_only|t2"]["median"] for r in v)
+        k1, k2 = f"{c}|loss_grad|t1", f"{c}|loss_grad|t2"
+        vn1, vn2 = vt(k1, v[:2], 0), vt(k2, v[:2], 0)
+        wn1, wn2 = vt(k1, v[:2], 1), vt(k2, v[:2], 1)
+        vonly = statistics.median(r[0]["cases"][f"{c}|loss_only|t2"]["median"] for r in v)
         peers = {f"numpy {dt} {t} thr": numpy["cases"][f"{c}|{dt}|t{t}"]["median"]
                  for dt in ("float64", "float32") for t in (1, 2)}
         if torch:
-            vt2 = vt(f"{c}|loss_grad|t2", v[1:3])
-            for k, t in torch["fg"].items():
-                cc, dt, thr, impl = k.split("|")
+            for kk, t in torch["fg"].items():
+                cc, dt, thr, impl = kk.split("|")
                 if cc == c:
                     peers[f"torch {dt} {impl} {thr[1:]} thr"] = t["median"]
         fastest = min(peers, key=peers.get)
         # The fastest peer's ratio uses the vestim runs next to it.
-        vfast = vt2 if (torch and fastest.startswith("torch")) else vn2
-        row = {"case": c, "vestim_t1": vn1, "vestim_t2": vn2, "vestim_t2_all_runs": vall2,
-               "vestim_loss_only_t2": vonly, "peers": peers, "fastest_peer": fastest,
-               "ratio_t1_vs_numpy_f64_t1": ratio(peers["numpy float64 1 thr"], vn1),
-               "ratio_t2_vs_fastest_peer": ratio(peers[fastest], vfast)}
-        if torch:
-            row["vestim_t2_next_to_torch"] = vt2
+        near = v[1:3] if (torch and fastest.startswith("torch")) else v[:2]
+        vf, wf = vt(k2, near, 0), vt(k2, near, 1)
+        row = {"case": c, "vestim_f64_t1": vn1, "vestim_f64_t2": vn2, "vestim_f32_t1": wn1,
+               "vestim_f32_t2": wn2, "vestim_f64_loss_only_t2": vonly, "peers": peers, "fastest_peer": fastest,
+               "ratio_f64_t1_vs_numpy_f64_t1": ratio(peers["numpy float64 1 thr"], vn1),
+               "ratio_f64_t2_vs_fastest_peer": ratio(peers[fastest], vf),
+               "ratio_f32_t2_vs_fastest_peer": ratio(peers[fastest], wf)}
         rows.append(row)
         tf = "-"
         if torch:
             tf = (f"{fmt_t(peers.get('torch float32 manual 2 thr', float('nan')))} / "
                   f"{fmt_t(peers.get('torch float32 autograd 2 thr', float('nan')))}")
-        md.append(f"| {c} | {fmt_t(vn1)} | {fmt_t(vn2)} | {fmt_t(vonly)} | {fmt_t(peers['numpy float64 1 thr'])} | "
-                  f"{fx(row['ratio_t1_vs_numpy_f64_t1'])} | {fmt_t(peers['numpy float64 2 thr'])} / "
-                  f"{fmt_t(peers['numpy float32 2 thr'])} | {tf} | {fastest}: {fmt_t(peers[fastest])} | "
-                  f"{fx(row['ratio_t2_vs_fastest_peer'])} |")
+        md.append(f"| {c} | {fmt_t(vn1)} | {fmt_t(vn2)} | {fmt_t(wn1)} | {fmt_t(wn2)} | {fmt_t(vonly)} | "
+                  f"{fmt_t(peers['numpy float64 1 thr'])} | {fx(row['ratio_f64_t1_vs_numpy_f64_t1'])} | "
+                  f"{fmt_t(peers['numpy float64 2 thr'])} / {fmt_t(peers['numpy float32 2 thr'])} | {tf} | "
+                  f"{fastest}: {fmt_t(peers[fastest])} | {fx(row['ratio_f64_t2_vs_fastest_peer'])} / "
+                  f"{fx(row['ratio_f32_t2_vs_fastest_peer'])} |")
     if not torch:
         md.append("\n(torch: not installed in the peers' python, left out of the fastest peer)")
     md.append("\nTargets (issue 19): 1 thread at least 10x numpy f64; 2 threads at least 5x the fastest peer.")
@@ -298,41 +306,49 @@ def losses_vs(ours, theirs):
 
 def scan_part(a, R, res, md):
     it = "50" if a.quick else "500"
-    v = [R.vestim("vestim_scan_0", "scan", "--epochs", it)]
+
+    def both(k):
+        """vestim's f64 engine, then its f32 engine, back to back."""
+        return (R.vestim(f"vestim_scan_{k}", "scan", "--epochs", it),
+                R.vestim(f"vestim_scan_f32_{k}", "scan", "--epochs", it, "--precision", "f32"))
+
+    v = [both(0)]
     sp = R.peer_part("scipy_scan", "scipy-scan", "--scan-maxiter", it)
-    v.append(R.vestim("vestim_scan_1", "scan", "--epochs", it))
+    v.append(both(1))
     tb = None
     if a.torch:
         tb = R.peer_part("torch_scan", "torch-scan", "--scan-maxiter", it)
-        v.append(R.vestim("vestim_scan_2", "scan", "--epochs", it))
-    md.append(f"\n### The 60-network scan (I=2, H=1..60, {it} iterations; vestim: engine {v[0]['engine']}, "
-              f"min_grad 0, all networks in one process; vestim's time: mean of the runs next to each peer)\n")
-    md.append("| peer | peer wall | vestim wall | ratio | vestim's final loss <= peer's | median vestim / peer loss |")
-    md.append("|---|---|---|---|---|---|")
+        v.append(both(2))
+    md.append(f"\n### The 60-network scan (I=2, H=1..60, {it} iterations; vestim engines {v[0][0]['engine']} and "
+              f"{v[0][1]['engine']}, min_grad 0, all networks in one process; vestim's time: mean of the runs "
+              "next to each peer)\n")
+    md.append("| peer | peer wall | vestim | vestim wall | ratio | vestim's final loss <= peer's | "
+              "median vestim / peer loss |")
+    md.append("|---|---|---|---|---|---|---|")
     rows = []
-    vw01 = statistics.mean(r["median_wall"] for r in v[:2])
-    b, n, mq = losses_vs(v[-1]["per_H"], {int(h): r["loss"] for h, r in sp["per_H"].items()})
-    rows.append({"peer": "scipy BFGS, 2 processes", "peer_wall": sp["wall"], "vestim_wall": vw01,
-                 "ratio": ratio(sp["wall"], vw01), "vestim_better_or_equal": b, "networks": n,
-                 "median_loss_ratio": mq})
+    scipy_losses = {int(h): r["loss"] for h, r in sp["per_H"].items()}
+    peers = [("scipy BFGS, 2 processes", sp["wall"], scipy_losses, v[:2])]
     if tb:
-        vw12 = statistics.mean(r["median_wall"] for r in v[1:3])
         for dn in ("float32", "float64"):
             t = tb["scan"][dn]
-            theirs = {h: t["per_H_loss"][k] for k, h in enumerate(range(1, 61))}
-            b, n, mq = losses_vs(v[-1]["per_H"], theirs)
-            rows.append({"peer": f"torch batched BFGS {dn}", "peer_wall": t["wall"], "vestim_wall": vw12,
-                         "ratio": ratio(t["wall"], vw12), "vestim_better_or_equal": b, "networks": n,
+            peers.append((f"torch batched BFGS {dn}", t["wall"],
+                          {h: t["per_H_loss"][k] for k, h in enumerate(range(1, 61))}, v[1:3]))
+    for name, wall, theirs, near in peers:
+        for p, prec in ((0, "f64"), (1, "f32")):
+            vw = statistics.mean(r[p]["median_wall"] for r in near)
+            b, n, mq = losses_vs(near[-1][p]["per_H"], theirs)
+            rows.append({"peer": name, "vestim": prec, "peer_wall": wall, "vestim_wall": vw,
+                         "ratio": ratio(wall, vw), "vestim_better_or_equal": b, "networks": n,
                          "median_loss_ratio": mq})
     for r in rows:
-        md.append(f"| {r['peer']} | {fmt_t(r['peer_wall'])} | {fmt_t(r['vestim_wall'])} | {fx(r['ratio'])} | "
-                  f"{r['vestim_better_or_equal']}/{r['networks']} | {r['median_loss_ratio']:.3g} |")
+        md.append(f"| {r['peer']} | {fmt_t(r['peer_wall'])} | {r['vestim']} | {fmt_t(r['vestim_wall'])} | "
+                  f"{fx(r['ratio'])} | {r['vestim_better_or_equal']}/{r['networks']} | {r['median_loss_ratio']:.3g} |")
     if not tb:
         md.append("\n(torch: not installed in the peers' python; its batched BFGS left out)")
     md.append("\nTargets (issue 19): at least 10x scipy on 2 processes and 10x the better of torch's f32 and "
               "f64, with final losses at least as good network by network (median ratio <= 1).")
-    res["scan"] = {"rows": rows, "vestim_runs": [{k: r[k] for k in ("median_wall", "cpu", "gflops", "rounds")}
-                                                 for r in v]}
+    res["scan"] = {"rows": rows, "vestim_runs": [{prec: {k: r[p][k] for k in ("median_wall", "cpu", "gflops", "rounds")}
+                                                  for p, prec in ((0, "f64"), (1, "f32"))} for r in v]}
 
 
 def main():

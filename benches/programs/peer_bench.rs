@@ -29,7 +29,7 @@ use peers_problem::{peers_loss, vestim_loss, PeersProblem, CASES, SAMPLES, SCAN_
 use serde_json::{json, Value};
 use std::path::PathBuf;
 use std::time::Instant;
-use vestim::engine::cpu::CpuEngine;
+use vestim::engine::cpu::{CpuEngine, Precision};
 use vestim::engine::{GradientEngine, Request};
 use vestim::nn::Layout;
 use vestim::optim::train::{train, TrainJob, TrainSettings};
@@ -41,6 +41,10 @@ struct Args {
     /// Also write the JSON here.
     #[arg(long, global = true)]
     json: Option<PathBuf>,
+    /// The CPU engine's precision: f64 (the reference) or f32 (sums over chunks and BFGS in
+    /// f64). Starting points are checked on an f64 engine either way.
+    #[arg(long, global = true, default_value = "f64", value_parser = ["f64", "f32"])]
+    precision: String,
 }
 
 #[derive(Subcommand)]
@@ -92,12 +96,21 @@ fn cpu_seconds() -> f64 {
     ticks / 100.0
 }
 
-fn engine(threads: usize) -> anyhow::Result<CpuEngine> {
-    Ok(if threads == 0 {
+fn engine(threads: usize, precision: Precision) -> anyhow::Result<CpuEngine> {
+    let e = if threads == 0 {
         CpuEngine::new()
     } else {
         CpuEngine::with_threads(threads)?
-    })
+    };
+    Ok(e.with_precision(precision)?)
+}
+
+/// Checks the peers' start of `layout` on an f64 engine (the recorded initial loss is f64's)
+/// and returns the initial loss in the peers' units.
+fn check(peers: &PeersProblem, layout: Layout, n: usize, p: &[f64]) -> anyhow::Result<f64> {
+    let mut e = CpuEngine::new();
+    let id = e.add_samples(&peers.samples(layout.inputs, n)?)?;
+    Ok(peers.check_start(&mut e, id, n, layout, p)?)
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -148,18 +161,19 @@ fn time_per_call(rounds: usize, min_time: f64, mut f: impl FnMut()) -> Value {
 
 fn gradient(
     peers: &PeersProblem,
+    precision: Precision,
     threads: &[usize],
     rounds: usize,
     min_time: f64,
 ) -> anyhow::Result<Value> {
     let mut cases = serde_json::Map::new();
     for &t in threads {
-        let mut e = engine(t)?;
+        let mut e = engine(t, precision)?;
         for (i, h, n) in CASES {
             let layout = Layout::new(i, h)?;
             let id = e.add_samples(&peers.samples(i, n)?)?;
             let p = peers.start(&layout)?;
-            let l0 = peers.check_start(&mut e, id, n, layout, &p)?;
+            let l0 = check(peers, layout, n, &p)?;
             let flops = (layout.flops_per_sample_gradient() * n) as f64;
             for grad in [true, false] {
                 let req = [Request {
@@ -182,17 +196,18 @@ fn gradient(
         }
         eprintln!("  vestim gradient, {t} thread(s): done");
     }
-    Ok(json!({"engine": engine(0)?.name(), "cases": cases}))
+    Ok(json!({"engine": engine(0, precision)?.name(), "cases": cases}))
 }
 
 fn single(
     peers: &PeersProblem,
+    precision: Precision,
     goals: &[String],
     repeat: usize,
     epochs: usize,
     threads: usize,
 ) -> anyhow::Result<Value> {
-    let mut e = engine(threads)?;
+    let mut e = engine(threads, precision)?;
     let mut out = serde_json::Map::new();
     for g in goals {
         let parts: Vec<&str> = g.split(',').collect();
@@ -209,7 +224,7 @@ fn single(
         let layout = Layout::new(i, h)?;
         let id = e.add_samples(&peers.samples(i, SAMPLES)?)?;
         let p = peers.start(&layout)?;
-        peers.check_start(&mut e, id, SAMPLES, layout, &p)?;
+        check(peers, layout, SAMPLES, &p)?;
         let settings = TrainSettings::default()
             .with_epochs(epochs)
             .with_goal(vestim_loss(goal))?
@@ -243,18 +258,19 @@ fn single(
 
 fn scan(
     peers: &PeersProblem,
+    precision: Precision,
     epochs: usize,
     min_grad: f64,
     threads: usize,
     repeat: usize,
 ) -> anyhow::Result<Value> {
-    let mut e = engine(threads)?;
+    let mut e = engine(threads, precision)?;
     let id = e.add_samples(&peers.samples(2, SAMPLES)?)?;
     let mut jobs = Vec::new();
     for h in SCAN_HIDDEN {
         let layout = Layout::new(2, h)?;
         let params = peers.start(&layout)?;
-        peers.check_start(&mut e, id, SAMPLES, layout, &params)?;
+        check(peers, layout, SAMPLES, &params)?;
         jobs.push(TrainJob {
             layout,
             params,
@@ -306,24 +322,29 @@ fn scan(
 fn main() -> anyhow::Result<()> {
     let a = Args::parse();
     let peers = PeersProblem::open()?;
+    let precision = if a.precision == "f32" {
+        Precision::F32
+    } else {
+        Precision::F64
+    };
     let mut out = match &a.part {
         Part::Gradient {
             threads,
             rounds,
             min_time,
-        } => gradient(&peers, threads, *rounds, *min_time)?,
+        } => gradient(&peers, precision, threads, *rounds, *min_time)?,
         Part::Single {
             goal,
             repeat,
             epochs,
             threads,
-        } => single(&peers, goal, *repeat, *epochs, *threads)?,
+        } => single(&peers, precision, goal, *repeat, *epochs, *threads)?,
         Part::Scan {
             epochs,
             min_grad,
             threads,
             repeat,
-        } => scan(&peers, *epochs, *min_grad, *threads, *repeat)?,
+        } => scan(&peers, precision, *epochs, *min_grad, *threads, *repeat)?,
     };
     out["problem"] = json!({"dir": peers.dir(), "checked_against_peers": peers.checked_against_peers(),
                             "loss": "0.5 mean r^2", "flops": "4IH + 9H + 5 + H tanh"});
