@@ -40,7 +40,7 @@ use super::spec::EstimatorSpec;
 use crate::data::dataset::{DatasetReport, LabelledLog};
 use crate::data::features::{self, Feature, FeatureError};
 use crate::log::{ChannelInfo, Log};
-use crate::nn::Model;
+use crate::nn::{Envelope, Model};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -114,6 +114,23 @@ pub struct TrainedEstimator {
     pub dataset: DatasetReport,
     /// How training ended.
     pub training: TrainingSummary,
+    /// Where its training inputs lie, in the networks' normalised input space
+    /// ([`crate::nn::envelope`]); absent in files written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub envelope: Option<Envelope>,
+}
+
+/// What an estimator says about a sample beyond its estimate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Assessment {
+    /// The estimate: the networks' mean ([`TrainedEstimator::predict`]).
+    pub estimate: Vec<f64>,
+    /// The standard deviation of the networks' estimates around their mean (population form,
+    /// divided by the number of networks), in the estimate's unit; 0 for one network.
+    pub spread: Vec<f64>,
+    /// The envelope score of each sample's raw inputs ([`Envelope::score`]): at most 1 inside
+    /// what the estimator learned; NaN without an envelope.
+    pub envelope: Vec<f64>,
 }
 
 impl TrainedEstimator {
@@ -126,7 +143,12 @@ impl TrainedEstimator {
     /// 191 % (measured before the robustness conditions moved to 60 km/h). On the dry test manoeuvres clamping changes no metric.
     /// Inside the training range this is the plain network (or the plain mean).
     pub fn predict(&self, x: &[f64]) -> Result<Vec<f64>, crate::nn::ModelError> {
-        let mut sum: Option<Vec<f64>> = None;
+        Ok(self.members(x)?.0)
+    }
+
+    /// Each network's estimate (clamped inputs, as [`Self::predict`]) and their mean.
+    fn members(&self, x: &[f64]) -> Result<(Vec<f64>, Vec<Vec<f64>>), crate::nn::ModelError> {
+        let mut outs = Vec::with_capacity(self.networks.len());
         for m in &self.networks {
             let out = match &m.normalization {
                 Some(norm) if !norm.inputs.is_empty() => {
@@ -143,13 +165,51 @@ impl TrainedEstimator {
                 }
                 _ => m.predict(x)?,
             };
-            match &mut sum {
-                None => sum = Some(out),
-                Some(s) => s.iter_mut().zip(&out).for_each(|(a, b)| *a += b),
-            }
+            outs.push(out);
         }
-        let k = self.networks.len() as f64;
-        Ok(sum.unwrap_or_default().into_iter().map(|v| v / k).collect())
+        let k = outs.len() as f64;
+        let mut mean = vec![0.0; outs.first().map_or(0, Vec::len)];
+        for o in &outs {
+            mean.iter_mut().zip(o).for_each(|(a, b)| *a += b);
+        }
+        mean.iter_mut().for_each(|v| *v /= k);
+        Ok((mean, outs))
+    }
+
+    /// The estimate with the ensemble's spread and the envelope score of every sample of the
+    /// sample-major raw inputs `x`.
+    pub fn assess(&self, x: &[f64]) -> Result<Assessment, crate::nn::ModelError> {
+        let (estimate, outs) = self.members(x)?;
+        let k = outs.len() as f64;
+        let spread = (0..estimate.len())
+            .map(|r| {
+                let m = estimate[r];
+                (outs.iter().map(|o| (o[r] - m) * (o[r] - m)).sum::<f64>() / k).sqrt()
+            })
+            .collect();
+        let ni = self.spec.inputs.len().max(1);
+        let envelope = match (&self.envelope, self.networks.first()) {
+            (Some(env), Some(m)) => x
+                .chunks_exact(ni)
+                .map(|row| match &m.normalization {
+                    Some(norm) if norm.inputs.len() == ni => {
+                        let u: Vec<f64> = row
+                            .iter()
+                            .zip(&norm.inputs)
+                            .map(|(v, r)| r.apply(*v))
+                            .collect();
+                        env.score(&u)
+                    }
+                    _ => env.score(row),
+                })
+                .collect(),
+            _ => vec![f64::NAN; x.len() / ni],
+        };
+        Ok(Assessment {
+            estimate,
+            spread,
+            envelope,
+        })
     }
 
     /// The unit of the estimate (the networks' output unit).
@@ -235,6 +295,8 @@ pub enum IntegratedError {
 pub struct Outputs {
     names: Vec<String>,
     columns: Vec<Vec<f64>>,
+    spread: Vec<Vec<f64>>,
+    envelope: Vec<Vec<f64>>,
 }
 
 impl Outputs {
@@ -247,6 +309,18 @@ impl Outputs {
     /// Estimator names, in order.
     pub fn names(&self) -> &[String] {
         &self.names
+    }
+
+    /// The ensemble's spread of estimator `name` ([`Assessment::spread`]).
+    pub fn spread(&self, name: &str) -> Option<&[f64]> {
+        let i = self.names.iter().position(|n| n == name)?;
+        Some(&self.spread[i])
+    }
+
+    /// The envelope score of estimator `name`'s inputs ([`Assessment::envelope`]).
+    pub fn envelope(&self, name: &str) -> Option<&[f64]> {
+        let i = self.names.iter().position(|n| n == name)?;
+        Some(&self.envelope[i])
     }
 }
 
@@ -426,6 +500,8 @@ impl IntegratedModel {
         }
         let n = log.log.len();
         let mut columns: Vec<Option<Vec<f64>>> = vec![None; self.estimators.len()];
+        let mut spread = vec![Vec::new(); self.estimators.len()];
+        let mut envelope = vec![Vec::new(); self.estimators.len()];
         // Unchained networks first, then the ones reading their outputs.
         for chained in [false, true] {
             for (k, e) in self.estimators.iter().enumerate() {
@@ -453,13 +529,15 @@ impl IntegratedModel {
                     for r in 0..n {
                         x.extend(inputs.iter().map(|c| c[r]));
                     }
-                    e.predict(&x).map_err(|err| IntegratedError::Network {
+                    e.assess(&x).map_err(|err| IntegratedError::Network {
                         label: log.label.into(),
                         estimator: e.spec.name.clone(),
                         reason: err.to_string(),
                     })?
                 };
-                columns[k] = Some(out);
+                columns[k] = Some(out.estimate);
+                spread[k] = out.spread;
+                envelope[k] = out.envelope;
             }
         }
         Ok(Outputs {
@@ -472,6 +550,8 @@ impl IntegratedModel {
                 .into_iter()
                 .map(|c| c.expect("every network ran"))
                 .collect(),
+            spread,
+            envelope,
         })
     }
 
@@ -514,6 +594,41 @@ impl IntegratedModel {
                 ),
             });
             cols.push(out.get(&e.spec.name).expect("ran").to_vec());
+        }
+        for e in &self.estimators {
+            let target = &e.spec.target;
+            infos.push(ChannelInfo {
+                name: format!("{target}_spread"),
+                unit: e.unit().to_string(),
+                description: format!(
+                    "standard deviation of the {} networks' estimates of {target} around their mean (0 for one network)",
+                    e.networks.len()
+                ),
+            });
+            cols.push(out.spread(&e.spec.name).expect("ran").to_vec());
+            infos.push(ChannelInfo {
+                name: format!("{target}_envelope"),
+                unit: "-".into(),
+                description: format!(
+                    "distance of the {target} estimator's inputs to its training and validation inputs (normalised input space) over their covering radius: at most 1 on what it learned; NaN for a model file without an envelope"
+                ),
+            });
+            let score = out.envelope(&e.spec.name).expect("ran");
+            cols.push(score.to_vec());
+            infos.push(ChannelInfo {
+                name: format!("{target}_inside"),
+                unit: "-".into(),
+                description: format!(
+                    "1 where the {target} estimator's inputs lie inside its training envelope ({target}_envelope <= {}), else 0",
+                    crate::nn::envelope::INSIDE
+                ),
+            });
+            cols.push(
+                score
+                    .iter()
+                    .map(|v| f64::from(u8::from(Envelope::inside(*v))))
+                    .collect(),
+            );
         }
         let mut flags: Vec<(String, &super::spec::SampleFilter)> = Vec::new();
         for e in &self.estimators {

@@ -399,9 +399,21 @@ fn kept_estimator(
         Some(v) => Some(mean_mse(&mlps, v).map_err(&err)?),
         None => None,
     };
+    // The envelope of what the networks learned from: training and validation samples.
+    let mut learned = train.x().to_vec();
+    if let Some(v) = workspace.samples(set, Which::Validation) {
+        learned.extend_from_slice(v.x());
+    }
+    let envelope = crate::nn::Envelope::fit(
+        train.inputs(),
+        &learned,
+        crate::nn::envelope::DEFAULT_POINTS,
+    )
+    .map_err(|e| err(e.to_string()))?;
     Ok(TrainedEstimator {
         spec: spec.clone(),
         networks,
+        envelope: Some(envelope),
         dataset: report,
         training: TrainingSummary {
             stop_reason: best.stop.to_string(),

@@ -2,12 +2,14 @@
 //! forward pass, normalisation, initialisation and the saved model format.
 
 pub mod activation;
+pub mod envelope;
 pub mod init;
 pub mod layout;
 pub mod mlp;
 pub mod model;
 pub mod norm;
 
+pub use envelope::{Envelope, EnvelopeError};
 pub use init::Init;
 pub use layout::{Layout, LayoutError};
 pub use mlp::{Mlp, MlpError};

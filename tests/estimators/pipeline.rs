@@ -42,9 +42,15 @@ fn blocks(log: &Log, odd: bool) -> Log {
     out.unwrap()
 }
 
+/// The one [`train`]ed setup, shared by the tests of this file.
+fn setup() -> &'static Setup {
+    static SETUP: std::sync::OnceLock<Setup> = std::sync::OnceLock::new();
+    SETUP.get_or_init(train)
+}
+
 /// Trains the full catalogue on every other 0.5 s block of the slalom and the velocity profile
 /// (few epochs, two restarts) and keeps the blocks in between as unseen driving.
-fn setup() -> Setup {
+fn train() -> Setup {
     let v = VehicleParams::e30_325i();
     let (sl, vp) = (sim(&v, "slalom"), sim(&v, "velocity_profile"));
     let (sl_train, vp_train) = (blocks(&sl, false), blocks(&vp, false));
@@ -205,4 +211,88 @@ fn the_integrated_model_feeds_its_fz_estimates_to_the_slip_networks_and_is_judge
         .metrics
         .unwrap();
     assert!(fz.total_error_pct < 10.0, "{fz:?}");
+}
+
+#[test]
+fn every_estimate_carries_the_ensembles_spread_and_an_envelope_flag() {
+    use vestim::nn::envelope::INSIDE;
+    let s = setup();
+    let held = &s.held_out[0];
+    let l = LabelledLog {
+        label: "slalom, odd blocks",
+        log: held,
+    };
+    let out = s.model.run(l, FzSource::Estimated).unwrap();
+    let est = s.model.estimate(l).unwrap();
+    for e in s.model.estimators() {
+        let name = &e.spec.name;
+        assert!(e.envelope.is_some(), "{name} has no envelope");
+        let ex = match dataset::extract(&e.spec, l) {
+            Ok(ex) => ex,
+            Err(_) => continue,
+        };
+        let score = out.envelope(name).unwrap();
+        let spread = out.spread(name).unwrap();
+        // Unseen blocks between the training blocks: the same driving, so nearly all inside.
+        let inside = ex.rows.iter().filter(|&&r| score[r] <= INSIDE).count();
+        assert!(
+            inside as f64 >= 0.95 * ex.len() as f64,
+            "{name}: only {inside} of {} held-out samples inside",
+            ex.len()
+        );
+        // Two networks: a spread, somewhere above zero, never negative.
+        assert!(spread.iter().all(|v| v.is_finite() && *v >= 0.0), "{name}");
+        assert!(spread.iter().any(|v| *v > 0.0), "{name}: no spread at all");
+        // The written channels are these values.
+        let target = &e.spec.target;
+        assert_eq!(est.column(&format!("{target}_envelope")).unwrap(), score);
+        assert_eq!(est.column(&format!("{target}_spread")).unwrap(), spread);
+        let flag = est.column(&format!("{target}_inside")).unwrap();
+        for (f, v) in flag.iter().zip(score) {
+            assert_eq!(*f, f64::from(u8::from(*v <= INSIDE)));
+        }
+    }
+    // The same driving with the lateral acceleration 60 % beyond anything in training: the
+    // Fz networks (inputs ax, ay) are outside wherever |ay| exceeds the training maximum.
+    let ay_max = s.held_out[0]
+        .column("ay")
+        .unwrap()
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let cols: Vec<Vec<f64>> = held
+        .channels()
+        .iter()
+        .map(|c| {
+            let v = held.column(&c.name).unwrap();
+            if c.name == "ay" {
+                v.iter().map(|a| a * 1.6).collect()
+            } else {
+                v.to_vec()
+            }
+        })
+        .collect();
+    let pushed = Log::from_columns(held.channels().to_vec(), cols).unwrap();
+    let lp = LabelledLog {
+        label: "slalom, ay x 1.6",
+        log: &pushed,
+    };
+    let out = s.model.run(lp, FzSource::Estimated).unwrap();
+    let score = out.envelope("fz_fl").unwrap();
+    let ay = pushed.column("ay").unwrap();
+    let beyond: Vec<usize> = (0..ay.len())
+        .filter(|&r| ay[r].abs() > 1.2 * ay_max)
+        .collect();
+    assert!(
+        beyond.len() > 50,
+        "too few pushed samples: {}",
+        beyond.len()
+    );
+    for &r in &beyond {
+        assert!(
+            score[r] > INSIDE,
+            "row {r}: ay {} beyond the training maximum {ay_max}, but score {}",
+            ay[r],
+            score[r]
+        );
+    }
 }

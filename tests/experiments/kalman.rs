@@ -64,7 +64,7 @@ fn row(estimator: &str, method: Method, total: f64) -> EvalRow {
         segment: Segment::All,
         unit: "rad/s".into(),
         metrics: Some(metrics::compute(&y, &e).unwrap()),
-        within_abs_pct: None,
+        seeds: None,
     }
 }
 

@@ -43,6 +43,9 @@ pub enum ReproduceError {
     /// The Kalman filter baseline failed.
     #[error("Kalman filter baseline: {0}")]
     Kalman(String),
+    /// The envelope section failed.
+    #[error("envelope section: {0}")]
+    Envelope(String),
     /// The scan failed.
     #[error("hidden-size scan: {0}")]
     Scan(#[from] SessionError),

@@ -34,6 +34,7 @@
 
 mod config;
 mod csv;
+mod envelope;
 mod error;
 mod kalman;
 mod paper;
@@ -129,6 +130,7 @@ pub fn reproduce(
     let mut doc = study.document(out, &mut files)?;
     let tested = (&logs, &tests, &robust);
     kalman::section(&mut doc, &car, &setup.specs, tested, out, &mut files)?;
+    envelope::section(&mut doc, model, &logs, out, &mut files)?;
     if model.estimators().iter().any(|e| e.spec.name == "yaw_rate") {
         let items = super::diagnosis::report_section(
             model,
