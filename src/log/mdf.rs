@@ -15,11 +15,11 @@
 
 use super::{ChannelInfo, Log, LogError};
 use crate::fsio;
-use mdf4_rs::blocks::{ChannelBlock, ChannelGroupBlock, ConversionBlock, ConversionType, DataType};
+use mdf4_rs::blocks::{ChannelBlock, ConversionBlock, ConversionType, DataType};
 use mdf4_rs::parsing::ResolvedDataBlock;
 use mdf4_rs::{Channel, DecodedValue, MdfWriter, MDF};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 /// What is wrong with an MDF file.
 #[derive(Debug, thiserror::Error)]
@@ -85,8 +85,8 @@ pub enum MdfError {
     },
 }
 
-/// One channel as logged: its own time axis (shared with its channel group) and its
-/// physical values.
+/// One channel as logged: where its time axis (shared with its channel group) and its
+/// physical values lie in [`Signals::data`].
 #[derive(Debug, Clone)]
 pub struct Signal {
     /// The channel's name in the file.
@@ -97,10 +97,14 @@ pub struct Signal {
     pub comment: String,
     /// 0-based channel group index (counted over data groups, as asammdf does).
     pub group: usize,
-    /// Time stamps [s] of the group's time master (shared between a group's signals).
-    pub time: Arc<Vec<f64>>,
-    /// Physical values, one per time stamp.
-    pub values: Vec<f64>,
+    /// Time stamps [s] of the group's time master (shared between a group's signals):
+    /// their place in [`Signals::data`] (see [`Signals::time`]).
+    pub time: Range<usize>,
+    /// The time stamps of the valid samples, when some samples are invalid (then `values`
+    /// holds only the valid ones).
+    pub own_time: Option<Vec<f64>>,
+    /// Physical values, one per time stamp: their place in [`Signals::data`].
+    pub values: Range<usize>,
     /// True when a value-to-text conversion was left unapplied (values are the raw codes).
     pub text_table: bool,
 }
@@ -108,7 +112,7 @@ pub struct Signal {
 /// Reads the channels of an MDF 4 file. `wanted`: the channel names to decode (None: every
 /// numeric channel except the time masters). Names are looked up in every group; a wanted
 /// name that is absent is not an error here (the caller reports what is missing).
-pub fn read_signals(path: &Path, wanted: Option<&[&str]>) -> Result<Vec<Signal>, LogError> {
+pub fn read_signals(path: &Path, wanted: Option<&[&str]>) -> Result<Signals, LogError> {
     let mdf = open(path)?;
     match quiet_catch(|| decode(path, &mdf, wanted)) {
         Ok(r) => r,
@@ -299,214 +303,70 @@ fn strip_xml(s: &str) -> String {
     s.trim().trim_end_matches('\0').to_owned()
 }
 
-fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Vec<Signal>, LogError> {
-    let mut out: Vec<Signal> = Vec::new();
-    // The data blocks of the current data group and, when they cannot be used as they are
-    // (interleaved groups, records across block ends), its records split per channel group.
-    type Current<'a> = (*const u8, Vec<ResolvedDataBlock<'a>>, Option<Vec<Vec<u8>>>);
-    let mut current: Option<Current<'_>> = None;
-    for (gi, g) in mdf.channel_groups().iter().enumerate() {
-        let channels = g.channels();
-        let needed = channels.iter().any(|ch| {
-            !is_master(ch.block()) && wanted.is_none_or(|w| w.contains(&name_of(ch).as_str()))
-        });
-        if !needed {
-            continue;
-        }
-        let dg = g.raw_data_group();
-        let key = dg as *const _ as *const u8;
-        if current.as_ref().is_none_or(|(k, _, _)| *k != key) {
-            let blocks = dg
-                .resolved_data_blocks(g.mmap())
-                .map_err(|e| corrupt(path, format!("data blocks of channel group {gi}: {e:?}")))?;
-            let id_size = dg.block.record_id_size as usize;
-            if dg.channel_groups.len() == 1 && id_size == 0 {
-                let size = dg.channel_groups[0].block.record_size as usize
-                    + dg.channel_groups[0].block.invalidation_size as usize;
-                if size > 0 && blocks.iter().all(|b| b.data.len() % size == 0) {
-                    // Whole records in every block: decoded in place, nothing copied.
-                    current = Some((key, blocks, None));
-                }
-            }
-        }
-        if current.as_ref().is_none_or(|(k, _, _)| *k != key) {
-            let blocks = dg
-                .resolved_data_blocks(g.mmap())
-                .map_err(|e| corrupt(path, format!("data blocks of channel group {gi}: {e:?}")))?;
-            let mut data: Vec<u8> = Vec::with_capacity(blocks.iter().map(|b| b.data.len()).sum());
-            for b in &blocks {
-                data.extend_from_slice(b.data.as_slice());
-            }
-            let sizes: Vec<(u64, usize)> = dg
-                .channel_groups
-                .iter()
-                .map(|cg| {
-                    (
-                        cg.block.record_id,
-                        cg.block.record_size as usize + cg.block.invalidation_size as usize,
-                    )
-                })
-                .collect();
-            let split = split_records(path, data, dg.block.record_id_size as usize, &sizes)?;
-            current = Some((key, Vec::new(), Some(split)));
-        }
-        let (_, blocks, split) = current.as_ref().expect("set above");
-        let cg = g.raw_channel_group();
-        let k = dg
-            .channel_groups
-            .iter()
-            .position(|c| std::ptr::eq(c, cg))
-            .expect("the group belongs to its data group");
-        let chunks: Vec<&[u8]> = match split {
-            Some(split) => vec![&split[k][..]],
-            None => blocks.iter().map(|b| b.data.as_slice()).collect(),
-        };
-        decode_group(
-            path,
-            &cg.block,
-            &channels,
-            &chunks,
-            g.mmap(),
-            gi,
-            wanted,
-            &mut out,
-        )?;
-    }
-    Ok(out)
+/// The decoded channels of a file: every decoded column (a group's time master, then its
+/// channels) in one buffer, column after column, so that a log on one time grid takes the
+/// buffer as it is.
+#[derive(Debug, Clone, Default)]
+pub struct Signals {
+    /// The columns, one after another.
+    pub data: Vec<f64>,
+    /// The channels, in file order (group by group).
+    pub signals: Vec<Signal>,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn decode_group(
-    path: &Path,
-    cgb: &ChannelGroupBlock,
-    channels: &[Channel<'_>],
-    chunks: &[&[u8]],
-    mmap: &[u8],
-    group: usize,
-    wanted: Option<&[&str]>,
-    out: &mut Vec<Signal>,
-) -> Result<(), LogError> {
-    let record_size = cgb.record_size as usize + cgb.invalidation_size as usize;
-    let cycles = cgb.cycle_count as usize;
-    if record_size == 0 {
-        return Ok(());
+impl Signals {
+    /// The time stamps [s] of `s`.
+    pub fn time<'a>(&'a self, s: &'a Signal) -> &'a [f64] {
+        match &s.own_time {
+            Some(t) => t,
+            None => &self.data[s.time.clone()],
+        }
     }
-    let available: usize = chunks.iter().map(|c| c.len() / record_size).sum();
-    if available < cycles {
-        return Err(corrupt(
-            path,
-            format!("channel group {group} promises {cycles} records but its data holds {available}; the file is truncated"),
-        ));
+
+    /// The physical values of `s`.
+    pub fn values(&self, s: &Signal) -> &[f64] {
+        &self.data[s.values.clone()]
     }
-    let n = cycles;
-    let rec: Vec<&[u8]> = chunks
-        .iter()
-        .flat_map(|c| c.chunks_exact(record_size))
-        .take(n)
-        .collect();
-    let master = channels
-        .iter()
-        .find(|c| is_master(c.block()) && c.block().sync_type == 1);
-    let Some(master) = master else {
-        return Err(LogError::from(MdfError::NoTime {
-            path: path.to_path_buf(),
-            group,
-        }));
-    };
-    let mut time_values = None;
-    for ch in channels {
-        let b = ch.block();
-        if is_master(b) {
-            continue;
-        }
-        let name = name_of(ch);
-        if wanted.is_some_and(|w| !w.contains(&name.as_str())) {
-            continue;
-        }
-        if let Some(prev) = out.iter().find(|s| s.name == name) {
-            return Err(LogError::from(MdfError::Ambiguous {
-                path: path.to_path_buf(),
-                channel: name,
-                first: prev.group,
-                second: group,
-            }));
-        }
-        let time = match &time_values {
-            Some(t) => Arc::clone(t),
-            None => {
-                let (t, _) = channel_values(
-                    path,
-                    master.block(),
-                    &rec,
-                    record_size,
-                    n,
-                    mmap,
-                    group,
-                    "time",
-                )?;
-                let t = Arc::new(t);
-                time_values = Some(Arc::clone(&t));
-                t
-            }
-        };
-        let (mut values, text_table) =
-            channel_values(path, b, &rec, record_size, n, mmap, group, &name)?;
-        let mut time_for = time;
-        // Invalid samples (invalidation bit set) are left out: they show up as gaps.
-        if b.flags & 0b10 != 0 && cgb.invalidation_size > 0 {
-            let base = cgb.record_size as usize;
-            let bit = b.pos_invalidation_bit as usize;
-            let valid: Vec<bool> = (0..n)
-                .map(|r| rec[r][base + bit / 8] >> (bit % 8) & 1 == 0)
-                .collect();
-            if valid.iter().any(|v| !v) {
-                let t: Vec<f64> = time_for
-                    .iter()
-                    .zip(&valid)
-                    .filter(|(_, v)| **v)
-                    .map(|(t, _)| *t)
-                    .collect();
-                values = values
-                    .into_iter()
-                    .zip(&valid)
-                    .filter(|(_, v)| **v)
-                    .map(|(x, _)| x)
-                    .collect();
-                time_for = Arc::new(t);
-            }
-        }
-        out.push(Signal {
-            unit: ch
-                .unit()
-                .ok()
-                .flatten()
-                .unwrap_or_default()
-                .trim()
-                .to_owned(),
-            comment: strip_xml(&ch.comment().ok().flatten().unwrap_or_default()),
-            name,
-            group,
-            time: time_for,
-            values,
-            text_table,
-        });
-    }
-    Ok(())
 }
 
-/// Decodes channel `b` over `n` records and applies its conversion. Returns the values and
-/// whether a text table was left unapplied.
-#[allow(clippy::too_many_arguments)]
-fn channel_values(
+/// How one column is stored in a record.
+#[derive(Debug, Clone, Copy)]
+enum Kind {
+    /// No bytes: the record index.
+    Virtual,
+    F64 {
+        off: usize,
+        be: bool,
+    },
+    F32 {
+        off: usize,
+        be: bool,
+    },
+    Int {
+        off: usize,
+        width: usize,
+        bit_off: usize,
+        bits: usize,
+        signed: bool,
+        be: bool,
+    },
+}
+
+/// One column to decode: its layout, its conversion and where it goes in the group's block.
+struct Column<'a> {
+    kind: Kind,
+    conversion: Option<&'a ConversionBlock>,
+    name: String,
+}
+
+/// Checks channel `b` and says how to decode it (and whether a text table is left unapplied).
+fn plan_column<'a>(
     path: &Path,
-    b: &ChannelBlock,
-    rec: &[&[u8]],
+    b: &'a ChannelBlock,
     record_size: usize,
-    n: usize,
-    mmap: &[u8],
     group: usize,
     name: &str,
-) -> Result<(Vec<f64>, bool), LogError> {
+) -> Result<(Column<'a>, bool), LogError> {
     let not_numeric = |what: &str| {
         LogError::from(MdfError::NotNumeric {
             path: path.to_path_buf(),
@@ -528,61 +388,33 @@ fn channel_values(
             "{bits}-bit values at byte {off} of {record_size}-byte records"
         )));
     }
-    let rows = rec.iter().map(|r| &r[off..off + width]);
-    let int_raw = |row: &[u8], be: bool| -> u64 {
-        let mut x = 0u64;
-        if be {
-            for &byte in row {
-                x = (x << 8) | byte as u64;
-            }
-        } else {
-            for (k, &byte) in row.iter().enumerate() {
-                x |= (byte as u64) << (8 * k);
-            }
-        }
-        let x = x >> bit_off;
-        if bits >= 64 {
-            x
-        } else {
-            x & ((1u64 << bits) - 1)
-        }
-    };
-    let raw: Vec<f64> = if virtual_channel {
-        (0..n).map(|r| r as f64).collect()
+    let kind = if virtual_channel {
+        Kind::Virtual
     } else {
         match b.data_type {
-            DataType::UnsignedIntegerLE | DataType::UnsignedIntegerBE => {
-                let be = matches!(b.data_type, DataType::UnsignedIntegerBE);
-                rows.map(|row| int_raw(row, be) as f64).collect()
-            }
-            DataType::SignedIntegerLE | DataType::SignedIntegerBE => {
-                let be = matches!(b.data_type, DataType::SignedIntegerBE);
-                let shift = 64 - bits.min(64);
-                rows.map(|row| (((int_raw(row, be) << shift) as i64) >> shift) as f64)
-                    .collect()
-            }
+            DataType::UnsignedIntegerLE
+            | DataType::UnsignedIntegerBE
+            | DataType::SignedIntegerLE
+            | DataType::SignedIntegerBE => Kind::Int {
+                off,
+                width,
+                bit_off,
+                bits,
+                signed: matches!(
+                    b.data_type,
+                    DataType::SignedIntegerLE | DataType::SignedIntegerBE
+                ),
+                be: matches!(
+                    b.data_type,
+                    DataType::UnsignedIntegerBE | DataType::SignedIntegerBE
+                ),
+            },
             DataType::FloatLE | DataType::FloatBE if bit_off == 0 && (bits == 32 || bits == 64) => {
                 let be = matches!(b.data_type, DataType::FloatBE);
                 if bits == 64 {
-                    rows.map(|row| {
-                        let a: [u8; 8] = row.try_into().expect("8 bytes");
-                        if be {
-                            f64::from_be_bytes(a)
-                        } else {
-                            f64::from_le_bytes(a)
-                        }
-                    })
-                    .collect()
+                    Kind::F64 { off, be }
                 } else {
-                    rows.map(|row| {
-                        let a: [u8; 4] = row.try_into().expect("4 bytes");
-                        (if be {
-                            f32::from_be_bytes(a)
-                        } else {
-                            f32::from_le_bytes(a)
-                        }) as f64
-                    })
-                    .collect()
+                    Kind::F32 { off, be }
                 }
             }
             DataType::StringLatin1
@@ -600,28 +432,110 @@ fn channel_values(
     if b.channel_type == 1 {
         return Err(not_numeric("variable-length data (text or bytes)"));
     }
-    match &b.conversion {
-        None => Ok((raw, false)),
-        Some(cc) => convert(cc, raw, mmap).map_err(|what| not_numeric(&what)),
+    let text_table = match b.conversion.as_ref().map(|c| c.conversion_type) {
+        Some(
+            ConversionType::ValueToText
+            | ConversionType::RangeToText
+            | ConversionType::BitfieldText,
+        ) => true,
+        Some(ConversionType::TextToValue | ConversionType::TextToText) => {
+            return Err(not_numeric("text"))
+        }
+        _ => false,
+    };
+    Ok((
+        Column {
+            kind,
+            conversion: b.conversion.as_ref(),
+            name: name.to_owned(),
+        },
+        text_table,
+    ))
+}
+
+/// Decodes `kind` from the records `recs` (`rs` bytes each; record `first` is the first)
+/// into `out`, one value per record. A tight loop per layout.
+fn decode_column(kind: Kind, recs: &[u8], rs: usize, first: usize, out: &mut [f64]) {
+    let rows = recs.chunks_exact(rs);
+    match kind {
+        Kind::Virtual => {
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = (first + k) as f64;
+            }
+        }
+        Kind::F64 { off, be: false } => {
+            for (o, r) in out.iter_mut().zip(rows) {
+                *o = f64::from_le_bytes(r[off..off + 8].try_into().expect("8 bytes"));
+            }
+        }
+        Kind::F64 { off, be: true } => {
+            for (o, r) in out.iter_mut().zip(rows) {
+                *o = f64::from_be_bytes(r[off..off + 8].try_into().expect("8 bytes"));
+            }
+        }
+        Kind::F32 { off, be: false } => {
+            for (o, r) in out.iter_mut().zip(rows) {
+                *o = f32::from_le_bytes(r[off..off + 4].try_into().expect("4 bytes")) as f64;
+            }
+        }
+        Kind::F32 { off, be: true } => {
+            for (o, r) in out.iter_mut().zip(rows) {
+                *o = f32::from_be_bytes(r[off..off + 4].try_into().expect("4 bytes")) as f64;
+            }
+        }
+        Kind::Int {
+            off,
+            width,
+            bit_off,
+            bits,
+            signed,
+            be,
+        } => {
+            let mask = if bits >= 64 {
+                u64::MAX
+            } else {
+                (1u64 << bits) - 1
+            };
+            let shift = 64 - bits.min(64);
+            for (o, r) in out.iter_mut().zip(rows) {
+                let row = &r[off..off + width];
+                let mut x = 0u64;
+                if be {
+                    for &byte in row {
+                        x = (x << 8) | byte as u64;
+                    }
+                } else {
+                    for (k, &byte) in row.iter().enumerate() {
+                        x |= (byte as u64) << (8 * k);
+                    }
+                }
+                let x = (x >> bit_off) & mask;
+                *o = if signed {
+                    (((x << shift) as i64) >> shift) as f64
+                } else {
+                    x as f64
+                };
+            }
+        }
     }
 }
 
-/// Applies a conversion the way asammdf does (linear and rational bit for bit).
-fn convert(cc: &ConversionBlock, mut x: Vec<f64>, mmap: &[u8]) -> Result<(Vec<f64>, bool), String> {
+/// Applies a conversion in place the way asammdf does (linear and rational bit for bit).
+/// Text conversions were sorted out by [`plan_column`].
+fn convert(cc: &ConversionBlock, x: &mut [f64], mmap: &[u8]) -> Result<(), String> {
     let v = &cc.values;
     match cc.conversion_type {
-        ConversionType::Identity => Ok((x, false)),
+        ConversionType::Identity => Ok(()),
         ConversionType::Linear if v.len() >= 2 => {
             let (b, a) = (v[0], v[1]);
             if (a, b) != (1.0, 0.0) {
-                for s in &mut x {
-                    *s *= a;
-                    if b != 0.0 {
-                        *s += b;
-                    }
+                if b != 0.0 {
+                    x.iter_mut().for_each(|s| *s = *s * a + b);
+                } else {
+                    x.iter_mut().for_each(|s| *s *= a);
                 }
             }
-            Ok((x, false))
+            Ok(())
         }
         ConversionType::Rational if v.len() >= 6 => {
             let (p1, p2, p3, p4, p5, p6) = (v[0], v[1], v[2], v[3], v[4], v[5]);
@@ -636,38 +550,341 @@ fn convert(cc: &ConversionBlock, mut x: Vec<f64>, mmap: &[u8]) -> Result<(Vec<f6
                     x.iter_mut().for_each(|s| *s *= k);
                 }
             } else {
-                for s in &mut x {
+                for s in x {
                     let q = *s * *s;
                     *s = (p1 * q + p2 * *s + p3) / (p4 * q + p5 * *s + p6);
                 }
             }
-            Ok((x, false))
+            Ok(())
         }
         ConversionType::ValueToText
         | ConversionType::RangeToText
-        | ConversionType::BitfieldText => Ok((x, true)),
-        ConversionType::TextToValue | ConversionType::TextToText => Err("text".into()),
+        | ConversionType::BitfieldText
+        | ConversionType::TextToValue
+        | ConversionType::TextToText => Ok(()),
         _ => {
             // Algebraic and table conversions: the crate evaluates them sample by sample.
-            let mut out = Vec::with_capacity(x.len());
             for s in x {
                 let phys = cc
-                    .apply_decoded(DecodedValue::Float(s), mmap)
+                    .apply_decoded(DecodedValue::Float(*s), mmap)
                     .map_err(|e| {
                         format!(
                             "values its {:?} conversion cannot convert ({e:?})",
                             cc.conversion_type
                         )
                     })?;
-                match phys {
-                    DecodedValue::Float(f) => out.push(f),
-                    DecodedValue::UnsignedInteger(u) => out.push(u as f64),
-                    DecodedValue::SignedInteger(i) => out.push(i as f64),
+                *s = match phys {
+                    DecodedValue::Float(f) => f,
+                    DecodedValue::UnsignedInteger(u) => u as f64,
+                    DecodedValue::SignedInteger(i) => i as f64,
                     _ => return Err(format!("text from its {:?} conversion", cc.conversion_type)),
+                };
+            }
+            Ok(())
+        }
+    }
+}
+
+/// The records of one data group: its data blocks as they are (each holding whole records
+/// of its only channel group), or its records split per channel group.
+enum Records<'a> {
+    Blocks(Vec<ResolvedDataBlock<'a>>),
+    Split(Vec<Vec<u8>>),
+}
+
+/// One channel group to decode.
+struct Work<'a> {
+    group: usize,
+    /// Index into the data groups' records, and the channel group's place in its data group.
+    records: usize,
+    k: usize,
+    record_size: usize,
+    /// The group's data bytes (without the invalidation bytes) per record.
+    data_size: usize,
+    invalidation_size: usize,
+    n: usize,
+    /// Column 0: the time master; then the channels.
+    columns: Vec<Column<'a>>,
+    /// Per channel (columns 1..): its invalidation bit, when it has one.
+    invalid_bit: Vec<Option<usize>>,
+    /// Index of the group's first column in `Signals::data`.
+    start: usize,
+}
+
+/// Records per decoding task: about 0.5 MB of 488-byte records, so that decoding a task's
+/// columns one after another reads its records from the core's cache.
+const TASK_RECORDS: usize = 1024;
+
+fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Signals, LogError> {
+    let groups = mdf.channel_groups();
+    let all_channels: Vec<Vec<Channel<'_>>> = groups.iter().map(|g| g.channels()).collect();
+    let mut signals: Vec<Signal> = Vec::new();
+    let mut records: Vec<(*const u8, Records<'_>)> = Vec::new();
+    let mut work: Vec<Work<'_>> = Vec::new();
+    let mut total = 0usize;
+    // First the layout: every wanted channel checked, the data blocks read (##DZ inflated),
+    // the record counts checked against the data, and each column's place in the buffer.
+    for (gi, (g, channels)) in groups.iter().zip(&all_channels).enumerate() {
+        let needed = channels.iter().any(|ch| {
+            !is_master(ch.block()) && wanted.is_none_or(|w| w.contains(&name_of(ch).as_str()))
+        });
+        if !needed {
+            continue;
+        }
+        let dg = g.raw_data_group();
+        let key = dg as *const _ as *const u8;
+        let ri = match records.iter().position(|(k, _)| *k == key) {
+            Some(ri) => ri,
+            None => {
+                let blocks = dg.resolved_data_blocks(g.mmap()).map_err(|e| {
+                    corrupt(path, format!("data blocks of channel group {gi}: {e:?}"))
+                })?;
+                let id_size = dg.block.record_id_size as usize;
+                let mut whole = false;
+                if dg.channel_groups.len() == 1 && id_size == 0 {
+                    let size = dg.channel_groups[0].block.record_size as usize
+                        + dg.channel_groups[0].block.invalidation_size as usize;
+                    whole = size > 0 && blocks.iter().all(|b| b.data.len() % size == 0);
+                }
+                let r = if whole {
+                    // Whole records in every block: decoded in place, nothing copied.
+                    Records::Blocks(blocks)
+                } else {
+                    let mut data: Vec<u8> =
+                        Vec::with_capacity(blocks.iter().map(|b| b.data.len()).sum());
+                    for b in &blocks {
+                        data.extend_from_slice(b.data.as_slice());
+                    }
+                    drop(blocks);
+                    let sizes: Vec<(u64, usize)> = dg
+                        .channel_groups
+                        .iter()
+                        .map(|cg| {
+                            (
+                                cg.block.record_id,
+                                cg.block.record_size as usize + cg.block.invalidation_size as usize,
+                            )
+                        })
+                        .collect();
+                    Records::Split(split_records(path, data, id_size, &sizes)?)
+                };
+                records.push((key, r));
+                records.len() - 1
+            }
+        };
+        let cg = g.raw_channel_group();
+        let k = dg
+            .channel_groups
+            .iter()
+            .position(|c| std::ptr::eq(c, cg))
+            .expect("the group belongs to its data group");
+        let cgb = &cg.block;
+        let record_size = cgb.record_size as usize + cgb.invalidation_size as usize;
+        let cycles = cgb.cycle_count as usize;
+        if record_size == 0 {
+            continue;
+        }
+        let available: usize = match &records[ri].1 {
+            Records::Blocks(b) => b.iter().map(|b| b.data.len() / record_size).sum(),
+            Records::Split(s) => s[k].len() / record_size,
+        };
+        if available < cycles {
+            return Err(corrupt(
+                path,
+                format!("channel group {gi} promises {cycles} records but its data holds {available}; the file is truncated"),
+            ));
+        }
+        let n = cycles;
+        let Some(master) = channels
+            .iter()
+            .find(|c| is_master(c.block()) && c.block().sync_type == 1)
+        else {
+            return Err(LogError::from(MdfError::NoTime {
+                path: path.to_path_buf(),
+                group: gi,
+            }));
+        };
+        let mut columns = Vec::new();
+        let mut invalid_bit = Vec::new();
+        let start = total;
+        for ch in channels {
+            let b = ch.block();
+            if is_master(b) {
+                continue;
+            }
+            let name = name_of(ch);
+            if wanted.is_some_and(|w| !w.contains(&name.as_str())) {
+                continue;
+            }
+            if let Some(prev) = signals.iter().find(|s| s.name == name) {
+                return Err(LogError::from(MdfError::Ambiguous {
+                    path: path.to_path_buf(),
+                    channel: name,
+                    first: prev.group,
+                    second: gi,
+                }));
+            }
+            if columns.is_empty() {
+                let (t, _) = plan_column(path, master.block(), record_size, gi, "time")?;
+                columns.push(t);
+            }
+            let (c, text_table) = plan_column(path, b, record_size, gi, &name)?;
+            columns.push(c);
+            invalid_bit.push(
+                (b.flags & 0b10 != 0 && cgb.invalidation_size > 0)
+                    .then_some(b.pos_invalidation_bit as usize),
+            );
+            signals.push(Signal {
+                unit: ch
+                    .unit()
+                    .ok()
+                    .flatten()
+                    .unwrap_or_default()
+                    .trim()
+                    .to_owned(),
+                comment: strip_xml(&ch.comment().ok().flatten().unwrap_or_default()),
+                name,
+                group: gi,
+                time: start..start + n,
+                values: 0..0,
+                own_time: None,
+                text_table,
+            });
+        }
+        total = columns
+            .len()
+            .checked_mul(n)
+            .and_then(|c| c.checked_add(total))
+            .ok_or_else(|| corrupt(path, format!("channel group {gi}: {n} records")))?;
+        work.push(Work {
+            group: gi,
+            records: ri,
+            k,
+            record_size,
+            data_size: cgb.record_size as usize,
+            invalidation_size: cgb.invalidation_size as usize,
+            n,
+            columns,
+            invalid_bit,
+            start,
+        });
+    }
+    // Fresh zero pages: each is touched first by the task that writes it.
+    let mut data = vec![0.0f64; total];
+    let mut rest: &mut [f64] = &mut data;
+    let mut next = 0;
+    for w in &work {
+        let (block, tail) = std::mem::take(&mut rest).split_at_mut(w.columns.len() * w.n);
+        rest = tail;
+        let chunks: Vec<&[u8]> = match &records[w.records].1 {
+            Records::Blocks(b) => b.iter().map(|b| b.data.as_slice()).collect(),
+            Records::Split(s) => vec![&s[w.k][..]],
+        };
+        let mmap = groups[w.group].mmap();
+        decode_work(path, w, &chunks, block, mmap)?;
+        // The signals of this group, in order: their value columns.
+        for (c, s) in signals[next..next + w.columns.len() - 1]
+            .iter_mut()
+            .enumerate()
+        {
+            s.time = w.start..w.start + w.n;
+            s.values = w.start + (c + 1) * w.n..w.start + (c + 2) * w.n;
+        }
+        // Invalid samples (invalidation bit set) are left out: they show up as gaps.
+        for (c, bit) in w.invalid_bit.iter().enumerate() {
+            let Some(bit) = *bit else { continue };
+            let s = &mut signals[next + c];
+            let valid: Vec<bool> = chunks
+                .iter()
+                .flat_map(|c| c.chunks_exact(w.record_size))
+                .take(w.n)
+                .map(|r| r[w.data_size + bit / 8] >> (bit % 8) & 1 == 0)
+                .collect();
+            debug_assert!(w.invalidation_size > 0);
+            if valid.iter().any(|v| !v) {
+                let time: Vec<f64> = block[..w.n]
+                    .iter()
+                    .zip(&valid)
+                    .filter(|(_, v)| **v)
+                    .map(|(t, _)| *t)
+                    .collect();
+                let col = &mut block[(c + 1) * w.n..(c + 2) * w.n];
+                let mut m = 0;
+                for r in 0..w.n {
+                    if valid[r] {
+                        col[m] = col[r];
+                        m += 1;
+                    }
+                }
+                s.values.end = s.values.start + m;
+                s.own_time = Some(time);
+            }
+        }
+        next += w.columns.len() - 1;
+    }
+    Ok(Signals { data, signals })
+}
+
+/// Decodes the columns of one channel group into `block` (column after column, `w.n`
+/// values each), in parallel over runs of [`TASK_RECORDS`] records.
+fn decode_work(
+    path: &Path,
+    w: &Work<'_>,
+    chunks: &[&[u8]],
+    block: &mut [f64],
+    mmap: &[u8],
+) -> Result<(), LogError> {
+    use rayon::prelude::*;
+    if w.n == 0 {
+        return Ok(());
+    }
+    let rs = w.record_size;
+    // The tasks: (records, index of the first, count).
+    let mut tasks: Vec<(&[u8], usize, usize)> = Vec::new();
+    let mut first = 0;
+    'chunks: for c in chunks {
+        for run in c.chunks(TASK_RECORDS * rs) {
+            let count = (run.len() / rs).min(w.n - first);
+            if count == 0 {
+                break 'chunks;
+            }
+            tasks.push((&run[..count * rs], first, count));
+            first += count;
+        }
+    }
+    debug_assert_eq!(first, w.n);
+    let mut outs: Vec<Vec<&mut [f64]>> = (0..tasks.len())
+        .map(|_| Vec::with_capacity(w.columns.len()))
+        .collect();
+    for col in block.chunks_mut(w.n) {
+        let mut rest = col;
+        for (t, &(_, _, count)) in tasks.iter().enumerate() {
+            let (a, b) = std::mem::take(&mut rest).split_at_mut(count);
+            outs[t].push(a);
+            rest = b;
+        }
+    }
+    let failed = tasks
+        .into_par_iter()
+        .zip(outs)
+        .map(|((recs, first, _), outs)| {
+            for (c, (col, out)) in w.columns.iter().zip(outs).enumerate() {
+                decode_column(col.kind, recs, rs, first, out);
+                if let Some(cc) = col.conversion {
+                    convert(cc, out, mmap).map_err(|e| (c, e))?;
                 }
             }
-            Ok((out, false))
-        }
+            Ok(())
+        })
+        .find_map_first(|r: Result<(), (usize, String)>| r.err());
+    match failed {
+        None => Ok(()),
+        Some((c, what)) => Err(LogError::from(MdfError::NotNumeric {
+            path: path.to_path_buf(),
+            channel: w.columns[c].name.clone(),
+            group: w.group,
+            what,
+        })),
     }
 }
 
@@ -760,25 +977,56 @@ mod tests {
     }
 
     #[test]
+    fn integers_at_bit_offsets_decode_signed_and_unsigned_in_both_byte_orders() {
+        // Records of 3 bytes; a 12-bit field at bit 4 of bytes 0..2, raw 0xABC (2748 as
+        // unsigned, -1348 as signed 12-bit); byte 2 is 0x7F.
+        let le = [0xC0u8, 0xAB, 0x7F].repeat(3);
+        let be = [0xAB, 0xC0, 0x7F].repeat(3);
+        let int = |signed, be| Kind::Int {
+            off: 0,
+            width: 2,
+            bit_off: 4,
+            bits: 12,
+            signed,
+            be,
+        };
+        let mut out = [0.0; 3];
+        decode_column(int(false, false), &le, 3, 0, &mut out);
+        assert_eq!(out, [2748.0; 3]);
+        decode_column(int(true, false), &le, 3, 0, &mut out);
+        assert_eq!(out, [-1348.0; 3]);
+        // Big-endian 0xABC0 >> 4 = 0xABC too.
+        decode_column(int(true, true), &be, 3, 0, &mut out);
+        assert_eq!(out, [-1348.0; 3]);
+        decode_column(Kind::Virtual, &le, 3, 7, &mut out);
+        assert_eq!(out, [7.0, 8.0, 9.0]);
+    }
+
+    #[test]
     fn written_mdf_reads_back_bit_for_bit() {
         let mut log = Log::new(vec![
             ChannelInfo::new("t", "s", "time"),
             ChannelInfo::new("vx", "m/s", "speed"),
         ]);
-        for k in 0..500 {
+        // More records than one decoding task takes: the runs join up.
+        let n = 3 * TASK_RECORDS + 17;
+        for k in 0..n {
             log.push_row(&[k as f64 * 0.01, 20.0 + (k as f64 * 0.37).sin() / 3.0]);
         }
         let dir = std::env::temp_dir().join(format!("vestim-mdf-unit-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("a.mf4");
         log.write_mdf(&path).unwrap();
-        let sig = read_signals(&path, None).unwrap();
+        let all = read_signals(&path, None).unwrap();
+        let sig = &all.signals;
         assert_eq!(sig.len(), 1);
         assert_eq!(sig[0].name, "vx");
         assert_eq!(sig[0].unit, "m/s");
         assert_eq!(sig[0].comment, "speed");
-        assert_eq!(sig[0].values, log.column("vx").unwrap());
-        assert_eq!(&sig[0].time[..], log.column("t").unwrap());
+        assert_eq!(all.values(&sig[0]), log.column("vx").unwrap());
+        assert_eq!(all.time(&sig[0]), log.column("t").unwrap());
+        // The time master, then the channel: one buffer, column after column.
+        assert_eq!(all.data.len(), 2 * n);
         // Every truncation is a clear error, never a panic.
         let bytes = std::fs::read(&path).unwrap();
         for cut in [0, 10, 63, 100, 200, 1000, bytes.len() / 2, bytes.len() - 8] {

@@ -310,6 +310,28 @@ impl Log {
         })
     }
 
+    /// A log from one buffer holding its columns one after another (`len` samples each):
+    /// taken as it is, nothing copied.
+    pub fn from_flat(
+        channels: Vec<ChannelInfo>,
+        data: Vec<f64>,
+        len: usize,
+    ) -> Result<Self, LogError> {
+        check_unique(&channels)?;
+        if data.len() != channels.len() * len {
+            return Err(LogError::ColumnCount {
+                channels: channels.len(),
+                columns: if len == 0 { 0 } else { data.len() / len },
+            });
+        }
+        Ok(Log {
+            channels,
+            data,
+            len,
+            stride: len,
+        })
+    }
+
     /// Appends one sample: `row[i]` is the value of channel `i`.
     ///
     /// # Panics

@@ -210,13 +210,16 @@ fn read_mdf(
             .map(|e| e.logger.as_str())
             .collect()
     });
-    let mut signals = mdf::read_signals(path, wanted.as_deref())?;
+    let mdf::Signals {
+        mut data,
+        signals: mut all,
+    } = mdf::read_signals(path, wanted.as_deref())?;
     let (infos, signals): (Vec<ChannelInfo>, Vec<Signal>) = match map {
         Some(m) => {
             let mut infos = Vec::new();
             let mut picked = Vec::new();
             for e in m.entries.iter().filter(|e| e.vestim != channels::T) {
-                let Some(k) = signals.iter().position(|s| s.name == e.logger) else {
+                let Some(k) = all.iter().position(|s| s.name == e.logger) else {
                     let names = mdf::channel_names(path)?;
                     return Err(missing(
                         path,
@@ -226,9 +229,9 @@ fn read_mdf(
                         names.iter().map(String::as_str).collect(),
                     ));
                 };
-                let mut s = signals.swap_remove(k);
+                let s = all.swap_remove(k);
                 check_file_unit(path, &e.logger, &s.unit, &e.unit)?;
-                units::convert_in_place(&mut s.values, &e.unit, &e.si)
+                units::convert_in_place(&mut data[s.values.clone()], &e.unit, &e.si)
                     .expect("the map checked the unit");
                 if s.text_table {
                     report.notes.push(format!(
@@ -242,7 +245,7 @@ fn read_mdf(
             (infos, picked)
         }
         None => {
-            let infos = signals
+            let infos = all
                 .iter()
                 .map(|s| match channels::describe(&s.name) {
                     Some(c) if s.comment.is_empty() => {
@@ -251,27 +254,75 @@ fn read_mdf(
                     _ => ChannelInfo::new(&s.name, &s.unit, &s.comment),
                 })
                 .collect();
-            (infos, signals)
+            (infos, all)
         }
     };
     let m = map.unwrap_or(&default_map);
+    let mut all_infos = vec![channels::describe(channels::T).expect("t is in the catalogue")];
+    all_infos.extend(infos);
+    fn time_of<'a>(data: &'a [f64], s: &'a Signal) -> &'a [f64] {
+        match &s.own_time {
+            Some(t) => t,
+            None => &data[s.time.clone()],
+        }
+    }
     let series: Vec<(&str, &[f64], &[f64])> = signals
         .iter()
-        .map(|s| (s.name.as_str(), &s.time[..], &s.values[..]))
+        .map(|s| (s.name.as_str(), time_of(&data, s), &data[s.values.clone()]))
         .collect();
-    let aligned = if !series.is_empty() && on_one_grid(&series, m.rate_hz) {
-        // Taken as logged: the values move into the log uncopied.
+    if !series.is_empty() && on_one_grid(&series, m.rate_hz) {
+        // Taken as logged: the time and the values are columns of the decoded buffer
+        // already; put in the log's order in place, or gathered into a new buffer when the
+        // buffer holds other columns too (several groups on one grid).
         drop(series);
-        let time = signals[0].time.to_vec();
-        (time, signals.into_iter().map(|s| s.values).collect())
-    } else {
-        align(path, &series, m.rate_hz, m.gaps, report)?
-    };
-    let mut all = vec![channels::describe(channels::T).expect("t is in the catalogue")];
-    all.extend(infos);
+        let mut cols = vec![signals[0].time.clone()];
+        cols.extend(signals.iter().map(|s| s.values.clone()));
+        let data = match columns_in_place(&mut data, &cols) {
+            true => data,
+            false => {
+                let mut out = Vec::with_capacity(cols.len() * cols[0].len());
+                for c in &cols {
+                    out.extend_from_slice(&data[c.clone()]);
+                }
+                out
+            }
+        };
+        return Log::from_flat(all_infos, data, cols[0].len());
+    }
+    let aligned = align(path, &series, m.rate_hz, m.gaps, report)?;
     let mut cols = vec![aligned.0];
     cols.extend(aligned.1);
-    Log::from_columns(all, cols)
+    Log::from_columns(all_infos, cols)
+}
+
+/// Reorders `data` in place so that its columns are `cols` (ranges of one length into it),
+/// one after another, when they are distinct whole columns that make up all of `data`.
+/// False (and `data` untouched) otherwise.
+fn columns_in_place(data: &mut [f64], cols: &[std::ops::Range<usize>]) -> bool {
+    let n = cols[0].len();
+    if n == 0 || data.len() != n * cols.len() {
+        return false;
+    }
+    // perm[i]: the column now at place perm[i] goes to place i.
+    let mut perm = Vec::with_capacity(cols.len());
+    let mut seen = vec![false; cols.len()];
+    for c in cols {
+        if c.len() != n || c.start % n != 0 || std::mem::replace(&mut seen[c.start / n], true) {
+            return false;
+        }
+        perm.push(c.start / n);
+    }
+    for i in 0..perm.len() {
+        let mut j = perm[i];
+        while j < i {
+            j = perm[j];
+        }
+        if j != i {
+            let (a, b) = data.split_at_mut(j * n);
+            a[i * n..(i + 1) * n].swap_with_slice(&mut b[..n]);
+        }
+    }
+    true
 }
 
 /// True when every series has the same time axis, increasing at `rate_hz` (within 1 % of
@@ -282,13 +333,18 @@ fn on_one_grid(series: &[(&str, &[f64], &[f64])], rate_hz: f64) -> bool {
     series
         .iter()
         .all(|(_, t, v)| (std::ptr::eq(*t, first) || *t == first) && v.len() == t.len())
-        && first.iter().all(|x| x.is_finite())
-        && series
-            .iter()
-            .all(|(_, _, v)| v.iter().all(|x| x.is_finite()))
+        && all_finite(first)
+        && series.iter().all(|(_, _, v)| all_finite(v))
         && first
             .windows(2)
             .all(|w| ((w[1] - w[0]) - dt).abs() <= 0.01 * dt)
+}
+
+/// True when every value is finite. Checked 64 values at a time without an early exit
+/// inside a run, so that the loop is vectorised (a 176 MB log takes a few ms).
+fn all_finite(v: &[f64]) -> bool {
+    v.chunks(64)
+        .all(|c| c.iter().fold(true, |ok, x| ok & x.is_finite()))
 }
 
 /// Brings series `(name, time, values)` onto one time grid (module documentation).
@@ -437,6 +493,35 @@ pub fn align(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn columns_are_put_in_order_in_place_only_when_they_fill_the_buffer() {
+        // Four columns of 3: A B C D; wanted D A C B (every cycle length up to 3).
+        let col = |k: usize| (0..3).map(move |i| (10 * k + i) as f64);
+        let mut data: Vec<f64> = (0..4).flat_map(col).collect();
+        let order = [3, 0, 2, 1];
+        let cols: Vec<_> = order.iter().map(|&k| k * 3..k * 3 + 3).collect();
+        assert!(columns_in_place(&mut data, &cols));
+        let want: Vec<f64> = order.iter().flat_map(|&k| col(k)).collect();
+        assert_eq!(data, want);
+        for order in [[1, 2, 0, 3], [2, 0, 1, 3], [1, 0, 3, 2]] {
+            let mut data: Vec<f64> = (0..4).flat_map(col).collect();
+            let cols: Vec<_> = order.iter().map(|&k| k * 3..k * 3 + 3).collect();
+            assert!(columns_in_place(&mut data, &cols));
+            assert_eq!(data, order.iter().flat_map(|&k| col(k)).collect::<Vec<_>>());
+        }
+        // A column left out, a column twice, or a range off the column grid: untouched.
+        let orig: Vec<f64> = (0..4).flat_map(col).collect();
+        for cols in [
+            vec![0..3, 3..6, 6..9],
+            vec![0..3, 0..3, 6..9, 9..12],
+            vec![1..4, 3..6, 6..9, 9..12],
+        ] {
+            let mut data = orig.clone();
+            assert!(!columns_in_place(&mut data, &cols));
+            assert_eq!(data, orig);
+        }
+    }
 
     #[test]
     fn slower_channels_are_interpolated_onto_the_grid() {

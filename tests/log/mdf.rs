@@ -88,7 +88,8 @@ fn asammdf_logger_files_read_as_asammdf_reads_them() {
     for tag in ["plain", "deflate", "transposed"] {
         let file = dir.join(format!("logger-{tag}.mf4"));
         let want = asammdf_reading(&py, &file);
-        let got = read_signals(&file, None).unwrap();
+        let all = read_signals(&file, None).unwrap();
+        let got = &all.signals;
         assert_eq!(got.len(), want.len(), "{tag}: channel count");
         assert_eq!(want.len(), 8, "three groups: 4 + 2 + 2 data channels");
         for w in &want {
@@ -101,13 +102,13 @@ fn asammdf_logger_files_read_as_asammdf_reads_them() {
             assert_eq!(g.comment, w.comment, "{tag} {}", w.name);
             assert_eq!(g.text_table, w.text, "{tag} {}", w.name);
             assert_eq!(
-                to_bits(&g.time),
+                to_bits(all.time(g)),
                 w.timestamps,
                 "{tag} {}: time stamps",
                 w.name
             );
             assert_eq!(
-                to_bits(&g.values),
+                to_bits(all.values(g)),
                 w.values,
                 "{tag} {}: samples bit for bit",
                 w.name
@@ -116,13 +117,13 @@ fn asammdf_logger_files_read_as_asammdf_reads_them() {
         // The conversions were applied (not raw counts): AccLon = 0.01 * raw - 2 is near 0.1 g.
         let lon = got.iter().find(|g| g.name == "AccLon").unwrap();
         assert!(
-            lon.values.iter().all(|v| v.abs() < 0.11),
+            all.values(lon).iter().all(|v| v.abs() < 0.11),
             "{:?}",
-            &lon.values[..3]
+            &all.values(lon)[..3]
         );
         let temp = got.iter().find(|g| g.name == "TyreTempRaw").unwrap();
         assert_eq!(
-            temp.values[..3],
+            all.values(temp)[..3],
             [0.25, 0.75, 1.25],
             "rational (2x + 1) / 4"
         );
@@ -157,7 +158,7 @@ fn a_mapped_multi_rate_mdf_comes_in_si_on_the_100_hz_grid() {
     std::fs::write(&map, LOGGER_MAP).unwrap();
     let file = dir.join("logger-transposed.mf4");
     let raw = read_signals(&file, None).unwrap();
-    let sig = |n: &str| raw.iter().find(|g| g.name == n).unwrap();
+    let sig = |n: &str| raw.values(raw.signals.iter().find(|g| g.name == n).unwrap());
     let (log, report) = read_any_report(&file, Some(&map)).unwrap();
     // The 10 Hz group ends at 3.9 s: the grid covers 0..3.9 s at 100 Hz.
     assert_eq!(log.len(), 391);
@@ -171,14 +172,14 @@ fn a_mapped_multi_rate_mdf_comes_in_si_on_the_100_hz_grid() {
     // 100 Hz channels sit on the grid: converted sample by sample.
     let vx = log.column("vx").unwrap();
     for (k, v) in vx.iter().enumerate() {
-        assert_eq!(*v, (1.0 / 3.6) * sig("VehSpd").values[k], "vx {k}");
+        assert_eq!(*v, (1.0 / 3.6) * sig("VehSpd")[k], "vx {k}");
     }
     let ay = log.column("ay").unwrap();
-    assert_eq!(ay[7], 9.80665 * sig("AccLat").values[7]);
+    assert_eq!(ay[7], 9.80665 * sig("AccLat")[7]);
     // 50 Hz channels interpolated linearly between their samples.
     let d = log.column("delta_sw").unwrap();
     let deg = std::f64::consts::PI / 180.0;
-    let s50 = &sig("SteerWhlAng").values;
+    let s50 = sig("SteerWhlAng");
     assert!((d[10] - deg * s50[5]).abs() < 1e-12);
     assert!((d[11] - deg * 0.5 * (s50[5] + s50[6])).abs() < 1e-12);
     let rpm = 2.0 * std::f64::consts::PI / 60.0;
