@@ -3,9 +3,13 @@
 //!
 //! The blocks (identification, header, data and channel groups, channels, conversions,
 //! texts) are parsed, and compressed `##DZ` data blocks (deflate and transposed deflate)
-//! inflated, by the `mdf4-rs` crate. vestim decodes the samples of a group's records itself,
-//! one channel at a time over the whole record buffer: the crate's own per-value decoder
-//! returns an enum per sample and does not follow `##DZ` blocks.
+//! inflated, by the `mdf4-rs` crate. vestim decodes the samples of a group's records itself
+//! (the crate's own per-value decoder returns an enum per sample and does not follow `##DZ`
+//! blocks): from the data blocks as they are (records of interleaved groups split first),
+//! in runs of 1024 records decoded in parallel (rayon), each run one channel after another
+//! with a tight loop per layout and the conversion applied while the run is in cache. Every column (a group's time master, then
+//! its channels) goes into one buffer ([`Signals::data`]), which a log on one time grid takes
+//! as it is: the file's bytes and that buffer are the only large allocations.
 //!
 //! Conversions: none and 1:1, linear and rational are applied here exactly as asammdf
 //! applies them (so the values agree bit for bit); algebraic and table conversions that give
