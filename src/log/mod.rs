@@ -321,7 +321,7 @@ impl Log {
         if data.len() != channels.len() * len {
             return Err(LogError::ColumnCount {
                 channels: channels.len(),
-                columns: if len == 0 { 0 } else { data.len() / len },
+                columns: data.len().checked_div(len).unwrap_or(0),
             });
         }
         Ok(Log {
