@@ -340,8 +340,9 @@ fn on_one_grid(series: &[(&str, &[f64], &[f64])], rate_hz: f64) -> bool {
             .all(|w| ((w[1] - w[0]) - dt).abs() <= 0.01 * dt)
 }
 
-/// True when every value is finite. Checked 64 values at a time without an early exit
-/// inside a run, so that the loop is vectorised (a 176 MB log takes a few ms).
+/// True when every value is finite, checked 64 values at a time without an early exit inside
+/// a run (on the 22 M values of BENCHMARKS.md's MDF file: 106 M instructions with
+/// `on_one_grid`'s other checks, against 157 M with one exit per value; still not vectorised).
 fn all_finite(v: &[f64]) -> bool {
     v.chunks(64)
         .all(|c| c.iter().fold(true, |ok, x| ok & x.is_finite()))
