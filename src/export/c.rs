@@ -1,7 +1,7 @@
 //! The C99 export: one header and one source file per precision, from a [`Plan`].
 //!
 //! No heap, no global state (the weights are `static const` arrays), nothing beyond
-//! `<math.h>`; one call per sample:
+//! `<math.h>` and the freestanding `<stdint.h>`; one call per sample:
 //!
 //! ```c
 //! vestim_inputs in = {0};
@@ -12,12 +12,19 @@
 //!
 //! The code performs the operations of [`Plan::evaluate`] in the same order (clamp,
 //! normalise, `b2 + sum w2 tanh(b1 + W1 u)`, denormalise, mean), so in `double` it equals
-//! `vestim estimate` to rounding (vestim's own `tanh` and fused multiply-adds differ from
-//! `<math.h>`'s by a few 1e-16). The `float` copy does the same in single precision.
+//! `vestim estimate` to rounding: the export's own `tanh` (below) and vestim's
+//! ([`crate::nn::activation::tanh`]) are each within a few 1e-16 of the exact one, and vestim
+//! fuses multiply-adds where the C (at `-std=c99`) rounds twice. The `float` copy does the same
+//! in single precision. The `tanh` is written into the source ([`activation`]'s text, no
+//! `<math.h>` call per hidden unit) and the hidden-unit loops run over consecutive values, so
+//! that `-O3` vectorises them; at `-O2` gcc 12's cheap cost model leaves them scalar, still
+//! about half the instructions of `<math.h>`'s `tanh` (BENCHMARKS.md, "Exported C estimator").
 //!
 //! Pure: returns text.
 
 use super::plan::{FeatureExpr, OutputKind, Plan, Source};
+use crate::engine::cpu::kernel;
+use crate::nn::activation;
 
 /// Arithmetic of a C export.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -112,6 +119,80 @@ fn wrap(text: &str, lead: &str) -> String {
     out
 }
 
+/// A network's parameters in the order the C reads them: `W1` by input (`inputs` rows of
+/// `hidden` values, so that the hidden-unit loops run over consecutive values), then `b1`,
+/// `w2` and `b2` as in vestim's layout (`W1` by hidden unit).
+fn c_params(inputs: usize, hidden: usize, params: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(params.len());
+    for i in 0..inputs {
+        out.extend((0..hidden).map(|h| params[h * inputs + i]));
+    }
+    out.extend_from_slice(&params[inputs * hidden..]);
+    out
+}
+
+/// The C of `tanh` in precision `p`: no branch but the clamp, no table, no library call
+/// (`fabs` and `copysign` compile to bit masks), so that a vectorising compiler can map the
+/// hidden-unit loop onto SIMD lanes. `tanh|x| = E / (E + 2)` with `E = expm1(2|x|) = 2^y - 1`,
+/// `y = 2 log2(e) |x| = n + u`, `n` the nearest integer (`|u| <= 1/2`, by the magic-number
+/// rounding of [`crate::nn::activation::tanh`]), `E = 2^n (2^u - 1) + (2^n - 1)`: `2^u - 1 = u
+/// q(u)` keeps the small arguments accurate (no `1 - 2 / (1 + e)` cancellation) and `2^n` is
+/// written into the exponent field. `|x|` is clamped where `tanh` rounds to 1 (19.1 in
+/// double, 9.1 in float). Double uses `nn::activation`'s degree-11 polynomial for `2^u`, float
+/// the CPU engine's degree-6 one; absolute errors against the exact `tanh` are measured in
+/// BENCHMARKS.md ("Exported C estimator").
+fn activation(p: Precision) -> String {
+    let poly32: Vec<f64> = kernel::EXP2_POLY_F32[1..]
+        .iter()
+        .map(|&c| f64::from(c))
+        .collect();
+    let (t, bits, clamp, magic, poly, bias, shift): (_, _, f64, f64, &[f64], u32, u32) = match p {
+        Precision::F64 => (
+            "double",
+            "uint64_t",
+            activation::TANH_CLAMP,
+            activation::ROUND_MAGIC,
+            &activation::EXP2_POLY[1..],
+            1023,
+            52,
+        ),
+        Precision::F32 => (
+            "float",
+            "uint32_t",
+            f64::from(kernel::TANH_CLAMP_F32),
+            f64::from(kernel::ROUND_MAGIC_F32),
+            &poly32,
+            127,
+            23,
+        ),
+    };
+    let lit = |v: f64| p.literal(v);
+    let mut q = format!("    q = {};\n", lit(poly[poly.len() - 1]));
+    for c in poly[..poly.len() - 1].iter().rev() {
+        q.push_str(&format!("    q = q * u + {};\n", lit(*c)));
+    }
+    format!(
+        "/* tanh(x) without library calls or tables and with no branch but the clamp, so that the\n\
+         * hidden-unit loop vectorises: tanh|x| = E / (E + 2), E = expm1(2|x|) = 2^n (2^u - 1) +\n\
+         * (2^n - 1) with 2 log2(e) |x| = n + u, n an integer, |u| <= 1/2. */\n\
+         union bits_{t} {{\n    {t} value;\n    {bits} bits;\n}};\n\n\
+         static {t} activation({t} x)\n{{\n    union bits_{t} k;\n\
+         \x20   {t} ax = {fabs}(x), y, n, u, q, e;\n\
+         \x20   ax = ax > {c} ? {c} : ax;\n    y = ax * {log2e2};\n\
+         \x20   k.value = y + {m}; /* n in the low mantissa bits */\n    n = k.value - {m};\n    u = y - n;\n\
+         {q}\x20   k.bits = (k.bits + {bias}u) << {shift}; /* 2^n */\n\
+         \x20   e = k.value * (q * u) + (k.value - {one});\n\
+         \x20   return {copysign}(e / (e + {two}), x);\n}}\n\n",
+        fabs = p.math("fabs"),
+        copysign = p.math("copysign"),
+        c = lit(clamp),
+        log2e2 = lit(2.0 * std::f64::consts::LOG2_E),
+        m = lit(magic),
+        one = lit(1.0),
+        two = lit(2.0),
+    )
+}
+
 /// The header and source of `plan` in precision `p`; `origin` (the model file) is named in
 /// their first comment.
 pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
@@ -134,7 +215,7 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
     ));
     h.push_str(&wrap(&comment(&plan.description), " * "));
     h.push_str(&format!(
-        " *\n * Arithmetic: {t}. C99, no heap, no global state, only <math.h>; link with -lm.\n\
+        " *\n * Arithmetic: {t}. C99, no heap, no global state, only <math.h> and <stdint.h>;\n * link with -lm.\n\
          *\n * Use (one call per sample, units as in the field comments):\n\
          *\n *     {pre}_inputs in = {{0}};\n *     {pre}_outputs out;\n\
          *     in.{} = ...;  (every input)\n *     if ({pre}_estimate(&in, &out) != 0) {{ ... a NaN or infinite input ... }}\n */\n",
@@ -191,13 +272,15 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
         "/* {pre}.c: generated by vestim {version} from {}; do not edit. See {pre}.h. */\n\n",
         comment(origin)
     ));
-    c.push_str(&format!("#include \"{pre}.h\"\n\n#include <math.h>\n\n"));
     c.push_str(&format!(
-        "/* One network: y = b2 + sum_h w2[h] tanh(b1[h] + sum_i W1[h][i] u[i]) on normalised\n\
+        "#include \"{pre}.h\"\n\n#include <math.h>\n#include <stdint.h>\n\n"
+    ));
+    c.push_str(&format!(
+        "/* One network: y = b2 + sum_h w2[h] tanh(b1[h] + sum_i W1[i][h] u[i]) on normalised\n\
          * inputs u = (clamp(x, lo, hi) - lo) * gain + offset, denormalised as\n\
          * (y + out_offset) / out_gain + out_lo. */\n\
          struct net {{\n    int inputs;\n    int hidden;\n    int normalised;\n    int clamped;\n\
-         \x20   const {t} *params; /* W1 (hidden rows of inputs values), b1, w2, b2 */\n\
+         \x20   const {t} *params; /* W1 (inputs rows of hidden values), b1, w2, b2 */\n\
          \x20   const {t} *in_map; /* per input: lo, hi, gain, offset */\n\
          \x20   {t} out_lo;\n    {t} out_gain;\n    {t} out_offset;\n}};\n\n"
     ));
@@ -213,7 +296,7 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
                 n.layout.hidden,
                 n.params.len()
             ));
-            for chunk in n.params.chunks(4) {
+            for chunk in c_params(n.layout.inputs, n.layout.hidden, &n.params).chunks(4) {
                 let vals: Vec<String> = chunk.iter().map(|&v| lit(v)).collect();
                 c.push_str(&format!("    {},\n", vals.join(", ")));
             }
@@ -260,33 +343,44 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
         }
         c.push_str("};\n\n");
     }
-    let tanh = p.math("tanh");
     // In float the output sum is compensated (Kahan): the slip networks' outputs are small
     // differences of large terms, and a plain float sum lost up to 1.5e-5 of their peak on
     // the double lane change, the compensated one 0.9e-5 (do not build with -ffast-math,
     // which may remove the compensation).
     let (comp_decl, accumulate) = match p {
-        Precision::F64 => (String::new(), format!("        y += w2[h] * {tanh}(a);\n")),
+        Precision::F64 => (String::new(), "        y += w2[h] * a[h];\n".to_string()),
         Precision::F32 => (
             format!("    {t} lost = {};\n", lit(0.0)),
             format!(
-                "        {{\n            {t} term = w2[h] * {tanh}(a) - lost;\n            {t} sum = y + term;\n            lost = (sum - y) - term;\n            y = sum;\n        }}\n"
+                "        {{\n            {t} term = w2[h] * a[h] - lost;\n            {t} sum = y + term;\n            lost = (sum - y) - term;\n            y = sum;\n        }}\n"
             ),
         ),
     };
+    let max_hidden = plan
+        .estimators
+        .iter()
+        .flat_map(|e| e.nets.iter().map(|n| n.layout.hidden))
+        .max()
+        .unwrap_or(1);
+    c.push_str(&activation(p));
     c.push_str(&format!(
-        "#define MAX_INPUTS {max_inputs}\n\n\
+        "#define MAX_INPUTS {max_inputs}\n#define MAX_HIDDEN {max_hidden}\n\n\
          static {t} net_eval(const struct net *n, const {t} *x)\n{{\n\
-         \x20   {t} u[MAX_INPUTS];\n    const {t} *w1 = n->params;\n\
+         \x20   {t} u[MAX_INPUTS];\n    {t} a[MAX_HIDDEN]; /* pre-activations, then activations */\n\
+         \x20   const {t} *w1 = n->params;\n\
          \x20   const {t} *b1 = w1 + n->hidden * n->inputs;\n    const {t} *w2 = b1 + n->hidden;\n\
          \x20   {t} y = w2[n->hidden];\n{comp_decl}    int i, h;\n\
          \x20   for (i = 0; i < n->inputs; ++i) {{\n        {t} v = x[i];\n\
          \x20       if (n->normalised) {{\n            const {t} *r = n->in_map + 4 * i;\n\
          \x20           if (n->clamped) {{\n                v = v < r[0] ? r[0] : (v > r[1] ? r[1] : v);\n            }}\n\
          \x20           v = (v - r[0]) * r[2] + r[3];\n        }}\n        u[i] = v;\n    }}\n\
-         \x20   for (h = 0; h < n->hidden; ++h) {{\n        {t} a = b1[h];\n\
-         \x20       for (i = 0; i < n->inputs; ++i) {{\n            a += w1[h * n->inputs + i] * u[i];\n        }}\n\
-         {accumulate}    }}\n\
+         \x20   /* Loops over the hidden units, each over consecutive values (W1 is stored by\n\
+         \x20    * input), for the compiler to vectorise. */\n\
+         \x20   for (h = 0; h < n->hidden; ++h) {{\n        a[h] = b1[h];\n    }}\n\
+         \x20   for (i = 0; i < n->inputs; ++i) {{\n        const {t} *col = w1 + i * n->hidden;\n\
+         \x20       const {t} v = u[i];\n        for (h = 0; h < n->hidden; ++h) {{\n            a[h] += col[h] * v;\n        }}\n    }}\n\
+         \x20   for (h = 0; h < n->hidden; ++h) {{\n        a[h] = activation(a[h]);\n    }}\n\
+         \x20   for (h = 0; h < n->hidden; ++h) {{\n{accumulate}    }}\n\
          \x20   return n->normalised ? (y + n->out_offset) / n->out_gain + n->out_lo : y;\n}}\n\n\
          /* The mean of an ensemble's outputs. */\n\
          static {t} ensemble(const struct net *nets, int count, const {t} *x)\n{{\n\

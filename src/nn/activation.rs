@@ -6,13 +6,13 @@
 /// `|x|` above which `tanh(x)` rounds to `+-1` in f64 (`tanh(19.1) = 1 - 5e-17`).
 pub const TANH_CLAMP: f64 = 19.1;
 /// `1.5 * 2^52`: adding it rounds a small f64 to an integer held in the low mantissa bits.
-const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+pub const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 /// `log2(e)`, the factor of the reduction to a power of two.
 pub const LOG2E: f64 = std::f64::consts::LOG2_E;
 
 /// `2^u` on `|u| <= 1/2`, constant term first: a degree-11 Chebyshev fit (mpmath `chebyfit`),
 /// absolute error 3.2e-18, below f64 rounding.
-const EXP2_POLY: [f64; 12] = [
+pub const EXP2_POLY: [f64; 12] = [
     1.0,
     std::f64::consts::LN_2,
     0.240_226_506_959_101_58,

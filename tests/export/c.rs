@@ -127,7 +127,9 @@ fn assert_self_contained(source: &str, prefix: &str) {
         }
         if line.starts_with("#include") {
             assert!(
-                line == format!("#include \"{prefix}.h\"") || line == "#include <math.h>",
+                line == format!("#include \"{prefix}.h\"")
+                    || line == "#include <math.h>"
+                    || line == "#include <stdint.h>",
                 "{line}"
             );
         }
