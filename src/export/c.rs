@@ -17,8 +17,9 @@
 //! fuses multiply-adds where the C (at `-std=c99`) rounds twice. The `float` copy does the same
 //! in single precision. The `tanh` is written into the source ([`activation`]'s text, no
 //! `<math.h>` call per hidden unit) and the hidden-unit loops run over consecutive values, so
-//! that `-O3` vectorises them; at `-O2` gcc 12's cheap cost model leaves them scalar, still
-//! about half the instructions of `<math.h>`'s `tanh` (BENCHMARKS.md, "Exported C estimator").
+//! that `-O3` vectorises them; at `-O2` gcc 12's cheap cost model leaves them scalar (99,000
+//! instructions per sample in float at the paper's sizes, 237,000 with `<math.h>`'s `tanhf`;
+//! BENCHMARKS.md, "Exported C estimator").
 //!
 //! Pure: returns text.
 
@@ -176,7 +177,7 @@ fn activation(p: Precision) -> String {
          * hidden-unit loop vectorises: tanh|x| = E / (E + 2), E = expm1(2|x|) = 2^n (2^u - 1) +\n\
          * (2^n - 1) with 2 log2(e) |x| = n + u, n an integer, |u| <= 1/2. */\n\
          union bits_{t} {{\n    {t} value;\n    {bits} bits;\n}};\n\n\
-         static {t} activation({t} x)\n{{\n    union bits_{t} k;\n\
+         static inline {t} activation({t} x)\n{{\n    union bits_{t} k;\n\
          \x20   {t} ax = {fabs}(x), y, n, u, q, e;\n\
          \x20   ax = ax > {c} ? {c} : ax;\n    y = ax * {log2e2};\n\
          \x20   k.value = y + {m}; /* n in the low mantissa bits */\n    n = k.value - {m};\n    u = y - n;\n\
@@ -364,30 +365,47 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
         .unwrap_or(1);
     c.push_str(&activation(p));
     c.push_str(&format!(
-        "#define MAX_INPUTS {max_inputs}\n#define MAX_HIDDEN {max_hidden}\n\n\
-         static {t} net_eval(const struct net *n, const {t} *x)\n{{\n\
-         \x20   {t} u[MAX_INPUTS];\n    {t} a[MAX_HIDDEN]; /* pre-activations, then activations */\n\
-         \x20   const {t} *w1 = n->params;\n\
-         \x20   const {t} *b1 = w1 + n->hidden * n->inputs;\n    const {t} *w2 = b1 + n->hidden;\n\
-         \x20   {t} y = w2[n->hidden];\n{comp_decl}    int i, h;\n\
-         \x20   for (i = 0; i < n->inputs; ++i) {{\n        {t} v = x[i];\n\
-         \x20       if (n->normalised) {{\n            const {t} *r = n->in_map + 4 * i;\n\
-         \x20           if (n->clamped) {{\n                v = v < r[0] ? r[0] : (v > r[1] ? r[1] : v);\n            }}\n\
-         \x20           v = (v - r[0]) * r[2] + r[3];\n        }}\n        u[i] = v;\n    }}\n\
-         \x20   /* Loops over the hidden units, each over consecutive values (W1 is stored by\n\
-         \x20    * input), for the compiler to vectorise. */\n\
-         \x20   for (h = 0; h < n->hidden; ++h) {{\n        a[h] = b1[h];\n    }}\n\
-         \x20   for (i = 0; i < n->inputs; ++i) {{\n        const {t} *col = w1 + i * n->hidden;\n\
-         \x20       const {t} v = u[i];\n        for (h = 0; h < n->hidden; ++h) {{\n            a[h] += col[h] * v;\n        }}\n    }}\n\
-         \x20   for (h = 0; h < n->hidden; ++h) {{\n        a[h] = activation(a[h]);\n    }}\n\
-         \x20   for (h = 0; h < n->hidden; ++h) {{\n{accumulate}    }}\n\
-         \x20   return n->normalised ? (y + n->out_offset) / n->out_gain + n->out_lo : y;\n}}\n\n\
-         /* The mean of an ensemble's outputs. */\n\
-         static {t} ensemble(const struct net *nets, int count, const {t} *x)\n{{\n\
-         \x20   {t} sum = {};\n    int k;\n    for (k = 0; k < count; ++k) {{\n        sum += net_eval(nets + k, x);\n    }}\n\
-         \x20   return sum / ({t})count;\n}}\n\n",
-        lit(0.0)
+        "#define MAX_INPUTS {max_inputs}\n#define MAX_HIDDEN {max_hidden}\n\n"
     ));
+    // One evaluation function per input count, the sum over the inputs written out: a loop
+    // over a count read from the struct costs several instructions per multiply-add.
+    let mut counts: Vec<usize> = plan.estimators.iter().map(|e| e.sources.len()).collect();
+    counts.sort_unstable();
+    counts.dedup();
+    for &ni in &counts {
+        let mut pre_act = "b1[h]".to_string();
+        for i in 0..ni {
+            let col = if i == 0 {
+                "w1[h]".to_string()
+            } else {
+                format!("w1[{i} * n->hidden + h]")
+            };
+            pre_act.push_str(&format!("\n                + {col} * u[{i}]"));
+        }
+        c.push_str(&format!(
+            "/* One network of {ni} inputs. */\n\
+             static {t} net_eval_{ni}(const struct net *n, const {t} *x)\n{{\n\
+             \x20   {t} u[{ni}];\n    {t} a[MAX_HIDDEN]; /* pre-activations, then activations */\n\
+             \x20   const {t} *w1 = n->params;\n\
+             \x20   const {t} *b1 = w1 + n->hidden * {ni};\n    const {t} *w2 = b1 + n->hidden;\n\
+             \x20   {t} y = w2[n->hidden];\n{comp_decl}    int i, h;\n\
+             \x20   for (i = 0; i < {ni}; ++i) {{\n        {t} v = x[i];\n\
+             \x20       if (n->normalised) {{\n            const {t} *r = n->in_map + 4 * i;\n\
+             \x20           if (n->clamped) {{\n                v = v < r[0] ? r[0] : (v > r[1] ? r[1] : v);\n            }}\n\
+             \x20           v = (v - r[0]) * r[2] + r[3];\n        }}\n        u[i] = v;\n    }}\n\
+             \x20   /* Loops over the hidden units, each over consecutive values (W1 is stored by\n\
+             \x20    * input), for the compiler to vectorise. */\n\
+             \x20   for (h = 0; h < n->hidden; ++h) {{\n        a[h] = {pre_act};\n    }}\n\
+             \x20   for (h = 0; h < n->hidden; ++h) {{\n        a[h] = activation(a[h]);\n    }}\n\
+             \x20   for (h = 0; h < n->hidden; ++h) {{\n{accumulate}    }}\n\
+             \x20   return n->normalised ? (y + n->out_offset) / n->out_gain + n->out_lo : y;\n}}\n\n\
+             /* The mean of an ensemble's outputs ({ni} inputs). */\n\
+             static {t} ensemble_{ni}(const struct net *nets, int count, const {t} *x)\n{{\n\
+             \x20   {t} sum = {};\n    int k;\n    for (k = 0; k < count; ++k) {{\n        sum += net_eval_{ni}(nets + k, x);\n    }}\n\
+             \x20   return sum / ({t})count;\n}}\n\n",
+            lit(0.0)
+        ));
+    }
     c.push_str(&format!(
         "int {pre}_estimate(const {pre}_inputs *in, {pre}_outputs *out)\n{{\n\
          \x20   {t} f[{}]; /* features */\n    {t} e[{}]; /* estimates, in run order */\n\
@@ -436,7 +454,8 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
             c.push_str(&format!("    x[{i}] = {v};\n"));
         }
         c.push_str(&format!(
-            "    e[{k}] = ensemble(est{k}_nets, {}, x);\n",
+            "    e[{k}] = ensemble_{}(est{k}_nets, {}, x);\n",
+            e.sources.len(),
             e.nets.len()
         ));
     }
