@@ -15,7 +15,7 @@
 //! `vestim estimate` to rounding: the export's own `tanh` (below) and vestim's
 //! ([`crate::nn::activation::tanh`]) are each within a few 1e-16 of the exact one, and vestim
 //! fuses multiply-adds where the C (at `-std=c99`) rounds twice. The `float` copy does the same
-//! in single precision. The `tanh` is written into the source ([`activation`]'s text, no
+//! in single precision. The `tanh` is written into the source (the text of `fn activation`, no
 //! `<math.h>` call per hidden unit) and the hidden-unit loops run over consecutive values, so
 //! that `-O3` vectorises them; at `-O2` gcc 12's cheap cost model leaves them scalar (99,000
 //! instructions per sample in float at the paper's sizes, 237,000 with `<math.h>`'s `tanhf`;
