@@ -34,15 +34,19 @@
 //! | path | pairs per register | forward sums | activation | backward sums | gradient | loss only | of which FMA-class (gradient / loss) |
 //! |---|---|---|---|---|---|---|---|
 //! | AVX-512 f64 | 8 | `I + 1` | 18 | `4 + I` | `2 I + 23` | `I + 19` | - |
-//! | AVX2 f64 | 4 | `I + 1` | 18 + `vdivpd` | `4 + I` | `2 I + 24` | `I + 20` | `2 I + 16` / `I + 14` |
-//! | AVX2 f32 | 8 | `I + 1` | 14 + `vdivps` | `4 + I` | `2 I + 20` | `I + 16` | `2 I + 12` / `I + 10` |
+//! | AVX2 f64 | 4 | `I + 1` | 21 + `vdivpd` | `4 + I` | `2 I + 27` | `I + 23` | `2 I + 19` / `I + 17` |
+//! | AVX2 f32 | 8 | `I + 1` | 16 + `vdivps` | `4 + I` | `2 I + 22` | `I + 18` | `2 I + 14` / `I + 12` |
 //!
 //! The FMA-class instructions (fused multiply-adds and multiplies: the forward sums, the
 //! reduction, the polynomial and `1 + 2^y` of the activation, and `e s`, `e s (1 - s)` and
 //! the input terms of the backward pass) can only issue on the two FMA pipes of an AMD Zen or
 //! Intel core; the clamps, subtractions, integer exponent steps and plain adds go to the other
 //! pipes and the division to the divider. Two FMA-class instructions per cycle is therefore the
-//! kernels' limit on AVX2: 2.5 cycles per pair for f64 with `I = 2`, 1 cycle for f32.
+//! kernels' limit on AVX2: 2.9 cycles per pair for f64 with `I = 2`, 1.1 cycles for f32. The
+//! AVX2 activations evaluate their polynomial by Estrin's scheme, three (f64) and two (f32)
+//! multiplies more than Horner's, for a dependency chain half as long: with Horner's the
+//! kernels ran at 2.7-3.3 times that limit (the chains of the four lane vectors of a block did
+//! not overlap enough), with Estrin's at 1.9-2.1 times it, 1.3-1.5 times faster.
 //! `benches/programs/kernel_roofline.rs` measures the FMA rate of the core it runs on and the
 //! kernels' time against that limit (BENCHMARKS.md has the figures). The loss-only kernel skips
 //! the backward sums: `I + 4` fewer instructions per vector.
@@ -201,10 +205,12 @@ pub fn half_one_minus_tanh_f32(x: f32) -> f32 {
     let kb = x.mul_add(c, ROUND_MAGIC_F32);
     let n = kb - ROUND_MAGIC_F32;
     let u = x.mul_add(c, -n);
-    let mut p = EXP2_POLY_F32[6];
-    for c in EXP2_POLY_F32[..6].iter().rev() {
-        p = p.mul_add(u, *c);
-    }
+    // Estrin's scheme: a dependency chain of three steps instead of Horner's six.
+    let c = &EXP2_POLY_F32;
+    let (u2, u4) = (u * u, (u * u) * (u * u));
+    let b0 = c[3].mul_add(u, c[2]).mul_add(u2, c[1].mul_add(u, c[0]));
+    let b1 = c[6].mul_add(u2, c[5].mul_add(u, c[4]));
+    let p = b1.mul_add(u4, b0);
     let scale = f32::from_bits(kb.to_bits().wrapping_add(127) << 23);
     1.0 / p.mul_add(scale, 1.0)
 }
@@ -250,7 +256,7 @@ pub mod avx2 {
     //! `tanh` for AVX2 and FMA, designed for what those instructions offer: no 16-entry
     //! permute (so no table), no `vscalefpd` (so `2^n` by integer adds and shifts into the
     //! exponent field) and no f64 reciprocal estimate (so one `vdivpd`, which runs on the
-    //! divider beside the FMA pipes). 19 instructions per four values, 18 of them on the FMA
+    //! divider beside the FMA pipes). 22 instructions per four values, 21 of them on the FMA
     //! and vector-integer pipes.
     use super::{LANES, LOG2E, TANH_CLAMP, V};
     use std::arch::x86_64::*;
@@ -283,8 +289,9 @@ pub mod avx2 {
     /// << 52` from the rounding constant's low mantissa bits; `1 + 2^n p(u)` as one fused
     /// multiply-add; the reciprocal by one correctly rounded division.
     ///
-    /// Instructions per four values: clamp 2, reduction 3, polynomial 10, `2^n` 2 (integer
-    /// add and shift), `1 + 2^y` 1, division 1: 19. Since `|dq/q| <= |de/e| / 4` for `e =
+    /// Instructions per four values: clamp 2, reduction 3, polynomial 13 (Estrin's scheme: the
+    /// powers `u^2`, `u^4`, `u^8` and ten multiply-adds), `2^n` 2 (integer add and shift), `1 +
+    /// 2^y` 1, division 1: 22. Since `|dq/q| <= |de/e| / 4` for `e =
     /// 2^y`, the result's absolute error stays near one rounding of `q` (measured against
     /// `f64::tanh` for the derived `tanh`: see `tests::avx2_tanh_matches_std`). `x = 0` gives
     /// exactly `1/2`, `+-inf` and huge values give exactly `0` and `1`, NaN propagates
@@ -305,10 +312,22 @@ pub mod avx2 {
         // n exactly; u = y - n in [-1/2, 1/2] with one rounding.
         let n = _mm256_sub_pd(kb, magic);
         let u = _mm256_fmsub_pd(x, c, n);
-        let mut p = _mm256_set1_pd(EXP2_POLY[10]);
-        for c in EXP2_POLY[..10].iter().rev() {
-            p = _mm256_fmadd_pd(p, u, _mm256_set1_pd(*c));
-        }
+        // Estrin's scheme: the same polynomial with a dependency chain of five steps instead
+        // of Horner's ten, so that the out-of-order core overlaps more activations.
+        let c = |k: usize| _mm256_set1_pd(EXP2_POLY[k]);
+        let u2 = _mm256_mul_pd(u, u);
+        let u4 = _mm256_mul_pd(u2, u2);
+        let u8 = _mm256_mul_pd(u4, u4);
+        let a0 = _mm256_fmadd_pd(c(1), u, c(0));
+        let a1 = _mm256_fmadd_pd(c(3), u, c(2));
+        let a2 = _mm256_fmadd_pd(c(5), u, c(4));
+        let a3 = _mm256_fmadd_pd(c(7), u, c(6));
+        let a4 = _mm256_fmadd_pd(c(9), u, c(8));
+        let b0 = _mm256_fmadd_pd(a1, u2, a0);
+        let b1 = _mm256_fmadd_pd(a3, u2, a2);
+        let b2 = _mm256_fmadd_pd(c(10), u2, a4);
+        let d0 = _mm256_fmadd_pd(b1, u4, b0);
+        let p = _mm256_fmadd_pd(b2, u8, d0);
         // kb's mantissa is 2^51 + n; shifting left by 52 keeps the low 12 bits of n + 1023,
         // which lie in [968, 1079]: the biased exponent of 2^n, with a zero sign bit.
         let e = _mm256_add_epi64(_mm256_castpd_si256(kb), _mm256_set1_epi64x(1023));
@@ -333,8 +352,8 @@ pub mod avx2 {
     }
 
     /// The f32 activation [`super::half_one_minus_tanh_f32`] on eight lanes, step for step
-    /// (so bit for bit): clamp 2, reduction 3, polynomial 6, `2^n` 2, `1 + 2^y` 1, division 1:
-    /// 15 instructions per eight values.
+    /// (so bit for bit): clamp 2, reduction 3, polynomial 8 (Estrin's scheme), `2^n` 2, `1 +
+    /// 2^y` 1, division 1: 17 instructions per eight values.
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
@@ -351,10 +370,16 @@ pub mod avx2 {
         let kb = _mm256_fmadd_ps(x, c, magic);
         let n = _mm256_sub_ps(kb, magic);
         let u = _mm256_fmsub_ps(x, c, n);
-        let mut p = _mm256_set1_ps(EXP2_POLY_F32[6]);
-        for c in EXP2_POLY_F32[..6].iter().rev() {
-            p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(*c));
-        }
+        // Estrin's scheme, step for step as the portable function.
+        let c = |k: usize| _mm256_set1_ps(EXP2_POLY_F32[k]);
+        let u2 = _mm256_mul_ps(u, u);
+        let u4 = _mm256_mul_ps(u2, u2);
+        let a0 = _mm256_fmadd_ps(c(1), u, c(0));
+        let a1 = _mm256_fmadd_ps(c(3), u, c(2));
+        let a2 = _mm256_fmadd_ps(c(5), u, c(4));
+        let b0 = _mm256_fmadd_ps(a1, u2, a0);
+        let b1 = _mm256_fmadd_ps(c(6), u2, a2);
+        let p = _mm256_fmadd_ps(b1, u4, b0);
         let e = _mm256_add_epi32(_mm256_castps_si256(kb), _mm256_set1_epi32(127));
         let scale = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(e));
         _mm256_div_ps(one, _mm256_fmadd_ps(p, scale, one))
