@@ -15,6 +15,7 @@ struct Net {
     comps: u32,     // values per chunk: 1 + P with the gradient, 1 for the loss only
     out: u32,       // offset of its reduced sums (reduce pass) or of its predictions (predict)
     chunks: u32,    // number of chunks (workgroups) of this network
+    skip: u32,      // direct input-to-output weights after b2: I for a cascade, 0 for a plain MLP
 }
 
 // Which networks and how many workgroups one dispatch covers.

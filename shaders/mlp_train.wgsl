@@ -31,7 +31,8 @@
 // the host scales them by 1/N and 2/N in f64.
 //
 // Parameter layout (src/nn/layout.rs): W1[h, i] at h * I + i, b1[h] at H * I + h,
-// w2[h] at H * I + H + h, b2 at H * I + 2H. Component c of a network's partials is the loss for
+// w2[h] at H * I + H + h, b2 at H * I + 2H, and for a cascade (`Net.skip = I`) the direct
+// weights wl[i] at H * I + 2H + 1 + i. Component c of a network's partials is the loss for
 // c = 0 and the gradient of parameter c - 1 otherwise.
 
 // Inputs of every network in this dispatch (1..=8); the pipeline is specialised per I.
@@ -123,7 +124,8 @@ fn pre(w: array<f32, I_MAX>, b1: f32, x: Inputs) -> vec4<f32> {
     return a;
 }
 
-// Outputs b2 + sum_h w2[h] tanh(b1[h] + W1[h, :] x) of the G groups of four samples in `x`.
+// Outputs b2 + sum_h w2[h] tanh(b1[h] + W1[h, :] x) (+ sum_i wl[i] x_i for a cascade) of the
+// G groups of four samples in `x`.
 // Hidden units are summed in blocks of FB and the block sums are added to the total, which
 // keeps the f32 rounding of the output sum about FB times smaller than a running sum.
 fn net_out(net: Net, x: array<Inputs, G_MAX>) -> array<vec4<f32>, G_MAX> {
@@ -153,6 +155,16 @@ fn net_out(net: Net, x: array<Inputs, G_MAX>) -> array<vec4<f32>, G_MAX> {
     let b2 = params[ow2 + h_n];
     for (var g = 0u; g < G; g++) {
         total[g] += b2;
+    }
+    // A cascade's direct terms sum_i wl[i] x_i, input by input.
+    if (net.skip != 0u) {
+        let owl = ow2 + h_n + 1u;
+        for (var i = 0u; i < I; i++) {
+            let wl = vec4(params[owl + i]);
+            for (var g = 0u; g < G; g++) {
+                total[g] = fma(wl, x[g][i], total[g]);
+            }
+        }
     }
     return total;
 }
@@ -298,11 +310,26 @@ fn grad(
         gb2 += (f.e[g].x + f.e[g].y) + (f.e[g].z + f.e[g].w);
     }
     red[(WG + 1u) + lane] = gb2;
+    // A cascade's direct weights: sum e x_i, in rows 2 .. 2 + I (loops over the constants I
+    // and G, so that every index is a constant once unrolled).
+    if (net.skip != 0u) {
+        for (var i = 0u; i < I; i++) {
+            var gl = 0.0;
+            for (var g = 0u; g < G; g++) {
+                gl = fma(f.e[g].w, f.x[g][i].w, fma(f.e[g].z, f.x[g][i].z,
+                    fma(f.e[g].y, f.x[g][i].y, fma(f.e[g].x, f.x[g][i].x, gl))));
+            }
+            red[(2u + i) * (WG + 1u) + lane] = gl;
+        }
+    }
     workgroupBarrier();
+    let ob2 = net.hidden * I + 2u * net.hidden;
     if (lane == 0u) {
         partials[out] = column_sum(0u);
     } else if (lane == 1u) {
-        partials[out + net.comps - 1u] = column_sum(1u);
+        partials[out + 1u + ob2] = column_sum(1u);
+    } else if (lane < 2u + net.skip) {
+        partials[out + 2u + ob2 + (lane - 2u)] = column_sum(lane);
     }
     workgroupBarrier();
 

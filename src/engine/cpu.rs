@@ -354,6 +354,9 @@ fn finish_gradient(layout: &Layout, params: &[f64], scale: f64, sums: &mut [f64]
         sums[w2] = scale * (-2.0f64).mul_add(sums[w2], rsum);
     }
     sums[layout.b2()] *= scale;
+    for s in &mut sums[layout.skip()..layout.skip() + layout.skips()] {
+        *s *= scale;
+    }
 }
 
 struct Partial {

@@ -109,6 +109,7 @@ struct NetEntry {
     comps: u32,
     out: u32,
     chunks: u32,
+    skip: u32,
 }
 
 // The host's mirrors of the shaders' structs have exactly their fields (shaders/layout.wgsl).
@@ -453,6 +454,7 @@ impl GpuEngine {
             comps: 0,
             out: 0,
             chunks,
+            skip: layout.skips() as u32,
         };
         let dispatch = DispatchEntry {
             net_begin: 0,
@@ -749,6 +751,7 @@ impl Plan {
                 comps: comps as u32,
                 out: plan.sum_words as u32,
                 chunks: chunks as u32,
+                skip: r.layout.skips() as u32,
             });
             plan.row_of[k] = row;
             pass_words += words;

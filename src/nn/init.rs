@@ -69,6 +69,12 @@ pub fn nguyen_widrow(layout: &Layout, rng: &mut Rng) -> Vec<f64> {
         p[layout.w2() + h] = rng.uniform(-1.0, 1.0);
     }
     p[layout.b2()] = rng.uniform(-1.0, 1.0);
+    // A cascade's direct weights: uniform [-1, 1] as the output layer's (`rands`, as
+    // cascadeforwardnet's purelin input-to-output weights), drawn last so that a plain
+    // network's draw is unchanged.
+    for i in 0..layout.skips() {
+        p[layout.skip() + i] = rng.uniform(-1.0, 1.0);
+    }
     p
 }
 

@@ -61,7 +61,7 @@ pub struct Mlp {
 impl Mlp {
     /// A network from its shape and `layout.len()` finite parameters.
     pub fn new(layout: Layout, params: Vec<f64>) -> Result<Self, MlpError> {
-        let layout = Layout::new(layout.inputs, layout.hidden)?;
+        let layout = Layout::with_arch(layout.inputs, layout.hidden, layout.arch)?;
         if params.len() != layout.len() {
             return Err(MlpError::ParamLength {
                 inputs: layout.inputs,
@@ -150,7 +150,8 @@ fn infer_avx2(
     unsafe { run(layout, params, x, out) }
 }
 
-/// `out[n] = b2 + sum_h w2[h] tanh(b1[h] + sum_i W1[h, i] x[n, i])`, [`LANES`] samples at a
+/// `out[n] = b2 [+ sum_i wl[i] x[n, i]] + sum_h w2[h] tanh(b1[h] + sum_i W1[h, i] x[n, i])`
+/// (the direct terms for a cascade, added first), [`LANES`] samples at a
 /// time: the inputs of a group are transposed into lane vectors (a short last group is padded
 /// with zeros and its padding dropped), then each hidden unit's pre-activation, `tanh` and
 /// contribution are computed lane by lane. The caller guarantees `params.len() ==
@@ -162,6 +163,7 @@ fn infer_lanes(layout: &Layout, params: &[f64], x: &[f64], out: &mut [f64]) {
     let b1 = &params[layout.b1()..layout.b1() + layout.hidden];
     let w2 = &params[layout.w2()..layout.w2() + layout.hidden];
     let b2 = params[layout.b2()];
+    let wl = &params[layout.skip()..layout.skip() + layout.skips()];
     let mut xs = vec![[0.0; LANES]; ni];
     for (rows, outs) in x.chunks(ni * LANES).zip(out.chunks_mut(LANES)) {
         for (l, row) in rows.chunks_exact(ni).enumerate() {
@@ -173,6 +175,11 @@ fn infer_lanes(layout: &Layout, params: &[f64], x: &[f64], out: &mut [f64]) {
             xi[outs.len()..].fill(0.0);
         }
         let mut acc = [b2; LANES];
+        for (&w, xi) in wl.iter().zip(&xs) {
+            for l in 0..LANES {
+                acc[l] = w.mul_add(xi[l], acc[l]);
+            }
+        }
         for h in 0..layout.hidden {
             let mut a = [b1[h]; LANES];
             for (i, xi) in xs.iter().enumerate() {
@@ -189,11 +196,12 @@ fn infer_lanes(layout: &Layout, params: &[f64], x: &[f64], out: &mut [f64]) {
     }
 }
 
-/// `b2 + sum_h w2[h] tanh(b1[h] + sum_i W1[h, i] x[i])` for one sample; the caller guarantees
-/// `params.len() == layout.len()` and `x.len() == layout.inputs`.
+/// `b2 [+ sum_i wl[i] x[i]] + sum_h w2[h] tanh(b1[h] + sum_i W1[h, i] x[i])` for one sample
+/// (the direct terms for a cascade); the caller guarantees `params.len() == layout.len()` and
+/// `x.len() == layout.inputs`.
 pub fn forward(layout: &Layout, params: &[f64], x: &[f64]) -> f64 {
     let ni = layout.inputs;
-    let mut out = params[layout.b2()];
+    let mut out = params[layout.b2()] + direct(layout, params, x);
     for h in 0..layout.hidden {
         let row = &params[layout.w1_at(h, 0)..layout.w1_at(h, 0) + ni];
         let a = row
@@ -215,7 +223,7 @@ pub fn loss_and_gradient(layout: &Layout, params: &[f64], x: &[f64], y: &[f64]) 
     let mut g = vec![0.0; layout.len()];
     let mut t = vec![0.0; nh];
     for (row, &target) in x.chunks_exact(ni).zip(y) {
-        let mut out = params[layout.b2()];
+        let mut out = params[layout.b2()] + direct(layout, params, row);
         for (h, th) in t.iter_mut().enumerate() {
             let a = (0..ni).fold(params[layout.b1() + h], |a, i| {
                 a + params[layout.w1_at(h, i)] * row[i]
@@ -227,6 +235,9 @@ pub fn loss_and_gradient(layout: &Layout, params: &[f64], x: &[f64], y: &[f64]) 
         loss += r * r;
         let e = scale * r;
         g[layout.b2()] += e;
+        for i in 0..layout.skips() {
+            g[layout.skip() + i] += e * row[i];
+        }
         for (h, &th) in t.iter().enumerate() {
             g[layout.w2() + h] += e * th;
             let d = e * params[layout.w2() + h] * (1.0 - th * th);
@@ -237,6 +248,15 @@ pub fn loss_and_gradient(layout: &Layout, params: &[f64], x: &[f64], y: &[f64]) 
         }
     }
     (loss / y.len() as f64, g)
+}
+
+/// `sum_i wl[i] x[i]`, a cascade's direct terms (0 for the plain network).
+fn direct(layout: &Layout, params: &[f64], x: &[f64]) -> f64 {
+    params[layout.skip()..layout.skip() + layout.skips()]
+        .iter()
+        .zip(x)
+        .map(|(w, v)| w * v)
+        .sum()
 }
 
 /// Mean squared error alone (see [`loss_and_gradient`]).
@@ -270,8 +290,18 @@ mod tests {
 
     /// A seeded random network of the given shape and `n` random samples in `[-2, 2]^I`.
     fn random_case(inputs: usize, hidden: usize, n: usize, seed: u64) -> (Mlp, Vec<f64>) {
+        random_arch_case(inputs, hidden, n, seed, crate::nn::Arch::Mlp)
+    }
+
+    fn random_arch_case(
+        inputs: usize,
+        hidden: usize,
+        n: usize,
+        seed: u64,
+        arch: crate::nn::Arch,
+    ) -> (Mlp, Vec<f64>) {
         let mut rng = crate::rng::Rng::seed_from_u64(seed);
-        let l = Layout::new(inputs, hidden).unwrap();
+        let l = Layout::with_arch(inputs, hidden, arch).unwrap();
         let p = (0..l.len()).map(|_| 3.0 * rng.next_f64() - 1.5).collect();
         let x = (0..n * inputs)
             .map(|_| 4.0 * rng.next_f64() - 2.0)
@@ -281,17 +311,18 @@ mod tests {
 
     #[test]
     fn inference_agrees_with_the_std_reference_for_every_shape_and_length() {
-        for (k, &(inputs, hidden)) in [(1, 1), (2, 19), (3, 53), (8, 7), (2, 60)]
-            .iter()
-            .enumerate()
-        {
+        let shapes = [(1, 1), (2, 19), (3, 53), (8, 7), (2, 60)];
+        for (k, &(inputs, hidden)) in shapes.iter().enumerate() {
             // Lengths below, at and across the lane width, so a short last group is covered.
-            for n in [1, 7, 8, 9, 31] {
-                let (net, x) = random_case(inputs, hidden, n, 10 * k as u64 + n as u64);
+            for (n, arch) in [1, 7, 8, 9, 31]
+                .into_iter()
+                .flat_map(|n| crate::nn::Arch::ALL.map(|a| (n, a)))
+            {
+                let (net, x) = random_arch_case(inputs, hidden, n, 10 * k as u64 + n as u64, arch);
                 let out = net.outputs(&x).unwrap();
                 assert_eq!(out.len(), n);
                 let w2 = net.layout().w2();
-                let scale: f64 = net.params()[w2..w2 + hidden].iter().map(|w| w.abs()).sum();
+                let scale: f64 = net.params()[w2..].iter().map(|w| 2.0 * w.abs()).sum();
                 for (row, &o) in x.chunks_exact(inputs).zip(&out) {
                     let reference = forward(&net.layout(), net.params(), row);
                     assert!(
@@ -347,7 +378,37 @@ mod tests {
 
     #[test]
     fn reference_gradient_matches_central_differences() {
-        let l = Layout::new(3, 4).unwrap();
+        for arch in crate::nn::Arch::ALL {
+            central_differences(Layout::with_arch(3, 4, arch).unwrap());
+        }
+    }
+
+    #[test]
+    fn cascade_is_the_plain_network_plus_a_plane() {
+        let (net, x) = random_arch_case(3, 5, 40, 9, crate::nn::Arch::Cascade);
+        let l = net.layout();
+        let plain = Mlp::new(
+            Layout::new(3, 5).unwrap(),
+            net.params()[..l.skip()].to_vec(),
+        )
+        .unwrap();
+        let wl = &net.params()[l.skip()..];
+        for row in x.chunks_exact(3) {
+            let plane: f64 = wl.iter().zip(row).map(|(w, v)| w * v).sum();
+            let d = net.output(row).unwrap() - plain.output(row).unwrap() - plane;
+            assert!(d.abs() < 1e-13, "{d}");
+        }
+        // Far outside the data the hidden units saturate: the output grows like the plane.
+        let far = |t: f64| net.output(&[t * wl[0], t * wl[1], t * wl[2]]).unwrap();
+        let slope = (far(2e3) - far(1e3)) / 1e3;
+        let expected: f64 = wl.iter().map(|w| w * w).sum();
+        assert!(
+            (slope - expected).abs() < 1e-9 * expected,
+            "{slope} vs {expected}"
+        );
+    }
+
+    fn central_differences(l: Layout) {
         let p: Vec<f64> = (0..l.len())
             .map(|k| ((k * 37 % 11) as f64 - 5.0) * 0.13)
             .collect();

@@ -11,7 +11,7 @@ pub mod norm;
 
 pub use envelope::{Envelope, EnvelopeError};
 pub use init::Init;
-pub use layout::{Layout, LayoutError};
+pub use layout::{Arch, Layout, LayoutError};
 pub use mlp::{Mlp, MlpError};
 pub use model::{Channel, Model, ModelError, TrainingInfo};
 pub use norm::{MinMax, NormError, Normalization};

@@ -2,7 +2,7 @@
 
 use vestim::engine::cpu::{CpuEngine, Isa, Precision, CHUNK_SAMPLES};
 use vestim::engine::{EngineError, Evaluation, GradientEngine, Request, Samples, SamplesId};
-use vestim::nn::{mlp, Layout};
+use vestim::nn::{mlp, Arch, Layout};
 use vestim::rng::Rng;
 
 fn random_samples(rng: &mut Rng, inputs: usize, n: usize) -> Samples {
@@ -54,8 +54,8 @@ const CASES: &[(usize, usize, usize)] = &[
 fn gradients_match_central_differences() {
     let mut rng = Rng::seed_from_u64(1);
     let mut engine = CpuEngine::new();
-    for &(ni, nh, n) in CASES {
-        let layout = Layout::new(ni, nh).unwrap();
+    for (&(ni, nh, n), arch) in CASES.iter().flat_map(|c| Arch::ALL.map(|a| (c, a))) {
+        let layout = Layout::with_arch(ni, nh, arch).unwrap();
         let s = random_samples(&mut rng, ni, n);
         let id = engine.add_samples(&s).unwrap();
         let p = random_params(&mut rng, &layout);
@@ -72,7 +72,7 @@ fn gradients_match_central_differences() {
             let scale = g[k].abs().max(1e-2 * gmax);
             assert!(
                 (g[k] - fd).abs() <= 1e-6 * scale,
-                "I={ni} H={nh} N={n} param {k}: engine {} vs central difference {fd}",
+                "{arch} I={ni} H={nh} N={n} param {k}: engine {} vs central difference {fd}",
                 g[k]
             );
         }
@@ -83,8 +83,8 @@ fn gradients_match_central_differences() {
 fn loss_and_gradient_agree_with_the_per_sample_reference() {
     let mut rng = Rng::seed_from_u64(2);
     let mut engine = CpuEngine::new();
-    for &(ni, nh, n) in CASES {
-        let layout = Layout::new(ni, nh).unwrap();
+    for (&(ni, nh, n), arch) in CASES.iter().flat_map(|c| Arch::ALL.map(|a| (c, a))) {
+        let layout = Layout::with_arch(ni, nh, arch).unwrap();
         let s = random_samples(&mut rng, ni, n);
         let id = engine.add_samples(&s).unwrap();
         let p = random_params(&mut rng, &layout);
@@ -92,14 +92,14 @@ fn loss_and_gradient_agree_with_the_per_sample_reference() {
         let (f, g) = mlp::loss_and_gradient(&layout, &p, s.x(), s.y());
         assert!(
             (e.loss - f).abs() <= 1e-13 * f,
-            "I={ni} H={nh} N={n}: loss {} vs {f}",
+            "{arch} I={ni} H={nh} N={n}: loss {} vs {f}",
             e.loss
         );
         let gmax = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         for (k, (a, b)) in e.gradient.iter().zip(&g).enumerate() {
             assert!(
                 (a - b).abs() <= 1e-12 * gmax,
-                "I={ni} H={nh} N={n} param {k}: {a} vs {b}"
+                "{arch} I={ni} H={nh} N={n} param {k}: {a} vs {b}"
             );
         }
     }
@@ -109,8 +109,8 @@ fn loss_and_gradient_agree_with_the_per_sample_reference() {
 fn loss_only_requests_give_the_same_loss_bits_and_no_gradient() {
     let mut rng = Rng::seed_from_u64(3);
     let mut engine = CpuEngine::new();
-    for &(ni, nh, n) in CASES {
-        let layout = Layout::new(ni, nh).unwrap();
+    for (&(ni, nh, n), arch) in CASES.iter().flat_map(|c| Arch::ALL.map(|a| (c, a))) {
+        let layout = Layout::with_arch(ni, nh, arch).unwrap();
         let id = engine
             .add_samples(&random_samples(&mut rng, ni, n))
             .unwrap();
@@ -335,8 +335,8 @@ fn the_f32_engine_agrees_with_the_f64_engine() {
     let mut e64 = CpuEngine::new();
     let mut e32 = f32_engine(2);
     assert!(e32.name().contains("f32"), "{}", e32.name());
-    for &(ni, nh, n) in CASES {
-        let layout = Layout::new(ni, nh).unwrap();
+    for (&(ni, nh, n), arch) in CASES.iter().flat_map(|c| Arch::ALL.map(|a| (c, a))) {
+        let layout = Layout::with_arch(ni, nh, arch).unwrap();
         let s = random_samples(&mut rng, ni, n);
         let (a, b) = (e64.add_samples(&s).unwrap(), e32.add_samples(&s).unwrap());
         let p = random_params(&mut rng, &layout);
@@ -344,7 +344,7 @@ fn the_f32_engine_agrees_with_the_f64_engine() {
         let y = eval(&mut e32, layout, b, &p, true);
         assert!(
             (x.loss - y.loss).abs() <= 1e-5 * x.loss,
-            "I={ni} H={nh} N={n}: loss f64 {} f32 {}",
+            "{arch} I={ni} H={nh} N={n}: loss f64 {} f32 {}",
             x.loss,
             y.loss
         );
@@ -352,7 +352,7 @@ fn the_f32_engine_agrees_with_the_f64_engine() {
         for (k, (u, v)) in x.gradient.iter().zip(&y.gradient).enumerate() {
             assert!(
                 (u - v).abs() <= 1e-4 * gmax,
-                "I={ni} H={nh} N={n} param {k}: f64 {u} f32 {v}"
+                "{arch} I={ni} H={nh} N={n} param {k}: f64 {u} f32 {v}"
             );
         }
         // The f32 engine really computes in f32: not the f64 result.

@@ -16,7 +16,7 @@ use vestim::engine::{
     EngineError, Evaluation, FallbackEngine, GradientEngine, Request, Samples, SamplesId,
 };
 use vestim::gpu::GpuContext;
-use vestim::nn::Layout;
+use vestim::nn::{Arch, Layout};
 use vestim::rng::Rng;
 
 /// The error bound of the GPU engine: |g - g_f64|_inf / |g_f64|_inf per network, and likewise for
@@ -32,7 +32,7 @@ fn below(rng: &mut Rng, n: usize) -> usize {
 fn forward(layout: Layout, p: &[f64], x: &[f64]) -> Vec<f64> {
     x.chunks(layout.inputs)
         .map(|xr| {
-            let mut out = p[layout.b2()];
+            let mut out = p[layout.b2()] + direct(layout, p, xr);
             for h in 0..layout.hidden {
                 let mut a = p[layout.b1() + h];
                 for (i, xi) in xr.iter().enumerate() {
@@ -45,6 +45,13 @@ fn forward(layout: Layout, p: &[f64], x: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// A cascade's direct terms sum_i wl[i] x_i (0 for a plain network).
+fn direct(layout: Layout, p: &[f64], x: &[f64]) -> f64 {
+    (0..layout.skips())
+        .map(|i| p[layout.skip() + i] * x[i])
+        .sum()
+}
+
 /// Loss and gradient in f64: L = mean (net(x) - y)^2 and dL/dp by the chain rule.
 fn reference(layout: Layout, p: &[f64], s: &Samples) -> (f64, Vec<f64>) {
     let n = s.len() as f64;
@@ -53,7 +60,7 @@ fn reference(layout: Layout, p: &[f64], s: &Samples) -> (f64, Vec<f64>) {
     let mut t = vec![0.0; layout.hidden];
     for k in 0..s.len() {
         let x = s.x_row(k);
-        let mut out = p[layout.b2()];
+        let mut out = p[layout.b2()] + direct(layout, p, x);
         for h in 0..layout.hidden {
             let mut a = p[layout.b1() + h];
             for (i, xi) in x.iter().enumerate() {
@@ -66,6 +73,9 @@ fn reference(layout: Layout, p: &[f64], s: &Samples) -> (f64, Vec<f64>) {
         loss += e * e / n;
         let c = 2.0 * e / n;
         g[layout.b2()] += c;
+        for i in 0..layout.skips() {
+            g[layout.skip() + i] += c * x[i];
+        }
         for h in 0..layout.hidden {
             g[layout.w2() + h] += c * t[h];
             let d = c * p[layout.w2() + h] * (1.0 - t[h] * t[h]);
@@ -98,7 +108,7 @@ fn params(rng: &mut Rng, layout: Layout) -> Vec<f64> {
     let s1 = 2.0 / (layout.inputs as f64).sqrt();
     let s2 = 2.0 / (layout.hidden as f64).sqrt();
     for (k, v) in p.iter_mut().enumerate() {
-        let s = if k < layout.w2() || k == layout.b2() {
+        let s = if k < layout.w2() || k >= layout.b2() {
             s1
         } else {
             s2
@@ -151,13 +161,15 @@ fn sample_sets(rng: &mut Rng, gpu: &GpuEngine) -> Vec<Samples> {
 }
 
 /// A random batch: hidden sizes from 1 to 256 (including 1, 4k +- 1 and 256) on random sample
-/// sets.
+/// sets, every other one a cascade.
 fn batch(rng: &mut Rng, sets: &[Samples]) -> Vec<(Layout, usize, Vec<f64>)> {
     [1, 2, 3, 4, 5, 7, 9, 16, 19, 33, 60, 61, 100, 129, 200, 256]
         .into_iter()
-        .map(|h| {
+        .enumerate()
+        .map(|(k, h)| {
             let s = below(rng, sets.len());
-            let layout = Layout::new(sets[s].inputs(), h).unwrap();
+            let arch = Arch::ALL[k % 2];
+            let layout = Layout::with_arch(sets[s].inputs(), h, arch).unwrap();
             let p = params(rng, layout);
             (layout, s, p)
         })
@@ -331,8 +343,11 @@ fn predict_agrees_with_the_f64_forward_pass() {
         return;
     };
     let mut rng = Rng::seed_from_u64(31);
-    for (inputs, hidden, n) in [(1, 1, 1), (3, 37, 2 * gpu.chunk(3) + 1), (8, 256, 300)] {
-        let layout = Layout::new(inputs, hidden).unwrap();
+    for ((inputs, hidden, n), arch) in [(1, 1, 1), (3, 37, 2 * gpu.chunk(3) + 1), (8, 256, 300)]
+        .into_iter()
+        .flat_map(|c| Arch::ALL.map(|a| (c, a)))
+    {
+        let layout = Layout::with_arch(inputs, hidden, arch).unwrap();
         let p = params(&mut rng, layout);
         let x: Vec<f64> = (0..n * inputs).map(|_| rng.uniform(-1.5, 1.5)).collect();
         let got = gpu.predict(layout, &p, &x).unwrap();

@@ -25,6 +25,8 @@
 //! dL/db2       = (2/N) sum_n r_n
 //! ```
 //!
+//! and, for a cascade's direct weights (`out = ... + sum_i wl[i] x_i`), `dL/dwl[i] = (2/N)
+//! sum_n r_n x_ni`: `I` multiply-adds per sample in each pass, not per (sample, unit) pair;
 //! so the per-sample work of the backward pass is four multiply-adds and adds per hidden unit
 //! plus one per input, and the factors `w2[h]`, `4` and `2/N` are applied once per network
 //! ([`crate::engine::cpu`]'s `finish_gradient`).
@@ -556,7 +558,8 @@ fn lanes<T: Real, const L: usize>(v: &[T], base: usize, k: usize) -> [T; L] {
 
 /// Raw sums of one chunk, in the network's parameter layout (see the module docs): on return
 /// `grad[w1(h,i)] = sum r s (1-s) x_i`, `grad[b1(h)] = sum r s (1-s)`, `grad[w2(h)] = sum r s`,
-/// `grad[b2] = sum r`; the return value is `sum r^2`. Each sum is accumulated per lane in `T`
+/// `grad[b2] = sum r` and, for a cascade (`params` one direct weight per input longer),
+/// `grad[wl(i)] = sum r x_i`; the return value is `sum r^2`. Each sum is accumulated per lane in `T`
 /// and the lanes are added in f64 in a fixed order (`lane_sum`). `params` are the network's
 /// parameters in `T`; `scratch` is resized as needed.
 #[inline(always)]
@@ -574,6 +577,7 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
     let (b1, rest) = rest.split_at(h_n);
     let (w2, rest) = rest.split_at(h_n);
     let b2 = output_offset(rest[0], w2);
+    let skip = direct_weights::<T, I>(rest);
     let minus_two = T::from_f64(-2.0);
     let stride = I + 2;
     let need = h_n * BLOCK + h_n * stride;
@@ -585,6 +589,7 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
     acc.fill(zero);
     let mut loss = zero;
     let mut rsum = zero;
+    let mut gl = [zero; I];
     let n = chunk.y.len();
     debug_assert_eq!(n % (L * BLOCK), 0);
     for base in (0..n).step_by(L * BLOCK) {
@@ -595,6 +600,9 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
             }
         }
         let mut out = [[b2; L]; BLOCK];
+        if let Some(wl) = &skip {
+            add_direct(wl, &xv, &mut out);
+        }
         for ((row, tb), (&bh, &vh)) in w1
             .chunks_exact(I)
             .zip(tbuf.chunks_exact_mut(BLOCK))
@@ -625,6 +633,13 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
                 e[k][l] = er;
                 loss[l] = er.mul_add(r, loss[l]);
                 rsum[l] += er;
+            }
+            if skip.is_some() {
+                for i in 0..I {
+                    for l in 0..L {
+                        gl[i][l] = e[k][l].mul_add(xv[i][k][l], gl[i][l]);
+                    }
+                }
             }
         }
         for (a, tb) in acc.chunks_exact_mut(stride).zip(tbuf.chunks_exact(BLOCK)) {
@@ -657,6 +672,11 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
         grad[h_n * I + h_n + h] = lane_sum(&a[0]);
     }
     grad[h_n * I + 2 * h_n] = lane_sum(&rsum);
+    if skip.is_some() {
+        for i in 0..I {
+            grad[h_n * I + 2 * h_n + 1 + i] = lane_sum(&gl[i]);
+        }
+    }
     lane_sum(&loss)
 }
 
@@ -674,6 +694,7 @@ pub fn loss_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
     let (b1, rest) = rest.split_at(h_n);
     let (w2, rest) = rest.split_at(h_n);
     let b2 = output_offset(rest[0], w2);
+    let skip = direct_weights::<T, I>(rest);
     let minus_two = T::from_f64(-2.0);
     let mut loss = zero;
     let n = chunk.y.len();
@@ -685,6 +706,9 @@ pub fn loss_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
             }
         }
         let mut out = [[b2; L]; BLOCK];
+        if let Some(wl) = &skip {
+            add_direct(wl, &xv, &mut out);
+        }
         for (row, (&bh, &vh)) in w1.chunks_exact(I).zip(b1.iter().zip(w2)) {
             let vh = minus_two * vh;
             for k in 0..BLOCK {
@@ -710,6 +734,30 @@ pub fn loss_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
         }
     }
     lane_sum(&loss)
+}
+
+/// A cascade's direct input-to-output weights from what follows `w2` in the parameters:
+/// `[b2]` for the plain network (`None`), `[b2, wl[0], .., wl[I-1]]` for a cascade.
+#[inline(always)]
+fn direct_weights<T: Real, const I: usize>(after_w2: &[T]) -> Option<[T; I]> {
+    debug_assert!(after_w2.len() == 1 || after_w2.len() == 1 + I);
+    (after_w2.len() == 1 + I).then(|| std::array::from_fn(|i| after_w2[1 + i]))
+}
+
+/// Adds a cascade's direct terms `sum_i wl[i] x_i` to the outputs of a block, input by input.
+#[inline(always)]
+fn add_direct<T: Real, const L: usize, const I: usize>(
+    wl: &[T; I],
+    xv: &[[[T; L]; BLOCK]; I],
+    out: &mut [[T; L]; BLOCK],
+) {
+    for k in 0..BLOCK {
+        for i in 0..I {
+            for l in 0..L {
+                out[k][l] = wl[i].mul_add(xv[i][k][l], out[k][l]);
+            }
+        }
+    }
 }
 
 /// `b2 + sum_h w2[h]`, summed in `h` order: the output with every `s_h = 0` (see the module
