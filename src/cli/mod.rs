@@ -95,7 +95,9 @@ pub enum Command {
     /// Train one network on columns of a CSV (70/15/15 split, BFGS, early stopping) and save it.
     ///
     /// Example: `vestim train --data log.csv --inputs ax,ay --target fz_fl --hidden 19
-    /// --out fz_fl.json`. Header cells may carry units (`ax [m/s^2]`) or be plain names.
+    /// --out fz_fl.json`. Header cells may carry units (`ax [m/s^2]`) or be plain names. With
+    /// `--arch cascade` the network also has direct input-to-output weights, so that beyond the
+    /// training range its estimate continues along a plane instead of going flat.
     Train(train::Args),
     /// Apply a saved model to a CSV and write its estimates as CSV.
     ///

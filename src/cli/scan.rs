@@ -24,7 +24,8 @@ use vestim::optim::train::TrainSettings;
 #[command(after_help = "Examples:\n  \
     vestim scan --estimator fz_rl --hidden 1..60 --restarts 5 --out scan-fz\n  \
     vestim scan --estimator fz,yaw_rate --hidden 1..60 --restarts 20 --shard 2/8 --out scan\n  \
-    vestim scan --data run.csv --inputs ax,ay --target fz_rl --hidden 1..60 --restarts 5 --out scan\n\
+    vestim scan --data run.csv --inputs ax,ay --target fz_rl --hidden 1..60 --restarts 5 --out scan\n  \
+    vestim scan --estimator fz --arch cascade --hidden 1..30 --restarts 5 --out scan-cascade\n\
     With --estimator the built-in car is simulated through the training manoeuvres (slalom,\n\
     velocity profile) and the double lane change (test errors), or the logs in --logs are read.\n\
     Re-running the same command resumes an interrupted scan; `vestim scan-merge DIR` joins shards.")]
@@ -56,6 +57,10 @@ pub struct Args {
     /// `vestim channels --map-template` prints one.
     #[arg(long, value_name = "FILE")]
     pub map: Option<PathBuf>,
+    /// Network architecture of every scanned network: `mlp` (the paper's) or `cascade` (with
+    /// direct input-to-output weights).
+    #[arg(long, value_enum, default_value_t = crate::cli::values::ArchArg::Mlp)]
+    pub arch: crate::cli::values::ArchArg,
     /// Hidden sizes: `1..60`, `1..60:5`, `19,40` (ranges are inclusive).
     #[arg(long, default_value = "1..60", allow_hyphen_values = true, value_parser = crate::cli::values::hidden_list)]
     pub hidden: String,
@@ -112,6 +117,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         settings: TrainSettings::default()
             .with_epochs(args.epochs)
             .with_max_fail(args.max_fail)?,
+        arch: args.arch.into(),
         run: RunOptions {
             shard,
             chunk_size: args.chunk,

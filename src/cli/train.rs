@@ -30,6 +30,10 @@ pub struct Args {
     /// Hidden tanh units (the paper uses 19 for Fz, 40 for Fy, 53 for slip, 37 for yaw rate).
     #[arg(long, value_name = "H", allow_hyphen_values = true, value_parser = crate::cli::values::hidden)]
     pub hidden: usize,
+    /// Network architecture: `mlp` (the paper's) or `cascade` (with direct input-to-output
+    /// weights, which extrapolate along a plane beyond the training data).
+    #[arg(long, value_enum, default_value_t = crate::cli::values::ArchArg::Mlp)]
+    pub arch: crate::cli::values::ArchArg,
     /// Seed of the 70/15/15 split and the initial weights; the same seed gives the same model.
     #[arg(long, default_value_t = 0, allow_hyphen_values = true, value_parser = crate::cli::values::seed)]
     pub seed: u64,
@@ -146,6 +150,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     };
     let settings = FitSettings::new(args.hidden)
         .context("--hidden")?
+        .with_arch(args.arch.into())
         .with_seed(args.seed)
         .with_init(init)?
         .with_division(Division::new(t_pct, v_pct, e_pct).context("--split")?)
@@ -155,9 +160,10 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let mut engine = super::engine(backend)?;
     if !args.quiet {
         note!(
-            "training a {}-{}-1 network on {} rows of {} with the {} engine",
+            "training a {}-{}-1 {} network on {} rows of {} with the {} engine",
             inputs.len(),
             args.hidden,
+            vestim::nn::Arch::from(args.arch),
             log.len(),
             args.data.display(),
             engine.name()

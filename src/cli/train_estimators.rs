@@ -7,7 +7,7 @@ use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use vestim::data::trim::TrimRule;
-use vestim::estimators::spec::{catalogue, CatalogueConfig};
+use vestim::estimators::spec::{catalogue, ArchPlan, CatalogueConfig};
 use vestim::estimators::train::{
     train_estimators_over_seeds, RestartUse, TrainConfig, TrainProgress,
 };
@@ -47,8 +47,15 @@ seed beside --out: estimators.json -> estimators.seed-1.json, estimators.seed-2.
 as the median over the seeds with its range. The defaults (epochs, max-fail, restarts) are
 the library's, the same as `vestim reproduce`'s.
 
+Architectures: --arch mlp (the paper's networks, the default), cascade (each network also has
+direct input-to-output weights, MATLAB's cascadeforwardnet: beyond the training data its
+estimate continues along a plane instead of going flat), or auto (both trained from the same
+starts; per estimator the one whose ensemble has the lower validation error is kept, and the
+summary says which). Exceptions per estimator or family: --arch mlp,fz=cascade,yaw_rate=auto.
+
 Examples:
   vestim train-estimators --out estimators.json
+  vestim train-estimators --arch auto --out estimators.json
   vestim train-estimators --seeds 5 --out estimators.json   (estimators.seed-1..5.json)
   vestim --backend cpu train-estimators --epochs 300 --seed 7
   vestim train-estimators --data slalom.csv --data accel.csv --out measured.json")]
@@ -78,6 +85,10 @@ pub struct Args {
     /// error (one network per estimator, as the paper).
     #[arg(long, value_enum, default_value_t = Keep::Ensemble)]
     pub keep: Keep,
+    /// Network architecture per estimator: `mlp`, `cascade` or `auto` (keep whichever validates
+    /// better), with exceptions as NAME=CHOICE (`mlp,fz=cascade`); see the long help.
+    #[arg(long, default_value = "mlp", value_name = "PLAN")]
+    pub arch: String,
     /// Share of each training log held out (in 1 s blocks) for early stopping, in [0, 1).
     #[arg(long, default_value_t = 0.15, allow_hyphen_values = true, value_parser = crate::cli::values::share)]
     pub validation: f64,
@@ -154,14 +165,21 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         beta_hidden: args.beta_hidden,
         ..CatalogueConfig::default()
     });
+    let mut names: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+    for v in vestim::estimators::spec::Variable::ALL {
+        if v.per_wheel() {
+            names.push(v.name().to_string());
+        }
+    }
+    let arch = ArchPlan::parse(&args.arch, &names).map_err(|e| anyhow::anyhow!("--arch: {e}"))?;
     // The whole batch trains at once: check that it fits before anything is allocated.
     let need = specs
         .iter()
         .map(|s| {
-            vestim::resources::bfgs_network_bytes(vestim::resources::mlp_params(
-                s.inputs.len(),
-                s.hidden,
-            ))
+            vestim::resources::bfgs_network_bytes(
+                vestim::resources::mlp_params(s.inputs.len(), s.hidden) + s.inputs.len(),
+            )
+            .saturating_mul(arch.choice(s).candidates().len() as u64)
         })
         .fold(0u64, u64::saturating_add)
         .saturating_mul(args.restarts as u64)
@@ -179,6 +197,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         "use fewer --restarts or --seeds",
     )?;
     let mut cfg = TrainConfig::new(args.seed);
+    cfg.arch = arch;
     cfg.epochs = args.epochs;
     cfg.max_fail = args.max_fail;
     cfg.restarts = args.restarts;
@@ -251,11 +270,25 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         }
         for e in model.estimators() {
             let t = &e.training;
+            let chosen = if t.candidates.is_empty() {
+                String::new()
+            } else {
+                let c: Vec<String> = t
+                    .candidates
+                    .iter()
+                    .map(|c| {
+                        let v = c.validation_loss.map_or("-".into(), |v| format!("{v:.3e}"));
+                        format!("{} {v}", c.arch)
+                    })
+                    .collect();
+                format!("  [validation MSE {}]", c.join(", "))
+            };
             note!(
-                "  {:<9} {}-{}-1  restart {}/{}  {} epochs  train MSE {:.3e}  validation MSE {}  ({})",
+                "  {:<9} {}-{}-1 {}  restart {}/{}  {} epochs  train MSE {:.3e}  validation MSE {}  ({}){chosen}",
                 e.spec.name,
                 e.spec.inputs.len(),
                 e.spec.hidden,
+                e.spec.arch,
                 t.restart + 1,
                 t.restarts,
                 t.epochs,

@@ -303,3 +303,22 @@ mod tests {
         assert!(seeds("a..b").unwrap_err().contains("not a seed"));
     }
 }
+
+/// `--arch` of `vestim train` and `vestim scan`: the network's connections.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ArchArg {
+    /// The paper's network: inputs -> tanh hidden layer -> linear output.
+    Mlp,
+    /// The same plus direct linear input-to-output weights (MATLAB's cascadeforwardnet):
+    /// outside the training data the estimate continues along a plane instead of going flat.
+    Cascade,
+}
+
+impl From<ArchArg> for vestim::nn::Arch {
+    fn from(a: ArchArg) -> Self {
+        match a {
+            ArchArg::Mlp => vestim::nn::Arch::Mlp,
+            ArchArg::Cascade => vestim::nn::Arch::Cascade,
+        }
+    }
+}

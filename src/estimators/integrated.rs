@@ -26,7 +26,9 @@
 //!
 //! Each network's inputs are clamped to the range they had in training before it runs
 //! ([`TrainedEstimator::predict`]), so a condition beyond anything seen in training saturates
-//! the estimate instead of extrapolating it.
+//! the estimate instead of extrapolating it. A cascade network's direct input-to-output terms
+//! see the inputs unclamped: beyond the training range its estimate continues along its plane
+//! while its tanh units stay clamped.
 //!
 //! # The file
 //!
@@ -97,6 +99,19 @@ pub struct TrainingSummary {
     pub restarts: usize,
     /// Networks kept and averaged (1, or `restarts` for an ensemble).
     pub members: usize,
+    /// Where training chose between architectures (`--arch auto`): each candidate's
+    /// validation loss (the kept one is [`EstimatorSpec::arch`]); empty otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub candidates: Vec<ArchScore>,
+}
+
+/// One architecture's validation loss (MSE of the ensemble's mean on the normalised target).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ArchScore {
+    /// The architecture.
+    pub arch: crate::nn::Arch,
+    /// Its validation loss, if there was validation data.
+    pub validation_loss: Option<f64>,
 }
 
 /// One trained estimator.
@@ -133,6 +148,38 @@ pub struct Assessment {
     pub envelope: Vec<f64>,
 }
 
+/// A cascade's direct terms see the inputs unclamped: only its hidden layer's inputs are
+/// clamped to the training range, so that beyond it the estimate continues along the
+/// network's plane (the point of a cascade) while the tanh units stay where they were fitted.
+/// Adds `sum_i wl[i] (u_i - uc_i)` (normalised inputs `u` raw, `uc` clamped), denormalised,
+/// to the outputs `out` computed on the clamped inputs; nothing for a plain network.
+pub(crate) fn add_unclamped_direct_terms(
+    m: &crate::nn::Model,
+    norm: &crate::nn::Normalization,
+    x: &[f64],
+    clamped: &[f64],
+    out: &mut [f64],
+) -> Result<(), crate::nn::ModelError> {
+    let l = m.network.layout();
+    if l.skips() == 0 {
+        return Ok(());
+    }
+    let wl = &m.network.params()[l.skip()..l.skip() + l.skips()];
+    let data = |e: crate::nn::NormError| crate::nn::ModelError::Data(e.to_string());
+    let u = norm.apply_inputs(x).map_err(data)?;
+    let uc = norm.apply_inputs(clamped).map_err(data)?;
+    let zero = norm.output.reverse(0.0);
+    for (s, o) in out.iter_mut().enumerate() {
+        let d: f64 = (0..l.inputs)
+            .map(|i| wl[i] * (u[s * l.inputs + i] - uc[s * l.inputs + i]))
+            .sum();
+        if d != 0.0 {
+            *o += norm.output.reverse(d) - zero;
+        }
+    }
+    Ok(())
+}
+
 impl TrainedEstimator {
     /// The estimate for sample-major raw inputs: the mean of its networks' outputs, each input
     /// first clamped to the range it had in training (the normalisation's `[min, max]`).
@@ -161,7 +208,9 @@ impl TrainedEstimator {
                             v.clamp(r.min, r.max)
                         })
                         .collect();
-                    m.predict(&clamped)?
+                    let mut out = m.predict(&clamped)?;
+                    add_unclamped_direct_terms(m, norm, x, &clamped, &mut out)?;
+                    out
                 }
                 _ => m.predict(x)?,
             };

@@ -45,6 +45,7 @@ use crate::data::features::Feature;
 use crate::data::recipe::Recipe;
 pub use crate::data::recipe::SampleFilter;
 use crate::metrics::Tolerance;
+use crate::nn::Arch;
 use serde::{Deserialize, Serialize};
 
 /// The wheels in the order used everywhere in the catalogue (FL, FR, RL, RR), as the suffixes
@@ -125,6 +126,144 @@ pub struct EstimatorSpec {
     pub filter: SampleFilter,
     /// The band for "share of samples within tolerance".
     pub tolerance: Tolerance,
+    /// The networks' architecture: the paper's plain MLP unless training chose otherwise
+    /// ([`ArchPlan`]); absent in files written before cascades existed (plain).
+    #[serde(default, skip_serializing_if = "Arch::is_mlp")]
+    pub arch: Arch,
+}
+
+/// Which architecture an estimator is trained with, or that training picks it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ArchChoice {
+    /// The paper's plain MLP.
+    Mlp,
+    /// A cascade network (direct input-to-output weights beside the hidden layer).
+    Cascade,
+    /// Both trained from the same starts; the one whose ensemble has the lower error on the
+    /// validation blocks of the training manoeuvres is kept (never judged on a test).
+    Auto,
+}
+
+impl ArchChoice {
+    /// The architectures trained for this choice.
+    pub fn candidates(self) -> &'static [Arch] {
+        match self {
+            ArchChoice::Mlp => &[Arch::Mlp],
+            ArchChoice::Cascade => &[Arch::Cascade],
+            ArchChoice::Auto => &[Arch::Mlp, Arch::Cascade],
+        }
+    }
+
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ArchChoice::Mlp => "mlp",
+            ArchChoice::Cascade => "cascade",
+            ArchChoice::Auto => "auto",
+        }
+    }
+
+    fn parse(s: &str) -> Option<Self> {
+        [ArchChoice::Mlp, ArchChoice::Cascade, ArchChoice::Auto]
+            .into_iter()
+            .find(|c| c.name() == s)
+    }
+}
+
+/// The architecture of every estimator: a default and per-estimator exceptions, written
+/// `mlp`, `auto` or `mlp,fz=cascade,yaw_rate=auto` (an exception names an estimator, e.g.
+/// `fz_rl`, or a family, `fz`, `fy`, `slip`; the most specific one applies).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ArchPlan {
+    /// For estimators without an exception.
+    pub default: ArchChoice,
+    /// `(estimator or family, choice)`, in the order given.
+    #[serde(default)]
+    pub exceptions: Vec<(String, ArchChoice)>,
+}
+
+impl Default for ArchPlan {
+    /// The paper's configuration: every estimator a plain MLP.
+    fn default() -> Self {
+        Self::all(ArchChoice::Mlp)
+    }
+}
+
+impl ArchPlan {
+    /// The same choice for every estimator.
+    pub fn all(choice: ArchChoice) -> Self {
+        Self {
+            default: choice,
+            exceptions: Vec::new(),
+        }
+    }
+
+    /// Parses `mlp`, `cascade`, `auto` or a comma-separated list of those and `NAME=CHOICE`
+    /// (at most one bare choice: the default, `mlp` when none is given); `names` are the
+    /// estimator and family names an exception may use.
+    pub fn parse(s: &str, names: &[String]) -> Result<Self, String> {
+        let choices = "mlp, cascade or auto";
+        let mut plan = Self::default();
+        let mut bare = false;
+        for part in s.split(',').map(str::trim) {
+            match part.split_once('=') {
+                None => {
+                    if bare {
+                        return Err(format!(
+                            "`{s}` gives two defaults; give one bare choice ({choices}) and \
+                             exceptions as NAME=CHOICE"
+                        ));
+                    }
+                    plan.default = ArchChoice::parse(part).ok_or_else(|| {
+                        format!("`{part}` is not an architecture; choose {choices}")
+                    })?;
+                    bare = true;
+                }
+                Some((name, choice)) => {
+                    let (name, choice) = (name.trim(), choice.trim());
+                    if !names.iter().any(|n| n == name) {
+                        return Err(format!(
+                            "`{name}` in `{part}` is not an estimator or family; use one of: {}",
+                            names.join(", ")
+                        ));
+                    }
+                    let c = ArchChoice::parse(choice).ok_or_else(|| {
+                        format!("`{choice}` in `{part}` is not an architecture; choose {choices}")
+                    })?;
+                    if plan.exceptions.iter().any(|(n, _)| n == name) {
+                        return Err(format!("`{name}` is given twice in `{s}`"));
+                    }
+                    plan.exceptions.push((name.to_string(), c));
+                }
+            }
+        }
+        Ok(plan)
+    }
+
+    /// The choice for `spec`: its own exception, else its family's, else the default.
+    pub fn choice(&self, spec: &EstimatorSpec) -> ArchChoice {
+        let find = |n: &str| {
+            self.exceptions
+                .iter()
+                .find(|(e, _)| e == n)
+                .map(|(_, c)| *c)
+        };
+        find(&spec.name)
+            .or_else(|| find(spec.variable.name()))
+            .unwrap_or(self.default)
+    }
+
+    /// As written on the command line.
+    pub fn describe(&self) -> String {
+        let mut out = vec![self.default.name().to_string()];
+        out.extend(
+            self.exceptions
+                .iter()
+                .map(|(n, c)| format!("{n}={}", c.name())),
+        );
+        out.join(",")
+    }
 }
 
 impl EstimatorSpec {
@@ -243,6 +382,7 @@ pub fn catalogue(cfg: &CatalogueConfig) -> Vec<EstimatorSpec> {
         hidden: 37,
         filter: SampleFilter::All,
         tolerance: tolerance_of(Variable::YawRate),
+        arch: Arch::Mlp,
     });
     out.push(EstimatorSpec {
         name: "beta".into(),
@@ -259,6 +399,7 @@ pub fn catalogue(cfg: &CatalogueConfig) -> Vec<EstimatorSpec> {
             min_speed: cfg.min_speed,
         },
         tolerance: tolerance_of(Variable::Beta),
+        arch: Arch::Mlp,
     });
     out
 }
@@ -296,6 +437,7 @@ fn wheel_spec(variable: Variable, w: &str, cfg: &CatalogueConfig) -> EstimatorSp
         hidden: variable.paper_hidden().unwrap_or(cfg.beta_hidden),
         filter,
         tolerance: tolerance_of(variable),
+        arch: Arch::Mlp,
     }
 }
 

@@ -14,14 +14,15 @@
 //! The slip networks train on the simulated vertical force; why, see
 //! [`super::integrated`].
 
+use super::integrated::ArchScore;
 use super::integrated::{
     IntegratedError, IntegratedModel, TrainedEstimator, TrainingMetadata, TrainingSummary,
 };
-use super::spec::EstimatorSpec;
+use super::spec::{ArchPlan, EstimatorSpec};
 use crate::data::dataset::{self, DatasetConfig, DatasetError, DatasetReport, LabelledLog};
 use crate::engine::{EngineError, GradientEngine, Samples};
 use crate::nn::model::fingerprint;
-use crate::nn::{Init, Mlp, TrainingInfo};
+use crate::nn::{Arch, Init, Mlp, TrainingInfo};
 use crate::optim::train::{TrainResult, TrainSettings};
 use crate::rng::{stream_seed, Rng};
 use crate::training::{Event, NormPolicy, Start, Which, WorkflowError, Workspace};
@@ -63,6 +64,10 @@ pub struct TrainConfig {
     pub dataset: DatasetConfig,
     /// The vehicle the logs come from (name or file), recorded in the model.
     pub vehicle: Option<String>,
+    /// Each estimator's network architecture, or `auto` to train plain and cascade networks
+    /// from the same starts and keep the one that validates better.
+    #[serde(default)]
+    pub arch: ArchPlan,
 }
 
 impl TrainConfig {
@@ -101,6 +106,7 @@ impl TrainConfig {
             use_restarts: RestartUse::Ensemble,
             dataset: DatasetConfig::new(seed),
             vehicle: None,
+            arch: ArchPlan::default(),
         }
     }
 }
@@ -262,19 +268,30 @@ pub fn train_estimators_over_seeds(
     }
     let workspace = Workspace::new(engine, sets, NormPolicy::Learning)?;
 
-    let per_seed = specs.len() * cfg.restarts;
-    let mut starts = Vec::with_capacity(seeds.len() * per_seed);
-    for (j, c) in configs.iter().enumerate() {
+    // Per workspace set (seed x estimator), its candidate architectures and the range of
+    // their restarts in `starts`. Candidates of one estimator start from the same streams: a
+    // cascade draws the plain network's weights, then its direct weights.
+    let mut starts = Vec::new();
+    let mut candidates: Vec<Vec<(Arch, std::ops::Range<usize>)>> = Vec::new();
+    for c in &configs {
         for (k, spec) in specs.iter().enumerate() {
             let stream = stream_seed(c.seed, &spec.name);
-            for r in 0..cfg.restarts {
-                starts.push(Start {
-                    set: j * specs.len() + k,
-                    hidden: spec.hidden,
-                    init: Init::NguyenWidrow,
-                    rng: Rng::for_stream(stream, r as u64),
-                });
+            let mut group = Vec::new();
+            for &arch in cfg.arch.choice(spec).candidates() {
+                let first = starts.len();
+                for r in 0..cfg.restarts {
+                    starts.push(Start {
+                        set: candidates.len(),
+                        hidden: spec.hidden,
+                        arch,
+                        init: Init::NguyenWidrow,
+                        rng: Rng::for_stream(stream, r as u64),
+                    });
+                }
+                group.push((arch, first..starts.len()));
             }
+            debug_assert_eq!(candidates.len() % specs.len(), k);
+            candidates.push(group);
         }
     }
     let networks = starts.len();
@@ -312,18 +329,22 @@ pub fn train_estimators_over_seeds(
         for (k, spec) in specs.iter().enumerate() {
             let set = j * specs.len() + k;
             let report = reports.next().expect("one report per set");
-            let at = j * per_seed + k * cfg.restarts;
-            let group = &results[at..at + cfg.restarts];
-            estimators.push(kept_estimator(
-                &workspace,
-                set,
-                spec,
-                report,
-                group,
-                c,
-                &fingerprints[set],
-                &engine_name,
-            )?);
+            let mut kept: Vec<TrainedEstimator> = Vec::new();
+            for (arch, range) in &candidates[set] {
+                let mut spec = spec.clone();
+                spec.arch = *arch;
+                kept.push(kept_estimator(
+                    &workspace,
+                    set,
+                    &spec,
+                    report.clone(),
+                    &results[range.clone()],
+                    c,
+                    &fingerprints[set],
+                    &engine_name,
+                )?);
+            }
+            estimators.push(choose_candidate(kept));
         }
         let metadata = TrainingMetadata {
             vestim_version: env!("CARGO_PKG_VERSION").into(),
@@ -337,6 +358,27 @@ pub fn train_estimators_over_seeds(
         models.push(IntegratedModel::new(estimators, metadata)?);
     }
     Ok(models)
+}
+
+/// The candidate with the lowest validation loss (the first on a tie, or without validation
+/// data), recording every candidate's validation loss in its training summary.
+fn choose_candidate(mut kept: Vec<TrainedEstimator>) -> TrainedEstimator {
+    let scores: Vec<ArchScore> = kept
+        .iter()
+        .map(|t| ArchScore {
+            arch: t.spec.arch,
+            validation_loss: t.training.validation_loss,
+        })
+        .collect();
+    let loss = |t: &TrainedEstimator| t.training.validation_loss.unwrap_or(f64::INFINITY);
+    let best = (0..kept.len())
+        .min_by(|&a, &b| loss(&kept[a]).total_cmp(&loss(&kept[b])))
+        .expect("at least one candidate");
+    let mut chosen = kept.swap_remove(best);
+    if scores.len() > 1 {
+        chosen.training.candidates = scores;
+    }
+    chosen
 }
 
 /// What is kept of one estimator's restarts (`group`, trained on workspace set `set`).
@@ -360,7 +402,7 @@ fn kept_estimator(
         estimator: spec.name.clone(),
         reason,
     };
-    let layout = workspace.layout(set, spec.hidden)?;
+    let layout = workspace.layout(set, spec.hidden, spec.arch)?;
     let members: Vec<(usize, &TrainResult)> = match cfg.use_restarts {
         RestartUse::Best => vec![(restart, best)],
         RestartUse::Ensemble => group.iter().enumerate().collect(),
@@ -423,6 +465,7 @@ fn kept_estimator(
             restart,
             restarts: cfg.restarts,
             members: members.len(),
+            candidates: Vec::new(),
         },
     })
 }

@@ -279,9 +279,11 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
     c.push_str(&format!(
         "/* One network: y = b2 + sum_h w2[h] tanh(b1[h] + sum_i W1[i][h] u[i]) on normalised\n\
          * inputs u = (clamp(x, lo, hi) - lo) * gain + offset, denormalised as\n\
-         * (y + out_offset) / out_gain + out_lo. */\n\
+         * (y + out_offset) / out_gain + out_lo; a cascade adds sum_i wl[i] v[i] with the\n\
+         * unclamped v = (x - lo) * gain + offset. */\n\
          struct net {{\n    int inputs;\n    int hidden;\n    int normalised;\n    int clamped;\n\
-         \x20   const {t} *params; /* W1 (inputs rows of hidden values), b1, w2, b2 */\n\
+         \x20   int cascade; /* direct input-to-output weights wl after b2 */\n\
+         \x20   const {t} *params; /* W1 (inputs rows of hidden values), b1, w2, b2[, wl] */\n\
          \x20   const {t} *in_map; /* per input: lo, hi, gain, offset */\n\
          \x20   {t} out_lo;\n    {t} out_gain;\n    {t} out_offset;\n}};\n\n"
     ));
@@ -333,10 +335,11 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
                 None => (0, "0".to_string(), [0.0, 1.0, 0.0]),
             };
             c.push_str(&format!(
-                "    {{{}, {}, {norm}, {}, net{k}_{m}_params, {map}, {}, {}, {}}},\n",
+                "    {{{}, {}, {norm}, {}, {}, net{k}_{m}_params, {map}, {}, {}, {}}},\n",
                 n.layout.inputs,
                 n.layout.hidden,
                 i32::from(e.clamp && norm == 1),
+                i32::from(n.layout.skips() > 0),
                 lit(out[0]),
                 lit(out[1]),
                 lit(out[2])
@@ -385,14 +388,17 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
         c.push_str(&format!(
             "/* One network of {ni} inputs. */\n\
              static {t} net_eval_{ni}(const struct net *n, const {t} *x)\n{{\n\
-             \x20   {t} u[{ni}];\n    {t} a[MAX_HIDDEN]; /* pre-activations, then activations */\n\
+             \x20   {t} u[{ni}];\n    {t} v[{ni}]; /* u unclamped, for a cascade's direct terms */\n\
+             \x20   {t} a[MAX_HIDDEN]; /* pre-activations, then activations */\n\
              \x20   const {t} *w1 = n->params;\n\
              \x20   const {t} *b1 = w1 + n->hidden * {ni};\n    const {t} *w2 = b1 + n->hidden;\n\
              \x20   {t} y = w2[n->hidden];\n{comp_decl}    int i, h;\n\
-             \x20   for (i = 0; i < {ni}; ++i) {{\n        {t} v = x[i];\n\
+             \x20   for (i = 0; i < {ni}; ++i) {{\n        {t} c = x[i];\n        v[i] = x[i];\n\
              \x20       if (n->normalised) {{\n            const {t} *r = n->in_map + 4 * i;\n\
-             \x20           if (n->clamped) {{\n                v = v < r[0] ? r[0] : (v > r[1] ? r[1] : v);\n            }}\n\
-             \x20           v = (v - r[0]) * r[2] + r[3];\n        }}\n        u[i] = v;\n    }}\n\
+             \x20           if (n->clamped) {{\n                c = c < r[0] ? r[0] : (c > r[1] ? r[1] : c);\n            }}\n\
+             \x20           c = (c - r[0]) * r[2] + r[3];\n            v[i] = (x[i] - r[0]) * r[2] + r[3];\n        }}\n        u[i] = c;\n    }}\n\
+             \x20   if (n->cascade) {{\n        const {t} *wl = w2 + n->hidden + 1;\n\
+             \x20       for (i = 0; i < {ni}; ++i) {{\n            y += wl[i] * v[i];\n        }}\n    }}\n\
              \x20   /* Loops over the hidden units, each over consecutive values (W1 is stored by\n\
              \x20    * input), for the compiler to vectorise. */\n\
              \x20   for (h = 0; h < n->hidden; ++h) {{\n        a[h] = {pre_act};\n    }}\n\

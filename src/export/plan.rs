@@ -622,16 +622,25 @@ impl Plan {
 /// One network on one sample, as the exports compute it.
 fn net_output(net: &Net, clamp: bool, x: &[f64]) -> f64 {
     let l = net.layout;
-    let u: Vec<f64> = (0..l.inputs)
-        .map(|i| match net.input_map(i) {
-            Some([lo, hi, gain, offset]) => {
-                let v = if clamp { x[i].clamp(lo, hi) } else { x[i] };
-                (v - lo) * gain + offset
-            }
-            None => x[i],
-        })
-        .collect();
-    let y = crate::nn::mlp::forward(&l, &net.params, &u);
+    let normalised = |clamp: bool| -> Vec<f64> {
+        (0..l.inputs)
+            .map(|i| match net.input_map(i) {
+                Some([lo, hi, gain, offset]) => {
+                    let v = if clamp { x[i].clamp(lo, hi) } else { x[i] };
+                    (v - lo) * gain + offset
+                }
+                None => x[i],
+            })
+            .collect()
+    };
+    let u = normalised(clamp);
+    let mut y = crate::nn::mlp::forward(&l, &net.params, &u);
+    // A cascade's direct terms read the inputs unclamped (as `vestim estimate`).
+    if clamp && l.skips() > 0 {
+        let raw = normalised(false);
+        let wl = &net.params[l.skip()..];
+        y += (0..l.inputs).map(|i| wl[i] * (raw[i] - u[i])).sum::<f64>();
+    }
     match net.output_map() {
         Some([lo, gain, offset]) => (y + offset) / gain + lo,
         None => y,

@@ -15,12 +15,13 @@
 //! ```
 //!
 //! `w1[h][i]` is the weight from input `i` to hidden unit `h` (the [`Layout`] order, written
-//! as rows for readability). `normalization` is absent (`null`) for a network that works on raw
+//! as rows for readability). A cascade network ([`Arch::Cascade`]) has one more field,
+//! `"skip": [..I..]`, its direct input-to-output weights; files without it are plain MLPs. `normalization` is absent (`null`) for a network that works on raw
 //! values. Loading checks the format name, the version, every shape and that every weight is
 //! finite, and says which field is wrong. Files are written through
 //! [`crate::fsio::atomic_write`].
 
-use super::layout::{Layout, LayoutError};
+use super::layout::{Arch, Layout, LayoutError};
 use super::mlp::{Mlp, MlpError};
 use super::norm::{NormError, Normalization};
 use crate::fsio::{self, WriteError};
@@ -218,6 +219,9 @@ struct Weights {
     b1: Vec<Option<f64>>,
     w2: Vec<Option<f64>>,
     b2: Option<f64>,
+    /// A cascade's direct input-to-output weights (one per input); absent for a plain MLP.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    skip: Option<Vec<Option<f64>>>,
 }
 
 impl Model {
@@ -324,6 +328,7 @@ impl Model {
                 b1: some(&p[layout.b1()..layout.w2()]),
                 w2: some(&p[layout.w2()..layout.b2()]),
                 b2: Some(p[layout.b2()]),
+                skip: (layout.arch == Arch::Cascade).then(|| some(&p[layout.skip()..])),
             },
             training: self.training.clone(),
         };
@@ -368,10 +373,23 @@ impl Model {
             serde_json::from_str(text).map_err(|source| ModelError::Json { path: p(), source })?;
         let ni = file.inputs.len();
         let nh = file.hidden;
-        let layout =
-            Layout::new(ni, nh).map_err(|source| ModelError::Layout { path: p(), source })?;
-        let shape = |what: String| ModelError::Shape { path: p(), what };
         let w = &file.weights;
+        let arch = if w.skip.is_some() {
+            Arch::Cascade
+        } else {
+            Arch::Mlp
+        };
+        let layout = Layout::with_arch(ni, nh, arch)
+            .map_err(|source| ModelError::Layout { path: p(), source })?;
+        let shape = |what: String| ModelError::Shape { path: p(), what };
+        if let Some(skip) = &w.skip {
+            if skip.len() != ni {
+                return Err(shape(format!(
+                    "weights.skip has {} values, expected one per input ({ni})",
+                    skip.len()
+                )));
+            }
+        }
         if w.w1.len() != nh {
             return Err(shape(format!(
                 "weights.w1 has {} rows, expected one per hidden unit ({nh})",
@@ -408,6 +426,9 @@ impl Model {
             }
         }
         params.push(finite(w.b2, "weights.b2".to_string())?);
+        for (i, &x) in w.skip.iter().flatten().enumerate() {
+            params.push(finite(x, format!("weights.skip[{i}]"))?);
+        }
         let normalization = match &file.normalization {
             None => None,
             Some(n) => {

@@ -13,7 +13,7 @@ use crate::data::divide::{divide_random, Division};
 use crate::data::{Part, TrainingSet};
 use crate::engine::{GradientEngine, Samples, SamplesError};
 use crate::nn::model::{fingerprint, Channel, Model, ModelError, TrainingInfo};
-use crate::nn::{Init, Layout, LayoutError, Mlp};
+use crate::nn::{Arch, Init, Layout, LayoutError, Mlp};
 use crate::optim::train::{Progress, TrainResult, TrainSettings};
 use crate::rng::Rng;
 use crate::setting::SettingError;
@@ -36,6 +36,7 @@ pub struct Data<'a> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FitSettings {
     hidden: usize,
+    arch: Arch,
     seed: u64,
     init: Init,
     division: Division,
@@ -50,12 +51,19 @@ impl FitSettings {
         Layout::new(1, hidden)?;
         Ok(Self {
             hidden,
+            arch: Arch::Mlp,
             seed: 0,
             init: Init::NguyenWidrow,
             division: Division::default(),
             normalize: true,
             train: TrainSettings::default(),
         })
+    }
+
+    /// The architecture: the paper's plain MLP (the default) or a cascade.
+    pub fn with_arch(mut self, arch: Arch) -> Self {
+        self.arch = arch;
+        self
     }
 
     /// Seed of the split and the initial weights.
@@ -96,6 +104,11 @@ impl FitSettings {
     /// Hidden units.
     pub fn hidden(&self) -> usize {
         self.hidden
+    }
+
+    /// The architecture.
+    pub fn arch(&self) -> Arch {
+        self.arch
     }
 
     /// The seed.
@@ -143,7 +156,7 @@ pub fn fit(
     progress: &mut dyn FnMut(&Progress<'_>),
 ) -> Result<Fitted, FitError> {
     let ni = data.inputs.len();
-    let layout = Layout::new(ni, settings.hidden)?;
+    let layout = Layout::with_arch(ni, settings.hidden, settings.arch)?;
     // Checks shape and finiteness of the raw data with sample numbers in the messages.
     Samples::new(ni, data.x.to_vec(), data.y.to_vec())?;
     let split = divide_random(
@@ -172,6 +185,7 @@ pub fn fit(
     let start = Start {
         set: 0,
         hidden: settings.hidden,
+        arch: settings.arch,
         init: settings.init,
         rng: Rng::for_stream(settings.seed, 1),
     };

@@ -23,7 +23,7 @@ pub mod fit;
 use crate::data::{Part, TrainingSet};
 use crate::engine::{EngineError, GradientEngine, Request, Samples, SamplesError, SamplesId};
 use crate::nn::model::{Model, ModelError, TrainingInfo};
-use crate::nn::{Init, Layout, LayoutError, Mlp, NormError, Normalization};
+use crate::nn::{Arch, Init, Layout, LayoutError, Mlp, NormError, Normalization};
 use crate::optim::train::{
     Progress, StopReason, TrainError, TrainJob, TrainResult, TrainSettings, Trainer,
 };
@@ -143,6 +143,8 @@ pub struct Start {
     pub set: usize,
     /// Hidden units.
     pub hidden: usize,
+    /// Plain MLP or cascade.
+    pub arch: Arch,
     /// How the initial weights are drawn.
     pub init: Init,
     /// The seeded stream they are drawn from.
@@ -291,9 +293,9 @@ impl Workspace {
     }
 
     /// The network shape of a start on set `k`.
-    pub fn layout(&self, k: usize, hidden: usize) -> Result<Layout, WorkflowError> {
+    pub fn layout(&self, k: usize, hidden: usize, arch: Arch) -> Result<Layout, WorkflowError> {
         let r = self.resident(k)?;
-        Layout::new(r.set.width(), hidden).map_err(|source| WorkflowError::Layout {
+        Layout::with_arch(r.set.width(), hidden, arch).map_err(|source| WorkflowError::Layout {
             set: r.set.name.clone(),
             source,
         })
@@ -309,7 +311,7 @@ impl Workspace {
     /// The trainer's job for `start`: its initial weights drawn from its own stream, its set's
     /// resident training and validation samples.
     pub fn job(&self, start: &Start) -> Result<TrainJob, WorkflowError> {
-        let layout = self.layout(start.set, start.hidden)?;
+        let layout = self.layout(start.set, start.hidden, start.arch)?;
         let r = self.resident(start.set)?;
         let mut rng = start.rng.clone();
         Ok(TrainJob {
@@ -530,6 +532,7 @@ mod tests {
                 .map(|k| Start {
                     set: k % 2,
                     hidden: 2 + k,
+                    arch: Arch::ALL[k % 2],
                     init: Init::NguyenWidrow,
                     rng: Rng::seed_from_u64(k as u64),
                 })
@@ -551,7 +554,8 @@ mod tests {
                 .zip(&starts)
                 .map(|(r, s)| {
                     let mlp =
-                        Mlp::new(w.layout(s.set, s.hidden).unwrap(), r.params.clone()).unwrap();
+                        Mlp::new(w.layout(s.set, s.hidden, s.arch).unwrap(), r.params.clone())
+                            .unwrap();
                     w.rmse(s.set, Which::Test, &mlp)
                 })
                 .collect();

@@ -79,7 +79,7 @@ fn config(shard: Shard) -> ScanConfig {
         plan(),
         shard,
         EngineTrainer::ERROR_METRIC,
-        EngineTrainer::settings_text(&settings(), init, &datasets()),
+        EngineTrainer::settings_text(&settings(), init, vestim::nn::Arch::Mlp, &datasets()),
     )
 }
 

@@ -86,6 +86,10 @@ pub fn fixture() -> &'static Fixture {
             "2",
             "--beta-hidden",
             "6",
+            // Plain and cascade networks side by side, so that every export is checked on
+            // both (and on a cascade's unclamped direct terms).
+            "--arch",
+            "mlp,fz=cascade,slip=cascade",
             "--out",
             s(&model),
         ]);
@@ -104,6 +108,8 @@ pub fn fixture() -> &'static Fixture {
             "7",
             "--epochs",
             "10",
+            "--arch",
+            "cascade",
             "--quiet",
             "--out",
             s(&network),
@@ -313,6 +319,20 @@ fn the_test_log_exercises_clamping_wiring_and_ensembles() {
     assert!(turning.contains(&0.0) && turning.contains(&1.0));
     // The plan itself matches the estimate.
     assert!(biggest_change(&plan) <= TOL_F64);
+    // An export that left out a cascade's direct terms would fail.
+    let mut no_direct = plan.clone();
+    let mut cascades = 0;
+    for n in no_direct
+        .estimators
+        .iter_mut()
+        .flat_map(|e| e.nets.iter_mut())
+    {
+        let l = n.layout;
+        cascades += usize::from(l.skips() > 0);
+        n.params[l.skip()..].iter_mut().for_each(|v| *v = 0.0);
+    }
+    assert!(cascades >= 8, "the fixture holds cascades ({cascades})");
+    assert!(biggest_change(&no_direct) > 100.0 * TOL_F32);
     let mut unclamped = plan.clone();
     unclamped
         .estimators

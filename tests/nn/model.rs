@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 use vestim::nn::model::{Channel, Model, ModelError, TrainingInfo, FORMAT_VERSION};
-use vestim::nn::{Layout, MinMax, Mlp, Normalization};
+use vestim::nn::{Arch, Layout, MinMax, Mlp, Normalization};
 use vestim::rng::Rng;
 
 fn scratch(name: &str) -> PathBuf {
@@ -12,7 +12,11 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn model(ni: usize, nh: usize, seed: u64) -> Model {
-    let layout = Layout::new(ni, nh).unwrap();
+    arch_model(ni, nh, seed, Arch::Mlp)
+}
+
+fn arch_model(ni: usize, nh: usize, seed: u64, arch: Arch) -> Model {
+    let layout = Layout::with_arch(ni, nh, arch).unwrap();
     let mut rng = Rng::seed_from_u64(seed);
     let params: Vec<f64> = (0..layout.len())
         .map(|_| rng.normal() * 10f64.powi(rng.below(9) as i32 - 4))
@@ -59,9 +63,16 @@ fn model(ni: usize, nh: usize, seed: u64) -> Model {
 #[test]
 fn files_round_trip_bit_for_bit() {
     let dir = scratch("roundtrip");
-    for (ni, nh, seed) in [(1, 1, 1), (2, 19, 2), (3, 53, 3), (8, 256, 4)] {
-        let m = model(ni, nh, seed);
-        let p = dir.join(format!("m{ni}_{nh}.json"));
+    for ((ni, nh, seed), arch) in [(1, 1, 1), (2, 19, 2), (3, 53, 3), (8, 256, 4)]
+        .into_iter()
+        .flat_map(|c| Arch::ALL.map(|a| (c, a)))
+    {
+        let m = arch_model(ni, nh, seed, arch);
+        assert_eq!(
+            m.to_json().unwrap().contains("\"skip\""),
+            arch == Arch::Cascade
+        );
+        let p = dir.join(format!("m{ni}_{nh}_{arch}.json"));
         m.save(&p).unwrap();
         let back = Model::load(&p).unwrap();
         assert_eq!(back, m);
@@ -96,6 +107,21 @@ fn load_err(text: &str, name: &str) -> (ModelError, String) {
 
 fn good_json() -> serde_json::Value {
     serde_json::from_str(&model(2, 3, 5).to_json().unwrap()).unwrap()
+}
+
+#[test]
+fn a_cascade_with_the_wrong_number_of_direct_weights_is_refused() {
+    let mut j: serde_json::Value =
+        serde_json::from_str(&arch_model(2, 3, 5, Arch::Cascade).to_json().unwrap()).unwrap();
+    j["weights"]["skip"] = serde_json::json!([0.5]);
+    let (_, msg) = load_err(&j.to_string(), "short_skip.json");
+    assert!(
+        msg.contains("weights.skip has 1 values, expected one per input (2)"),
+        "{msg}"
+    );
+    j["weights"]["skip"] = serde_json::json!([0.5, null]);
+    let (_, msg) = load_err(&j.to_string(), "null_skip.json");
+    assert!(msg.contains("weights.skip[1]"), "{msg}");
 }
 
 #[test]

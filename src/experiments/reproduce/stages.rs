@@ -402,6 +402,7 @@ pub(super) fn scan(
             .with_epochs(cfg.scan_epochs)
             .with_max_fail(cfg.scan_max_fail)
             .map_err(|e| setup(&e))?,
+        arch: crate::nn::Arch::Mlp,
         run: RunOptions::default(),
         checkpoint: Duration::from_secs(10),
         tolerance: cfg.tolerance,

@@ -13,7 +13,7 @@ use crate::data::TrainingSet;
 use crate::engine::GradientEngine;
 use crate::estimators::spec::EstimatorSpec;
 use crate::fsio::WriteError;
-use crate::nn::Init;
+use crate::nn::{Arch, Init};
 use crate::optim::train::TrainSettings;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -36,6 +36,8 @@ pub struct Session<'a> {
     pub plan: ScanPlan,
     /// Training settings of every network.
     pub settings: TrainSettings,
+    /// Plain MLP or cascade, for every network of the scan.
+    pub arch: Arch,
     /// Shard, chunk size and persist interval.
     pub run: RunOptions,
     /// Least time between two harvests of finished networks while a batch trains.
@@ -107,7 +109,7 @@ pub fn run_in(
         session.plan,
         shard,
         EngineTrainer::ERROR_METRIC,
-        EngineTrainer::settings_text(&session.settings, INIT, session.datasets),
+        EngineTrainer::settings_text(&session.settings, INIT, session.arch, session.datasets),
     );
     // Results of different engines are never mixed in one table (resume and merge check it).
     config.settings.insert(
@@ -140,6 +142,7 @@ pub fn run_in(
     };
     let mut trainer = EngineTrainer::new(engine, session.datasets, session.settings)?
         .with_init(INIT)
+        .with_arch(session.arch)
         .with_checkpoint(session.checkpoint);
     let report = run::run(
         &mut table,

@@ -20,7 +20,7 @@ use super::run::{ChunkTrainer, TrainEvent};
 use super::table::JobOutcome;
 use crate::data::TrainingSet;
 use crate::engine::{EngineError, GradientEngine};
-use crate::nn::{Init, Mlp};
+use crate::nn::{Arch, Init, Mlp};
 use crate::optim::train::{StopReason, TrainResult, TrainSettings};
 use crate::rng::Rng;
 use crate::training::{Event, NormPolicy, Start, Which, WorkflowError, Workspace};
@@ -55,6 +55,7 @@ pub struct EngineTrainer<'e> {
     engine: &'e mut dyn GradientEngine,
     settings: TrainSettings,
     init: Init,
+    arch: Arch,
     checkpoint: Duration,
     workspace: Workspace,
 }
@@ -85,6 +86,7 @@ impl<'e> EngineTrainer<'e> {
             engine,
             settings,
             init: Init::NguyenWidrow,
+            arch: Arch::Mlp,
             checkpoint: Duration::from_secs(30),
             workspace,
         })
@@ -96,6 +98,12 @@ impl<'e> EngineTrainer<'e> {
         self
     }
 
+    /// Trains every network as `arch` (plain MLP by default).
+    pub fn with_arch(mut self, arch: Arch) -> Self {
+        self.arch = arch;
+        self
+    }
+
     /// Least time between two harvests of finished networks while a batch trains (zero
     /// harvests after every round in which a network stopped).
     pub fn with_checkpoint(mut self, every: Duration) -> Self {
@@ -104,14 +112,19 @@ impl<'e> EngineTrainer<'e> {
     }
 
     /// Everything that changes a scan's numbers, as text for its description: the training
-    /// settings, the initialisation, and per estimator its unit (`unit:NAME`) and the
-    /// fingerprints of its data (`data:NAME`).
+    /// settings, the initialisation, the architecture (`arch`, written for a cascade only, so
+    /// that scans of plain networks from before cascades existed still resume), and per
+    /// estimator its unit (`unit:NAME`) and the fingerprints of its data (`data:NAME`).
     pub fn settings_text(
         settings: &TrainSettings,
         init: Init,
+        arch: Arch,
         datasets: &[TrainingSet],
     ) -> BTreeMap<String, String> {
         let mut s = BTreeMap::new();
+        if arch != Arch::Mlp {
+            s.insert("arch".into(), arch.name().into());
+        }
         s.insert("epochs".into(), settings.epochs().to_string());
         s.insert("goal".into(), format!("{:e}", settings.goal()));
         s.insert("min_grad".into(), format!("{:e}", settings.min_grad()));
@@ -133,10 +146,16 @@ impl<'e> EngineTrainer<'e> {
 }
 
 /// A finished network's row of the scan table: its size and its errors in the target's unit.
-fn outcome(workspace: &Workspace, set: usize, job: &Job, r: &TrainResult) -> (usize, JobOutcome) {
+fn outcome(
+    workspace: &Workspace,
+    arch: Arch,
+    set: usize,
+    job: &Job,
+    r: &TrainResult,
+) -> (usize, JobOutcome) {
     {
         let layout = workspace
-            .layout(set, job.key.hidden)
+            .layout(set, job.key.hidden, arch)
             .expect("validated when the job was built");
         // A network with a non-finite weight (a diverged run) has no error to report.
         let net = Mlp::new(layout, r.params.clone()).ok();
@@ -192,7 +211,7 @@ impl ChunkTrainer for EngineTrainer<'_> {
                 .find(&job.key.estimator)
                 .ok_or_else(|| ScanTrainError::NoData(job.key.estimator.clone()))?;
             self.workspace
-                .layout(set, job.key.hidden)
+                .layout(set, job.key.hidden, self.arch)
                 .map_err(|e| ScanTrainError::Data {
                     estimator: job.key.estimator.clone(),
                     why: e.to_string(),
@@ -200,6 +219,7 @@ impl ChunkTrainer for EngineTrainer<'_> {
             starts.push(Start {
                 set,
                 hidden: job.key.hidden,
+                arch: self.arch,
                 init: self.init,
                 rng: Rng::seed_from_u64(job.seed),
             });
@@ -218,8 +238,13 @@ impl ChunkTrainer for EngineTrainer<'_> {
                 active: p.active,
             }),
             Event::Finished { index, result } => {
-                let (parameters, outcome) =
-                    outcome(workspace, starts[index].set, &jobs[index], result);
+                let (parameters, outcome) = outcome(
+                    workspace,
+                    starts[index].arch,
+                    starts[index].set,
+                    &jobs[index],
+                    result,
+                );
                 events(TrainEvent::Finished {
                     index,
                     parameters,

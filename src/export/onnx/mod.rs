@@ -196,20 +196,30 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
             let at = format!("{en}:net{m}");
             let (ni, nh) = (n.layout.inputs, n.layout.hidden);
             let mut u = x.clone();
+            // The unclamped normalised inputs, which a cascade's direct terms read.
+            let mut u_direct = x.clone();
             if n.norm.is_some() {
                 let maps: Vec<[f64; 4]> = (0..ni).map(|i| n.input_map(i).expect("norm")).collect();
                 let col = |j: usize| maps.iter().map(|r| r[j]).collect::<Vec<f64>>();
                 let lo = g.constant(&format!("{at}:lo"), &[ni], &col(0));
+                let gain = g.constant(&format!("{at}:gain"), &[ni], &col(2));
+                let off = g.constant(&format!("{at}:offset"), &[ni], &col(3));
+                if n.layout.skips() > 0 && e.clamp {
+                    let d = g.node("Sub", &[&u, &lo], &format!("{at}:raw_shifted"));
+                    let s = g.node("Mul", &[&d, &gain], &format!("{at}:raw_scaled"));
+                    u_direct = g.node("Add", &[&s, &off], &format!("{at}:u_raw"));
+                }
                 if e.clamp {
                     let hi = g.constant(&format!("{at}:hi"), &[ni], &col(1));
                     let a = g.node("Max", &[&u, &lo], &format!("{at}:above_lo"));
                     u = g.node("Min", &[&a, &hi], &format!("{at}:clamped"));
                 }
-                let gain = g.constant(&format!("{at}:gain"), &[ni], &col(2));
-                let off = g.constant(&format!("{at}:offset"), &[ni], &col(3));
                 let d = g.node("Sub", &[&u, &lo], &format!("{at}:shifted"));
                 let s = g.node("Mul", &[&d, &gain], &format!("{at}:scaled"));
                 u = g.node("Add", &[&s, &off], &format!("{at}:u"));
+                if !(n.layout.skips() > 0 && e.clamp) {
+                    u_direct = u.clone();
+                }
             }
             let p = &n.params;
             let l = n.layout;
@@ -226,6 +236,11 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
             let a = g.node("Tanh", &[&z], &format!("{at}:hidden"));
             let y = g.node("MatMul", &[&a, &w2], &format!("{at}:w2h"));
             let mut y = g.node("Add", &[&y, &b2], &format!("{at}:y"));
+            if l.skips() > 0 {
+                let wl = g.constant(&format!("{at}:wl"), &[ni, 1], &p[l.skip()..]);
+                let d = g.node("MatMul", &[&u_direct, &wl], &format!("{at}:direct"));
+                y = g.node("Add", &[&y, &d], &format!("{at}:y_cascade"));
+            }
             if let Some([lo, gain, off]) = n.output_map() {
                 let c_off = g.constant(&format!("{at}:out_offset"), &[1], &[off]);
                 let c_gain = g.constant(&format!("{at}:out_gain"), &[1], &[gain]);
