@@ -311,7 +311,7 @@ mod tests {
 
     #[test]
     fn the_shared_structs_are_counted_from_the_wgsl() {
-        assert_eq!(u32_fields(LAYOUT_WGSL, "struct Net {"), 9);
+        assert_eq!(u32_fields(LAYOUT_WGSL, "struct Net {"), 10);
         assert_eq!(u32_fields(LAYOUT_WGSL, "struct Dispatch {"), 4);
         assert_eq!(u32_fields(LAYOUT_WGSL, "struct Nothing {"), 0);
         assert_eq!(
