@@ -242,3 +242,137 @@ fn bad_input_fails_with_a_clear_message() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--backend cpu"), "{}", stderr(&o));
 }
+
+/// `y` of the extrapolation test: a plane in `(ax, ay)` plus what a plane cannot fit, a product
+/// and a bend (a vertical force has both: load transfer in `ax ay` and saturating tires).
+fn plane_plus_curvature(ax: f64, ay: f64) -> f64 {
+    3000.0 + 300.0 * ax + 400.0 * ay + 10.0 * ax * ay + 20.0 * (0.5 * ay).sin()
+}
+
+/// `n` seeded points with `ax` in `[-3, 3]` and `ay` in `ay_range` (or its mirror image).
+fn extrapolation_rows(n: usize, seed: u64, ay_range: (f64, f64)) -> Vec<[f64; 3]> {
+    let mut rng = vestim::rng::Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let ax = rng.uniform(-3.0, 3.0);
+            let mut ay = rng.uniform(ay_range.0, ay_range.1);
+            if rng.uniform(0.0, 1.0) < 0.5 {
+                ay = -ay;
+            }
+            let y = plane_plus_curvature(ax, ay) + 5.0 * rng.normal();
+            [ax, ay, y]
+        })
+        .collect()
+}
+
+/// The least-squares plane `c0 + c1 ax + c2 ay` through `rows` (normal equations, Cramer).
+fn least_squares_plane(rows: &[[f64; 3]]) -> [f64; 3] {
+    let mut a = [[0.0; 3]; 3];
+    let mut b = [0.0; 3];
+    for r in rows {
+        let f = [1.0, r[0], r[1]];
+        for i in 0..3 {
+            for j in 0..3 {
+                a[i][j] += f[i] * f[j];
+            }
+            b[i] += f[i] * r[2];
+        }
+    }
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(&a);
+    std::array::from_fn(|k| {
+        let mut m = a;
+        for i in 0..3 {
+            m[i][k] = b[i];
+        }
+        det(&m) / d
+    })
+}
+
+#[test]
+fn a_cascade_extrapolates_like_a_plane_where_a_plain_network_goes_flat() {
+    // Training inputs: |ay| up to 4; test inputs: |ay| from 4 to 5.6, 40 % beyond the training
+    // range in that input (ax stays inside).
+    let dir = common::scratch_dir("cli-train-cascade");
+    let data = dir.join("train.csv");
+    let train = extrapolation_rows(1500, 11, (0.0, 4.0));
+    let mut text = "ax [m/s^2],ay [m/s^2],fz [N]\n".to_string();
+    for r in &train {
+        text.push_str(&format!("{},{},{}\n", r[0], r[1], r[2]));
+    }
+    std::fs::write(&data, text).unwrap();
+    let test = extrapolation_rows(500, 12, (4.0, 5.6));
+    let rmse = |f: &dyn Fn(f64, f64) -> f64| {
+        (test
+            .iter()
+            .map(|r| (f(r[0], r[1]) - r[2]).powi(2))
+            .sum::<f64>()
+            / test.len() as f64)
+            .sqrt()
+    };
+    let network_rmse = |arch: &str, seed: &str| {
+        let out = dir.join(format!("{arch}-{seed}.json"));
+        let o = vestim(&[
+            "--backend",
+            "cpu",
+            "train",
+            "--data",
+            data.to_str().unwrap(),
+            "--inputs",
+            "ax,ay",
+            "--target",
+            "fz",
+            "--hidden",
+            "19",
+            "--arch",
+            arch,
+            "--seed",
+            seed,
+            "--epochs",
+            "400",
+            "--max-fail",
+            "20",
+            "--split",
+            "85,15,0",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let model = vestim::nn::Model::load(&out).unwrap();
+        assert_eq!(
+            model.network.layout().arch.name(),
+            arch,
+            "the file says what it is"
+        );
+        rmse(&|ax, ay| model.predict(&[ax, ay]).unwrap()[0])
+    };
+    let c = least_squares_plane(&train);
+    let plane = rmse(&|ax, ay| c[0] + c[1] * ax + c[2] * ay);
+    let mean = train.iter().map(|r| r[2]).sum::<f64>() / train.len() as f64;
+    let constant = rmse(&|_, _| mean);
+    assert!(constant > plane);
+    // The paper's Fz size; three seeds (split and initial weights), each judged on its own.
+    let mut plain = Vec::new();
+    for seed in ["1", "2", "3"] {
+        let cascade = network_rmse("cascade", seed);
+        let mlp = network_rmse("mlp", seed);
+        eprintln!(
+            "seed {seed}: test RMSE beyond the training range: cascade {cascade:.1} N, plain \
+             MLP {mlp:.1} N, least-squares plane {plane:.1} N, constant {constant:.1} N"
+        );
+        assert!(
+            cascade <= plane,
+            "seed {seed}: cascade {cascade} vs plane {plane}"
+        );
+        plain.push(mlp);
+    }
+    // The criterion measures something: plain networks, which go flat outside the data, fail
+    // it (the median over the seeds; one seed's may pass), and so does a constant.
+    plain.sort_by(f64::total_cmp);
+    assert!(plain[1] > plane, "plain MLPs {plain:?} vs plane {plane}");
+}
