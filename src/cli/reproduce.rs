@@ -19,7 +19,9 @@ use vestim::experiments::scan::ScanProgress;
     vestim reproduce --out out-s --seeds 11..20     (ten training seeds)\n\
     Every estimator is trained once per training seed (5 from --seed on by default), all\n\
     seeds' networks in one batch, and every figure is the median over the seeds with its\n\
-    smallest and largest value; Table 3 judges the median and shows the worst seed.\n\
+    smallest and largest value; Table 3 judges the median and shows the worst seed. Table 3\n\
+    has two configurations: the paper's plain MLPs and the best one (--best-arch, by default\n\
+    auto: per estimator the plain or the cascade network, whichever validates better).\n\
     Writes OUT/report.md and a self-contained OUT/report.html (every figure embedded), with the\n\
     logs, the trained estimators, every table as CSV and the figures beside them; the same\n\
     seed gives the same files. Stage timings go to OUT/timings.json and stderr.")]
@@ -37,6 +39,11 @@ pub struct Args {
     /// Training seeds: K (K seeds from --seed on; default 5), a range A..B or a list A,B,C.
     #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::seeds)]
     pub seeds: Option<crate::cli::values::Seeds>,
+    /// Architectures of the best configuration beside the paper's plain MLPs: `auto` (plain or
+    /// cascade per estimator, whichever validates better), `mlp` (no second configuration),
+    /// `cascade`, or exceptions as NAME=CHOICE (`mlp,fz=auto`).
+    #[arg(long, default_value = "auto", value_name = "PLAN")]
+    pub best_arch: String,
     /// Train only these estimators (comma-separated catalogue names; default: all 14).
     #[arg(long, value_delimiter = ',')]
     pub estimators: Vec<String>,
@@ -104,6 +111,13 @@ pub fn config(args: &Args) -> Result<ReproduceConfig> {
         cfg.seeds = s.resolve(args.seed);
     }
     cfg.estimators = args.estimators.clone();
+    let mut names: Vec<String> = vestim::estimators::spec::catalogue(&Default::default())
+        .into_iter()
+        .map(|s| s.name)
+        .collect();
+    names.extend(["fz", "fy", "slip"].map(String::from));
+    cfg.best_arch = vestim::estimators::spec::ArchPlan::parse(&args.best_arch, &names)
+        .map_err(|e| anyhow::anyhow!("--best-arch: {e}"))?;
     if args.scan.iter().any(|s| s == "none") {
         cfg.scan_estimators.clear();
     } else if !args.scan.is_empty() {

@@ -217,6 +217,84 @@ pub fn train_estimators_over_seeds(
     engine: &mut dyn GradientEngine,
     progress: &mut dyn FnMut(&TrainProgress),
 ) -> Result<Vec<IntegratedModel>, TrainError> {
+    train_candidates_over_seeds(specs, logs, cfg, seeds, engine, progress)?
+        .iter()
+        .map(Candidates::chosen)
+        .collect()
+}
+
+/// One seed's trained estimators with every candidate architecture of each ([`ArchPlan`]):
+/// the chosen model and, where every estimator was trained as it, the model of one
+/// architecture (the paper's configuration is [`Arch::Mlp`]) come from the same batch.
+#[derive(Debug, Clone)]
+pub struct Candidates {
+    /// Per estimator, its candidates in [`super::spec::ArchChoice::candidates`] order.
+    estimators: Vec<Vec<TrainedEstimator>>,
+    metadata: TrainingMetadata,
+}
+
+impl Candidates {
+    /// Per estimator the candidate with the lowest validation loss, recording every
+    /// candidate's validation loss.
+    pub fn chosen(&self) -> Result<IntegratedModel, TrainError> {
+        let estimators = self
+            .estimators
+            .iter()
+            .map(|c| choose_candidate(c.clone()))
+            .collect();
+        Ok(IntegratedModel::new(estimators, self.metadata.clone())?)
+    }
+
+    /// Per estimator the candidate with the lowest validation loss among those that `plan`
+    /// allows it (all of them where it allows none that was trained).
+    pub fn chosen_by(&self, plan: &ArchPlan) -> Result<IntegratedModel, TrainError> {
+        let estimators = self
+            .estimators
+            .iter()
+            .map(|c| {
+                let allowed: Vec<TrainedEstimator> = c
+                    .iter()
+                    .filter(|t| plan.choice(&t.spec).candidates().contains(&t.spec.arch))
+                    .cloned()
+                    .collect();
+                choose_candidate(if allowed.is_empty() {
+                    c.clone()
+                } else {
+                    allowed
+                })
+            })
+            .collect();
+        Ok(IntegratedModel::new(estimators, self.metadata.clone())?)
+    }
+
+    /// Every estimator as `arch`, if each was trained as it.
+    pub fn of_arch(&self, arch: Arch) -> Option<Result<IntegratedModel, TrainError>> {
+        let estimators: Option<Vec<TrainedEstimator>> = self
+            .estimators
+            .iter()
+            .map(|c| c.iter().find(|t| t.spec.arch == arch).cloned())
+            .collect();
+        let mut metadata = self.metadata.clone();
+        if let Some(s) = metadata.settings.get_mut("arch") {
+            *s = serde_json::to_value(ArchPlan::all(match arch {
+                Arch::Mlp => super::spec::ArchChoice::Mlp,
+                Arch::Cascade => super::spec::ArchChoice::Cascade,
+            }))
+            .expect("a plan serialises");
+        }
+        estimators.map(|e| Ok(IntegratedModel::new(e, metadata)?))
+    }
+}
+
+/// [`train_estimators_over_seeds`], keeping every candidate architecture of each estimator.
+pub fn train_candidates_over_seeds(
+    specs: &[EstimatorSpec],
+    logs: &[LabelledLog<'_>],
+    cfg: &TrainConfig,
+    seeds: &[u64],
+    engine: &mut dyn GradientEngine,
+    progress: &mut dyn FnMut(&TrainProgress),
+) -> Result<Vec<Candidates>, TrainError> {
     if cfg.restarts == 0 {
         return Err(TrainError::Setting("restarts must be at least 1".into()));
     }
@@ -344,7 +422,7 @@ pub fn train_estimators_over_seeds(
                     &engine_name,
                 )?);
             }
-            estimators.push(choose_candidate(kept));
+            estimators.push(kept);
         }
         let metadata = TrainingMetadata {
             vestim_version: env!("CARGO_PKG_VERSION").into(),
@@ -355,7 +433,10 @@ pub fn train_estimators_over_seeds(
             vehicle: c.vehicle.clone(),
             settings: serde_json::to_value(c).expect("a config always serialises"),
         };
-        models.push(IntegratedModel::new(estimators, metadata)?);
+        models.push(Candidates {
+            estimators,
+            metadata,
+        });
     }
     Ok(models)
 }

@@ -1,6 +1,7 @@
 //! What a reproduction runs: the quick default and the full study.
 
 use crate::data::noise::NoiseKind;
+use crate::estimators::spec::{ArchChoice, ArchPlan};
 use crate::estimators::train::TrainConfig;
 use crate::experiments::robustness::SweepSpec;
 
@@ -43,6 +44,10 @@ pub struct ReproduceConfig {
     pub tolerance: f64,
     /// Whether this is the full run (for the report's wording).
     pub full: bool,
+    /// The best configuration's architectures (Table 3's "best configuration" column, beside
+    /// the paper configuration of plain MLPs): `auto` trains plain and cascade networks from
+    /// the same starts and keeps per estimator the one that validates better.
+    pub best_arch: ArchPlan,
 }
 
 impl ReproduceConfig {
@@ -87,6 +92,7 @@ impl ReproduceConfig {
             conditions: true,
             tolerance: 0.05,
             full: false,
+            best_arch: ArchPlan::all(ArchChoice::Auto),
         }
     }
 

@@ -32,6 +32,7 @@
 //! [`report_text`] (the report, section by section), [`paper`] (the paper's figures and
 //! claims), [`error`].
 
+mod best;
 mod config;
 mod csv;
 mod envelope;
@@ -49,6 +50,7 @@ pub use progress::{Event, Stage};
 pub use stages::seed_model_path;
 
 use crate::engine::GradientEngine;
+use crate::estimators::evaluate::EvalTable;
 use crate::estimators::reference::{Reference, ReferenceParams};
 use crate::vehicle::VehicleParams;
 use report_text::Study;
@@ -118,6 +120,8 @@ pub fn reproduce(
     let robust = stages::robustness(cfg, &trained, &reference, (&logs, &tests), &mut sink)?;
     lap(Stage::Robustness, &mut timings)?;
 
+    let best = best::evaluate(&trained, &reference, &logs, robust.eq5_seed)?;
+
     (sink.progress)(Event::Stage(Stage::Scan));
     let scanned = stages::scan(&setup, &logs, engine, &mut sink, stop)?;
     lap(Stage::Scan, &mut timings)?;
@@ -125,9 +129,20 @@ pub fn reproduce(
     (sink.progress)(Event::Stage(Stage::Report));
     let results = (&logs, &tests, &robust, &scanned);
     let model = trained.first();
-    let study = Study::new(cfg, &car, &setup.specs, model, results, engine.name());
+    let mut study = Study::new(cfg, &car, &setup.specs, model, results, engine.name());
+    study.best = best.as_ref();
     let mut files = sink.files;
     let mut doc = study.document(out, &mut files)?;
+    if let Some(b) = &best {
+        let mut paper: Vec<(String, &EvalTable)> = vec![
+            ("double lane change".into(), &tests.dlc.table),
+            ("cease".into(), &tests.cease.table),
+        ];
+        for (c, e) in &robust.conditions {
+            paper.push((c.name.clone(), &e.table));
+        }
+        b.section(&mut doc, &paper, out, &mut files)?;
+    }
     let tested = (&logs, &tests, &robust);
     kalman::section(&mut doc, &car, &setup.specs, tested, out, &mut files)?;
     envelope::section(&mut doc, model, &logs, out, &mut files)?;

@@ -58,8 +58,9 @@ pub(super) const PAPER_FIGURES: [PaperFigure; 6] = [
 ];
 
 impl Study<'_> {
-    /// Table 3 and the claims missed, each with what the data say about it.
-    pub(super) fn paper_section(&self, doc: &mut Document) {
+    /// Table 3 and the claims missed, each with what the data say about it; returns Table 3
+    /// with both configurations when the run has a best configuration.
+    pub(super) fn paper_section(&self, doc: &mut Document) -> Option<crate::report::table::Table> {
         doc.section("The paper's numbers beside vestim's");
         // Each row with the evaluation its figure comes from.
         let mut rows: Vec<(PaperRow, &Evaluation)> =
@@ -74,11 +75,24 @@ impl Study<'_> {
                     (r, eval)
                 })
                 .collect();
-        rows.push((self.eq5_row(), self.eq5));
+        rows.push((self.eq5_row(self.eq5), self.eq5));
         let paper_rows: Vec<PaperRow> = rows.iter().map(|(r, _)| r.clone()).collect();
-        let t = paper_table(&paper_rows);
         let seeds = self.seeds_text();
-        doc.table(format!("Table 3: errors in % (max, mean or total error as the paper reports each; for the tolerance bands the share of samples inside the band, the band being a share of the test's peak |value|, full scale). Each vestim figure is the median over {seeds}, with the smallest and largest per-seed value in brackets; \"worst seed\" is the per-seed value furthest on the bad side, and \"matched\" judges the median. The paper shows one wheel per figure; vestim reports the rear left for Fz, the front left otherwise (the driven rear left for slip where it is large), and the worst of the four wheels (of the medians)."), t);
+        let mut table3 = None;
+        match self.best {
+            None => {
+                let t = paper_table(&paper_rows);
+                doc.table(format!("Table 3: errors in % (max, mean or total error as the paper reports each; for the tolerance bands the share of samples inside the band, the band being a share of the test's peak |value|, full scale). Each vestim figure is the median over {seeds}, with the smallest and largest per-seed value in brackets; \"worst seed\" is the per-seed value furthest on the bad side, and \"matched\" judges the median. The paper shows one wheel per figure; vestim reports the rear left for Fz, the front left otherwise (the driven rear left for slip where it is large), and the worst of the four wheels (of the medians)."), t);
+            }
+            Some(best) => {
+                let mut best_rows =
+                    paper_comparison(&combined(&[&best.dlc, &best.cease]), DLC, CEASE);
+                best_rows.push(self.eq5_row(&best.eq5));
+                let t = two_configurations(&paper_rows, &best_rows);
+                table3 = Some(t.clone());
+                doc.table(format!("Table 3: errors in % (max, mean or total error as the paper reports each; for the tolerance bands the share of samples inside the band, the band being a share of the test's peak |value|, full scale). The paper configuration is the paper's plain MLPs; the best configuration holds per estimator the plain or the cascade network, whichever validates better (chosen on the training manoeuvres' validation blocks, see the section on it). Each vestim figure is the median over {seeds}, with the smallest and largest per-seed value in brackets; \"worst seed\" is the paper configuration's per-seed value furthest on the bad side, and \"matched\" judges the median (paper configuration / best configuration). The paper shows one wheel per figure; vestim reports the rear left for Fz, the front left otherwise (the driven rear left for slip where it is large). table3.csv has the table."), t);
+            }
+        }
         let missed: Vec<String> = rows
             .iter()
             .filter(|(r, _)| r.met == Some(false))
@@ -100,12 +114,13 @@ impl Study<'_> {
             doc.paragraph("Not matched in this run:");
             doc.push(Item::List(missed));
         }
+        table3
     }
 
     /// The paper's Fig. 11 claim: Fz total error with eq. 5 noise on the inputs, 1.9 %.
-    fn eq5_row(&self) -> PaperRow {
+    fn eq5_row(&self, eq5: &Evaluation) -> PaperRow {
         evaluate::paper_row(
-            &self.eq5.table,
+            &eq5.table,
             (
                 "Fz total error with eq. 5 input error (Fig. 11)",
                 DLC,
@@ -117,6 +132,40 @@ impl Study<'_> {
             ),
         )
     }
+}
+
+/// Table 3 with both configurations: paper | paper configuration | worst seed | best
+/// configuration | physical baseline | matched (paper / best).
+pub(super) fn two_configurations(
+    paper: &[PaperRow],
+    best: &[PaperRow],
+) -> crate::report::table::Table {
+    let mut t = crate::report::table::Table::new([
+        "paper figure",
+        "manoeuvre",
+        "paper %",
+        "paper configuration % (median [min-max])",
+        "worst seed %",
+        "best configuration % (median [min-max])",
+        "physical baseline %",
+        "matched (paper / best configuration)",
+    ]);
+    for (p, b) in paper.iter().zip(best) {
+        let pc = p.cells(num);
+        let bc = b.cells(num);
+        t.push_row([
+            pc[0].clone(),
+            pc[1].clone(),
+            pc[2].clone(),
+            pc[3].clone(),
+            pc[4].clone(),
+            bc[3].clone(),
+            pc[6].clone(),
+            format!("{} / {}", pc[7], bc[7]),
+        ])
+        .expect("eight cells");
+    }
+    t
 }
 
 /// What the run's own data say about a figure it misses: for a tolerance band, how many

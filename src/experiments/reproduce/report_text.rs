@@ -40,6 +40,8 @@ pub(super) struct Study<'a> {
     pub(super) summaries: &'a [EstimatorSummary],
     pub(super) scan_config: Option<&'a ScanConfig>,
     pub(super) engine: String,
+    /// The best configuration, when the run has one apart from the paper's.
+    pub(super) best: Option<&'a super::best::Best>,
 }
 
 impl<'a> Study<'a> {
@@ -72,6 +74,7 @@ impl<'a> Study<'a> {
             summaries: &scanned.summaries,
             scan_config: scanned.config.as_ref(),
             engine,
+            best: None,
         }
     }
 
@@ -121,7 +124,11 @@ impl<'a> Study<'a> {
         ));
 
         self.setup_section(&mut doc);
-        self.paper_section(&mut doc);
+        if let Some(table3) = self.paper_section(&mut doc) {
+            let path = out.join("table3.csv");
+            crate::fsio::atomic_write_bytes(&path, table3.to_csv().as_bytes())?;
+            files.push(path);
+        }
         self.sizes_table(&mut doc);
         // Figs. 4-7.
         doc.section("Estimation on the double lane change (Figs. 4-7)");

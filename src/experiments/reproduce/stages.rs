@@ -10,13 +10,15 @@ use crate::estimators::evaluate::{EvalOptions, EvalTable, Evaluation};
 use crate::estimators::integrated::IntegratedModel;
 use crate::estimators::reference::Reference;
 use crate::estimators::spec::EstimatorSpec;
-use crate::estimators::train::{train_estimators_over_seeds, TrainConfig, TrainProgress};
+use crate::estimators::spec::{ArchChoice, ArchPlan};
+use crate::estimators::train::{train_candidates_over_seeds, TrainConfig, TrainProgress};
 use crate::experiments::evaluation;
 use crate::experiments::robustness::{self, Condition, DegradationRow, SweepPoint};
 use crate::experiments::scan::session::{self, OtherSettings, Session, SessionEvent};
 use crate::experiments::scan::{self, EstimatorSummary, RunOptions, ScanConfig, ScanPlan};
 use crate::experiments::study::{self, Run, CEASE, DLC, TRAINING};
 use crate::fsio;
+use crate::nn::Arch;
 use crate::optim::train::TrainSettings;
 use crate::sim::SimOptions;
 use crate::vehicle::VehicleParams;
@@ -128,6 +130,13 @@ impl<'a> Setup<'a> {
                 max_fail: cfg.max_fail,
                 restarts: cfg.restarts,
                 vehicle: Some("e30_325i (built-in)".into()),
+                // The paper configuration (plain MLPs) and the best one come from one batch:
+                // plain networks for every estimator, cascades too where the best may use them.
+                arch: if cfg.best_arch == ArchPlan::default() {
+                    ArchPlan::default()
+                } else {
+                    ArchPlan::all(ArchChoice::Auto)
+                },
                 ..TrainConfig::new(cfg.seed)
             },
         })
@@ -136,8 +145,12 @@ impl<'a> Setup<'a> {
 
 /// The trained models, one per seed.
 pub(super) struct Trained {
-    /// Each seed with its model, in the order of [`ReproduceConfig::seeds`].
+    /// Each seed with its model, in the order of [`ReproduceConfig::seeds`]: the paper
+    /// configuration (plain MLPs).
     pub models: Vec<(u64, IntegratedModel)>,
+    /// The best configuration's models ([`ReproduceConfig::best_arch`]), when it is not the
+    /// paper configuration.
+    pub best: Option<Vec<(u64, IntegratedModel)>>,
 }
 
 impl Trained {
@@ -173,8 +186,8 @@ pub(super) fn train(
     let (specs, train_cfg) = (&setup.specs, &setup.train_cfg);
     let seeds = &setup.cfg.seeds;
     let progress = &mut sink.progress;
-    let models =
-        train_estimators_over_seeds(specs, &train_logs, train_cfg, seeds, engine, &mut |p| {
+    let candidates =
+        train_candidates_over_seeds(specs, &train_logs, train_cfg, seeds, engine, &mut |p| {
             if let TrainProgress::Round {
                 round,
                 active,
@@ -189,8 +202,25 @@ pub(super) fn train(
                 })
             }
         })?;
+    let paper = candidates
+        .iter()
+        .map(|c| {
+            c.of_arch(Arch::Mlp)
+                .expect("plain networks are always trained")
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let best = if setup.cfg.best_arch == ArchPlan::default() {
+        None
+    } else {
+        let best = candidates
+            .iter()
+            .map(|c| c.chosen_by(&setup.cfg.best_arch))
+            .collect::<Result<Vec<_>, _>>()?;
+        Some(seeds.iter().copied().zip(best).collect())
+    };
     let trained = Trained {
-        models: seeds.iter().copied().zip(models).collect(),
+        models: seeds.iter().copied().zip(paper).collect(),
+        best,
     };
     let model_path = sink.out.join("estimators.json");
     fsio::atomic_write_bytes(&model_path, trained.first().to_json().as_bytes())?;
@@ -200,6 +230,11 @@ pub(super) fn train(
         &sink.out.join("export"),
     )?);
     sink.files.push(model_path.clone());
+    if let Some(best) = &trained.best {
+        let p = sink.out.join("estimators-best.json");
+        fsio::atomic_write_bytes(&p, best[0].1.to_json().as_bytes())?;
+        sink.files.push(p);
+    }
     if trained.models.len() > 1 {
         for (seed, m) in &trained.models {
             let p = seed_model_path(&model_path, *seed);

@@ -1,0 +1,213 @@
+//! The best configuration beside the paper's: per estimator the architecture that validates
+//! better (plain MLP or cascade, trained from the same starts in the same batch, chosen on the
+//! validation blocks of the training manoeuvres only), judged on the same tests as the paper
+//! configuration: Table 3's "best configuration" column and the per-condition table of every
+//! estimator's total error against its physical baseline.
+
+use super::error::ReproduceError;
+use super::stages::{evaluate_over_seeds, Logs, Trained};
+use crate::data::noise::NoiseModel;
+use crate::estimators::evaluate::{EvalOptions, EvalTable, Evaluation, Method, Segment};
+use crate::estimators::integrated::IntegratedModel;
+use crate::estimators::reference::Reference;
+use crate::experiments::evaluation::num;
+use crate::experiments::report::Document;
+use crate::experiments::robustness::{self, Condition};
+use crate::fsio;
+use crate::nn::Arch;
+use crate::report::table::Table;
+use std::path::{Path, PathBuf};
+
+/// The best configuration's models and their evaluations (medians over the seeds).
+pub(super) struct Best {
+    /// Each seed's model.
+    pub models: Vec<(u64, IntegratedModel)>,
+    /// On the double lane change.
+    pub dlc: Evaluation,
+    /// On the cease manoeuvre.
+    pub cease: Evaluation,
+    /// The double lane change with eq. 5 noise (the paper configuration's draw).
+    pub eq5: Evaluation,
+    /// The untrained conditions.
+    pub conditions: Vec<(Condition, Evaluation)>,
+}
+
+/// Evaluates the best configuration on every test the paper configuration is judged on;
+/// `None` when the run has no best configuration apart from the paper's.
+pub(super) fn evaluate(
+    trained: &Trained,
+    reference: &Reference,
+    logs: &Logs,
+    eq5_seed: u64,
+) -> Result<Option<Best>, ReproduceError> {
+    let Some(models) = &trained.best else {
+        return Ok(None);
+    };
+    let best = Trained {
+        models: models.clone(),
+        best: None,
+    };
+    let opts = EvalOptions::default();
+    let on = |log: crate::data::dataset::LabelledLog<'_>| {
+        evaluate_over_seeds(&best, &|m, _| {
+            Ok(crate::estimators::evaluate::evaluate(
+                m, reference, log, &opts,
+            )?)
+        })
+    };
+    let dlc = on(logs.dlc.labelled())?;
+    let cease = on(logs.cease.labelled())?;
+    let eq5 = evaluate_over_seeds(&best, &|m, _| {
+        Ok(robustness::evaluate_noisy(
+            m,
+            reference,
+            logs.dlc.labelled(),
+            &NoiseModel::PAPER_EQ5,
+            eq5_seed,
+            &opts,
+        )?)
+    })?;
+    let conditions = logs
+        .conditions
+        .iter()
+        .map(|(c, r)| Ok((c.clone(), on(r.labelled())?)))
+        .collect::<Result<Vec<_>, ReproduceError>>()?;
+    Ok(Some(Best {
+        models: models.clone(),
+        dlc,
+        cease,
+        eq5,
+        conditions,
+    }))
+}
+
+/// The network's (or baseline's) total error of `estimator` on the whole test, the median
+/// over seeds.
+fn total(table: &EvalTable, estimator: &str, method: Method) -> Option<f64> {
+    table
+        .rows
+        .iter()
+        .find(|r| r.estimator == estimator && r.method == method && r.segment == Segment::All)
+        .and_then(|r| r.metrics.as_ref())
+        .map(|m| m.total_error_pct)
+        .filter(|v| v.is_finite())
+}
+
+impl Best {
+    /// Per estimator, how many seeds' models hold a cascade.
+    fn cascades(&self) -> Vec<(String, usize)> {
+        let Some((_, first)) = self.models.first() else {
+            return Vec::new();
+        };
+        first
+            .estimators()
+            .iter()
+            .map(|e| {
+                let n = self
+                    .models
+                    .iter()
+                    .filter(|(_, m)| {
+                        m.estimators()
+                            .iter()
+                            .any(|x| x.spec.name == e.spec.name && x.spec.arch == Arch::Cascade)
+                    })
+                    .count();
+                (e.spec.name.clone(), n)
+            })
+            .collect()
+    }
+
+    /// The per-condition table: every estimator's total error, paper configuration against
+    /// best configuration against the physical baseline, on every test; written as
+    /// `conditions-best.csv`. Returns the table and the counts of rows where each
+    /// configuration is at most its baseline.
+    pub(super) fn condition_table(
+        &self,
+        paper: &[(String, &EvalTable)],
+        out: &Path,
+        files: &mut Vec<PathBuf>,
+    ) -> Result<(Table, [usize; 3]), ReproduceError> {
+        let mine: Vec<&EvalTable> = [&self.dlc.table, &self.cease.table]
+            .into_iter()
+            .chain(self.conditions.iter().map(|(_, e)| &e.table))
+            .collect();
+        let mut t = Table::new([
+            "test",
+            "estimator",
+            "paper configuration total error %",
+            "best configuration total error %",
+            "best holds",
+            "physical baseline %",
+            "paper config <= baseline",
+            "best config <= baseline",
+        ]);
+        let cascades = self.cascades();
+        let seeds = self.models.len();
+        let mut counts = [0usize; 3];
+        for ((name, p), b) in paper.iter().zip(&mine) {
+            for (est, n) in &cascades {
+                let (Some(base), Some(np), Some(nb)) = (
+                    total(p, est, Method::Baseline),
+                    total(p, est, Method::Network),
+                    total(b, est, Method::Network),
+                ) else {
+                    continue;
+                };
+                counts[0] += 1;
+                counts[1] += usize::from(np <= base);
+                counts[2] += usize::from(nb <= base);
+                let holds = match *n {
+                    0 => "mlp".to_string(),
+                    n if n == seeds => "cascade".to_string(),
+                    n => format!("cascade in {n} of {seeds} seeds"),
+                };
+                let yes = |v: bool| if v { "yes" } else { "no" }.to_string();
+                t.push_row([
+                    name.clone(),
+                    est.clone(),
+                    num(np),
+                    num(nb),
+                    holds,
+                    num(base),
+                    yes(np <= base),
+                    yes(nb <= base),
+                ])
+                .expect("eight cells");
+            }
+        }
+        let path = out.join("conditions-best.csv");
+        fsio::atomic_write_bytes(&path, t.to_csv().as_bytes())?;
+        files.push(path);
+        Ok((t, counts))
+    }
+
+    /// The report's section on the best configuration: which architecture each estimator
+    /// holds and the per-condition table.
+    pub(super) fn section(
+        &self,
+        doc: &mut Document,
+        paper: &[(String, &EvalTable)],
+        out: &Path,
+        files: &mut Vec<PathBuf>,
+    ) -> Result<(), ReproduceError> {
+        doc.section("The best configuration: plain or cascade networks, chosen on validation");
+        let seeds = self.models.len();
+        let held: Vec<String> = self
+            .cascades()
+            .iter()
+            .map(|(e, n)| format!("{e} {n}/{seeds}"))
+            .collect();
+        doc.paragraph(format!(
+            "Every estimator was trained twice from the same starts in the same batch: as the paper's plain MLP and as a cascade network (direct input-to-output weights beside the hidden layer, MATLAB's cascadeforwardnet; a cascade's direct terms read the inputs unclamped, its tanh units clamped to the training range, so that beyond it the estimate continues along a plane). Per estimator and seed the one whose ensemble has the lower error on the validation blocks of the training manoeuvres is kept; the tests play no part in the choice. Seeds holding a cascade, per estimator: {}. estimators-best.json is the first seed's best configuration.",
+            held.join(", ")
+        ));
+        let (t, [rows, paper_ok, best_ok]) = self.condition_table(paper, out, files)?;
+        doc.table(
+            format!(
+                "Table 3b: total error in % per test and estimator, the median over {seeds} seeds, paper configuration (plain MLPs) against the best configuration and the physical baseline with the car's exact parameters (conditions-best.csv). At most the baseline: paper configuration in {paper_ok} of {rows} rows, best configuration in {best_ok} of {rows}."
+            ),
+            t,
+        );
+        Ok(())
+    }
+}
