@@ -49,9 +49,13 @@ the library's, the same as `vestim reproduce`'s.
 
 Architectures: --arch mlp (the paper's networks, the default), cascade (each network also has
 direct input-to-output weights, MATLAB's cascadeforwardnet: beyond the training data its
-estimate continues along a plane instead of going flat), or auto (both trained from the same
-starts; per estimator the one whose ensemble has the lower validation error is kept, and the
-summary says which). Exceptions per estimator or family: --arch mlp,fz=cascade,yaw_rate=auto.
+estimate continues along a plane instead of going flat), greybox (the estimator's physical
+structure, linear in its parameters: eq. 1's 1, ax, ay, ax*ay for Fz, eq. 4's wheel-speed
+differences for the yaw rate, the single-track model's terms for Fy and beta, fitted by least
+squares on the training samples, with a plain network on the residual; slip has no such
+structure and stays plain), or auto (all of them trained from the same starts; per estimator
+the one with the lowest RMSE on the validation blocks is kept, and the summary says which).
+Exceptions per estimator or family: --arch mlp,fz=greybox,yaw_rate=auto.
 
 Examples:
   vestim train-estimators --out estimators.json
@@ -85,8 +89,8 @@ pub struct Args {
     /// error (one network per estimator, as the paper).
     #[arg(long, value_enum, default_value_t = Keep::Ensemble)]
     pub keep: Keep,
-    /// Network architecture per estimator: `mlp`, `cascade` or `auto` (keep whichever validates
-    /// better), with exceptions as NAME=CHOICE (`mlp,fz=cascade`); see the long help.
+    /// Architecture per estimator: `mlp`, `cascade`, `greybox` or `auto` (keep whichever
+    /// validates best), with exceptions as NAME=CHOICE (`mlp,fz=greybox`); see the long help.
     #[arg(long, default_value = "mlp", value_name = "PLAN")]
     pub arch: String,
     /// Share of each training log held out (in 1 s blocks) for early stopping, in [0, 1).
@@ -277,18 +281,18 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
                     .candidates
                     .iter()
                     .map(|c| {
-                        let v = c.validation_loss.map_or("-".into(), |v| format!("{v:.3e}"));
-                        format!("{} {v}", c.arch)
+                        let v = c.validation_rmse.map_or("-".into(), |v| format!("{v:.4}"));
+                        format!("{} {v}", c.candidate)
                     })
                     .collect();
-                format!("  [validation MSE {}]", c.join(", "))
+                format!("  [validation RMSE {}]", c.join(", "))
             };
             note!(
                 "  {:<9} {}-{}-1 {}  restart {}/{}  {} epochs  train MSE {:.3e}  validation MSE {}  ({}){chosen}",
                 e.spec.name,
                 e.spec.inputs.len(),
                 e.spec.hidden,
-                e.spec.arch,
+                e.structure(),
                 t.restart + 1,
                 t.restarts,
                 t.epochs,

@@ -99,19 +99,24 @@ pub struct TrainingSummary {
     pub restarts: usize,
     /// Networks kept and averaged (1, or `restarts` for an ensemble).
     pub members: usize,
-    /// Where training chose between architectures (`--arch auto`): each candidate's
-    /// validation loss (the kept one is [`EstimatorSpec::arch`]); empty otherwise.
+    /// Where training chose between candidates (`--arch auto`): each candidate's validation
+    /// error (the kept one is [`TrainedEstimator::structure`]); empty otherwise.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub candidates: Vec<ArchScore>,
+    /// RMSE of the estimate on the validation samples in the target's unit (what candidates
+    /// are compared on), if there was validation data.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation_rmse: Option<f64>,
 }
 
-/// One architecture's validation loss (MSE of the ensemble's mean on the normalised target).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// One candidate's validation error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ArchScore {
-    /// The architecture.
-    pub arch: crate::nn::Arch,
-    /// Its validation loss, if there was validation data.
-    pub validation_loss: Option<f64>,
+    /// The candidate: "mlp", "cascade" or "greybox".
+    pub candidate: String,
+    /// RMSE of its estimate on the validation samples, in the target's unit, if there was
+    /// validation data: what the choice compares.
+    pub validation_rmse: Option<f64>,
 }
 
 /// One trained estimator.
@@ -133,6 +138,11 @@ pub struct TrainedEstimator {
     /// ([`crate::nn::envelope`]); absent in files written before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub envelope: Option<Envelope>,
+    /// A grey-box estimator's physical structure, fitted by least squares on the training
+    /// samples ([`super::greybox`]): the estimate is its value (on the raw, unclamped inputs)
+    /// plus the networks' mean, which learned the residual. Absent for a plain network.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics: Option<super::greybox::LinearPhysics>,
 }
 
 /// What an estimator says about a sample beyond its estimate.
@@ -181,6 +191,16 @@ pub(crate) fn add_unclamped_direct_terms(
 }
 
 impl TrainedEstimator {
+    /// What the estimator is: "mlp", "cascade" or "greybox" (a physical structure with a
+    /// plain network on its residual).
+    pub fn structure(&self) -> &'static str {
+        if self.physics.is_some() {
+            "greybox"
+        } else {
+            self.spec.arch.name()
+        }
+    }
+
     /// The estimate for sample-major raw inputs: the mean of its networks' outputs, each input
     /// first clamped to the range it had in training (the normalisation's `[min, max]`).
     /// Outside the data it was fitted on, a tanh network's output is an extrapolation with no
@@ -215,6 +235,12 @@ impl TrainedEstimator {
                 _ => m.predict(x)?,
             };
             outs.push(out);
+        }
+        if let Some(p) = &self.physics {
+            let base = p.values(x, self.spec.inputs.len());
+            for o in &mut outs {
+                o.iter_mut().zip(&base).for_each(|(v, b)| *v += b);
+            }
         }
         let k = outs.len() as f64;
         let mut mean = vec![0.0; outs.first().map_or(0, Vec::len)];

@@ -2,6 +2,7 @@
 //! baselines ([`physics`]).
 
 pub mod evaluate;
+pub mod greybox;
 pub mod integrated;
 pub mod kalman;
 pub mod kalman_fit;

@@ -140,18 +140,62 @@ pub enum ArchChoice {
     Mlp,
     /// A cascade network (direct input-to-output weights beside the hidden layer).
     Cascade,
-    /// Both trained from the same starts; the one whose ensemble has the lower error on the
-    /// validation blocks of the training manoeuvres is kept (never judged on a test).
+    /// A grey-box estimator: the estimator's physical structure, linear in its parameters,
+    /// fitted by least squares on the training samples, plus a plain network on the residual
+    /// ([`crate::estimators::greybox`]); a plain network where vestim has no structure (slip).
+    #[serde(rename = "greybox")]
+    GreyBox,
+    /// Every candidate (plain, cascade and, where there is a structure, grey-box) trained from
+    /// the same starts; the one with the lowest error on the validation blocks of the training
+    /// manoeuvres is kept (never judged on a test).
     Auto,
 }
 
+/// One way to build an estimator: its network's architecture, and whether a least-squares
+/// physical structure carries the estimate with the network on its residual.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Candidate {
+    /// The network's architecture.
+    pub arch: Arch,
+    /// Whether the network learns the residual of the physical structure.
+    pub greybox: bool,
+}
+
+impl Candidate {
+    /// The plain MLP (the paper's).
+    pub const MLP: Self = Self {
+        arch: Arch::Mlp,
+        greybox: false,
+    };
+    /// A cascade network.
+    pub const CASCADE: Self = Self {
+        arch: Arch::Cascade,
+        greybox: false,
+    };
+    /// A physical structure with a plain network on the residual.
+    pub const GREYBOX: Self = Self {
+        arch: Arch::Mlp,
+        greybox: true,
+    };
+
+    /// "mlp", "cascade" or "greybox".
+    pub fn name(self) -> &'static str {
+        match (self.greybox, self.arch) {
+            (true, _) => "greybox",
+            (false, Arch::Mlp) => "mlp",
+            (false, Arch::Cascade) => "cascade",
+        }
+    }
+}
+
 impl ArchChoice {
-    /// The architectures trained for this choice.
-    pub fn candidates(self) -> &'static [Arch] {
+    /// The candidates trained for this choice.
+    pub fn candidates(self) -> &'static [Candidate] {
         match self {
-            ArchChoice::Mlp => &[Arch::Mlp],
-            ArchChoice::Cascade => &[Arch::Cascade],
-            ArchChoice::Auto => &[Arch::Mlp, Arch::Cascade],
+            ArchChoice::Mlp => &[Candidate::MLP],
+            ArchChoice::Cascade => &[Candidate::CASCADE],
+            ArchChoice::GreyBox => &[Candidate::GREYBOX],
+            ArchChoice::Auto => &[Candidate::MLP, Candidate::CASCADE, Candidate::GREYBOX],
         }
     }
 
@@ -160,14 +204,20 @@ impl ArchChoice {
         match self {
             ArchChoice::Mlp => "mlp",
             ArchChoice::Cascade => "cascade",
+            ArchChoice::GreyBox => "greybox",
             ArchChoice::Auto => "auto",
         }
     }
 
     fn parse(s: &str) -> Option<Self> {
-        [ArchChoice::Mlp, ArchChoice::Cascade, ArchChoice::Auto]
-            .into_iter()
-            .find(|c| c.name() == s)
+        [
+            ArchChoice::Mlp,
+            ArchChoice::Cascade,
+            ArchChoice::GreyBox,
+            ArchChoice::Auto,
+        ]
+        .into_iter()
+        .find(|c| c.name() == s)
     }
 }
 
@@ -203,7 +253,7 @@ impl ArchPlan {
     /// (at most one bare choice: the default, `mlp` when none is given); `names` are the
     /// estimator and family names an exception may use.
     pub fn parse(s: &str, names: &[String]) -> Result<Self, String> {
-        let choices = "mlp, cascade or auto";
+        let choices = "mlp, cascade, greybox or auto";
         let mut plan = Self::default();
         let mut bare = false;
         for part in s.split(',').map(str::trim) {

@@ -14,11 +14,12 @@
 //! The slip networks train on the simulated vertical force; why, see
 //! [`super::integrated`].
 
+use super::greybox::LinearPhysics;
 use super::integrated::ArchScore;
 use super::integrated::{
     IntegratedError, IntegratedModel, TrainedEstimator, TrainingMetadata, TrainingSummary,
 };
-use super::spec::{ArchPlan, EstimatorSpec};
+use super::spec::{ArchChoice, ArchPlan, Candidate, EstimatorSpec};
 use crate::data::dataset::{self, DatasetConfig, DatasetError, DatasetReport, LabelledLog};
 use crate::engine::{EngineError, GradientEngine, Samples};
 use crate::nn::model::fingerprint;
@@ -254,7 +255,14 @@ impl Candidates {
             .map(|c| {
                 let allowed: Vec<TrainedEstimator> = c
                     .iter()
-                    .filter(|t| plan.choice(&t.spec).candidates().contains(&t.spec.arch))
+                    .filter(|t| {
+                        plan.choice(&t.spec).candidates().iter().any(|c| {
+                            c.name() == t.structure()
+                                || (c.greybox
+                                    && t.structure() == "mlp"
+                                    && LinearPhysics::structure(&t.spec).is_none())
+                        })
+                    })
                     .cloned()
                     .collect();
                 choose_candidate(if allowed.is_empty() {
@@ -272,13 +280,17 @@ impl Candidates {
         let estimators: Option<Vec<TrainedEstimator>> = self
             .estimators
             .iter()
-            .map(|c| c.iter().find(|t| t.spec.arch == arch).cloned())
+            .map(|c| {
+                c.iter()
+                    .find(|t| t.spec.arch == arch && t.physics.is_none())
+                    .cloned()
+            })
             .collect();
         let mut metadata = self.metadata.clone();
         if let Some(s) = metadata.settings.get_mut("arch") {
             *s = serde_json::to_value(ArchPlan::all(match arch {
-                Arch::Mlp => super::spec::ArchChoice::Mlp,
-                Arch::Cascade => super::spec::ArchChoice::Cascade,
+                Arch::Mlp => ArchChoice::Mlp,
+                Arch::Cascade => ArchChoice::Cascade,
             }))
             .expect("a plan serialises");
         }
@@ -344,31 +356,91 @@ pub fn train_candidates_over_seeds(
             reports.push(d.report);
         }
     }
+    // Grey-box candidates: the physical structure fitted by least squares on the training
+    // samples, and a set whose targets are what it leaves (appended after the seed x
+    // estimator sets).
+    let raw_sets = sets.len();
+    let mut physics: Vec<Option<(usize, LinearPhysics)>> = vec![None; raw_sets];
+    for set in 0..raw_sets {
+        let spec = &specs[set % specs.len()];
+        let wanted = cfg.arch.choice(spec).candidates().iter().any(|c| c.greybox);
+        let Some((terms, describe)) = LinearPhysics::structure(spec).filter(|_| wanted) else {
+            continue;
+        };
+        let raw = &sets[set];
+        let p = LinearPhysics::fit(describe, terms, raw.width(), &raw.train.x, &raw.train.y)
+            .map_err(|e| TrainError::Data {
+                estimator: spec.name.clone(),
+                reason: e.to_string(),
+            })?;
+        let mut residual = raw.clone();
+        for part in [
+            &mut residual.train,
+            &mut residual.validation,
+            &mut residual.test,
+        ] {
+            let base = p.values(&part.x, raw.width());
+            part.y.iter_mut().zip(base).for_each(|(y, b)| *y -= b);
+        }
+        physics[set] = Some((sets.len(), p));
+        sets.push(residual);
+    }
+    let validation: Vec<crate::data::Part> = sets[..raw_sets]
+        .iter()
+        .map(|s| s.validation.clone())
+        .collect();
     let workspace = Workspace::new(engine, sets, NormPolicy::Learning)?;
 
-    // Per workspace set (seed x estimator), its candidate architectures and the range of
-    // their restarts in `starts`. Candidates of one estimator start from the same streams: a
-    // cascade draws the plain network's weights, then its direct weights.
+    // Per seed x estimator, its candidates: the workspace set each trains on, its physical
+    // structure, and the range of its restarts in `starts`. Candidates of one estimator start
+    // from the same streams (a cascade draws the plain network's weights, then its direct
+    // weights).
+    type Group = Vec<(
+        Candidate,
+        usize,
+        Option<LinearPhysics>,
+        std::ops::Range<usize>,
+    )>;
     let mut starts = Vec::new();
-    let mut candidates: Vec<Vec<(Arch, std::ops::Range<usize>)>> = Vec::new();
+    let mut candidates: Vec<Group> = Vec::new();
     for c in &configs {
-        for (k, spec) in specs.iter().enumerate() {
+        for spec in specs {
+            let set = candidates.len();
             let stream = stream_seed(c.seed, &spec.name);
-            let mut group = Vec::new();
-            for &arch in cfg.arch.choice(spec).candidates() {
+            let mut group: Group = Vec::new();
+            for &cand in cfg.arch.choice(spec).candidates() {
+                let (on, p) = match (cand.greybox, &physics[set]) {
+                    (false, _) => (set, None),
+                    (true, Some((residual, p))) => (*residual, Some(p.clone())),
+                    // No structure for this estimator (slip): the plain candidate stands in,
+                    // unless it is trained already.
+                    (true, None) => {
+                        if group.iter().any(|(c, ..)| *c == Candidate::MLP) {
+                            continue;
+                        }
+                        (set, None)
+                    }
+                };
+                let cand = if p.is_none() && cand.greybox {
+                    Candidate::MLP
+                } else {
+                    cand
+                };
+                if group.iter().any(|(c, ..)| *c == cand) {
+                    continue;
+                }
                 let first = starts.len();
                 for r in 0..cfg.restarts {
                     starts.push(Start {
-                        set: candidates.len(),
+                        set: on,
                         hidden: spec.hidden,
-                        arch,
+                        arch: cand.arch,
                         init: Init::NguyenWidrow,
                         rng: Rng::for_stream(stream, r as u64),
                     });
                 }
-                group.push((arch, first..starts.len()));
+                group.push((cand, on, p, first..starts.len()));
             }
-            debug_assert_eq!(candidates.len() % specs.len(), k);
             candidates.push(group);
         }
     }
@@ -408,19 +480,22 @@ pub fn train_candidates_over_seeds(
             let set = j * specs.len() + k;
             let report = reports.next().expect("one report per set");
             let mut kept: Vec<TrainedEstimator> = Vec::new();
-            for (arch, range) in &candidates[set] {
+            for (cand, on, p, range) in &candidates[set] {
                 let mut spec = spec.clone();
-                spec.arch = *arch;
-                kept.push(kept_estimator(
+                spec.arch = cand.arch;
+                let mut t = kept_estimator(
                     &workspace,
-                    set,
+                    *on,
                     &spec,
                     report.clone(),
                     &results[range.clone()],
                     c,
                     &fingerprints[set],
                     &engine_name,
-                )?);
+                )?;
+                t.physics = p.clone();
+                t.training.validation_rmse = validation_rmse(&t, &validation[set])?;
+                kept.push(t);
             }
             estimators.push(kept);
         }
@@ -441,17 +516,40 @@ pub fn train_candidates_over_seeds(
     Ok(models)
 }
 
-/// The candidate with the lowest validation loss (the first on a tie, or without validation
-/// data), recording every candidate's validation loss in its training summary.
+/// RMSE of the estimator's estimate on raw validation samples, in the target's unit (`None`
+/// without validation samples): comparable between candidates whatever their networks learned
+/// (a grey-box network learns a residual, normalised on its own range).
+fn validation_rmse(
+    t: &TrainedEstimator,
+    validation: &crate::data::Part,
+) -> Result<Option<f64>, TrainError> {
+    if validation.is_empty() {
+        return Ok(None);
+    }
+    let est = t.predict(&validation.x).map_err(|e| TrainError::Data {
+        estimator: t.spec.name.clone(),
+        reason: e.to_string(),
+    })?;
+    let mse = est
+        .iter()
+        .zip(&validation.y)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        / est.len() as f64;
+    Ok(Some(mse.sqrt()))
+}
+
+/// The candidate with the lowest validation RMSE (the first on a tie, or without validation
+/// data), recording every candidate's in its training summary.
 fn choose_candidate(mut kept: Vec<TrainedEstimator>) -> TrainedEstimator {
     let scores: Vec<ArchScore> = kept
         .iter()
         .map(|t| ArchScore {
-            arch: t.spec.arch,
-            validation_loss: t.training.validation_loss,
+            candidate: t.structure().to_string(),
+            validation_rmse: t.training.validation_rmse,
         })
         .collect();
-    let loss = |t: &TrainedEstimator| t.training.validation_loss.unwrap_or(f64::INFINITY);
+    let loss = |t: &TrainedEstimator| t.training.validation_rmse.unwrap_or(f64::INFINITY);
     let best = (0..kept.len())
         .min_by(|&a, &b| loss(&kept[a]).total_cmp(&loss(&kept[b])))
         .expect("at least one candidate");
@@ -547,7 +645,9 @@ fn kept_estimator(
             restarts: cfg.restarts,
             members: members.len(),
             candidates: Vec::new(),
+            validation_rmse: None,
         },
+        physics: None,
     })
 }
 
@@ -735,5 +835,83 @@ pub(crate) mod tests {
         )
         .unwrap_err();
         assert!(matches!(e, TrainError::Setting(_)), "{e}");
+    }
+
+    #[test]
+    fn auto_trains_every_candidate_and_keeps_the_one_that_validates_best() {
+        // The synthetic Fz is exactly eq. 1's structure: its grey-box candidate fits it by
+        // least squares and must win on validation, with a residual network that adds
+        // (almost) nothing.
+        let (a, b) = (synthetic_log(2000, 0.0), synthetic_log(1500, 2.0));
+        let logs = two_logs(&a, &b);
+        let specs: Vec<EstimatorSpec> = small_specs()
+            .into_iter()
+            .filter(|s| s.variable == crate::estimators::spec::Variable::Fz)
+            .collect();
+        assert!(!specs.is_empty());
+        let cfg = TrainConfig {
+            epochs: 40,
+            restarts: 2,
+            arch: ArchPlan::all(ArchChoice::Auto),
+            ..TrainConfig::new(3)
+        };
+        let seeds = [3, 4];
+        let cands = train_candidates_over_seeds(
+            &specs,
+            &logs,
+            &cfg,
+            &seeds,
+            &mut CpuEngine::new(),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(cands.len(), 2);
+        for c in &cands {
+            let chosen = c.chosen().unwrap();
+            let paper = c.of_arch(Arch::Mlp).unwrap().unwrap();
+            let cascade = c.of_arch(Arch::Cascade).unwrap().unwrap();
+            for ((e, p), k) in chosen
+                .estimators()
+                .iter()
+                .zip(paper.estimators())
+                .zip(cascade.estimators())
+            {
+                assert_eq!(e.structure(), "greybox", "{}", e.spec.name);
+                assert_eq!(p.structure(), "mlp");
+                assert_eq!(k.structure(), "cascade");
+                let names: Vec<&str> = e
+                    .training
+                    .candidates
+                    .iter()
+                    .map(|s| s.candidate.as_str())
+                    .collect();
+                assert_eq!(names, ["mlp", "cascade", "greybox"]);
+                let rmse = |t: &TrainedEstimator| t.training.validation_rmse.unwrap();
+                assert!(rmse(e) <= rmse(p) && rmse(e) <= rmse(k));
+                // The least-squares structure is eq. 1's with the synthetic car's numbers.
+                let ph = e.physics.as_ref().unwrap();
+                assert!((ph.coef[0] - 3200.0).abs() < 1.0, "{:?}", ph.coef);
+                assert!(
+                    rmse(e) < 0.1 * rmse(p).max(1.0),
+                    "{} vs {}",
+                    rmse(e),
+                    rmse(p)
+                );
+            }
+        }
+        // The same run again gives the same models.
+        let again = train_candidates_over_seeds(
+            &specs,
+            &logs,
+            &cfg,
+            &seeds,
+            &mut CpuEngine::new(),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(
+            cands[0].chosen().unwrap().to_json(),
+            again[0].chosen().unwrap().to_json()
+        );
     }
 }

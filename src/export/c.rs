@@ -464,6 +464,17 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
             e.sources.len(),
             e.nets.len()
         ));
+        if let Some(ph) = &e.physics {
+            // The grey-box structure on the raw inputs, written out term by term.
+            c.push_str(&format!("    /* {} */\n", comment(&ph.describe)));
+            for (term, &coef) in ph.terms.iter().zip(&ph.coef) {
+                let mut v = lit(coef);
+                for i in term {
+                    v.push_str(&format!(" * x[{i}]"));
+                }
+                c.push_str(&format!("    e[{k}] += {v};\n"));
+            }
+        }
     }
     for o in &plan.outputs {
         let v = match o.kind {

@@ -10,6 +10,7 @@
 
 use crate::data::features::Feature;
 use crate::data::SampleFilter;
+use crate::estimators::greybox::LinearPhysics;
 use crate::estimators::integrated::IntegratedModel;
 use crate::log::channels;
 use crate::nn::{Layout, Model, Normalization};
@@ -127,6 +128,9 @@ pub struct Estimator {
     /// [`crate::estimators::integrated::TrainedEstimator::predict`] does; `vestim predict`
     /// does not).
     pub clamp: bool,
+    /// A grey-box estimator's physical structure on the raw, unclamped inputs, added to the
+    /// networks' mean ([`crate::estimators::greybox`]).
+    pub physics: Option<LinearPhysics>,
 }
 
 /// What one output is.
@@ -391,6 +395,7 @@ impl Plan {
                 source_names: e.spec.inputs.iter().map(Feature::name).collect(),
                 nets: nets_of(&e.networks),
                 clamp: true,
+                physics: e.physics.clone(),
             });
         }
         let mut outputs: Vec<Output> = Vec::new();
@@ -512,6 +517,7 @@ impl Plan {
                 source_names: model.inputs.iter().map(|c| c.name.clone()).collect(),
                 nets: nets_of(std::slice::from_ref(model)),
                 clamp: false,
+                physics: None,
             }],
             outputs: vec![Output {
                 signal: Signal {
@@ -605,7 +611,8 @@ impl Plan {
             for net in &est.nets {
                 sum += net_output(net, est.clamp, &xs);
             }
-            e.push(sum / est.nets.len() as f64);
+            let physics = est.physics.as_ref().map_or(0.0, |p| p.value(&xs));
+            e.push(sum / est.nets.len() as f64 + physics);
         }
         self.outputs
             .iter()

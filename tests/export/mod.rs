@@ -86,10 +86,10 @@ pub fn fixture() -> &'static Fixture {
             "2",
             "--beta-hidden",
             "6",
-            // Plain and cascade networks side by side, so that every export is checked on
-            // both (and on a cascade's unclamped direct terms).
+            // Plain, cascade and grey-box estimators side by side, so that every export is
+            // checked on each (a cascade's unclamped direct terms, a grey-box's structure).
             "--arch",
-            "mlp,fz=cascade,slip=cascade",
+            "mlp,fz=cascade,slip=cascade,fy=greybox,yaw_rate=greybox",
             "--out",
             s(&model),
         ]);
@@ -333,6 +333,15 @@ fn the_test_log_exercises_clamping_wiring_and_ensembles() {
     }
     assert!(cascades >= 8, "the fixture holds cascades ({cascades})");
     assert!(biggest_change(&no_direct) > 100.0 * TOL_F32);
+    // ... and so would one that left out a grey-box estimator's physical structure.
+    let mut no_physics = plan.clone();
+    let greyboxes = no_physics
+        .estimators
+        .iter_mut()
+        .filter_map(|e| e.physics.take())
+        .count();
+    assert_eq!(greyboxes, 5, "the fixture holds grey-box estimators");
+    assert!(biggest_change(&no_physics) > 100.0 * TOL_F32);
     let mut unclamped = plan.clone();
     unclamped
         .estimators

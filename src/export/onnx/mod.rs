@@ -251,7 +251,7 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
             }
             members.push(y);
         }
-        let est = if members.len() == 1 {
+        let mut est = if members.len() == 1 {
             members.remove(0)
         } else {
             let refs: Vec<&str> = members.iter().map(String::as_str).collect();
@@ -259,6 +259,30 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
             let k = g.constant(&format!("{en}:count"), &[1], &[e.nets.len() as f64]);
             g.node("Div", &[&s, &k], &format!("{en}:mean"))
         };
+        if let Some(ph) = &e.physics {
+            // The grey-box structure on the raw inputs: each term a coefficient times the
+            // product of input columns (a column is x times a one-hot [I, 1] constant).
+            let ni = e.sources.len();
+            let mut total: Option<String> = None;
+            for (t, (term, &coef)) in ph.terms.iter().zip(&ph.coef).enumerate() {
+                let at = format!("{en}:physics{t}");
+                let mut v = g.constant(&format!("{at}:coef"), &[1], &[coef]);
+                for (j, &i) in term.iter().enumerate() {
+                    let mut sel = vec![0.0; ni];
+                    sel[i] = 1.0;
+                    let s = g.constant(&format!("{at}:select{j}"), &[ni, 1], &sel);
+                    let col = g.node("MatMul", &[&x, &s], &format!("{at}:column{j}"));
+                    v = g.node("Mul", &[&v, &col], &format!("{at}:times{j}"));
+                }
+                total = Some(match total {
+                    None => v,
+                    Some(p) => g.node("Add", &[&p, &v], &format!("{at}:sum")),
+                });
+            }
+            if let Some(total) = total {
+                est = g.node("Add", &[&est, &total], &format!("{en}:greybox"));
+            }
+        }
         estimates.push(est);
     }
     // Outputs, each [N].

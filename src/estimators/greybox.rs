@@ -1,0 +1,231 @@
+//! Grey-box estimators: a physical structure that is linear in its parameters, fitted by least
+//! squares on the training samples, with a network on what it leaves (the residual).
+//!
+//! A user with a real car does not know its exact mass, centre-of-gravity height or tire
+//! stiffness, but knows the *form* of the physics: the vertical force of a wheel is a constant
+//! plus load transfers proportional to `ax`, `ay` and `ax ay` (the paper's eq. 1, whose
+//! coefficients hold the mass, the height and the geometry); the yaw rate from the wheel speeds
+//! is proportional to their left-right difference (eq. 4, the radius over the track width);
+//! lateral force and sideslip follow the linear single-track model in `ay`, the steering angle
+//! and the path curvature (Rajamani, "Vehicle Dynamics and Control", 2012, §3.3). Fitting those
+//! terms to the training samples by least squares gives the physics with the car's own
+//! parameters; the network then learns only what the structure misses (transients, tire
+//! saturation). Outside the training data the estimate continues as the physics does, and the
+//! network's share is clamped with its inputs like any network's.
+//!
+//! Pure maths: no I/O. The terms are products of the estimator's own network inputs (in their
+//! physical units), so every export can compute them from the inputs it already has.
+
+use super::spec::{EstimatorSpec, Variable};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// A structure linear in its coefficients: `sum_k coef[k] prod_{i in terms[k]} x[i]` (an empty
+/// term is the constant 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinearPhysics {
+    /// What the structure is, in words (e.g. "eq. 1 terms: 1, ax, ay, ax*ay").
+    pub describe: String,
+    /// Each term as the input indices it multiplies.
+    pub terms: Vec<Vec<usize>>,
+    /// The least-squares coefficients, one per term, in the target's unit.
+    pub coef: Vec<f64>,
+}
+
+/// A structure that cannot be fitted or applied.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GreyBoxError {
+    /// No samples, or inputs of the wrong width.
+    #[error("least squares needs at least as many samples ({samples}) as terms ({terms}), each with {inputs} inputs")]
+    Samples {
+        /// Samples given.
+        samples: usize,
+        /// Terms of the structure.
+        terms: usize,
+        /// Inputs per sample.
+        inputs: usize,
+    },
+    /// A term names an input that does not exist.
+    #[error("a term reads input {index}, but the estimator has {inputs} inputs")]
+    Term {
+        /// The input index.
+        index: usize,
+        /// Inputs per sample.
+        inputs: usize,
+    },
+    /// The fit has no finite solution.
+    #[error("the least-squares fit of the physical structure is not finite")]
+    NonFinite,
+}
+
+impl LinearPhysics {
+    /// The structure of an estimator's physics in terms of its inputs, `None` where vestim has
+    /// none (slip: eq. 3 divides by the speed, which is not linear in its parameters).
+    pub fn structure(spec: &EstimatorSpec) -> Option<(Vec<Vec<usize>>, &'static str)> {
+        match (spec.variable, spec.inputs.len()) {
+            // ax, ay.
+            (Variable::Fz, 2) => Some((
+                vec![vec![], vec![0], vec![1], vec![0, 1]],
+                "eq. 1 terms: 1, ax, ay, ax*ay",
+            )),
+            // ay, delta_sw.
+            (Variable::Fy, 2) => Some((
+                vec![vec![], vec![0], vec![1]],
+                "single-track terms: 1, ay, delta_sw",
+            )),
+            // omega_fl-omega_fr, omega_fl-omega_rl, ay.
+            (Variable::YawRate, 3) => Some((
+                vec![vec![], vec![0], vec![1]],
+                "eq. 4 terms: 1, omega_fl-omega_fr, omega_fl-omega_rl",
+            )),
+            // ay, yaw_rate/vx, delta_sw.
+            (Variable::Beta, 3) => Some((
+                vec![vec![], vec![0], vec![1], vec![2]],
+                "single-track terms: 1, ay, yaw_rate/vx, delta_sw",
+            )),
+            _ => None,
+        }
+    }
+
+    /// The least-squares coefficients of `terms` for sample-major inputs `x` (`inputs` per
+    /// sample) and targets `y`, by a singular value decomposition of the design matrix
+    /// (columns scaled to unit norm first, singular values below 1e-12 of the largest
+    /// dropped), so that a term that is constant or repeats another on the data gets no
+    /// arbitrary weight.
+    pub fn fit(
+        describe: &str,
+        terms: Vec<Vec<usize>>,
+        inputs: usize,
+        x: &[f64],
+        y: &[f64],
+    ) -> Result<Self, GreyBoxError> {
+        let n = y.len();
+        if inputs == 0 || x.len() != n * inputs || n < terms.len() {
+            return Err(GreyBoxError::Samples {
+                samples: n,
+                terms: terms.len(),
+                inputs,
+            });
+        }
+        if let Some(&index) = terms.iter().flatten().find(|&&i| i >= inputs) {
+            return Err(GreyBoxError::Term { index, inputs });
+        }
+        let mut a = DMatrix::from_fn(n, terms.len(), |r, k| {
+            term_value(&terms[k], &x[r * inputs..(r + 1) * inputs])
+        });
+        let scale: Vec<f64> = (0..terms.len())
+            .map(|k| {
+                let s = a.column(k).norm();
+                if s > 0.0 {
+                    s
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        for (k, s) in scale.iter().enumerate() {
+            a.column_mut(k).unscale_mut(*s);
+        }
+        let b = DVector::from_column_slice(y);
+        let svd = a.svd(true, true);
+        let eps = 1e-12 * svd.singular_values.max();
+        let c = svd.solve(&b, eps).map_err(|_| GreyBoxError::NonFinite)?;
+        let coef: Vec<f64> = c.iter().zip(&scale).map(|(c, s)| c / s).collect();
+        if coef.iter().any(|v| !v.is_finite()) {
+            return Err(GreyBoxError::NonFinite);
+        }
+        Ok(Self {
+            describe: describe.to_string(),
+            terms,
+            coef,
+        })
+    }
+
+    /// The structure's value for one sample's inputs.
+    pub fn value(&self, x: &[f64]) -> f64 {
+        self.terms
+            .iter()
+            .zip(&self.coef)
+            .map(|(t, c)| c * term_value(t, x))
+            .sum()
+    }
+
+    /// The structure's value for every sample of sample-major inputs (`inputs` per sample).
+    pub fn values(&self, x: &[f64], inputs: usize) -> Vec<f64> {
+        x.chunks_exact(inputs).map(|r| self.value(r)).collect()
+    }
+
+    /// The largest input index a term reads, plus one (0 for a constant structure).
+    pub fn inputs_read(&self) -> usize {
+        self.terms
+            .iter()
+            .flatten()
+            .map(|&i| i + 1)
+            .max()
+            .unwrap_or(0)
+    }
+}
+
+/// `prod_{i in term} x[i]` (1 for the empty term).
+fn term_value(term: &[usize], x: &[f64]) -> f64 {
+    term.iter().map(|&i| x[i]).product()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    #[test]
+    fn least_squares_recovers_a_structure_exactly_and_ignores_a_degenerate_term() {
+        let mut rng = Rng::seed_from_u64(4);
+        let x: Vec<f64> = (0..400).map(|_| rng.uniform(-5.0, 5.0)).collect();
+        let truth = |r: &[f64]| 3200.0 - 250.0 * r[0] + 350.0 * r[1] + 12.5 * r[0] * r[1];
+        let y: Vec<f64> = x.chunks_exact(2).map(truth).collect();
+        let terms = vec![vec![], vec![0], vec![1], vec![0, 1]];
+        let p = LinearPhysics::fit("eq. 1", terms, 2, &x, &y).unwrap();
+        for (c, want) in p.coef.iter().zip([3200.0, -250.0, 350.0, 12.5]) {
+            assert!((c - want).abs() < 1e-9 * 3200.0, "{c} vs {want}");
+        }
+        for r in x.chunks_exact(2) {
+            assert!((p.value(r) - truth(r)).abs() < 1e-8);
+        }
+        // A second constant term: the fit stays finite and the values the same.
+        let terms = vec![vec![], vec![0], vec![1], vec![0, 1], vec![]];
+        let q = LinearPhysics::fit("twice 1", terms, 2, &x, &y).unwrap();
+        for r in x.chunks_exact(2).take(20) {
+            assert!((q.value(r) - truth(r)).abs() < 1e-7);
+        }
+    }
+
+    #[test]
+    fn the_fit_is_the_least_squares_one_on_noisy_data() {
+        // The residual of a least-squares fit is orthogonal to every term.
+        let mut rng = Rng::seed_from_u64(5);
+        let x: Vec<f64> = (0..300).map(|_| rng.uniform(-2.0, 2.0)).collect();
+        let y: Vec<f64> = x.iter().map(|v| v.sin() + 0.1 * rng.normal()).collect();
+        let terms = vec![vec![], vec![0]];
+        let p = LinearPhysics::fit("line", terms.clone(), 1, &x, &y).unwrap();
+        for t in &terms {
+            let dot: f64 = x
+                .iter()
+                .zip(&y)
+                .map(|(xv, yv)| (yv - p.value(&[*xv])) * term_value(t, &[*xv]))
+                .sum();
+            assert!(dot.abs() < 1e-9, "{dot}");
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_refused() {
+        let t = vec![vec![], vec![3]];
+        assert!(matches!(
+            LinearPhysics::fit("", t, 2, &[1.0, 2.0, 3.0, 4.0], &[1.0, 2.0]),
+            Err(GreyBoxError::Term { index: 3, .. })
+        ));
+        assert!(matches!(
+            LinearPhysics::fit("", vec![vec![]; 3], 1, &[1.0, 2.0], &[1.0, 2.0]),
+            Err(GreyBoxError::Samples { .. })
+        ));
+    }
+}
