@@ -21,7 +21,8 @@ use vestim::experiments::scan::ScanProgress;
     seeds' networks in one batch, and every figure is the median over the seeds with its\n\
     smallest and largest value; Table 3 judges the median and shows the worst seed. Table 3\n\
     has two configurations: the paper's plain MLPs and the best one (--best-arch, by default\n\
-    auto: per estimator the plain or the cascade network, whichever validates better).\n\
+    auto: per estimator the plain MLP, the cascade or the grey-box estimator, whichever\n\
+    validates best).\n\
     Writes OUT/report.md and a self-contained OUT/report.html (every figure embedded), with the\n\
     logs, the trained estimators, every table as CSV and the figures beside them; the same\n\
     seed gives the same files. Stage timings go to OUT/timings.json and stderr.")]
@@ -39,9 +40,9 @@ pub struct Args {
     /// Training seeds: K (K seeds from --seed on; default 5), a range A..B or a list A,B,C.
     #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::seeds)]
     pub seeds: Option<crate::cli::values::Seeds>,
-    /// Architectures of the best configuration beside the paper's plain MLPs: `auto` (plain or
-    /// cascade per estimator, whichever validates better), `mlp` (no second configuration),
-    /// `cascade`, or exceptions as NAME=CHOICE (`mlp,fz=auto`).
+    /// Architectures of the best configuration beside the paper's plain MLPs: `auto` (plain,
+    /// cascade or grey-box per estimator, whichever validates best), `mlp` (no second
+    /// configuration), `cascade`, `greybox`, or exceptions as NAME=CHOICE (`mlp,fz=auto`).
     #[arg(long, default_value = "auto", value_name = "PLAN")]
     pub best_arch: String,
     /// Train only these estimators (comma-separated catalogue names; default: all 14).

@@ -1,6 +1,6 @@
-//! The best configuration beside the paper's: per estimator the architecture that validates
-//! better (plain MLP or cascade, trained from the same starts in the same batch, chosen on the
-//! validation blocks of the training manoeuvres only), judged on the same tests as the paper
+//! The best configuration beside the paper's: per estimator the candidate that validates best
+//! (plain MLP, cascade or grey-box, trained from the same starts in the same batch, chosen on
+//! the validation blocks of the training manoeuvres only), judged on the same tests as the paper
 //! configuration: Table 3's "best configuration" column and the per-condition table of every
 //! estimator's total error against its physical baseline.
 
@@ -14,7 +14,6 @@ use crate::experiments::evaluation::num;
 use crate::experiments::report::Document;
 use crate::experiments::robustness::{self, Condition};
 use crate::fsio;
-use crate::nn::Arch;
 use crate::report::table::Table;
 use std::path::{Path, PathBuf};
 
@@ -94,8 +93,9 @@ fn total(table: &EvalTable, estimator: &str, method: Method) -> Option<f64> {
 }
 
 impl Best {
-    /// Per estimator, how many seeds' models hold a cascade.
-    fn cascades(&self) -> Vec<(String, usize)> {
+    /// Per estimator, what each seed's model holds ("mlp", "cascade", "greybox"), in seed
+    /// order.
+    fn held(&self) -> Vec<(String, Vec<&'static str>)> {
         let Some((_, first)) = self.models.first() else {
             return Vec::new();
         };
@@ -103,18 +103,39 @@ impl Best {
             .estimators()
             .iter()
             .map(|e| {
-                let n = self
+                let kinds = self
                     .models
                     .iter()
-                    .filter(|(_, m)| {
+                    .filter_map(|(_, m)| {
                         m.estimators()
                             .iter()
-                            .any(|x| x.spec.name == e.spec.name && x.spec.arch == Arch::Cascade)
+                            .find(|x| x.spec.name == e.spec.name)
+                            .map(|x| x.structure())
                     })
-                    .count();
-                (e.spec.name.clone(), n)
+                    .collect();
+                (e.spec.name.clone(), kinds)
             })
             .collect()
+    }
+
+    /// "greybox 3, mlp 2" for the kinds held over the seeds, most frequent first.
+    fn held_text(kinds: &[&str]) -> String {
+        let mut counts: Vec<(&str, usize)> = Vec::new();
+        for k in kinds {
+            match counts.iter_mut().find(|(n, _)| n == k) {
+                Some((_, c)) => *c += 1,
+                None => counts.push((k, 1)),
+            }
+        }
+        counts.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+        match counts.as_slice() {
+            [(k, _)] => (*k).to_string(),
+            _ => counts
+                .iter()
+                .map(|(k, c)| format!("{k} {c}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+        }
     }
 
     /// The per-condition table: every estimator's total error, paper configuration against
@@ -141,11 +162,10 @@ impl Best {
             "paper config <= baseline",
             "best config <= baseline",
         ]);
-        let cascades = self.cascades();
-        let seeds = self.models.len();
+        let held = self.held();
         let mut counts = [0usize; 3];
         for ((name, p), b) in paper.iter().zip(&mine) {
-            for (est, n) in &cascades {
+            for (est, kinds) in &held {
                 let (Some(base), Some(np), Some(nb)) = (
                     total(p, est, Method::Baseline),
                     total(p, est, Method::Network),
@@ -156,11 +176,7 @@ impl Best {
                 counts[0] += 1;
                 counts[1] += usize::from(np <= base);
                 counts[2] += usize::from(nb <= base);
-                let holds = match *n {
-                    0 => "mlp".to_string(),
-                    n if n == seeds => "cascade".to_string(),
-                    n => format!("cascade in {n} of {seeds} seeds"),
-                };
+                let holds = Self::held_text(kinds);
                 let yes = |v: bool| if v { "yes" } else { "no" }.to_string();
                 t.push_row([
                     name.clone(),
@@ -190,16 +206,16 @@ impl Best {
         out: &Path,
         files: &mut Vec<PathBuf>,
     ) -> Result<(), ReproduceError> {
-        doc.section("The best configuration: plain or cascade networks, chosen on validation");
+        doc.section("The best configuration: plain, cascade or grey-box, chosen on validation");
         let seeds = self.models.len();
         let held: Vec<String> = self
-            .cascades()
+            .held()
             .iter()
-            .map(|(e, n)| format!("{e} {n}/{seeds}"))
+            .map(|(e, k)| format!("{e}: {}", Self::held_text(k)))
             .collect();
         doc.paragraph(format!(
-            "Every estimator was trained twice from the same starts in the same batch: as the paper's plain MLP and as a cascade network (direct input-to-output weights beside the hidden layer, MATLAB's cascadeforwardnet; a cascade's direct terms read the inputs unclamped, its tanh units clamped to the training range, so that beyond it the estimate continues along a plane). Per estimator and seed the one whose ensemble has the lower error on the validation blocks of the training manoeuvres is kept; the tests play no part in the choice. Seeds holding a cascade, per estimator: {}. estimators-best.json is the first seed's best configuration.",
-            held.join(", ")
+            "Every estimator was trained as three candidates from the same starts in the same batch: the paper's plain MLP; a cascade network (direct input-to-output weights beside the hidden layer, MATLAB's cascadeforwardnet; its direct terms read the inputs unclamped, its tanh units clamped to the training range, so that beyond it the estimate continues along a plane); and a grey-box estimator (the physical structure, linear in its parameters, fitted by least squares on the training samples: eq. 1's terms 1, ax, ay, ax*ay for Fz, eq. 4's wheel-speed differences for the yaw rate, the single-track model's terms for Fy and beta; a plain network on what it leaves; slip has no such structure). Per estimator and seed the candidate with the lowest RMSE on the validation blocks of the training manoeuvres is kept; the tests play no part in the choice. What the best configuration holds over the {seeds} seeds: {}. estimators-best.json is the first seed's best configuration.",
+            held.join("; ")
         ));
         let (t, [rows, paper_ok, best_ok]) = self.condition_table(paper, out, files)?;
         doc.table(

@@ -131,7 +131,7 @@ impl<'a> Setup<'a> {
                 restarts: cfg.restarts,
                 vehicle: Some("e30_325i (built-in)".into()),
                 // The paper configuration (plain MLPs) and the best one come from one batch:
-                // plain networks for every estimator, cascades too where the best may use them.
+                // plain networks for every estimator, the other candidates where the best may use them.
                 arch: if cfg.best_arch == ArchPlan::default() {
                     ArchPlan::default()
                 } else {
