@@ -205,11 +205,17 @@ fn miss_detail(r: &PaperRow, eval: &Evaluation, seed: u64) -> String {
             }
         }
     }
-    if let Some(b) = r.baseline {
-        out.push_str(&format!(
+    match (r.baseline, r.baseline_alt) {
+        (Some(b), Some(alt)) => out.push_str(&format!(
+            "; the physical baseline has {} % with the static radius and {} % with the loaded radius on the same data",
+            num(b),
+            num(alt)
+        )),
+        (Some(b), None) => out.push_str(&format!(
             "; the physical baseline has {} % on the same data",
             num(b)
-        ));
+        )),
+        _ => {}
     }
     out
 }
