@@ -1,5 +1,6 @@
 //! `vestim adapters` and backend selection, through the real binary.
 
+#[cfg(feature = "gpu")]
 use crate::common;
 use crate::common::cli::vestim;
 
