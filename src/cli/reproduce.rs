@@ -9,6 +9,7 @@ use std::sync::atomic::Ordering;
 use std::time::Instant;
 use vestim::experiments::reproduce::{self, Event, ReproduceConfig};
 use vestim::experiments::scan::ScanProgress;
+use vestim::experiments::training_set::{self, TrainingSet};
 
 /// Arguments of `vestim reproduce`.
 #[derive(Debug, clap::Args)]
@@ -16,13 +17,21 @@ use vestim::experiments::scan::ScanProgress;
     vestim reproduce --out out\n  \
     vestim reproduce --out out-full --full --seed 7\n  \
     vestim reproduce --out out-1 --seeds 1          (one training seed: quicker, one draw)\n  \
-    vestim reproduce --out out-s --seeds 11..20     (ten training seeds)\n\
+    vestim reproduce --out out-s --seeds 11..20     (ten training seeds)\n  \
+    vestim reproduce --out out-x --training-set extended   (train on the extended set)\n  \
+    vestim reproduce --out out-p --no-compare       (the paper's set alone)\n\
     Every estimator is trained once per training seed (5 from --seed on by default), all\n\
     seeds' networks in one batch, and every figure is the median over the seeds with its\n\
     smallest and largest value; Table 3 judges the median and shows the worst seed.\n\
     Writes OUT/report.md and a self-contained OUT/report.html (every figure embedded), with the\n\
     logs, the trained estimators, every table as CSV and the figures beside them; the same\n\
-    seed gives the same files. Stage timings go to OUT/timings.json and stderr.")]
+    seed gives the same files. Stage timings go to OUT/timings.json and stderr.\n\
+    Training sets: the estimators train on --training-set (default `paper`, the paper's slalom\n\
+    and velocity profile); the other built-in set (`extended`: braking and accelerating in\n\
+    bends at 45-120 km/h, friction 0.6-1.0, mass x0.8-x1.15; assets/training_sets/) is trained\n\
+    on the first --compare-seeds seeds (quick 3, --full 5) and the report puts both side by side\n\
+    (Tables 8-9, training-sets.csv and .json). The tests (double lane change, cease manoeuvre,\n\
+    60 km/h dry, loaded and wet) are in neither set.")]
 pub struct Args {
     /// Output folder.
     #[arg(long, default_value = "out", value_name = "DIR")]
@@ -61,6 +70,18 @@ pub struct Args {
     /// Skip the untrained conditions (the double lane change at 60 km/h: dry, loaded car, wet road).
     #[arg(long)]
     pub no_conditions: bool,
+    /// What the estimators train on: `paper` (the paper's slalom and velocity profile),
+    /// `extended` (the paper's runs plus braking and accelerating in bends, friction 0.6-1.0,
+    /// mass x0.8-x1.15) or a training-set TOML file.
+    #[arg(long, value_name = "SET", default_value = "paper", value_parser = crate::cli::values::training_set)]
+    pub training_set: vestim::experiments::training_set::TrainingSet,
+    /// Training seeds of the other built-in set in the comparison of training sets (the first K
+    /// of --seeds; quick 3, --full 5).
+    #[arg(long, value_name = "K", allow_hyphen_values = true, value_parser = crate::cli::values::draws, conflicts_with = "no_compare")]
+    pub compare_seeds: Option<usize>,
+    /// Skip the comparison of training sets (the other set is not trained).
+    #[arg(long)]
+    pub no_compare: bool,
 }
 
 /// The configuration the arguments ask for.
@@ -126,6 +147,26 @@ pub fn config(args: &Args) -> Result<ReproduceConfig> {
         cfg.sweep.seeds = s;
     }
     cfg.conditions = !args.no_conditions;
+    let set = args.training_set.clone();
+    // The comparison is with the other built-in set; a set of one's own is compared with the
+    // paper's.
+    let other = if args.no_compare {
+        None
+    } else if set.name == training_set::PAPER {
+        Some(TrainingSet::extended())
+    } else {
+        Some(TrainingSet::paper())
+    };
+    cfg = cfg.with_training_sets(set, other);
+    if let Some(k) = args.compare_seeds {
+        if k > cfg.seeds.len() {
+            anyhow::bail!(
+                "--compare-seeds {k}: only {} training seeds are trained (--seeds); give at most that many",
+                cfg.seeds.len()
+            );
+        }
+        cfg.compare_seeds = k;
+    }
     Ok(cfg)
 }
 

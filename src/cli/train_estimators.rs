@@ -12,7 +12,8 @@ use vestim::estimators::train::{
     train_estimators_over_seeds, RestartUse, TrainConfig, TrainProgress,
 };
 use vestim::experiments::reproduce::seed_model_path;
-use vestim::experiments::study::{self, Run, TRAINING};
+use vestim::experiments::study::{self, Run};
+use vestim::experiments::training_set::TrainingSet;
 use vestim::fsio;
 use vestim::vehicle::VehicleParams;
 
@@ -35,10 +36,15 @@ omega_w, fz_w; 53 hidden), one yaw-rate network (omega_fl-omega_fr, omega_fl-ome
 one lock-step BFGS batch with --restarts initialisations each, kept as an averaged ensemble
 (or only the best on validation, --keep best).
 
-Training data: the simulated slalom and velocity profile, or your own logs with --data (CSV
-with vestim's channel names and a `name [unit]` header). Each log is filtered, trimmed and
-split into training and validation blocks on its own. The double lane change and the cease
-manoeuvre are never used here; judge the result with `vestim evaluate`.
+Training data: a simulated training set (--training-set: `paper`, the paper's slalom and
+velocity profile, by default; `extended`, the paper's runs plus braking and accelerating in
+bends at 45, 95 and 120 km/h on friction 0.6-1.0 with the car x0.8-x1.15; or a training-set
+TOML file like assets/training_sets/extended.toml), or your own logs with --data (CSV with
+vestim's channel names and a `name [unit]` header). Each log is filtered, trimmed and split
+into training and validation blocks on its own, so validation data come from the training
+logs only. The double lane change and the cease manoeuvre are never used here, nor the test
+conditions (60 km/h, friction 0.5, the loaded car; a set that holds one is refused); judge the
+result with `vestim evaluate`.
 
 Seeds: --seeds K trains the whole catalogue once per seed (K seeds from --seed on, or a
 range A..B or a list A,B,C), every seed's networks in one batch, and writes one model per
@@ -51,6 +57,8 @@ Examples:
   vestim train-estimators --out estimators.json
   vestim train-estimators --seeds 5 --out estimators.json   (estimators.seed-1..5.json)
   vestim --backend cpu train-estimators --epochs 300 --seed 7
+  vestim train-estimators --training-set extended --out extended.json
+  vestim train-estimators --training-set my_set.toml --out mine.json
   vestim train-estimators --data slalom.csv --data accel.csv --out measured.json")]
 pub struct Args {
     /// Where to write the integrated estimator (one JSON file).
@@ -103,8 +111,13 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub vehicle: Option<PathBuf>,
     /// Train on these logs instead of the simulated training manoeuvres (repeatable).
-    #[arg(long = "data", value_name = "FILE")]
+    #[arg(long = "data", value_name = "FILE", conflicts_with = "training_set")]
     pub data: Vec<PathBuf>,
+    /// The simulated training set: `paper` (the paper's slalom and velocity profile),
+    /// `extended` (plus braking and accelerating in bends, friction 0.6-1.0, mass x0.8-x1.15)
+    /// or a training-set TOML file.
+    #[arg(long, value_name = "SET", value_parser = crate::cli::values::training_set)]
+    pub training_set: Option<vestim::experiments::training_set::TrainingSet>,
     /// Channel map (TOML) for logs with a logger's channel names and units, CSV or MDF 4;
     /// `vestim channels --map-template` prints one.
     #[arg(long, value_name = "FILE")]
@@ -125,7 +138,24 @@ fn training_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<Run>> {
             })
             .collect();
     }
-    crate::cli::evaluate::simulate_all(&TRAINING, vehicle, 1.0)
+    let set = args
+        .training_set
+        .clone()
+        .unwrap_or_else(TrainingSet::paper);
+    let bar = ProgressBar::new(1000);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} simulating {msg} [{bar:40}] {percent:>3}%")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    let runs = set.simulate(vehicle, &mut |name, fraction| {
+        if bar.message() != name {
+            bar.set_message(name.to_string());
+        }
+        bar.set_position((1000.0 * fraction) as u64);
+    });
+    bar.finish_and_clear();
+    Ok(runs?)
 }
 
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {

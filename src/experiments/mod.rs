@@ -10,3 +10,4 @@ pub mod reproduce;
 pub mod robustness;
 pub mod scan;
 pub mod study;
+pub mod training_set;

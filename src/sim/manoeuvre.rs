@@ -1,6 +1,7 @@
 //! Manoeuvres: a road, a reference path, driver settings and a list of segments, each with a
 //! longitudinal and a lateral driver instruction and an end condition. Loaded from TOML
-//! (`assets/manoeuvres/*.toml` are built in) or built in code.
+//! (`assets/manoeuvres/*.toml` and `assets/manoeuvres/extended/*.toml` are built in) or built in
+//! code.
 //!
 //! The instructions are the primitives of the paper's simulator (veDyna): longitudinal
 //! CRUISE (hold or ramp a speed), ACCPEDAL (pedals as functions of time or distance) and
@@ -35,7 +36,7 @@ use serde::Deserialize;
 use std::path::{Path as FsPath, PathBuf};
 
 /// The built-in manoeuvre files: (name, TOML text).
-pub const BUILTIN: [(&str, &str); 6] = [
+pub const BUILTIN: [(&str, &str); 9] = [
     (
         "slalom",
         include_str!("../../assets/manoeuvres/slalom.toml"),
@@ -56,6 +57,20 @@ pub const BUILTIN: [(&str, &str); 6] = [
     (
         "full_lock",
         include_str!("../../assets/manoeuvres/full_lock.toml"),
+    ),
+    // The extended training set's (assets/training_sets/extended.toml): braking and
+    // accelerating while turning.
+    (
+        "bends_45",
+        include_str!("../../assets/manoeuvres/extended/bends_45.toml"),
+    ),
+    (
+        "bends_95",
+        include_str!("../../assets/manoeuvres/extended/bends_95.toml"),
+    ),
+    (
+        "bends_120",
+        include_str!("../../assets/manoeuvres/extended/bends_120.toml"),
     ),
 ];
 

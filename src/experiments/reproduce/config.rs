@@ -3,6 +3,7 @@
 use crate::data::noise::NoiseKind;
 use crate::estimators::train::TrainConfig;
 use crate::experiments::robustness::SweepSpec;
+use crate::experiments::training_set::TrainingSet;
 
 /// The estimator shown for each family in per-family figures and scans (the wheels the paper
 /// shows: rear left for Fz, front left otherwise).
@@ -43,11 +44,23 @@ pub struct ReproduceConfig {
     pub tolerance: f64,
     /// Whether this is the full run (for the report's wording).
     pub full: bool,
+    /// What the estimators are trained on (the paper's set by default).
+    pub training_set: TrainingSet,
+    /// The other set, trained too and put beside the first in the report's comparison of
+    /// training sets (`None`: no comparison).
+    pub compare_set: Option<TrainingSet>,
+    /// How many of [`Self::seeds`] (the first ones) train the other set; the comparison puts
+    /// both sets side by side over these seeds.
+    pub compare_seeds: usize,
 }
 
 impl ReproduceConfig {
     /// The number of training seeds by default, quick and full.
     pub const DEFAULT_SEEDS: usize = 5;
+    /// The seeds the quick run trains the other training set with: the extended set has about
+    /// three times the paper's samples, and five seeds of it would take the quick run past two
+    /// minutes on a 2-core machine (BENCHMARKS.md).
+    pub const QUICK_COMPARE_SEEDS: usize = 3;
 
     /// `k` consecutive seeds from `seed`: `seed, seed + 1, ...` (wrapping at 2^64).
     pub fn consecutive_seeds(seed: u64, k: usize) -> Vec<u64> {
@@ -58,7 +71,8 @@ impl ReproduceConfig {
     /// ([`TrainConfig::new`]: trainbfg's 1000 epochs, 3 restarts as an ensemble, early stop
     /// after 100 validation failures) over [`Self::DEFAULT_SEEDS`] seeds from `seed`, the noise sweep at every 10 % with one draw per seed, and a scan of every third size
     /// up to 60 plus the paper's (23 sizes, 3 restarts, 500 epochs) of one estimator per
-    /// family (BENCHMARKS.md has measured times).
+    /// family (BENCHMARKS.md has measured times); trained on the paper's set, with the
+    /// extended set trained on the first [`Self::QUICK_COMPARE_SEEDS`] seeds beside it.
     pub fn quick(seed: u64) -> Self {
         let mut scan_hidden: Vec<usize> = (1..=60).step_by(3).collect();
         scan_hidden.extend([19, 37, 40, 53, 60]);
@@ -87,13 +101,18 @@ impl ReproduceConfig {
             conditions: true,
             tolerance: 0.05,
             full: false,
+            training_set: TrainingSet::paper(),
+            compare_set: Some(TrainingSet::extended()),
+            compare_seeds: Self::QUICK_COMPARE_SEEDS,
         }
     }
 
     /// The complete study: 5 restarts for the main estimators (over the same seeds), the scan of every size 1..60
-    /// with 10 restarts and 1000 epochs, the noise sweep at every 5 % with 5 draws.
+    /// with 10 restarts and 1000 epochs, the noise sweep at every 5 % with 5 draws, and the
+    /// extended training set over every seed.
     pub fn full(seed: u64) -> Self {
         Self {
+            compare_seeds: Self::DEFAULT_SEEDS,
             restarts: 5,
             scan_hidden: (1..=60).collect(),
             scan_restarts: 10,
@@ -102,5 +121,19 @@ impl ReproduceConfig {
             full: true,
             ..Self::quick(seed)
         }
+    }
+
+    /// Trains on `set` and compares it with `other` (or with nothing).
+    pub fn with_training_sets(mut self, set: TrainingSet, other: Option<TrainingSet>) -> Self {
+        self.training_set = set;
+        self.compare_set = other;
+        self
+    }
+
+    /// The seeds the comparison of training sets runs over: the first
+    /// [`Self::compare_seeds`] of [`Self::seeds`] (at least one).
+    pub fn comparison_seeds(&self) -> Vec<u64> {
+        let k = self.compare_seeds.clamp(1, self.seeds.len().max(1));
+        self.seeds.iter().copied().take(k).collect()
     }
 }

@@ -1,10 +1,12 @@
 //! `vestim reproduce`: the paper's study end to end, from the built-in car to the written
 //! report.
 //!
-//! 1. **Simulate** the built-in BMW 325i (E30) through the training manoeuvres (slalom,
-//!    velocity profile; the advanced PID driver) and the test manoeuvres (double lane change;
-//!    cease manoeuvre, driven by the primitives), and the double lane change under each
-//!    untrained condition ([`super::robustness::conditions`]). Logs go to `logs/`.
+//! 1. **Simulate** the built-in BMW 325i (E30) through the training set's runs
+//!    ([`ReproduceConfig::training_set`]; the paper's slalom and velocity profile, the advanced
+//!    PID driver, by default), the other set's ([`ReproduceConfig::compare_set`], into
+//!    `logs/SET/`), the test manoeuvres (double lane change; cease manoeuvre, driven by the
+//!    primitives), and the double lane change under each untrained condition
+//!    ([`super::robustness::conditions`]). Logs go to `logs/`.
 //! 2. **Train** every estimator of the catalogue once per training seed
 //!    ([`ReproduceConfig::seeds`], 5 by default), all seeds' networks in one lock-step batch
 //!    ([`crate::estimators::train::train_estimators_over_seeds`]) on the given engine (the GPU
@@ -19,7 +21,12 @@
 //!    `robustness.csv`, `noise-sweep.csv`.
 //! 5. **Scan** the hidden size of one estimator per family ([`super::scan`]), resumable in
 //!    `scan/`.
-//! 6. **Report**: every figure (`figures/`), `report.md` and a self-contained `report.html`
+//! 6. **Compare** training sets: the other set ([`ReproduceConfig::compare_set`]; the extended
+//!    one when the estimators train on the paper's, [`super::training_set`]) is trained on the
+//!    first [`ReproduceConfig::compare_seeds`] seeds, and both sets' models of those seeds are
+//!    judged side by side on Table 3's figures and every test's total errors against the
+//!    physical baselines: `training-sets.csv`, `training-sets.json`.
+//! 7. **Report**: every figure (`figures/`), `report.md` and a self-contained `report.html`
 //!    ([`super::report`]), with the paper's numbers beside vestim's.
 //!
 //! Every step is seeded from [`ReproduceConfig::seed`]; nothing in the written files depends
@@ -32,6 +39,7 @@
 //! [`report_text`] (the report, section by section), [`paper`] (the paper's figures and
 //! claims), [`error`].
 
+mod compare;
 mod config;
 mod csv;
 mod envelope;
@@ -122,6 +130,10 @@ pub fn reproduce(
     let scanned = stages::scan(&setup, &logs, engine, &mut sink, stop)?;
     lap(Stage::Scan, &mut timings)?;
 
+    (sink.progress)(Event::Stage(Stage::Compare));
+    let comparison = compare::compare(&setup, &logs, &trained, &reference, engine, &mut sink)?;
+    lap(Stage::Compare, &mut timings)?;
+
     (sink.progress)(Event::Stage(Stage::Report));
     let results = (&logs, &tests, &robust, &scanned);
     let model = trained.first();
@@ -131,6 +143,12 @@ pub fn reproduce(
     let tested = (&logs, &tests, &robust);
     kalman::section(&mut doc, &car, &setup.specs, tested, out, &mut files)?;
     envelope::section(&mut doc, model, &logs, out, &mut files)?;
+    if let Some(c) = &comparison {
+        c.section(
+            &mut doc,
+            &report_text::seeds_text(&c.seeds, study.first_seed()),
+        );
+    }
     if model.estimators().iter().any(|e| e.spec.name == "yaw_rate") {
         let items = super::diagnosis::report_section(
             model,

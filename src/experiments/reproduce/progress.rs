@@ -15,6 +15,8 @@ pub enum Stage {
     Robustness,
     /// The hidden-size scan.
     Scan,
+    /// The other training set: trained and judged beside the first.
+    Compare,
     /// Figures and report.
     Report,
 }
@@ -28,6 +30,7 @@ impl Stage {
             Stage::Evaluate => "evaluate",
             Stage::Robustness => "robustness",
             Stage::Scan => "scan",
+            Stage::Compare => "compare",
             Stage::Report => "report",
         }
     }

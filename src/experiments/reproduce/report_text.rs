@@ -77,19 +77,7 @@ impl<'a> Study<'a> {
 
     /// The training seeds in words: `5 training seeds (1-5)` or `seed 1`.
     pub(super) fn seeds_text(&self) -> String {
-        let s = &self.cfg.seeds;
-        let consecutive = s.windows(2).all(|w| w[1] == w[0].wrapping_add(1));
-        match s.len() {
-            0 | 1 => format!("training seed {}", self.first_seed()),
-            n if consecutive => format!("{n} training seeds ({}-{})", s[0], s[n - 1]),
-            n => format!(
-                "{n} training seeds ({})",
-                s.iter()
-                    .map(|x| x.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-        }
+        seeds_text(&self.cfg.seeds, self.first_seed())
     }
 
     /// The first training seed: its model is the one drawn, exported and diagnosed.
@@ -140,7 +128,7 @@ impl<'a> Study<'a> {
         self.degradation_section(&mut doc, files, &fig_dir)?;
         self.scan_section(&mut doc);
         doc.section("Files");
-        doc.paragraph("logs/*.csv (simulated manoeuvres), estimators.json (the first seed's integrated estimator), estimators.seed-S.json (every seed's, with more than one seed; `vestim evaluate --model estimators.json --seeds ...` reads them), evaluation.csv (every metric for every estimator and baseline: the median over seeds with `_min` and `_max` columns), robustness.csv, noise-sweep.csv, scan/ (scan table, summary and plots), figures/ (PNG and SVG).");
+        doc.paragraph("logs/*.csv (simulated manoeuvres), estimators.json (the first seed's integrated estimator), estimators.seed-S.json (every seed's, with more than one seed; `vestim evaluate --model estimators.json --seeds ...` reads them), evaluation.csv (every metric for every estimator and baseline: the median over seeds with `_min` and `_max` columns), robustness.csv, noise-sweep.csv, training-sets.csv and training-sets.json (the training sets side by side, when compared; the other set's own logs in logs/SET/), scan/ (scan table, summary and plots), figures/ (PNG and SVG).");
         Ok(doc)
     }
 
@@ -509,5 +497,22 @@ impl<'a> Study<'a> {
             );
         }
         Ok(())
+    }
+}
+
+/// Seeds in words: `5 training seeds (1-5)`, `3 training seeds (1, 4, 9)` or `training seed
+/// 1` (`first` when `seeds` is empty).
+pub(super) fn seeds_text(s: &[u64], first: u64) -> String {
+    let consecutive = s.windows(2).all(|w| w[1] == w[0].wrapping_add(1));
+    match s.len() {
+        0 | 1 => format!("training seed {}", s.first().copied().unwrap_or(first)),
+        n if consecutive => format!("{n} training seeds ({}-{})", s[0], s[n - 1]),
+        n => format!(
+            "{n} training seeds ({})",
+            s.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
     }
 }

@@ -15,7 +15,8 @@ use crate::experiments::evaluation;
 use crate::experiments::robustness::{self, Condition, DegradationRow, SweepPoint};
 use crate::experiments::scan::session::{self, OtherSettings, Session, SessionEvent};
 use crate::experiments::scan::{self, EstimatorSummary, RunOptions, ScanConfig, ScanPlan};
-use crate::experiments::study::{self, Run, CEASE, DLC, TRAINING};
+use crate::experiments::study::{self, Run, CEASE, DLC};
+use crate::experiments::training_set::{TrainingRun, TrainingSet};
 use crate::fsio;
 use crate::optim::train::TrainSettings;
 use crate::sim::SimOptions;
@@ -46,8 +47,11 @@ pub(super) struct Setup<'a> {
 
 /// The simulated logs.
 pub(super) struct Logs {
-    /// The training manoeuvres, in [`TRAINING`] order.
+    /// The training set's runs, in its order (labelled by the runs' names).
     pub train: Vec<Run>,
+    /// The other training set's runs (empty without a comparison), in its order; a run equal
+    /// to one of the training set's is simulated once.
+    pub compare_train: Vec<Run>,
     /// The double lane change.
     pub dlc: Run,
     /// The cease manoeuvre.
@@ -62,6 +66,16 @@ pub(super) fn simulate(
     car: &VehicleParams,
     sink: &mut Sink<'_>,
 ) -> Result<Logs, ReproduceError> {
+    let nominal = SimOptions::default();
+    let train = simulate_set(&cfg.training_set, car, &[], sink)?;
+    let compare_train = match &cfg.compare_set {
+        Some(set) => {
+            let known: Vec<(&TrainingRun, &Run)> =
+                cfg.training_set.runs.iter().zip(&train).collect();
+            simulate_set(set, car, &known, sink)?
+        }
+        None => Vec::new(),
+    };
     let mut sim = |car: &VehicleParams, manoeuvre: &str, options: &SimOptions, label: &str| {
         let mut report = |fraction| {
             (sink.progress)(Event::Simulate {
@@ -71,11 +85,6 @@ pub(super) fn simulate(
         };
         study::simulate_builtin(car, manoeuvre, options, label, &mut report)
     };
-    let nominal = SimOptions::default();
-    let train = TRAINING
-        .iter()
-        .map(|m| sim(car, m, &nominal, m))
-        .collect::<Result<Vec<_>, _>>()?;
     let dlc = sim(car, DLC, &nominal, DLC)?;
     let cease = sim(car, CEASE, &nominal, CEASE)?;
     let mut conditions = Vec::new();
@@ -87,6 +96,7 @@ pub(super) fn simulate(
     }
     let logs = Logs {
         train,
+        compare_train,
         dlc,
         cease,
         conditions,
@@ -96,18 +106,62 @@ pub(super) fn simulate(
         r.log.write_csv(&p)?;
         sink.files.push(p);
     }
+    // The other set's own runs go to logs/SET/ (its runs equal to the training set's are there
+    // already).
+    if let Some(set) = &cfg.compare_set {
+        for (run, r) in set.runs.iter().zip(&logs.compare_train) {
+            if !cfg.training_set.runs.contains(run) {
+                let p = sink
+                    .out
+                    .join("logs")
+                    .join(&set.name)
+                    .join(format!("{}.csv", run.name));
+                r.log.write_csv(&p)?;
+                sink.files.push(p);
+            }
+        }
+    }
     Ok(logs)
+}
+
+/// Simulates every run of `set` with `car`; a run equal to one of `known` takes its log.
+fn simulate_set(
+    set: &TrainingSet,
+    car: &VehicleParams,
+    known: &[(&TrainingRun, &Run)],
+    sink: &mut Sink<'_>,
+) -> Result<Vec<Run>, ReproduceError> {
+    let mut out = Vec::with_capacity(set.runs.len());
+    for run in &set.runs {
+        if let Some((_, r)) = known.iter().find(|(k, _)| *k == run) {
+            out.push(Run {
+                label: run.name.clone(),
+                log: r.log.clone(),
+            });
+            continue;
+        }
+        let one = TrainingSet {
+            runs: vec![run.clone()],
+            ..set.clone()
+        };
+        let progress = &mut sink.progress;
+        let mut runs = one.simulate(car, &mut |name, fraction| {
+            progress(Event::Simulate {
+                name: name.to_string(),
+                fraction,
+            })
+        })?;
+        out.push(runs.remove(0));
+    }
+    Ok(out)
 }
 
 impl Logs {
     /// Every log with its file name: the manoeuvre's name, `double_lane_change-CONDITION` for
     /// the conditions.
     fn named(&self) -> Vec<(String, &Run)> {
-        let mut named: Vec<(String, &Run)> = TRAINING
-            .iter()
-            .map(|s| s.to_string())
-            .zip(&self.train)
-            .collect();
+        let mut named: Vec<(String, &Run)> =
+            self.train.iter().map(|r| (r.label.clone(), r)).collect();
         named.push((DLC.to_string(), &self.dlc));
         named.push((CEASE.to_string(), &self.cease));
         for (c, r) in &self.conditions {
