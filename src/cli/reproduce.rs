@@ -29,7 +29,7 @@ use vestim::experiments::training_set::{self, TrainingSet};
     Training sets: the estimators train on --training-set (default `paper`, the paper's slalom\n\
     and velocity profile); the other built-in set (`extended`: braking and accelerating in\n\
     bends at 45-120 km/h, friction 0.6-1.0, mass x0.8-x1.15; assets/training_sets/) is trained\n\
-    on the first --compare-seeds seeds (quick 3, --full 5) and the report puts both side by side\n\
+    on the first --compare-seeds seeds (quick 2, --full 5) and the report puts both side by side\n\
     (Tables 8-9, training-sets.csv and .json). The tests (double lane change, cease manoeuvre,\n\
     60 km/h dry, loaded and wet) are in neither set.")]
 pub struct Args {
@@ -76,7 +76,7 @@ pub struct Args {
     #[arg(long, value_name = "SET", default_value = "paper", value_parser = crate::cli::values::training_set)]
     pub training_set: vestim::experiments::training_set::TrainingSet,
     /// Training seeds of the other built-in set in the comparison of training sets (the first K
-    /// of --seeds; quick 3, --full 5).
+    /// of --seeds; quick 2, --full 5).
     #[arg(long, value_name = "K", allow_hyphen_values = true, value_parser = crate::cli::values::draws, conflicts_with = "no_compare")]
     pub compare_seeds: Option<usize>,
     /// Skip the comparison of training sets (the other set is not trained).

@@ -6,3 +6,4 @@ mod estimators;
 mod predict;
 mod simulate;
 mod train;
+mod training_sets;

@@ -4,3 +4,4 @@ mod kalman;
 mod reproduce;
 mod robustness;
 mod scan;
+mod training_set;

@@ -98,6 +98,9 @@ fn the_report_and_its_tables_are_written() {
         "figures/fig10.png",
         "figures/fig11.png",
         "logs/double_lane_change.csv",
+        "training-sets.csv",
+        "training-sets.json",
+        "logs/extended/bends_95-mu0.8-m1.15.csv",
     ] {
         assert!(dir.join(f).exists(), "{f} missing");
     }
@@ -113,9 +116,25 @@ fn the_report_and_its_tables_are_written() {
         "paper H",
         "median over 2 training seeds (5-6)",
         "worst seed",
+        "Training data beyond the paper",
+        "Table 8: the paper's figures (as Table 3) with the networks trained on the paper set and on the extended set",
+        "networks better than their baseline",
     ] {
         assert!(md.contains(needle), "report.md lacks {needle:?}");
     }
+    // The comparison puts both sets side by side: one column group per set.
+    let csv = std::fs::read_to_string(dir.join("training-sets.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(
+        header.contains("paper_median") && header.contains("extended_median"),
+        "{header}"
+    );
+    assert!(csv.lines().any(|l| l.starts_with("table3,Fz max error")), "{csv}");
+    assert!(
+        csv.lines()
+            .any(|l| l.starts_with("total_error_pct,fz_rl,wet,")),
+        "{csv}"
+    );
     // Every figure the Markdown links exists.
     for line in md.lines().filter(|l| l.starts_with("![")) {
         let file = line.rsplit_once("](").unwrap().1.trim_end_matches(')');

@@ -331,11 +331,16 @@ impl Comparison {
     }
 
     /// The report section.
-    pub(super) fn section(&self, doc: &mut Document, seeds_text: &str) {
+    pub(super) fn section(&self, doc: &mut Document, seeds_text: &str, all_seeds: usize) {
         let [a, b] = &self.sets;
         doc.section("Training data beyond the paper");
+        let fewer = if self.seeds.len() < all_seeds {
+            format!(" The {} set is trained on {} of the run's {all_seeds} training seeds only (`--compare-seeds`; the quick run's default keeps it under two minutes on a 2-core machine), so both sets are judged here over those seeds, and the {} set's figures may differ from Tables 3 and 5, which take every seed.", b.set, self.seeds.len(), a.set)
+        } else {
+            String::new()
+        };
         doc.paragraph(format!(
-            "The networks extrapolate where a test leaves what they were trained on. The {} set ({}; {} runs, {} samples) and the {} set ({}; {} runs, {} samples) train the same estimators with the same settings on {seeds_text}, and are judged on the same tests; the test manoeuvres and conditions stay unseen by both (the extended set is refused when it loads if a run is a test manoeuvre, holds 60 or 72 km/h, drives on friction 0.55 or less or carries the loaded car's mass: assets/training_sets/extended.toml). Every figure is the median over these seeds with the per-seed range. training-sets.csv and training-sets.json have every number.",
+            "The networks extrapolate where a test leaves what they were trained on. The {} set ({}; {} runs, {} samples) and the {} set ({}; {} runs, {} samples) train the same estimators with the same settings on {seeds_text}, and are judged on the same tests; the test manoeuvres and conditions stay unseen by both (a set is refused when it loads if a run is a test manoeuvre, holds 60 or 72 km/h, drives on friction 0.55 or less or carries the loaded car's mass or more: vestim::experiments::training_set). Every figure is the median over these seeds with the per-seed range. training-sets.csv and training-sets.json have every number.{fewer}",
             a.set,
             a.description,
             a.runs.len(),

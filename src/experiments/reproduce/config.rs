@@ -58,9 +58,10 @@ impl ReproduceConfig {
     /// The number of training seeds by default, quick and full.
     pub const DEFAULT_SEEDS: usize = 5;
     /// The seeds the quick run trains the other training set with: the extended set has about
-    /// three times the paper's samples, and five seeds of it would take the quick run past two
-    /// minutes on a 2-core machine (BENCHMARKS.md).
-    pub const QUICK_COMPARE_SEEDS: usize = 3;
+    /// three times the paper's samples (and three times its training time), and three seeds of
+    /// it already took the quick run past two minutes on a 2-core machine at load 2.3
+    /// (BENCHMARKS.md). `--compare-seeds 5` or `--full` compare over five.
+    pub const QUICK_COMPARE_SEEDS: usize = 2;
 
     /// `k` consecutive seeds from `seed`: `seed, seed + 1, ...` (wrapping at 2^64).
     pub fn consecutive_seeds(seed: u64, k: usize) -> Vec<u64> {

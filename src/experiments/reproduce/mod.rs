@@ -147,6 +147,7 @@ pub fn reproduce(
         c.section(
             &mut doc,
             &report_text::seeds_text(&c.seeds, study.first_seed()),
+            cfg.seeds.len(),
         );
     }
     if model.estimators().iter().any(|e| e.spec.name == "yaw_rate") {
