@@ -138,10 +138,7 @@ fn training_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<Run>> {
             })
             .collect();
     }
-    let set = args
-        .training_set
-        .clone()
-        .unwrap_or_else(TrainingSet::paper);
+    let set = args.training_set.clone().unwrap_or_else(TrainingSet::paper);
     let bar = ProgressBar::new(1000);
     bar.set_style(
         ProgressStyle::with_template("{spinner} simulating {msg} [{bar:40}] {percent:>3}%")

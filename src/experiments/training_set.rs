@@ -154,6 +154,16 @@ pub struct TrainingRun {
 }
 
 impl TrainingRun {
+    /// Whether `other` simulates the same log: the same manoeuvre under the same conditions
+    /// (names and purposes aside).
+    pub fn same_simulation(&self, other: &TrainingRun) -> bool {
+        self.manoeuvre == other.manoeuvre
+            && self.friction == other.friction
+            && self.speed_scale == other.speed_scale
+            && self.mass_scale == other.mass_scale
+            && self.cog_raise == other.cog_raise
+    }
+
     /// The road friction the car drives on (the manoeuvre's times the run's scale).
     pub fn road_friction(&self) -> f64 {
         self.manoeuvre.friction * self.friction
@@ -392,16 +402,14 @@ impl TrainingSet {
         self.runs
             .iter()
             .map(|r| {
-                let log = sim::simulate_with(
-                    &r.vehicle(car),
-                    &r.manoeuvre,
-                    &r.options(),
-                    &mut |p| progress(&r.name, p.fraction()),
-                )
-                .map_err(|source| StudyLogError::Simulate {
-                    name: r.name.clone(),
-                    source: Box::new(source),
-                })?;
+                let log =
+                    sim::simulate_with(&r.vehicle(car), &r.manoeuvre, &r.options(), &mut |p| {
+                        progress(&r.name, p.fraction())
+                    })
+                    .map_err(|source| StudyLogError::Simulate {
+                        name: r.name.clone(),
+                        source: Box::new(source),
+                    })?;
                 Ok(Run {
                     label: r.name.clone(),
                     log,
@@ -442,7 +450,12 @@ pub struct Conflict {
 pub fn held_out_conflicts(set: &TrainingSet) -> Vec<Conflict> {
     let tests: Vec<(&str, Manoeuvre)> = [DLC, CEASE]
         .iter()
-        .map(|n| (*n, Manoeuvre::builtin(n).expect("the test manoeuvres are built in")))
+        .map(|n| {
+            (
+                *n,
+                Manoeuvre::builtin(n).expect("the test manoeuvres are built in"),
+            )
+        })
         .collect();
     let mut out = Vec::new();
     for (i, r) in set.runs.iter().enumerate() {

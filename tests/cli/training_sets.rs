@@ -105,10 +105,7 @@ fn bad_training_sets_are_refused_with_clear_errors() {
         &["reproduce", "--seeds", "2", "--compare-seeds", "3"],
         &["--compare-seeds 3", "at most"],
     );
-    fails(
-        &["reproduce", "--compare-seeds", "0"],
-        &["--compare-seeds"],
-    );
+    fails(&["reproduce", "--compare-seeds", "0"], &["--compare-seeds"]);
     fails(
         &["reproduce", "--compare-seeds", "2", "--no-compare"],
         &["cannot be used with"],

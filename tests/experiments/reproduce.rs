@@ -129,7 +129,10 @@ fn the_report_and_its_tables_are_written() {
         header.contains("paper_median") && header.contains("extended_median"),
         "{header}"
     );
-    assert!(csv.lines().any(|l| l.starts_with("table3,Fz max error")), "{csv}");
+    assert!(
+        csv.lines().any(|l| l.starts_with("table3,Fz max error")),
+        "{csv}"
+    );
     assert!(
         csv.lines()
             .any(|l| l.starts_with("total_error_pct,fz_rl,wet,")),

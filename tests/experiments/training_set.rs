@@ -62,7 +62,13 @@ fn the_paper_set_is_the_papers_and_the_extended_set_covers_the_issue() {
     let ext = TrainingSet::extended();
     // It extends the paper's set.
     for r in &paper.runs {
-        assert!(ext.runs.contains(r), "{} missing", r.name);
+        assert!(
+            ext.runs
+                .iter()
+                .any(|e| e.name == r.name && e.same_simulation(r)),
+            "{} missing",
+            r.name
+        );
     }
     let fr: Vec<f64> = ext.runs.iter().map(|r| r.road_friction()).collect();
     let mass: Vec<f64> = ext.runs.iter().map(|r| r.mass_scale).collect();
@@ -114,7 +120,11 @@ fn the_extended_set_holds_none_of_the_tests() {
             m.description = test.description.clone();
             assert_ne!(m, test, "{} is {t}", r.name);
         }
-        assert_ne!(r.manoeuvre.path, dlc.path, "{} drives the DLC course", r.name);
+        assert_ne!(
+            r.manoeuvre.path, dlc.path,
+            "{} drives the DLC course",
+            r.name
+        );
         // Not the wet road, not the loaded car, never holding a test's speed.
         assert!(r.road_friction() > 0.55, "{}", r.name);
         assert!(r.mass_scale < 1.175, "{}", r.name);
@@ -144,7 +154,10 @@ fn a_run_of_a_test_manoeuvre_or_condition_is_refused() {
         "name = \"dlc\"\nmanoeuvre = \"double_lane_change\"",
         "test manoeuvre double_lane_change",
     );
-    held_out("name = \"c\"\nmanoeuvre = \"cease\"", "test manoeuvre cease");
+    held_out(
+        "name = \"c\"\nmanoeuvre = \"cease\"",
+        "test manoeuvre cease",
+    );
     held_out(
         "name = \"wet\"\nmanoeuvre = \"bends_95\"\nfriction = 0.5",
         "wet test",
@@ -174,7 +187,9 @@ fn a_run_of_a_test_manoeuvre_or_condition_is_refused() {
     std::fs::write(dir.join("lc.toml"), copy).unwrap();
     let set = format!("{EXTENDED_TOML}\n[[run]]\nname = \"lc\"\nmanoeuvre = \"lc.toml\"\n");
     std::fs::write(dir.join("set.toml"), set).unwrap();
-    let e = TrainingSet::load(&dir.join("set.toml")).unwrap_err().to_string();
+    let e = TrainingSet::load(&dir.join("set.toml"))
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("test manoeuvre double_lane_change") && e.contains("set.toml"),
         "{e}"
@@ -202,7 +217,10 @@ fn bad_sets_give_clear_errors() {
         "name = \"slalom\"\nmanoeuvre = \"bends_95\"",
         &["run 10 (slalom), name", "run 1 has the same name"],
     );
-    invalid("name = \"a b\"\nmanoeuvre = \"bends_95\"", &["run 10, name"]);
+    invalid(
+        "name = \"a b\"\nmanoeuvre = \"bends_95\"",
+        &["run 10, name"],
+    );
     invalid(
         "name = \"x\"\nmanoeuvre = \"no_such\"",
         &["run 10 (x), manoeuvre", "neither a built-in manoeuvre"],
@@ -230,5 +248,30 @@ fn every_extended_run_drives_through() {
         let vx = r.log.column("vx").unwrap();
         let top = vx.iter().copied().fold(0.0, f64::max) * 3.6;
         assert!(top > 40.0 && top < 125.0, "{}: top speed {top}", r.label);
+    }
+}
+
+#[test]
+fn every_training_set_file_loads_and_keeps_the_tests_held_out() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/training_sets");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap().flatten() {
+        let p = e.path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            let set = TrainingSet::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            assert!(held_out_conflicts(&set).is_empty(), "{}", p.display());
+            n += 1;
+        }
+    }
+    assert!(n >= 3, "paper, extended, extended_noload");
+    let noload = TrainingSet::load(&dir.join("extended_noload.toml")).unwrap();
+    let ext = TrainingSet::extended();
+    assert_eq!(noload.runs.len(), ext.runs.len());
+    for (a, b) in noload.runs.iter().zip(&ext.runs) {
+        assert_eq!((a.mass_scale, a.cog_raise), (1.0, 0.0), "{}", a.name);
+        assert_eq!(
+            (&a.manoeuvre, a.friction, a.speed_scale),
+            (&b.manoeuvre, b.friction, b.speed_scale)
+        );
     }
 }

@@ -49,8 +49,8 @@ pub(super) struct Setup<'a> {
 pub(super) struct Logs {
     /// The training set's runs, in its order (labelled by the runs' names).
     pub train: Vec<Run>,
-    /// The other training set's runs (empty without a comparison), in its order; a run equal
-    /// to one of the training set's is simulated once.
+    /// The other training set's runs (empty without a comparison), in its order; a run that
+    /// simulates the same as one of the training set's is simulated once.
     pub compare_train: Vec<Run>,
     /// The double lane change.
     pub dlc: Run,
@@ -110,7 +110,12 @@ pub(super) fn simulate(
     // already).
     if let Some(set) = &cfg.compare_set {
         for (run, r) in set.runs.iter().zip(&logs.compare_train) {
-            if !cfg.training_set.runs.contains(run) {
+            let written = cfg
+                .training_set
+                .runs
+                .iter()
+                .any(|t| t.name == run.name && t.same_simulation(run));
+            if !written {
                 let p = sink
                     .out
                     .join("logs")
@@ -124,7 +129,8 @@ pub(super) fn simulate(
     Ok(logs)
 }
 
-/// Simulates every run of `set` with `car`; a run equal to one of `known` takes its log.
+/// Simulates every run of `set` with `car`; a run that simulates the same as one of `known`
+/// takes its log.
 fn simulate_set(
     set: &TrainingSet,
     car: &VehicleParams,
@@ -133,7 +139,7 @@ fn simulate_set(
 ) -> Result<Vec<Run>, ReproduceError> {
     let mut out = Vec::with_capacity(set.runs.len());
     for run in &set.runs {
-        if let Some((_, r)) = known.iter().find(|(k, _)| *k == run) {
+        if let Some((_, r)) = known.iter().find(|(k, _)| k.same_simulation(run)) {
             out.push(Run {
                 label: run.name.clone(),
                 log: r.log.clone(),
