@@ -271,6 +271,14 @@ pub fn distinct_names(option: &str, names: &[String]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// A training set: `paper`, `extended` or a training-set TOML file, loaded and checked (ranges,
+/// manoeuvres, and that it keeps every test held out) when the option is parsed.
+pub fn training_set(s: &str) -> Result<vestim::experiments::training_set::TrainingSet, String> {
+    vestim::experiments::training_set::TrainingSet::resolve(s.trim()).map_err(|e| {
+        format!("{e}; give `paper` (the paper's slalom and velocity profile), `extended` (assets/training_sets/extended.toml) or a training-set file")
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -302,12 +310,4 @@ mod tests {
         assert!(seeds("0..10000").unwrap_err().contains("at most 10000"));
         assert!(seeds("a..b").unwrap_err().contains("not a seed"));
     }
-}
-
-/// A training set: `paper`, `extended` or a training-set TOML file, loaded and checked (ranges,
-/// manoeuvres, and that it keeps every test held out) when the option is parsed.
-pub fn training_set(s: &str) -> Result<vestim::experiments::training_set::TrainingSet, String> {
-    vestim::experiments::training_set::TrainingSet::resolve(s.trim()).map_err(|e| {
-        format!("{e}; give `paper` (the paper's slalom and velocity profile), `extended` (assets/training_sets/extended.toml) or a training-set file")
-    })
 }

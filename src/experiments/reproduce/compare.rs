@@ -214,6 +214,9 @@ pub(super) fn compare(
     Ok(Some(c))
 }
 
+/// A total error with its range over seeds.
+type TestValue = (Option<f64>, Option<(f64, f64)>);
+
 /// `a` beats `b` (both present, `a` strictly lower).
 fn lower(a: Option<f64>, b: Option<f64>) -> Option<bool> {
     match (a, b) {
@@ -247,7 +250,7 @@ impl Comparison {
     }
 
     /// The total errors of row `r` on every test, the nominal first.
-    fn values(r: &DegradationRow) -> Vec<(Option<f64>, Option<(f64, f64)>)> {
+    fn values(r: &DegradationRow) -> Vec<TestValue> {
         std::iter::once((r.nominal, r.nominal_range))
             .chain(r.tests.iter().copied().zip(r.test_ranges.iter().copied()))
             .collect()
