@@ -4,6 +4,7 @@ use crate::data::noise::NoiseKind;
 use crate::estimators::spec::{ArchChoice, ArchPlan};
 use crate::estimators::train::TrainConfig;
 use crate::experiments::robustness::SweepSpec;
+use crate::experiments::training_set::TrainingSet;
 
 /// The estimator shown for each family in per-family figures and scans (the wheels the paper
 /// shows: rear left for Fz, front left otherwise).
@@ -45,14 +46,27 @@ pub struct ReproduceConfig {
     /// Whether this is the full run (for the report's wording).
     pub full: bool,
     /// The best configuration's architectures (Table 3's "best configuration" column, beside
-    /// the paper configuration of plain MLPs): `auto` trains plain and cascade networks from
-    /// the same starts and keeps per estimator the one that validates better.
+    /// the paper configuration of plain MLPs): `auto` trains plain, cascade and grey-box
+    /// candidates from the same starts and keeps per estimator the one that validates best.
     pub best_arch: ArchPlan,
+    /// What the estimators are trained on (the paper's set by default).
+    pub training_set: TrainingSet,
+    /// The other set, trained too and put beside the first in the report's comparison of
+    /// training sets (`None`: no comparison).
+    pub compare_set: Option<TrainingSet>,
+    /// How many of [`Self::seeds`] (the first ones) train the other set; the comparison puts
+    /// both sets side by side over these seeds.
+    pub compare_seeds: usize,
 }
 
 impl ReproduceConfig {
     /// The number of training seeds by default, quick and full.
     pub const DEFAULT_SEEDS: usize = 5;
+    /// The seeds the quick run trains the other training set with: the extended set has about
+    /// three times the paper's samples (and three times its training time), and three seeds of
+    /// it already took the quick run past two minutes on a 2-core machine at load 2.3
+    /// (BENCHMARKS.md). `--compare-seeds 5` or `--full` compare over five.
+    pub const QUICK_COMPARE_SEEDS: usize = 2;
 
     /// `k` consecutive seeds from `seed`: `seed, seed + 1, ...` (wrapping at 2^64).
     pub fn consecutive_seeds(seed: u64, k: usize) -> Vec<u64> {
@@ -63,7 +77,8 @@ impl ReproduceConfig {
     /// ([`TrainConfig::new`]: trainbfg's 1000 epochs, 3 restarts as an ensemble, early stop
     /// after 100 validation failures) over [`Self::DEFAULT_SEEDS`] seeds from `seed`, the noise sweep at every 10 % with one draw per seed, and a scan of every third size
     /// up to 60 plus the paper's (23 sizes, 3 restarts, 500 epochs) of one estimator per
-    /// family (BENCHMARKS.md has measured times).
+    /// family (BENCHMARKS.md has measured times); trained on the paper's set, with the
+    /// extended set trained on the first [`Self::QUICK_COMPARE_SEEDS`] seeds beside it.
     pub fn quick(seed: u64) -> Self {
         let mut scan_hidden: Vec<usize> = (1..=60).step_by(3).collect();
         scan_hidden.extend([19, 37, 40, 53, 60]);
@@ -93,13 +108,18 @@ impl ReproduceConfig {
             tolerance: 0.05,
             full: false,
             best_arch: ArchPlan::all(ArchChoice::Auto),
+            training_set: TrainingSet::paper(),
+            compare_set: Some(TrainingSet::extended()),
+            compare_seeds: Self::QUICK_COMPARE_SEEDS,
         }
     }
 
     /// The complete study: 5 restarts for the main estimators (over the same seeds), the scan of every size 1..60
-    /// with 10 restarts and 1000 epochs, the noise sweep at every 5 % with 5 draws.
+    /// with 10 restarts and 1000 epochs, the noise sweep at every 5 % with 5 draws, and the
+    /// extended training set over every seed.
     pub fn full(seed: u64) -> Self {
         Self {
+            compare_seeds: Self::DEFAULT_SEEDS,
             restarts: 5,
             scan_hidden: (1..=60).collect(),
             scan_restarts: 10,
@@ -108,5 +128,19 @@ impl ReproduceConfig {
             full: true,
             ..Self::quick(seed)
         }
+    }
+
+    /// Trains on `set` and compares it with `other` (or with nothing).
+    pub fn with_training_sets(mut self, set: TrainingSet, other: Option<TrainingSet>) -> Self {
+        self.training_set = set;
+        self.compare_set = other;
+        self
+    }
+
+    /// The seeds the comparison of training sets runs over: the first
+    /// [`Self::compare_seeds`] of [`Self::seeds`] (at least one).
+    pub fn comparison_seeds(&self) -> Vec<u64> {
+        let k = self.compare_seeds.clamp(1, self.seeds.len().max(1));
+        self.seeds.iter().copied().take(k).collect()
     }
 }
