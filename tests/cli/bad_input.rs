@@ -855,6 +855,36 @@ const CASES: &[Case] = &[
     ),
     case("channels --header extra", USAGE, &["extra"]),
     case("adapters --check --nope", USAGE, &["--nope"]),
+    // --- Architectures: unknown names, unknown estimators, a plan given twice.
+    case(
+        "train-estimators --arch rnn --out m.json",
+        FAIL,
+        &[
+            "--arch",
+            "`rnn` is not an architecture",
+            "mlp, cascade, greybox or auto",
+        ],
+    ),
+    case(
+        "train-estimators --arch mlp,fq=cascade --out m.json",
+        FAIL,
+        &["--arch", "`fq`", "not an estimator or family", "fz_fl"],
+    ),
+    case(
+        "train-estimators --arch mlp,cascade --out m.json",
+        FAIL,
+        &["--arch", "two defaults"],
+    ),
+    case(
+        "reproduce --best-arch mlp,fz=bogus --out o",
+        FAIL,
+        &["--best-arch", "`bogus`"],
+    ),
+    case(
+        "train --data d.csv --inputs a --target b --hidden 3 --arch rnn",
+        USAGE,
+        &["--arch", "mlp, cascade"],
+    ),
 ];
 
 #[test]
