@@ -19,7 +19,7 @@
 //!
 //! [`diagnose`] then runs the residuals, the CUSUMs and the isolation causally over a log.
 
-use super::detect::{normalise, siegmund_threshold, Cusum, ErrorModel};
+use super::detect::{normalise, siegmund_threshold, Cusum, ErrorModel, OperatingEnvelope};
 use super::fault::{Fault, FaultKind};
 use super::isolate;
 use super::residual::{self, Coefficients, Geometry, NetworkEstimates, Residuals, Signals, COUNT};
@@ -49,6 +49,30 @@ pub struct CalibrationConfig {
     /// fault-free statistic of the two training logs let short model errors of the test
     /// manoeuvres (the lane change's ay, the cease's braking in the curve) alarm.
     pub min_threshold: f64,
+    /// Smallest threshold of `yaw_mean` (whose errors last its window): a fault at twice the
+    /// envelope needs the window's length (0.25 s) past its ramp.
+    #[serde(default = "default_min_threshold_mean")]
+    pub min_threshold_mean: f64,
+    /// How far from the calibration logs' operating points (`(ax, ay)`, beyond the
+    /// representative points' covering radius) the error models are still trusted
+    /// \[m/s^2\] ([`OperatingEnvelope`]).
+    #[serde(default = "default_operating_tolerance")]
+    pub operating_tolerance: f64,
+    /// Time after an operating point outside that still is not tested \[s\].
+    #[serde(default = "default_operating_hold")]
+    pub operating_hold: f64,
+}
+
+fn default_min_threshold_mean() -> f64 {
+    residual::MEAN_WINDOW as f64
+}
+
+fn default_operating_tolerance() -> f64 {
+    1.0
+}
+
+fn default_operating_hold() -> f64 {
+    0.5
 }
 
 impl Default for CalibrationConfig {
@@ -62,6 +86,9 @@ impl Default for CalibrationConfig {
             seed: 0,
             envelope: 3.0,
             min_threshold: 5.0,
+            min_threshold_mean: default_min_threshold_mean(),
+            operating_tolerance: default_operating_tolerance(),
+            operating_hold: default_operating_hold(),
         }
     }
 }
@@ -89,6 +116,10 @@ pub struct Calibration {
     /// Mean change of the raw `yaw` residual per unit bias on each sensor (the networks' or
     /// eq. 4's sensitivity to their inputs), measured with the signatures.
     pub yaw_sensitivity: [f64; 8],
+    /// The operating points the calibration logs covered (none in a calibration written
+    /// before it existed: then every sample is tested).
+    #[serde(default)]
+    pub operating: Option<OperatingEnvelope>,
     /// The configuration used.
     pub config: CalibrationConfig,
     /// The calibration logs' labels and total duration \[s\].
@@ -108,12 +139,14 @@ pub fn signature_bias(s: Sensor) -> f64 {
     }
 }
 
-/// Residuals of `signals` in `set` (running the networks when the set needs them).
+/// Residuals of `signals` in `set` (running the networks when the set needs them), marked
+/// where `operating` does not cover the operating point.
 pub fn residuals_of(
     set: ResidualSet,
     model: Option<&IntegratedModel>,
     geometry: &Geometry,
     coefficients: &Coefficients,
+    operating: Option<&OperatingEnvelope>,
     signals: &Signals,
 ) -> Result<Residuals, DiagnoseError> {
     let net = match (set, model) {
@@ -125,13 +158,29 @@ pub fn residuals_of(
         }
         _ => None,
     };
-    Ok(residual::compute(
-        set,
-        geometry,
-        coefficients,
-        signals,
-        net.as_ref(),
-    ))
+    let mut r = residual::compute(set, geometry, coefficients, signals, net.as_ref());
+    if let Some(o) = operating {
+        o.mark(&mut r);
+    }
+    Ok(r)
+}
+
+impl Calibration {
+    /// The residuals of `signals` under this calibration ([`residuals_of`]).
+    pub fn residuals(
+        &self,
+        model: Option<&IntegratedModel>,
+        signals: &Signals,
+    ) -> Result<Residuals, DiagnoseError> {
+        residuals_of(
+            self.set,
+            model,
+            &self.geometry,
+            &self.coefficients,
+            self.operating.as_ref(),
+            signals,
+        )
+    }
 }
 
 /// Non-negative least squares of `y` on the columns of `x` (few columns): ordinary least
@@ -240,7 +289,7 @@ pub fn calibrate(
     let coefficients = residual::fit_coefficients(&refs, &geometry);
     let res: Vec<Residuals> = draws
         .iter()
-        .map(|s| residuals_of(set, model, &geometry, &coefficients, s))
+        .map(|s| residuals_of(set, model, &geometry, &coefficients, None, s))
         .collect::<Result<_, _>>()?;
     let skip = residual::WINDOW;
     let val_sigma = match (set, model) {
@@ -275,7 +324,11 @@ pub fn calibrate(
                 cols[3].push(r.load_y[k].powi(2));
                 cols[4].push(r.steer_rate[k].powi(2));
                 // The ensemble's spread speaks for the yaw residual only.
-                cols[5].push(if i == 0 { r.spread[k].powi(2) } else { 0.0 });
+                cols[5].push(if residual::is_yaw(i) {
+                    r.spread[k].powi(2)
+                } else {
+                    0.0
+                });
             }
         }
         let coef = nnls(&cols, &y);
@@ -297,7 +350,7 @@ pub fn calibrate(
             steer: coef[4].max(0.0).sqrt(),
             spread: coef[5].max(0.0).sqrt(),
             envelope: cfg.envelope,
-            outside_floor: if i == 0 {
+            outside_floor: if residual::is_yaw(i) {
                 3.0 * val_sigma.unwrap_or(0.0)
             } else {
                 0.0
@@ -317,6 +370,12 @@ pub fn calibrate(
     }
     // Thresholds.
     let dt = (logs[0].1.t[1] - logs[0].1.t[0]).max(1e-6);
+    let operating = OperatingEnvelope::fit(
+        &res,
+        cfg.operating_tolerance,
+        (cfg.operating_hold / dt).round() as usize,
+    )
+    .map_err(DiagnoseError::Calibration)?;
     let arl = 2.0 * COUNT as f64 * 3600.0 / dt / cfg.false_alarms_per_hour;
     // The normalised residuals are white noise of standard deviation about 1/scale where
     // the sensors' noise dominates: Siegmund's threshold for that noise, in z units.
@@ -335,7 +394,11 @@ pub fn calibrate(
     let thresholds: [f64; COUNT] = std::array::from_fn(|i| {
         h_white(&models[i])
             .max(cfg.margin * cal_max[i])
-            .max(cfg.min_threshold)
+            .max(if i == residual::YAW_MEAN {
+                cfg.min_threshold_mean
+            } else {
+                cfg.min_threshold
+            })
     });
     // Signatures.
     let mut signatures = [[0.0; COUNT]; 8];
@@ -355,7 +418,7 @@ pub fn calibrate(
                 rate: 0.0,
                 seed: 0,
             }]);
-            let r = residuals_of(set, model, &geometry, &coefficients, &f)?;
+            let r = residuals_of(set, model, &geometry, &coefficients, None, &f)?;
             yaw_sum += r.values[0][skip..]
                 .iter()
                 .zip(&base.values[0][skip..])
@@ -388,6 +451,7 @@ pub fn calibrate(
         calibration_max: cal_max,
         signatures,
         yaw_sensitivity,
+        operating: Some(operating),
         config: cfg.clone(),
         calibrated_on: logs.iter().map(|(l, _)| l.clone()).collect(),
         seconds: draws.iter().map(|d| d.t[d.len() - 1] - d.t[0]).sum::<f64>(),
@@ -453,10 +517,12 @@ pub fn local_signatures(
                 }
             }
         }
-        let common = row[4..].iter().sum::<f64>() / 4.0;
+        let common = row[4..8].iter().sum::<f64>() / 4.0;
         if !matches!(s, Sensor::Wheel(_)) {
-            row[4..].iter_mut().for_each(|v| *v -= common);
+            row[4..8].iter_mut().for_each(|v| *v -= common);
         }
+        // yaw_mean: the yaw residual's mean, the same derivative.
+        row[residual::YAW_MEAN] = row[0];
         for (i, v) in row.iter_mut().enumerate() {
             *v /= cal.models[i].sigma(r, k);
         }
@@ -512,7 +578,7 @@ pub fn diagnose(
     signals: &Signals,
     threshold_scale: f64,
 ) -> Result<Diagnosis, DiagnoseError> {
-    let r = residuals_of(cal.set, model, &cal.geometry, &cal.coefficients, signals)?;
+    let r = cal.residuals(model, signals)?;
     Ok(diagnose_residuals(cal, signals, r, threshold_scale))
 }
 

@@ -12,7 +12,7 @@
 //!
 //! Pure computation over signals already simulated: the caller simulates, writes and plots.
 
-use super::calibrate::{diagnose_residuals, residuals_of, Calibration};
+use super::calibrate::{diagnose_residuals, Calibration};
 use super::detect::{normalise, Cusum};
 use super::fault::{Fault, FaultKind};
 use super::residual::{Residuals, Signals, COUNT, WINDOW};
@@ -288,7 +288,7 @@ pub fn run(
                     &noise,
                     stream_seed(cfg.seed, &format!("fault-free {label} {d}")),
                 );
-                let r = residuals_of(cal.set, model, &cal.geometry, &cal.coefficients, &s)?;
+                let r = cal.residuals(model, &s)?;
                 let z = normalise(&r, &cal.models);
                 for (j, sc) in cfg.threshold_scales.iter().enumerate() {
                     ff.alarms_at_scale[j] += alarm_samples(&z, cal, *sc, 0, s.len(), true).len();
@@ -309,13 +309,12 @@ pub fn run(
                 let onset = (rng.uniform(t0 + 1.0, hi) * 100.0).round() / 100.0;
                 let mut noisy = base.clone();
                 noisy.add_noise(&noise, cell_seed);
-                let healthy =
-                    residuals_of(cal.set, model, &cal.geometry, &cal.coefficients, &noisy)?;
+                let healthy = cal.residuals(model, &noisy)?;
                 for fault in faults_of(cfg, onset, cell_seed) {
                     let mut s = noisy.clone();
                     s.apply(&[fault]);
                     let r = if needs_networks(cal.set, fault.sensor) {
-                        residuals_of(cal.set, model, &cal.geometry, &cal.coefficients, &s)?
+                        cal.residuals(model, &s)?
                     } else {
                         recompute_without_networks(cal, &s, &healthy)
                     };
@@ -349,13 +348,17 @@ fn needs_networks(set: ResidualSet, sensor: Sensor) -> bool {
 /// Residuals of `s` reusing the networks' outputs of the healthy run (valid when the fault is
 /// on a sensor no network reads).
 fn recompute_without_networks(cal: &Calibration, s: &Signals, healthy: &Residuals) -> Residuals {
-    super::residual::compute(
+    let mut r = super::residual::compute(
         cal.set,
         &cal.geometry,
         &cal.coefficients,
         s,
         healthy.estimates.as_ref(),
-    )
+    );
+    if let Some(o) = &cal.operating {
+        o.mark(&mut r);
+    }
+    r
 }
 
 fn judge(

@@ -65,11 +65,79 @@ impl ErrorModel {
             + (self.steer * r.steer_rate[k]).powi(2)
             + (self.spread * r.spread[k]).powi(2);
         let s = s2.sqrt() * self.scale;
+        if r.unseen.get(k).copied().unwrap_or(false) {
+            return f64::INFINITY;
+        }
         if r.outside[k] {
             (s * self.envelope).max(self.outside_floor)
         } else {
             s
         }
+    }
+}
+
+/// The operating points (longitudinal and lateral acceleration, [`Residuals::op_ax`] and
+/// [`Residuals::op_ay`]) the calibration logs covered, and how far from them an error model is
+/// still trusted.
+///
+/// The error models are fitted on the calibration logs only; where the car is driven in a way
+/// those logs never were (the cease manoeuvre brakes at 4 m/s^2 in a 4 m/s^2 curve; the
+/// training logs brake only straight and corner only at constant speed), neither the networks
+/// nor the physical relations were checked, and their errors there are no evidence of a fault:
+/// a sample whose operating point lies farther than [`OperatingEnvelope::tolerance`] from every
+/// representative calibration point, and the [`OperatingEnvelope::hold`] samples after it (the
+/// transient dies out and `yaw_mean`'s window empties), is not tested ([`ErrorModel::sigma`]
+/// is infinite, `z = 0`). The representative points are a farthest-point sample
+/// ([`crate::nn::envelope::Envelope`]) of the calibration logs' operating points, in m/s^2.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OperatingEnvelope {
+    /// Representative calibration operating points `(ax, ay)` \[m/s^2\].
+    pub points: crate::nn::envelope::Envelope,
+    /// Largest distance to the nearest point, beyond the points' covering radius, that still
+    /// counts as covered \[m/s^2\].
+    pub tolerance: f64,
+    /// Samples after an uncovered one that are not tested either.
+    pub hold: usize,
+}
+
+impl OperatingEnvelope {
+    /// The envelope of the operating points of `res` (fault-free calibration residuals).
+    pub fn fit(res: &[Residuals], tolerance: f64, hold: usize) -> Result<Self, String> {
+        let mut x = Vec::new();
+        for r in res {
+            for (a, b) in r.op_ax.iter().zip(&r.op_ay) {
+                x.push(*a);
+                x.push(*b);
+            }
+        }
+        let points = crate::nn::envelope::Envelope::fit(2, &x, 256).map_err(|e| e.to_string())?;
+        Ok(OperatingEnvelope {
+            points,
+            tolerance,
+            hold,
+        })
+    }
+
+    /// Whether `(ax, ay)` is covered.
+    pub fn covers(&self, ax: f64, ay: f64) -> bool {
+        self.points.distance(&[ax, ay]) <= self.tolerance + self.points.radius
+    }
+
+    /// Marks [`Residuals::unseen`] (causally: sample `k` reads the operating points up to `k`).
+    pub fn mark(&self, r: &mut Residuals) {
+        let n = r.op_ax.len();
+        let mut unseen = vec![false; n];
+        let mut left = 0usize;
+        for (k, u) in unseen.iter_mut().enumerate() {
+            if !self.covers(r.op_ax[k], r.op_ay[k]) {
+                left = self.hold + 1;
+            }
+            if left > 0 {
+                *u = true;
+                left -= 1;
+            }
+        }
+        r.unseen = unseen;
     }
 }
 

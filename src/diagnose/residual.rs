@@ -6,8 +6,19 @@
 //!
 //! - `yaw = psi' - psi'_hat`: the yaw-rate network of the integrated estimator (network set)
 //!   or eq. 4, `r_stat,R (w_rr - w_rl) / b_R` (physics set);
-//! - `ay = ay - k_ay vx psi'`: the steady turn; `k_ay` (fitted on the calibration logs, about
-//!   1) takes the roll's `g sin(roll)` in the accelerometer up;
+//! - `yaw_mean`: the mean of `yaw` over the last [`MEAN_WINDOW`] samples. The sensors' white
+//!   noise (the gyro's, and the wheel speeds' through the networks or eq. 4) is most of the
+//!   raw `yaw` residual's spread in calm driving; averaged over 0.25 s it shrinks by 5, while a
+//!   bias, a mean shift, passes whole: the moving-window estimate of the shift (the GLR
+//!   statistic of a mean change with a known window, Basseville and Nikiforov §2.4), tested by
+//!   its own CUSUM against its own error model. On the simulated logs with the sensors' noise
+//!   the network's `yaw_mean` error is within 0.6-0.9 deg/s (99th percentile) on every test log
+//!   outside the cease manoeuvre's braking in the curve, eq. 4's within 1-6 deg/s (its rear
+//!   wheels are driven and slip unequally in a curve);
+//! - `ay = ay - k_ay vx psi' - k_rate vx dpsi'/dt`: the turn; `k_ay` (fitted on the
+//!   calibration logs, about 1) takes the roll's `g sin(roll)` in the accelerometer up, and the
+//!   yaw rate's change over the window (`k_rate`, fitted) the lateral velocity's change in a
+//!   transient, which the accelerometer reads too;
 //! - `ax = mean_N(ax) - k_ax (vx(t) - vx(t - N dt)) / (N dt)`: both averaged over the same
 //!   past window, so the difference has no lag;
 //! - `delta = d - (c1 ay / max(vx, 10 m/s)^2 + c2 ay)`: the single-track steady state (the
@@ -34,13 +45,25 @@ use crate::vehicle::VehicleParams;
 use serde::{Deserialize, Serialize};
 
 /// Number of residuals.
-pub const COUNT: usize = 8;
+pub const COUNT: usize = 9;
 /// The residuals' names, in order.
 pub const NAMES: [&str; COUNT] = [
-    "yaw", "ay", "ax", "delta", "wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr",
+    "yaw", "ay", "ax", "delta", "wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr", "yaw_mean",
 ];
 /// The residuals' units.
-pub const UNITS: [&str; COUNT] = ["rad/s", "m/s^2", "m/s^2", "rad", "m/s", "m/s", "m/s", "m/s"];
+pub const UNITS: [&str; COUNT] = [
+    "rad/s", "m/s^2", "m/s^2", "rad", "m/s", "m/s", "m/s", "m/s", "rad/s",
+];
+/// Index of `yaw_mean`, the yaw residual's moving mean.
+pub const YAW_MEAN: usize = 8;
+/// Whether residual `i` is one of the two yaw residuals (the ones the yaw-rate network's
+/// uncertainty speaks for).
+pub fn is_yaw(i: usize) -> bool {
+    i == 0 || i == YAW_MEAN
+}
+/// Window of the `yaw_mean` residual (samples; 0.25 s at 100 Hz): the sensors' white noise
+/// averages out (by 5 = sqrt(25) in standard deviation) while a bias passes whole.
+pub const MEAN_WINDOW: usize = 25;
 /// The residual that belongs to each sensor of [`Sensor::ALL`] (its own relation).
 pub const PRIMARY: [usize; 8] = [0, 2, 1, 4, 5, 6, 7, 3];
 /// Window of the `ax` residual and of the excitation's derivatives (samples).
@@ -224,6 +247,12 @@ impl From<&VehicleParams> for Geometry {
 pub struct Coefficients {
     /// `ay` against `vx psi'`.
     pub k_ay: f64,
+    /// `ay` against `vx dpsi'/dt` (over the window): the body's lateral velocity changes with
+    /// the yaw rate in a transient (`dv_y/dt`, which the accelerometer also reads). Without it
+    /// the slalom's transients pulled `k_ay` to 0.96 where a steady turn needs 1.1, and the
+    /// cease manoeuvre's long steady curve raised the `ay` residual's false alarms.
+    #[serde(default)]
+    pub k_ay_rate: f64,
     /// `ax` against `dvx/dt`.
     pub k_ax: f64,
     /// `delta_sw` against `ay/vx^2` (the Ackermann term `i_s l`, from the geometry) and `ay`
@@ -238,6 +267,7 @@ impl Default for Coefficients {
     fn default() -> Self {
         Coefficients {
             k_ay: 1.0,
+            k_ay_rate: 0.0,
             k_ax: 1.0,
             c_delta: [0.0, 0.0],
             c_wheel: [1.0; 4],
@@ -269,8 +299,12 @@ pub struct NetworkEstimates {
     pub yaw: Vec<f64>,
     /// Standard deviation of the ensemble members' yaw rates (0 for a single network).
     pub yaw_spread: Vec<f64>,
-    /// Whether any yaw-rate input was outside its training range (clamped).
+    /// Whether the yaw-rate network was outside what it learned: an input outside its
+    /// training range (clamped), or an envelope score above [`crate::nn::envelope::INSIDE`].
     pub yaw_outside: Vec<bool>,
+    /// The yaw-rate network's envelope score ([`TrainedEstimator::assess`]; NaN without an
+    /// envelope).
+    pub yaw_envelope: Vec<f64>,
 }
 
 fn find<'a>(model: &'a IntegratedModel, name: &str) -> Result<&'a TrainedEstimator, DiagnoseError> {
@@ -281,11 +315,12 @@ fn find<'a>(model: &'a IntegratedModel, name: &str) -> Result<&'a TrainedEstimat
         .ok_or_else(|| DiagnoseError::Calibration(format!("the model has no estimator `{name}`, which the network residuals need; train the whole catalogue with `vestim train-estimators`")))
 }
 
-/// One estimator over a log: its ensemble mean, the members' spread, and whether any input was
-/// clamped to the training range, per sample.
-type EstimatorRun = (Vec<f64>, Vec<f64>, Vec<bool>);
+/// One estimator over a log: its ensemble mean, the members' spread, whether it was outside
+/// what it learned (an input clamped to the training range, or an envelope score above
+/// [`crate::nn::envelope::INSIDE`]) and the envelope score, per sample.
+type EstimatorRun = (Vec<f64>, Vec<f64>, Vec<bool>, Vec<f64>);
 
-/// Runs one estimator's networks over a log: `(mean, member spread, any input clamped)`.
+/// Runs one estimator's networks over a log ([`TrainedEstimator::assess`]).
 fn run_estimator(e: &TrainedEstimator, log: &Log) -> Result<EstimatorRun, DiagnoseError> {
     let cols = e
         .spec
@@ -301,46 +336,37 @@ fn run_estimator(e: &TrainedEstimator, log: &Log) -> Result<EstimatorRun, Diagno
         x.extend(cols.iter().map(|c| c[r]));
     }
     let mut outside = vec![false; n];
-    let mut outs: Vec<Vec<f64>> = Vec::with_capacity(e.networks.len());
     for m in &e.networks {
-        let xi: Vec<f64> = match &m.normalization {
-            Some(norm) if !norm.inputs.is_empty() => x
-                .iter()
-                .enumerate()
-                .map(|(k, v)| {
-                    let r = &norm.inputs[k % ni];
-                    if *v < r.min || *v > r.max {
-                        outside[k / ni] = true;
-                    }
-                    v.clamp(r.min, r.max)
-                })
-                .collect(),
-            _ => x.clone(),
-        };
-        outs.push(m.predict(&xi).map_err(|err| {
-            DiagnoseError::Calibration(format!("estimator {}: {err}", e.spec.name))
-        })?);
+        if let Some(norm) = m.normalization.as_ref().filter(|n| !n.inputs.is_empty()) {
+            for (k, v) in x.iter().enumerate() {
+                let r = &norm.inputs[k % ni];
+                if *v < r.min || *v > r.max {
+                    outside[k / ni] = true;
+                }
+            }
+        }
     }
-    let k = outs.len() as f64;
-    let mut mean = vec![0.0; n];
-    let mut spread = vec![0.0; n];
-    for r in 0..n {
-        let m = outs.iter().map(|o| o[r]).sum::<f64>() / k;
-        mean[r] = m;
-        spread[r] = (outs.iter().map(|o| (o[r] - m).powi(2)).sum::<f64>() / k).sqrt();
+    let a = e
+        .assess(&x)
+        .map_err(|err| DiagnoseError::Calibration(format!("estimator {}: {err}", e.spec.name)))?;
+    for (o, s) in outside.iter_mut().zip(&a.envelope) {
+        // NaN (no envelope) counts as inside.
+        *o |= *s > crate::nn::envelope::INSIDE;
     }
-    Ok((mean, spread, outside))
+    Ok((a.estimate, a.spread, outside, a.envelope))
 }
 
 impl NetworkEstimates {
     /// The yaw-rate network of `model` over `signals`.
     pub fn compute(model: &IntegratedModel, signals: &Signals) -> Result<Self, DiagnoseError> {
         let log = signals.to_log();
-        let (yaw, yaw_spread, yaw_outside) = run_estimator(find(model, "yaw_rate")?, &log)?;
+        let (yaw, yaw_spread, yaw_outside, yaw_envelope) =
+            run_estimator(find(model, "yaw_rate")?, &log)?;
         Ok(NetworkEstimates {
             yaw,
             yaw_spread,
             yaw_outside,
+            yaw_envelope,
         })
     }
 }
@@ -363,8 +389,19 @@ pub struct Residuals {
     pub steer_rate: Vec<f64>,
     /// Network uncertainty of the yaw residual: the ensemble spread (0 in the physics set).
     pub spread: Vec<f64>,
-    /// Whether the yaw network's inputs were outside its training range.
+    /// Whether the yaw network was outside what it learned (its inputs' range or envelope).
     pub outside: Vec<bool>,
+    /// The operating point's longitudinal acceleration, from the reference speed
+    /// (`dvx/dt` over the window, which no sensor fault moves) \[m/s^2\].
+    pub op_ax: Vec<f64>,
+    /// The operating point's lateral acceleration: the median of `ay`, `vx psi'` and
+    /// `vx` times eq. 4's yaw rate (one sensor's fault cannot move a median of three
+    /// independent readings far), averaged over the window \[m/s^2\].
+    pub op_ay: Vec<f64>,
+    /// Whether the operating point lies outside what the calibration logs covered
+    /// ([`super::detect::OperatingEnvelope`]): there the residuals are not tested. Empty
+    /// until an envelope marks it.
+    pub unseen: Vec<bool>,
     /// The networks' outputs the residuals used (network set).
     pub estimates: Option<NetworkEstimates>,
 }
@@ -392,7 +429,12 @@ pub fn compute(
     let mut load_x = vec![0.0; n];
     let mut load_y = vec![0.0; n];
     let mut steer_rate = vec![0.0; n];
+    let mut op_ax = vec![0.0; n];
+    let mut op_ay = vec![0.0; n];
     let mut ax_sum = 0.0;
+    let mut yaw_sum = 0.0;
+    let mut ay_med_sum = 0.0;
+    let mut ay_med: Vec<f64> = Vec::with_capacity(n);
     for k in 0..n {
         // Yaw.
         let psi_hat = match (set, net) {
@@ -403,13 +445,23 @@ pub fn compute(
             }
         };
         values[0][k] = psi[k] - psi_hat;
-        values[1][k] = ay[k] - c.k_ay * vx[k] * psi[k];
+        yaw_sum += values[0][k];
+        if k >= MEAN_WINDOW {
+            yaw_sum -= values[0][k - MEAN_WINDOW];
+        }
+        values[YAW_MEAN][k] = yaw_sum / (k + 1).min(MEAN_WINDOW) as f64;
+        let j = k.saturating_sub(WINDOW);
+        let psi_rate = if k > j {
+            (psi[k] - psi[j]) / (t[k] - t[j])
+        } else {
+            0.0
+        };
+        values[1][k] = ay[k] - c.k_ay * vx[k] * psi[k] - c.k_ay_rate * vx[k] * psi_rate;
         // ax over the past window (shorter at the start).
         ax_sum += ax[k];
         if k >= WINDOW {
             ax_sum -= ax[k - WINDOW];
         }
-        let j = k.saturating_sub(WINDOW);
         let (mean_ax, dvdt) = ax_window(k, ax_sum, t, vx);
         values[2][k] = mean_ax - c.k_ax * dvdt;
         let curv = ay[k] / vx[k].abs().max(SPEED_FLOOR).powi(2);
@@ -424,9 +476,21 @@ pub fn compute(
         // Without the four wheels' common part: a load or tire change that moves every
         // rolling radius alike is no sensor fault.
         let common = (4..8).map(|i| values[i][k]).sum::<f64>() / 4.0;
-        for v in values.iter_mut().skip(4) {
+        for v in values[4..8].iter_mut() {
             v[k] -= common;
         }
+        // The operating point, robust to any one sensor's fault.
+        let eq4 = (g.r_stat[3] * s(Sensor::Wheel(Wheel::RR))[k]
+            - g.r_stat[2] * s(Sensor::Wheel(Wheel::RL))[k])
+            / g.track_rear;
+        let med = median3(ay[k], c.k_ay * vx[k] * psi[k], c.k_ay * vx[k] * eq4);
+        ay_med.push(med);
+        ay_med_sum += med;
+        if k >= WINDOW {
+            ay_med_sum -= ay_med[k - WINDOW];
+        }
+        op_ay[k] = ay_med_sum / (k + 1).min(WINDOW) as f64;
+        op_ax[k] = dvdt;
         // Excitation.
         if k > j {
             let dt = t[k] - t[j];
@@ -449,8 +513,16 @@ pub fn compute(
         steer_rate,
         spread,
         outside,
+        op_ax,
+        op_ay,
+        unseen: Vec::new(),
         estimates: net.cloned(),
     }
+}
+
+/// The median of three numbers.
+fn median3(a: f64, b: f64, c: f64) -> f64 {
+    a.max(b).min(a.min(b).max(c))
 }
 
 /// The mean of `ax` over the window ending at `k` (`ax_sum` its sum) and the speed's
@@ -469,7 +541,9 @@ fn ax_window(k: usize, ax_sum: f64, t: &[f64], vx: &[f64]) -> (f64, f64) {
 /// Least-squares fit of the relations' coefficients on fault-free `logs`.
 pub fn fit_coefficients(logs: &[&Signals], g: &Geometry) -> Coefficients {
     // ay ~ k vx psi'; ax ~ k dvx/dt (windowed); delta ~ c1 psi'/vx + c2 ay.
-    let (mut sxy_ay, mut sxx_ay, mut sxy_ax, mut sxx_ax) = (0.0, 0.0, 0.0, 0.0);
+    let (mut sxy_ax, mut sxx_ax) = (0.0, 0.0);
+    let mut a_ay = [[0.0; 2]; 2];
+    let mut b_ay = [0.0; 2];
     let mut a = [[0.0; 2]; 2];
     let mut b = [0.0; 2];
     let (mut wxy, mut wxx) = ([0.0; 4], [0.0; 4]);
@@ -480,9 +554,17 @@ pub fn fit_coefficients(logs: &[&Signals], g: &Geometry) -> Coefficients {
         let ax = s.sensor(Sensor::Ax);
         let mut ax_sum: f64 = ax[..WINDOW.min(ax.len())].iter().sum();
         for k in WINDOW..s.len() {
-            let x_ay = s.vx[k] * psi[k];
-            sxy_ay += ay[k] * x_ay;
-            sxx_ay += x_ay * x_ay;
+            let j = k - WINDOW;
+            let f_ay = [
+                s.vx[k] * psi[k],
+                s.vx[k] * (psi[k] - psi[j]) / (s.t[k] - s.t[j]),
+            ];
+            for i in 0..2 {
+                b_ay[i] += f_ay[i] * ay[k];
+                for jj in 0..2 {
+                    a_ay[i][jj] += f_ay[i] * f_ay[jj];
+                }
+            }
             ax_sum += ax[k] - ax[k - WINDOW];
             let (mean_ax, dvdt) = ax_window(k, ax_sum, &s.t, &s.vx);
             sxy_ax += mean_ax * dvdt;
@@ -511,8 +593,21 @@ pub fn fit_coefficients(logs: &[&Signals], g: &Geometry) -> Coefficients {
         0.0
     };
     let c_delta = [c1, c2];
+    // ay ~ k vx psi' + k_rate vx dpsi'/dt (2 x 2 normal equations; k alone if singular).
+    let det = a_ay[0][0] * a_ay[1][1] - a_ay[0][1] * a_ay[1][0];
+    let (k_ay, k_ay_rate) = if det.abs() > 1e-12 * (a_ay[0][0] * a_ay[1][1]).abs().max(1e-300) {
+        (
+            (b_ay[0] * a_ay[1][1] - b_ay[1] * a_ay[0][1]) / det,
+            (a_ay[0][0] * b_ay[1] - a_ay[1][0] * b_ay[0]) / det,
+        )
+    } else if a_ay[0][0] > 0.0 {
+        (b_ay[0] / a_ay[0][0], 0.0)
+    } else {
+        (1.0, 0.0)
+    };
     Coefficients {
-        k_ay: if sxx_ay > 0.0 { sxy_ay / sxx_ay } else { 1.0 },
+        k_ay,
+        k_ay_rate,
         k_ax: if sxx_ax > 0.0 { sxy_ax / sxx_ax } else { 1.0 },
         c_delta,
         c_wheel: std::array::from_fn(|i| if wxx[i] > 0.0 { wxy[i] / wxx[i] } else { 1.0 }),
