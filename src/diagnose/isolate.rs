@@ -8,8 +8,8 @@
 //! ([`super::calibrate::local_signatures`]: the relations' derivatives at the current speed
 //! and steering, the networks' calibrated sensitivity, over each residual's current sigma,
 //! averaged over the window).
-//! At an alarm, the residuals' mean `v` over the last [`ISOLATION_SAMPLES`] samples (at most
-//! back to the estimated change) is compared with every column: the sensor is the one of the
+//! At an alarm, the residuals' mean `v` over the last [`ISOLATION_SAMPLES`] samples up to
+//! [`KIND_DELAY`] after it (at most back to the estimated change) is compared with every column: the sensor is the one of the
 //! largest `|v . s_f| / (|v| |s_f|)` (directional residuals; Gertler, "Fault Detection and
 //! Diagnosis in Engineering Systems", 1998, ch. 7); among the wheels, the one whose own
 //! residual moved most ([`refine_wheel`]).
@@ -32,8 +32,8 @@ use super::fault::FaultKind;
 use super::residual::{Residuals, COUNT, PRIMARY};
 use super::Sensor;
 
-/// Samples averaged for isolation (0.2 s at 100 Hz).
-pub const ISOLATION_SAMPLES: usize = 20;
+/// Samples averaged for isolation (0.4 s at 100 Hz), ending [`KIND_DELAY`] after the alarm.
+pub const ISOLATION_SAMPLES: usize = 40;
 /// Time after the alarm over which the kind is judged \[s\].
 pub const KIND_DELAY: f64 = 0.3;
 
