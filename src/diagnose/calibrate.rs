@@ -633,7 +633,7 @@ pub fn diagnose_residuals(
             }
         }
         let scores = isolate::scores(&v, &sig);
-        let sensor = isolate::refine_wheel(isolate::best(&scores), &v);
+        let sensor = isolate::pick(&scores, &v);
         let kind = isolate::kind(
             sensor,
             signals.sensor(sensor),

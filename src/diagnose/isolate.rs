@@ -12,7 +12,8 @@
 //! [`KIND_DELAY`] after it (at most back to the estimated change) is compared with every column: the sensor is the one of the
 //! largest `|v . s_f| / (|v| |s_f|)` (directional residuals; Gertler, "Fault Detection and
 //! Diagnosis in Engineering Systems", 1998, ch. 7); among the wheels, the one whose own
-//! residual moved most ([`refine_wheel`]).
+//! residual moved most ([`refine_wheel`]), and a wheel only when its own residual confirms it
+//! ([`pick`]).
 //!
 //! # Which kind
 //!
@@ -78,6 +79,28 @@ pub fn refine_wheel(best: Sensor, v: &[f64; COUNT]) -> Sensor {
         }
     }
     Sensor::Wheel(Wheel::ALL[k])
+}
+
+/// The isolated sensor: the best score ([`best`], among the wheels [`refine_wheel`]), but a
+/// wheel only when its own residual confirms it (`|v|` of `wheel_w` at least 1, beyond its
+/// error envelope): the yaw-rate network reads `omega_fl`, `omega_fr` and `omega_rl`, and a
+/// wheel bias small enough to hide in the wheel's own relation moves the yaw residuals as a
+/// gyro bias does, so the yaw residuals alone cannot tell the two apart; then the best
+/// sensor that is no wheel is named.
+pub fn pick(scores: &[f64; 8], v: &[f64; COUNT]) -> Sensor {
+    let s = refine_wheel(best(scores), v);
+    match s {
+        Sensor::Wheel(w) if v[4 + w.index()].abs() < 1.0 => {
+            let mut k = 0;
+            for (i, x) in scores.iter().enumerate() {
+                if !matches!(Sensor::ALL[i], Sensor::Wheel(_)) && *x > scores[k] {
+                    k = i;
+                }
+            }
+            Sensor::ALL[k]
+        }
+        _ => s,
+    }
 }
 
 /// The mean normalised residual vector over `start..=end`, at most the last
