@@ -481,10 +481,12 @@ pub fn local_signatures(
     let mut j = [[0.0; COUNT]; 8];
     for (si, s) in Sensor::ALL.iter().enumerate() {
         let row = &mut j[si];
+        // The measured change of the raw yaw residual per unit bias (it was negated before,
+        // which gave an ay bias the gyro's pattern of signs: yaw and ay residuals opposite).
         row[0] = if *s == Sensor::YawRate {
             1.0
         } else {
-            -cal.yaw_sensitivity[si]
+            cal.yaw_sensitivity[si]
         };
         match s {
             Sensor::YawRate => {

@@ -613,3 +613,46 @@ pub fn fit_coefficients(logs: &[&Signals], g: &Geometry) -> Coefficients {
         c_wheel: std::array::from_fn(|i| if wxx[i] > 0.0 { wxy[i] / wxx[i] } else { 1.0 }),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_of_three_ignores_the_outlier() {
+        assert_eq!(median3(1.0, 9.0, 2.0), 2.0);
+        assert_eq!(median3(9.0, 1.0, 2.0), 2.0);
+        assert_eq!(median3(2.0, 1.0, 9.0), 2.0);
+        assert_eq!(median3(-3.0, -3.0, 5.0), -3.0);
+    }
+
+    #[test]
+    fn yaw_mean_is_the_causal_moving_mean_of_yaw() {
+        let n = 200;
+        let t: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
+        let mut sensors: [Vec<f64>; 8] = Default::default();
+        for (i, s) in sensors.iter_mut().enumerate() {
+            *s = (0..n)
+                .map(|k| ((k * (i + 3)) % 17) as f64 * 0.01)
+                .collect();
+        }
+        let signals = Signals {
+            vx: vec![20.0; n],
+            t,
+            sensors,
+        };
+        let g = Geometry::from(&VehicleParams::e30_325i());
+        let r = compute(
+            ResidualSet::Physics,
+            &g,
+            &Coefficients::default(),
+            &signals,
+            None,
+        );
+        for k in 0..n {
+            let from = k.saturating_sub(MEAN_WINDOW - 1);
+            let m = r.values[0][from..=k].iter().sum::<f64>() / (k - from + 1) as f64;
+            assert!((r.values[YAW_MEAN][k] - m).abs() < 1e-12, "{k}");
+        }
+    }
+}

@@ -9,7 +9,7 @@ use super::reproduce::{CEASE, DLC, TRAINING};
 use super::robustness;
 use crate::diagnose::calibrate::{self, Calibration, CalibrationConfig, Diagnosis};
 use crate::diagnose::campaign::{self, display_size, Campaign, CampaignConfig};
-use crate::diagnose::residual::{Geometry, Signals, NAMES};
+use crate::diagnose::residual::{Geometry, Signals, NAMES, YAW_MEAN};
 use crate::diagnose::{DiagnoseError, FaultKind, ResidualSet, Sensor};
 use crate::estimators::integrated::IntegratedModel;
 use crate::fsio;
@@ -151,7 +151,7 @@ pub fn run_study(
             Sensor::YawRate,
             FaultKind::Bias,
             Some(2f64.to_radians()),
-            0,
+            YAW_MEAN,
         ),
         (
             "diagnosis-wheel-dropout",
@@ -473,10 +473,11 @@ pub fn targets(study: &Study) -> Vec<Target> {
                 String::new()
             } else {
                 format!(
-                    "ratio {:.2} instead of <= 0.5: the yaw residual's calm-driving error envelope (99.9 % of the training logs) is {:.2} deg/s with the network and {:.2} deg/s with eq. 4, so a bias below it does not accumulate in either, and both sets then detect it through the ay residual they share",
+                    "ratio {:.2} instead of <= 0.5: in calm driving the yaw_mean residual's error envelope (99.9 % of the training logs) is {:.2} deg/s with the network and {:.2} deg/s with eq. 4, so neither sees a bias much below it there; the smallest sizes are decided in calm driving, where eq. 4 is nearly as good as the network, and through the ay residual both sets share (envelope {:.2} m/s^2 in calm driving, a 1 deg/s bias at 80 km/h moves it by 0.39 m/s^2); the network's advantage is in the manoeuvres (its yaw_mean error 0.6-0.9 deg/s against eq. 4's 1-6 deg/s), where the grid's smaller sizes are not detected by either",
                     a / b,
                     envelope_deg(&study.network),
-                    envelope_deg(&study.physics)
+                    envelope_deg(&study.physics),
+                    study.network.models[1].s0 * study.network.models[1].scale
                 )
             },
         ),
@@ -506,7 +507,8 @@ pub fn targets(study: &Study) -> Vec<Target> {
 
 /// The yaw residual's error envelope in calm driving \[deg/s\].
 fn envelope_deg(cal: &Calibration) -> f64 {
-    (cal.models[0].s0 * cal.models[0].scale).to_degrees()
+    let m = &cal.models[YAW_MEAN];
+    (m.s0 * m.scale).to_degrees()
 }
 
 fn miss_reason(study: &Study, set: ResidualSet, s: Sensor, k: FaultKind) -> String {
@@ -540,11 +542,10 @@ fn miss_reason(study: &Study, set: ResidualSet, s: Sensor, k: FaultKind) -> Stri
         })
         .collect::<Vec<_>>();
     format!(
-        "{missed} missed, {late} later than 1 s, {} isolated elsewhere ({}); 2 deg/s is below the yaw residual's calm-driving error envelope ({:.2} deg/s, network), so only the ay residual (its envelope about {:.2} m/s^2) sees it, and only at speed",
+        "{missed} missed, {late} later than 1 s, {} isolated elsewhere ({}); the yaw-rate network reads ay (its sensitivity to ay is about 1/vx), so in the network set an ay bias of -vx b moves the yaw, yaw_mean and ay residuals as a gyro bias b does, and only the delta residual (envelope {:.2} deg of steering-wheel angle) tells the two apart; eq. 4 reads no ay",
         wrong.len(),
         wrong.join(", "),
-        envelope_deg(&study.network),
-        study.network.models[1].s0 * study.network.models[1].scale
+        (study.network.models[3].s0 * study.network.models[3].scale).to_degrees()
     )
 }
 

@@ -209,3 +209,75 @@ fn the_campaign_is_deterministic_per_seed() {
         );
     }
 }
+
+#[test]
+fn a_two_deg_per_s_gyro_bias_is_detected_within_1_s_and_isolated_to_the_gyro() {
+    // The target size, on a fresh noise draw of the velocity profile's calm driving:
+    // below the raw yaw residual's envelope, found by yaw_mean (the moving-window mean).
+    let s = setup();
+    for (cal, model) in [(&s.network, Some(&s.model)), (&s.physics, None)] {
+        let mut sig = noisy(1, 4242);
+        let onset = 20.0;
+        sig.apply(&[fault(
+            Sensor::YawRate,
+            FaultKind::Bias,
+            Some(2f64.to_radians()),
+            onset,
+        )]);
+        let d = calibrate::diagnose(cal, model, &sig, 1.0).unwrap();
+        assert!(
+            d.alarms.iter().all(|a| a.time >= onset),
+            "{}: alarm before the onset: {:?}",
+            cal.set.name(),
+            d.alarms
+        );
+        let a = d
+            .alarms
+            .iter()
+            .find(|a| a.time >= onset)
+            .unwrap_or_else(|| panic!("{}: no alarm", cal.set.name()));
+        assert!(a.time - onset <= 1.0, "{}: {a:?}", cal.set.name());
+        assert_eq!(a.sensor, Sensor::YawRate, "{}: {a:?}", cal.set.name());
+        // Without yaw_mean's own test (its threshold out of reach) the raw residuals miss it
+        // within the second: the moving mean is what finds it.
+        let mut blind = cal.clone();
+        blind.thresholds[vestim::diagnose::residual::YAW_MEAN] = f64::INFINITY;
+        let d = calibrate::diagnose(&blind, model, &sig, 1.0).unwrap();
+        assert!(
+            d.alarms
+                .iter()
+                .all(|a| a.time < onset || a.time - onset > 1.0 || a.residual != "yaw"),
+            "{}: the raw yaw residual alone found it: {:?}",
+            cal.set.name(),
+            d.alarms
+        );
+    }
+}
+
+#[test]
+fn braking_in_a_curve_lies_outside_the_calibrations_operating_envelope() {
+    // The cease manoeuvre brakes at about 4 m/s^2 in a 4 m/s^2 curve from 26 s on; the
+    // training logs brake only straight and corner only at constant speed.
+    let s = setup();
+    let car = VehicleParams::e30_325i();
+    let log = simulate(&car, &Manoeuvre::builtin("cease").unwrap(), &mut |_| {}).unwrap();
+    let mut sig = Signals::from_log(&log, "cease").unwrap();
+    sig.add_noise(&SENSOR_NOISE, 5);
+    for (cal, model) in [(&s.network, Some(&s.model)), (&s.physics, None)] {
+        let r = cal.residuals(model, &sig).unwrap();
+        let unseen_at = |a: f64, b: f64| {
+            sig.t
+                .iter()
+                .zip(&r.unseen)
+                .filter(|(t, u)| **t >= a && **t < b && **u)
+                .count()
+        };
+        assert!(unseen_at(26.2, 27.0) > 70, "{}", cal.set.name());
+        assert_eq!(unseen_at(0.0, 25.9), 0, "{}", cal.set.name());
+        // Every calibration log (a fresh noise draw) lies inside.
+        for i in 0..2 {
+            let r = cal.residuals(model, &noisy(i, 31 + i as u64)).unwrap();
+            assert!(r.unseen.iter().all(|u| !u), "{} {}", cal.set.name(), i);
+        }
+    }
+}
