@@ -11,7 +11,10 @@
 //!    stated false-alarm rate ([`super::detect::siegmund_threshold`], shared among the 16
 //!    one-sided sums), [`CalibrationConfig::margin`] times the largest fault-free statistic
 //!    seen on the calibration logs (the residuals are not white: manoeuvre errors are slow)
-//!    and [`CalibrationConfig::min_threshold`];
+//!    and [`CalibrationConfig::min_threshold`] ([`CalibrationConfig::min_threshold_mean`] for
+//!    `yaw_mean`);
+//! 3a. keeps the calibration logs' operating points `(ax, ay)` ([`OperatingEnvelope`]): outside
+//!    them, where no error model was checked, the residuals are not tested;
 //! 4. measures the fault signature matrix: the mean response of every normalised residual to a
 //!    bias on each sensor ([`signature_bias`]), and the networks' mean sensitivity to each
 //!    sensor, which isolation combines with the relations' derivatives at the current sample

@@ -13,7 +13,10 @@
 //! ```
 //!
 //! times `envelope` (and at least three times the network's validation error) while the yaw
-//! network's inputs are outside its training range (the envelope flag), and times `scale`,
+//! network is outside what it learned (an input outside its training range, or its envelope
+//! score, [`crate::estimators::integrated::TrainedEstimator::assess`], above
+//! [`crate::nn::envelope::INSIDE`]), infinite (the residual is not tested) where the operating
+//! point lies outside what the calibration logs covered ([`OperatingEnvelope`]), and times `scale`,
 //! which puts the 99.9th percentile of the calibration logs' `|r - mean| / sigma` at 1: `sigma`
 //! is an error envelope rather than a standard deviation. `jerk`, `|ax|`, `|ay|` and the steering rate ([`super::residual::Residuals`]) measure how hard the car
 //! is driven, `spread` is the ensemble's disagreement; `s0` is at least the estimator's own

@@ -12,8 +12,8 @@
 //! [`KIND_DELAY`] after it (at most back to the estimated change) is compared with every column: the sensor is the one of the
 //! largest `|v . s_f| / (|v| |s_f|)` (directional residuals; Gertler, "Fault Detection and
 //! Diagnosis in Engineering Systems", 1998, ch. 7); among the wheels, the one whose own
-//! residual moved most ([`refine_wheel`]), and a wheel only when its own residual confirms it
-//! ([`pick`]).
+//! residual moved most, and the gyro over a wheel its own residual does not confirm when the
+//! two tie ([`pick`]).
 //!
 //! # Which kind
 //!
@@ -81,25 +81,30 @@ pub fn refine_wheel(best: Sensor, v: &[f64; COUNT]) -> Sensor {
     Sensor::Wheel(Wheel::ALL[k])
 }
 
-/// The isolated sensor: the best score ([`best`], among the wheels [`refine_wheel`]), but a
-/// wheel only when its own residual confirms it (`|v|` of `wheel_w` at least 1, beyond its
-/// error envelope): the yaw-rate network reads `omega_fl`, `omega_fr` and `omega_rl`, and a
-/// wheel bias small enough to hide in the wheel's own relation moves the yaw residuals as a
-/// gyro bias does, so the yaw residuals alone cannot tell the two apart; then the best
-/// sensor that is no wheel is named.
+/// Scores within this factor of the best count as a tie ([`pick`]).
+pub const TIE: f64 = 0.9;
+
+/// The isolated sensor: the best score ([`best`]); when that is a wheel, the wheel whose own
+/// residual moved most ([`refine_wheel`]). And when that wheel's own residual does not confirm it
+/// (`|v|` of `wheel_w` below 1, inside its error envelope) while the gyro ties with it, the
+/// gyro: such a wheel fault is seen only through the yaw-rate network (which reads
+/// `omega_fl`, `omega_fr`, `omega_rl`), whose residuals a gyro fault moves alike, and the `ay`
+/// residual that would tell them apart may be hidden by its own model error in a manoeuvre
+/// (0.6 m/s^2 in the lane change at 60 km/h, as much as a 2 deg/s gyro bias moves it).
 pub fn pick(scores: &[f64; 8], v: &[f64; COUNT]) -> Sensor {
-    let s = refine_wheel(best(scores), v);
-    match s {
-        Sensor::Wheel(w) if v[4 + w.index()].abs() < 1.0 => {
-            let mut k = 0;
-            for (i, x) in scores.iter().enumerate() {
-                if !matches!(Sensor::ALL[i], Sensor::Wheel(_)) && *x > scores[k] {
-                    k = i;
-                }
-            }
-            Sensor::ALL[k]
+    let top = best(scores);
+    let Sensor::Wheel(_) = top else {
+        return top;
+    };
+    let b = scores[top.index()];
+    let w = refine_wheel(top, v);
+    match w {
+        Sensor::Wheel(ww)
+            if v[4 + ww.index()].abs() < 1.0 && scores[Sensor::YawRate.index()] >= TIE * b =>
+        {
+            Sensor::YawRate
         }
-        _ => s,
+        _ => w,
     }
 }
 

@@ -35,6 +35,15 @@
 //! | `ax` | `ax - dvx/dt` (same 0.1 s window) | | X | | | | | | |
 //! | `delta` | `d - (c1 ay/vx^2 + c2 ay)` | | | X | | | | | X |
 //! | `wheel_w` | `r_stat w_w - v_w(vx, psi', d)` | x | | | (w) | (w) | (w) | (w) | x |
+//! | `yaw_mean` | the mean of `yaw` over 0.25 s | X | | x | X | X | X | | |
+//!
+//! (`yaw_mean` in the physics set: the mean of eq. 4's `yaw`, so `omega_rl`, `omega_rr`
+//! instead of the network's inputs.) `yaw_mean` carries a bias past the sensors' white noise,
+//! which is most of the raw `yaw` residual's spread in calm driving: it is what finds a 2 deg/s
+//! gyro bias within a second. Where the car is driven in a way the calibration logs never were
+//! (their operating points `(ax, ay)`, [`detect::OperatingEnvelope`]), no residual is tested;
+//! where the yaw-rate network is outside its own envelope ([`crate::nn::envelope`]) its
+//! residuals' error envelope widens.
 //!
 //! `X` a strong, `x` a weak dependence; `(w)`: only the wheel's own residual. Every column
 //! differs from every other, so each single sensor fault has its own

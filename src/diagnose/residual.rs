@@ -632,9 +632,7 @@ mod tests {
         let t: Vec<f64> = (0..n).map(|k| k as f64 * 0.01).collect();
         let mut sensors: [Vec<f64>; 8] = Default::default();
         for (i, s) in sensors.iter_mut().enumerate() {
-            *s = (0..n)
-                .map(|k| ((k * (i + 3)) % 17) as f64 * 0.01)
-                .collect();
+            *s = (0..n).map(|k| ((k * (i + 3)) % 17) as f64 * 0.01).collect();
         }
         let signals = Signals {
             vx: vec![20.0; n],

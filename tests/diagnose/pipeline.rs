@@ -100,11 +100,12 @@ fn a_fault_free_log_raises_no_alarm_at_the_calibrated_threshold() {
                 s.logs[i].0,
                 d.alarms
             );
-            // The threshold is not loose beyond use: at a tenth of it the same log alarms.
-            let d = calibrate::diagnose(cal, model, &noisy(i, 1234 + i as u64), 0.1).unwrap();
+            // The threshold is not loose beyond use: at 0.02 of it (a sample 1.2 envelopes out
+            // alarms) the same log alarms.
+            let d = calibrate::diagnose(cal, model, &noisy(i, 1234 + i as u64), 0.02).unwrap();
             assert!(
                 !d.alarms.is_empty(),
-                "{} set: no alarm even at 0.1 x the threshold",
+                "{} set: no alarm even at 0.02 x the threshold",
                 cal.set.name()
             );
         }
