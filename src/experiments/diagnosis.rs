@@ -473,11 +473,13 @@ pub fn targets(study: &Study) -> Vec<Target> {
                 String::new()
             } else {
                 format!(
-                    "ratio {:.2} instead of <= 0.5: in calm driving the yaw_mean residual's error envelope (99.9 % of the training logs) is {:.2} deg/s with the network and {:.2} deg/s with eq. 4, so neither sees a bias much below it there; the smallest sizes are decided in calm driving, where eq. 4 is nearly as good as the network, and through the ay residual both sets share (envelope {:.2} m/s^2 in calm driving, a 1 deg/s bias at 80 km/h moves it by 0.39 m/s^2); the network's advantage is in the manoeuvres (its yaw_mean error 0.6-0.9 deg/s against eq. 4's 1-6 deg/s), where the grid's smaller sizes are not detected by either",
+                    "ratio {:.2} instead of <= 0.5, a floor of the calm driving: the detection rates of the two sets nearly coincide below it ({}), because a bias that small is found (if at all) in the logs' calm stretches, where eq. 4 is as good as the network: both read the same noisy wheel speeds, and yaw_mean's error envelope there (99.9 % of the training logs) is {:.2} deg/s with the network and {:.2} deg/s with eq. 4; both sets also share the ay residual (envelope {:.2} m/s^2 in calm driving; a 1 deg/s bias at 80 km/h moves it by 0.39 m/s^2). The network's advantage is in the manoeuvres (its yaw_mean error 0.6-0.9 deg/s on the test logs against eq. 4's 1-6 deg/s), which a 5 s fault never covers whole; a ratio of 0.5 would need the network to find {:.2} deg/s in calm driving, below its envelope there",
                     a / b,
+                    detection_by_size(c),
                     envelope_deg(&study.network),
                     envelope_deg(&study.physics),
-                    study.network.models[1].s0 * study.network.models[1].scale
+                    study.network.models[1].s0 * study.network.models[1].scale,
+                    0.5 * b.to_degrees()
                 )
             },
         ),
@@ -503,6 +505,40 @@ pub fn targets(study: &Study) -> Vec<Target> {
         note,
     });
     out
+}
+
+/// Gyro-bias runs detected per size below 2 deg/s, both sets: "0.5 deg/s: network 10/15,
+/// physics 8/15; ...".
+fn detection_by_size(c: &Campaign) -> String {
+    let rows = c.summary();
+    let mut out = Vec::new();
+    for r in rows.iter().filter(|r| {
+        r.set == ResidualSet::Network
+            && r.sensor == Sensor::YawRate
+            && r.kind == FaultKind::Bias
+            && r.size.is_some_and(|s| s.to_degrees() < 1.9 && s.to_degrees() > 0.3)
+    }) {
+        let p = rows.iter().find(|q| {
+            q.set == ResidualSet::Physics
+                && q.sensor == r.sensor
+                && q.kind == r.kind
+                && q.size == r.size
+        });
+        let count = |x: &campaign::SummaryRow| {
+            format!(
+                "{}/{}",
+                (x.detection_rate * x.cases as f64).round(),
+                x.cases
+            )
+        };
+        out.push(format!(
+            "{} deg/s: network {}, physics {}",
+            fmt_sig(r.size.unwrap_or(0.0).to_degrees(), 2),
+            count(r),
+            p.map(count).unwrap_or_else(|| "-".into())
+        ));
+    }
+    out.join("; ")
 }
 
 /// The yaw residual's error envelope in calm driving \[deg/s\].
