@@ -21,7 +21,9 @@ use vestim::report::table::Table;
 One log: the residuals (each measured signal against the integrated estimator and simple
 physical relations), a CUSUM per residual with thresholds calibrated on the simulated
 fault-free training manoeuvres for 1 false alarm per hour, and at each alarm the sensor and
-the kind of fault. Writes OUT/residuals.csv (raw and normalised residuals, CUSUM statistic
+the kind of fault. The residual yaw_mean (the yaw residual's mean over 0.25 s) finds small gyro
+biases; where the car is driven outside what the training manoeuvres covered (combined
+braking and cornering, in the (ax, ay) plane) the residuals are not tested. Writes OUT/residuals.csv (raw and normalised residuals, CUSUM statistic
 over threshold), OUT/alarms.csv and .json (time, sensor, kind), OUT/calibration.json,
 OUT/signals.csv (the signals diagnosed, faults applied) and OUT/diagnosis.png/.svg.
 

@@ -8,14 +8,14 @@
 //!    squared residual on the squared excitations (coefficients kept non-negative), its floor
 //!    at least the yaw-rate network's own validation error;
 //! 3. sets each residual's CUSUM threshold to the largest of Siegmund's threshold for the
-//!    stated false-alarm rate ([`super::detect::siegmund_threshold`], shared among the 16
+//!    stated false-alarm rate ([`super::detect::siegmund_threshold`], shared among the 18
 //!    one-sided sums), [`CalibrationConfig::margin`] times the largest fault-free statistic
 //!    seen on the calibration logs (the residuals are not white: manoeuvre errors are slow)
 //!    and [`CalibrationConfig::min_threshold`] ([`CalibrationConfig::min_threshold_mean`] for
 //!    `yaw_mean`);
-//! 3a. keeps the calibration logs' operating points `(ax, ay)` ([`OperatingEnvelope`]): outside
+//! 4. keeps the calibration logs' operating points `(ax, ay)` ([`OperatingEnvelope`]): outside
 //!    them, where no error model was checked, the residuals are not tested;
-//! 4. measures the fault signature matrix: the mean response of every normalised residual to a
+//! 5. measures the fault signature matrix: the mean response of every normalised residual to a
 //!    bias on each sensor ([`signature_bias`]), and the networks' mean sensitivity to each
 //!    sensor, which isolation combines with the relations' derivatives at the current sample
 //!    ([`local_signatures`]).

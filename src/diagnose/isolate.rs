@@ -191,3 +191,30 @@ fn scale(sensor: Sensor, _r: &Residuals, _k: usize) -> f64 {
         _ => 1.0,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::log::channels::Wheel;
+
+    #[test]
+    fn an_unconfirmed_wheel_that_ties_with_the_gyro_is_named_the_gyro() {
+        // omega_fl best, the gyro close behind; the wheel's own residual inside its envelope.
+        let scores = [0.95, 0.0, 0.3, 1.0, 0.99, 0.2, 0.1, 0.0];
+        let mut v = [0.0; COUNT];
+        v[0] = 0.6;
+        v[super::super::residual::YAW_MEAN] = 2.5;
+        v[4] = 0.2;
+        assert_eq!(pick(&scores, &v), Sensor::YawRate);
+        // Confirmed by its own residual: the wheel.
+        v[4] = 3.0;
+        assert_eq!(pick(&scores, &v), Sensor::Wheel(Wheel::FL));
+        // Unconfirmed, but the gyro does not tie: the wheel.
+        v[4] = 0.2;
+        let far = [0.5, 0.0, 0.3, 1.0, 0.99, 0.2, 0.1, 0.0];
+        assert_eq!(pick(&far, &v), Sensor::Wheel(Wheel::FL));
+        // Not a wheel: the best, whatever the wheels say.
+        let ay = [0.5, 0.0, 0.99, 0.2, 0.2, 0.2, 0.1, 0.0];
+        assert_eq!(pick(&ay, &v), Sensor::Ay);
+    }
+}

@@ -516,7 +516,8 @@ fn detection_by_size(c: &Campaign) -> String {
         r.set == ResidualSet::Network
             && r.sensor == Sensor::YawRate
             && r.kind == FaultKind::Bias
-            && r.size.is_some_and(|s| s.to_degrees() < 1.9 && s.to_degrees() > 0.3)
+            && r.size
+                .is_some_and(|s| s.to_degrees() < 1.9 && s.to_degrees() > 0.3)
     }) {
         let p = rows.iter().find(|q| {
             q.set == ResidualSet::Physics
