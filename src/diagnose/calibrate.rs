@@ -59,6 +59,10 @@ pub struct CalibrationConfig {
     /// twice the envelope needs two windows (0.5 s) past its ramp.
     #[serde(default = "default_min_threshold_mean")]
     pub min_threshold_mean: f64,
+    /// Smallest coefficient of the ensemble spread in the yaw residuals' error model (network
+    /// set): 1 reads the spread as a lower bound of the network's error's standard deviation.
+    #[serde(default = "default_spread_floor")]
+    pub spread_floor: f64,
     /// How far from the calibration logs' operating points (`(ax, ay)`, beyond the
     /// representative points' covering radius) the error models are still trusted
     /// \[m/s^2\] ([`OperatingEnvelope`]).
@@ -71,6 +75,10 @@ pub struct CalibrationConfig {
 
 fn default_min_threshold_mean() -> f64 {
     2.0 * residual::MEAN_WINDOW as f64
+}
+
+fn default_spread_floor() -> f64 {
+    1.0
 }
 
 fn default_operating_tolerance() -> f64 {
@@ -93,6 +101,7 @@ impl Default for CalibrationConfig {
             envelope: 3.0,
             min_threshold: 10.0,
             min_threshold_mean: default_min_threshold_mean(),
+            spread_floor: default_spread_floor(),
             operating_tolerance: default_operating_tolerance(),
             operating_hold: default_operating_hold(),
         }
@@ -354,7 +363,15 @@ pub fn calibrate(
             load_x: coef[2].max(0.0).sqrt(),
             load_y: coef[3].max(0.0).sqrt(),
             steer: coef[4].max(0.0).sqrt(),
-            spread: coef[5].max(0.0).sqrt(),
+            // The ensemble's spread read as (at least) the standard deviation of the network's
+            // own error (Lakshminarayanan et al., "Simple and scalable predictive uncertainty
+            // estimation using deep ensembles", 2017): the training logs rarely show where the
+            // members disagree (a long steady curve), so the fit alone may all but drop it.
+            spread: if residual::is_yaw(i) && set == ResidualSet::Network {
+                coef[5].max(0.0).sqrt().max(cfg.spread_floor)
+            } else {
+                coef[5].max(0.0).sqrt()
+            },
             envelope: cfg.envelope,
             outside_floor: if residual::is_yaw(i) {
                 3.0 * val_sigma.unwrap_or(0.0)
