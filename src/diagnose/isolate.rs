@@ -8,11 +8,12 @@
 //! ([`super::calibrate::local_signatures`]: the relations' derivatives at the current speed
 //! and steering, the networks' calibrated sensitivity, over each residual's current sigma,
 //! averaged over the window).
-//! At an alarm, the residuals' mean `v` over the last [`ISOLATION_SAMPLES`] samples (at most
-//! back to the estimated change) is compared with every column: the sensor is the one of the
+//! At an alarm, the residuals' mean `v` over the last [`ISOLATION_SAMPLES`] samples up to
+//! [`KIND_DELAY`] after it (at most back to the estimated change) is compared with every column: the sensor is the one of the
 //! largest `|v . s_f| / (|v| |s_f|)` (directional residuals; Gertler, "Fault Detection and
 //! Diagnosis in Engineering Systems", 1998, ch. 7); among the wheels, the one whose own
-//! residual moved most ([`refine_wheel`]).
+//! residual moved most, and the gyro over a wheel its own residual does not confirm when the
+//! two tie ([`pick`]).
 //!
 //! # Which kind
 //!
@@ -32,8 +33,8 @@ use super::fault::FaultKind;
 use super::residual::{Residuals, COUNT, PRIMARY};
 use super::Sensor;
 
-/// Samples averaged for isolation (0.2 s at 100 Hz).
-pub const ISOLATION_SAMPLES: usize = 20;
+/// Samples averaged for isolation (0.4 s at 100 Hz), ending [`KIND_DELAY`] after the alarm.
+pub const ISOLATION_SAMPLES: usize = 40;
 /// Time after the alarm over which the kind is judged \[s\].
 pub const KIND_DELAY: f64 = 0.3;
 
@@ -78,6 +79,33 @@ pub fn refine_wheel(best: Sensor, v: &[f64; COUNT]) -> Sensor {
         }
     }
     Sensor::Wheel(Wheel::ALL[k])
+}
+
+/// Scores within this factor of the best count as a tie ([`pick`]).
+pub const TIE: f64 = 0.9;
+
+/// The isolated sensor: the best score ([`best`]); when that is a wheel, the wheel whose own
+/// residual moved most ([`refine_wheel`]). And when that wheel's own residual does not confirm it
+/// (`|v|` of `wheel_w` below 1, inside its error envelope) while the gyro ties with it, the
+/// gyro: such a wheel fault is seen only through the yaw-rate network (which reads
+/// `omega_fl`, `omega_fr`, `omega_rl`), whose residuals a gyro fault moves alike, and the `ay`
+/// residual that would tell them apart may be hidden by its own model error in a manoeuvre
+/// (0.6 m/s^2 in the lane change at 60 km/h, as much as a 2 deg/s gyro bias moves it).
+pub fn pick(scores: &[f64; 8], v: &[f64; COUNT]) -> Sensor {
+    let top = best(scores);
+    let Sensor::Wheel(_) = top else {
+        return top;
+    };
+    let b = scores[top.index()];
+    let w = refine_wheel(top, v);
+    match w {
+        Sensor::Wheel(ww)
+            if v[4 + ww.index()].abs() < 1.0 && scores[Sensor::YawRate.index()] >= TIE * b =>
+        {
+            Sensor::YawRate
+        }
+        _ => w,
+    }
 }
 
 /// The mean normalised residual vector over `start..=end`, at most the last
@@ -161,5 +189,32 @@ fn scale(sensor: Sensor, _r: &Residuals, _k: usize) -> f64 {
         // r = R w - v; the healthy w is (r_healthy + v) / R ~ w - r / R; R ~ 0.3 m.
         Sensor::Wheel(_) => 1.0 / 0.3,
         _ => 1.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::log::channels::Wheel;
+
+    #[test]
+    fn an_unconfirmed_wheel_that_ties_with_the_gyro_is_named_the_gyro() {
+        // omega_fl best, the gyro close behind; the wheel's own residual inside its envelope.
+        let scores = [0.95, 0.0, 0.3, 1.0, 0.99, 0.2, 0.1, 0.0];
+        let mut v = [0.0; COUNT];
+        v[0] = 0.6;
+        v[super::super::residual::YAW_MEAN] = 2.5;
+        v[4] = 0.2;
+        assert_eq!(pick(&scores, &v), Sensor::YawRate);
+        // Confirmed by its own residual: the wheel.
+        v[4] = 3.0;
+        assert_eq!(pick(&scores, &v), Sensor::Wheel(Wheel::FL));
+        // Unconfirmed, but the gyro does not tie: the wheel.
+        v[4] = 0.2;
+        let far = [0.5, 0.0, 0.3, 1.0, 0.99, 0.2, 0.1, 0.0];
+        assert_eq!(pick(&far, &v), Sensor::Wheel(Wheel::FL));
+        // Not a wheel: the best, whatever the wheels say.
+        let ay = [0.5, 0.0, 0.99, 0.2, 0.2, 0.2, 0.1, 0.0];
+        assert_eq!(pick(&ay, &v), Sensor::Ay);
     }
 }

@@ -9,7 +9,7 @@ use super::reproduce::{CEASE, DLC, TRAINING};
 use super::robustness;
 use crate::diagnose::calibrate::{self, Calibration, CalibrationConfig, Diagnosis};
 use crate::diagnose::campaign::{self, display_size, Campaign, CampaignConfig};
-use crate::diagnose::residual::{Geometry, Signals, NAMES};
+use crate::diagnose::residual::{Geometry, Signals, NAMES, YAW_MEAN};
 use crate::diagnose::{DiagnoseError, FaultKind, ResidualSet, Sensor};
 use crate::estimators::integrated::IntegratedModel;
 use crate::fsio;
@@ -151,7 +151,7 @@ pub fn run_study(
             Sensor::YawRate,
             FaultKind::Bias,
             Some(2f64.to_radians()),
-            0,
+            YAW_MEAN,
         ),
         (
             "diagnosis-wheel-dropout",
@@ -473,10 +473,13 @@ pub fn targets(study: &Study) -> Vec<Target> {
                 String::new()
             } else {
                 format!(
-                    "ratio {:.2} instead of <= 0.5: the yaw residual's calm-driving error envelope (99.9 % of the training logs) is {:.2} deg/s with the network and {:.2} deg/s with eq. 4, so a bias below it does not accumulate in either, and both sets then detect it through the ay residual they share",
+                    "ratio {:.2} instead of <= 0.5, a floor of the calm driving: the detection rates of the two sets nearly coincide below it ({}), because a bias that small is found (if at all) in the logs' calm stretches, where eq. 4 is as good as the network: both read the same noisy wheel speeds, and yaw_mean's error envelope there (99.9 % of the training logs) is {:.2} deg/s with the network and {:.2} deg/s with eq. 4; both sets also share the ay residual (envelope {:.2} m/s^2 in calm driving; a 1 deg/s bias at 80 km/h moves it by 0.39 m/s^2). The network's advantage is in the manoeuvres (its yaw_mean error 0.6-0.9 deg/s on the test logs against eq. 4's 1-6 deg/s), which a 5 s fault never covers whole; a ratio of 0.5 would need the network to find {:.2} deg/s in calm driving, below its envelope there",
                     a / b,
+                    detection_by_size(c),
                     envelope_deg(&study.network),
-                    envelope_deg(&study.physics)
+                    envelope_deg(&study.physics),
+                    study.network.models[1].s0 * study.network.models[1].scale,
+                    0.5 * b.to_degrees()
                 )
             },
         ),
@@ -504,9 +507,45 @@ pub fn targets(study: &Study) -> Vec<Target> {
     out
 }
 
+/// Gyro-bias runs detected per size below 2 deg/s, both sets: "0.5 deg/s: network 10/15,
+/// physics 8/15; ...".
+fn detection_by_size(c: &Campaign) -> String {
+    let rows = c.summary();
+    let mut out = Vec::new();
+    for r in rows.iter().filter(|r| {
+        r.set == ResidualSet::Network
+            && r.sensor == Sensor::YawRate
+            && r.kind == FaultKind::Bias
+            && r.size
+                .is_some_and(|s| s.to_degrees() < 1.9 && s.to_degrees() > 0.3)
+    }) {
+        let p = rows.iter().find(|q| {
+            q.set == ResidualSet::Physics
+                && q.sensor == r.sensor
+                && q.kind == r.kind
+                && q.size == r.size
+        });
+        let count = |x: &campaign::SummaryRow| {
+            format!(
+                "{}/{}",
+                (x.detection_rate * x.cases as f64).round(),
+                x.cases
+            )
+        };
+        out.push(format!(
+            "{} deg/s: network {}, physics {}",
+            fmt_sig(r.size.unwrap_or(0.0).to_degrees(), 2),
+            count(r),
+            p.map(count).unwrap_or_else(|| "-".into())
+        ));
+    }
+    out.join("; ")
+}
+
 /// The yaw residual's error envelope in calm driving \[deg/s\].
 fn envelope_deg(cal: &Calibration) -> f64 {
-    (cal.models[0].s0 * cal.models[0].scale).to_degrees()
+    let m = &cal.models[YAW_MEAN];
+    (m.s0 * m.scale).to_degrees()
 }
 
 fn miss_reason(study: &Study, set: ResidualSet, s: Sensor, k: FaultKind) -> String {
@@ -540,11 +579,10 @@ fn miss_reason(study: &Study, set: ResidualSet, s: Sensor, k: FaultKind) -> Stri
         })
         .collect::<Vec<_>>();
     format!(
-        "{missed} missed, {late} later than 1 s, {} isolated elsewhere ({}); 2 deg/s is below the yaw residual's calm-driving error envelope ({:.2} deg/s, network), so only the ay residual (its envelope about {:.2} m/s^2) sees it, and only at speed",
+        "{missed} missed, {late} later than 1 s, {} isolated elsewhere ({}); the yaw-rate network reads ay (its sensitivity to ay is about 1/vx), so in the network set an ay bias of -vx b moves the yaw, yaw_mean and ay residuals as a gyro bias b does, and only the delta residual (envelope {:.2} deg of steering-wheel angle) tells the two apart; eq. 4 reads no ay",
         wrong.len(),
         wrong.join(", "),
-        envelope_deg(&study.network),
-        study.network.models[1].s0 * study.network.models[1].scale
+        (study.network.models[3].s0 * study.network.models[3].scale).to_degrees()
     )
 }
 
