@@ -177,6 +177,16 @@ fn col<'a>(log: LabelledLog<'a>, name: &str) -> Result<&'a [f64], KalmanFitError
     })
 }
 
+/// The four wheels' logged lateral forces, FL, FR, RL, RR.
+fn lateral_forces<'a>(log: LabelledLog<'a>) -> Result<[&'a [f64]; 4], KalmanFitError> {
+    Ok([
+        col(log, channels::FY_FL)?,
+        col(log, channels::FY_FR)?,
+        col(log, channels::FY_RL)?,
+        col(log, channels::FY_RR)?,
+    ])
+}
+
 /// The logged kinematic slip angles `[alpha_F, alpha_R]` of sample `i`.
 fn kinematic_slip(car: &SingleTrackCar, vx: f64, beta: f64, r: f64, delta_sw: f64) -> [f64; 2] {
     let vy = vx * beta.tan();
@@ -265,15 +275,7 @@ pub fn fit_ay_gain(logs: &[LabelledLog<'_>], car: &SingleTrackCar) -> Result<f64
     for &log in logs {
         let ay = col(log, channels::AY)?;
         let dsw = col(log, channels::DELTA_SW)?;
-        let f: Vec<&[f64]> = [
-            channels::FY_FL,
-            channels::FY_FR,
-            channels::FY_RL,
-            channels::FY_RR,
-        ]
-        .iter()
-        .map(|c| col(log, c))
-        .collect::<Result<_, _>>()?;
+        let f = lateral_forces(log)?;
         for i in 0..ay.len() {
             let cd = (dsw[i] / car.steering_ratio).cos();
             let a = ((f[0][i] + f[1][i]) * cd + f[2][i] + f[3][i]) / car.mass;
@@ -466,15 +468,7 @@ pub fn score(
         let s = filter.run(log)?;
         let (vx, dsw) = (col(log, channels::VX)?, col(log, channels::DELTA_SW)?);
         let (beta, r) = (col(log, channels::BETA)?, col(log, channels::YAW_RATE)?);
-        let f: Vec<&[f64]> = [
-            channels::FY_FL,
-            channels::FY_FR,
-            channels::FY_RL,
-            channels::FY_RR,
-        ]
-        .iter()
-        .map(|c| col(log, c))
-        .collect::<Result<_, _>>()?;
+        let f = lateral_forces(log)?;
         for i in 0..vx.len() {
             if vx[i].abs() >= min_speed {
                 pools[0].add(beta[i], s.beta[i]);

@@ -199,6 +199,25 @@ impl ArchChoice {
         }
     }
 
+    /// The candidates trained for this choice on `spec`: [`Self::candidates`], with the
+    /// grey-box replaced by the plain network where `spec` has no physical structure
+    /// ([`crate::estimators::greybox::LinearPhysics::structure`]: slip) and repeats dropped.
+    pub fn candidates_for(self, spec: &EstimatorSpec) -> Vec<Candidate> {
+        let structured = crate::estimators::greybox::LinearPhysics::structure(spec).is_some();
+        let mut out: Vec<Candidate> = Vec::new();
+        for &c in self.candidates() {
+            let c = if c.greybox && !structured {
+                Candidate::MLP
+            } else {
+                c
+            };
+            if !out.contains(&c) {
+                out.push(c);
+            }
+        }
+        out
+    }
+
     /// Lower-case name.
     pub fn name(self) -> &'static str {
         match self {

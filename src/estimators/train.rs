@@ -256,12 +256,10 @@ impl Candidates {
                 let allowed: Vec<TrainedEstimator> = c
                     .iter()
                     .filter(|t| {
-                        plan.choice(&t.spec).candidates().iter().any(|c| {
-                            c.name() == t.structure()
-                                || (c.greybox
-                                    && t.structure() == "mlp"
-                                    && LinearPhysics::structure(&t.spec).is_none())
-                        })
+                        plan.choice(&t.spec)
+                            .candidates_for(&t.spec)
+                            .iter()
+                            .any(|c| c.name() == t.structure())
                     })
                     .cloned()
                     .collect();
@@ -408,27 +406,11 @@ pub fn train_candidates_over_seeds(
             let set = candidates.len();
             let stream = stream_seed(c.seed, &spec.name);
             let mut group: Group = Vec::new();
-            for &cand in cfg.arch.choice(spec).candidates() {
+            for cand in cfg.arch.choice(spec).candidates_for(spec) {
                 let (on, p) = match (cand.greybox, &physics[set]) {
-                    (false, _) => (set, None),
                     (true, Some((residual, p))) => (*residual, Some(p.clone())),
-                    // No structure for this estimator (slip): the plain candidate stands in,
-                    // unless it is trained already.
-                    (true, None) => {
-                        if group.iter().any(|(c, ..)| *c == Candidate::MLP) {
-                            continue;
-                        }
-                        (set, None)
-                    }
+                    _ => (set, None),
                 };
-                let cand = if p.is_none() && cand.greybox {
-                    Candidate::MLP
-                } else {
-                    cand
-                };
-                if group.iter().any(|(c, ..)| *c == cand) {
-                    continue;
-                }
                 let first = starts.len();
                 for r in 0..cfg.restarts {
                     starts.push(Start {
@@ -856,15 +838,18 @@ pub(crate) mod tests {
             ..TrainConfig::new(3)
         };
         let seeds = [3, 4];
-        let cands = train_candidates_over_seeds(
-            &specs,
-            &logs,
-            &cfg,
-            &seeds,
-            &mut CpuEngine::new(),
-            &mut |_| {},
-        )
-        .unwrap();
+        let run = || {
+            train_candidates_over_seeds(
+                &specs,
+                &logs,
+                &cfg,
+                &seeds,
+                &mut CpuEngine::new(),
+                &mut |_| {},
+            )
+            .unwrap()
+        };
+        let cands = run();
         assert_eq!(cands.len(), 2);
         for c in &cands {
             let chosen = c.chosen().unwrap();
@@ -900,15 +885,7 @@ pub(crate) mod tests {
             }
         }
         // The same run again gives the same models.
-        let again = train_candidates_over_seeds(
-            &specs,
-            &logs,
-            &cfg,
-            &seeds,
-            &mut CpuEngine::new(),
-            &mut |_| {},
-        )
-        .unwrap();
+        let again = run();
         assert_eq!(
             cands[0].chosen().unwrap().to_json(),
             again[0].chosen().unwrap().to_json()

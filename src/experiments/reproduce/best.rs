@@ -72,7 +72,7 @@ pub(super) fn evaluate(
         .map(|(c, r)| Ok((c.clone(), on(r.labelled())?)))
         .collect::<Result<Vec<_>, ReproduceError>>()?;
     Ok(Some(Best {
-        models: models.clone(),
+        models: best.models,
         dlc,
         cease,
         eq5,

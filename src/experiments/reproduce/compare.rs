@@ -5,8 +5,8 @@
 //! every estimator's total error on each test condition against its physical baseline. Written
 //! as a report section and as `training-sets.csv` and `training-sets.json`.
 
-use super::stages::{Logs, Setup, Sink, Trained};
-use super::{Event, ReproduceConfig, ReproduceError};
+use super::stages::{train_event, Logs, Setup, Sink, Trained};
+use super::{ReproduceConfig, ReproduceError};
 use crate::data::noise::NoiseModel;
 use crate::engine::GradientEngine;
 use crate::estimators::evaluate::{
@@ -14,7 +14,7 @@ use crate::estimators::evaluate::{
 };
 use crate::estimators::integrated::IntegratedModel;
 use crate::estimators::reference::Reference;
-use crate::estimators::train::{train_estimators_over_seeds, TrainProgress};
+use crate::estimators::train::train_estimators_over_seeds;
 use crate::experiments::evaluation::{combined, num, opt};
 use crate::experiments::report::{Document, Item};
 use crate::experiments::robustness::{self, DegradationRow};
@@ -170,18 +170,8 @@ pub(super) fn compare(
         &seeds,
         engine,
         &mut |p| {
-            if let TrainProgress::Round {
-                round,
-                active,
-                networks,
-                ..
-            } = p
-            {
-                progress(Event::Train {
-                    round: *round,
-                    active: *active,
-                    networks: *networks,
-                })
+            if let Some(e) = train_event(p) {
+                progress(e)
             }
         },
     )?;

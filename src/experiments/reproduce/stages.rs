@@ -233,6 +233,23 @@ pub fn seed_model_path(path: &Path, seed: u64) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// The report's event for a training round (none for the dataset reports).
+pub(super) fn train_event(p: &TrainProgress) -> Option<Event> {
+    match p {
+        TrainProgress::Round {
+            round,
+            active,
+            networks,
+            ..
+        } => Some(Event::Train {
+            round: *round,
+            active: *active,
+            networks: *networks,
+        }),
+        TrainProgress::Datasets(_) => None,
+    }
+}
+
 /// Trains `specs` on the training logs, every seed's networks in one batch, and writes
 /// `out/estimators.json` (the first seed's model, exported to `out/export`) and, with more
 /// than one seed, every seed's model as `out/estimators.seed-S.json`.
@@ -248,18 +265,8 @@ pub(super) fn train(
     let progress = &mut sink.progress;
     let candidates =
         train_candidates_over_seeds(specs, &train_logs, train_cfg, seeds, engine, &mut |p| {
-            if let TrainProgress::Round {
-                round,
-                active,
-                networks,
-                ..
-            } = p
-            {
-                progress(Event::Train {
-                    round: *round,
-                    active: *active,
-                    networks: *networks,
-                })
+            if let Some(e) = train_event(p) {
+                progress(e)
             }
         })?;
     let paper = candidates

@@ -196,31 +196,35 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
             let at = format!("{en}:net{m}");
             let (ni, nh) = (n.layout.inputs, n.layout.hidden);
             let mut u = x.clone();
-            // The unclamped normalised inputs, which a cascade's direct terms read.
-            let mut u_direct = x.clone();
+            // A cascade's direct terms read the inputs normalised but unclamped: their own
+            // node where the hidden layer's inputs are clamped.
+            let mut u_direct = None;
             if n.norm.is_some() {
                 let maps: Vec<[f64; 4]> = (0..ni).map(|i| n.input_map(i).expect("norm")).collect();
                 let col = |j: usize| maps.iter().map(|r| r[j]).collect::<Vec<f64>>();
                 let lo = g.constant(&format!("{at}:lo"), &[ni], &col(0));
                 let gain = g.constant(&format!("{at}:gain"), &[ni], &col(2));
                 let off = g.constant(&format!("{at}:offset"), &[ni], &col(3));
+                let normalise = |g: &mut Graph, v: &str, names: [&str; 3]| {
+                    let d = g.node("Sub", &[v, &lo], &format!("{at}:{}", names[0]));
+                    let s = g.node("Mul", &[&d, &gain], &format!("{at}:{}", names[1]));
+                    g.node("Add", &[&s, &off], &format!("{at}:{}", names[2]))
+                };
                 if n.layout.skips() > 0 && e.clamp {
-                    let d = g.node("Sub", &[&u, &lo], &format!("{at}:raw_shifted"));
-                    let s = g.node("Mul", &[&d, &gain], &format!("{at}:raw_scaled"));
-                    u_direct = g.node("Add", &[&s, &off], &format!("{at}:u_raw"));
+                    u_direct = Some(normalise(
+                        &mut g,
+                        &u,
+                        ["raw_shifted", "raw_scaled", "u_raw"],
+                    ));
                 }
                 if e.clamp {
                     let hi = g.constant(&format!("{at}:hi"), &[ni], &col(1));
                     let a = g.node("Max", &[&u, &lo], &format!("{at}:above_lo"));
                     u = g.node("Min", &[&a, &hi], &format!("{at}:clamped"));
                 }
-                let d = g.node("Sub", &[&u, &lo], &format!("{at}:shifted"));
-                let s = g.node("Mul", &[&d, &gain], &format!("{at}:scaled"));
-                u = g.node("Add", &[&s, &off], &format!("{at}:u"));
-                if !(n.layout.skips() > 0 && e.clamp) {
-                    u_direct = u.clone();
-                }
+                u = normalise(&mut g, &u, ["shifted", "scaled", "u"]);
             }
+            let u_direct = u_direct.unwrap_or_else(|| u.clone());
             let p = &n.params;
             let l = n.layout;
             // W1 transposed to [I, H] so that U [N, I] x W1t gives [N, H].
