@@ -57,14 +57,14 @@ fn fma_peak() -> f64 {
 }
 
 /// FMA-class (FMA, multiply) vector instructions per 256-bit lane vector of pairs, as counted
-/// in `engine::cpu::kernel`'s docs: f64 (4 pairs) `2 I + 19` with the gradient, `I + 17`
-/// without; f32 (8 pairs) `2 I + 14` and `I + 12`.
+/// in `engine::cpu::kernel`'s docs: f64 (4 pairs) `2 I + 14` with the gradient, `I + 12`
+/// without; f32 (8 pairs) `2 I + 10` and `I + 8`.
 fn fma_per_vector(precision: Precision, inputs: usize, gradient: bool) -> usize {
     match (precision, gradient) {
-        (Precision::F64, true) => 2 * inputs + 19,
-        (Precision::F64, false) => inputs + 17,
-        (Precision::F32, true) => 2 * inputs + 14,
-        (Precision::F32, false) => inputs + 12,
+        (Precision::F64, true) => 2 * inputs + 14,
+        (Precision::F64, false) => inputs + 12,
+        (Precision::F32, true) => 2 * inputs + 10,
+        (Precision::F32, false) => inputs + 8,
     }
 }
 

@@ -36,22 +36,29 @@
 //! | path | pairs per register | forward sums | activation | backward sums | gradient | loss only | of which FMA-class (gradient / loss) |
 //! |---|---|---|---|---|---|---|---|
 //! | AVX-512 f64 | 8 | `I + 1` | 18 | `4 + I` | `2 I + 23` | `I + 19` | - |
-//! | AVX2 f64 | 4 | `I + 1` | 21 + `vdivpd` | `4 + I` | `2 I + 27` | `I + 23` | `2 I + 19` / `I + 17` |
-//! | AVX2 f32 | 8 | `I + 1` | 16 + `vdivps` | `4 + I` | `2 I + 22` | `I + 18` | `2 I + 14` / `I + 12` |
+//! | AVX2 f64 | 4 | `I + 1` | 18 + `vdivpd` | `4 + I` | `2 I + 24` | `I + 20` | `2 I + 14` / `I + 12` |
+//! | AVX2 f32 | 8 | `I + 1` | 14 + `vdivps` | `4 + I` | `2 I + 20` | `I + 16` | `2 I + 10` / `I + 8` |
 //!
-//! The FMA-class instructions (fused multiply-adds and multiplies: the forward sums, the
-//! reduction, the polynomial and `1 + 2^y` of the activation, and `e s`, `e s (1 - s)` and
-//! the input terms of the backward pass) can only issue on the two FMA pipes of an AMD Zen or
-//! Intel core; the clamps, subtractions, integer exponent steps and plain adds go to the other
+//! (plus, per hidden unit and block of eight registers, `I + 1` scalar multiplies that fold the
+//! activation's scale into the unit's weights: see [`Activation::SCALE`]). The FMA-class
+//! instructions (fused multiply-adds and multiplies: the forward sums, the polynomial and `1 +
+//! 2^y` of the activation, and `e s`, `e s (1 - s)` and the input terms of the backward pass)
+//! can only issue on the two FMA pipes of an AMD Zen or Intel core; the clamps, the range
+//! reduction's add and subtractions, the integer exponent steps and plain adds go to the other
 //! pipes and the division to the divider. Two FMA-class instructions per cycle is therefore the
-//! kernels' limit on AVX2: 2.9 cycles per pair for f64 with `I = 2`, 1.1 cycles for f32. The
-//! AVX2 activations evaluate their polynomial by Estrin's scheme, three (f64) and two (f32)
-//! multiplies more than Horner's, for a dependency chain half as long: with Horner's the
-//! kernels ran at 2.7-3.3 times that limit (the chains of the four lane vectors of a block did
-//! not overlap enough), with Estrin's at 1.9-2.1 times it, 1.3-1.5 times faster.
-//! `benches/programs/kernel_roofline.rs` measures the FMA rate of the core it runs on and the
-//! kernels' time against that limit (BENCHMARKS.md has the figures). The loss-only kernel skips
-//! the backward sums: `I + 4` fewer instructions per vector.
+//! kernels' limit on AVX2: 2.25 cycles per pair for f64 with `I = 2`, 0.88 cycles for f32.
+//!
+//! How the AVX2 activations got there (each step measured with
+//! `benches/programs/kernel_roofline.rs`, BENCHMARKS.md): a polynomial in Horner's scheme
+//! applied to one register at a time ran at 2.7-3.3 times the limit of its day (the chains of
+//! the four lane vectors of a block did not overlap enough); Estrin's scheme (three more
+//! multiplies for f64, two for f32, half the chain) brought that to 1.9-2.1 times. Now the
+//! activation takes a whole block (eight registers) and runs Horner's scheme on all eight in
+//! lock step: eight independent chains of multiply-adds cover the multiply-add's latency on
+//! both pipes, with Horner's fewer instructions, and the scale `2 log2(e)` folded into the
+//! hidden weights removes the range reduction's two multiplies: 18-25 % less time for the f64
+//! loss and gradient, 24-31 % less for f32 (one thread, the peers' three shapes).
+//! The loss-only kernel skips the backward sums: `I + 4` fewer instructions per vector.
 
 // Lanes and blocks are indexed explicitly: the fixed-size loops are what the vectoriser maps
 // onto registers.
@@ -129,15 +136,25 @@ impl Real for f32 {
 
 use crate::nn::activation::{tanh, LOG2E, TANH_CLAMP};
 
-/// The activation `s = (1 - tanh a) / 2` of a lane vector of `L` values of type `T` (see the
-/// module docs), the one instruction-set-specific step of the kernels. The kernels are generic
-/// over it: [`Portable`] evaluates a portable function lane by lane; the tokens
-/// [`crate::simd::Avx2Fma`] and [`crate::simd::Avx512`] run [`avx2`] and [`avx512`]. A wide
-/// activation needs a token, and only feature detection makes tokens, so safe code cannot run
-/// wide instructions on a processor without them.
+/// `2 log2(e)`: the AVX2 activations and the f32 activation take `y = 2 log2(e) a`, so that
+/// `(1 - tanh a) / 2 = 1 / (1 + 2^y)` needs no multiply before its range reduction.
+pub const Y_SCALE: f64 = 2.0 * LOG2E;
+
+/// The activation `s = (1 - tanh a) / 2` of a block of [`BLOCK`] lane vectors of `L` values of
+/// type `T` (see the module docs), the one instruction-set-specific step of the kernels. The
+/// kernels are generic over it: [`Portable`] evaluates a portable function lane by lane; the
+/// tokens [`crate::simd::Avx2Fma`] and [`crate::simd::Avx512`] run [`avx2`] and [`avx512`]. A
+/// wide activation needs a token, and only feature detection makes tokens, so safe code cannot
+/// run wide instructions on a processor without them.
+///
+/// An activation takes its argument scaled by [`Activation::SCALE`]: the kernels fold the
+/// factor into each hidden unit's weights and bias (`(c w) . x + c b`), so the forward sums
+/// deliver `y = c a` at no extra cost per sample.
 pub trait Activation<T: Real, const L: usize>: Copy {
-    /// `(1 - tanh a) / 2`, lane by lane.
-    fn half_one_minus_tanh(self, a: &[T; L]) -> [T; L];
+    /// The factor `c` of the argument: `half_one_minus_tanh` receives `y = c a`.
+    const SCALE: f64;
+    /// `s = (1 - tanh(y / SCALE)) / 2` of every lane of the block `y`, written to `s`.
+    fn half_one_minus_tanh(self, y: &[[T; L]; BLOCK], s: &mut [[T; L]; BLOCK]);
 }
 
 /// The portable activation, for any processor: [`tanh`] lane by lane in f64,
@@ -146,28 +163,34 @@ pub trait Activation<T: Real, const L: usize>: Copy {
 pub struct Portable;
 
 impl Activation<f64, LANES> for Portable {
+    const SCALE: f64 = 1.0;
     #[inline(always)]
-    fn half_one_minus_tanh(self, a: &V) -> V {
-        let mut s = [0.0; LANES];
-        for l in 0..LANES {
-            s[l] = (-0.5f64).mul_add(tanh(a[l]), 0.5);
+    fn half_one_minus_tanh(self, a: &[V; BLOCK], s: &mut [V; BLOCK]) {
+        for k in 0..BLOCK {
+            for l in 0..LANES {
+                s[k][l] = (-0.5f64).mul_add(tanh(a[k][l]), 0.5);
+            }
         }
-        s
     }
 }
 
 impl Activation<f32, LANES_F32> for Portable {
+    const SCALE: f64 = Y_SCALE;
     #[inline(always)]
-    fn half_one_minus_tanh(self, a: &V32) -> V32 {
-        let mut s = [0.0; LANES_F32];
-        for l in 0..LANES_F32 {
-            s[l] = half_one_minus_tanh_f32(a[l]);
+    fn half_one_minus_tanh(self, y: &[V32; BLOCK], s: &mut [V32; BLOCK]) {
+        for k in 0..BLOCK {
+            for l in 0..LANES_F32 {
+                s[k][l] = half_one_minus_tanh_f32(y[k][l]);
+            }
         }
-        s
     }
 }
 
-/// `|x|` above which `tanh(x)` rounds to `+-1` in f32 (`tanh(9.1) = 1 - 2.5e-8`).
+/// `|y|` above which `1 / (1 + 2^y)` is `0` or `1` to f32's precision: `y = 2 log2(e) 9.1`
+/// (`tanh(9.1) = 1 - 2.5e-8`).
+pub const Y_CLAMP_F32: f32 = (Y_SCALE * 9.1) as f32;
+
+/// `|x|` above which `tanh(x)` rounds to `+-1` in f32, the clamp [`Y_CLAMP_F32`] in `x`.
 pub const TANH_CLAMP_F32: f32 = 9.1;
 
 /// `2^u` on `|u| <= 1/2` in f32, constant term first: a degree-6 minimax fit of the relative
@@ -185,82 +208,88 @@ pub const EXP2_POLY_F32: [f32; 7] = [
 /// `1.5 * 2^23`: adding it rounds a small f32 to an integer held in the low mantissa bits.
 pub const ROUND_MAGIC_F32: f32 = 12_582_912.0;
 
-/// `(1 - tanh x) / 2 = 1 / (1 + 2^y)`, `y = 2 log2(e) x`, in f32, without branches: `x`
-/// clamped to `|x| <= 9.1`, `y = n + u` with `|u| <= 1/2`, [`EXP2_POLY_F32`] for `2^u`, the
-/// exponent bits `(n + 127) << 23` for `2^n`, one division. The same steps as the AVX2 f32
-/// activation ([`avx2::half_one_minus_tanh16`]), so the two agree bit for bit; absolute error
-/// of the derived `tanh` below 2.5e-7 (tested against `f64::tanh`).
+/// `(1 - tanh a) / 2 = 1 / (1 + 2^y)` of `y = 2 log2(e) a` ([`Y_SCALE`]) in f32, without
+/// branches: `y` clamped to `|y| <= 26.3` ([`Y_CLAMP_F32`]), `y = n + u` with `n` the nearest
+/// integer (by the rounding constant) and `u = y - n` exactly, [`EXP2_POLY_F32`] for `2^u` by
+/// Horner's scheme, the exponent bits `(n + 127) << 23` for `2^n`, one division. The same
+/// steps as the AVX2 f32 activation ([`avx2::half_one_minus_tanh_block_f32`]), so the two
+/// agree bit for bit; absolute error of the derived `tanh` below 2.5e-7 (tested against
+/// `f64::tanh`, with the argument's own rounding `y = fl(c a)` included).
 #[inline(always)]
-pub fn half_one_minus_tanh_f32(x: f32) -> f32 {
+pub fn half_one_minus_tanh_f32(y: f32) -> f32 {
     // NaN fails both comparisons and goes on as NaN.
-    let x = if x > TANH_CLAMP_F32 {
-        TANH_CLAMP_F32
-    } else {
-        x
-    };
-    let x = if x < -TANH_CLAMP_F32 {
-        -TANH_CLAMP_F32
-    } else {
-        x
-    };
-    let c = (2.0 * LOG2E) as f32;
-    let kb = x.mul_add(c, ROUND_MAGIC_F32);
-    let n = kb - ROUND_MAGIC_F32;
-    let u = x.mul_add(c, -n);
-    // Estrin's scheme: a dependency chain of three steps instead of Horner's six.
+    let y = if y > Y_CLAMP_F32 { Y_CLAMP_F32 } else { y };
+    let y = if y < -Y_CLAMP_F32 { -Y_CLAMP_F32 } else { y };
+    let kb = y + ROUND_MAGIC_F32;
+    // n exactly, and u = y - n exactly (|u| <= 1/2 and y within a factor 2 of n, or n = 0).
+    let u = y - (kb - ROUND_MAGIC_F32);
     let c = &EXP2_POLY_F32;
-    let (u2, u4) = (u * u, (u * u) * (u * u));
-    let b0 = c[3].mul_add(u, c[2]).mul_add(u2, c[1].mul_add(u, c[0]));
-    let b1 = c[6].mul_add(u2, c[5].mul_add(u, c[4]));
-    let p = b1.mul_add(u4, b0);
+    let mut p = c[6];
+    for k in (0..6).rev() {
+        p = p.mul_add(u, c[k]);
+    }
     let scale = f32::from_bits(kb.to_bits().wrapping_add(127) << 23);
     1.0 / p.mul_add(scale, 1.0)
 }
 
+/// The wide activations, one impl per (token, element type): the token's `SCALE` and the
+/// function of [`avx2`] or [`avx512`] it runs on a block.
 #[cfg(target_arch = "x86_64")]
-impl Activation<f64, LANES> for crate::simd::Avx512 {
-    #[inline(always)]
-    fn half_one_minus_tanh(self, a: &V) -> V {
-        // SAFETY: a token exists only where AVX-512F and DQ were detected.
-        unsafe { avx512::half_one_minus_tanh8(a) }
-    }
+macro_rules! wide_activation {
+    ($token:ty, $t:ty, $l:expr, $scale:expr, $run:expr $(,)?) => {
+        impl Activation<$t, $l> for $token {
+            const SCALE: f64 = $scale;
+            #[inline(always)]
+            fn half_one_minus_tanh(self, y: &[[$t; $l]; BLOCK], s: &mut [[$t; $l]; BLOCK]) {
+                // SAFETY: a token exists only where the features of the function it runs were
+                // detected (an AVX-512 token also proves AVX2 and FMA).
+                unsafe { $run(y, s) }
+            }
+        }
+    };
 }
 
 #[cfg(target_arch = "x86_64")]
-impl Activation<f32, LANES_F32> for crate::simd::Avx512 {
-    #[inline(always)]
-    fn half_one_minus_tanh(self, a: &V32) -> V32 {
-        // SAFETY: an AVX-512 token exists only where AVX2 and FMA were detected too.
-        unsafe { avx2::half_one_minus_tanh16(a) }
-    }
-}
-
+wide_activation!(
+    crate::simd::Avx512,
+    f64,
+    LANES,
+    1.0,
+    avx512::half_one_minus_tanh_block,
+);
 #[cfg(target_arch = "x86_64")]
-impl Activation<f64, LANES> for crate::simd::Avx2Fma {
-    #[inline(always)]
-    fn half_one_minus_tanh(self, a: &V) -> V {
-        // SAFETY: a token exists only where AVX2 and FMA were detected.
-        unsafe { avx2::half_one_minus_tanh8(a) }
-    }
-}
-
+wide_activation!(
+    crate::simd::Avx512,
+    f32,
+    LANES_F32,
+    Y_SCALE,
+    avx2::half_one_minus_tanh_block_f32,
+);
 #[cfg(target_arch = "x86_64")]
-impl Activation<f32, LANES_F32> for crate::simd::Avx2Fma {
-    #[inline(always)]
-    fn half_one_minus_tanh(self, a: &V32) -> V32 {
-        // SAFETY: a token exists only where AVX2 and FMA were detected.
-        unsafe { avx2::half_one_minus_tanh16(a) }
-    }
-}
+wide_activation!(
+    crate::simd::Avx2Fma,
+    f64,
+    LANES,
+    Y_SCALE,
+    avx2::half_one_minus_tanh_block,
+);
+#[cfg(target_arch = "x86_64")]
+wide_activation!(
+    crate::simd::Avx2Fma,
+    f32,
+    LANES_F32,
+    Y_SCALE,
+    avx2::half_one_minus_tanh_block_f32,
+);
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx2 {
     //! `tanh` for AVX2 and FMA, designed for what those instructions offer: no 16-entry
     //! permute (so no table), no `vscalefpd` (so `2^n` by integer adds and shifts into the
     //! exponent field) and no f64 reciprocal estimate (so one `vdivpd`, which runs on the
-    //! divider beside the FMA pipes). 22 instructions per four values, 21 of them on the FMA
-    //! and vector-integer pipes.
-    use super::{LANES, LOG2E, TANH_CLAMP, V};
+    //! divider beside the FMA pipes). 19 instructions per four values, 11 of them on the FMA
+    //! pipes.
+    use super::{BLOCK, LANES, TANH_CLAMP, V, V32};
     use std::arch::x86_64::*;
 
     /// `2^u` on `|u| <= 1/2`, constant term first: `1 + c1 u + ... + c10 u^10`, the ten
@@ -284,131 +313,124 @@ pub mod avx2 {
     /// `1.5 * 2^52`: adding it rounds to an integer `n`, held in the low mantissa bits.
     const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 
-    /// `q = (1 - tanh x) / 2 = 1 / (1 + 2^y)`, `y = 2 log2(e) x`, for four lanes: `x` clamped
-    /// to `|x| <= 19.1` (so `|y| <= 55.2` and every `2^n` is a normal number); `y = n + u`
-    /// with `n` the nearest integer and `|u| <= 1/2` (Muller, "Elementary Functions", 3rd ed.
-    /// 2016, ch. 11); `2^u` by the degree-10 polynomial; `2^n` built as the bits `(n + 1023)
-    /// << 52` from the rounding constant's low mantissa bits; `1 + 2^n p(u)` as one fused
-    /// multiply-add; the reciprocal by one correctly rounded division.
+    /// `|y|` above which `1 / (1 + 2^y)` is `0` or `1` in f64: `2 log2(e) 19.1` (`|y| <=
+    /// 55.2`, so every `2^n` below is a normal number).
+    const Y_CLAMP: f64 = super::Y_SCALE * TANH_CLAMP;
+
+    /// Lane vectors of a block, in 256-bit registers.
+    const R: usize = 2 * BLOCK;
+
+    /// `q = (1 - tanh a) / 2 = 1 / (1 + 2^y)` of every lane of a block of `y = 2 log2(e) a`
+    /// ([`super::Y_SCALE`]): `y` clamped to [`Y_CLAMP`]; `y = n + u` with `n` the nearest
+    /// integer (added to and subtracted from the rounding constant) and `u = y - n` exactly
+    /// (`|u| <= 1/2`; Muller, "Elementary Functions", 3rd ed. 2016, ch. 11); `2^u` by the
+    /// degree-10 polynomial in Horner's scheme; `2^n` built as the bits `(n + 1023) << 52` from
+    /// the rounding constant's low mantissa bits; `1 + 2^n p(u)` as one fused multiply-add; the
+    /// reciprocal by one correctly rounded division.
     ///
-    /// Instructions per four values: clamp 2, reduction 3, polynomial 13 (Estrin's scheme: the
-    /// powers `u^2`, `u^4`, `u^8` and ten multiply-adds), `2^n` 2 (integer add and shift), `1 +
-    /// 2^y` 1, division 1: 22. Since `|dq/q| <= |de/e| / 4` for `e =
-    /// 2^y`, the result's absolute error stays near one rounding of `q` (measured against
-    /// `f64::tanh` for the derived `tanh`: see `tests::avx2_tanh_matches_std`). `x = 0` gives
-    /// exactly `1/2`, `+-inf` and huge values give exactly `0` and `1`, NaN propagates
-    /// (`vminpd`/`vmaxpd` return the NaN operand placed second, and NaN stays NaN through the
-    /// polynomial and the multiply-add whatever the exponent bits are).
+    /// The block's eight registers go through each step together: Horner's chain of ten
+    /// dependent multiply-adds (four cycles each) has eight independent chains beside it, which
+    /// is what keeps both FMA pipes busy (two per cycle), with Horner's ten multiply-adds
+    /// instead of Estrin's thirteen instructions and without Estrin's powers of `u` in
+    /// registers. (Pinning the lock step with an empty `asm!` barrier after each step, against
+    /// the compiler's reordering, measured no faster.)
+    ///
+    /// Instructions per four values: clamp 2, reduction 3 (an add and two subtractions: with
+    /// the scale folded into the weights no multiply is left), polynomial 10, `2^n` 2 (integer
+    /// add and shift), `1 + 2^y` 1, division 1: 19, of which 11 on the FMA pipes. Since
+    /// `|dq/q| <= |de/e| / 4` for `e = 2^y`, the result's absolute error stays near one
+    /// rounding of `q` (measured against `f64::tanh` for the derived `tanh`: see
+    /// `tests::avx2_tanh_matches_std`). `y = 0` gives exactly `1/2`, `+-inf` and huge values
+    /// give exactly `0` and `1`, NaN propagates (`vminpd`/`vmaxpd` return the NaN operand
+    /// placed second, and NaN stays NaN through the polynomial and the multiply-add whatever
+    /// the exponent bits are).
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
     #[inline]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn half_one_minus_tanh4(x: __m256d) -> __m256d {
+    pub unsafe fn half_one_minus_tanh_block(y: &[V; BLOCK], q: &mut [V; BLOCK]) {
+        let src = y.as_ptr() as *const f64;
+        let dst = q.as_mut_ptr() as *mut f64;
         let one = _mm256_set1_pd(1.0);
-        let x = _mm256_min_pd(_mm256_set1_pd(TANH_CLAMP), x);
-        let x = _mm256_max_pd(_mm256_set1_pd(-TANH_CLAMP), x);
-        let c = _mm256_set1_pd(2.0 * LOG2E);
         let magic = _mm256_set1_pd(ROUND_MAGIC);
-        let kb = _mm256_fmadd_pd(x, c, magic);
-        // n exactly; u = y - n in [-1/2, 1/2] with one rounding.
-        let n = _mm256_sub_pd(kb, magic);
-        let u = _mm256_fmsub_pd(x, c, n);
-        // Estrin's scheme: the same polynomial with a dependency chain of five steps instead
-        // of Horner's ten, so that the out-of-order core overlaps more activations.
-        let c = |k: usize| _mm256_set1_pd(EXP2_POLY[k]);
-        let u2 = _mm256_mul_pd(u, u);
-        let u4 = _mm256_mul_pd(u2, u2);
-        let u8 = _mm256_mul_pd(u4, u4);
-        let a0 = _mm256_fmadd_pd(c(1), u, c(0));
-        let a1 = _mm256_fmadd_pd(c(3), u, c(2));
-        let a2 = _mm256_fmadd_pd(c(5), u, c(4));
-        let a3 = _mm256_fmadd_pd(c(7), u, c(6));
-        let a4 = _mm256_fmadd_pd(c(9), u, c(8));
-        let b0 = _mm256_fmadd_pd(a1, u2, a0);
-        let b1 = _mm256_fmadd_pd(a3, u2, a2);
-        let b2 = _mm256_fmadd_pd(c(10), u2, a4);
-        let d0 = _mm256_fmadd_pd(b1, u4, b0);
-        let p = _mm256_fmadd_pd(b2, u8, d0);
-        // kb's mantissa is 2^51 + n; shifting left by 52 keeps the low 12 bits of n + 1023,
-        // which lie in [968, 1079]: the biased exponent of 2^n, with a zero sign bit.
-        let e = _mm256_add_epi64(_mm256_castpd_si256(kb), _mm256_set1_epi64x(1023));
-        let scale = _mm256_castsi256_pd(_mm256_slli_epi64::<52>(e));
-        let d = _mm256_fmadd_pd(p, scale, one);
-        _mm256_div_pd(one, d)
+        let (hi, lo) = (_mm256_set1_pd(Y_CLAMP), _mm256_set1_pd(-Y_CLAMP));
+        let mut kb = [_mm256_setzero_pd(); R];
+        let mut u = [_mm256_setzero_pd(); R];
+        for r in 0..R {
+            let v = _mm256_max_pd(lo, _mm256_min_pd(hi, _mm256_loadu_pd(src.add(4 * r))));
+            kb[r] = _mm256_add_pd(v, magic);
+            u[r] = _mm256_sub_pd(v, _mm256_sub_pd(kb[r], magic));
+        }
+        let mut p = [_mm256_set1_pd(EXP2_POLY[10]); R];
+        for c in EXP2_POLY[..10].iter().rev() {
+            let c = _mm256_set1_pd(*c);
+            for r in 0..R {
+                p[r] = _mm256_fmadd_pd(p[r], u[r], c);
+            }
+        }
+        let bias = _mm256_set1_epi64x(1023);
+        for r in 0..R {
+            // kb's mantissa is 2^51 + n; shifting left by 52 keeps the low 12 bits of n + 1023,
+            // which lie in [968, 1079]: the biased exponent of 2^n, with a zero sign bit.
+            let e = _mm256_add_epi64(_mm256_castpd_si256(kb[r]), bias);
+            let scale = _mm256_castsi256_pd(_mm256_slli_epi64::<52>(e));
+            let d = _mm256_fmadd_pd(p[r], scale, one);
+            _mm256_storeu_pd(dst.add(4 * r), _mm256_div_pd(one, d));
+        }
     }
 
-    /// `half_one_minus_tanh4` on the two halves of a lane vector.
+    /// The f32 activation [`super::half_one_minus_tanh_f32`] on a block (eight registers of
+    /// eight lanes), step for step (so bit for bit), the registers going through each step
+    /// together as in [`half_one_minus_tanh_block`]: clamp 2, reduction 3, polynomial 6
+    /// (Horner), `2^n` 2, `1 + 2^y` 1, division 1: 15 instructions per eight values, 7 of them
+    /// on the FMA pipes.
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
     #[inline]
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn half_one_minus_tanh8(a: &V) -> V {
-        let lo = half_one_minus_tanh4(_mm256_loadu_pd(a.as_ptr()));
-        let hi = half_one_minus_tanh4(_mm256_loadu_pd(a.as_ptr().add(4)));
-        let mut out = [0.0; LANES];
-        _mm256_storeu_pd(out.as_mut_ptr(), lo);
-        _mm256_storeu_pd(out.as_mut_ptr().add(4), hi);
-        out
-    }
-
-    /// The f32 activation [`super::half_one_minus_tanh_f32`] on eight lanes, step for step
-    /// (so bit for bit): clamp 2, reduction 3, polynomial 8 (Estrin's scheme), `2^n` 2, `1 +
-    /// 2^y` 1, division 1: 17 instructions per eight values.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2 and FMA.
-    #[inline]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn half_one_minus_tanh_ps(x: __m256) -> __m256 {
-        use super::{EXP2_POLY_F32, ROUND_MAGIC_F32, TANH_CLAMP_F32};
+    pub unsafe fn half_one_minus_tanh_block_f32(y: &[V32; BLOCK], q: &mut [V32; BLOCK]) {
+        use super::{EXP2_POLY_F32, ROUND_MAGIC_F32, Y_CLAMP_F32};
+        let src = y.as_ptr() as *const f32;
+        let dst = q.as_mut_ptr() as *mut f32;
         let one = _mm256_set1_ps(1.0);
-        // vminps/vmaxps return the second operand when one is NaN: NaN goes on as NaN.
-        let x = _mm256_min_ps(_mm256_set1_ps(TANH_CLAMP_F32), x);
-        let x = _mm256_max_ps(_mm256_set1_ps(-TANH_CLAMP_F32), x);
-        let c = _mm256_set1_ps((2.0 * LOG2E) as f32);
         let magic = _mm256_set1_ps(ROUND_MAGIC_F32);
-        let kb = _mm256_fmadd_ps(x, c, magic);
-        let n = _mm256_sub_ps(kb, magic);
-        let u = _mm256_fmsub_ps(x, c, n);
-        // Estrin's scheme, step for step as the portable function.
-        let c = |k: usize| _mm256_set1_ps(EXP2_POLY_F32[k]);
-        let u2 = _mm256_mul_ps(u, u);
-        let u4 = _mm256_mul_ps(u2, u2);
-        let a0 = _mm256_fmadd_ps(c(1), u, c(0));
-        let a1 = _mm256_fmadd_ps(c(3), u, c(2));
-        let a2 = _mm256_fmadd_ps(c(5), u, c(4));
-        let b0 = _mm256_fmadd_ps(a1, u2, a0);
-        let b1 = _mm256_fmadd_ps(c(6), u2, a2);
-        let p = _mm256_fmadd_ps(b1, u4, b0);
-        let e = _mm256_add_epi32(_mm256_castps_si256(kb), _mm256_set1_epi32(127));
-        let scale = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(e));
-        _mm256_div_ps(one, _mm256_fmadd_ps(p, scale, one))
+        let (hi, lo) = (_mm256_set1_ps(Y_CLAMP_F32), _mm256_set1_ps(-Y_CLAMP_F32));
+        let mut kb = [_mm256_setzero_ps(); R];
+        let mut u = [_mm256_setzero_ps(); R];
+        for r in 0..R {
+            // vminps/vmaxps return the second operand when one is NaN: NaN goes on as NaN.
+            let v = _mm256_max_ps(lo, _mm256_min_ps(hi, _mm256_loadu_ps(src.add(8 * r))));
+            kb[r] = _mm256_add_ps(v, magic);
+            u[r] = _mm256_sub_ps(v, _mm256_sub_ps(kb[r], magic));
+        }
+        let mut p = [_mm256_set1_ps(EXP2_POLY_F32[6]); R];
+        for c in EXP2_POLY_F32[..6].iter().rev() {
+            let c = _mm256_set1_ps(*c);
+            for r in 0..R {
+                p[r] = _mm256_fmadd_ps(p[r], u[r], c);
+            }
+        }
+        let bias = _mm256_set1_epi32(127);
+        for r in 0..R {
+            let e = _mm256_add_epi32(_mm256_castps_si256(kb[r]), bias);
+            let scale = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(e));
+            let d = _mm256_fmadd_ps(p[r], scale, one);
+            _mm256_storeu_ps(dst.add(8 * r), _mm256_div_ps(one, d));
+        }
     }
 
-    /// `half_one_minus_tanh_ps` on the two halves of an f32 lane vector.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2 and FMA.
-    #[inline]
-    #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn half_one_minus_tanh16(a: &super::V32) -> super::V32 {
-        let lo = half_one_minus_tanh_ps(_mm256_loadu_ps(a.as_ptr()));
-        let hi = half_one_minus_tanh_ps(_mm256_loadu_ps(a.as_ptr().add(8)));
-        let mut out = [0.0; super::LANES_F32];
-        _mm256_storeu_ps(out.as_mut_ptr(), lo);
-        _mm256_storeu_ps(out.as_mut_ptr().add(8), hi);
-        out
-    }
-
-    /// `tanh x = 1 - 2 q` of one value with [`half_one_minus_tanh8`] (for tests).
+    /// `tanh x = 1 - 2 q` of one value with [`half_one_minus_tanh_block`] (for tests), the
+    /// argument scaled as the kernels scale it (`y = fl(2 log2(e) x)`).
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA.
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn tanh1(x: f64) -> f64 {
-        (-2.0f64).mul_add(half_one_minus_tanh8(&[x; LANES])[0], 1.0)
+        let mut q = [[0.0; LANES]; BLOCK];
+        half_one_minus_tanh_block(&[[super::Y_SCALE * x; LANES]; BLOCK], &mut q);
+        (-2.0f64).mul_add(q[0][0], 1.0)
     }
 }
 
@@ -527,6 +549,19 @@ pub mod avx512 {
         out
     }
 
+    /// [`half_one_minus_tanh8`] on each lane vector of a block: the activation of the AVX-512
+    /// kernels, which take the argument unscaled (`SCALE = 1`).
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F and AVX-512DQ.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    pub unsafe fn half_one_minus_tanh_block(a: &[V; super::BLOCK], q: &mut [V; super::BLOCK]) {
+        for (a, q) in a.iter().zip(q.iter_mut()) {
+            *q = half_one_minus_tanh8(a);
+        }
+    }
+
     /// [`tanh8`] of one value (for tests).
     ///
     /// # Safety
@@ -579,6 +614,7 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
     let b2 = output_offset(rest[0], w2);
     let skip = direct_weights::<T, I>(rest);
     let minus_two = T::from_f64(-2.0);
+    let scale = T::from_f64(A::SCALE);
     let stride = I + 2;
     let need = h_n * BLOCK + h_n * stride;
     if scratch.len() < need {
@@ -608,18 +644,14 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
             .zip(tbuf.chunks_exact_mut(BLOCK))
             .zip(b1.iter().zip(w2))
         {
+            let a = pre_activation(scale, row, bh, &xv);
+            let mut t = [zero; BLOCK];
+            act.half_one_minus_tanh(&a, &mut t);
+            tb.copy_from_slice(&t);
             let vh = minus_two * vh;
             for k in 0..BLOCK {
-                let mut a = [bh; L];
-                for i in 0..I {
-                    for l in 0..L {
-                        a[l] = row[i].mul_add(xv[i][k][l], a[l]);
-                    }
-                }
-                let t = act.half_one_minus_tanh(&a);
-                tb[k] = t;
                 for l in 0..L {
-                    out[k][l] = vh.mul_add(t[l], out[k][l]);
+                    out[k][l] = vh.mul_add(t[k][l], out[k][l]);
                 }
             }
         }
@@ -696,6 +728,7 @@ pub fn loss_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
     let b2 = output_offset(rest[0], w2);
     let skip = direct_weights::<T, I>(rest);
     let minus_two = T::from_f64(-2.0);
+    let scale = T::from_f64(A::SCALE);
     let mut loss = zero;
     let n = chunk.y.len();
     for base in (0..n).step_by(L * BLOCK) {
@@ -710,17 +743,13 @@ pub fn loss_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
             add_direct(wl, &xv, &mut out);
         }
         for (row, (&bh, &vh)) in w1.chunks_exact(I).zip(b1.iter().zip(w2)) {
+            let a = pre_activation(scale, row, bh, &xv);
+            let mut t = [zero; BLOCK];
+            act.half_one_minus_tanh(&a, &mut t);
             let vh = minus_two * vh;
             for k in 0..BLOCK {
-                let mut a = [bh; L];
-                for i in 0..I {
-                    for l in 0..L {
-                        a[l] = row[i].mul_add(xv[i][k][l], a[l]);
-                    }
-                }
-                let t = act.half_one_minus_tanh(&a);
                 for l in 0..L {
-                    out[k][l] = vh.mul_add(t[l], out[k][l]);
+                    out[k][l] = vh.mul_add(t[k][l], out[k][l]);
                 }
             }
         }
@@ -734,6 +763,29 @@ pub fn loss_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
         }
     }
     lane_sum(&loss)
+}
+
+/// The activation's argument for one hidden unit over a block, `y = (c w) . x + c b` with the
+/// activation's scale `c` ([`Activation::SCALE`]) folded into the unit's weights and bias: `I`
+/// multiply-adds per lane vector (`I + 1` scalar multiplies per unit and block, none when `c =
+/// 1`).
+#[inline(always)]
+fn pre_activation<T: Real, const L: usize, const I: usize>(
+    scale: T,
+    row: &[T],
+    bias: T,
+    xv: &[[[T; L]; BLOCK]; I],
+) -> [[T; L]; BLOCK] {
+    let w: [T; I] = std::array::from_fn(|i| row[i] * scale);
+    let mut a = [[bias * scale; L]; BLOCK];
+    for k in 0..BLOCK {
+        for i in 0..I {
+            for l in 0..L {
+                a[k][l] = w[i].mul_add(xv[i][k][l], a[k][l]);
+            }
+        }
+    }
+    a
 }
 
 /// A cascade's direct input-to-output weights from what follows `w2` in the parameters:
@@ -840,14 +892,24 @@ mod tests {
             let x = (k as f64 - 10_000.0) * 0.002_7;
             assert!(t(x).abs() <= 1.0, "|tanh({x})| > 1");
         }
-        // Each lane is computed on its own.
+        // Each lane of each lane vector of a block is computed on its own.
         let a: V = [-30.0, -1.0, -0.25, 0.0, 1e-9, 0.5, 3.0, f64::NAN];
+        let block: [V; BLOCK] =
+            std::array::from_fn(|k| std::array::from_fn(|l| a[(l + 3 * k) % LANES]));
+        let y = block.map(|v| v.map(|x| Y_SCALE * x));
+        let mut s = [[0.0; LANES]; BLOCK];
         // SAFETY: as above.
-        let s = unsafe { avx2::half_one_minus_tanh8(&a) };
-        for l in 0..7 {
-            assert!((s[l] - 0.5 * (1.0 - a[l].tanh())).abs() < 1e-15, "lane {l}");
+        unsafe { avx2::half_one_minus_tanh_block(&y, &mut s) };
+        for k in 0..BLOCK {
+            for l in 0..LANES {
+                let x = block[k][l];
+                if x.is_nan() {
+                    assert!(s[k][l].is_nan());
+                } else {
+                    assert!((s[k][l] - 0.5 * (1.0 - x.tanh())).abs() < 1e-15, "x = {x}");
+                }
+            }
         }
-        assert!(s[7].is_nan());
     }
 
     /// Worst absolute error of the f32 `tanh` derived from `s` (`1 - 2 s`, in f64) against
@@ -876,18 +938,22 @@ mod tests {
 
     #[test]
     fn f32_activation_is_accurate_and_exact_where_it_must_be() {
-        let (worst, at) = worst_f32_error(half_one_minus_tanh_f32);
+        // The argument rounded as the kernels round it: y = fl(c x).
+        let s_of_x = |x: f32| half_one_minus_tanh_f32(Y_SCALE as f32 * x);
+        let (worst, at) = worst_f32_error(s_of_x);
         eprintln!("f32 tanh: worst absolute error {worst:e} at x = {at}");
         assert!(worst < 2.5e-7, "worst absolute error {worst:e} at x = {at}");
         assert_eq!(half_one_minus_tanh_f32(0.0), 0.5);
         assert_eq!(
             half_one_minus_tanh_f32(f32::INFINITY),
-            half_one_minus_tanh_f32(TANH_CLAMP_F32)
+            half_one_minus_tanh_f32(Y_CLAMP_F32)
         );
         assert_eq!(half_one_minus_tanh_f32(f32::NEG_INFINITY), 1.0);
         assert!(half_one_minus_tanh_f32(f32::NAN).is_nan());
+        // The clamp in y is the clamp in x of the f32 tanh (and of the exported C's).
+        assert!((Y_CLAMP_F32 / Y_SCALE as f32 - TANH_CLAMP_F32).abs() < 1e-5);
         for k in 0..20_000 {
-            let s = half_one_minus_tanh_f32((k as f32 - 10_000.0) * 0.002);
+            let s = s_of_x((k as f32 - 10_000.0) * 0.002);
             assert!((0.0..=1.0).contains(&s));
         }
     }
@@ -899,19 +965,39 @@ mod tests {
             eprintln!("skipped: this CPU has no AVX2 and FMA");
             return;
         };
-        let mut k = 0u32;
-        while k < 400_000 {
-            let a: V32 = std::array::from_fn(|l| ((k + l as u32) as f32 - 200_000.0) * 6.1e-5);
-            let wide = Activation::<f32, LANES_F32>::half_one_minus_tanh(t, &a);
-            let port = Activation::<f32, LANES_F32>::half_one_minus_tanh(Portable, &a);
-            for l in 0..LANES_F32 {
-                assert_eq!(wide[l].to_bits(), port[l].to_bits(), "x = {}", a[l]);
+        let run = |y: &[V32; BLOCK]| {
+            let (mut wide, mut port) = ([[0.0; LANES_F32]; BLOCK], [[0.0; LANES_F32]; BLOCK]);
+            Activation::<f32, LANES_F32>::half_one_minus_tanh(t, y, &mut wide);
+            Activation::<f32, LANES_F32>::half_one_minus_tanh(Portable, y, &mut port);
+            (wide, port)
+        };
+        let mut j = 0u32;
+        while j < 1_200_000 {
+            let y: [V32; BLOCK] = std::array::from_fn(|k| {
+                std::array::from_fn(|l| {
+                    ((j + (k * LANES_F32 + l) as u32) as f32 - 600_000.0) * 5.0e-5
+                })
+            });
+            let (wide, port) = run(&y);
+            for k in 0..BLOCK {
+                for l in 0..LANES_F32 {
+                    assert_eq!(
+                        wide[k][l].to_bits(),
+                        port[k][l].to_bits(),
+                        "y = {}",
+                        y[k][l]
+                    );
+                }
             }
-            k += LANES_F32 as u32;
+            j += (BLOCK * LANES_F32) as u32;
         }
-        let a: V32 = std::array::from_fn(|l| if l == 3 { f32::NAN } else { l as f32 });
-        let wide = Activation::<f32, LANES_F32>::half_one_minus_tanh(t, &a);
-        assert!(wide[3].is_nan());
+        let y: [V32; BLOCK] = std::array::from_fn(|k| {
+            std::array::from_fn(|l| if l == 3 + k { f32::NAN } else { l as f32 })
+        });
+        let (wide, _) = run(&y);
+        for k in 0..BLOCK {
+            assert!(wide[k][3 + k].is_nan());
+        }
     }
 
     #[test]
