@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""How well can ANY static map of (ax, ay) estimate Fz on the double lane change?
+"""How well can ANY static map of (ax, ay) estimate Fz on a test manoeuvre?
 
 The paper's Fz networks read ax and ay only, so they are static maps Fz = f(ax, ay). This script
 fits least-squares polynomial maps of degree 1..5 in (ax, ay) per wheel and reports the total
@@ -12,10 +12,19 @@ error ||e - y|| / ||y|| (in %, the paper's Fig. 9/11 metric) on the double lane 
   noisy  fitted on eq. 5-noisy copies of the DLC itself, judged on fresh draws: what a map
          that knows both the test manoeuvre and the noise could reach.
 
+With --test another test log is judged instead of the DLC (cease, double_lane_change-slow, ...:
+the file names in OUT/logs; the eq. 5 columns then use that log). With --max the script also
+reports the max error max|e - y| / max|y| (the paper's Fig. 4 metric) of:
+
+  train     the training fit above;
+  minimax   the polynomial of that degree with the smallest max error on the clean test log
+            itself (a linear programme, scipy's linprog): no static map of that degree does
+            better on that log, however it was trained.
+
 Compare the networks' figures in out/report.md (Table 3 and Table 5). Reads the logs that
 `vestim reproduce --out OUT` writes:
 
-    python3 scripts/fz_static_map_floor.py --logs out/logs [--seed 1] [--draws 20]
+    python3 scripts/fz_static_map_floor.py --logs out/logs [--test cease] [--max] [--seed 1] [--draws 20]
 """
 import argparse, csv, os
 
@@ -45,6 +54,27 @@ def total_pct(e, y):
     return 100.0 * np.linalg.norm(e - y) / np.linalg.norm(y)
 
 
+def max_pct(e, y):
+    return 100.0 * np.max(np.abs(e - y)) / np.max(np.abs(y))
+
+
+def minimax(A, y):
+    """The coefficients c minimising max|A c - y| (an LP in (c, t): minimise t, -t <= A c - y <= t)."""
+    from scipy.optimize import linprog
+
+    n, m = A.shape
+    cost = np.zeros(m + 1)
+    cost[-1] = 1.0
+    ones = np.ones((n, 1))
+    a_ub = np.vstack([np.hstack([A, -ones]), np.hstack([-A, -ones])])
+    b_ub = np.concatenate([y, -y])
+    bounds = [(None, None)] * m + [(0, None)]
+    res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    if not res.success:
+        raise SystemExit(f"minimax fit failed: {res.message}")
+    return res.x[:m]
+
+
 def eq5(log, rng):
     u = 0.8 + 0.4 * rng.random((2, len(log["ax"])))
     return log["ax"] * u[0], log["ay"] * u[1]
@@ -56,12 +86,15 @@ def main():
     ap.add_argument("--seed", type=int, default=1, help="seed of the noise draws")
     ap.add_argument("--draws", type=int, default=20, help="noise draws per judgement")
     ap.add_argument("--degrees", default="1,3,5", help="polynomial degrees to fit")
+    ap.add_argument("--test", default="double_lane_change", help="test log to judge (a file name in --logs, without .csv)")
+    ap.add_argument("--max", action="store_true", help="also the max error: training fit and minimax fit on the test log")
     a = ap.parse_args()
-    logs = {n: load(os.path.join(a.logs, n + ".csv")) for n in ["slalom", "velocity_profile", "double_lane_change"]}
+    logs = {n: load(os.path.join(a.logs, n + ".csv")) for n in ["slalom", "velocity_profile", a.test]}
     train = [logs["slalom"], logs["velocity_profile"]]
-    dlc = logs["double_lane_change"]
+    dlc = logs[a.test]
     rng = np.random.default_rng(a.seed)
-    print("wheel degree   train    self  self+5 (spread)   noisy (spread)   [total error on the DLC, %]")
+    extra = "  max: train minimax" if a.max else ""
+    print(f"wheel degree   train    self  self+5 (spread)   noisy (spread){extra}   [total error on {a.test}, %]")
     for w in WHEELS:
         y = dlc["fz_" + w]
         for deg in [int(d) for d in a.degrees.split(",")]:
@@ -72,11 +105,15 @@ def main():
             c_noisy = np.linalg.lstsq(np.vstack(noisy_fit), np.tile(y, a.draws), rcond=None)[0]
             judge = lambda c: [total_pct(features(*eq5(dlc, rng), deg) @ c, y) for _ in range(a.draws)]
             s5, sn = judge(c_self), judge(c_noisy)
-            print(
-                f"{w:>5} {deg:>6} {total_pct(features(dlc['ax'], dlc['ay'], deg) @ c_train, y):7.2f} "
-                f"{total_pct(features(dlc['ax'], dlc['ay'], deg) @ c_self, y):7.2f} "
+            clean = features(dlc["ax"], dlc["ay"], deg)
+            line = (
+                f"{w:>5} {deg:>6} {total_pct(clean @ c_train, y):7.2f} "
+                f"{total_pct(clean @ c_self, y):7.2f} "
                 f"{np.mean(s5):7.2f} ({np.std(s5):.2f}) {np.mean(sn):9.2f} ({np.std(sn):.2f})"
             )
+            if a.max:
+                line += f"  {max_pct(clean @ c_train, y):9.2f} {max_pct(clean @ minimax(clean, y), y):7.2f}"
+            print(line)
 
 
 if __name__ == "__main__":
