@@ -21,6 +21,10 @@ reports the max error max|e - y| / max|y| (the paper's Fig. 4 metric) of:
             itself (a linear programme, scipy's linprog): no static map of that degree does
             better on that log, however it was trained.
 
+With --structure it prints instead, for every test log in --logs, the total and max error of
+eq. 1's structure alone (1, ax, ay, ax*ay: the grey-box estimator's physical part, without its
+residual network) fitted by least squares on the training manoeuvres.
+
 Compare the networks' figures in out/report.md (Table 3 and Table 5). Reads the logs that
 `vestim reproduce --out OUT` writes:
 
@@ -80,6 +84,19 @@ def eq5(log, rng):
     return log["ax"] * u[0], log["ay"] * u[1]
 
 
+def structure_table(folder):
+    train = [load(os.path.join(folder, n + ".csv")) for n in ["slalom", "velocity_profile"]]
+    tests = sorted(f[:-4] for f in os.listdir(folder) if f.endswith(".csv") and f[:-4] not in ("slalom", "velocity_profile"))
+    cols = lambda l: np.column_stack([np.ones_like(l["ax"]), l["ax"] / 10.0, l["ay"] / 10.0, l["ax"] * l["ay"] / 100.0])
+    print("wheel test                           total %   max %   [eq. 1's structure fitted on the training logs]")
+    for w in WHEELS:
+        c = np.linalg.lstsq(np.vstack([cols(l) for l in train]), np.concatenate([l["fz_" + w] for l in train]), rcond=None)[0]
+        for n in tests:
+            t = load(os.path.join(folder, n + ".csv"))
+            e, y = cols(t) @ c, t["fz_" + w]
+            print(f"{w:>5} {n:<30} {total_pct(e, y):8.2f} {max_pct(e, y):7.2f}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--logs", default="out/logs", help="folder with the reproduce run's logs")
@@ -88,7 +105,10 @@ def main():
     ap.add_argument("--degrees", default="1,3,5", help="polynomial degrees to fit")
     ap.add_argument("--test", default="double_lane_change", help="test log to judge (a file name in --logs, without .csv)")
     ap.add_argument("--max", action="store_true", help="also the max error: training fit and minimax fit on the test log")
+    ap.add_argument("--structure", action="store_true", help="eq. 1's structure fitted on the training logs, judged on every test log")
     a = ap.parse_args()
+    if a.structure:
+        return structure_table(a.logs)
     logs = {n: load(os.path.join(a.logs, n + ".csv")) for n in ["slalom", "velocity_profile", a.test]}
     train = [logs["slalom"], logs["velocity_profile"]]
     dlc = logs[a.test]
