@@ -21,7 +21,7 @@ use super::{
     validate_requests, EngineError, Evaluation, GradientEngine, Request, Samples, SamplesId,
 };
 use crate::nn::Layout;
-use kernel::{Chunk, Portable, Real, BLOCK_SAMPLES, LANES, LANES_F32, V, V32};
+use kernel::{Chunk, Portable, Real, Scratch, BLOCK_SAMPLES, LANES, LANES_F32, V, V32};
 use rayon::prelude::*;
 use std::cell::RefCell;
 
@@ -365,8 +365,8 @@ struct Partial {
 }
 
 thread_local! {
-    static SCRATCH: RefCell<Vec<V>> = const { RefCell::new(Vec::new()) };
-    static SCRATCH_F32: RefCell<Vec<V32>> = const { RefCell::new(Vec::new()) };
+    static SCRATCH: RefCell<Scratch<f64, LANES>> = const { RefCell::new(Vec::new()) };
+    static SCRATCH_F32: RefCell<Scratch<f32, LANES_F32>> = const { RefCell::new(Vec::new()) };
 }
 
 fn chunk_partial(isa: Isa, r: &Request<'_>, set: &Set, p32: &[f32], c: usize) -> Partial {
@@ -396,7 +396,7 @@ fn by_inputs<T: Kernels<L>, const L: usize>(
     params: &[T],
     set: &Packed<T>,
     c: usize,
-    scratch: &mut Vec<[T; L]>,
+    scratch: &mut Scratch<T, L>,
     grad: &mut [f64],
 ) -> f64 {
     macro_rules! with_inputs {
@@ -421,7 +421,7 @@ trait Kernels<const L: usize>: Real {
         h: usize,
         p: &[Self],
         c: &Chunk<'_, Self, I>,
-        scratch: &mut Vec<[Self; L]>,
+        scratch: &mut Scratch<Self, L>,
         grad: &mut [f64],
     ) -> f64;
 }
@@ -435,7 +435,7 @@ macro_rules! impl_kernels {
                 h: usize,
                 p: &[$t],
                 c: &Chunk<'_, $t, I>,
-                scratch: &mut Vec<[$t; $l]>,
+                scratch: &mut Scratch<$t, $l>,
                 grad: &mut [f64],
             ) -> f64 {
                 #[cfg(target_arch = "x86_64")]
@@ -471,7 +471,7 @@ fn chunk_sums<T: Real, const L: usize, const I: usize, A: kernel::Activation<T, 
     h: usize,
     p: &[T],
     c: &Chunk<'_, T, I>,
-    scratch: &mut Vec<[T; L]>,
+    scratch: &mut Scratch<T, L>,
     grad: &mut [f64],
 ) -> f64 {
     if gradient {
@@ -486,7 +486,7 @@ mod x86 {
     //! [`super::chunk_sums`] compiled once more with wider vector instructions enabled, each
     //! copy behind a safe function that takes the token proving those instructions exist.
     use super::chunk_sums;
-    use super::kernel::{Activation, Chunk, Real};
+    use super::kernel::{Activation, Chunk, Real, Scratch};
     use crate::simd::{Avx2Fma, Avx512};
 
     /// The sums compiled for AVX-512, with the AVX-512 activation.
@@ -496,7 +496,7 @@ mod x86 {
         h: usize,
         p: &[T],
         c: &Chunk<'_, T, I>,
-        s: &mut Vec<[T; L]>,
+        s: &mut Scratch<T, L>,
         g: &mut [f64],
     ) -> f64
     where
@@ -509,7 +509,7 @@ mod x86 {
             h: usize,
             p: &[T],
             c: &Chunk<'_, T, I>,
-            s: &mut Vec<[T; L]>,
+            s: &mut Scratch<T, L>,
             g: &mut [f64],
         ) -> f64
         where
@@ -528,7 +528,7 @@ mod x86 {
         h: usize,
         p: &[T],
         c: &Chunk<'_, T, I>,
-        s: &mut Vec<[T; L]>,
+        s: &mut Scratch<T, L>,
         g: &mut [f64],
     ) -> f64
     where
@@ -541,7 +541,7 @@ mod x86 {
             h: usize,
             p: &[T],
             c: &Chunk<'_, T, I>,
-            s: &mut Vec<[T; L]>,
+            s: &mut Scratch<T, L>,
             g: &mut [f64],
         ) -> f64
         where

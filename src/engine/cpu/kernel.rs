@@ -583,6 +583,32 @@ pub struct Chunk<'a, T, const I: usize> {
     pub w: &'a [T],
 }
 
+/// A value on a cache line of its own (64-byte aligned): the kernels' lane vectors, so that no
+/// 256-bit load or store of them straddles two lines (an allocator's 16-byte alignment put every
+/// other one across a line).
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+pub struct Aligned<A>(pub A);
+
+/// The kernels' working memory: a block's activations per hidden unit and the per-lane partial
+/// sums, one aligned lane vector each (see [`gradient_chunk`]).
+pub type Scratch<T, const L: usize> = Vec<Aligned<[T; L]>>;
+
+impl<A> std::ops::Deref for Aligned<A> {
+    type Target = A;
+    #[inline(always)]
+    fn deref(&self) -> &A {
+        &self.0
+    }
+}
+
+impl<A> std::ops::DerefMut for Aligned<A> {
+    #[inline(always)]
+    fn deref_mut(&mut self) -> &mut A {
+        &mut self.0
+    }
+}
+
 /// Copies lane vector `k` of the block starting at `base` out of `v`.
 #[inline(always)]
 fn lanes<T: Real, const L: usize>(v: &[T], base: usize, k: usize) -> [T; L] {
@@ -603,7 +629,7 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
     hidden: usize,
     params: &[T],
     chunk: &Chunk<'_, T, I>,
-    scratch: &mut Vec<[T; L]>,
+    scratch: &mut Scratch<T, L>,
     grad: &mut [f64],
 ) -> f64 {
     let zero = [T::ZERO; L];
@@ -618,24 +644,24 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
     let stride = I + 2;
     let need = h_n * BLOCK + h_n * stride;
     if scratch.len() < need {
-        scratch.resize(need, zero);
+        scratch.resize(need, Aligned(zero));
     }
     let (tbuf, acc) = scratch.split_at_mut(h_n * BLOCK);
     let acc = &mut acc[..h_n * stride];
-    acc.fill(zero);
+    acc.fill(Aligned(zero));
     let mut loss = zero;
     let mut rsum = zero;
     let mut gl = [zero; I];
     let n = chunk.y.len();
     debug_assert_eq!(n % (L * BLOCK), 0);
     for base in (0..n).step_by(L * BLOCK) {
-        let mut xv = [[zero; BLOCK]; I];
+        let mut xv = Aligned([[zero; BLOCK]; I]);
         for i in 0..I {
             for k in 0..BLOCK {
                 xv[i][k] = lanes(chunk.x[i], base, k);
             }
         }
-        let mut out = [[b2; L]; BLOCK];
+        let mut out = Aligned([[b2; L]; BLOCK]);
         if let Some(wl) = &skip {
             add_direct(wl, &xv, &mut out);
         }
@@ -644,10 +670,12 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
             .zip(tbuf.chunks_exact_mut(BLOCK))
             .zip(b1.iter().zip(w2))
         {
-            let a = pre_activation(scale, row, bh, &xv);
-            let mut t = [zero; BLOCK];
+            let a = Aligned(pre_activation(scale, row, bh, &xv));
+            let mut t = Aligned([zero; BLOCK]);
             act.half_one_minus_tanh(&a, &mut t);
-            tb.copy_from_slice(&t);
+            for k in 0..BLOCK {
+                tb[k].0 = t[k];
+            }
             let vh = minus_two * vh;
             for k in 0..BLOCK {
                 for l in 0..L {
@@ -655,7 +683,7 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
                 }
             }
         }
-        let mut e = [zero; BLOCK];
+        let mut e = Aligned([zero; BLOCK]);
         for k in 0..BLOCK {
             let y: [T; L] = lanes(chunk.y, base, k);
             let w: [T; L] = lanes(chunk.w, base, k);
@@ -675,10 +703,9 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
             }
         }
         for (a, tb) in acc.chunks_exact_mut(stride).zip(tbuf.chunks_exact(BLOCK)) {
-            let mut gw2 = a[0];
-            let mut gb1 = a[1];
-            let mut gw1 = [zero; I];
-            gw1.copy_from_slice(&a[2..]);
+            let mut gw2 = a[0].0;
+            let mut gb1 = a[1].0;
+            let mut gw1: [[T; L]; I] = std::array::from_fn(|i| a[2 + i].0);
             for k in 0..BLOCK {
                 for l in 0..L {
                     let s = tb[k][l];
@@ -691,9 +718,11 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
                     }
                 }
             }
-            a[0] = gw2;
-            a[1] = gb1;
-            a[2..].copy_from_slice(&gw1);
+            a[0].0 = gw2;
+            a[1].0 = gb1;
+            for i in 0..I {
+                a[2 + i].0 = gw1[i];
+            }
         }
     }
     for (h, a) in acc.chunks_exact(stride).enumerate() {
@@ -732,19 +761,19 @@ pub fn loss_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
     let mut loss = zero;
     let n = chunk.y.len();
     for base in (0..n).step_by(L * BLOCK) {
-        let mut xv = [[zero; BLOCK]; I];
+        let mut xv = Aligned([[zero; BLOCK]; I]);
         for i in 0..I {
             for k in 0..BLOCK {
                 xv[i][k] = lanes(chunk.x[i], base, k);
             }
         }
-        let mut out = [[b2; L]; BLOCK];
+        let mut out = Aligned([[b2; L]; BLOCK]);
         if let Some(wl) = &skip {
             add_direct(wl, &xv, &mut out);
         }
         for (row, (&bh, &vh)) in w1.chunks_exact(I).zip(b1.iter().zip(w2)) {
-            let a = pre_activation(scale, row, bh, &xv);
-            let mut t = [zero; BLOCK];
+            let a = Aligned(pre_activation(scale, row, bh, &xv));
+            let mut t = Aligned([zero; BLOCK]);
             act.half_one_minus_tanh(&a, &mut t);
             let vh = minus_two * vh;
             for k in 0..BLOCK {
