@@ -26,5 +26,6 @@ pub mod rng;
 pub mod setting;
 pub mod sim;
 pub mod simd;
+pub mod toml_file;
 pub mod training;
 pub mod vehicle;

@@ -21,7 +21,7 @@ use super::{
     validate_requests, EngineError, Evaluation, GradientEngine, Request, Samples, SamplesId,
 };
 use crate::nn::Layout;
-use kernel::{Chunk, Portable, Real, Scratch, BLOCK_SAMPLES, LANES, LANES_F32, V, V32};
+use kernel::{Chunk, Portable, Real, Scratch, BLOCK_SAMPLES, LANES, LANES_F32};
 use rayon::prelude::*;
 use std::cell::RefCell;
 

@@ -41,10 +41,10 @@ use crate::experiments::robustness::{
 };
 use crate::experiments::study::{Run, StudyLogError, CEASE, DLC};
 use crate::sim::{self, Longitudinal, Manoeuvre, ManoeuvreError, PathSpec, SimOptions};
-use crate::vehicle::params::line_col;
+use crate::toml_file;
 use crate::vehicle::VehicleParams;
 use serde::Deserialize;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The paper's training set (TOML).
 pub const PAPER_TOML: &str = include_str!("../../assets/training_sets/paper.toml");
@@ -72,27 +72,9 @@ pub const HELD_OUT_SPEED_MARGIN_KMH: f64 = 3.0;
 /// A training set that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainingSetError {
-    /// The file cannot be read.
-    #[error("cannot read training-set file {path}: {source}")]
-    Read {
-        /// The file.
-        path: PathBuf,
-        /// What the operating system said.
-        #[source]
-        source: std::io::Error,
-    },
-    /// Malformed TOML, an unknown or missing key, a wrong type.
-    #[error("{origin}:{line}:{column}: {message}")]
-    Toml {
-        /// The file.
-        origin: String,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// What the reader said.
-        message: String,
-    },
+    /// The file cannot be read, or its TOML is malformed.
+    #[error(transparent)]
+    File(#[from] crate::toml_file::TomlFileError),
     /// A value out of range, a duplicate name, no runs.
     #[error("{origin}: {location}: {message}")]
     Invalid {
@@ -287,10 +269,7 @@ impl TrainingSet {
 
     /// Loads and checks a set file; its manoeuvre paths are relative to its folder.
     pub fn load(path: &Path) -> Result<Self, TrainingSetError> {
-        let text = std::fs::read_to_string(path).map_err(|source| TrainingSetError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = toml_file::read("training-set", path)?;
         Self::from_toml_str(&text, &path.display().to_string(), path.parent())
     }
 
@@ -302,15 +281,7 @@ impl TrainingSet {
         origin: &str,
         dir: Option<&Path>,
     ) -> Result<Self, TrainingSetError> {
-        let raw: RawSet = toml::from_str(text).map_err(|e| {
-            let (line, column) = line_col(text, e.span().map_or(0, |s| s.start));
-            TrainingSetError::Toml {
-                origin: origin.to_owned(),
-                line,
-                column,
-                message: e.message().trim().to_owned(),
-            }
-        })?;
+        let raw: RawSet = toml_file::parse(text, origin)?;
         let invalid = |location: String, message: String| TrainingSetError::Invalid {
             origin: origin.to_owned(),
             location,

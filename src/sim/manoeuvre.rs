@@ -31,9 +31,9 @@
 
 use super::path::{Iso3888, OffsetReading, Path};
 use super::table::Table;
-use crate::vehicle::params::line_col;
+use crate::toml_file;
 use serde::Deserialize;
-use std::path::{Path as FsPath, PathBuf};
+use std::path::Path as FsPath;
 
 /// The built-in manoeuvre files: (name, TOML text).
 pub const BUILTIN: [(&str, &str); 9] = [
@@ -77,27 +77,9 @@ pub const BUILTIN: [(&str, &str); 9] = [
 /// A manoeuvre that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ManoeuvreError {
-    /// The file cannot be read.
-    #[error("cannot read manoeuvre file {path}: {source}")]
-    Read {
-        /// The file.
-        path: PathBuf,
-        /// What the operating system said.
-        #[source]
-        source: std::io::Error,
-    },
-    /// Malformed TOML, an unknown or missing key, a wrong type.
-    #[error("{origin}:{line}:{column}: {message}")]
-    Toml {
-        /// The file.
-        origin: String,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// What the reader said.
-        message: String,
-    },
+    /// The file cannot be read, or its TOML is malformed.
+    #[error(transparent)]
+    File(#[from] crate::toml_file::TomlFileError),
     /// A value that makes no sense (negative time, missing path, bad table).
     #[error("{origin}: {location}: {message}")]
     Invalid {
@@ -408,24 +390,13 @@ impl Manoeuvre {
 
     /// Loads and validates a manoeuvre file.
     pub fn load(path: &FsPath) -> Result<Manoeuvre, ManoeuvreError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ManoeuvreError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = toml_file::read("manoeuvre", path)?;
         Manoeuvre::from_toml_str(&text, &path.display().to_string())
     }
 
     /// Parses and validates TOML text; `origin` names it in errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Manoeuvre, ManoeuvreError> {
-        let raw: RawManoeuvre = toml::from_str(text).map_err(|e| {
-            let (line, column) = line_col(text, e.span().map_or(0, |s| s.start));
-            ManoeuvreError::Toml {
-                origin: origin.to_owned(),
-                line,
-                column,
-                message: e.message().trim().to_owned(),
-            }
-        })?;
+        let raw: RawManoeuvre = toml_file::parse(text, origin)?;
         let m = raw.convert(origin)?;
         m.validate_as(origin)?;
         Ok(m)
@@ -959,7 +930,13 @@ lateral = { kind = "straight" }
         assert_eq!(m.friction, 1.0);
         let bad = MINIMAL.replace("speed = 10.0", "speed = 10.0, bogus = 1");
         let e = Manoeuvre::from_toml_str(&bad, "m.toml").unwrap_err();
-        assert!(matches!(e, ManoeuvreError::Toml { line: 6, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                ManoeuvreError::File(toml_file::TomlFileError::Toml { line: 6, .. })
+            ),
+            "{e}"
+        );
         let bad = MINIMAL.replace("{ kind = \"straight\" }", "{ kind = \"path\" }");
         let e = Manoeuvre::from_toml_str(&bad, "m.toml")
             .unwrap_err()

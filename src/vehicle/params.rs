@@ -13,7 +13,7 @@ use super::lanes::Real;
 use super::tire::Pacejka87;
 use serde::Deserialize;
 use std::f64::consts::PI;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The built-in parameter file (the binary works from any directory).
 pub const E30_325I_TOML: &str = include_str!("../../assets/vehicle/e30_325i.toml");
@@ -21,27 +21,9 @@ pub const E30_325I_TOML: &str = include_str!("../../assets/vehicle/e30_325i.toml
 /// A vehicle parameter file that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum VehicleError {
-    /// The file cannot be read.
-    #[error("cannot read vehicle file {path}: {source}")]
-    Read {
-        /// The file.
-        path: PathBuf,
-        /// What the operating system said.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The TOML is malformed, a key is missing or unknown, or a value has the wrong type.
-    #[error("{origin}:{line}:{column}: {message}")]
-    Toml {
-        /// The file (or `built-in`).
-        origin: String,
-        /// 1-based line.
-        line: usize,
-        /// 1-based column.
-        column: usize,
-        /// What the TOML reader said.
-        message: String,
-    },
+    /// The file cannot be read, or its TOML is malformed.
+    #[error(transparent)]
+    File(#[from] crate::toml_file::TomlFileError),
     /// A value outside its physically sensible range, or inconsistent with others.
     #[error("{origin}: vehicle parameter `{key}` = {value} {unit} is invalid: {expected}")]
     Invalid {
@@ -314,16 +296,13 @@ impl VehicleParams {
 
     /// Loads and validates a parameter file.
     pub fn load(path: &Path) -> Result<Self, VehicleError> {
-        let text = std::fs::read_to_string(path).map_err(|source| VehicleError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::toml_file::read("vehicle", path)?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
     /// Parses and validates TOML text; `origin` names it in error messages.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, VehicleError> {
-        let file: FileParams = toml::from_str(text).map_err(|e| toml_error(&e, text, origin))?;
+        let file: FileParams = crate::toml_file::parse(text, origin)?;
         let p = file.into_params();
         p.validate_as(origin)?;
         Ok(p)
@@ -754,26 +733,6 @@ impl Checker<'_> {
     }
 }
 
-/// Converts a TOML error to line and column.
-pub(crate) fn toml_error(e: &toml::de::Error, text: &str, origin: &str) -> VehicleError {
-    let (line, column) = line_col(text, e.span().map_or(0, |s| s.start));
-    VehicleError::Toml {
-        origin: origin.to_owned(),
-        line,
-        column,
-        message: e.message().trim().to_owned(),
-    }
-}
-
-/// 1-based line and column of a byte offset.
-pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let offset = offset.min(text.len());
-    let before = &text[..offset];
-    let line = before.matches('\n').count() + 1;
-    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, column)
-}
-
 // ---- The file layout (serde) --------------------------------------------------------------
 
 #[derive(Deserialize)]
@@ -1020,19 +979,25 @@ mod tests {
     fn toml_errors_carry_line_and_column() {
         let bad = E30_325I_TOML.replacen("[aero]", "[aero]\nbogus_key = 1.0", 1);
         match VehicleParams::from_toml_str(&bad, "f.toml").unwrap_err() {
-            VehicleError::Toml {
+            VehicleError::File(crate::toml_file::TomlFileError::Toml {
                 line,
                 column,
                 message,
                 ..
-            } => {
+            }) => {
                 assert!(line > 1 && column >= 1, "{line}:{column}");
                 assert!(message.contains("bogus_key"), "{message}");
             }
             other => panic!("unexpected {other}"),
         }
         let e = VehicleParams::from_toml_str("name = 3", "g.toml").unwrap_err();
-        assert!(matches!(e, VehicleError::Toml { line: 1, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                VehicleError::File(crate::toml_file::TomlFileError::Toml { line: 1, .. })
+            ),
+            "{e}"
+        );
     }
 
     #[test]
@@ -1047,11 +1012,5 @@ mod tests {
         r.set_front_weight_fraction(0.5);
         assert!((r.lf - r.lr).abs() < 1e-12);
         r.validate().unwrap();
-    }
-
-    #[test]
-    fn line_col_counts_from_one() {
-        assert_eq!(line_col("ab\ncd", 0), (1, 1));
-        assert_eq!(line_col("ab\ncd", 4), (2, 2));
     }
 }
