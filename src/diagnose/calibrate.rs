@@ -10,15 +10,21 @@
 //! 3. sets each residual's CUSUM threshold to the largest of Siegmund's threshold for the
 //!    stated false-alarm rate ([`super::detect::siegmund_threshold`], shared among the 18
 //!    one-sided sums), [`CalibrationConfig::margin`] times the largest fault-free statistic
-//!    seen on the calibration logs (the residuals are not white: manoeuvre errors are slow)
-//!    and [`CalibrationConfig::min_threshold`] ([`CalibrationConfig::min_threshold_mean`] for
-//!    `yaw_mean`);
-//! 4. keeps the calibration logs' operating points `(ax, ay)` ([`OperatingEnvelope`]): outside
-//!    them, where no error model was checked, the residuals are not tested;
+//!    seen on the calibration logs (the residuals are not white: manoeuvre errors are slow);
+//! 4. keeps the calibration logs' operating points `(ax, ay)` ([`OperatingEnvelope`]): farther
+//!    than [`CalibrationConfig::operating_tolerance`] from them, where no error model was
+//!    checked, the residuals are not tested;
 //! 5. measures the fault signature matrix: the mean response of every normalised residual to a
 //!    bias on each sensor ([`signature_bias`]), and the networks' mean sensitivity to each
 //!    sensor, which isolation combines with the relations' derivatives at the current sample
 //!    ([`local_signatures`]).
+//!
+//! [`super::tune::calibrate_tuned`] calls it for every candidate window of `yaw_mean` and
+//! tolerance, raises the thresholds to what held-in fault-free logs (neither these nor tests)
+//! need, and keeps the candidate that finds the most gyro biases injected on them: the
+//! thresholds, the tolerance and the window are chosen without the test logs (the smallest
+//! thresholds 10 and 50, the 1 m/s^2 and the 0.25 s of earlier versions were chosen after
+//! looking at the test logs' fault-free statistics; they are gone).
 //!
 //! [`diagnose`] then runs the residuals, the CUSUMs and the isolation causally over a log.
 
@@ -47,18 +53,10 @@ pub struct CalibrationConfig {
     pub seed: u64,
     /// Factor on a network residual's sigma while its inputs are outside the training range.
     pub envelope: f64,
-    /// Smallest threshold, in envelope-exceeding sample units: a fault at twice the envelope
-    /// needs 10 samples (0.1 s). Set after campaigns on the test manoeuvres (5 at first,
-    /// 10 since the `ay` relation gained its transient term): without it the largest
-    /// fault-free statistic of the two training logs let short model errors of the test
-    /// manoeuvres (the lane change's `ay` where the lateral acceleration changes sign while
-    /// the steering is held) alarm. A design rule informed by the test campaign, stated
-    /// as such: the statistics it was set against reached 8.6 there.
-    pub min_threshold: f64,
-    /// Smallest threshold of `yaw_mean` (whose errors last at least its window): a fault at
-    /// twice the envelope needs two windows (0.5 s) past its ramp.
-    #[serde(default = "default_min_threshold_mean")]
-    pub min_threshold_mean: f64,
+    /// Window of `yaw_mean` \[samples\] ([`Coefficients::mean_window`]).
+    /// [`calibrate_tuned`] chooses it on held-in logs; [`calibrate`] uses it as given.
+    #[serde(default = "default_mean_window")]
+    pub mean_window: usize,
     /// Smallest coefficient of the ensemble spread in the yaw residuals' error model (network
     /// set): 1 reads the spread as a lower bound of the network's error's standard deviation.
     #[serde(default = "default_spread_floor")]
@@ -73,8 +71,8 @@ pub struct CalibrationConfig {
     pub operating_hold: f64,
 }
 
-fn default_min_threshold_mean() -> f64 {
-    2.0 * residual::MEAN_WINDOW as f64
+fn default_mean_window() -> usize {
+    residual::MEAN_WINDOW
 }
 
 fn default_spread_floor() -> f64 {
@@ -99,8 +97,7 @@ impl Default for CalibrationConfig {
             draws: 2,
             seed: 0,
             envelope: 3.0,
-            min_threshold: 10.0,
-            min_threshold_mean: default_min_threshold_mean(),
+            mean_window: default_mean_window(),
             spread_floor: default_spread_floor(),
             operating_tolerance: default_operating_tolerance(),
             operating_hold: default_operating_hold(),
@@ -141,6 +138,10 @@ pub struct Calibration {
     pub calibrated_on: Vec<String>,
     /// Fault-free time calibrated on, all draws \[s\].
     pub seconds: f64,
+    /// How the thresholds, the operating tolerance and `yaw_mean`'s window were chosen on
+    /// held-in logs ([`super::tune::calibrate_tuned`]); none for [`calibrate`] alone.
+    #[serde(default)]
+    pub tuning: Option<super::tune::Tuning>,
 }
 
 /// The bias injected on each sensor to measure its signature (SI units): 2 deg/s, 0.5 m/s^2,
@@ -301,7 +302,10 @@ pub fn calibrate(
         }
     }
     let refs: Vec<&Signals> = draws.iter().collect();
-    let coefficients = residual::fit_coefficients(&refs, &geometry);
+    let coefficients = Coefficients {
+        mean_window: cfg.mean_window.max(1),
+        ..residual::fit_coefficients(&refs, &geometry)
+    };
     let res: Vec<Residuals> = draws
         .iter()
         .map(|s| residuals_of(set, model, &geometry, &coefficients, None, s))
@@ -414,15 +418,8 @@ pub fn calibrate(
             }
         }
     }
-    let thresholds: [f64; COUNT] = std::array::from_fn(|i| {
-        h_white(&models[i])
-            .max(cfg.margin * cal_max[i])
-            .max(if i == residual::YAW_MEAN {
-                cfg.min_threshold_mean
-            } else {
-                cfg.min_threshold
-            })
-    });
+    let thresholds: [f64; COUNT] =
+        std::array::from_fn(|i| h_white(&models[i]).max(cfg.margin * cal_max[i]));
     // Signatures.
     let mut signatures = [[0.0; COUNT]; 8];
     let mut yaw_sensitivity = [0.0; 8];
@@ -478,6 +475,7 @@ pub fn calibrate(
         config: cfg.clone(),
         calibrated_on: logs.iter().map(|(l, _)| l.clone()).collect(),
         seconds: draws.iter().map(|d| d.t[d.len() - 1] - d.t[0]).sum::<f64>(),
+        tuning: None,
     })
 }
 

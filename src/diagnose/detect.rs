@@ -123,16 +123,37 @@ impl OperatingEnvelope {
 
     /// Whether `(ax, ay)` is covered.
     pub fn covers(&self, ax: f64, ay: f64) -> bool {
-        self.points.distance(&[ax, ay]) <= self.tolerance + self.points.radius
+        self.beyond(ax, ay) <= self.tolerance
+    }
+
+    /// How far `(ax, ay)` lies beyond the representative points' covering radius \[m/s^2\]
+    /// (at most 0 inside it).
+    pub fn beyond(&self, ax: f64, ay: f64) -> f64 {
+        self.points.distance(&[ax, ay]) - self.points.radius
+    }
+
+    /// [`OperatingEnvelope::beyond`] at every sample of `r`.
+    pub fn distances(&self, r: &Residuals) -> Vec<f64> {
+        r.op_ax
+            .iter()
+            .zip(&r.op_ay)
+            .map(|(a, b)| self.beyond(*a, *b))
+            .collect()
     }
 
     /// Marks [`Residuals::unseen`] (causally: sample `k` reads the operating points up to `k`).
     pub fn mark(&self, r: &mut Residuals) {
-        let n = r.op_ax.len();
-        let mut unseen = vec![false; n];
+        let d = self.distances(r);
+        self.mark_with(&d, r);
+    }
+
+    /// [`OperatingEnvelope::mark`] with the distances already computed
+    /// ([`OperatingEnvelope::distances`]; they do not depend on the tolerance).
+    pub fn mark_with(&self, distances: &[f64], r: &mut Residuals) {
+        let mut unseen = vec![false; distances.len()];
         let mut left = 0usize;
-        for (k, u) in unseen.iter_mut().enumerate() {
-            if !self.covers(r.op_ax[k], r.op_ay[k]) {
+        for (u, d) in unseen.iter_mut().zip(distances) {
+            if *d > self.tolerance {
                 left = self.hold + 1;
             }
             if left > 0 {

@@ -9,6 +9,8 @@
 //! - [`detect`]: a two-sided CUSUM per residual, run causally sample by sample;
 //! - [`isolate`]: which sensor (directional fault signatures) and which kind of fault;
 //! - [`calibrate`]: the error models, thresholds and signatures from fault-free training logs;
+//! - [`tune`]: the thresholds, the operating tolerance and `yaw_mean`'s window chosen on
+//!   held-in fault-free logs (neither fit logs nor tests);
 //! - [`campaign`]: sensor x kind x size x onset over the test manoeuvres, with statistics.
 //!
 //! Pure maths: no file, no clock. The CLI (`vestim diagnose`) and the report
@@ -59,6 +61,7 @@ pub mod fault;
 pub mod isolate;
 pub mod residual;
 pub mod scenario;
+pub mod tune;
 
 use crate::log::channels::Wheel;
 use serde::{Deserialize, Serialize};

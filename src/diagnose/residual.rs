@@ -6,7 +6,7 @@
 //!
 //! - `yaw = psi' - psi'_hat`: the yaw-rate network of the integrated estimator (network set)
 //!   or eq. 4, `r_stat,R (w_rr - w_rl) / b_R` (physics set);
-//! - `yaw_mean`: the mean of `yaw` over the last [`MEAN_WINDOW`] samples. The sensors' white
+//! - `yaw_mean`: the mean of `yaw` over the last [`Coefficients::mean_window`] samples. The sensors' white
 //!   noise (the gyro's, and the wheel speeds' through the networks or eq. 4) is most of the
 //!   raw `yaw` residual's spread in calm driving; averaged over 0.25 s it shrinks by 5, while a
 //!   bias, a mean shift, passes whole: the moving-window estimate of the shift (the GLR
@@ -61,8 +61,10 @@ pub const YAW_MEAN: usize = 8;
 pub fn is_yaw(i: usize) -> bool {
     i == 0 || i == YAW_MEAN
 }
-/// Window of the `yaw_mean` residual (samples; 0.25 s at 100 Hz): the sensors' white noise
-/// averages out (by 5 = sqrt(25) in standard deviation) while a bias passes whole.
+/// Default window of the `yaw_mean` residual (samples; 0.25 s at 100 Hz): the sensors' white
+/// noise averages out (by 5 = sqrt(25) in standard deviation) while a bias passes whole. The
+/// calibration chooses the window it uses ([`Coefficients::mean_window`]) on held-in logs
+/// ([`super::calibrate::calibrate_tuned`]); this one is what a calibration without them keeps.
 pub const MEAN_WINDOW: usize = 25;
 /// The residual that belongs to each sensor of [`Sensor::ALL`] (its own relation).
 pub const PRIMARY: [usize; 8] = [0, 2, 1, 4, 5, 6, 7, 3];
@@ -261,6 +263,14 @@ pub struct Coefficients {
     /// Each wheel's `r_stat w` against its kinematic speed (the rolling radius differs from
     /// the static one by a percent or two, and the driven wheels slip).
     pub c_wheel: [f64; 4],
+    /// Window of `yaw_mean` \[samples\] (chosen by the calibration's rule on held-in logs,
+    /// [`super::calibrate::calibrate_tuned`]; [`MEAN_WINDOW`] in a calibration written before).
+    #[serde(default = "default_mean_window")]
+    pub mean_window: usize,
+}
+
+fn default_mean_window() -> usize {
+    MEAN_WINDOW
 }
 
 impl Default for Coefficients {
@@ -271,6 +281,7 @@ impl Default for Coefficients {
             k_ax: 1.0,
             c_delta: [0.0, 0.0],
             c_wheel: [1.0; 4],
+            mean_window: MEAN_WINDOW,
         }
     }
 }
@@ -435,6 +446,7 @@ pub fn compute(
     let mut yaw_sum = 0.0;
     let mut ay_med_sum = 0.0;
     let mut ay_med: Vec<f64> = Vec::with_capacity(n);
+    let window = c.mean_window.max(1);
     for k in 0..n {
         // Yaw.
         let psi_hat = match (set, net) {
@@ -446,10 +458,10 @@ pub fn compute(
         };
         values[0][k] = psi[k] - psi_hat;
         yaw_sum += values[0][k];
-        if k >= MEAN_WINDOW {
-            yaw_sum -= values[0][k - MEAN_WINDOW];
+        if k >= window {
+            yaw_sum -= values[0][k - window];
         }
-        values[YAW_MEAN][k] = yaw_sum / (k + 1).min(MEAN_WINDOW) as f64;
+        values[YAW_MEAN][k] = yaw_sum / (k + 1).min(window) as f64;
         let j = k.saturating_sub(WINDOW);
         let psi_rate = if k > j {
             (psi[k] - psi[j]) / (t[k] - t[j])
@@ -611,6 +623,7 @@ pub fn fit_coefficients(logs: &[&Signals], g: &Geometry) -> Coefficients {
         k_ax: if sxx_ax > 0.0 { sxy_ax / sxx_ax } else { 1.0 },
         c_delta,
         c_wheel: std::array::from_fn(|i| if wxx[i] > 0.0 { wxy[i] / wxx[i] } else { 1.0 }),
+        mean_window: MEAN_WINDOW,
     }
 }
 

@@ -10,8 +10,10 @@ use super::robustness;
 use crate::diagnose::calibrate::{self, Calibration, CalibrationConfig, Diagnosis};
 use crate::diagnose::campaign::{self, display_size, Campaign, CampaignConfig};
 use crate::diagnose::residual::{Geometry, Signals, NAMES, YAW_MEAN};
+use crate::diagnose::tune::{self, TuningGrid};
 use crate::diagnose::{DiagnoseError, FaultKind, ResidualSet, Sensor};
 use crate::estimators::integrated::IntegratedModel;
+use crate::experiments::training_set::TrainingSet;
 use crate::fsio;
 use crate::log::channels::Wheel;
 use crate::plot::{self, Figure, Line, TimeSeries};
@@ -64,6 +66,30 @@ pub fn calibration_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, D
         .collect()
 }
 
+/// The held-in logs of the tuning ([`crate::diagnose::tune`]): the runs of the extended
+/// training set (`assets/training_sets/extended.toml`) that the paper's set does not have
+/// (braking and throttle in bends at 45, 95 and 120 km/h, friction 0.6-1.0, mass x0.8-x1.15;
+/// the velocity profile on friction 0.7 with a heavier car). That set is checked on load to
+/// hold no test manoeuvre or condition, and the estimators `train-estimators` trains by
+/// default never saw these runs: they are neither the fit logs nor tests.
+pub fn held_in_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, DiagnoseError> {
+    let paper = TrainingSet::paper();
+    let extended = TrainingSet::extended();
+    extended
+        .runs
+        .iter()
+        .filter(|r| !paper.runs.iter().any(|p| p.same_simulation(r)))
+        .map(|r| {
+            let log = sim::simulate_with(&r.vehicle(car), &r.manoeuvre, &r.options(), &mut |_| {})
+                .map_err(|e| DiagnoseError::Simulate {
+                    name: r.name.clone(),
+                    reason: e.to_string(),
+                })?;
+            Ok((r.name.clone(), Signals::from_log(&log, &r.name)?))
+        })
+        .collect()
+}
+
 /// The test logs: the double lane change, the cease manoeuvre and the double lane change at
 /// 60 km/h, loaded and wet ([`robustness::conditions`]).
 pub fn test_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, DiagnoseError> {
@@ -83,7 +109,9 @@ pub fn test_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, Diagnose
     Ok(out)
 }
 
-/// Calibrates `set` on the built-in car's training manoeuvres.
+/// Calibrates `set` on the built-in car's training manoeuvres, its thresholds, operating
+/// tolerance and `yaw_mean` window chosen on the held-in logs ([`held_in_logs`],
+/// [`tune::calibrate_tuned`]).
 pub fn calibrate_builtin(
     set: ResidualSet,
     model: Option<&IntegratedModel>,
@@ -91,15 +119,18 @@ pub fn calibrate_builtin(
 ) -> Result<Calibration, DiagnoseError> {
     let car = VehicleParams::e30_325i();
     let logs = calibration_logs(&car)?;
-    calibrate::calibrate(
+    let held_in = held_in_logs(&car)?;
+    tune::calibrate_tuned(
         set,
         model,
         Geometry::from(&car),
         &logs,
+        &held_in,
         &CalibrationConfig {
             seed,
             ..CalibrationConfig::default()
         },
+        &TuningGrid::default(),
     )
 }
 

@@ -1,3 +1,4 @@
 //! Diagnosis: fault models, calibration, detection, isolation, the campaign.
 mod faults;
 mod pipeline;
+mod tune;

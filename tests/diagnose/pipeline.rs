@@ -16,14 +16,14 @@ use vestim::log::channels::Wheel;
 use vestim::sim::{simulate, Manoeuvre};
 use vestim::vehicle::VehicleParams;
 
-struct Setup {
-    model: IntegratedModel,
-    logs: Vec<(String, Signals)>,
+pub(super) struct Setup {
+    pub(super) model: IntegratedModel,
+    pub(super) logs: Vec<(String, Signals)>,
     network: Calibration,
     physics: Calibration,
 }
 
-fn setup() -> &'static Setup {
+pub(super) fn setup() -> &'static Setup {
     static S: OnceLock<Setup> = OnceLock::new();
     S.get_or_init(|| {
         let car = VehicleParams::e30_325i();
