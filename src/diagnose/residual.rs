@@ -396,7 +396,10 @@ pub struct Residuals {
     pub load_x: Vec<f64>,
     /// Lateral load `|ay|` \[m/s^2\].
     pub load_y: Vec<f64>,
-    /// Steering rate `|d delta_sw/dt|` over the window \[rad/s\].
+    /// Steering rate over the window \[rad/s\]: the larger of the sensor's `|d delta_sw/dt|`
+    /// and the smaller of the rates of the steering angles the `delta` relation gives for the
+    /// measured `ay` and for `vx psi'` ([`steering_rate`]). A stuck or lost steering signal
+    /// cannot hide the steering, which widens every residual's error envelope in transients.
     pub steer_rate: Vec<f64>,
     /// Network uncertainty of the yaw residual: the ensemble spread (0 in the physics set).
     pub spread: Vec<f64>,
@@ -507,7 +510,14 @@ pub fn compute(
         if k > j {
             let dt = t[k] - t[j];
             jerk[k] = (((ax[k] - ax[j]) / dt).powi(2) + ((ay[k] - ay[j]) / dt).powi(2)).sqrt();
-            steer_rate[k] = ((d[k] - d[j]) / dt).abs();
+            steer_rate[k] = steering_rate(
+                c,
+                [d[j], d[k]],
+                [ay[j], ay[k]],
+                [psi[j], psi[k]],
+                [vx[j], vx[k]],
+                dt,
+            );
         }
         load_x[k] = ax[k].abs();
         load_y[k] = ay[k].abs();
@@ -530,6 +540,28 @@ pub fn compute(
         unseen: Vec::new(),
         estimates: net.cloned(),
     }
+}
+
+/// The steering rate the error models read, from samples `j` and `k` (`dt` apart) of the
+/// steering angle `d`, `ay`, `psi'` and `vx`: the larger of the sensor's rate and the smaller
+/// of the rates of `c1 a / vx^2 + c2 a` (the `delta` relation) with `a` the measured `ay` and
+/// `vx psi'`. Was the sensor's rate alone: a steering dropout or stuck-at then read as calm
+/// driving, the `ay` residual's envelope shrank in the lane change and a third of the
+/// steering faults were named the lateral accelerometer. A fault on `ay` or the gyro moves
+/// one of the two model rates only, and the smaller one stays.
+fn steering_rate(
+    c: &Coefficients,
+    d: [f64; 2],
+    ay: [f64; 2],
+    psi: [f64; 2],
+    vx: [f64; 2],
+    dt: f64,
+) -> f64 {
+    let steer =
+        |a: f64, v: f64| c.c_delta[0] * a / v.abs().max(SPEED_FLOOR).powi(2) + c.c_delta[1] * a;
+    let from_ay = (steer(ay[1], vx[1]) - steer(ay[0], vx[0])).abs();
+    let from_yaw = (steer(vx[1] * psi[1], vx[1]) - steer(vx[0] * psi[0], vx[0])).abs();
+    ((d[1] - d[0]).abs().max(from_ay.min(from_yaw))) / dt
 }
 
 /// The median of three numbers.
