@@ -83,6 +83,10 @@ pub struct TuningRow {
     pub tolerance: f64,
     /// The largest fault-free CUSUM statistic per residual on the held-in logs.
     pub held_in_max: [f64; COUNT],
+    /// The held-in log of each of those statistics (empty where it is 0).
+    pub held_in_worst: Vec<String>,
+    /// The thresholds the fit logs alone gave ([`calibrate`]).
+    pub fit_thresholds: [f64; COUNT],
     /// The thresholds of the rule's step 1.
     pub thresholds: [f64; COUNT],
     /// Share of the held-in samples tested (inside the operating envelope).
@@ -155,6 +159,7 @@ pub fn calibrate_tuned(
     }
     // Noisy draws of the held-in logs, their networks' outputs and their faults' onsets.
     let mut draws: Vec<Signals> = Vec::new();
+    let mut labels: Vec<String> = Vec::new();
     let mut onsets: Vec<Vec<f64>> = Vec::new();
     for (label, s) in held_in {
         for d in 0..grid.draws.max(1) {
@@ -175,6 +180,7 @@ pub fn calibrate_tuned(
                     .collect(),
             );
             draws.push(n);
+            labels.push(label.clone());
         }
     }
     let nets: Vec<Option<NetworkEstimates>> = draws
@@ -259,15 +265,19 @@ pub fn calibrate_tuned(
             };
             cal.operating = Some(op.clone());
             let mut held_in_max = [0.0f64; COUNT];
+            let mut held_in_worst = vec![String::new(); COUNT];
             let (mut tested, mut samples) = (0usize, 0usize);
-            for (r, dist) in healthy.iter().zip(dist_healthy.iter()) {
+            for ((r, dist), label) in healthy.iter().zip(dist_healthy.iter()).zip(&labels) {
                 let mut r = r.clone();
                 op.mark_with(dist, &mut r);
                 tested += r.unseen[skip..].iter().filter(|u| !**u).count();
                 samples += r.unseen.len() - skip;
                 let m = max_statistic(&normalise(&r, &cal.models), cal.nu, skip);
-                for (h, v) in held_in_max.iter_mut().zip(m) {
-                    *h = h.max(v);
+                for i in 0..COUNT {
+                    if m[i] > held_in_max[i] {
+                        held_in_max[i] = m[i];
+                        held_in_worst[i] = label.clone();
+                    }
                 }
             }
             for (h, m) in cal.thresholds.iter_mut().zip(held_in_max) {
@@ -300,6 +310,8 @@ pub fn calibrate_tuned(
                 window: w,
                 tolerance: tol,
                 held_in_max,
+                held_in_worst,
+                fit_thresholds: base.thresholds,
                 thresholds: cal.thresholds,
                 tested: tested as f64 / samples.max(1) as f64,
                 detected,

@@ -504,12 +504,11 @@ pub fn targets(study: &Study) -> Vec<Target> {
                 String::new()
             } else {
                 format!(
-                    "ratio {:.2} instead of <= 0.5, a floor of the calm driving: the detection rates of the two sets nearly coincide below it ({}), because a bias that small is found (if at all) in the logs' calm stretches, where eq. 4 is as good as the network: both read the same noisy wheel speeds, and yaw_mean's error envelope there (99.9 % of the training logs) is {:.2} deg/s with the network and {:.2} deg/s with eq. 4; both sets also share the ay residual (envelope {:.2} m/s^2 in calm driving; a 1 deg/s bias at 80 km/h moves it by 0.39 m/s^2). The network's advantage is in the manoeuvres, where eq. 4's error grows with the wheels' slip and load transfer, and a 5 s fault never covers a manoeuvre whole; a ratio of 0.5 would need the network to find {:.2} deg/s in calm driving, below its envelope there",
+                    "ratio {:.2} instead of <= 0.5 (runs detected per size: {}); the yaw residuals' thresholds are what the held-in logs (not tests) need for no false alarm, network: {}; physics: {}. Both estimators err on the held-in driving (braking and throttle in bends, other speeds, friction and loads than their fit logs) for longer than yaw_mean's window, and a bias below that error is not told from it; a ratio of 0.5 would need the network to find {:.2} deg/s",
                     a / b,
                     detection_by_size(c),
-                    envelope_deg(&study.network),
-                    envelope_deg(&study.physics),
-                    study.network.models[1].s0 * study.network.models[1].scale,
+                    raised_thresholds(&study.network, &[YAW_MEAN, 0]),
+                    raised_thresholds(&study.physics, &[YAW_MEAN, 0]),
                     0.5 * b.to_degrees()
                 )
             },
@@ -573,12 +572,6 @@ fn detection_by_size(c: &Campaign) -> String {
     out.join("; ")
 }
 
-/// The yaw residual's error envelope in calm driving \[deg/s\].
-fn envelope_deg(cal: &Calibration) -> f64 {
-    let m = &cal.models[YAW_MEAN];
-    (m.s0 * m.scale).to_degrees()
-}
-
 fn miss_reason(study: &Study, set: ResidualSet, s: Sensor, k: FaultKind) -> String {
     let c = &study.campaign;
     let cs: Vec<_> = c
@@ -609,12 +602,81 @@ fn miss_reason(study: &Study, set: ResidualSet, s: Sensor, k: FaultKind) -> Stri
             )
         })
         .collect::<Vec<_>>();
-    format!(
-        "{missed} missed, {late} later than 1 s, {} isolated elsewhere ({}); the yaw-rate network reads ay (its sensitivity to ay is about 1/vx), so in the network set an ay bias of -vx b moves the yaw, yaw_mean and ay residuals as a gyro bias b does, and only the delta residual (envelope {:.2} deg of steering-wheel angle) tells the two apart; eq. 4 reads no ay",
+    let mut why = format!(
+        "{missed} missed, {late} later than 1 s, {} isolated elsewhere ({})",
         wrong.len(),
-        wrong.join(", "),
-        (study.network.models[3].s0 * study.network.models[3].scale).to_degrees()
-    )
+        wrong.join(", ")
+    );
+    if late + missed > 0 {
+        why += &format!(
+            "; the thresholds are what the held-in logs (not tests) need for no false alarm: {}",
+            raised_thresholds(&study.network, &[YAW_MEAN, 0, 1])
+        );
+    }
+    if !wrong.is_empty() {
+        why += &format!(
+            "; the yaw-rate network reads ay (its sensitivity to ay is about 1/vx), so in the network set an ay bias of -vx b moves the yaw, yaw_mean and ay residuals as a gyro bias b does, and only the delta residual (envelope {:.2} deg of steering-wheel angle) tells the two apart; eq. 4 reads no ay",
+            (study.network.models[3].s0 * study.network.models[3].scale).to_degrees()
+        );
+    }
+    why
+}
+
+/// The thresholds of `residuals` in words: each with how far the held-in logs raised it
+/// above the fit logs' and which held-in log did ("yaw_mean 1672 (4.2x the fit logs' 398, set
+/// by bends_120-m0.9)").
+fn raised_thresholds(cal: &Calibration, residuals: &[usize]) -> String {
+    residuals
+        .iter()
+        .map(|&i| {
+            let h = cal.thresholds[i];
+            match cal.tuning.as_ref().map(|t| t.chosen()) {
+                Some(r) if h > r.fit_thresholds[i] * 1.0001 => format!(
+                    "{} {} ({:.1}x the fit logs' {}, set by {})",
+                    NAMES[i],
+                    fmt_sig(h, 3),
+                    h / r.fit_thresholds[i],
+                    fmt_sig(r.fit_thresholds[i], 3),
+                    r.held_in_worst[i]
+                ),
+                _ => format!("{} {} (the fit logs')", NAMES[i], fmt_sig(h, 3)),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The tuning on held-in logs of a calibration ([`tune::calibrate_tuned`]): every candidate
+/// window and tolerance, what it found on the held-in logs and its thresholds.
+pub fn tuning_table(cal: &Calibration) -> Table {
+    let mut h: Vec<String> = [
+        "window [s]",
+        "tolerance [m/s^2]",
+        "held-in tested %",
+        "small gyro biases found",
+        "2 deg/s within 1 s",
+        "chosen",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    h.extend(NAMES.iter().map(|n| format!("threshold {n}")));
+    let mut t = Table::new(h);
+    if let Some(tu) = &cal.tuning {
+        for (i, r) in tu.rows.iter().enumerate() {
+            let mut row = vec![
+                format!("{}", r.window as f64 * 0.01),
+                fmt_sig(r.tolerance, 3),
+                pct(r.tested),
+                format!("{}/{}", r.detected, r.runs),
+                format!("{}/{}", r.target_detected, r.target_runs),
+                if i == tu.chosen { "yes" } else { "" }.to_string(),
+            ];
+            row.extend(r.thresholds.iter().map(|v| fmt_sig(*v, 3)));
+            t.push_row(row).expect("cells");
+        }
+    }
+    t
 }
 
 /// The targets as a table.
@@ -930,6 +992,8 @@ pub fn write_tables(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, StudyErro
         )?;
     }
     put("targets.csv", targets_table(&targets(study)).to_csv())?;
+    put("tuning-network.csv", tuning_table(&study.network).to_csv())?;
+    put("tuning-physics.csv", tuning_table(&study.physics).to_csv())?;
     let json = serde_json::json!({
         "config": c.config,
         "summary": c.summary(),
@@ -968,7 +1032,7 @@ pub fn report_section(
     let mut items = vec![
         Item::Heading(2, "Diagnosis: sensor faults found by the virtual sensors".into()),
         Item::Paragraph(format!(
-            "The paper proposes its estimators as inputs of a vehicle supervision system. Here they serve as analytical redundancy: residuals between each measured signal (gyro, accelerometers, wheel speeds, steering-wheel angle) and what the networks and simple physical relations say it should be, a CUSUM per residual with thresholds calibrated on the fault-free training logs (with sensor noise) for {} false alarm per hour, and isolation by the direction of the residuals' response (the fault signature matrix below). A quick campaign ({} fault runs per residual set over the double lane change, the cease manoeuvre and the double lane change at 60 km/h, loaded and wet; {:.2} h of fault-free driving per set) compares the network residuals with physics-only ones (eq. 4 with the static radius for the gyro, the static radius for the wheels). `vestim diagnose --campaign` runs the full grid.",
+            "The paper proposes its estimators as inputs of a vehicle supervision system. Here they serve as analytical redundancy: residuals between each measured signal (gyro, accelerometers, wheel speeds, steering-wheel angle) and what the networks and simple physical relations say it should be, a CUSUM per residual with error models fitted on the fault-free training logs (with sensor noise), thresholds at least Siegmund's for {} false alarm per hour and raised to what held-in fault-free logs (the extended training set's bends and low-friction runs, neither training logs of the networks nor tests) need for no false alarm, with the operating tolerance and yaw_mean's window chosen on gyro biases injected on those held-in logs (table below), and isolation by the direction of the residuals' response (the fault signature matrix below). A quick campaign ({} fault runs per residual set over the double lane change, the cease manoeuvre and the double lane change at 60 km/h, loaded and wet; {:.2} h of fault-free driving per set) compares the network residuals with physics-only ones (eq. 4 with the static radius for the gyro, the static radius for the wheels). `vestim diagnose --campaign` runs the full grid.",
             study.network.config.false_alarms_per_hour,
             c.cases.len() / 2,
             c.false_alarms_per_hour(ResidualSet::Network).1,
@@ -980,6 +1044,10 @@ pub fn report_section(
         Item::Table {
             caption: "Fault signature matrix (network set): mean normalised response of each residual to a bias on each sensor (2 deg/s, 0.5 m/s^2, 1 rad/s, 2 deg)".into(),
             table: signature_table(&study.network),
+        },
+        Item::Table {
+            caption: "Tuning on the held-in logs (network set): each candidate window of yaw_mean and operating tolerance, the share of the held-in driving it tests, the gyro biases it finds there and the thresholds that raise no alarm on them".into(),
+            table: tuning_table(&study.network),
         },
         Item::Table {
             caption: "False alarms on fault-free driving".into(),
