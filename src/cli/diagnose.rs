@@ -19,10 +19,11 @@ use vestim::report::table::Table;
 #[derive(Debug, clap::Args)]
 #[command(after_long_help = "\
 One log: the residuals (each measured signal against the integrated estimator and simple
-physical relations), a CUSUM per residual with thresholds calibrated on the simulated
-fault-free training manoeuvres for 1 false alarm per hour, and at each alarm the sensor and
-the kind of fault. The residual yaw_mean (the yaw residual's mean over 0.25 s) finds small gyro
-biases; where the car is driven outside what the training manoeuvres covered (combined
+physical relations), a CUSUM per residual with error models calibrated on the simulated
+fault-free training manoeuvres and thresholds raised to what held-in fault-free logs (the
+extended training set's bends and low-friction runs, no test) need for no false alarm, and at
+each alarm the sensor and the kind of fault. The residual yaw_mean (the yaw residual's moving
+mean, its window chosen on the held-in logs) finds small gyro biases; where the car is driven outside what the training manoeuvres covered (combined
 braking and cornering, in the (ax, ay) plane) the residuals are not tested. Writes OUT/residuals.csv (raw and normalised residuals, CUSUM statistic
 over threshold), OUT/alarms.csv and .json (time, sensor, kind), OUT/calibration.json,
 OUT/signals.csv (the signals diagnosed, faults applied) and OUT/diagnosis.png/.svg.
@@ -36,7 +37,7 @@ The campaign (--campaign) runs every sensor x kind x size x onset over the doubl
 change, the cease manoeuvre and the double lane change at 60 km/h, loaded and wet, plus
 fault-free runs, for the network and the physics-only residuals, and writes summary.csv,
 cases.csv, false-alarms.csv, smallest-detectable.csv, confusion-*.csv, targets.csv,
-campaign.json and the figures (PNG and SVG).
+tuning-*.csv (the held-in tuning's candidates), campaign.json and the figures (PNG and SVG).
 
 Examples:
   vestim simulate double_lane_change --out dlc.csv

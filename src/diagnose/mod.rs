@@ -33,11 +33,11 @@
 //! |---|---|---|---|---|---|---|---|---|---|
 //! | `yaw` (networks) | gyro - yaw-rate network (`w_fl-w_fr`, `w_fl-w_rl`, `ay`) | X | | x | X | X | X | | |
 //! | `yaw` (physics) | gyro - eq. 4 (`r_stat (w_rr - w_rl) / b_R`) | X | | | | | X | X | |
-//! | `ay` | `ay - k vx psi'` | X | | X | | | | | |
+//! | `ay` | `ay - k vx psi' - k_rate vx dpsi'/dt` | X | | X | | | | | |
 //! | `ax` | `ax - dvx/dt` (same 0.1 s window) | | X | | | | | | |
 //! | `delta` | `d - (c1 ay/vx^2 + c2 ay)` | | | X | | | | | X |
 //! | `wheel_w` | `r_stat w_w - v_w(vx, psi', d)` | x | | | (w) | (w) | (w) | (w) | x |
-//! | `yaw_mean` | the mean of `yaw` over 0.25 s | X | | x | X | X | X | | |
+//! | `yaw_mean` | the moving mean of `yaw` (window chosen on held-in logs) | X | | x | X | X | X | | |
 //!
 //! (`yaw_mean` in the physics set: the mean of eq. 4's `yaw`, so `omega_rl`, `omega_rr`
 //! instead of the network's inputs.) `yaw_mean` carries a bias past the sensors' white noise,

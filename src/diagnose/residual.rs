@@ -8,13 +8,11 @@
 //!   or eq. 4, `r_stat,R (w_rr - w_rl) / b_R` (physics set);
 //! - `yaw_mean`: the mean of `yaw` over the last [`Coefficients::mean_window`] samples. The sensors' white
 //!   noise (the gyro's, and the wheel speeds' through the networks or eq. 4) is most of the
-//!   raw `yaw` residual's spread in calm driving; averaged over 0.25 s it shrinks by 5, while a
-//!   bias, a mean shift, passes whole: the moving-window estimate of the shift (the GLR
-//!   statistic of a mean change with a known window, Basseville and Nikiforov §2.4), tested by
-//!   its own CUSUM against its own error model. On the simulated logs with the sensors' noise
-//!   the network's `yaw_mean` error is within 0.6-0.9 deg/s (99th percentile) on every test log
-//!   outside the cease manoeuvre's braking in the curve, eq. 4's within 1-6 deg/s (its rear
-//!   wheels are driven and slip unequally in a curve);
+//!   raw `yaw` residual's spread in calm driving; averaged over `N` samples it shrinks by
+//!   `sqrt(N)`, while a bias, a mean shift, passes whole: the moving-window estimate of the
+//!   shift (the GLR statistic of a mean change with a known window, Basseville and Nikiforov
+//!   §2.4), tested by its own CUSUM against its own error model. The window is chosen on
+//!   held-in logs ([`super::tune`]);
 //! - `ay = ay - k_ay vx psi' - k_rate vx dpsi'/dt`: the turn; `k_ay` (fitted on the
 //!   calibration logs, about 1) takes the roll's `g sin(roll)` in the accelerometer up, and the
 //!   yaw rate's change over the window (`k_rate`, fitted) the lateral velocity's change in a
