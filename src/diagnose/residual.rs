@@ -6,15 +6,13 @@
 //!
 //! - `yaw = psi' - psi'_hat`: the yaw-rate network of the integrated estimator (network set)
 //!   or eq. 4, `r_stat,R (w_rr - w_rl) / b_R` (physics set);
-//! - `yaw_mean`: the mean of `yaw` over the last [`MEAN_WINDOW`] samples. The sensors' white
+//! - `yaw_mean`: the mean of `yaw` over the last [`Coefficients::mean_window`] samples. The sensors' white
 //!   noise (the gyro's, and the wheel speeds' through the networks or eq. 4) is most of the
-//!   raw `yaw` residual's spread in calm driving; averaged over 0.25 s it shrinks by 5, while a
-//!   bias, a mean shift, passes whole: the moving-window estimate of the shift (the GLR
-//!   statistic of a mean change with a known window, Basseville and Nikiforov §2.4), tested by
-//!   its own CUSUM against its own error model. On the simulated logs with the sensors' noise
-//!   the network's `yaw_mean` error is within 0.6-0.9 deg/s (99th percentile) on every test log
-//!   outside the cease manoeuvre's braking in the curve, eq. 4's within 1-6 deg/s (its rear
-//!   wheels are driven and slip unequally in a curve);
+//!   raw `yaw` residual's spread in calm driving; averaged over `N` samples it shrinks by
+//!   `sqrt(N)`, while a bias, a mean shift, passes whole: the moving-window estimate of the
+//!   shift (the GLR statistic of a mean change with a known window, Basseville and Nikiforov
+//!   §2.4), tested by its own CUSUM against its own error model. The window is chosen on
+//!   held-in logs ([`super::tune`]);
 //! - `ay = ay - k_ay vx psi' - k_rate vx dpsi'/dt`: the turn; `k_ay` (fitted on the
 //!   calibration logs, about 1) takes the roll's `g sin(roll)` in the accelerometer up, and the
 //!   yaw rate's change over the window (`k_rate`, fitted) the lateral velocity's change in a
@@ -61,8 +59,10 @@ pub const YAW_MEAN: usize = 8;
 pub fn is_yaw(i: usize) -> bool {
     i == 0 || i == YAW_MEAN
 }
-/// Window of the `yaw_mean` residual (samples; 0.25 s at 100 Hz): the sensors' white noise
-/// averages out (by 5 = sqrt(25) in standard deviation) while a bias passes whole.
+/// Default window of the `yaw_mean` residual (samples; 0.25 s at 100 Hz): the sensors' white
+/// noise averages out (by 5 = sqrt(25) in standard deviation) while a bias passes whole. The
+/// calibration chooses the window it uses ([`Coefficients::mean_window`]) on held-in logs
+/// ([`super::calibrate::calibrate_tuned`]); this one is what a calibration without them keeps.
 pub const MEAN_WINDOW: usize = 25;
 /// The residual that belongs to each sensor of [`Sensor::ALL`] (its own relation).
 pub const PRIMARY: [usize; 8] = [0, 2, 1, 4, 5, 6, 7, 3];
@@ -261,6 +261,14 @@ pub struct Coefficients {
     /// Each wheel's `r_stat w` against its kinematic speed (the rolling radius differs from
     /// the static one by a percent or two, and the driven wheels slip).
     pub c_wheel: [f64; 4],
+    /// Window of `yaw_mean` \[samples\] (chosen by the calibration's rule on held-in logs,
+    /// [`super::calibrate::calibrate_tuned`]; [`MEAN_WINDOW`] in a calibration written before).
+    #[serde(default = "default_mean_window")]
+    pub mean_window: usize,
+}
+
+fn default_mean_window() -> usize {
+    MEAN_WINDOW
 }
 
 impl Default for Coefficients {
@@ -271,6 +279,7 @@ impl Default for Coefficients {
             k_ax: 1.0,
             c_delta: [0.0, 0.0],
             c_wheel: [1.0; 4],
+            mean_window: MEAN_WINDOW,
         }
     }
 }
@@ -385,7 +394,10 @@ pub struct Residuals {
     pub load_x: Vec<f64>,
     /// Lateral load `|ay|` \[m/s^2\].
     pub load_y: Vec<f64>,
-    /// Steering rate `|d delta_sw/dt|` over the window \[rad/s\].
+    /// Steering rate over the window \[rad/s\]: the larger of the sensor's `|d delta_sw/dt|`
+    /// and the smaller of the rates of the steering angles the `delta` relation gives for the
+    /// measured `ay` and for `vx psi'` ([`steering_rate`]). A stuck or lost steering signal
+    /// cannot hide the steering, which widens every residual's error envelope in transients.
     pub steer_rate: Vec<f64>,
     /// Network uncertainty of the yaw residual: the ensemble spread (0 in the physics set).
     pub spread: Vec<f64>,
@@ -435,6 +447,7 @@ pub fn compute(
     let mut yaw_sum = 0.0;
     let mut ay_med_sum = 0.0;
     let mut ay_med: Vec<f64> = Vec::with_capacity(n);
+    let window = c.mean_window.max(1);
     for k in 0..n {
         // Yaw.
         let psi_hat = match (set, net) {
@@ -446,10 +459,10 @@ pub fn compute(
         };
         values[0][k] = psi[k] - psi_hat;
         yaw_sum += values[0][k];
-        if k >= MEAN_WINDOW {
-            yaw_sum -= values[0][k - MEAN_WINDOW];
+        if k >= window {
+            yaw_sum -= values[0][k - window];
         }
-        values[YAW_MEAN][k] = yaw_sum / (k + 1).min(MEAN_WINDOW) as f64;
+        values[YAW_MEAN][k] = yaw_sum / (k + 1).min(window) as f64;
         let j = k.saturating_sub(WINDOW);
         let psi_rate = if k > j {
             (psi[k] - psi[j]) / (t[k] - t[j])
@@ -495,7 +508,14 @@ pub fn compute(
         if k > j {
             let dt = t[k] - t[j];
             jerk[k] = (((ax[k] - ax[j]) / dt).powi(2) + ((ay[k] - ay[j]) / dt).powi(2)).sqrt();
-            steer_rate[k] = ((d[k] - d[j]) / dt).abs();
+            steer_rate[k] = steering_rate(
+                c,
+                [d[j], d[k]],
+                [ay[j], ay[k]],
+                [psi[j], psi[k]],
+                [vx[j], vx[k]],
+                dt,
+            );
         }
         load_x[k] = ax[k].abs();
         load_y[k] = ay[k].abs();
@@ -518,6 +538,28 @@ pub fn compute(
         unseen: Vec::new(),
         estimates: net.cloned(),
     }
+}
+
+/// The steering rate the error models read, from samples `j` and `k` (`dt` apart) of the
+/// steering angle `d`, `ay`, `psi'` and `vx`: the larger of the sensor's rate and the smaller
+/// of the rates of `c1 a / vx^2 + c2 a` (the `delta` relation) with `a` the measured `ay` and
+/// `vx psi'`. Was the sensor's rate alone: a steering dropout or stuck-at then read as calm
+/// driving, the `ay` residual's envelope shrank in the lane change and a third of the
+/// steering faults were named the lateral accelerometer. A fault on `ay` or the gyro moves
+/// one of the two model rates only, and the smaller one stays.
+fn steering_rate(
+    c: &Coefficients,
+    d: [f64; 2],
+    ay: [f64; 2],
+    psi: [f64; 2],
+    vx: [f64; 2],
+    dt: f64,
+) -> f64 {
+    let steer =
+        |a: f64, v: f64| c.c_delta[0] * a / v.abs().max(SPEED_FLOOR).powi(2) + c.c_delta[1] * a;
+    let from_ay = (steer(ay[1], vx[1]) - steer(ay[0], vx[0])).abs();
+    let from_yaw = (steer(vx[1] * psi[1], vx[1]) - steer(vx[0] * psi[0], vx[0])).abs();
+    ((d[1] - d[0]).abs().max(from_ay.min(from_yaw))) / dt
 }
 
 /// The median of three numbers.
@@ -611,6 +653,7 @@ pub fn fit_coefficients(logs: &[&Signals], g: &Geometry) -> Coefficients {
         k_ax: if sxx_ax > 0.0 { sxy_ax / sxx_ax } else { 1.0 },
         c_delta,
         c_wheel: std::array::from_fn(|i| if wxx[i] > 0.0 { wxy[i] / wxx[i] } else { 1.0 }),
+        mean_window: MEAN_WINDOW,
     }
 }
 
