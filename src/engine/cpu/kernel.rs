@@ -56,8 +56,8 @@
 //! activation takes a whole block (eight registers) and runs Horner's scheme on all eight in
 //! lock step: eight independent chains of multiply-adds cover the multiply-add's latency on
 //! both pipes, with Horner's fewer instructions, and the scale `2 log2(e)` folded into the
-//! hidden weights removes the range reduction's two multiplies: 18-25 % less time for the f64
-//! loss and gradient, 24-31 % less for f32 (one thread, the peers' three shapes).
+//! hidden weights removes the range reduction's two multiplies: 16-25 % less time for the f64
+//! loss and gradient, 23-26 % less for f32 (one thread, the peers' three shapes, quiet host).
 //! The loss-only kernel skips the backward sums: `I + 4` fewer instructions per vector.
 
 // Lanes and blocks are indexed explicitly: the fixed-size loops are what the vectoriser maps
