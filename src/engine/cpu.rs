@@ -287,7 +287,11 @@ impl CpuEngine {
             .map_or_else(rayon::current_num_threads, |p| p.current_num_threads())
     }
 
-    fn run_batch(&self, requests: &[Request<'_>]) -> Vec<Evaluation> {
+    /// Evaluates a batch: its (request, chunk) tasks on the current rayon pool, or one after
+    /// another on the calling thread when `parallel` is false (a one-thread engine: handing the
+    /// batch to a pool of one thread and waiting for it costs a wake-up per call). The partials
+    /// are summed in task order either way, so the results do not depend on it.
+    fn run_batch(&self, requests: &[Request<'_>], parallel: bool) -> Vec<Evaluation> {
         let tasks: Vec<(usize, usize)> = requests
             .iter()
             .enumerate()
@@ -301,14 +305,16 @@ impl CpuEngine {
                 .map(|r| r.params.iter().map(|&p| p as f32).collect())
                 .collect(),
         };
-        let partials: Vec<Partial> = tasks
-            .par_iter()
-            .map(|&(k, c)| {
-                let r = &requests[k];
-                let p32 = params32.get(k).map_or(&[][..], |p| &p[..]);
-                chunk_partial(self.isa, r, &self.sets[r.samples.0], p32, c)
-            })
-            .collect();
+        let task = |&(k, c): &(usize, usize)| {
+            let r = &requests[k];
+            let p32 = params32.get(k).map_or(&[][..], |p| &p[..]);
+            chunk_partial(self.isa, r, &self.sets[r.samples.0], p32, c)
+        };
+        let partials: Vec<Partial> = if parallel {
+            tasks.par_iter().map(task).collect()
+        } else {
+            tasks.iter().map(task).collect()
+        };
         let mut out = Vec::with_capacity(requests.len());
         let mut it = partials.into_iter();
         for r in requests {
@@ -579,8 +585,9 @@ impl GradientEngine for CpuEngine {
     fn evaluate(&mut self, requests: &[Request<'_>]) -> Result<Vec<Evaluation>, EngineError> {
         validate_requests(requests, |id| self.sets.get(id.0).map(Set::inputs))?;
         Ok(match &self.pool {
-            Some(pool) => pool.install(|| self.run_batch(requests)),
-            None => self.run_batch(requests),
+            Some(pool) if pool.current_num_threads() == 1 => self.run_batch(requests, false),
+            Some(pool) => pool.install(|| self.run_batch(requests, true)),
+            None => self.run_batch(requests, true),
         })
     }
 }
