@@ -51,7 +51,8 @@ pub struct CalibrationConfig {
     pub draws: usize,
     /// Seed of the draws.
     pub seed: u64,
-    /// Factor on a network residual's sigma while its inputs are outside the training range.
+    /// Factor on every residual's sigma while the yaw network is outside what it learned (its
+    /// inputs outside the training range or its envelope score above the cut-off).
     pub envelope: f64,
     /// Window of `yaw_mean` \[samples\] ([`Coefficients::mean_window`]).
     /// [`calibrate_tuned`] chooses it on held-in logs; [`calibrate`] uses it as given.

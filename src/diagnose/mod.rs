@@ -44,8 +44,12 @@
 //! which is most of the raw `yaw` residual's spread in calm driving: it is what finds a 2 deg/s
 //! gyro bias within a second. Where the car is driven in a way the calibration logs never were
 //! (their operating points `(ax, ay)`, [`detect::OperatingEnvelope`]), no residual is tested;
-//! where the yaw-rate network is outside its own envelope ([`crate::nn::envelope`]) its
-//! residuals' error envelope widens.
+//! where the yaw-rate network is outside its own envelope ([`crate::nn::envelope`]) every
+//! residual's error envelope widens (by [`calibrate::CalibrationConfig::envelope`]; the yaw
+//! residuals' to at least three times the network's validation error): the flag marks driving
+//! unlike the training manoeuvres, where the other relations err more too. Widening the yaw
+//! residuals alone was measured and lost wheel dropouts: 56 of 60 found within 0.2 s against 58
+//! (full campaign, seed 1, 2026-12-18).
 //!
 //! `X` a strong, `x` a weak dependence; `(w)`: only the wheel's own residual. Every column
 //! differs from every other, so each single sensor fault has its own
