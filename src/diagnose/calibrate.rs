@@ -55,7 +55,7 @@ pub struct CalibrationConfig {
     /// inputs outside the training range or its envelope score above the cut-off).
     pub envelope: f64,
     /// Window of `yaw_mean` \[samples\] ([`Coefficients::mean_window`]).
-    /// [`calibrate_tuned`] chooses it on held-in logs; [`calibrate`] uses it as given.
+    /// [`super::tune::calibrate_tuned`] chooses it on held-in logs; [`calibrate`] uses it as given.
     #[serde(default = "default_mean_window")]
     pub mean_window: usize,
     /// Smallest coefficient of the ensemble spread in the yaw residuals' error model (network

@@ -62,7 +62,7 @@ pub fn is_yaw(i: usize) -> bool {
 /// Default window of the `yaw_mean` residual (samples; 0.25 s at 100 Hz): the sensors' white
 /// noise averages out (by 5 = sqrt(25) in standard deviation) while a bias passes whole. The
 /// calibration chooses the window it uses ([`Coefficients::mean_window`]) on held-in logs
-/// ([`super::calibrate::calibrate_tuned`]); this one is what a calibration without them keeps.
+/// ([`super::tune::calibrate_tuned`]); this one is what a calibration without them keeps.
 pub const MEAN_WINDOW: usize = 25;
 /// The residual that belongs to each sensor of [`Sensor::ALL`] (its own relation).
 pub const PRIMARY: [usize; 8] = [0, 2, 1, 4, 5, 6, 7, 3];
@@ -262,7 +262,7 @@ pub struct Coefficients {
     /// the static one by a percent or two, and the driven wheels slip).
     pub c_wheel: [f64; 4],
     /// Window of `yaw_mean` \[samples\] (chosen by the calibration's rule on held-in logs,
-    /// [`super::calibrate::calibrate_tuned`]; [`MEAN_WINDOW`] in a calibration written before).
+    /// [`super::tune::calibrate_tuned`]; [`MEAN_WINDOW`] in a calibration written before).
     #[serde(default = "default_mean_window")]
     pub mean_window: usize,
 }

@@ -54,7 +54,7 @@ pub struct MapEntry {
 pub struct ChannelMap {
     /// Entries in the file's order (sorted by logger name).
     pub entries: Vec<MapEntry>,
-    /// The time grid [Hz] (default 100, vestim's rate).
+    /// The time grid \[Hz\] (default 100, vestim's rate).
     pub rate_hz: f64,
     /// What to do with gaps.
     pub gaps: GapPolicy,
@@ -86,7 +86,7 @@ struct RawEntry {
     unit: String,
 }
 
-/// The default time grid [Hz]: vestim's simulator and estimators run at 100 Hz.
+/// The default time grid \[Hz\]: vestim's simulator and estimators run at 100 Hz.
 pub const DEFAULT_RATE_HZ: f64 = 100.0;
 
 impl Default for ChannelMap {

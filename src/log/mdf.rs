@@ -101,7 +101,7 @@ pub struct Signal {
     pub comment: String,
     /// 0-based channel group index (counted over data groups, as asammdf does).
     pub group: usize,
-    /// Time stamps [s] of the group's time master (shared between a group's signals):
+    /// Time stamps \[s\] of the group's time master (shared between a group's signals):
     /// their place in [`Signals::data`] (see [`Signals::time`]).
     pub time: Range<usize>,
     /// The time stamps of the valid samples, when some samples are invalid (then `values`
@@ -319,7 +319,7 @@ pub struct Signals {
 }
 
 impl Signals {
-    /// The time stamps [s] of `s`.
+    /// The time stamps \[s\] of `s`.
     pub fn time<'a>(&'a self, s: &'a Signal) -> &'a [f64] {
         match &s.own_time {
             Some(t) => t,

@@ -10,7 +10,7 @@
 //! operation or a fused multiply-add, applied lane by lane in a fixed order. Each instruction
 //! set has its own f64 activation ([`avx2`], [`avx512`], the portable [`tanh`]), so the f64
 //! paths agree to a few 1e-15; the f32 activation is one function
-//! ([`half_one_minus_tanh_f32`], [`avx2::half_one_minus_tanh16`]), so the f32 paths agree bit
+//! ([`half_one_minus_tanh_f32`], [`avx2::half_one_minus_tanh_block_f32`]), so the f32 paths agree bit
 //! for bit.
 //!
 //! The kernels work with `s = (1 - tanh a) / 2 = 1 / (1 + e^(2a))` instead of `t = tanh a`:
@@ -321,7 +321,7 @@ pub mod avx2 {
     const R: usize = 2 * BLOCK;
 
     /// `q = (1 - tanh a) / 2 = 1 / (1 + 2^y)` of every lane of a block of `y = 2 log2(e) a`
-    /// ([`super::Y_SCALE`]): `y` clamped to [`Y_CLAMP`]; `y = n + u` with `n` the nearest
+    /// ([`super::Y_SCALE`]): `y` clamped to `Y_CLAMP`; `y = n + u` with `n` the nearest
     /// integer (added to and subtracted from the rounding constant) and `u = y - n` exactly
     /// (`|u| <= 1/2`; Muller, "Elementary Functions", 3rd ed. 2016, ch. 11); `2^u` by the
     /// degree-10 polynomial in Horner's scheme; `2^n` built as the bits `(n + 1023) << 52` from
