@@ -495,69 +495,56 @@ mod x86 {
     use super::kernel::{Activation, Chunk, Real, Scratch};
     use crate::simd::{Avx2Fma, Avx512};
 
-    /// The sums compiled for AVX-512, with the AVX-512 activation.
-    pub fn avx512<T: Real, const L: usize, const I: usize>(
-        t: Avx512,
-        gradient: bool,
-        h: usize,
-        p: &[T],
-        c: &Chunk<'_, T, I>,
-        s: &mut Scratch<T, L>,
-        g: &mut [f64],
-    ) -> f64
-    where
-        Avx512: Activation<T, L>,
-    {
-        #[target_feature(enable = "avx512f,avx512dq,avx2,fma")]
-        unsafe fn run<T: Real, const L: usize, const I: usize>(
-            t: Avx512,
-            gradient: bool,
-            h: usize,
-            p: &[T],
-            c: &Chunk<'_, T, I>,
-            s: &mut Scratch<T, L>,
-            g: &mut [f64],
-        ) -> f64
-        where
-            Avx512: Activation<T, L>,
-        {
-            chunk_sums::<T, L, I, _>(t, gradient, h, p, c, s, g)
-        }
-        // SAFETY: the token proves AVX-512F and DQ, and AVX2 and FMA.
-        unsafe { run::<T, L, I>(t, gradient, h, p, c, s, g) }
+    /// A safe function `$name` running [`chunk_sums`] compiled with `$features` and the
+    /// activation of `$token`, whose existence proves those features.
+    macro_rules! wide {
+        ($(#[$doc:meta])* $name:ident, $token:ty, $features:literal) => {
+            $(#[$doc])*
+            pub fn $name<T: Real, const L: usize, const I: usize>(
+                t: $token,
+                gradient: bool,
+                h: usize,
+                p: &[T],
+                c: &Chunk<'_, T, I>,
+                s: &mut Scratch<T, L>,
+                g: &mut [f64],
+            ) -> f64
+            where
+                $token: Activation<T, L>,
+            {
+                #[target_feature(enable = $features)]
+                unsafe fn run<T: Real, const L: usize, const I: usize>(
+                    t: $token,
+                    gradient: bool,
+                    h: usize,
+                    p: &[T],
+                    c: &Chunk<'_, T, I>,
+                    s: &mut Scratch<T, L>,
+                    g: &mut [f64],
+                ) -> f64
+                where
+                    $token: Activation<T, L>,
+                {
+                    chunk_sums::<T, L, I, _>(t, gradient, h, p, c, s, g)
+                }
+                // SAFETY: only feature detection makes the token, and it detects `$features`.
+                unsafe { run::<T, L, I>(t, gradient, h, p, c, s, g) }
+            }
+        };
     }
 
-    /// The sums compiled for AVX2 and FMA, with the AVX2 activation.
-    pub fn avx2<T: Real, const L: usize, const I: usize>(
-        t: Avx2Fma,
-        gradient: bool,
-        h: usize,
-        p: &[T],
-        c: &Chunk<'_, T, I>,
-        s: &mut Scratch<T, L>,
-        g: &mut [f64],
-    ) -> f64
-    where
-        Avx2Fma: Activation<T, L>,
-    {
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn run<T: Real, const L: usize, const I: usize>(
-            t: Avx2Fma,
-            gradient: bool,
-            h: usize,
-            p: &[T],
-            c: &Chunk<'_, T, I>,
-            s: &mut Scratch<T, L>,
-            g: &mut [f64],
-        ) -> f64
-        where
-            Avx2Fma: Activation<T, L>,
-        {
-            chunk_sums::<T, L, I, _>(t, gradient, h, p, c, s, g)
-        }
-        // SAFETY: the token proves AVX2 and FMA.
-        unsafe { run::<T, L, I>(t, gradient, h, p, c, s, g) }
-    }
+    wide!(
+        /// The sums compiled for AVX-512 (and AVX2 and FMA), with the AVX-512 activation.
+        avx512,
+        Avx512,
+        "avx512f,avx512dq,avx2,fma"
+    );
+    wide!(
+        /// The sums compiled for AVX2 and FMA, with the AVX2 activation.
+        avx2,
+        Avx2Fma,
+        "avx2,fma"
+    );
 }
 
 impl GradientEngine for CpuEngine {
