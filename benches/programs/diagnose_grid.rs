@@ -58,39 +58,12 @@ fn main() {
     let p = calibrate_tuned(ResidualSet::Physics, None, g, &fit, &held, &cfg, &grid).unwrap();
     let cc = CampaignConfig::full(1);
     let c = campaign::run(&cc, Some(&model), &[&n, &p], &tests, &mut |_, _| {}).unwrap();
-    let gyro = c
-        .cases
-        .iter()
-        .filter(|x| {
-            x.set == ResidualSet::Network
-                && x.fault.sensor == Sensor::YawRate
-                && x.fault.kind == FaultKind::Bias
-                && x.fault
-                    .size
-                    .is_some_and(|s| (s.to_degrees() - 2.0).abs() < 1e-9)
-        })
-        .collect::<Vec<_>>();
-    let ok = gyro
-        .iter()
-        .filter(|x| x.delay.is_some_and(|d| d <= 1.0) && x.isolated == Some(Sensor::YawRate))
-        .count();
-    let drop = c
-        .cases
-        .iter()
-        .filter(|x| {
-            x.set == ResidualSet::Network
-                && matches!(x.fault.sensor, Sensor::Wheel(_))
-                && x.fault.kind == FaultKind::Dropout
-        })
-        .collect::<Vec<_>>();
-    let dok = drop
-        .iter()
-        .filter(|x| x.delay.is_some_and(|d| d <= 0.2) && x.isolated == Some(x.fault.sensor))
-        .count();
+    let (ok, gyro) = c.gyro_bias_within_1s(ResidualSet::Network);
+    let (dok, drop) = c.wheel_dropout_within_0_2s(ResidualSet::Network);
     let sd = |s| {
         c.smallest_detectable(s, Sensor::YawRate, FaultKind::Bias, 0.95, None)
             .map(|v| v.to_degrees())
     };
-    println!("W={w} tol={tol}: FA net {:?} phys {:?}; gyro2 {ok}/{}; dropout {dok}/{}; smallest net {:?} phys {:?}; thr net yaw {:.0} ay {:.0} yaw_mean {:.0}",
-        c.false_alarms_per_hour(ResidualSet::Network), c.false_alarms_per_hour(ResidualSet::Physics), gyro.len(), drop.len(), sd(ResidualSet::Network), sd(ResidualSet::Physics), n.thresholds[0], n.thresholds[1], n.thresholds[8]);
+    println!("W={w} tol={tol}: FA net {:?} phys {:?}; gyro2 {ok}/{gyro}; dropout {dok}/{drop}; smallest net {:?} phys {:?}; thr net yaw {:.0} ay {:.0} yaw_mean {:.0}",
+        c.false_alarms_per_hour(ResidualSet::Network), c.false_alarms_per_hour(ResidualSet::Physics), sd(ResidualSet::Network), sd(ResidualSet::Physics), n.thresholds[0], n.thresholds[1], n.thresholds[8]);
 }

@@ -473,6 +473,46 @@ impl Campaign {
             .collect()
     }
 
+    /// The gyro target in `set`: of the runs with a 2 deg/s gyro bias, how many were
+    /// detected within 1 s and isolated to the gyro, and how many there were.
+    pub fn gyro_bias_within_1s(&self, set: ResidualSet) -> (usize, usize) {
+        self.target_count(
+            |c| {
+                c.set == set
+                    && c.fault.sensor == Sensor::YawRate
+                    && c.fault.kind == FaultKind::Bias
+                    && c.fault
+                        .size
+                        .is_some_and(|s| (s.to_degrees() - 2.0).abs() < 1e-9)
+            },
+            1.0,
+        )
+    }
+
+    /// The wheel-speed target in `set`: of the wheel-speed dropout runs, how many were
+    /// detected within 0.2 s and isolated to the right wheel, and how many there were.
+    pub fn wheel_dropout_within_0_2s(&self, set: ResidualSet) -> (usize, usize) {
+        self.target_count(
+            |c| {
+                c.set == set
+                    && matches!(c.fault.sensor, Sensor::Wheel(_))
+                    && c.fault.kind == FaultKind::Dropout
+            },
+            0.2,
+        )
+    }
+
+    /// Of the cases `pick` keeps: those detected within `within` seconds and isolated to the
+    /// faulty sensor, and all of them.
+    fn target_count(&self, pick: impl Fn(&Case) -> bool, within: f64) -> (usize, usize) {
+        let cs: Vec<&Case> = self.cases.iter().filter(|c| pick(c)).collect();
+        let ok = cs
+            .iter()
+            .filter(|c| c.delay.is_some_and(|d| d <= within) && c.isolated == Some(c.fault.sensor))
+            .count();
+        (ok, cs.len())
+    }
+
     /// False alarms per hour of fault-free driving in `set` (all test logs).
     pub fn false_alarms_per_hour(&self, set: ResidualSet) -> (usize, f64, f64) {
         let (n, s) = self

@@ -416,26 +416,7 @@ pub fn targets(study: &Study) -> Vec<Target> {
             format!("{:.1}x the target; alarms on {worst}: manoeuvres harder than the calibration logs, where a residual's error exceeds its calibrated model", r)
         },
     });
-    let gyro = |set: ResidualSet| {
-        let cs: Vec<_> = c
-            .cases
-            .iter()
-            .filter(|x| {
-                x.set == set
-                    && x.fault.sensor == Sensor::YawRate
-                    && x.fault.kind == FaultKind::Bias
-                    && x.fault
-                        .size
-                        .is_some_and(|s| (s.to_degrees() - 2.0).abs() < 1e-9)
-            })
-            .collect();
-        let ok = cs
-            .iter()
-            .filter(|x| x.delay.is_some_and(|d| d <= 1.0) && x.isolated == Some(Sensor::YawRate))
-            .count();
-        (ok, cs.len())
-    };
-    let (ok, all) = gyro(ResidualSet::Network);
+    let (ok, all) = c.gyro_bias_within_1s(ResidualSet::Network);
     let rate = ok as f64 / all.max(1) as f64;
     out.push(Target {
         target: "2 deg/s gyro bias detected within 1 s and isolated to the gyro in >= 95 % of runs"
@@ -453,23 +434,11 @@ pub fn targets(study: &Study) -> Vec<Target> {
             )
         },
     });
-    let cs: Vec<_> = c
-        .cases
-        .iter()
-        .filter(|x| {
-            x.set == ResidualSet::Network
-                && matches!(x.fault.sensor, Sensor::Wheel(_))
-                && x.fault.kind == FaultKind::Dropout
-        })
-        .collect();
-    let ok = cs
-        .iter()
-        .filter(|x| x.delay.is_some_and(|d| d <= 0.2) && x.isolated == Some(x.fault.sensor))
-        .count();
-    let rate = ok as f64 / cs.len().max(1) as f64;
+    let (ok, all) = c.wheel_dropout_within_0_2s(ResidualSet::Network);
+    let rate = ok as f64 / all.max(1) as f64;
     out.push(Target {
         target: "wheel-speed dropout detected within 0.2 s and isolated to the right wheel in >= 95 % of runs".into(),
-        measured: format!("{ok} of {} runs ({} %)", cs.len(), pct(rate)),
+        measured: format!("{ok} of {all} runs ({} %)", pct(rate)),
         met: rate >= 0.95,
         note: if rate >= 0.95 {
             String::new()

@@ -10,7 +10,7 @@ use super::{ReproduceConfig, ReproduceError};
 use crate::data::noise::NoiseModel;
 use crate::engine::GradientEngine;
 use crate::estimators::evaluate::{
-    self, paper_comparison, EvalOptions, EvalTable, Evaluation, Method, PaperRow, Segment,
+    self, paper_comparison, EvalOptions, EvalTable, Evaluation, Method, PaperRow,
 };
 use crate::estimators::integrated::IntegratedModel;
 use crate::estimators::reference::Reference;
@@ -110,18 +110,7 @@ fn judge(
         )?)
     })?;
     let mut table3 = paper_comparison(&combined(&[&dlc, &cease]), DLC, CEASE);
-    table3.push(evaluate::paper_row(
-        &eq5.table,
-        (
-            "Fz total error with eq. 5 input error (Fig. 11)",
-            DLC,
-            crate::estimators::spec::Variable::Fz,
-            evaluate::Figure::TotalError,
-            Segment::All,
-            1.9,
-            "fz_rl",
-        ),
-    ));
+    table3.push(super::paper::eq5_row(&eq5));
     let mut named: Vec<(String, Evaluation)> = vec![
         ("changed driver (cease)".into(), cease),
         ("eq. 5 noise 20 %".into(), eq5),

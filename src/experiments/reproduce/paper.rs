@@ -75,7 +75,7 @@ impl Study<'_> {
                     (r, eval)
                 })
                 .collect();
-        rows.push((self.eq5_row(self.eq5), self.eq5));
+        rows.push((eq5_row(self.eq5), self.eq5));
         let paper_rows: Vec<PaperRow> = rows.iter().map(|(r, _)| r.clone()).collect();
         let seeds = self.seeds_text();
         let mut table3 = None;
@@ -87,7 +87,7 @@ impl Study<'_> {
             Some(best) => {
                 let mut best_rows =
                     paper_comparison(&combined(&[&best.dlc, &best.cease]), DLC, CEASE);
-                best_rows.push(self.eq5_row(&best.eq5));
+                best_rows.push(eq5_row(&best.eq5));
                 let t = two_configurations(&paper_rows, &best_rows);
                 table3 = Some(t.clone());
                 doc.table(format!("Table 3: errors in % (max, mean or total error as the paper reports each; for the tolerance bands the share of samples inside the band, the band being a share of the test's peak |value|, full scale). The paper configuration is the paper's plain MLPs; the best configuration holds per estimator the plain network, the cascade or the grey-box estimator, whichever validates best (chosen on the training manoeuvres' validation blocks, see the section on it). Each vestim figure is the median over {seeds}, with the smallest and largest per-seed value in brackets; \"worst seed\" is the paper configuration's per-seed value furthest on the bad side, and \"matched\" judges the median (paper configuration / best configuration). The paper shows one wheel per figure; vestim reports the rear left for Fz, the front left otherwise (the driven rear left for slip where it is large). table3.csv has the table."), t);
@@ -116,22 +116,22 @@ impl Study<'_> {
         }
         table3
     }
+}
 
-    /// The paper's Fig. 11 claim: Fz total error with eq. 5 noise on the inputs, 1.9 %.
-    fn eq5_row(&self, eq5: &Evaluation) -> PaperRow {
-        evaluate::paper_row(
-            &eq5.table,
-            (
-                "Fz total error with eq. 5 input error (Fig. 11)",
-                DLC,
-                crate::estimators::spec::Variable::Fz,
-                evaluate::Figure::TotalError,
-                Segment::All,
-                1.9,
-                "fz_rl",
-            ),
-        )
-    }
+/// The paper's Fig. 11 claim: Fz total error with eq. 5 noise on the inputs, 1.9 %.
+pub(super) fn eq5_row(eq5: &Evaluation) -> PaperRow {
+    evaluate::paper_row(
+        &eq5.table,
+        (
+            "Fz total error with eq. 5 input error (Fig. 11)",
+            DLC,
+            crate::estimators::spec::Variable::Fz,
+            evaluate::Figure::TotalError,
+            Segment::All,
+            1.9,
+            "fz_rl",
+        ),
+    )
 }
 
 /// Table 3 with both configurations: paper | paper configuration | worst seed | best

@@ -373,6 +373,12 @@ pub(super) fn evaluate(
     Ok(tests)
 }
 
+/// The seed of the eq. 5 noise draw (Fig. 11): one draw for every seed's model and every stage
+/// that judges eq. 5 (robustness, the best configuration, the comparison of training sets).
+pub(super) fn eq5_seed(cfg: &ReproduceConfig) -> u64 {
+    scan::job_seed(cfg.seed, "eq5", 0, 0)
+}
+
 /// What the robustness tests found.
 pub(super) struct Robustness {
     /// The double lane change with the paper's eq. 5 noise on every input.
@@ -401,7 +407,7 @@ pub(super) fn robustness(
     let opts = EvalOptions::default();
     let dlc = logs.dlc.labelled();
     // The same noise for every seed's model: the seeds differ only in training.
-    let eq5_seed = scan::job_seed(cfg.seed, "eq5", 0, 0);
+    let eq5_seed = eq5_seed(cfg);
     let eq5 = evaluate_over_seeds(trained, &|m, _| {
         Ok(robustness::evaluate_noisy(
             m,
