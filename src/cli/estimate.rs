@@ -52,22 +52,20 @@ pub fn load_model(path: &std::path::Path) -> Result<IntegratedModel> {
 /// their own unit. A header cell without a unit is taken to be in the networks' unit.
 pub fn check_units(model: &IntegratedModel, log: &Log, path: &std::path::Path) -> Result<()> {
     for e in model.estimators() {
-        for net in &e.networks {
-            for input in &net.inputs {
-                let Some(i) = log.index_of(&input.name) else {
-                    continue;
-                };
-                let unit = &log.channels()[i].unit;
-                if !unit.is_empty() && !input.unit.is_empty() && *unit != input.unit {
-                    anyhow::bail!(
-                        "column `{}` of {} is in [{unit}] but the {} network was trained on [{}]; convert the column to [{}] (see `vestim channels`)",
-                        input.name,
-                        path.display(),
-                        e.spec.name,
-                        input.unit,
-                        input.unit
-                    );
-                }
+        for input in e.input_channels() {
+            let Some(i) = log.index_of(&input.name) else {
+                continue;
+            };
+            let unit = &log.channels()[i].unit;
+            if !unit.is_empty() && !input.unit.is_empty() && *unit != input.unit {
+                anyhow::bail!(
+                    "column `{}` of {} is in [{unit}] but the {} estimator was trained on [{}]; convert the column to [{}] (see `vestim channels`)",
+                    input.name,
+                    path.display(),
+                    e.spec.name,
+                    input.unit,
+                    input.unit
+                );
             }
         }
     }

@@ -15,6 +15,7 @@ use vestim::experiments::reproduce::seed_model_path;
 use vestim::experiments::study::{self, Run};
 use vestim::experiments::training_set::TrainingSet;
 use vestim::fsio;
+use vestim::report::table::fmt_sig;
 use vestim::vehicle::VehicleParams;
 
 /// What `--keep` keeps of the restarts.
@@ -137,6 +138,38 @@ pub struct Args {
     /// `vestim channels --map-template` prints one.
     #[arg(long, value_name = "FILE")]
     pub map: Option<PathBuf>,
+    /// Held-in logs for the choice between candidates (--arch auto): driving that is neither
+    /// trained on nor a test (repeatable; with --map like --data). By default, the extended
+    /// set's runs that the simulated training set lacks; none with --data.
+    #[arg(long = "held-in", value_name = "FILE")]
+    pub held_in: Vec<PathBuf>,
+    /// Choose between candidates on the training logs' validation blocks alone.
+    #[arg(long, conflicts_with = "held_in")]
+    pub no_held_in: bool,
+}
+
+/// The held-in logs the choice between candidates is judged on (see `--held-in`).
+fn held_in_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<Run>> {
+    if args.no_held_in {
+        return Ok(Vec::new());
+    }
+    if !args.held_in.is_empty() {
+        return args
+            .held_in
+            .iter()
+            .map(|p| {
+                Ok(study::Run {
+                    label: p.display().to_string(),
+                    log: crate::cli::channels::read_log(p, args.map.as_deref())?,
+                })
+            })
+            .collect();
+    }
+    if !args.data.is_empty() {
+        return Ok(Vec::new());
+    }
+    let set = args.training_set.clone().unwrap_or_else(TrainingSet::paper);
+    Ok(set.held_in().simulate(vehicle, &mut |_, _| {})?)
 }
 
 /// The training logs: `--data` files, or the simulated training manoeuvres.
@@ -173,6 +206,7 @@ fn training_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<Run>> {
 pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let mut inputs: Vec<(&str, &Path)> =
         args.data.iter().map(|d| ("--data", d.as_path())).collect();
+    inputs.extend(args.held_in.iter().map(|d| ("--held-in", d.as_path())));
     if let Some(v) = &args.vehicle {
         inputs.push(("--vehicle", v));
     }
@@ -247,6 +281,31 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     } else {
         "measured or user logs".into()
     });
+    // Held-in logs only where the plan leaves a choice.
+    let choice = specs
+        .iter()
+        .any(|s| cfg.arch.choice(s).candidates_for(s).len() > 1);
+    let held_in = if choice {
+        held_in_logs(args, &vehicle)?
+    } else {
+        Vec::new()
+    };
+    if choice {
+        if held_in.is_empty() {
+            note!("choosing between candidates on the validation blocks alone (no held-in logs)");
+        } else {
+            note!(
+                "choosing between candidates on the validation blocks and {} held-in logs: {}",
+                held_in.len(),
+                held_in
+                    .iter()
+                    .map(|r| r.label.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
+    let held_in_labelled = study::labelled(&held_in);
     let mut engine = crate::cli::engine(backend)?;
     let bar = ProgressBar::new(1);
     bar.set_style(
@@ -257,40 +316,52 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
-    let models =
-        train_estimators_over_seeds(&specs, &labelled, &cfg, &seeds, engine.as_mut(), &mut |p| {
-            match p {
-                TrainProgress::Datasets(reports) => {
-                    bar.suspend(|| {
-                        for r in reports {
-                            note!("{r}");
-                        }
-                    });
-                }
-                TrainProgress::Round {
-                    round,
-                    active,
-                    networks,
-                    epochs_done,
-                    epochs_total,
-                } => {
-                    bar.set_length(*epochs_total as u64);
-                    bar.set_position(*epochs_done as u64);
-                    bar.set_message(format!(
-                        "round {round}, {active} of {networks} networks active"
-                    ));
-                }
+    let models = train_estimators_over_seeds(
+        &specs,
+        &labelled,
+        &held_in_labelled,
+        &cfg,
+        &seeds,
+        engine.as_mut(),
+        &mut |p| match p {
+            TrainProgress::Datasets(reports) => {
+                bar.suspend(|| {
+                    for r in reports {
+                        note!("{r}");
+                    }
+                });
             }
-        })?;
+            TrainProgress::Round {
+                round,
+                active,
+                networks,
+                epochs_done,
+                epochs_total,
+            } => {
+                bar.set_length(*epochs_total as u64);
+                bar.set_position(*epochs_done as u64);
+                bar.set_message(format!(
+                    "round {round}, {active} of {networks} networks active"
+                ));
+            }
+        },
+    )?;
     bar.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
     for (model, out) in models.iter().zip(&outs) {
         fsio::atomic_write_bytes(out, model.to_json().as_bytes())?;
     }
+    let networks: usize = specs
+        .iter()
+        .map(|s| {
+            let c = cfg.arch.choice(s).candidates_for(s);
+            c.iter().filter(|c| c.network).count()
+        })
+        .sum();
     note!(
         "trained {} estimators ({} networks) over {} seed{} on {} in {secs:.1} s",
         specs.len(),
-        specs.len() * args.restarts * seeds.len(),
+        networks * args.restarts * seeds.len(),
         seeds.len(),
         if seeds.len() == 1 { "" } else { "s" },
         engine.name()
@@ -304,16 +375,34 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
             let chosen = if t.candidates.is_empty() {
                 String::new()
             } else {
+                let sig = |v: Option<f64>| v.map_or("-".into(), |v| fmt_sig(v, 4));
+                let held = t.candidates.iter().map(|c| c.held_in_rmse.len()).max();
                 let c: Vec<String> = t
                     .candidates
                     .iter()
-                    .map(|c| {
-                        let v = c.validation_rmse.map_or("-".into(), |v| format!("{v:.4}"));
-                        format!("{} {v}", c.candidate)
+                    .map(|c| match c.score.filter(|_| held > Some(0)) {
+                        Some(r) => format!("{} {} x{r:.3}", c.candidate, sig(c.validation_rmse)),
+                        None => format!("{} {}", c.candidate, sig(c.validation_rmse)),
                     })
                     .collect();
-                format!("  [validation RMSE {}]", c.join(", "))
+                match held.filter(|&h| h > 0) {
+                    Some(h) => format!(
+                        "  [validation RMSE, and worst ratio to the best over validation and {h} held-in logs: {}]",
+                        c.join(", ")
+                    ),
+                    None => format!("  [validation RMSE {}]", c.join(", ")),
+                }
             };
+            if e.networks.is_empty() {
+                note!(
+                    "  {:<9} {}  train MSE {:.3e}  validation MSE {}{chosen}",
+                    e.spec.name,
+                    e.describe(),
+                    t.train_loss,
+                    t.validation_loss.map_or("-".into(), |v| format!("{v:.3e}")),
+                );
+                continue;
+            }
             note!(
                 "  {:<9} {}-{}-1 {}  restart {}/{}  {} epochs  train MSE {:.3e}  validation MSE {}  ({}){chosen}",
                 e.spec.name,

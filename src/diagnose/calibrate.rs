@@ -275,7 +275,7 @@ pub fn yaw_validation_sigma(model: &IntegratedModel) -> Option<f64> {
         .iter()
         .find(|e| e.spec.name == "yaw_rate")?;
     let mse = e.training.validation_loss?;
-    let scale = e.networks.first()?.normalization.as_ref()?.mse_scale();
+    let scale = e.normalization()?.mse_scale();
     Some((mse * scale).sqrt())
 }
 

@@ -345,13 +345,11 @@ fn run_estimator(e: &TrainedEstimator, log: &Log) -> Result<EstimatorRun, Diagno
         x.extend(cols.iter().map(|c| c[r]));
     }
     let mut outside = vec![false; n];
-    for m in &e.networks {
-        if let Some(norm) = m.normalization.as_ref().filter(|n| !n.inputs.is_empty()) {
-            for (k, v) in x.iter().enumerate() {
-                let r = &norm.inputs[k % ni];
-                if *v < r.min || *v > r.max {
-                    outside[k / ni] = true;
-                }
+    if let Some(norm) = e.normalization().filter(|n| !n.inputs.is_empty()) {
+        for (k, v) in x.iter().enumerate() {
+            let r = &norm.inputs[k % ni];
+            if *v < r.min || *v > r.max {
+                outside[k / ni] = true;
             }
         }
     }

@@ -107,16 +107,29 @@ pub struct TrainingSummary {
     /// are compared on), if there was validation data.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub validation_rmse: Option<f64>,
+    /// RMSE of the estimate on each held-in log that has samples of it, in the target's
+    /// unit, where training chose between candidates with held-in logs.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub held_in_rmse: Vec<f64>,
 }
 
 /// One candidate's validation error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ArchScore {
-    /// The candidate: "mlp", "cascade" or "greybox".
+    /// The candidate: "mlp", "cascade", "greybox" or "physics".
     pub candidate: String,
     /// RMSE of its estimate on the validation samples, in the target's unit, if there was
-    /// validation data: what the choice compares.
+    /// validation data.
     pub validation_rmse: Option<f64>,
+    /// RMSE of its estimate on each held-in log with samples of it, in the target's unit,
+    /// where they were given.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub held_in_rmse: Vec<f64>,
+    /// What the choice minimised ([`crate::estimators::train`]): with held-in logs the
+    /// worst ratio to the best candidate over the validation blocks and each held-in log,
+    /// else the validation RMSE.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score: Option<f64>,
 }
 
 /// One trained estimator.
@@ -143,6 +156,22 @@ pub struct TrainedEstimator {
     /// plus the networks' mean, which learned the residual. Absent for a plain network.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub physics: Option<super::greybox::LinearPhysics>,
+    /// For the physical structure alone (no networks): its input and output channels and the
+    /// normalised input space its envelope lives in, which the networks carry otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channels: Option<EstimatorChannels>,
+}
+
+/// The channels of an estimator without networks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimatorChannels {
+    /// Input channels, in the spec's input order.
+    pub inputs: Vec<crate::nn::model::Channel>,
+    /// The estimated channel.
+    pub output: crate::nn::model::Channel,
+    /// The `mapminmax` normalisation of the training and validation samples: the space of
+    /// the envelope, as a network's normalisation is.
+    pub normalization: crate::nn::Normalization,
 }
 
 /// What an estimator says about a sample beyond its estimate.
@@ -194,10 +223,59 @@ impl TrainedEstimator {
     /// What the estimator is: "mlp", "cascade" or "greybox" (a physical structure with a
     /// plain network on its residual).
     pub fn structure(&self) -> &'static str {
-        if self.physics.is_some() {
-            "greybox"
-        } else {
-            self.spec.arch.name()
+        match (&self.physics, self.networks.is_empty()) {
+            (Some(_), true) => "physics",
+            (Some(_), false) => "greybox",
+            (None, _) => self.spec.arch.name(),
+        }
+    }
+
+    /// What computes the estimate, in words: "one 2-19-1 MLP", "the mean of 3 2-19-1
+    /// cascade MLPs", each with "on the residual of <structure>" for a grey-box estimator, or
+    /// "<structure> alone, by least squares".
+    pub fn describe(&self) -> String {
+        let nets = match self.networks.len() {
+            0 => String::new(),
+            n => format!(
+                "{} {}-{}-1 {}MLP{}",
+                if n == 1 {
+                    "one".to_string()
+                } else {
+                    format!("the mean of {n}")
+                },
+                self.spec.inputs.len(),
+                self.spec.hidden,
+                if self.spec.arch.is_mlp() {
+                    ""
+                } else {
+                    "cascade "
+                },
+                if n == 1 { "" } else { "s" }
+            ),
+        };
+        match (&self.physics, nets.is_empty()) {
+            (Some(p), true) => format!("{} alone, fitted by least squares", p.describe),
+            (Some(p), false) => format!("{} plus {nets} on its residual", p.describe),
+            (None, _) => nets,
+        }
+    }
+
+    /// The input channels (names and units), in input order.
+    pub fn input_channels(&self) -> &[crate::nn::model::Channel] {
+        match (self.networks.first(), &self.channels) {
+            (Some(m), _) => &m.inputs,
+            (None, Some(c)) => &c.inputs,
+            (None, None) => &[],
+        }
+    }
+
+    /// The `mapminmax` normalisation the estimator was trained in (every network's, or the
+    /// structure's channels' for the structure alone): the envelope's space.
+    pub fn normalization(&self) -> Option<&crate::nn::Normalization> {
+        match (self.networks.first(), &self.channels) {
+            (Some(m), _) => m.normalization.as_ref(),
+            (None, Some(c)) => Some(&c.normalization),
+            (None, None) => None,
         }
     }
 
@@ -238,8 +316,13 @@ impl TrainedEstimator {
         }
         if let Some(p) = &self.physics {
             let base = p.values(x, self.spec.inputs.len());
-            for o in &mut outs {
-                o.iter_mut().zip(&base).for_each(|(v, b)| *v += b);
+            if outs.is_empty() {
+                // The structure alone.
+                outs.push(base);
+            } else {
+                for o in &mut outs {
+                    o.iter_mut().zip(&base).for_each(|(v, b)| *v += b);
+                }
             }
         }
         let k = outs.len() as f64;
@@ -263,10 +346,10 @@ impl TrainedEstimator {
             })
             .collect();
         let ni = self.spec.inputs.len().max(1);
-        let envelope = match (&self.envelope, self.networks.first()) {
-            (Some(env), Some(m)) => x
+        let envelope = match (&self.envelope, self.input_channels().is_empty()) {
+            (Some(env), false) => x
                 .chunks_exact(ni)
-                .map(|row| match &m.normalization {
+                .map(|row| match self.normalization() {
                     Some(norm) if norm.inputs.len() == ni => {
                         let u: Vec<f64> = row
                             .iter()
@@ -287,9 +370,13 @@ impl TrainedEstimator {
         })
     }
 
-    /// The unit of the estimate (the networks' output unit).
+    /// The unit of the estimate (the networks' output unit, or the structure's).
     pub fn unit(&self) -> &str {
-        self.networks.first().map_or("", |m| m.output.unit.as_str())
+        match (self.networks.first(), &self.channels) {
+            (Some(m), _) => m.output.unit.as_str(),
+            (None, Some(c)) => c.output.unit.as_str(),
+            (None, None) => "",
+        }
     }
 
     /// Whether one of its inputs is another estimator's output at run time.
@@ -436,10 +523,57 @@ impl IntegratedModel {
             if self.estimators[..k].iter().any(|o| &o.spec.name == name) {
                 return Err(invalid(name, "appears twice".into()));
             }
-            if e.networks.is_empty() {
-                return Err(invalid(name, "has no network".into()));
-            }
             let names: Vec<String> = e.spec.inputs.iter().map(Feature::name).collect();
+            if e.networks.is_empty() {
+                // The structure alone: it needs its structure and its channels.
+                let (Some(_), Some(c)) = (&e.physics, &e.channels) else {
+                    return Err(invalid(
+                        name,
+                        "has no network, and no physical structure with its channels to stand in for one".into(),
+                    ));
+                };
+                let channel_names: Vec<&str> = c.inputs.iter().map(|c| c.name.as_str()).collect();
+                if names != channel_names || c.normalization.inputs.len() != names.len() {
+                    return Err(invalid(
+                        name,
+                        format!(
+                            "its channels are [{}] but the spec lists [{}]",
+                            channel_names.join(", "),
+                            names.join(", ")
+                        ),
+                    ));
+                }
+                if c.output.name != e.spec.target {
+                    return Err(invalid(
+                        name,
+                        format!(
+                            "it estimates {} but the spec's target is {}",
+                            c.output.name, e.spec.target
+                        ),
+                    ));
+                }
+            }
+            if let Some(p) = &e.physics {
+                if let Some(i) = p.terms.iter().flatten().find(|&&i| i >= names.len()) {
+                    return Err(invalid(
+                        name,
+                        format!(
+                            "a physical term reads input {i}, but it has {} inputs",
+                            names.len()
+                        ),
+                    ));
+                }
+                if p.coef.len() != p.terms.len() {
+                    return Err(invalid(
+                        name,
+                        format!(
+                            "its physical structure has {} terms but {} coefficients",
+                            p.terms.len(),
+                            p.coef.len()
+                        ),
+                    ));
+                }
+            }
             for (k, m) in e.networks.iter().enumerate() {
                 let layout = m.network.layout();
                 if layout.inputs != e.spec.inputs.len() {
@@ -651,15 +785,9 @@ impl IntegratedModel {
                 name: format!("{}_est", e.spec.target),
                 unit: e.unit().to_string(),
                 description: format!(
-                    "{} estimated by {} MLP {}-{}-1 from {}",
+                    "{} estimated by {} from {}",
                     e.spec.target,
-                    if e.networks.len() == 1 {
-                        "an".to_string()
-                    } else {
-                        format!("the mean of {}", e.networks.len())
-                    },
-                    e.spec.inputs.len(),
-                    e.spec.hidden,
+                    e.describe(),
                     e.spec
                         .inputs
                         .iter()
@@ -676,7 +804,7 @@ impl IntegratedModel {
                 name: format!("{target}_spread"),
                 unit: e.unit().to_string(),
                 description: format!(
-                    "standard deviation of the {} networks' estimates of {target} around their mean (0 for one network)",
+                    "standard deviation of the {} networks' estimates of {target} around their mean (0 for one network or none)",
                     e.networks.len()
                 ),
             });

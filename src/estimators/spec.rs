@@ -145,20 +145,29 @@ pub enum ArchChoice {
     /// ([`crate::estimators::greybox`]); a plain network where vestim has no structure (slip).
     #[serde(rename = "greybox")]
     GreyBox,
-    /// Every candidate (plain, cascade and, where there is a structure, grey-box) trained from
-    /// the same starts; the one with the lowest error on the validation blocks of the training
-    /// manoeuvres is kept (never judged on a test).
+    /// The physical structure alone, fitted by least squares on the training samples, with no
+    /// network ([`crate::estimators::greybox`]); a plain network where vestim has no structure
+    /// (slip).
+    Physics,
+    /// Every candidate (plain, cascade and, where there is a structure, grey-box and physics)
+    /// trained from the same starts; the one that validates best is kept, on the validation
+    /// blocks of the training manoeuvres and, where given, on held-in runs (never on a test;
+    /// see [`crate::estimators::train`]).
     Auto,
 }
 
-/// One way to build an estimator: its network's architecture, and whether a least-squares
-/// physical structure carries the estimate with the network on its residual.
+/// One way to build an estimator: its network's architecture, whether a least-squares
+/// physical structure carries the estimate (with the network on its residual), and whether
+/// there is a network at all.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Candidate {
-    /// The network's architecture.
+    /// The network's architecture (unused without a network).
     pub arch: Arch,
-    /// Whether the network learns the residual of the physical structure.
+    /// Whether the physical structure carries the estimate.
     pub greybox: bool,
+    /// Whether networks are trained (on the target, or on the structure's residual); `false`
+    /// only with `greybox`: the structure alone.
+    pub network: bool,
 }
 
 impl Candidate {
@@ -166,24 +175,34 @@ impl Candidate {
     pub const MLP: Self = Self {
         arch: Arch::Mlp,
         greybox: false,
+        network: true,
     };
     /// A cascade network.
     pub const CASCADE: Self = Self {
         arch: Arch::Cascade,
         greybox: false,
+        network: true,
     };
     /// A physical structure with a plain network on the residual.
     pub const GREYBOX: Self = Self {
         arch: Arch::Mlp,
         greybox: true,
+        network: true,
+    };
+    /// The physical structure alone.
+    pub const PHYSICS: Self = Self {
+        arch: Arch::Mlp,
+        greybox: true,
+        network: false,
     };
 
-    /// "mlp", "cascade" or "greybox".
+    /// "mlp", "cascade", "greybox" or "physics".
     pub fn name(self) -> &'static str {
-        match (self.greybox, self.arch) {
-            (true, _) => "greybox",
-            (false, Arch::Mlp) => "mlp",
-            (false, Arch::Cascade) => "cascade",
+        match (self.greybox, self.network, self.arch) {
+            (true, false, _) => "physics",
+            (true, true, _) => "greybox",
+            (false, _, Arch::Mlp) => "mlp",
+            (false, _, Arch::Cascade) => "cascade",
         }
     }
 }
@@ -195,12 +214,19 @@ impl ArchChoice {
             ArchChoice::Mlp => &[Candidate::MLP],
             ArchChoice::Cascade => &[Candidate::CASCADE],
             ArchChoice::GreyBox => &[Candidate::GREYBOX],
-            ArchChoice::Auto => &[Candidate::MLP, Candidate::CASCADE, Candidate::GREYBOX],
+            ArchChoice::Physics => &[Candidate::PHYSICS],
+            ArchChoice::Auto => &[
+                Candidate::MLP,
+                Candidate::CASCADE,
+                Candidate::GREYBOX,
+                Candidate::PHYSICS,
+            ],
         }
     }
 
     /// The candidates trained for this choice on `spec`: [`Self::candidates`], with the
-    /// grey-box replaced by the plain network where `spec` has no physical structure
+    /// grey-box and the physics candidate replaced by the plain network where `spec` has no
+    /// physical structure
     /// ([`crate::estimators::greybox::LinearPhysics::structure`]: slip) and repeats dropped.
     pub fn candidates_for(self, spec: &EstimatorSpec) -> Vec<Candidate> {
         let structured = crate::estimators::greybox::LinearPhysics::structure(spec).is_some();
@@ -224,6 +250,7 @@ impl ArchChoice {
             ArchChoice::Mlp => "mlp",
             ArchChoice::Cascade => "cascade",
             ArchChoice::GreyBox => "greybox",
+            ArchChoice::Physics => "physics",
             ArchChoice::Auto => "auto",
         }
     }
@@ -233,6 +260,7 @@ impl ArchChoice {
             ArchChoice::Mlp,
             ArchChoice::Cascade,
             ArchChoice::GreyBox,
+            ArchChoice::Physics,
             ArchChoice::Auto,
         ]
         .into_iter()
@@ -272,7 +300,7 @@ impl ArchPlan {
     /// (at most one bare choice: the default, `mlp` when none is given); `names` are the
     /// estimator and family names an exception may use.
     pub fn parse(s: &str, names: &[String]) -> Result<Self, String> {
-        let choices = "mlp, cascade, greybox or auto";
+        let choices = "mlp, cascade, greybox, physics or auto";
         let mut plan = Self::default();
         let mut bare = false;
         for part in s.split(',').map(str::trim) {

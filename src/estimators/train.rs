@@ -17,7 +17,8 @@
 use super::greybox::LinearPhysics;
 use super::integrated::ArchScore;
 use super::integrated::{
-    IntegratedError, IntegratedModel, TrainedEstimator, TrainingMetadata, TrainingSummary,
+    EstimatorChannels, IntegratedError, IntegratedModel, TrainedEstimator, TrainingMetadata,
+    TrainingSummary,
 };
 use super::spec::{ArchChoice, ArchPlan, Candidate, EstimatorSpec};
 use crate::data::dataset::{self, DatasetConfig, DatasetError, DatasetReport, LabelledLog};
@@ -201,7 +202,8 @@ pub fn train_estimators(
     engine: &mut dyn GradientEngine,
     progress: &mut dyn FnMut(&TrainProgress),
 ) -> Result<IntegratedModel, TrainError> {
-    let mut models = train_estimators_over_seeds(specs, logs, cfg, &[cfg.seed], engine, progress)?;
+    let mut models =
+        train_estimators_over_seeds(specs, logs, &[], cfg, &[cfg.seed], engine, progress)?;
     Ok(models.remove(0))
 }
 
@@ -209,16 +211,19 @@ pub fn train_estimators(
 /// batch on `engine` (`seeds x estimators x restarts` networks), and returns one model per
 /// seed, in the order of `seeds`. Each seed `s` trains exactly as [`train_estimators`] with
 /// `cfg.seed = s` (its own validation blocks and initial weights; `cfg.seed` itself is not
-/// used): a network's training does not depend on the rest of its batch.
+/// used): a network's training does not depend on the rest of its batch. Where `cfg.arch`
+/// leaves a choice, `held_in` (logs that are neither trained on nor tests; may be empty) take
+/// part in it ([`choose_candidate`]).
 pub fn train_estimators_over_seeds(
     specs: &[EstimatorSpec],
     logs: &[LabelledLog<'_>],
+    held_in: &[LabelledLog<'_>],
     cfg: &TrainConfig,
     seeds: &[u64],
     engine: &mut dyn GradientEngine,
     progress: &mut dyn FnMut(&TrainProgress),
 ) -> Result<Vec<IntegratedModel>, TrainError> {
-    train_candidates_over_seeds(specs, logs, cfg, seeds, engine, progress)?
+    train_candidates_over_seeds(specs, logs, held_in, cfg, seeds, engine, progress)?
         .iter()
         .map(Candidates::chosen)
         .collect()
@@ -300,6 +305,7 @@ impl Candidates {
 pub fn train_candidates_over_seeds(
     specs: &[EstimatorSpec],
     logs: &[LabelledLog<'_>],
+    held_in: &[LabelledLog<'_>],
     cfg: &TrainConfig,
     seeds: &[u64],
     engine: &mut dyn GradientEngine,
@@ -383,6 +389,26 @@ pub fn train_candidates_over_seeds(
         physics[set] = Some((sets.len(), p));
         sets.push(residual);
     }
+    // Per estimator, its samples of each held-in log (only where there is a choice to make).
+    let held_in_sets: Vec<Vec<(Vec<f64>, Vec<f64>)>> = specs
+        .iter()
+        .map(|spec| {
+            let mut sets = Vec::new();
+            if cfg.arch.choice(spec).candidates_for(spec).len() < 2 {
+                return Ok(sets);
+            }
+            for log in held_in {
+                // A held-in log may have none of an estimator's samples (no steering on a
+                // straight run for Fy): it then says nothing about that estimator.
+                match dataset::extract(spec, *log) {
+                    Ok(e) => sets.push((e.sample_major(), e.target)),
+                    Err(DatasetError::NoSamples { .. }) => {}
+                    Err(e) => return Err(e),
+                }
+            }
+            Ok(sets)
+        })
+        .collect::<Result<_, DatasetError>>()?;
     let validation: Vec<crate::data::Part> = sets[..raw_sets]
         .iter()
         .map(|s| s.validation.clone())
@@ -412,6 +438,11 @@ pub fn train_candidates_over_seeds(
                     _ => (set, None),
                 };
                 let first = starts.len();
+                // The structure alone trains no network: it keeps the raw set.
+                if !cand.network {
+                    group.push((cand, set, p, first..first));
+                    continue;
+                }
                 for r in 0..cfg.restarts {
                     starts.push(Start {
                         set: on,
@@ -465,18 +496,27 @@ pub fn train_candidates_over_seeds(
             for (cand, on, p, range) in &candidates[set] {
                 let mut spec = spec.clone();
                 spec.arch = cand.arch;
-                let mut t = kept_estimator(
-                    &workspace,
-                    *on,
-                    &spec,
-                    report.clone(),
-                    &results[range.clone()],
-                    c,
-                    &fingerprints[set],
-                    &engine_name,
-                )?;
-                t.physics = p.clone();
+                let mut t = match p {
+                    Some(p) if !cand.network => {
+                        physics_estimator(&workspace, *on, &spec, report.clone(), p.clone())?
+                    }
+                    _ => {
+                        let mut t = kept_estimator(
+                            &workspace,
+                            *on,
+                            &spec,
+                            report.clone(),
+                            &results[range.clone()],
+                            c,
+                            &fingerprints[set],
+                            &engine_name,
+                        )?;
+                        t.physics = p.clone();
+                        t
+                    }
+                };
                 t.training.validation_rmse = validation_rmse(&t, &validation[set])?;
+                t.training.held_in_rmse = held_in_rmse(&t, &held_in_sets[k])?;
                 kept.push(t);
             }
             estimators.push(kept);
@@ -521,25 +561,165 @@ fn validation_rmse(
     Ok(Some(mse.sqrt()))
 }
 
-/// The candidate with the lowest validation RMSE (the first on a tie, or without validation
-/// data), recording every candidate's in its training summary.
+/// RMSE of the estimator's estimate on its samples of each held-in log, in the target's unit.
+fn held_in_rmse(
+    t: &TrainedEstimator,
+    held_in: &[(Vec<f64>, Vec<f64>)],
+) -> Result<Vec<f64>, TrainError> {
+    held_in
+        .iter()
+        .map(|(x, y)| {
+            let est = t.predict(x).map_err(|e| TrainError::Data {
+                estimator: t.spec.name.clone(),
+                reason: e.to_string(),
+            })?;
+            let mse = est.iter().zip(y).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
+                / est.len().max(1) as f64;
+            Ok(mse.sqrt())
+        })
+        .collect()
+}
+
+/// The physical structure alone as an estimator: no network, the raw set `set`'s channels
+/// and normalisation, and the envelope of its training and validation inputs.
+fn physics_estimator(
+    workspace: &Workspace,
+    set: usize,
+    spec: &EstimatorSpec,
+    report: DatasetReport,
+    p: LinearPhysics,
+) -> Result<TrainedEstimator, TrainError> {
+    let err = |reason: String| TrainError::Data {
+        estimator: spec.name.clone(),
+        reason,
+    };
+    let raw = workspace.set(set);
+    let norm = workspace
+        .normalization(set)
+        .cloned()
+        .ok_or_else(|| err("the catalogue's sets are normalised".into()))?;
+    // Its loss as the networks' is measured: MSE on the normalised target.
+    let normalised_mse = |part: &crate::data::Part| {
+        let est = p.values(&part.x, raw.width());
+        let n = est.len().max(1) as f64;
+        est.iter()
+            .zip(&part.y)
+            .map(|(e, y)| (norm.output.apply(*e) - norm.output.apply(*y)).powi(2))
+            .sum::<f64>()
+            / n
+    };
+    let train_loss = normalised_mse(&raw.train);
+    let validation_loss = (!raw.validation.is_empty()).then(|| normalised_mse(&raw.validation));
+    let train = workspace
+        .samples(set, Which::Train)
+        .expect("a workspace set has training samples");
+    let mut learned = train.x().to_vec();
+    if let Some(v) = workspace.samples(set, Which::Validation) {
+        learned.extend_from_slice(v.x());
+    }
+    let envelope = crate::nn::Envelope::fit(
+        train.inputs(),
+        &learned,
+        crate::nn::envelope::DEFAULT_POINTS,
+    )
+    .map_err(|e| err(e.to_string()))?;
+    Ok(TrainedEstimator {
+        spec: spec.clone(),
+        networks: Vec::new(),
+        envelope: Some(envelope),
+        dataset: report,
+        training: TrainingSummary {
+            stop_reason: "least squares (no network)".into(),
+            epochs: 0,
+            train_loss,
+            validation_loss,
+            restart: 0,
+            restarts: 0,
+            members: 0,
+            candidates: Vec::new(),
+            validation_rmse: None,
+            held_in_rmse: Vec::new(),
+        },
+        physics: Some(p),
+        channels: Some(EstimatorChannels {
+            inputs: raw.inputs.clone(),
+            output: raw.target.clone(),
+            normalization: norm,
+        }),
+    })
+}
+
+/// The candidate that validates best, recording every candidate's figures in its training
+/// summary. Without held-in figures: the lowest validation RMSE (the first on a tie, or
+/// without validation data). With them: the smallest worst ratio to the best candidate over
+/// the validation blocks and each held-in log ([`choice_scores`]), so that a candidate must
+/// hold where the training drove and on every kind of driving it did not see. The validation
+/// blocks alone favour whatever fits the training manoeuvres most closely; a residual network
+/// that gains 1-5 % there can cost a factor of two on driving the training never saw (see the
+/// module documentation).
 fn choose_candidate(mut kept: Vec<TrainedEstimator>) -> TrainedEstimator {
-    let scores: Vec<ArchScore> = kept
+    let mut scores: Vec<ArchScore> = kept
         .iter()
         .map(|t| ArchScore {
             candidate: t.structure().to_string(),
             validation_rmse: t.training.validation_rmse,
+            held_in_rmse: t.training.held_in_rmse.clone(),
+            score: None,
         })
         .collect();
-    let loss = |t: &TrainedEstimator| t.training.validation_rmse.unwrap_or(f64::INFINITY);
+    let loss = choice_scores(&scores);
+    for (s, l) in scores.iter_mut().zip(&loss) {
+        s.score = l.is_finite().then_some(*l);
+    }
     let best = (0..kept.len())
-        .min_by(|&a, &b| loss(&kept[a]).total_cmp(&loss(&kept[b])))
+        .min_by(|&a, &b| loss[a].total_cmp(&loss[b]))
         .expect("at least one candidate");
     let mut chosen = kept.swap_remove(best);
     if scores.len() > 1 {
         chosen.training.candidates = scores;
     }
     chosen
+}
+
+/// What [`choose_candidate`] minimises, per candidate. Where every candidate has a validation
+/// RMSE and an RMSE on each of the same held-in logs: the largest of its ratios to the best
+/// candidate, `max(v / v_min, h_1 / h_1min, ..., h_L / h_Lmin)` over the validation RMSE `v`
+/// and the held-in RMSEs `h_l`. Each held-in log is a condition of its own (a speed, a road, a
+/// load): on one where every candidate errs alike (an estimator of ax and ay cannot see a
+/// heavier car) all ratios are near 1 and it decides nothing, where one candidate extrapolates
+/// badly its ratio shows it. Otherwise: the validation RMSE.
+pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
+    let logs = scores.first().map_or(0, |s| s.held_in_rmse.len());
+    let complete = logs > 0
+        && scores
+            .iter()
+            .all(|s| s.validation_rmse.is_some() && s.held_in_rmse.len() == logs);
+    if !complete {
+        return scores
+            .iter()
+            .map(|s| s.validation_rmse.unwrap_or(f64::INFINITY))
+            .collect();
+    }
+    let best = |f: &dyn Fn(&ArchScore) -> f64| scores.iter().map(f).fold(f64::INFINITY, f64::min);
+    let vmin = best(&|s| s.validation_rmse.expect("complete"));
+    let hmin: Vec<f64> = (0..logs).map(|l| best(&|s| s.held_in_rmse[l])).collect();
+    scores
+        .iter()
+        .map(|s| {
+            let r = s
+                .held_in_rmse
+                .iter()
+                .zip(&hmin)
+                .fold(s.validation_rmse.expect("complete") / vmin, |r, (h, m)| {
+                    r.max(h / m)
+                });
+            if r.is_nan() {
+                f64::INFINITY
+            } else {
+                r
+            }
+        })
+        .collect()
 }
 
 /// What is kept of one estimator's restarts (`group`, trained on workspace set `set`).
@@ -628,8 +808,10 @@ fn kept_estimator(
             members: members.len(),
             candidates: Vec::new(),
             validation_rmse: None,
+            held_in_rmse: Vec::new(),
         },
         physics: None,
+        channels: None,
     })
 }
 
@@ -821,9 +1003,9 @@ pub(crate) mod tests {
 
     #[test]
     fn auto_trains_every_candidate_and_keeps_the_one_that_validates_best() {
-        // The synthetic Fz is exactly eq. 1's structure: its grey-box candidate fits it by
-        // least squares and must win on validation, with a residual network that adds
-        // (almost) nothing.
+        // The synthetic Fz is exactly eq. 1's structure: its least-squares fit recovers it, so
+        // the structure alone or with a residual network that adds (almost) nothing must win
+        // on validation.
         let (a, b) = (synthetic_log(2000, 0.0), synthetic_log(1500, 2.0));
         let logs = two_logs(&a, &b);
         let specs: Vec<EstimatorSpec> = small_specs()
@@ -842,6 +1024,7 @@ pub(crate) mod tests {
             train_candidates_over_seeds(
                 &specs,
                 &logs,
+                &[],
                 &cfg,
                 &seeds,
                 &mut CpuEngine::new(),
@@ -861,7 +1044,12 @@ pub(crate) mod tests {
                 .zip(paper.estimators())
                 .zip(cascade.estimators())
             {
-                assert_eq!(e.structure(), "greybox", "{}", e.spec.name);
+                assert!(
+                    ["greybox", "physics"].contains(&e.structure()),
+                    "{}: {}",
+                    e.spec.name,
+                    e.structure()
+                );
                 assert_eq!(p.structure(), "mlp");
                 assert_eq!(k.structure(), "cascade");
                 let names: Vec<&str> = e
@@ -870,7 +1058,13 @@ pub(crate) mod tests {
                     .iter()
                     .map(|s| s.candidate.as_str())
                     .collect();
-                assert_eq!(names, ["mlp", "cascade", "greybox"]);
+                assert_eq!(names, ["mlp", "cascade", "greybox", "physics"]);
+                // Without held-in logs nothing is judged on them.
+                assert!(e
+                    .training
+                    .candidates
+                    .iter()
+                    .all(|s| s.held_in_rmse.is_empty()));
                 let rmse = |t: &TrainedEstimator| t.training.validation_rmse.unwrap();
                 assert!(rmse(e) <= rmse(p) && rmse(e) <= rmse(k));
                 // The least-squares structure is eq. 1's with the synthetic car's numbers.
@@ -890,5 +1084,115 @@ pub(crate) mod tests {
             cands[0].chosen().unwrap().to_json(),
             again[0].chosen().unwrap().to_json()
         );
+    }
+
+    fn score(candidate: &str, v: f64, h: &[f64]) -> ArchScore {
+        ArchScore {
+            candidate: candidate.into(),
+            validation_rmse: Some(v),
+            held_in_rmse: h.to_vec(),
+            score: None,
+        }
+    }
+
+    #[test]
+    fn the_choice_with_held_in_logs_takes_the_smallest_worst_ratio() {
+        // Validation alone: the lowest validation RMSE.
+        let s = [score("a", 1.0, &[]), score("b", 1.02, &[])];
+        assert_eq!(choice_scores(&s), [1.0, 1.02]);
+        // A candidate 2 % worse on validation but best held-in (by 12 %) wins: ratios
+        // max(1, 1.12) against max(1.02, 1).
+        let s = [score("a", 1.0, &[1.12]), score("b", 1.02, &[1.0])];
+        let c = choice_scores(&s);
+        assert!(
+            (c[0] - 1.12).abs() < 1e-12 && (c[1] - 1.02).abs() < 1e-12,
+            "{c:?}"
+        );
+        // One that is best held-in but four times worse on validation loses.
+        let s = [score("a", 1.0, &[1.5]), score("b", 4.0, &[1.0])];
+        let c = choice_scores(&s);
+        assert!(c[0] < c[1], "{c:?}");
+        // Each log counts on its own: a log where both err alike (a car heavier than any
+        // estimator of ax and ay can see) does not hide one where `a` errs twice as much.
+        let s = [
+            score("a", 1.0, &[2.0, 640.0]),
+            score("b", 1.03, &[1.0, 641.0]),
+        ];
+        let c = choice_scores(&s);
+        assert!(
+            (c[0] - 2.0).abs() < 1e-12 && (c[1] - 1.03).abs() < 1e-12,
+            "{c:?}"
+        );
+        // The ratios do not depend on the unit.
+        let k = 1000.0;
+        let t = [
+            score("a", k, &[2.0 * k, 640.0 * k]),
+            score("b", 1.03 * k, &[k, 641.0 * k]),
+        ];
+        assert_eq!(choice_scores(&t), c);
+        // A candidate without held-in figures: validation alone for all.
+        let s = [score("a", 1.0, &[3.0]), score("b", 2.0, &[])];
+        assert_eq!(choice_scores(&s), [1.0, 2.0]);
+    }
+
+    #[test]
+    fn held_in_logs_take_part_in_the_choice_and_the_physics_candidate_has_no_network() {
+        let (a, b) = (synthetic_log(1500, 0.0), synthetic_log(1200, 2.0));
+        let held = synthetic_log(800, 5.0);
+        let logs = two_logs(&a, &b);
+        let held_in = [LabelledLog {
+            label: "held",
+            log: &held,
+        }];
+        let specs: Vec<EstimatorSpec> = small_specs()
+            .into_iter()
+            .filter(|s| s.variable == crate::estimators::spec::Variable::Fz)
+            .collect();
+        let cfg = TrainConfig {
+            epochs: 30,
+            restarts: 1,
+            arch: ArchPlan::all(ArchChoice::Auto),
+            ..TrainConfig::new(2)
+        };
+        let c = train_candidates_over_seeds(
+            &specs,
+            &logs,
+            &held_in,
+            &cfg,
+            &[2],
+            &mut CpuEngine::new(),
+            &mut |_| {},
+        )
+        .unwrap();
+        let chosen = c[0].chosen().unwrap();
+        for e in chosen.estimators() {
+            let scores = &e.training.candidates;
+            assert_eq!(scores.len(), 4);
+            assert!(
+                scores.iter().all(|s| s.held_in_rmse.len() == 1),
+                "{scores:?}"
+            );
+            let best = choice_scores(scores)
+                .iter()
+                .enumerate()
+                .min_by(|a, b| a.1.total_cmp(b.1))
+                .unwrap()
+                .0;
+            assert_eq!(e.structure(), scores[best].candidate);
+        }
+        // The physics candidate: no network, the structure's estimate, its channels, and a
+        // model file that reads back and estimates the same.
+        let only = c[0].chosen_by(&ArchPlan::all(ArchChoice::Physics)).unwrap();
+        let e = &only.estimators()[0];
+        assert_eq!((e.structure(), e.networks.len()), ("physics", 0));
+        assert_eq!(e.unit(), "N");
+        let x = [1.0, 2.0, -3.0, 0.5];
+        let p = e.physics.as_ref().unwrap().values(&x, 2);
+        assert_eq!(e.predict(&x).unwrap(), p);
+        let a = e.assess(&x).unwrap();
+        assert_eq!(a.spread, [0.0, 0.0]);
+        assert!(a.envelope.iter().all(|v| v.is_finite()));
+        let back = IntegratedModel::from_json(&only.to_json(), "mem").unwrap();
+        assert_eq!(back.estimators()[0].predict(&x).unwrap(), p);
     }
 }

@@ -73,12 +73,10 @@ pub fn calibration_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, D
 /// hold no test manoeuvre or condition, and the estimators `train-estimators` trains by
 /// default never saw these runs: they are neither the fit logs nor tests.
 pub fn held_in_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, DiagnoseError> {
-    let paper = TrainingSet::paper();
-    let extended = TrainingSet::extended();
-    extended
+    TrainingSet::paper()
+        .held_in()
         .runs
         .iter()
-        .filter(|r| !paper.runs.iter().any(|p| p.same_simulation(r)))
         .map(|r| {
             let log = sim::simulate_with(&r.vehicle(car), &r.manoeuvre, &r.options(), &mut |_| {})
                 .map_err(|e| DiagnoseError::Simulate {

@@ -245,6 +245,25 @@ impl TrainingSet {
         Self::builtin(EXTENDED).expect("the built-in extended set is valid")
     }
 
+    /// The held-in runs of a model trained on `self`: the extended set's runs that `self` does
+    /// not simulate (same manoeuvre, car and conditions), named `held-in`. They are neither
+    /// trained on nor tests (the extended set is checked to hold no test manoeuvre or
+    /// condition), so choices made beside training are judged on them: which candidate
+    /// estimator is kept ([`crate::estimators::train`]) and the detector's tuning
+    /// ([`crate::diagnose::tune`]). Empty for a set that has every extended run.
+    pub fn held_in(&self) -> Self {
+        let extended = Self::extended();
+        Self {
+            name: "held-in".into(),
+            description: format!("the extended set's runs that {} does not have", self.name),
+            runs: extended
+                .runs
+                .into_iter()
+                .filter(|r| !self.runs.iter().any(|t| t.same_simulation(r)))
+                .collect(),
+        }
+    }
+
     /// A built-in set by name.
     pub fn builtin(name: &str) -> Result<Self, TrainingSetError> {
         match BUILTIN.iter().find(|b| b.0 == name) {

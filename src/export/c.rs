@@ -325,6 +325,10 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
                 table_values += 4 * n.layout.inputs + 3;
             }
         }
+        if e.nets.is_empty() {
+            // The physical structure alone: no network table.
+            continue;
+        }
         c.push_str(&format!(
             "static const struct net est{k}_nets[{}] = {{\n",
             e.nets.len()
@@ -372,7 +376,12 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
     ));
     // One evaluation function per input count, the sum over the inputs written out: a loop
     // over a count read from the struct costs several instructions per multiply-add.
-    let mut counts: Vec<usize> = plan.estimators.iter().map(|e| e.sources.len()).collect();
+    let mut counts: Vec<usize> = plan
+        .estimators
+        .iter()
+        .filter(|e| !e.nets.is_empty())
+        .map(|e| e.sources.len())
+        .collect();
     counts.sort_unstable();
     counts.dedup();
     for &ni in &counts {
@@ -459,11 +468,15 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
             };
             c.push_str(&format!("    x[{i}] = {v};\n"));
         }
-        c.push_str(&format!(
-            "    e[{k}] = ensemble_{}(est{k}_nets, {}, x);\n",
-            e.sources.len(),
-            e.nets.len()
-        ));
+        if e.nets.is_empty() {
+            c.push_str(&format!("    e[{k}] = {};\n", lit(0.0)));
+        } else {
+            c.push_str(&format!(
+                "    e[{k}] = ensemble_{}(est{k}_nets, {}, x);\n",
+                e.sources.len(),
+                e.nets.len()
+            ));
+        }
         if let Some(ph) = &e.physics {
             // The grey-box structure on the raw inputs, written out term by term.
             c.push_str(&format!("    /* {} */\n", comment(&ph.describe)));

@@ -350,7 +350,7 @@ impl Plan {
             let e = &all[k];
             let mut sources = Vec::new();
             for (i, f) in e.spec.inputs.iter().enumerate() {
-                let unit = e.networks[0].inputs[i].unit.as_str();
+                let unit = e.input_channels()[i].unit.as_str();
                 let src = match f {
                     Feature::Channel { name } => {
                         let a = b.input(name, Some(unit))?;
@@ -407,16 +407,9 @@ impl Plan {
                     name,
                     unit: e.unit().to_string(),
                     description: format!(
-                        "{} estimated by {} {}-{}-1 MLP{} from {}",
+                        "{} estimated by {} from {}",
                         e.spec.target,
-                        if e.networks.len() == 1 {
-                            "one".to_string()
-                        } else {
-                            format!("the mean of {}", e.networks.len())
-                        },
-                        e.spec.inputs.len(),
-                        e.spec.hidden,
-                        if e.networks.len() == 1 { "" } else { "s" },
+                        e.describe(),
                         e.spec
                             .inputs
                             .iter()

@@ -155,6 +155,7 @@ pub(super) fn compare(
     let other_models = train_estimators_over_seeds(
         &setup.specs,
         &study::labelled(&logs.compare_train),
+        &[],
         &plain,
         &seeds,
         engine,

@@ -54,6 +54,9 @@ pub(super) struct Logs {
     /// The other training set's runs (empty without a comparison), in its order; a run that
     /// simulates the same as one of the training set's is simulated once.
     pub compare_train: Vec<Run>,
+    /// The held-in runs ([`TrainingSet::held_in`]) the best configuration's candidates are
+    /// chosen on (empty without a best configuration); not written to `logs/`.
+    pub held_in: Vec<Run>,
     /// The double lane change.
     pub dlc: Run,
     /// The cease manoeuvre.
@@ -78,6 +81,11 @@ pub(super) fn simulate(
         }
         None => Vec::new(),
     };
+    let held_in = if cfg.best_arch == ArchPlan::default() {
+        Vec::new()
+    } else {
+        simulate_set(&cfg.training_set.held_in(), car, &[], sink)?
+    };
     let mut sim = |car: &VehicleParams, manoeuvre: &str, options: &SimOptions, label: &str| {
         let mut report = |fraction| {
             (sink.progress)(Event::Simulate {
@@ -99,6 +107,7 @@ pub(super) fn simulate(
     let logs = Logs {
         train,
         compare_train,
+        held_in,
         dlc,
         cease,
         conditions,
@@ -260,15 +269,23 @@ pub(super) fn train(
     sink: &mut Sink<'_>,
 ) -> Result<Trained, ReproduceError> {
     let train_logs = study::labelled(&logs.train);
+    let held_in = study::labelled(&logs.held_in);
     let (specs, train_cfg) = (&setup.specs, &setup.train_cfg);
     let seeds = &setup.cfg.seeds;
     let progress = &mut sink.progress;
-    let candidates =
-        train_candidates_over_seeds(specs, &train_logs, train_cfg, seeds, engine, &mut |p| {
+    let candidates = train_candidates_over_seeds(
+        specs,
+        &train_logs,
+        &held_in,
+        train_cfg,
+        seeds,
+        engine,
+        &mut |p| {
             if let Some(e) = train_event(p) {
                 progress(e)
             }
-        })?;
+        },
+    )?;
     let paper = candidates
         .iter()
         .map(|c| {

@@ -255,7 +255,12 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
             }
             members.push(y);
         }
-        let mut est = if members.len() == 1 {
+        let mut est = if members.is_empty() {
+            // The physical structure alone: it adds to zeros of shape [N, 1].
+            let ni = e.sources.len();
+            let z = g.constant(&format!("{en}:zero"), &[ni, 1], &vec![0.0; ni]);
+            g.node("MatMul", &[&x, &z], &format!("{en}:zeros"))
+        } else if members.len() == 1 {
             members.remove(0)
         } else {
             let refs: Vec<&str> = members.iter().map(String::as_str).collect();
