@@ -24,8 +24,9 @@ use vestim::experiments::training_set::{self, TrainingSet};
     seeds' networks in one batch, and every figure is the median over the seeds with its\n\
     smallest and largest value; Table 3 judges the median and shows the worst seed. Table 3\n\
     has two configurations: the paper's plain MLPs and the best one (--best-arch, by default\n\
-    auto: per estimator the plain MLP, the cascade or the grey-box estimator, whichever\n\
-    validates best).\n\
+    auto: per estimator the plain MLP, the cascade, the grey-box estimator or the physical\n\
+    structure alone, whichever validates best on the training runs' validation blocks and on\n\
+    held-in runs: the extended set's runs that the training set lacks, never a test).\n\
     Writes OUT/report.md and a self-contained OUT/report.html (every figure embedded), with the\n\
     logs, the trained estimators, every table as CSV and the figures beside them; the same\n\
     seed gives the same files. Stage timings go to OUT/timings.json and stderr.\n\
@@ -50,8 +51,9 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true, value_parser = crate::cli::values::seeds)]
     pub seeds: Option<crate::cli::values::Seeds>,
     /// Architectures of the best configuration beside the paper's plain MLPs: `auto` (plain,
-    /// cascade or grey-box per estimator, whichever validates best), `mlp` (no second
-    /// configuration), `cascade`, `greybox`, or exceptions as NAME=CHOICE (`mlp,fz=auto`).
+    /// cascade, grey-box or physics per estimator, whichever validates best), `mlp` (no second
+    /// configuration), `cascade`, `greybox`, `physics`, or exceptions as NAME=CHOICE
+    /// (`mlp,fz=auto`).
     #[arg(long, default_value = "auto", value_name = "PLAN")]
     pub best_arch: String,
     /// Train only these estimators (comma-separated catalogue names; default: all 14).

@@ -60,13 +60,22 @@ estimate continues along a plane instead of going flat), greybox (the estimator'
 structure, linear in its parameters: eq. 1's 1, ax, ay, ax*ay for Fz, eq. 4's wheel-speed
 differences for the yaw rate, the single-track model's terms for Fy and beta, fitted by least
 squares on the training samples, with a plain network on the residual; slip has no such
-structure and stays plain), or auto (all of them trained from the same starts; per estimator
-the one with the lowest RMSE on the validation blocks is kept, and the summary says which).
-Exceptions per estimator or family: --arch mlp,fz=greybox,yaw_rate=auto.
+structure and stays plain), physics (that structure alone, no network), or auto (all of them
+trained from the same starts, and per estimator one kept). Exceptions per estimator or
+family: --arch mlp,fz=greybox,yaw_rate=auto.
+
+The choice (auto): each candidate's RMSE on the validation blocks and on each held-in log,
+driving that is neither trained on nor a test (by default the extended set's runs that the
+simulated training set lacks: braking and throttle in bends on other roads and loads; with
+--data, the logs given with --held-in), each as a ratio to the best candidate's; the
+candidate whose worst ratio is smallest is kept, so it must hold where the training drove
+and on driving it never saw. The summary lists every candidate's validation RMSE and worst
+ratio. With --no-held-in (or no held-in logs) the lowest validation RMSE wins.
 
 Examples:
   vestim train-estimators --out estimators.json
   vestim train-estimators --arch auto --out estimators.json
+  vestim train-estimators --data a.csv --data b.csv --held-in c.csv --arch auto
   vestim train-estimators --seeds 5 --out estimators.json   (estimators.seed-1..5.json)
   vestim --backend cpu train-estimators --epochs 300 --seed 7
   vestim train-estimators --training-set extended --out extended.json
@@ -98,8 +107,9 @@ pub struct Args {
     /// error (one network per estimator, as the paper).
     #[arg(long, value_enum, default_value_t = Keep::Ensemble)]
     pub keep: Keep,
-    /// Architecture per estimator: `mlp`, `cascade`, `greybox` or `auto` (keep whichever
-    /// validates best), with exceptions as NAME=CHOICE (`mlp,fz=greybox`); see the long help.
+    /// Architecture per estimator: `mlp`, `cascade`, `greybox`, `physics` or `auto` (keep
+    /// whichever validates best), with exceptions as NAME=CHOICE (`mlp,fz=greybox`); see the
+    /// long help.
     #[arg(long, default_value = "mlp", value_name = "PLAN")]
     pub arch: String,
     /// Share of each training log held out (in 1 s blocks) for early stopping, in [0, 1).

@@ -296,7 +296,7 @@ impl ArchPlan {
         }
     }
 
-    /// Parses `mlp`, `cascade`, `auto` or a comma-separated list of those and `NAME=CHOICE`
+    /// Parses `mlp`, `cascade`, `greybox`, `physics`, `auto` or a comma-separated list of those and `NAME=CHOICE`
     /// (at most one bare choice: the default, `mlp` when none is given); `names` are the
     /// estimator and family names an exception may use.
     pub fn parse(s: &str, names: &[String]) -> Result<Self, String> {

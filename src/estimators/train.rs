@@ -13,6 +13,34 @@
 //!
 //! The slip networks train on the simulated vertical force; why, see
 //! [`super::integrated`].
+//!
+//! # Choosing between candidates
+//!
+//! Where the [`ArchPlan`] leaves a choice (`auto`), every candidate of an estimator (plain MLP,
+//! cascade, grey-box, the physical structure alone) is trained from the same starts, and one
+//! is kept by [`choice_scores`]: on the validation blocks of the training logs alone, or, with
+//! held-in logs (driving that is neither trained on nor a test:
+//! [`crate::experiments::training_set::TrainingSet::held_in`]), on the worst ratio to the best
+//! candidate over the validation blocks and each held-in log. The validation blocks come from
+//! the same manoeuvres as the training samples, and there the networks win by a little; what
+//! the estimators are for is driving they were not trained on, where a network extrapolates
+//! and a physical structure does not. Measured on the paper's training set, seed 1
+//! (`vestim --backend cpu train-estimators --arch auto --seed 1`), rear-left Fz, RMSE in N:
+//!
+//! | candidate | validation blocks | bends at 45 km/h (held-in, nominal car) | worst ratio |
+//! |---|---|---|---|
+//! | plain MLP | 126.3 | 213 | 2.29 |
+//! | cascade | 125.7 | 271 | 2.91 |
+//! | grey-box | 126.1 | 231 | 2.49 |
+//! | eq. 1's structure alone | 131.0 | 93 | 1.13 |
+//!
+//! The structure alone is 4 % worse on the validation blocks and more than twice as good
+//! in the braked bend; on the tests it gives the double lane change's max error 4.93 % and the
+//! cease manoeuvre's total error 2.09 % (the networks 6.99 % and 2.95 %, medians over seeds
+//! 1-5). For the yaw rate the grey-box wins (validation 0.0022 rad/s against the plain
+//! network's 0.0093; worst held-in ratio 2.39 against 6.32). On a held-in run with a heavier
+//! or lighter car every Fz candidate errs alike (ax and ay cannot show the load), so its
+//! ratios are near 1 and it decides nothing: each log is judged on its own, not pooled.
 
 use super::greybox::LinearPhysics;
 use super::integrated::ArchScore;

@@ -660,6 +660,16 @@ const CASES: &[Case] = &[
         &["missing.csv"],
     ),
     case(
+        "train-estimators --held-in missing.csv --arch auto",
+        FAIL,
+        &["missing.csv"],
+    ),
+    case(
+        "train-estimators --held-in d.csv --out d.csv",
+        FAIL,
+        &["--held-in", "replace the input"],
+    ),
+    case(
         "train-estimators --vehicle broken.toml",
         FAIL,
         &["broken.toml"],
@@ -862,7 +872,7 @@ const CASES: &[Case] = &[
         &[
             "--arch",
             "`rnn` is not an architecture",
-            "mlp, cascade, greybox or auto",
+            "mlp, cascade, greybox, physics or auto",
         ],
     ),
     case(

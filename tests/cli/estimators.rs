@@ -364,3 +364,118 @@ fn help_texts_explain_the_commands() {
         }
     }
 }
+
+#[test]
+fn auto_chooses_on_held_in_logs_and_can_keep_the_structure_alone() {
+    let dir = scratch_dir("est-cli-held-in");
+    let [slalom, vprof, dlc] = short_logs(&dir);
+    let model = dir.join("auto.json");
+    let out = ok(&[
+        "--backend",
+        "cpu",
+        "train-estimators",
+        "--data",
+        s(&slalom),
+        "--data",
+        s(&vprof),
+        "--held-in",
+        s(&dlc),
+        "--epochs",
+        "15",
+        "--restarts",
+        "1",
+        "--beta-hidden",
+        "4",
+        "--arch",
+        "mlp,fz=auto,yaw_rate=physics",
+        "--out",
+        s(&model),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("1 held-in logs"), "{stderr}");
+    let m =
+        IntegratedModel::from_json(&std::fs::read_to_string(&model).unwrap(), "auto.json").unwrap();
+    for e in m.estimators() {
+        let c = &e.training.candidates;
+        if e.spec.variable == vestim::estimators::spec::Variable::Fz {
+            // Every candidate judged on the validation blocks and the held-in log, and the
+            // kept one is the one with the smallest score.
+            let names: Vec<&str> = c.iter().map(|s| s.candidate.as_str()).collect();
+            assert_eq!(
+                names,
+                ["mlp", "cascade", "greybox", "physics"],
+                "{}",
+                e.spec.name
+            );
+            assert!(c
+                .iter()
+                .all(|s| s.held_in_rmse.len() == 1 && s.score.is_some()));
+            let best = c
+                .iter()
+                .min_by(|a, b| a.score.unwrap().total_cmp(&b.score.unwrap()))
+                .unwrap();
+            assert_eq!(best.candidate, e.structure());
+            assert!(c.iter().all(|s| s.score.unwrap() >= 1.0));
+        } else {
+            assert!(c.is_empty(), "{}", e.spec.name);
+        }
+    }
+    let yaw = m
+        .estimators()
+        .iter()
+        .find(|e| e.spec.name == "yaw_rate")
+        .unwrap();
+    assert_eq!((yaw.structure(), yaw.networks.len()), ("physics", 0));
+    assert!(
+        stderr.contains("alone, fitted by least squares"),
+        "{stderr}"
+    );
+    // It estimates and writes its channels like any other estimator.
+    let est = dir.join("est.csv");
+    ok(&[
+        "estimate",
+        "--model",
+        s(&model),
+        "--data",
+        s(&dlc),
+        "--out",
+        s(&est),
+    ]);
+    let log = vestim::log::Log::read_csv(&est).unwrap();
+    let y = log.column("yaw_rate_est").unwrap();
+    assert!(y.iter().all(|v| v.is_finite()) && y.iter().any(|v| *v != 0.0));
+    assert!(log
+        .column("yaw_rate_spread")
+        .unwrap()
+        .iter()
+        .all(|v| *v == 0.0));
+    // Without held-in logs the choice says so, and --held-in with --no-held-in is refused.
+    let out = ok(&[
+        "--backend",
+        "cpu",
+        "train-estimators",
+        "--data",
+        s(&slalom),
+        "--data",
+        s(&vprof),
+        "--epochs",
+        "5",
+        "--restarts",
+        "1",
+        "--arch",
+        "mlp,fz_rl=auto",
+        "--out",
+        s(&dir.join("plain.json")),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("validation blocks alone"), "{stderr}");
+    let out = vestim(&[
+        "train-estimators",
+        "--held-in",
+        s(&dlc),
+        "--no-held-in",
+        "--out",
+        s(&dir.join("x.json")),
+    ]);
+    assert!(!out.status.success());
+}

@@ -86,10 +86,11 @@ pub fn fixture() -> &'static Fixture {
             "2",
             "--beta-hidden",
             "6",
-            // Plain, cascade and grey-box estimators side by side, so that every export is
-            // checked on each (a cascade's unclamped direct terms, a grey-box's structure).
+            // Plain, cascade, grey-box and physics-only estimators side by side, so that
+            // every export is checked on each (a cascade's unclamped direct terms, a
+            // grey-box's structure, a structure without networks).
             "--arch",
-            "mlp,fz=cascade,slip=cascade,fy=greybox,yaw_rate=greybox",
+            "mlp,fz=cascade,slip=cascade,fy=greybox,yaw_rate=greybox,beta=physics",
             "--out",
             s(&model),
         ]);
@@ -340,7 +341,12 @@ fn the_test_log_exercises_clamping_wiring_and_ensembles() {
         .iter_mut()
         .filter_map(|e| e.physics.take())
         .count();
-    assert_eq!(greyboxes, 5, "the fixture holds grey-box estimators");
+    assert_eq!(greyboxes, 6, "the fixture holds grey-box estimators");
+    assert_eq!(
+        plan.estimators.iter().filter(|e| e.nets.is_empty()).count(),
+        1,
+        "the fixture holds the structure alone (beta)"
+    );
     assert!(biggest_change(&no_physics) > 100.0 * TOL_F32);
     let mut unclamped = plan.clone();
     unclamped

@@ -1,7 +1,7 @@
 //! The best configuration beside the paper's: per estimator the candidate that validates best
-//! (plain MLP, cascade or grey-box, trained from the same starts in the same batch, chosen on
-//! the validation blocks of the training manoeuvres only), judged on the same tests as the paper
-//! configuration: Table 3's "best configuration" column and the per-condition table of every
+//! (plain MLP, cascade, grey-box or the physical structure alone, trained from the same starts
+//! in the same batch, chosen on the validation blocks of the training manoeuvres and the
+//! held-in runs, never on a test), judged on the same tests as the paper configuration: Table 3's "best configuration" column and the per-condition table of every
 //! estimator's total error against its physical baseline.
 
 use super::error::ReproduceError;
@@ -29,6 +29,8 @@ pub(super) struct Best {
     pub eq5: Evaluation,
     /// The untrained conditions.
     pub conditions: Vec<(Condition, Evaluation)>,
+    /// The held-in runs the choice was judged on, by name.
+    pub held_in: Vec<String>,
 }
 
 /// Evaluates the best configuration on every test the paper configuration is judged on;
@@ -77,6 +79,7 @@ pub(super) fn evaluate(
         cease,
         eq5,
         conditions,
+        held_in: logs.held_in.iter().map(|r| r.label.clone()).collect(),
     }))
 }
 
@@ -206,15 +209,26 @@ impl Best {
         out: &Path,
         files: &mut Vec<PathBuf>,
     ) -> Result<(), ReproduceError> {
-        doc.section("The best configuration: plain, cascade or grey-box, chosen on validation");
+        doc.section(
+            "The best configuration: plain, cascade, grey-box or physics, chosen on validation and held-in runs",
+        );
         let seeds = self.models.len();
         let held: Vec<String> = self
             .held()
             .iter()
             .map(|(e, k)| format!("{e}: {}", Self::held_text(k)))
             .collect();
+        let judged = if self.held_in.is_empty() {
+            "Per estimator and seed the candidate with the lowest RMSE on the validation blocks of the training manoeuvres is kept (the training set leaves no held-in run)".to_string()
+        } else {
+            format!(
+                "Per estimator and seed the candidate is kept whose worst ratio to the best candidate, over the RMSE on the validation blocks of the training manoeuvres and on each of {} held-in runs ({}: the extended training set's runs that this training set lacks, braking and throttle in bends on other roads and with other loads), is smallest: it must hold both where the training drove and on driving it never saw. The validation blocks alone favour the networks, which fit the training manoeuvres 1-5 % closer than the structure alone and can err twice as much in a braked bend",
+                self.held_in.len(),
+                self.held_in.join(", ")
+            )
+        };
         doc.paragraph(format!(
-            "Every estimator was trained as three candidates from the same starts in the same batch: the paper's plain MLP; a cascade network (direct input-to-output weights beside the hidden layer, MATLAB's cascadeforwardnet; its direct terms read the inputs unclamped, its tanh units clamped to the training range, so that beyond it the estimate continues along a plane); and a grey-box estimator (the physical structure, linear in its parameters, fitted by least squares on the training samples: eq. 1's terms 1, ax, ay, ax*ay for Fz, eq. 4's wheel-speed differences for the yaw rate, the single-track model's terms for Fy and beta; a plain network on what it leaves; slip has no such structure). Per estimator and seed the candidate with the lowest RMSE on the validation blocks of the training manoeuvres is kept; the tests play no part in the choice. What the best configuration holds over the {seeds} seeds: {}. estimators-best.json is the first seed's best configuration.",
+            "Every estimator was trained as four candidates from the same starts in the same batch: the paper's plain MLP; a cascade network (direct input-to-output weights beside the hidden layer, MATLAB's cascadeforwardnet; its direct terms read the inputs unclamped, its tanh units clamped to the training range, so that beyond it the estimate continues along a plane); a grey-box estimator (the physical structure, linear in its parameters, fitted by least squares on the training samples: eq. 1's terms 1, ax, ay, ax*ay for Fz, eq. 4's wheel-speed differences for the yaw rate, the single-track model's terms for Fy and beta; a plain network on what it leaves); and that structure alone, without a network (physics). Slip has no such structure and has the first two. {judged}; the tests play no part in the choice. What the best configuration holds over the {seeds} seeds: {}. estimators-best.json is the first seed's best configuration.",
             held.join("; ")
         ));
         let (t, [rows, paper_ok, best_ok]) = self.condition_table(paper, out, files)?;

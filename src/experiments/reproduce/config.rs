@@ -46,8 +46,9 @@ pub struct ReproduceConfig {
     /// Whether this is the full run (for the report's wording).
     pub full: bool,
     /// The best configuration's architectures (Table 3's "best configuration" column, beside
-    /// the paper configuration of plain MLPs): `auto` trains plain, cascade and grey-box
-    /// candidates from the same starts and keeps per estimator the one that validates best.
+    /// the paper configuration of plain MLPs): `auto` trains plain, cascade, grey-box and
+    /// physics candidates from the same starts and keeps per estimator the one that validates
+    /// best on the validation blocks and the held-in runs ([`TrainingSet::held_in`]).
     pub best_arch: ArchPlan,
     /// What the estimators are trained on (the paper's set by default).
     pub training_set: TrainingSet,
