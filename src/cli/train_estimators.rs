@@ -158,22 +158,26 @@ pub struct Args {
     pub no_held_in: bool,
 }
 
+/// Logs from files (CSV or MDF 4, through `map`), labelled by their paths.
+fn read_logs(paths: &[PathBuf], map: Option<&Path>) -> Result<Vec<Run>> {
+    paths
+        .iter()
+        .map(|p| {
+            Ok(study::Run {
+                label: p.display().to_string(),
+                log: crate::cli::channels::read_log(p, map)?,
+            })
+        })
+        .collect()
+}
+
 /// The held-in logs the choice between candidates is judged on (see `--held-in`).
 fn held_in_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<Run>> {
     if args.no_held_in {
         return Ok(Vec::new());
     }
     if !args.held_in.is_empty() {
-        return args
-            .held_in
-            .iter()
-            .map(|p| {
-                Ok(study::Run {
-                    label: p.display().to_string(),
-                    log: crate::cli::channels::read_log(p, args.map.as_deref())?,
-                })
-            })
-            .collect();
+        return read_logs(&args.held_in, args.map.as_deref());
     }
     if !args.data.is_empty() {
         return Ok(Vec::new());
@@ -185,16 +189,7 @@ fn held_in_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<Run>> {
 /// The training logs: `--data` files, or the simulated training manoeuvres.
 fn training_logs(args: &Args, vehicle: &VehicleParams) -> Result<Vec<Run>> {
     if !args.data.is_empty() {
-        return args
-            .data
-            .iter()
-            .map(|p| {
-                Ok(study::Run {
-                    label: p.display().to_string(),
-                    log: crate::cli::channels::read_log(p, args.map.as_deref())?,
-                })
-            })
-            .collect();
+        return read_logs(&args.data, args.map.as_deref());
     }
     let set = args.training_set.clone().unwrap_or_else(TrainingSet::paper);
     let bar = ProgressBar::new(1000);

@@ -524,6 +524,33 @@ impl IntegratedModel {
                 return Err(invalid(name, "appears twice".into()));
             }
             let names: Vec<String> = e.spec.inputs.iter().map(Feature::name).collect();
+            // What a network (or the structure alone) reads and estimates against the spec.
+            let check_channels =
+                |what: &str,
+                 inputs: &[crate::nn::model::Channel],
+                 output: &crate::nn::model::Channel| {
+                    let got: Vec<&str> = inputs.iter().map(|c| c.name.as_str()).collect();
+                    if names != got {
+                        return Err(invalid(
+                            name,
+                            format!(
+                                "{what}'s inputs are [{}] but the spec lists [{}]",
+                                got.join(", "),
+                                names.join(", ")
+                            ),
+                        ));
+                    }
+                    if output.name != e.spec.target {
+                        return Err(invalid(
+                            name,
+                            format!(
+                                "{what} estimates {} but the spec's target is {}",
+                                output.name, e.spec.target
+                            ),
+                        ));
+                    }
+                    Ok(())
+                };
             if e.networks.is_empty() {
                 // The structure alone: it needs its structure and its channels.
                 let (Some(_), Some(c)) = (&e.physics, &e.channels) else {
@@ -532,23 +559,14 @@ impl IntegratedModel {
                         "has no network, and no physical structure with its channels to stand in for one".into(),
                     ));
                 };
-                let channel_names: Vec<&str> = c.inputs.iter().map(|c| c.name.as_str()).collect();
-                if names != channel_names || c.normalization.inputs.len() != names.len() {
+                check_channels("its structure", &c.inputs, &c.output)?;
+                if c.normalization.inputs.len() != names.len() {
                     return Err(invalid(
                         name,
                         format!(
-                            "its channels are [{}] but the spec lists [{}]",
-                            channel_names.join(", "),
-                            names.join(", ")
-                        ),
-                    ));
-                }
-                if c.output.name != e.spec.target {
-                    return Err(invalid(
-                        name,
-                        format!(
-                            "it estimates {} but the spec's target is {}",
-                            c.output.name, e.spec.target
+                            "its normalisation has {} inputs but the spec lists {}",
+                            c.normalization.inputs.len(),
+                            names.len()
                         ),
                     ));
                 }
@@ -586,26 +604,7 @@ impl IntegratedModel {
                         ),
                     ));
                 }
-                let model_names: Vec<&str> = m.inputs.iter().map(|c| c.name.as_str()).collect();
-                if names != model_names {
-                    return Err(invalid(
-                        name,
-                        format!(
-                            "network {k}'s inputs are [{}] but the spec lists [{}]",
-                            model_names.join(", "),
-                            names.join(", ")
-                        ),
-                    ));
-                }
-                if m.output.name != e.spec.target {
-                    return Err(invalid(
-                        name,
-                        format!(
-                            "network {k} estimates {} but the spec's target is {}",
-                            m.output.name, e.spec.target
-                        ),
-                    ));
-                }
+                check_channels(&format!("network {k}"), &m.inputs, &m.output)?;
             }
             for f in &e.spec.inputs {
                 if let Some(dep) = f.run_time_estimator() {

@@ -35,9 +35,10 @@
 //! | eq. 1's structure alone | 131.0 | 93 | 1.13 |
 //!
 //! The structure alone is 4 % worse on the validation blocks and more than twice as good
-//! in the braked bend; on the tests it gives the double lane change's max error 4.93 % and the
-//! cease manoeuvre's total error 2.09 % (the networks 6.99 % and 2.95 %, medians over seeds
-//! 1-5). For the yaw rate the grey-box wins (validation 0.0022 rad/s against the plain
+//! in the braked bend. Kept by this rule for every Fz estimator of seeds 1-5 (but fz_fl on one
+//! seed), it gives the double lane change's max error 4.93 % and the cease manoeuvre's total
+//! error 2.12 % (rear left; the plain networks 6.99 % and 2.95 %, medians over seeds 1-5,
+//! `vestim --backend cpu reproduce`). For the yaw rate the grey-box wins (validation 0.0022 rad/s against the plain
 //! network's 0.0093; worst held-in ratio 2.39 against 6.32). On a held-in run with a heavier
 //! or lighter car every Fz candidate errs alike (ax and ay cannot show the load), so its
 //! ratios are near 1 and it decides nothing: each log is judged on its own, not pooled.
@@ -638,19 +639,7 @@ fn physics_estimator(
     };
     let train_loss = normalised_mse(&raw.train);
     let validation_loss = (!raw.validation.is_empty()).then(|| normalised_mse(&raw.validation));
-    let train = workspace
-        .samples(set, Which::Train)
-        .expect("a workspace set has training samples");
-    let mut learned = train.x().to_vec();
-    if let Some(v) = workspace.samples(set, Which::Validation) {
-        learned.extend_from_slice(v.x());
-    }
-    let envelope = crate::nn::Envelope::fit(
-        train.inputs(),
-        &learned,
-        crate::nn::envelope::DEFAULT_POINTS,
-    )
-    .map_err(|e| err(e.to_string()))?;
+    let envelope = learned_envelope(workspace, set).map_err(|e| err(e.to_string()))?;
     Ok(TrainedEstimator {
         spec: spec.clone(),
         networks: Vec::new(),
@@ -750,6 +739,26 @@ pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
         .collect()
 }
 
+/// The envelope of what an estimator learned from: workspace set `set`'s training and
+/// validation samples, in its normalised input space.
+fn learned_envelope(
+    workspace: &Workspace,
+    set: usize,
+) -> Result<crate::nn::Envelope, crate::nn::envelope::EnvelopeError> {
+    let train = workspace
+        .samples(set, Which::Train)
+        .expect("a workspace set has training samples");
+    let mut learned = train.x().to_vec();
+    if let Some(v) = workspace.samples(set, Which::Validation) {
+        learned.extend_from_slice(v.x());
+    }
+    crate::nn::Envelope::fit(
+        train.inputs(),
+        &learned,
+        crate::nn::envelope::DEFAULT_POINTS,
+    )
+}
+
 /// What is kept of one estimator's restarts (`group`, trained on workspace set `set`).
 #[allow(clippy::too_many_arguments)]
 fn kept_estimator(
@@ -810,17 +819,7 @@ fn kept_estimator(
         Some(v) => Some(mean_mse(&mlps, v).map_err(&err)?),
         None => None,
     };
-    // The envelope of what the networks learned from: training and validation samples.
-    let mut learned = train.x().to_vec();
-    if let Some(v) = workspace.samples(set, Which::Validation) {
-        learned.extend_from_slice(v.x());
-    }
-    let envelope = crate::nn::Envelope::fit(
-        train.inputs(),
-        &learned,
-        crate::nn::envelope::DEFAULT_POINTS,
-    )
-    .map_err(|e| err(e.to_string()))?;
+    let envelope = learned_envelope(workspace, set).map_err(|e| err(e.to_string()))?;
     Ok(TrainedEstimator {
         spec: spec.clone(),
         networks,
@@ -1222,5 +1221,19 @@ pub(crate) mod tests {
         assert!(a.envelope.iter().all(|v| v.is_finite()));
         let back = IntegratedModel::from_json(&only.to_json(), "mem").unwrap();
         assert_eq!(back.estimators()[0].predict(&x).unwrap(), p);
+        // A file whose estimator has neither networks nor the structure's channels, or
+        // channels other than its spec's, is refused on reading.
+        let mut v: serde_json::Value = serde_json::from_str(&only.to_json()).unwrap();
+        let channels = v["estimators"][0]
+            .as_object_mut()
+            .unwrap()
+            .remove("channels")
+            .unwrap();
+        let e = IntegratedModel::from_json(&v.to_string(), "mem").unwrap_err();
+        assert!(e.to_string().contains("has no network"), "{e}");
+        v["estimators"][0]["channels"] = channels;
+        v["estimators"][0]["channels"]["inputs"][0]["name"] = "vx".into();
+        let e = IntegratedModel::from_json(&v.to_string(), "mem").unwrap_err();
+        assert!(e.to_string().contains("its structure's inputs are [vx, ay]"), "{e}");
     }
 }
