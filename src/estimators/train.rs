@@ -1234,6 +1234,10 @@ pub(crate) mod tests {
         v["estimators"][0]["channels"] = channels;
         v["estimators"][0]["channels"]["inputs"][0]["name"] = "vx".into();
         let e = IntegratedModel::from_json(&v.to_string(), "mem").unwrap_err();
-        assert!(e.to_string().contains("its structure's inputs are [vx, ay]"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("its structure's inputs are [vx, ay]"),
+            "{e}"
+        );
     }
 }
