@@ -212,6 +212,12 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let mut inputs: Vec<(&str, &Path)> =
         args.data.iter().map(|d| ("--data", d.as_path())).collect();
     inputs.extend(args.held_in.iter().map(|d| ("--held-in", d.as_path())));
+    if let Some(both) = args.held_in.iter().find(|h| args.data.contains(h)) {
+        anyhow::bail!(
+            "{} is given both as --data and as --held-in: a held-in log must not be trained on; give each log once",
+            both.display()
+        );
+    }
     if let Some(v) = &args.vehicle {
         inputs.push(("--vehicle", v));
     }
@@ -293,14 +299,22 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     let held_in = if choice {
         held_in_logs(args, &vehicle)?
     } else {
+        if !args.held_in.is_empty() {
+            note!("--held-in is not used: --arch leaves no estimator a choice between candidates");
+        }
         Vec::new()
     };
     if choice {
+        let blocks = if args.validation > 0.0 {
+            "the validation blocks and "
+        } else {
+            ""
+        };
         if held_in.is_empty() {
             note!("choosing between candidates on the validation blocks alone (no held-in logs)");
         } else {
             note!(
-                "choosing between candidates on the validation blocks and {} held-in logs: {}",
+                "choosing between candidates on {blocks}{} held-in logs: {}",
                 held_in.len(),
                 held_in
                     .iter()

@@ -526,11 +526,23 @@ pub fn evaluate(
         let net = pick(chained.get(&spec.name).expect("every spec has an output"));
         let base = pick(&baseline);
         let tr = pick_bool(&transient, &ex.rows);
-        let mut methods: Vec<(Method, String, Vec<f64>)> = vec![(
-            Method::Network,
-            format!("MLP {}-{}-1", spec.inputs.len(), spec.hidden),
-            net.clone(),
-        )];
+        let what = model
+            .estimators()
+            .iter()
+            .find(|e| e.spec.name == spec.name)
+            .map(|e| match e.structure() {
+                "mlp" => format!("MLP {}-{}-1", spec.inputs.len(), spec.hidden),
+                "cascade" => format!("cascade MLP {}-{}-1", spec.inputs.len(), spec.hidden),
+                "greybox" => format!(
+                    "grey-box, MLP {}-{}-1 on the residual",
+                    spec.inputs.len(),
+                    spec.hidden
+                ),
+                other => other.to_string(),
+            })
+            .unwrap_or_default();
+        let mut methods: Vec<(Method, String, Vec<f64>)> =
+            vec![(Method::Network, what, net.clone())];
         if spec.variable == Variable::Slip {
             methods.push((
                 Method::NetworkSimulatedFz,

@@ -110,7 +110,16 @@ pub struct TrainingSummary {
     /// RMSE of the estimate on each held-in log that has samples of it, in the target's
     /// unit, where training chose between candidates with held-in logs.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub held_in_rmse: Vec<f64>,
+    pub held_in_rmse: Vec<LogRmse>,
+}
+
+/// An estimate's RMSE on one log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogRmse {
+    /// The log's label.
+    pub log: String,
+    /// The RMSE, in the target's unit.
+    pub rmse: f64,
 }
 
 /// One candidate's validation error.
@@ -124,7 +133,7 @@ pub struct ArchScore {
     /// RMSE of its estimate on each held-in log with samples of it, in the target's unit,
     /// where they were given.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub held_in_rmse: Vec<f64>,
+    pub held_in_rmse: Vec<LogRmse>,
     /// What the choice minimised ([`crate::estimators::train`]): with held-in logs the
     /// worst ratio to the best candidate over the validation blocks and each held-in log,
     /// else the validation RMSE.
@@ -220,8 +229,8 @@ pub(crate) fn add_unclamped_direct_terms(
 }
 
 impl TrainedEstimator {
-    /// What the estimator is: "mlp", "cascade" or "greybox" (a physical structure with a
-    /// plain network on its residual).
+    /// What the estimator is: "mlp", "cascade", "greybox" (a physical structure with a plain
+    /// network on its residual) or "physics" (the structure alone).
     pub fn structure(&self) -> &'static str {
         match (&self.physics, self.networks.is_empty()) {
             (Some(_), true) => "physics",

@@ -46,8 +46,8 @@
 use super::greybox::LinearPhysics;
 use super::integrated::ArchScore;
 use super::integrated::{
-    EstimatorChannels, IntegratedError, IntegratedModel, TrainedEstimator, TrainingMetadata,
-    TrainingSummary,
+    EstimatorChannels, IntegratedError, IntegratedModel, LogRmse, TrainedEstimator,
+    TrainingMetadata, TrainingSummary,
 };
 use super::spec::{ArchChoice, ArchPlan, Candidate, EstimatorSpec};
 use crate::data::dataset::{self, DatasetConfig, DatasetError, DatasetReport, LabelledLog};
@@ -269,8 +269,8 @@ pub struct Candidates {
 }
 
 impl Candidates {
-    /// Per estimator the candidate with the lowest validation loss, recording every
-    /// candidate's validation loss.
+    /// Per estimator the candidate that validates best ([`choice_scores`]), recording every
+    /// candidate's figures.
     pub fn chosen(&self) -> Result<IntegratedModel, TrainError> {
         let estimators = self
             .estimators
@@ -280,8 +280,8 @@ impl Candidates {
         Ok(IntegratedModel::new(estimators, self.metadata.clone())?)
     }
 
-    /// Per estimator the candidate with the lowest validation loss among those that `plan`
-    /// allows it (all of them where it allows none that was trained).
+    /// Per estimator the candidate that validates best ([`choice_scores`]) among those that
+    /// `plan` allows it (all of them where it allows none that was trained).
     pub fn chosen_by(&self, plan: &ArchPlan) -> Result<IntegratedModel, TrainError> {
         let estimators = self
             .estimators
@@ -419,7 +419,7 @@ pub fn train_candidates_over_seeds(
         sets.push(residual);
     }
     // Per estimator, its samples of each held-in log (only where there is a choice to make).
-    let held_in_sets: Vec<Vec<(Vec<f64>, Vec<f64>)>> = specs
+    let held_in_sets: Vec<Vec<HeldInSamples>> = specs
         .iter()
         .map(|spec| {
             let mut sets = Vec::new();
@@ -430,7 +430,7 @@ pub fn train_candidates_over_seeds(
                 // A held-in log may have none of an estimator's samples (no steering on a
                 // straight run for Fy): it then says nothing about that estimator.
                 match dataset::extract(spec, *log) {
-                    Ok(e) => sets.push((e.sample_major(), e.target)),
+                    Ok(e) => sets.push((log.label.to_string(), e.sample_major(), e.target)),
                     Err(DatasetError::NoSamples { .. }) => {}
                     Err(e) => return Err(e),
                 }
@@ -590,21 +590,27 @@ fn validation_rmse(
     Ok(Some(mse.sqrt()))
 }
 
+/// One held-in log's label and an estimator's samples of it (sample-major inputs, targets).
+type HeldInSamples = (String, Vec<f64>, Vec<f64>);
+
 /// RMSE of the estimator's estimate on its samples of each held-in log, in the target's unit.
 fn held_in_rmse(
     t: &TrainedEstimator,
-    held_in: &[(Vec<f64>, Vec<f64>)],
-) -> Result<Vec<f64>, TrainError> {
+    held_in: &[HeldInSamples],
+) -> Result<Vec<LogRmse>, TrainError> {
     held_in
         .iter()
-        .map(|(x, y)| {
+        .map(|(log, x, y)| {
             let est = t.predict(x).map_err(|e| TrainError::Data {
                 estimator: t.spec.name.clone(),
                 reason: e.to_string(),
             })?;
             let mse = est.iter().zip(y).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
                 / est.len().max(1) as f64;
-            Ok(mse.sqrt())
+            Ok(LogRmse {
+                log: log.clone(),
+                rmse: mse.sqrt(),
+            })
         })
         .collect()
 }
@@ -698,38 +704,44 @@ fn choose_candidate(mut kept: Vec<TrainedEstimator>) -> TrainedEstimator {
     chosen
 }
 
-/// What [`choose_candidate`] minimises, per candidate. Where every candidate has a validation
-/// RMSE and an RMSE on each of the same held-in logs: the largest of its ratios to the best
-/// candidate, `max(v / v_min, h_1 / h_1min, ..., h_L / h_Lmin)` over the validation RMSE `v`
-/// and the held-in RMSEs `h_l`. Each held-in log is a condition of its own (a speed, a road, a
-/// load): on one where every candidate errs alike (an estimator of ax and ay cannot see a
-/// heavier car) all ratios are near 1 and it decides nothing, where one candidate extrapolates
-/// badly its ratio shows it. Otherwise: the validation RMSE.
+/// What [`choose_candidate`] minimises, per candidate. Where every candidate has an RMSE on
+/// each of the same held-in logs: the largest of its ratios to the best candidate,
+/// `max(v / v_min, h_1 / h_1min, ..., h_L / h_Lmin)` over the validation RMSE `v` (where every
+/// candidate has one) and the held-in RMSEs `h_l`. Each held-in log is a condition of its own
+/// (a speed, a road, a load): on one where every candidate errs alike (an estimator of ax and
+/// ay cannot see a heavier car) all ratios are near 1 and it decides nothing, where one
+/// candidate extrapolates badly its ratio shows it. Otherwise: the validation RMSE.
 pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
-    let logs = scores.first().map_or(0, |s| s.held_in_rmse.len());
-    let complete = logs > 0
-        && scores
-            .iter()
-            .all(|s| s.validation_rmse.is_some() && s.held_in_rmse.len() == logs);
-    if !complete {
+    let labels =
+        |s: &ArchScore| -> Vec<String> { s.held_in_rmse.iter().map(|h| h.log.clone()).collect() };
+    let first = scores.first().map(labels).unwrap_or_default();
+    let held = !first.is_empty() && scores.iter().all(|s| labels(s) == first);
+    let validated = scores.iter().all(|s| s.validation_rmse.is_some());
+    if !held {
         return scores
             .iter()
             .map(|s| s.validation_rmse.unwrap_or(f64::INFINITY))
             .collect();
     }
+    // a / m, with 0 / 0 = 1 (two exact fits are equally good).
+    let ratio = |a: f64, m: f64| if a == m { 1.0 } else { a / m };
     let best = |f: &dyn Fn(&ArchScore) -> f64| scores.iter().map(f).fold(f64::INFINITY, f64::min);
-    let vmin = best(&|s| s.validation_rmse.expect("complete"));
-    let hmin: Vec<f64> = (0..logs).map(|l| best(&|s| s.held_in_rmse[l])).collect();
+    let vmin = best(&|s| s.validation_rmse.unwrap_or(f64::INFINITY));
+    let hmin: Vec<f64> = (0..first.len())
+        .map(|l| best(&|s| s.held_in_rmse[l].rmse))
+        .collect();
     scores
         .iter()
         .map(|s| {
+            let start = match (validated, s.validation_rmse) {
+                (true, Some(v)) => ratio(v, vmin),
+                _ => 1.0,
+            };
             let r = s
                 .held_in_rmse
                 .iter()
                 .zip(&hmin)
-                .fold(s.validation_rmse.expect("complete") / vmin, |r, (h, m)| {
-                    r.max(h / m)
-                });
+                .fold(start, |r, (h, m)| r.max(ratio(h.rmse, *m)));
             if r.is_nan() {
                 f64::INFINITY
             } else {
@@ -1117,7 +1129,14 @@ pub(crate) mod tests {
         ArchScore {
             candidate: candidate.into(),
             validation_rmse: Some(v),
-            held_in_rmse: h.to_vec(),
+            held_in_rmse: h
+                .iter()
+                .enumerate()
+                .map(|(l, &rmse)| LogRmse {
+                    log: format!("log {l}"),
+                    rmse,
+                })
+                .collect(),
             score: None,
         }
     }
@@ -1160,6 +1179,19 @@ pub(crate) mod tests {
         // A candidate without held-in figures: validation alone for all.
         let s = [score("a", 1.0, &[3.0]), score("b", 2.0, &[])];
         assert_eq!(choice_scores(&s), [1.0, 2.0]);
+        // Without validation data (`--validation 0`) the held-in logs alone decide.
+        let mut s = [score("a", 1.0, &[3.0]), score("b", 2.0, &[1.0])];
+        s.iter_mut().for_each(|c| c.validation_rmse = None);
+        assert_eq!(choice_scores(&s), [3.0, 1.0]);
+        // Two exact fits: equally good, and better than any other.
+        let s = [
+            score("a", 0.0, &[0.0]),
+            score("b", 0.0, &[0.0]),
+            score("c", 1.0, &[1.0]),
+        ];
+        let c = choice_scores(&s);
+        assert_eq!(&c[..2], [1.0, 1.0]);
+        assert!(c[2] > 1.0, "{c:?}");
     }
 
     #[test]
@@ -1196,7 +1228,9 @@ pub(crate) mod tests {
             let scores = &e.training.candidates;
             assert_eq!(scores.len(), 4);
             assert!(
-                scores.iter().all(|s| s.held_in_rmse.len() == 1),
+                scores
+                    .iter()
+                    .all(|s| s.held_in_rmse.len() == 1 && s.held_in_rmse[0].log == "held"),
                 "{scores:?}"
             );
             let best = choice_scores(scores)

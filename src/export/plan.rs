@@ -605,7 +605,13 @@ impl Plan {
                 sum += net_output(net, est.clamp, &xs);
             }
             let physics = est.physics.as_ref().map_or(0.0, |p| p.value(&xs));
-            e.push(sum / est.nets.len() as f64 + physics);
+            // The structure alone has no network: its mean is 0, not 0 / 0.
+            let mean = if est.nets.is_empty() {
+                0.0
+            } else {
+                sum / est.nets.len() as f64
+            };
+            e.push(mean + physics);
         }
         self.outputs
             .iter()

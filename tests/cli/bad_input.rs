@@ -665,6 +665,11 @@ const CASES: &[Case] = &[
         &["missing.csv"],
     ),
     case(
+        "train-estimators --data d.csv --held-in d.csv",
+        FAIL,
+        &["both as --data and as --held-in", "give each log once"],
+    ),
+    case(
         "train-estimators --held-in d.csv --out d.csv",
         FAIL,
         &["--held-in", "replace the input"],

@@ -310,7 +310,13 @@ fn the_test_log_exercises_clamping_wiring_and_ensembles() {
             let want = fx.estimate.column(&o.signal.name).unwrap();
             let peak = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             for (r, w) in want.iter().enumerate() {
-                worst = worst.max((a[r][k] - w).abs() / peak);
+                let d = (a[r][k] - w).abs() / peak;
+                // A NaN anywhere is the worst change (f64::max would skip it).
+                worst = if d.is_nan() {
+                    f64::INFINITY
+                } else {
+                    worst.max(d)
+                };
             }
         }
         worst

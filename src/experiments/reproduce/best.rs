@@ -96,8 +96,8 @@ fn total(table: &EvalTable, estimator: &str, method: Method) -> Option<f64> {
 }
 
 impl Best {
-    /// Per estimator, what each seed's model holds ("mlp", "cascade", "greybox"), in seed
-    /// order.
+    /// Per estimator, what each seed's model holds ("mlp", "cascade", "greybox", "physics"),
+    /// in seed order.
     fn held(&self) -> Vec<(String, Vec<&'static str>)> {
         let Some((_, first)) = self.models.first() else {
             return Vec::new();

@@ -81,10 +81,15 @@ pub(super) fn simulate(
         }
         None => Vec::new(),
     };
-    let held_in = if cfg.best_arch == ArchPlan::default() {
-        Vec::new()
-    } else {
+    // Only where the best configuration leaves some estimator a choice.
+    let specs = study::select_estimators(&cfg.estimators)?;
+    let choice = specs
+        .iter()
+        .any(|s| cfg.best_arch.choice(s).candidates_for(s).len() > 1);
+    let held_in = if choice {
         simulate_set(&cfg.training_set.held_in(), car, &[], sink)?
+    } else {
+        Vec::new()
     };
     let mut sim = |car: &VehicleParams, manoeuvre: &str, options: &SimOptions, label: &str| {
         let mut report = |fraction| {
