@@ -477,7 +477,14 @@ pub fn targets(study: &Study) -> Vec<Target> {
                     raised_thresholds(&study.network, &[YAW_MEAN, 0]),
                     raised_thresholds(&study.physics, &[YAW_MEAN, 0]),
                     0.5 * b.to_degrees()
-                )
+                ) + &match gyro_bias_runs_alike(c) {
+                    (alike, runs) if alike == runs && runs > 0 => format!(
+                        ". Both sets detect every one of the {runs} gyro-bias runs alike (the same runs, the same delays): the first alarm comes from a residual they share (the ay and steering relations read the gyro too), never from the yaw residuals, the only ones that differ; the ratio stays 1 until the network's yaw residual alarms sooner than those"
+                    ),
+                    (alike, runs) => format!(
+                        ". {alike} of the {runs} gyro-bias runs are detected alike by both sets (same delay)"
+                    ),
+                }
             },
         ),
         (Some(a), None) => (
@@ -537,6 +544,32 @@ fn detection_by_size(c: &Campaign) -> String {
         ));
     }
     out.join("; ")
+}
+
+/// Whether the two residual sets detect every gyro-bias run alike (same run detected, same
+/// delay): then the first alarm comes from a residual both sets share, never from the yaw
+/// residuals, which are all that differ. `(alike, runs)`.
+fn gyro_bias_runs_alike(c: &Campaign) -> (usize, usize) {
+    let bias =
+        |x: &&campaign::Case| x.fault.sensor == Sensor::YawRate && x.fault.kind == FaultKind::Bias;
+    let net: Vec<&campaign::Case> = c
+        .cases
+        .iter()
+        .filter(bias)
+        .filter(|x| x.set == ResidualSet::Network)
+        .collect();
+    let alike = net
+        .iter()
+        .filter(|n| {
+            c.cases.iter().filter(bias).any(|p| {
+                p.set == ResidualSet::Physics
+                    && p.log == n.log
+                    && p.fault == n.fault
+                    && p.delay == n.delay
+            })
+        })
+        .count();
+    (alike, net.len())
 }
 
 fn miss_reason(study: &Study, set: ResidualSet, s: Sensor, k: FaultKind) -> String {
