@@ -293,9 +293,7 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         "measured or user logs".into()
     });
     // Held-in logs only where the plan leaves a choice.
-    let choice = specs
-        .iter()
-        .any(|s| cfg.arch.choice(s).candidates_for(s).len() > 1);
+    let choice = specs.iter().any(|s| cfg.arch.leaves_choice(s));
     let held_in = if choice {
         held_in_logs(args, &vehicle)?
     } else {

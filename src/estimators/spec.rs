@@ -338,6 +338,11 @@ impl ArchPlan {
         Ok(plan)
     }
 
+    /// Whether `spec` is left more than one candidate to choose between.
+    pub fn leaves_choice(&self, spec: &EstimatorSpec) -> bool {
+        self.choice(spec).candidates_for(spec).len() > 1
+    }
+
     /// The choice for `spec`: its own exception, else its family's, else the default.
     pub fn choice(&self, spec: &EstimatorSpec) -> ArchChoice {
         let find = |n: &str| {

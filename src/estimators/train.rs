@@ -393,10 +393,13 @@ pub fn train_candidates_over_seeds(
     // samples, and a set whose targets are what it leaves (appended after the seed x
     // estimator sets).
     let raw_sets = sets.len();
-    let mut physics: Vec<Option<(usize, LinearPhysics)>> = vec![None; raw_sets];
+    // (The residual set's index, where a network learns it; the fit.)
+    let mut physics: Vec<Option<(Option<usize>, LinearPhysics)>> = vec![None; raw_sets];
     for set in 0..raw_sets {
         let spec = &specs[set % specs.len()];
-        let wanted = cfg.arch.choice(spec).candidates().iter().any(|c| c.greybox);
+        let candidates = cfg.arch.choice(spec).candidates();
+        let wanted = candidates.iter().any(|c| c.greybox);
+        let residual_wanted = candidates.iter().any(|c| c.greybox && c.network);
         let Some((terms, describe)) = LinearPhysics::structure(spec).filter(|_| wanted) else {
             continue;
         };
@@ -406,6 +409,10 @@ pub fn train_candidates_over_seeds(
                 estimator: spec.name.clone(),
                 reason: e.to_string(),
             })?;
+        if !residual_wanted {
+            physics[set] = Some((None, p));
+            continue;
+        }
         let mut residual = raw.clone();
         for part in [
             &mut residual.train,
@@ -415,7 +422,7 @@ pub fn train_candidates_over_seeds(
             let base = p.values(&part.x, raw.width());
             part.y.iter_mut().zip(base).for_each(|(y, b)| *y -= b);
         }
-        physics[set] = Some((sets.len(), p));
+        physics[set] = Some((Some(sets.len()), p));
         sets.push(residual);
     }
     // Per estimator, its samples of each held-in log (only where there is a choice to make).
@@ -423,7 +430,7 @@ pub fn train_candidates_over_seeds(
         .iter()
         .map(|spec| {
             let mut sets = Vec::new();
-            if cfg.arch.choice(spec).candidates_for(spec).len() < 2 {
+            if !cfg.arch.leaves_choice(spec) {
                 return Ok(sets);
             }
             for log in held_in {
@@ -463,7 +470,7 @@ pub fn train_candidates_over_seeds(
             let mut group: Group = Vec::new();
             for cand in cfg.arch.choice(spec).candidates_for(spec) {
                 let (on, p) = match (cand.greybox, &physics[set]) {
-                    (true, Some((residual, p))) => (*residual, Some(p.clone())),
+                    (true, Some((residual, p))) => (residual.unwrap_or(set), Some(p.clone())),
                     _ => (set, None),
                 };
                 let first = starts.len();
@@ -567,9 +574,20 @@ pub fn train_candidates_over_seeds(
     Ok(models)
 }
 
-/// RMSE of the estimator's estimate on raw validation samples, in the target's unit (`None`
-/// without validation samples): comparable between candidates whatever their networks learned
-/// (a grey-box network learns a residual, normalised on its own range).
+/// RMSE of the estimator's estimate on raw sample-major inputs `x` against `y`, in the
+/// target's unit: comparable between candidates whatever their networks learned (a grey-box
+/// network learns a residual, normalised on its own range).
+fn rmse(t: &TrainedEstimator, x: &[f64], y: &[f64]) -> Result<f64, TrainError> {
+    let est = t.predict(x).map_err(|e| TrainError::Data {
+        estimator: t.spec.name.clone(),
+        reason: e.to_string(),
+    })?;
+    let mse =
+        est.iter().zip(y).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / est.len().max(1) as f64;
+    Ok(mse.sqrt())
+}
+
+/// [`rmse`] on the validation samples (`None` without any).
 fn validation_rmse(
     t: &TrainedEstimator,
     validation: &crate::data::Part,
@@ -577,23 +595,13 @@ fn validation_rmse(
     if validation.is_empty() {
         return Ok(None);
     }
-    let est = t.predict(&validation.x).map_err(|e| TrainError::Data {
-        estimator: t.spec.name.clone(),
-        reason: e.to_string(),
-    })?;
-    let mse = est
-        .iter()
-        .zip(&validation.y)
-        .map(|(a, b)| (a - b).powi(2))
-        .sum::<f64>()
-        / est.len() as f64;
-    Ok(Some(mse.sqrt()))
+    rmse(t, &validation.x, &validation.y).map(Some)
 }
 
 /// One held-in log's label and an estimator's samples of it (sample-major inputs, targets).
 type HeldInSamples = (String, Vec<f64>, Vec<f64>);
 
-/// RMSE of the estimator's estimate on its samples of each held-in log, in the target's unit.
+/// [`rmse`] on the estimator's samples of each held-in log.
 fn held_in_rmse(
     t: &TrainedEstimator,
     held_in: &[HeldInSamples],
@@ -601,15 +609,9 @@ fn held_in_rmse(
     held_in
         .iter()
         .map(|(log, x, y)| {
-            let est = t.predict(x).map_err(|e| TrainError::Data {
-                estimator: t.spec.name.clone(),
-                reason: e.to_string(),
-            })?;
-            let mse = est.iter().zip(y).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
-                / est.len().max(1) as f64;
             Ok(LogRmse {
                 log: log.clone(),
-                rmse: mse.sqrt(),
+                rmse: rmse(t, x, y)?,
             })
         })
         .collect()
@@ -733,9 +735,9 @@ pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
     scores
         .iter()
         .map(|s| {
-            let start = match (validated, s.validation_rmse) {
-                (true, Some(v)) => ratio(v, vmin),
-                _ => 1.0,
+            let start = match s.validation_rmse.filter(|_| validated) {
+                Some(v) => ratio(v, vmin),
+                None => 1.0,
             };
             let r = s
                 .held_in_rmse

@@ -112,7 +112,7 @@ pub fn reproduce(
     };
 
     (sink.progress)(Event::Stage(Stage::Simulate));
-    let logs = stages::simulate(cfg, &car, &mut sink)?;
+    let logs = stages::simulate(cfg, &setup.specs, &car, &mut sink)?;
     lap(Stage::Simulate, &mut timings)?;
 
     (sink.progress)(Event::Stage(Stage::Train));

@@ -65,9 +65,12 @@ pub(super) struct Logs {
     pub conditions: Vec<(Condition, Run)>,
 }
 
-/// Simulates every manoeuvre and condition with `car`, and writes the logs to `out/logs`.
+/// Simulates every manoeuvre and condition with `car`, and the held-in runs where the best
+/// configuration leaves one of `specs` a choice, and writes the logs (not the held-in runs) to
+/// `out/logs`.
 pub(super) fn simulate(
     cfg: &ReproduceConfig,
+    specs: &[EstimatorSpec],
     car: &VehicleParams,
     sink: &mut Sink<'_>,
 ) -> Result<Logs, ReproduceError> {
@@ -82,10 +85,7 @@ pub(super) fn simulate(
         None => Vec::new(),
     };
     // Only where the best configuration leaves some estimator a choice.
-    let specs = study::select_estimators(&cfg.estimators)?;
-    let choice = specs
-        .iter()
-        .any(|s| cfg.best_arch.choice(s).candidates_for(s).len() > 1);
+    let choice = specs.iter().any(|s| cfg.best_arch.leaves_choice(s));
     let held_in = if choice {
         simulate_set(&cfg.training_set.held_in(), car, &[], sink)?
     } else {
