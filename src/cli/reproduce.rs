@@ -25,7 +25,8 @@ use vestim::experiments::training_set::{self, TrainingSet};
     smallest and largest value; Table 3 judges the median and shows the worst seed. Table 3\n\
     has two configurations: the paper's plain MLPs and the best one (--best-arch, by default\n\
     auto: per estimator the plain MLP, the cascade, the grey-box estimator or the physical\n\
-    structure alone, whichever validates best on the training runs' validation blocks and on\n\
+    structure alone (for the yaw rate also the last two with vx as an input), whichever\n\
+    validates best on the training runs' validation blocks and on\n\
     held-in runs: the extended set's runs that the training set lacks, never a test).\n\
     Writes OUT/report.md and a self-contained OUT/report.html (every figure embedded), with the\n\
     logs, the trained estimators, every table as CSV and the figures beside them; the same\n\

@@ -60,9 +60,11 @@ estimate continues along a plane instead of going flat), greybox (the estimator'
 structure, linear in its parameters: eq. 1's 1, ax, ay, ax*ay for Fz, eq. 4's wheel-speed
 differences for the yaw rate, the single-track model's terms for Fy and beta, fitted by least
 squares on the training samples, with a plain network on the residual; slip has no such
-structure and stays plain), physics (that structure alone, no network), or auto (all of them
-trained from the same starts, and per estimator one kept). Exceptions per estimator or
-family: --arch mlp,fz=greybox,yaw_rate=auto.
+structure and stays plain), physics (that structure alone, no network), greybox+vx and
+physics+vx (the yaw rate's structure with vx as a fourth input: eq. 4 with the rolling radius
+shrinking under the lateral load transfer, the term ay*vx; the others have no such input and
+take greybox or physics), or auto (all of them trained from the same starts, and per
+estimator one kept). Exceptions per estimator or family: --arch mlp,fz=greybox,yaw_rate=auto.
 
 The choice (auto): each candidate's RMSE on the validation blocks and on each held-in log,
 driving that is neither trained on nor a test (by default the extended set's runs that the

@@ -530,15 +530,15 @@ pub fn evaluate(
             .estimators()
             .iter()
             .find(|e| e.spec.name == spec.name)
-            .map(|e| match e.structure() {
-                "mlp" => format!("MLP {}-{}-1", spec.inputs.len(), spec.hidden),
-                "cascade" => format!("cascade MLP {}-{}-1", spec.inputs.len(), spec.hidden),
-                "greybox" => format!(
-                    "grey-box, MLP {}-{}-1 on the residual",
-                    spec.inputs.len(),
-                    spec.hidden
-                ),
-                other => other.to_string(),
+            .map(|e| {
+                let (n, h) = (e.spec.inputs.len(), e.spec.hidden);
+                match e.structure() {
+                    "mlp" => format!("MLP {n}-{h}-1"),
+                    "cascade" => format!("cascade MLP {n}-{h}-1"),
+                    "greybox" => format!("grey-box, MLP {n}-{h}-1 on the residual"),
+                    "greybox+vx" => format!("grey-box with vx, MLP {n}-{h}-1 on the residual"),
+                    other => other.to_string(),
+                }
             })
             .unwrap_or_default();
         let mut methods: Vec<(Method, String, Vec<f64>)> =

@@ -5,7 +5,9 @@
 //! stiffness, but knows the *form* of the physics: the vertical force of a wheel is a constant
 //! plus load transfers proportional to `ax`, `ay` and `ax ay` (the paper's eq. 1, whose
 //! coefficients hold the mass, the height and the geometry); the yaw rate from the wheel speeds
-//! is proportional to their left-right difference (eq. 4, the radius over the track width);
+//! is proportional to their left-right difference (eq. 4, the radius over the track width),
+//! and, given the speed, the load-dependent rolling radius adds a term in `ay vx`
+//! ([`super::spec::EstimatorSpec::with_speed`]);
 //! lateral force and sideslip follow the linear single-track model in `ay`, the steering angle
 //! and the path curvature (Rajamani, "Vehicle Dynamics and Control", 2012, §3.3). Fitting those
 //! terms to the training samples by least squares gives the physics with the car's own
@@ -77,6 +79,12 @@ impl LinearPhysics {
             (Variable::YawRate, 3) => Some((
                 vec![vec![], vec![0], vec![1]],
                 "eq. 4 terms: 1, omega_fl-omega_fr, omega_fl-omega_rl",
+            )),
+            // The same and vx (EstimatorSpec::with_speed): the load-dependent rolling radius
+            // adds ay times the wheels' speed.
+            (Variable::YawRate, 4) => Some((
+                vec![vec![], vec![0], vec![1], vec![2, 3]],
+                "eq. 4 terms with the loaded radius: 1, omega_fl-omega_fr, omega_fl-omega_rl, ay*vx",
             )),
             // ay, yaw_rate/vx, delta_sw.
             (Variable::Beta, 3) => Some((
@@ -195,6 +203,40 @@ mod tests {
         let q = LinearPhysics::fit("twice 1", terms, 2, &x, &y).unwrap();
         for r in x.chunks_exact(2).take(20) {
             assert!((q.value(r) - truth(r)).abs() < 1e-7);
+        }
+    }
+
+    #[test]
+    fn the_yaw_rate_structure_with_the_speed_has_the_loaded_radius_term() {
+        use crate::estimators::spec::{catalogue, find, CatalogueConfig};
+        let specs = catalogue(&CatalogueConfig::default());
+        let yaw = find(&specs, "yaw_rate").unwrap();
+        let (paper, _) = LinearPhysics::structure(yaw).unwrap();
+        let (terms, describe) = LinearPhysics::structure(&yaw.with_speed().unwrap()).unwrap();
+        assert_eq!(terms[..3], paper[..]);
+        assert_eq!(terms[3], [2, 3]);
+        assert!(describe.contains("ay*vx"), "{describe}");
+        // psi' from the front wheel-speed difference with a rolling radius that shrinks with
+        // the lateral load transfer (the Kalman filter's fit on the training runs has the
+        // same form: 0.222 (omega_fr - omega_fl) - 8.97e-4 vx ay).
+        let mut rng = Rng::seed_from_u64(7);
+        let x: Vec<f64> = (0..300)
+            .flat_map(|_| {
+                [
+                    rng.uniform(-2.0, 2.0),
+                    rng.uniform(-5.0, 5.0),
+                    rng.uniform(-8.0, 8.0),
+                    rng.uniform(5.0, 35.0),
+                ]
+            })
+            .collect();
+        let y: Vec<f64> = x
+            .chunks_exact(4)
+            .map(|r| -0.222 * r[0] + 1e-4 * r[1] - 8.97e-4 * r[2] * r[3])
+            .collect();
+        let p = LinearPhysics::fit(describe, terms, 4, &x, &y).unwrap();
+        for (c, want) in p.coef.iter().zip([0.0, -0.222, 1e-4, -8.97e-4]) {
+            assert!((c - want).abs() < 1e-12, "{c} vs {want}");
         }
     }
 

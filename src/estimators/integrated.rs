@@ -125,7 +125,7 @@ pub struct LogRmse {
 /// One candidate's validation error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ArchScore {
-    /// The candidate: "mlp", "cascade", "greybox" or "physics".
+    /// The candidate: "mlp", "cascade", "greybox", "physics", "greybox+vx" or "physics+vx".
     pub candidate: String,
     /// RMSE of its estimate on the validation samples, in the target's unit, if there was
     /// validation data.
@@ -230,9 +230,15 @@ pub(crate) fn add_unclamped_direct_terms(
 
 impl TrainedEstimator {
     /// What the estimator is: "mlp", "cascade", "greybox" (a physical structure with a plain
-    /// network on its residual) or "physics" (the structure alone).
+    /// network on its residual) or "physics" (the structure alone), the last two with "+vx"
+    /// where the estimator reads the speed its structure needs beyond the paper's inputs
+    /// ([`super::spec::EstimatorSpec::with_speed`]); the name of its
+    /// [`super::spec::Candidate`].
     pub fn structure(&self) -> &'static str {
+        let speed = self.spec.has_speed();
         match (&self.physics, self.networks.is_empty()) {
+            (Some(_), true) if speed => "physics+vx",
+            (Some(_), false) if speed => "greybox+vx",
             (Some(_), true) => "physics",
             (Some(_), false) => "greybox",
             (None, _) => self.spec.arch.name(),

@@ -149,7 +149,17 @@ pub enum ArchChoice {
     /// network ([`crate::estimators::greybox`]); a plain network where vestim has no structure
     /// (slip).
     Physics,
-    /// Every candidate (plain, cascade and, where there is a structure, grey-box and physics)
+    /// [`ArchChoice::GreyBox`] on the structure with the speed input
+    /// ([`EstimatorSpec::with_speed`]: the yaw rate's loaded rolling radius); the grey-box
+    /// without it where an estimator has none.
+    #[serde(rename = "greybox+vx")]
+    GreyBoxSpeed,
+    /// [`ArchChoice::Physics`] on the structure with the speed input; the structure without
+    /// it where an estimator has none.
+    #[serde(rename = "physics+vx")]
+    PhysicsSpeed,
+    /// Every candidate (plain, cascade and, where there is a structure, grey-box and physics,
+    /// with and without the speed input)
     /// trained from the same starts; the one that validates best is kept, on the validation
     /// blocks of the training manoeuvres and, where given, on held-in runs (never on a test;
     /// see [`crate::estimators::train`]).
@@ -168,6 +178,10 @@ pub struct Candidate {
     /// Whether networks are trained (on the target, or on the structure's residual); `false`
     /// only with `greybox`: the structure alone.
     pub network: bool,
+    /// Whether the estimator reads the further input its physical structure needs beyond the
+    /// paper's ([`EstimatorSpec::with_speed`]: the yaw rate's `vx`, for the load-dependent
+    /// rolling radius); only with `greybox`.
+    pub speed: bool,
 }
 
 impl Candidate {
@@ -176,33 +190,50 @@ impl Candidate {
         arch: Arch::Mlp,
         greybox: false,
         network: true,
+        speed: false,
     };
     /// A cascade network.
     pub const CASCADE: Self = Self {
         arch: Arch::Cascade,
         greybox: false,
         network: true,
+        speed: false,
     };
     /// A physical structure with a plain network on the residual.
     pub const GREYBOX: Self = Self {
         arch: Arch::Mlp,
         greybox: true,
         network: true,
+        speed: false,
     };
     /// The physical structure alone.
     pub const PHYSICS: Self = Self {
         arch: Arch::Mlp,
         greybox: true,
         network: false,
+        speed: false,
+    };
+    /// The grey-box candidate on the structure with the speed input
+    /// ([`EstimatorSpec::with_speed`]).
+    pub const GREYBOX_SPEED: Self = Self {
+        speed: true,
+        ..Self::GREYBOX
+    };
+    /// The structure with the speed input alone.
+    pub const PHYSICS_SPEED: Self = Self {
+        speed: true,
+        ..Self::PHYSICS
     };
 
-    /// "mlp", "cascade", "greybox" or "physics".
+    /// "mlp", "cascade", "greybox", "physics", "greybox+vx" or "physics+vx".
     pub fn name(self) -> &'static str {
-        match (self.greybox, self.network, self.arch) {
-            (true, false, _) => "physics",
-            (true, true, _) => "greybox",
-            (false, _, Arch::Mlp) => "mlp",
-            (false, _, Arch::Cascade) => "cascade",
+        match (self.greybox, self.network, self.speed, self.arch) {
+            (true, false, false, _) => "physics",
+            (true, true, false, _) => "greybox",
+            (true, false, true, _) => "physics+vx",
+            (true, true, true, _) => "greybox+vx",
+            (false, _, _, Arch::Mlp) => "mlp",
+            (false, _, _, Arch::Cascade) => "cascade",
         }
     }
 }
@@ -215,11 +246,15 @@ impl ArchChoice {
             ArchChoice::Cascade => &[Candidate::CASCADE],
             ArchChoice::GreyBox => &[Candidate::GREYBOX],
             ArchChoice::Physics => &[Candidate::PHYSICS],
+            ArchChoice::GreyBoxSpeed => &[Candidate::GREYBOX_SPEED],
+            ArchChoice::PhysicsSpeed => &[Candidate::PHYSICS_SPEED],
             ArchChoice::Auto => &[
                 Candidate::MLP,
                 Candidate::CASCADE,
                 Candidate::GREYBOX,
                 Candidate::PHYSICS,
+                Candidate::GREYBOX_SPEED,
+                Candidate::PHYSICS_SPEED,
             ],
         }
     }
@@ -227,11 +262,21 @@ impl ArchChoice {
     /// The candidates trained for this choice on `spec`: [`Self::candidates`], with the
     /// grey-box and the physics candidate replaced by the plain network where `spec` has no
     /// physical structure
-    /// ([`crate::estimators::greybox::LinearPhysics::structure`]: slip) and repeats dropped.
+    /// ([`crate::estimators::greybox::LinearPhysics::structure`]: slip), the speed candidates
+    /// replaced by the same without the speed where it has no speed input to add
+    /// ([`EstimatorSpec::with_speed`]), and repeats dropped. `spec` may be the paper's or the one with the speed input: both have the same
+    /// candidates.
     pub fn candidates_for(self, spec: &EstimatorSpec) -> Vec<Candidate> {
+        let base = spec.without_speed();
+        let spec = &base;
         let structured = crate::estimators::greybox::LinearPhysics::structure(spec).is_some();
+        let speed = spec.with_speed().is_some();
         let mut out: Vec<Candidate> = Vec::new();
         for &c in self.candidates() {
+            let c = Candidate {
+                speed: c.speed && speed,
+                ..c
+            };
             let c = if c.greybox && !structured {
                 Candidate::MLP
             } else {
@@ -251,6 +296,8 @@ impl ArchChoice {
             ArchChoice::Cascade => "cascade",
             ArchChoice::GreyBox => "greybox",
             ArchChoice::Physics => "physics",
+            ArchChoice::GreyBoxSpeed => "greybox+vx",
+            ArchChoice::PhysicsSpeed => "physics+vx",
             ArchChoice::Auto => "auto",
         }
     }
@@ -261,6 +308,8 @@ impl ArchChoice {
             ArchChoice::Cascade,
             ArchChoice::GreyBox,
             ArchChoice::Physics,
+            ArchChoice::GreyBoxSpeed,
+            ArchChoice::PhysicsSpeed,
             ArchChoice::Auto,
         ]
         .into_iter()
@@ -296,11 +345,12 @@ impl ArchPlan {
         }
     }
 
-    /// Parses `mlp`, `cascade`, `greybox`, `physics`, `auto` or a comma-separated list of those and `NAME=CHOICE`
+    /// Parses `mlp`, `cascade`, `greybox`, `physics`, `greybox+vx`, `physics+vx`, `auto` or a
+    /// comma-separated list of those and `NAME=CHOICE`
     /// (at most one bare choice: the default, `mlp` when none is given); `names` are the
     /// estimator and family names an exception may use.
     pub fn parse(s: &str, names: &[String]) -> Result<Self, String> {
-        let choices = "mlp, cascade, greybox, physics or auto";
+        let choices = "mlp, cascade, greybox, physics, greybox+vx, physics+vx or auto";
         let mut plan = Self::default();
         let mut bare = false;
         for part in s.split(',').map(str::trim) {
@@ -368,7 +418,46 @@ impl ArchPlan {
     }
 }
 
+/// The channel [`EstimatorSpec::with_speed`] adds.
+const SPEED_INPUT: &str = "vx";
+
 impl EstimatorSpec {
+    /// The estimator with the further input its physical structure needs beyond the paper's
+    /// inputs, `None` where there is none (every estimator but the yaw rate) or it is already
+    /// there. The yaw rate from the front wheel speeds is `psi' = (r_fr omega_fr - r_fl omega_fl)
+    /// / (b cos delta)`, and each effective rolling radius shrinks with its wheel's load: `r_w =
+    /// r_0 - Fz_w / c_z`. The lateral load transfer `Fz_fr - Fz_fl` is proportional to `ay`, so
+    /// the left-right difference of `r_w omega_w` is `r_0 (omega_fr - omega_fl)` plus a term in
+    /// `ay` times the wheels' mean speed: the relative correction grows with `vx^2` in a steady
+    /// turn, and the paper's inputs (two wheel-speed differences and `ay`) cannot tell one
+    /// speed from another. With `vx` (from the wheel speeds, as the slip networks read it) the
+    /// structure has the term `ay vx` (see [`crate::estimators::greybox`]).
+    pub fn with_speed(&self) -> Option<EstimatorSpec> {
+        if self.variable != Variable::YawRate || self.has_speed() {
+            return None;
+        }
+        let mut s = self.clone();
+        s.inputs.push(Feature::channel(SPEED_INPUT));
+        Some(s)
+    }
+
+    /// Whether this is an estimator with the speed input of [`Self::with_speed`].
+    pub fn has_speed(&self) -> bool {
+        self.variable == Variable::YawRate
+            && self.inputs.len() == 4
+            && self.inputs.last() == Some(&Feature::channel(SPEED_INPUT))
+    }
+
+    /// The estimator without the speed input of [`Self::with_speed`] (itself where it has
+    /// none).
+    pub fn without_speed(&self) -> EstimatorSpec {
+        let mut s = self.clone();
+        if s.has_speed() {
+            s.inputs.pop();
+        }
+        s
+    }
+
     /// What the estimator learns from a log: its name, inputs, target and sample filter.
     pub fn recipe(&self) -> Recipe<'_> {
         Recipe {
@@ -557,6 +646,58 @@ impl<'a> From<&'a EstimatorSpec> for Recipe<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_the_yaw_rate_gets_the_speed_input_and_its_candidates() {
+        let specs = catalogue(&CatalogueConfig::default());
+        let yaw = find(&specs, "yaw_rate").unwrap();
+        let fast = yaw.with_speed().unwrap();
+        assert!(fast.has_speed() && !yaw.has_speed());
+        assert_eq!(fast.inputs.last().unwrap().name(), "vx");
+        assert_eq!(fast.without_speed(), *yaw);
+        assert_eq!(yaw.without_speed(), *yaw);
+        assert!(fast.with_speed().is_none());
+        for s in specs.iter().filter(|s| s.name != "yaw_rate") {
+            assert!(s.with_speed().is_none() && !s.has_speed(), "{}", s.name);
+        }
+        let names = |c: Vec<Candidate>| c.iter().map(|c| c.name()).collect::<Vec<_>>();
+        // Auto: the same candidates for either version of the yaw rate.
+        for s in [yaw, &fast] {
+            assert_eq!(
+                names(ArchChoice::Auto.candidates_for(s)),
+                [
+                    "mlp",
+                    "cascade",
+                    "greybox",
+                    "physics",
+                    "greybox+vx",
+                    "physics+vx"
+                ]
+            );
+        }
+        let fz = find(&specs, "fz_fl").unwrap();
+        assert_eq!(
+            names(ArchChoice::Auto.candidates_for(fz)),
+            ["mlp", "cascade", "greybox", "physics"]
+        );
+        // Asked for where there is no speed input: the structure without it.
+        assert_eq!(
+            names(ArchChoice::PhysicsSpeed.candidates_for(fz)),
+            ["physics"]
+        );
+        let slip = find(&specs, "slip_fl").unwrap();
+        assert_eq!(
+            names(ArchChoice::GreyBoxSpeed.candidates_for(slip)),
+            ["mlp"]
+        );
+        let all: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+        let plan = ArchPlan::parse("auto,yaw_rate=physics+vx", &all).unwrap();
+        assert_eq!(plan.choice(yaw), ArchChoice::PhysicsSpeed);
+        assert_eq!(plan.describe(), "auto,yaw_rate=physics+vx");
+        assert!(!plan.leaves_choice(yaw) && plan.leaves_choice(fz));
+        let e = ArchPlan::parse("yaw_rate=physics+speed", &all).unwrap_err();
+        assert!(e.contains("greybox+vx, physics+vx"), "{e}");
+    }
 
     #[test]
     fn the_catalogue_has_the_papers_networks() {

@@ -370,9 +370,23 @@ pub fn train_candidates_over_seeds(
             c
         })
         .collect();
+    // The raw sets: seed x estimator (set `j * specs.len() + k`), then, where the plan's
+    // candidates read the speed input ([`EstimatorSpec::with_speed`]), the same samples with
+    // it, appended; `set_spec` and `speed_set` say which is which.
     let mut sets = Vec::with_capacity(seeds.len() * specs.len());
     let mut reports = Vec::with_capacity(sets.capacity());
     let mut fingerprints = Vec::with_capacity(sets.capacity());
+    let mut set_spec: Vec<EstimatorSpec> = Vec::with_capacity(sets.capacity());
+    let speed_spec = |spec: &EstimatorSpec| {
+        cfg.arch
+            .choice(spec)
+            .candidates_for(spec)
+            .iter()
+            .any(|c| c.speed)
+            .then(|| spec.with_speed())
+            .flatten()
+    };
+    let mut extra: Vec<(usize, EstimatorSpec)> = Vec::new();
     for c in &configs {
         let built = specs
             .iter()
@@ -383,21 +397,42 @@ pub fn train_candidates_over_seeds(
                 built.iter().map(|d| d.report.clone()).collect(),
             ));
         }
-        for d in built {
+        for (d, spec) in built.into_iter().zip(specs) {
+            if let Some(s) = speed_spec(spec) {
+                extra.push((sets.len(), s));
+            }
             fingerprints.push(fingerprint(d.set.width(), &d.set.train.x, &d.set.train.y));
             sets.push(d.set);
             reports.push(d.report);
+            set_spec.push(spec.clone());
         }
     }
+    let mut speed_set: Vec<Option<usize>> = vec![None; sets.len()];
+    for (base, spec) in extra {
+        let c = &configs[base / specs.len()];
+        let d = dataset::build(&spec, logs, &c.dataset)?;
+        speed_set[base] = Some(sets.len());
+        fingerprints.push(fingerprint(d.set.width(), &d.set.train.x, &d.set.train.y));
+        sets.push(d.set);
+        reports.push(d.report);
+        set_spec.push(spec);
+        speed_set.push(None);
+    }
     // Grey-box candidates: the physical structure fitted by least squares on the training
-    // samples, and a set whose targets are what it leaves (appended after the seed x
-    // estimator sets).
+    // samples, and a set whose targets are what it leaves (appended after the raw sets).
     let raw_sets = sets.len();
     // (The residual set's index, where a network learns it; the fit.)
     let mut physics: Vec<Option<(Option<usize>, LinearPhysics)>> = vec![None; raw_sets];
     for set in 0..raw_sets {
-        let spec = &specs[set % specs.len()];
-        let candidates = cfg.arch.choice(spec).candidates();
+        let spec = &set_spec[set];
+        let speed = spec.has_speed();
+        let candidates: Vec<Candidate> = cfg
+            .arch
+            .choice(spec)
+            .candidates_for(spec)
+            .into_iter()
+            .filter(|c| c.speed == speed)
+            .collect();
         let wanted = candidates.iter().any(|c| c.greybox);
         let residual_wanted = candidates.iter().any(|c| c.greybox && c.network);
         let Some((terms, describe)) = LinearPhysics::structure(spec).filter(|_| wanted) else {
@@ -425,24 +460,32 @@ pub fn train_candidates_over_seeds(
         physics[set] = Some((Some(sets.len()), p));
         sets.push(residual);
     }
-    // Per estimator, its samples of each held-in log (only where there is a choice to make).
-    let held_in_sets: Vec<Vec<HeldInSamples>> = specs
+    // Per estimator (and its version with the speed input), its samples of each held-in log
+    // (only where there is a choice to make).
+    let held_in_of = |spec: &EstimatorSpec| -> Result<Vec<HeldInSamples>, DatasetError> {
+        let mut sets = Vec::new();
+        if !cfg.arch.leaves_choice(spec) {
+            return Ok(sets);
+        }
+        for log in held_in {
+            // A held-in log may have none of an estimator's samples (no steering on a
+            // straight run for Fy): it then says nothing about that estimator.
+            match dataset::extract(spec, *log) {
+                Ok(e) => sets.push((log.label.to_string(), e.sample_major(), e.target)),
+                Err(DatasetError::NoSamples { .. }) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(sets)
+    };
+    let held_in_sets: Vec<(Vec<HeldInSamples>, Vec<HeldInSamples>)> = specs
         .iter()
         .map(|spec| {
-            let mut sets = Vec::new();
-            if !cfg.arch.leaves_choice(spec) {
-                return Ok(sets);
-            }
-            for log in held_in {
-                // A held-in log may have none of an estimator's samples (no steering on a
-                // straight run for Fy): it then says nothing about that estimator.
-                match dataset::extract(spec, *log) {
-                    Ok(e) => sets.push((log.label.to_string(), e.sample_major(), e.target)),
-                    Err(DatasetError::NoSamples { .. }) => {}
-                    Err(e) => return Err(e),
-                }
-            }
-            Ok(sets)
+            let speed = match speed_spec(spec) {
+                Some(s) => held_in_of(&s)?,
+                None => Vec::new(),
+            };
+            Ok((held_in_of(spec)?, speed))
         })
         .collect::<Result<_, DatasetError>>()?;
     let validation: Vec<crate::data::Part> = sets[..raw_sets]
@@ -451,12 +494,13 @@ pub fn train_candidates_over_seeds(
         .collect();
     let workspace = Workspace::new(engine, sets, NormPolicy::Learning)?;
 
-    // Per seed x estimator, its candidates: the workspace set each trains on, its physical
-    // structure, and the range of its restarts in `starts`. Candidates of one estimator start
-    // from the same streams (a cascade draws the plain network's weights, then its direct
-    // weights).
+    // Per seed x estimator, its candidates: the candidate, the raw set it reads, the
+    // workspace set it trains on, its physical structure, and the range of its restarts in
+    // `starts`. Candidates of one estimator start from the same streams (a cascade draws the
+    // plain network's weights, then its direct weights).
     type Group = Vec<(
         Candidate,
+        usize,
         usize,
         Option<LinearPhysics>,
         std::ops::Range<usize>,
@@ -465,18 +509,23 @@ pub fn train_candidates_over_seeds(
     let mut candidates: Vec<Group> = Vec::new();
     for c in &configs {
         for spec in specs {
-            let set = candidates.len();
+            let base = candidates.len();
             let stream = stream_seed(c.seed, &spec.name);
             let mut group: Group = Vec::new();
             for cand in cfg.arch.choice(spec).candidates_for(spec) {
-                let (on, p) = match (cand.greybox, &physics[set]) {
-                    (true, Some((residual, p))) => (residual.unwrap_or(set), Some(p.clone())),
-                    _ => (set, None),
+                let raw = match (cand.speed, speed_set[base]) {
+                    (true, Some(s)) => s,
+                    (true, None) => continue,
+                    (false, _) => base,
+                };
+                let (on, p) = match (cand.greybox, &physics[raw]) {
+                    (true, Some((residual, p))) => (residual.unwrap_or(raw), Some(p.clone())),
+                    _ => (raw, None),
                 };
                 let first = starts.len();
                 // The structure alone trains no network: it keeps the raw set.
                 if !cand.network {
-                    group.push((cand, set, p, first..first));
+                    group.push((cand, raw, raw, p, first..first));
                     continue;
                 }
                 for r in 0..cfg.restarts {
@@ -488,7 +537,7 @@ pub fn train_candidates_over_seeds(
                         rng: Rng::for_stream(stream, r as u64),
                     });
                 }
-                group.push((cand, on, p, first..starts.len()));
+                group.push((cand, raw, on, p, first..starts.len()));
             }
             candidates.push(group);
         }
@@ -521,38 +570,42 @@ pub fn train_candidates_over_seeds(
     })?;
 
     let engine_name = engine.name();
-    let mut reports = reports.into_iter();
     let mut models = Vec::with_capacity(seeds.len());
     for (j, c) in configs.iter().enumerate() {
         let mut estimators = Vec::with_capacity(specs.len());
-        for (k, spec) in specs.iter().enumerate() {
+        for k in 0..specs.len() {
             let set = j * specs.len() + k;
-            let report = reports.next().expect("one report per set");
             let mut kept: Vec<TrainedEstimator> = Vec::new();
-            for (cand, on, p, range) in &candidates[set] {
-                let mut spec = spec.clone();
+            for (cand, raw, on, p, range) in &candidates[set] {
+                let mut spec = set_spec[*raw].clone();
                 spec.arch = cand.arch;
+                let report = reports[*raw].clone();
                 let mut t = match p {
                     Some(p) if !cand.network => {
-                        physics_estimator(&workspace, *on, &spec, report.clone(), p.clone())?
+                        physics_estimator(&workspace, *on, &spec, report, p.clone())?
                     }
                     _ => {
                         let mut t = kept_estimator(
                             &workspace,
                             *on,
                             &spec,
-                            report.clone(),
+                            report,
                             &results[range.clone()],
                             c,
-                            &fingerprints[set],
+                            &fingerprints[*raw],
                             &engine_name,
                         )?;
                         t.physics = p.clone();
                         t
                     }
                 };
-                t.training.validation_rmse = validation_rmse(&t, &validation[set])?;
-                t.training.held_in_rmse = held_in_rmse(&t, &held_in_sets[k])?;
+                let held = if cand.speed {
+                    &held_in_sets[k].1
+                } else {
+                    &held_in_sets[k].0
+                };
+                t.training.validation_rmse = validation_rmse(&t, &validation[*raw])?;
+                t.training.held_in_rmse = held_in_rmse(&t, held)?;
                 kept.push(t);
             }
             estimators.push(kept);
@@ -732,6 +785,7 @@ pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
     let hmin: Vec<f64> = (0..first.len())
         .map(|l| best(&|s| s.held_in_rmse[l].rmse))
         .collect();
+
     scores
         .iter()
         .map(|s| {
@@ -1194,6 +1248,110 @@ pub(crate) mod tests {
         let c = choice_scores(&s);
         assert_eq!(&c[..2], [1.0, 1.0]);
         assert!(c[2] > 1.0, "{c:?}");
+    }
+
+    #[test]
+    fn the_yaw_rate_structure_with_the_speed_input_fits_what_the_loaded_radius_adds() {
+        // Free-rolling wheels whose rolling radius shrinks with their load: the left-right
+        // wheel-speed difference carries a term in ay vx beside the yaw rate, which the
+        // structure with vx fits and the paper's inputs cannot.
+        let rolling = |n: usize, phase: f64| {
+            let log = synthetic_log(n, phase);
+            let cols: Vec<Vec<f64>> = (0..log.channels().len())
+                .map(|i| {
+                    let name = log.channels()[i].name.as_str();
+                    let Some(w) = name.strip_prefix("omega_") else {
+                        return log.column_at(i).to_vec();
+                    };
+                    let c = |n: &str| log.column(n).unwrap();
+                    let (vx, yaw, fz) = (c("vx"), c("yaw_rate"), c(&format!("fz_{w}")));
+                    let side = if w.ends_with('l') { -0.7 } else { 0.7 };
+                    (0..n)
+                        .map(|r| (vx[r] + side * yaw[r]) / (0.3 - 2e-6 * fz[r]))
+                        .collect()
+                })
+                .collect();
+            Log::from_columns(log.channels().to_vec(), cols).unwrap()
+        };
+        let (a, b) = (rolling(1500, 0.0), rolling(1200, 2.0));
+        let held = rolling(800, 5.0);
+        let logs = two_logs(&a, &b);
+        let held_in = [LabelledLog {
+            label: "held",
+            log: &held,
+        }];
+        let specs: Vec<EstimatorSpec> = small_specs()
+            .into_iter()
+            .filter(|s| s.name == "yaw_rate")
+            .collect();
+        let cfg = TrainConfig {
+            epochs: 20,
+            restarts: 1,
+            arch: ArchPlan::all(ArchChoice::Auto),
+            ..TrainConfig::new(3)
+        };
+        let c = train_candidates_over_seeds(
+            &specs,
+            &logs,
+            &held_in,
+            &cfg,
+            &[3],
+            &mut CpuEngine::new(),
+            &mut |_| {},
+        )
+        .unwrap();
+        let chosen = c[0].chosen().unwrap();
+        let scores = &chosen.estimators()[0].training.candidates;
+        let names: Vec<&str> = scores.iter().map(|s| s.candidate.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "mlp",
+                "cascade",
+                "greybox",
+                "physics",
+                "greybox+vx",
+                "physics+vx"
+            ]
+        );
+        let v = |n: &str| {
+            scores
+                .iter()
+                .find(|s| s.candidate == n)
+                .unwrap()
+                .validation_rmse
+                .unwrap()
+        };
+        assert!(
+            v("physics+vx") < 0.2 * v("physics"),
+            "{} vs {}",
+            v("physics+vx"),
+            v("physics")
+        );
+        assert!(scores.iter().all(|s| s.held_in_rmse.len() == 1));
+        // Chosen by name, the speed structure reads vx as its fourth input, and the file reads
+        // back and estimates the same.
+        let m = c[0]
+            .chosen_by(&ArchPlan::all(ArchChoice::PhysicsSpeed))
+            .unwrap();
+        let e = &m.estimators()[0];
+        assert_eq!(e.structure(), "physics+vx");
+        assert!(e.spec.has_speed() && e.spec.inputs.len() == 4);
+        let names: Vec<&str> = e.input_channels().iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(
+            names,
+            ["omega_fl-omega_fr", "omega_fl-omega_rl", "ay", "vx"]
+        );
+        assert_eq!(e.physics.as_ref().unwrap().terms[3], [2, 3]);
+        let x = [0.1, -0.2, 3.0, 20.0];
+        let back = IntegratedModel::from_json(&m.to_json(), "mem").unwrap();
+        assert_eq!(
+            back.estimators()[0].predict(&x).unwrap(),
+            e.predict(&x).unwrap()
+        );
+        // The paper's configuration is still the plain network on the paper's inputs.
+        let paper = c[0].of_arch(Arch::Mlp).unwrap().unwrap();
+        assert_eq!(paper.estimators()[0].spec.inputs.len(), 3);
     }
 
     #[test]

@@ -387,7 +387,7 @@ fn auto_chooses_on_held_in_logs_and_can_keep_the_structure_alone() {
         "--beta-hidden",
         "4",
         "--arch",
-        "mlp,fz=auto,yaw_rate=physics",
+        "mlp,fz=auto,yaw_rate=physics+vx",
         "--out",
         s(&model),
     ]);
@@ -425,9 +425,11 @@ fn auto_chooses_on_held_in_logs_and_can_keep_the_structure_alone() {
         .iter()
         .find(|e| e.spec.name == "yaw_rate")
         .unwrap();
-    assert_eq!((yaw.structure(), yaw.networks.len()), ("physics", 0));
+    // The structure with the speed input alone: eq. 4 with the loaded radius, reading vx.
+    assert_eq!((yaw.structure(), yaw.networks.len()), ("physics+vx", 0));
+    assert_eq!(yaw.input_channels().last().unwrap().name, "vx");
     assert!(
-        stderr.contains("alone, fitted by least squares"),
+        stderr.contains("ay*vx alone, fitted by least squares"),
         "{stderr}"
     );
     // It estimates and writes its channels like any other estimator.

@@ -88,9 +88,10 @@ pub fn fixture() -> &'static Fixture {
             "6",
             // Plain, cascade, grey-box and physics-only estimators side by side, so that
             // every export is checked on each (a cascade's unclamped direct terms, a
-            // grey-box's structure, a structure without networks).
+            // grey-box's structure, the yaw rate's with the speed input, a structure
+            // without networks).
             "--arch",
-            "mlp,fz=cascade,slip=cascade,fy=greybox,yaw_rate=greybox,beta=physics",
+            "mlp,fz=cascade,slip=cascade,fy=greybox,yaw_rate=greybox+vx,beta=physics",
             "--out",
             s(&model),
         ]);
