@@ -573,7 +573,7 @@ pub fn train_candidates_over_seeds(
     let mut models = Vec::with_capacity(seeds.len());
     for (j, c) in configs.iter().enumerate() {
         let mut estimators = Vec::with_capacity(specs.len());
-        for k in 0..specs.len() {
+        for (k, (held_base, held_speed)) in held_in_sets.iter().enumerate() {
             let set = j * specs.len() + k;
             let mut kept: Vec<TrainedEstimator> = Vec::new();
             for (cand, raw, on, p, range) in &candidates[set] {
@@ -599,11 +599,7 @@ pub fn train_candidates_over_seeds(
                         t
                     }
                 };
-                let held = if cand.speed {
-                    &held_in_sets[k].1
-                } else {
-                    &held_in_sets[k].0
-                };
+                let held = if cand.speed { held_speed } else { held_base };
                 t.training.validation_rmse = validation_rmse(&t, &validation[*raw])?;
                 t.training.held_in_rmse = held_in_rmse(&t, held)?;
                 kept.push(t);
