@@ -324,7 +324,7 @@ fn campaign(args: &Args, model: &vestim::estimators::integrated::IntegratedModel
     };
     let b = bar(1, "campaign");
     let start = std::time::Instant::now();
-    let study = diagnosis::run_study(model, &cfg, &mut |d, n| {
+    let study = diagnosis::run_study(model, &[], &cfg, &mut |d, n| {
         b.set_length(n as u64);
         b.set_position(d as u64);
     })?;

@@ -307,6 +307,15 @@ impl Candidates {
         Ok(IntegratedModel::new(estimators, self.metadata.clone())?)
     }
 
+    /// Every candidate trained for the estimator `name`, in
+    /// [`super::spec::ArchChoice::candidates`] order (none for a name not trained).
+    pub fn of_estimator(&self, name: &str) -> &[TrainedEstimator] {
+        self.estimators
+            .iter()
+            .find(|c| c.first().is_some_and(|t| t.spec.name == name))
+            .map_or(&[], Vec::as_slice)
+    }
+
     /// Every estimator as `arch`, if each was trained as it.
     pub fn of_arch(&self, arch: Arch) -> Option<Result<IntegratedModel, TrainError>> {
         let estimators: Option<Vec<TrainedEstimator>> = self

@@ -134,6 +134,12 @@ pub fn calibrate_builtin(
 
 /// A campaign with both residual sets, and their calibrations.
 pub struct Study {
+    /// The model diagnosed: the one given, with the yaw-rate estimator that
+    /// [`run_study`]'s choice kept.
+    pub model: IntegratedModel,
+    /// Where [`run_study`] was given yaw-rate estimators to choose from: each one's held-in
+    /// tuning, in the order given, and the index of the one kept.
+    pub gyro_choice: Option<(Vec<GyroCandidate>, usize)>,
     /// The campaign.
     pub campaign: Campaign,
     /// Network calibration.
@@ -160,14 +166,141 @@ pub struct Example {
     pub diagnosis: Diagnosis,
 }
 
-/// Calibrates both sets and runs the campaign over the test manoeuvres.
+/// One yaw-rate estimator the diagnosis could read, judged on the held-in logs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GyroCandidate {
+    /// Its candidate name ([`crate::estimators::integrated::TrainedEstimator::structure`]).
+    pub candidate: String,
+    /// What computes it, in words.
+    pub describe: String,
+    /// The row its tuning chose on the held-in logs.
+    pub row: tune::TuningRow,
+}
+
+/// The network set's calibration with each of `candidates` as the model's yaw-rate estimator
+/// (the only estimator the residuals read), on the built-in car's calibration and held-in logs
+/// ([`choose_gyro_sensor_on`]).
+pub fn choose_gyro_sensor(
+    model: &IntegratedModel,
+    candidates: &[crate::estimators::integrated::TrainedEstimator],
+    seed: u64,
+) -> Result<(IntegratedModel, Calibration, Vec<GyroCandidate>, usize), DiagnoseError> {
+    let car = VehicleParams::e30_325i();
+    choose_gyro_sensor_on(
+        model,
+        candidates,
+        Geometry::from(&car),
+        &calibration_logs(&car)?,
+        &held_in_logs(&car)?,
+        &CalibrationConfig {
+            seed,
+            ..CalibrationConfig::default()
+        },
+        &TuningGrid::default(),
+    )
+}
+
+/// The network set calibrated on `fit_logs` and tuned on `held_in`
+/// ([`tune::calibrate_tuned`]) with each of `candidates` as the model's yaw-rate estimator, and
+/// the index of the one kept: the most 2 deg/s gyro biases found within 1 s on the held-in
+/// logs, then the most small ones, then the most held-in driving tested (the tuning's own
+/// rule); the first on a tie. No test log plays a part. Returns the model with the kept
+/// estimator, its calibration, and each candidate's tuning.
+pub fn choose_gyro_sensor_on(
+    model: &IntegratedModel,
+    candidates: &[crate::estimators::integrated::TrainedEstimator],
+    geometry: Geometry,
+    fit_logs: &[(String, Signals)],
+    held_in: &[(String, Signals)],
+    cfg: &CalibrationConfig,
+    grid: &TuningGrid,
+) -> Result<(IntegratedModel, Calibration, Vec<GyroCandidate>, usize), DiagnoseError> {
+    if let Some(c) = candidates.iter().find(|c| c.spec.name != "yaw_rate") {
+        return Err(DiagnoseError::Calibration(format!(
+            "a gyro candidate must be a yaw-rate estimator, not {}",
+            c.spec.name
+        )));
+    }
+    // Each candidate's calibration is independent of the others' (in parallel; the choice
+    // below is in the order given, so the result does not depend on the threads).
+    use rayon::prelude::*;
+    let calibrated: Vec<(IntegratedModel, Calibration, tune::TuningRow)> = candidates
+        .par_iter()
+        .map(|c| {
+            let estimators = model
+                .estimators()
+                .iter()
+                .map(|e| {
+                    if e.spec.name == "yaw_rate" {
+                        c.clone()
+                    } else {
+                        e.clone()
+                    }
+                })
+                .collect();
+            let m = IntegratedModel::new(estimators, model.metadata.clone())
+                .map_err(|e| DiagnoseError::Calibration(e.to_string()))?;
+            let cal = tune::calibrate_tuned(
+                ResidualSet::Network,
+                Some(&m),
+                geometry,
+                fit_logs,
+                held_in,
+                cfg,
+                grid,
+            )?;
+            let row = cal
+                .tuning
+                .as_ref()
+                .map(|t| t.chosen().clone())
+                .ok_or_else(|| DiagnoseError::Calibration("the calibration is not tuned".into()))?;
+            Ok((m, cal, row))
+        })
+        .collect::<Result<_, DiagnoseError>>()?;
+    let key = |r: &tune::TuningRow| (r.target_detected, r.detected, r.tested);
+    let mut kept: Option<usize> = None;
+    for (i, (_, _, row)) in calibrated.iter().enumerate() {
+        let better = kept.is_none_or(|k| {
+            key(row).partial_cmp(&key(&calibrated[k].2)) == Some(std::cmp::Ordering::Greater)
+        });
+        if better {
+            kept = Some(i);
+        }
+    }
+    let i = kept.ok_or_else(|| {
+        DiagnoseError::Calibration("give at least one yaw-rate estimator to choose from".into())
+    })?;
+    let rows = candidates
+        .iter()
+        .zip(&calibrated)
+        .map(|(c, (_, _, row))| GyroCandidate {
+            candidate: c.structure().to_string(),
+            describe: c.describe(),
+            row: row.clone(),
+        })
+        .collect();
+    let (m, cal, _) = calibrated.into_iter().nth(i).expect("kept is an index");
+    Ok((m, cal, rows, i))
+}
+
+/// Calibrates both sets and runs the campaign over the test manoeuvres. With
+/// `gyro_candidates` (yaw-rate estimators trained beside the model's, e.g. every candidate of
+/// `--arch auto`), the network set reads the one [`choose_gyro_sensor`] keeps.
 pub fn run_study(
     model: &IntegratedModel,
+    gyro_candidates: &[crate::estimators::integrated::TrainedEstimator],
     cfg: &CampaignConfig,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Study, DiagnoseError> {
     let car = VehicleParams::e30_325i();
-    let network = calibrate_builtin(ResidualSet::Network, Some(model), cfg.seed)?;
+    let (model, network, gyro_choice) = if gyro_candidates.is_empty() {
+        let network = calibrate_builtin(ResidualSet::Network, Some(model), cfg.seed)?;
+        (model.clone(), network, None)
+    } else {
+        let (m, cal, rows, i) = choose_gyro_sensor(model, gyro_candidates, cfg.seed)?;
+        (m, cal, Some((rows, i)))
+    };
+    let model = &model;
     let physics = calibrate_builtin(ResidualSet::Physics, None, cfg.seed)?;
     let logs = test_logs(&car)?;
     let campaign = campaign::run(cfg, Some(model), &[&network, &physics], &logs, progress)?;
@@ -218,6 +351,8 @@ pub fn run_study(
         });
     }
     Ok(Study {
+        model: model.clone(),
+        gyro_choice,
         campaign,
         network,
         physics,
@@ -679,6 +814,40 @@ pub fn tuning_table(cal: &Calibration) -> Table {
     t
 }
 
+/// The choice of the gyro's virtual sensor ([`choose_gyro_sensor`]): per candidate what its
+/// tuning found on the held-in logs; empty without a choice.
+pub fn gyro_choice_table(study: &Study) -> Table {
+    let mut t = Table::new([
+        "candidate",
+        "estimator",
+        "2 deg/s within 1 s (held-in)",
+        "small gyro biases found (held-in)",
+        "held-in tested %",
+        "window [s]",
+        "tolerance [m/s^2]",
+        "threshold yaw_mean",
+        "kept",
+    ]);
+    if let Some((rows, kept)) = &study.gyro_choice {
+        for (i, c) in rows.iter().enumerate() {
+            let r = &c.row;
+            t.push_row([
+                c.candidate.clone(),
+                c.describe.clone(),
+                format!("{}/{}", r.target_detected, r.target_runs),
+                format!("{}/{}", r.detected, r.runs),
+                pct(r.tested),
+                format!("{}", r.window as f64 * 0.01),
+                fmt_sig(r.tolerance, 3),
+                fmt_sig(r.thresholds[YAW_MEAN], 3),
+                if i == *kept { "yes" } else { "" }.to_string(),
+            ])
+            .expect("cells");
+        }
+    }
+    t
+}
+
 /// The targets as a table.
 pub fn targets_table(ts: &[Target]) -> Table {
     let mut t = Table::new(["target", "measured", "met", "where missed"]);
@@ -993,6 +1162,9 @@ pub fn write_tables(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, StudyErro
     }
     put("targets.csv", targets_table(&targets(study)).to_csv())?;
     put("tuning-network.csv", tuning_table(&study.network).to_csv())?;
+    if study.gyro_choice.is_some() {
+        put("gyro-choice.csv", gyro_choice_table(study).to_csv())?;
+    }
     put("tuning-physics.csv", tuning_table(&study.physics).to_csv())?;
     let json = serde_json::json!({
         "config": c.config,
@@ -1017,16 +1189,19 @@ pub fn write_tables(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, StudyErro
     Ok(files)
 }
 
-/// The report's diagnosis section: runs the quick campaign with `model`, writes its figures
-/// into `fig_dir` (whose name, relative to the report, is `fig_rel`) and returns the items.
+/// The report's diagnosis section: runs the quick campaign with `model` (and the gyro's
+/// virtual sensor chosen among `gyro_candidates`, where given), writes its figures into
+/// `fig_dir` (whose name, relative to the report, is `fig_rel`) and returns the items, with
+/// the model diagnosed where a choice changed it.
 pub fn report_section(
     model: &IntegratedModel,
+    gyro_candidates: &[crate::estimators::integrated::TrainedEstimator],
     fig_dir: &Path,
     fig_rel: &Path,
     seed: u64,
-) -> Result<Vec<Item>, StudyError> {
+) -> Result<(Vec<Item>, Option<IntegratedModel>), StudyError> {
     let cfg = CampaignConfig::quick(seed);
-    let study = run_study(model, &cfg, &mut |_, _| {})?;
+    let study = run_study(model, gyro_candidates, &cfg, &mut |_, _| {})?;
     let figs = write_figures(&study, fig_dir)?;
     let c = &study.campaign;
     let mut items = vec![
@@ -1041,6 +1216,18 @@ pub fn report_section(
             caption: "Targets".into(),
             table: targets_table(&targets(&study)),
         },
+    ];
+    if let Some((rows, kept)) = &study.gyro_choice {
+        items.push(Item::Table {
+            caption: format!(
+                "The gyro's virtual sensor: the network set reads one yaw-rate estimator, and this run trained {} of them (the best configuration's candidates, first seed). Each was calibrated and tuned on the held-in logs as above; kept: the one that finds the most 2 deg/s gyro biases within 1 s there, then the most small ones, then tests the most held-in driving ({}; gyro-choice.csv). The tests play no part. The rest of the model is the paper configuration's.",
+                rows.len(),
+                rows[*kept].candidate
+            ),
+            table: gyro_choice_table(&study),
+        });
+    }
+    items.extend([
         Item::Table {
             caption: "Fault signature matrix (network set): mean normalised response of each residual to a bias on each sensor (2 deg/s, 0.5 m/s^2, 1 rad/s, 2 deg)".into(),
             table: signature_table(&study.network),
@@ -1065,7 +1252,7 @@ pub fn report_section(
             caption: "Fault kind confusion matrix, network set (runs isolated to the right sensor)".into(),
             table: kind_table(c, ResidualSet::Network),
         },
-    ];
+    ]);
     for (p, caption) in figs {
         let name = p.file_name().expect("file").to_owned();
         items.push(Item::Figure {
@@ -1073,5 +1260,6 @@ pub fn report_section(
             caption,
         });
     }
-    Ok(items)
+    let chosen = study.gyro_choice.is_some().then(|| study.model.clone());
+    Ok((items, chosen))
 }

@@ -100,3 +100,122 @@ fn the_tuned_calibration_raises_no_alarm_on_its_held_in_logs_and_keeps_the_grids
         }
     }
 }
+
+#[test]
+fn the_gyro_sensor_kept_is_the_one_whose_tuning_finds_most_gyro_biases_on_the_held_in_logs() {
+    use vestim::data::dataset::LabelledLog;
+    use vestim::engine::cpu::CpuEngine;
+    use vestim::estimators::spec::{catalogue, ArchChoice, ArchPlan, CatalogueConfig};
+    use vestim::estimators::train::{train_estimators, TrainConfig};
+    use vestim::experiments::diagnosis::choose_gyro_sensor_on;
+    use vestim::sim::{simulate, Manoeuvre};
+    let s = setup();
+    let car = VehicleParams::e30_325i();
+    let held = held_in_logs(&car).unwrap();
+    let cfg = CalibrationConfig {
+        seed: 3,
+        ..CalibrationConfig::default()
+    };
+    let grid = TuningGrid {
+        windows: vec![10, 50],
+        tolerances: vec![0.5, 2.0],
+        bias_sizes: vec![0.71f64.to_radians()],
+        onsets: 2,
+        ..TuningGrid::default()
+    };
+    let mlp = s
+        .model
+        .estimators()
+        .iter()
+        .find(|e| e.spec.name == "yaw_rate")
+        .unwrap()
+        .clone();
+    // Eq. 4 with the loaded radius (ay*vx), fitted by least squares on the same training runs
+    // as the model's yaw-rate network: it holds at the held-in runs' other speeds.
+    let sim = |m: &str| simulate(&car, &Manoeuvre::builtin(m).unwrap(), &mut |_| {}).unwrap();
+    let (sl, vp) = (sim("slalom"), sim("velocity_profile"));
+    let specs: Vec<_> = catalogue(&CatalogueConfig::default())
+        .into_iter()
+        .filter(|s| s.name == "yaw_rate")
+        .collect();
+    let train = TrainConfig {
+        arch: ArchPlan::all(ArchChoice::PhysicsSpeed),
+        ..TrainConfig::new(5)
+    };
+    let logs = [
+        LabelledLog {
+            label: "slalom",
+            log: &sl,
+        },
+        LabelledLog {
+            label: "velocity_profile",
+            log: &vp,
+        },
+    ];
+    let m = train_estimators(&specs, &logs, &train, &mut CpuEngine::new(), &mut |_| {}).unwrap();
+    let good = m.estimators()[0].clone();
+    let bad = mlp;
+    let g = Geometry::from(&car);
+    let (m, cal, rows, kept) = choose_gyro_sensor_on(
+        &s.model,
+        &[bad.clone(), good.clone()],
+        g,
+        &s.logs,
+        &held,
+        &cfg,
+        &grid,
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 2);
+    // The rule: most 2 deg/s biases within 1 s, then most small ones, then most tested; the
+    // first on a tie.
+    let key = |r: &vestim::diagnose::tune::TuningRow| (r.target_detected, r.detected, r.tested);
+    let want = if key(&rows[1].row) > key(&rows[0].row) {
+        1
+    } else {
+        0
+    };
+    assert_eq!(kept, want, "{rows:?}");
+    // The speed structure's residual needs far lower thresholds on the held-in runs (there
+    // the network errs at speeds its training never drove) and finds more small biases.
+    let ym = vestim::diagnose::residual::YAW_MEAN;
+    assert!(
+        rows[1].row.thresholds[ym] < 0.2 * rows[0].row.thresholds[ym],
+        "{rows:?}"
+    );
+    assert!(rows[1].row.detected > rows[0].row.detected, "{rows:?}");
+    assert_eq!(
+        [rows[0].candidate.as_str(), rows[1].candidate.as_str()],
+        ["mlp", "physics+vx"]
+    );
+    // The model diagnosed holds the kept estimator, and its calibration is that candidate's.
+    let yaw = m
+        .estimators()
+        .iter()
+        .find(|e| e.spec.name == "yaw_rate")
+        .unwrap();
+    assert_eq!(*yaw, [&bad, &good][kept].clone());
+    assert_eq!(cal.tuning.as_ref().unwrap().chosen(), &rows[kept].row);
+    // Two equal candidates: the first.
+    let (_, _, _, kept) = choose_gyro_sensor_on(
+        &s.model,
+        &[good.clone(), good.clone()],
+        g,
+        &s.logs,
+        &held,
+        &cfg,
+        &grid,
+    )
+    .unwrap();
+    assert_eq!(kept, 0);
+    // Only yaw-rate estimators can stand in for the gyro.
+    let mut other = good.clone();
+    other.spec.name = "beta".into();
+    let e = choose_gyro_sensor_on(&s.model, &[other], g, &s.logs, &held, &cfg, &grid)
+        .err()
+        .unwrap();
+    assert!(
+        e.to_string().contains("must be a yaw-rate estimator"),
+        "{e}"
+    );
+}

@@ -47,6 +47,7 @@ pub(super) fn evaluate(
     let best = Trained {
         models: models.clone(),
         best: None,
+        gyro_candidates: Vec::new(),
     };
     let opts = EvalOptions::default();
     let on = |log: crate::data::dataset::LabelledLog<'_>| {

@@ -168,6 +168,7 @@ pub(super) fn compare(
     let other_trained = Trained {
         models: seeds.iter().copied().zip(other_models).collect(),
         best: None,
+        gyro_candidates: Vec::new(),
     };
     let (first, tests) = judge(
         cfg,

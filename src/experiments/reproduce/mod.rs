@@ -168,12 +168,18 @@ pub fn reproduce(
     if model.estimators().iter().any(|e| e.spec.name == "yaw_rate") {
         let items = super::diagnosis::report_section(
             model,
+            &trained.gyro_candidates,
             &out.join("figures"),
             Path::new("figures"),
             cfg.seed,
         );
-        doc.items
-            .extend(items.map_err(|e| ReproduceError::Diagnosis(e.to_string()))?);
+        let (items, diagnosed) = items.map_err(|e| ReproduceError::Diagnosis(e.to_string()))?;
+        doc.items.extend(items);
+        if let Some(m) = diagnosed {
+            let p = out.join("estimators-diagnosed.json");
+            crate::fsio::atomic_write_bytes(&p, m.to_json().as_bytes())?;
+            files.push(p);
+        }
     }
     let [report_md, report_html] = doc.write(out)?;
     // The report is written: a stop request now changes nothing.

@@ -225,6 +225,10 @@ pub(super) struct Trained {
     /// The best configuration's models ([`ReproduceConfig::best_arch`]), when it is not the
     /// paper configuration.
     pub best: Option<Vec<(u64, IntegratedModel)>>,
+    /// The first seed's yaw-rate estimators, every candidate the best configuration trained
+    /// (empty where it trains one): the diagnosis keeps the one that finds gyro faults best
+    /// on held-in logs ([`crate::experiments::diagnosis::choose_gyro_sensor`]).
+    pub gyro_candidates: Vec<crate::estimators::integrated::TrainedEstimator>,
 }
 
 impl Trained {
@@ -307,9 +311,18 @@ pub(super) fn train(
             .collect::<Result<Vec<_>, _>>()?;
         Some(seeds.iter().copied().zip(best).collect())
     };
+    let gyro_candidates = match (&best, candidates.first()) {
+        (Some(_), Some(c)) => c.of_estimator("yaw_rate").to_vec(),
+        _ => Vec::new(),
+    };
     let trained = Trained {
         models: seeds.iter().copied().zip(paper).collect(),
         best,
+        gyro_candidates: if gyro_candidates.len() > 1 {
+            gyro_candidates
+        } else {
+            Vec::new()
+        },
     };
     let model_path = sink.out.join("estimators.json");
     fsio::atomic_write_bytes(&model_path, trained.first().to_json().as_bytes())?;
