@@ -877,7 +877,7 @@ const CASES: &[Case] = &[
         &[
             "--arch",
             "`rnn` is not an architecture",
-            "mlp, cascade, greybox, physics or auto",
+            "mlp, cascade, greybox, physics, greybox+vx, physics+vx or auto",
         ],
     ),
     case(
