@@ -39,13 +39,20 @@ fault-free runs, for the network and the physics-only residuals, and writes summ
 cases.csv, false-alarms.csv, smallest-detectable.csv, confusion-*.csv, targets.csv,
 tuning-*.csv (the held-in tuning's candidates), campaign.json and the figures (PNG and SVG).
 
+The network residuals read the model's yaw-rate estimator as the gyro's virtual sensor. The
+one that finds gyro faults best on the held-in logs is eq. 4 with the loaded radius
+(`vestim train-estimators --arch mlp,yaw_rate=physics+vx`): `vestim reproduce` chooses among
+its yaw-rate candidates by that rule (seed 1: this one) and writes the model diagnosed as
+estimators-diagnosed.json. The paper's network needs thresholds about 600 times higher there.
+
 Examples:
   vestim simulate double_lane_change --out dlc.csv
   vestim diagnose --model estimators.json --data dlc.csv --out diag
   vestim diagnose --model estimators.json --data dlc.csv --faults assets/faults/gyro-bias.toml --out diag
   vestim diagnose --model estimators.json --data dlc.csv --sensor gyro --kind bias --size '2 deg/s' --onset 3 --out diag
   vestim diagnose --model estimators.json --data dlc.csv --sensor omega_rl --kind dropout --onset 4 --duration 1 --out diag
-  vestim diagnose --model estimators.json --campaign --quick --out campaign")]
+  vestim diagnose --model estimators.json --campaign --quick --out campaign
+  vestim diagnose --model out/estimators-diagnosed.json --campaign --out campaign")]
 pub struct Args {
     /// The integrated-estimator file written by `vestim train-estimators`.
     #[arg(long, value_name = "FILE")]

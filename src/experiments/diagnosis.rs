@@ -737,8 +737,21 @@ fn miss_reason(study: &Study, set: ResidualSet, s: Sensor, k: FaultKind) -> Stri
             )
         })
         .collect::<Vec<_>>();
+    let late_runs: Vec<String> = cs
+        .iter()
+        .filter_map(|x| {
+            x.delay
+                .filter(|d| *d > 1.0)
+                .map(|d| format!("{} from {:.2} s: {:.2} s", x.log, x.fault.onset, d))
+        })
+        .collect();
     let mut why = format!(
-        "{missed} missed, {late} later than 1 s, {} isolated elsewhere ({})",
+        "{missed} missed, {late} later than 1 s{}, {} isolated elsewhere ({})",
+        if late_runs.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", late_runs.join("; "))
+        },
         wrong.len(),
         wrong.join(", ")
     );
