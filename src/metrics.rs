@@ -302,6 +302,25 @@ pub fn rmse(y: &[f64], e: &[f64]) -> Result<f64, MetricsError> {
     Ok(l2(y.iter().zip(e).map(|(a, b)| b - a)) / n.sqrt())
 }
 
+/// Median absolute error in the signal's unit: the typical error, which a few samples far off
+/// (a locked wheel, a spike) do not move. Defined for a zero target too.
+pub fn median_abs_error(y: &[f64], e: &[f64]) -> Result<f64, MetricsError> {
+    check(y, e)?;
+    let mut a: Vec<f64> = y.iter().zip(e).map(|(a, b)| (b - a).abs()).collect();
+    a.sort_by(f64::total_cmp);
+    Ok(sorted_median(&a))
+}
+
+/// The median of sorted, non-empty `v` (the mean of the middle two for an even count).
+fn sorted_median(v: &[f64]) -> f64 {
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
 /// Share of samples inside the tolerance band, in % (0..=100).
 ///
 /// A relative band needs a non-zero target (its floor is a fraction of the peak); an
@@ -419,13 +438,8 @@ pub fn seed_stats(figures: &[f64]) -> Option<SeedStats> {
     let mut v = figures.to_vec();
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    let median = if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    };
     Some(SeedStats {
-        median,
+        median: sorted_median(&v),
         min: v[0],
         max: v[n - 1],
         seeds: n,
@@ -436,6 +450,19 @@ pub fn seed_stats(figures: &[f64]) -> Option<SeedStats> {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn the_median_absolute_error_ignores_a_few_samples_far_off() {
+        let y = [0.0, 1.0, 2.0, 3.0, 4.0];
+        // Errors 0.1, -0.2, 0.3 and two samples 100 off: the median is 0.3, the RMSE ~63.
+        let e = [0.1, 0.8, 2.3, 103.0, -96.0];
+        assert!((median_abs_error(&y, &e).unwrap() - 0.3).abs() < 1e-12);
+        assert!(rmse(&y, &e).unwrap() > 60.0);
+        // An even count: the mean of the middle two.
+        let m = median_abs_error(&[0.0; 4], &[1.0, -2.0, 3.0, 4.0]).unwrap();
+        assert!((m - 2.5).abs() < 1e-12);
+        assert!(median_abs_error(&[1.0], &[]).is_err());
+    }
 
     fn close(a: f64, b: f64, tol: f64) -> bool {
         (a - b).abs() <= tol * (1.0 + a.abs().max(b.abs()))

@@ -113,13 +113,26 @@ pub struct TrainingSummary {
     pub held_in_rmse: Vec<LogRmse>,
 }
 
-/// An estimate's RMSE on one log.
+/// An estimate's error on one log.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LogRmse {
     /// The log's label.
     pub log: String,
     /// The RMSE, in the target's unit.
     pub rmse: f64,
+    /// The median absolute error, in the target's unit: what the choice between candidates
+    /// compares on a held-in log ([`crate::estimators::train`]); absent in files written
+    /// before it existed (the choice then compares the RMSE).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_abs: Option<f64>,
+}
+
+impl LogRmse {
+    /// The error the choice compares: the median absolute error where recorded, else the
+    /// RMSE.
+    pub fn judged(&self) -> f64 {
+        self.median_abs.unwrap_or(self.rmse)
+    }
 }
 
 /// One candidate's validation error.

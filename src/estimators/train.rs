@@ -667,9 +667,23 @@ fn held_in_rmse(
     held_in
         .iter()
         .map(|(log, x, y)| {
+            let est = t.predict(x).map_err(|e| TrainError::Data {
+                estimator: t.spec.name.clone(),
+                reason: e.to_string(),
+            })?;
+            // A candidate whose estimate is not finite there has no error to compare (the
+            // choice counts it as the worst); the others have both.
+            let (rmse, median_abs) = match (
+                crate::metrics::rmse(y, &est),
+                crate::metrics::median_abs_error(y, &est),
+            ) {
+                (Ok(r), Ok(m)) => (r, m),
+                _ => (f64::NAN, f64::NAN),
+            };
             Ok(LogRmse {
                 log: log.clone(),
-                rmse: rmse(t, x, y)?,
+                rmse,
+                median_abs: Some(median_abs),
             })
         })
         .collect()
@@ -764,13 +778,22 @@ fn choose_candidate(mut kept: Vec<TrainedEstimator>) -> TrainedEstimator {
     chosen
 }
 
-/// What [`choose_candidate`] minimises, per candidate. Where every candidate has an RMSE on
+/// What [`choose_candidate`] minimises, per candidate. Where every candidate has an error on
 /// each of the same held-in logs: the largest of its ratios to the best candidate,
 /// `max(v / v_min, h_1 / h_1min, ..., h_L / h_Lmin)` over the validation RMSE `v` (where every
-/// candidate has one) and the held-in RMSEs `h_l`. Each held-in log is a condition of its own
-/// (a speed, a road, a load): on one where every candidate errs alike (an estimator of ax and
-/// ay cannot see a heavier car) all ratios are near 1 and it decides nothing, where one
-/// candidate extrapolates badly its ratio shows it. Otherwise: the validation RMSE.
+/// candidate has one) and the held-in errors `h_l` ([`LogRmse::judged`]: the median absolute
+/// error). Each held-in log is a condition of its own (a speed, a road, a load): on one where
+/// every candidate errs alike (an estimator of ax and ay cannot see a heavier car) all ratios
+/// are near 1 and it decides nothing, where one candidate extrapolates badly its ratio shows
+/// it. Otherwise: the validation RMSE.
+///
+/// Why the median on held-in logs, not the RMSE: every held-in run brakes and accelerates in
+/// bends, and on friction 0.6 at 45 km/h the wheels lock and spin (slip up to 0.68). There no
+/// estimator of the wheel speeds can know the yaw rate: every yaw-rate candidate errs by
+/// 0.05-0.18 rad/s against 0.002-0.02 rad/s elsewhere (seed 1), and the RMSE of each run is
+/// those few hundred samples. Which candidate fails least there (a clamped network) said
+/// nothing about how it holds on the rest of the run, and decided the choice. The median
+/// judges the bulk of each run; the validation RMSE still judges every training sample.
 pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
     let labels =
         |s: &ArchScore| -> Vec<String> { s.held_in_rmse.iter().map(|h| h.log.clone()).collect() };
@@ -787,8 +810,17 @@ pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
     let ratio = |a: f64, m: f64| if a == m { 1.0 } else { a / m };
     let best = |f: &dyn Fn(&ArchScore) -> f64| scores.iter().map(f).fold(f64::INFINITY, f64::min);
     let vmin = best(&|s| s.validation_rmse.unwrap_or(f64::INFINITY));
+    // A held-in error that is not finite counts as the worst.
+    let judged = |h: &LogRmse| {
+        let v = h.judged();
+        if v.is_finite() {
+            v
+        } else {
+            f64::INFINITY
+        }
+    };
     let hmin: Vec<f64> = (0..first.len())
-        .map(|l| best(&|s| s.held_in_rmse[l].rmse))
+        .map(|l| best(&|s| judged(&s.held_in_rmse[l])))
         .collect();
 
     scores
@@ -802,7 +834,7 @@ pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
                 .held_in_rmse
                 .iter()
                 .zip(&hmin)
-                .fold(start, |r, (h, m)| r.max(ratio(h.rmse, *m)));
+                .fold(start, |r, (h, m)| r.max(ratio(judged(h), *m)));
             if r.is_nan() {
                 f64::INFINITY
             } else {
@@ -1196,10 +1228,39 @@ pub(crate) mod tests {
                 .map(|(l, &rmse)| LogRmse {
                     log: format!("log {l}"),
                     rmse,
+                    median_abs: None,
                 })
                 .collect(),
             score: None,
         }
+    }
+
+    #[test]
+    fn held_in_logs_are_judged_by_the_median_error_and_a_non_finite_one_is_the_worst() {
+        let with = |candidate: &str, v: f64, rmse: f64, median: f64| ArchScore {
+            candidate: candidate.into(),
+            validation_rmse: Some(v),
+            held_in_rmse: vec![LogRmse {
+                log: "bends".into(),
+                rmse,
+                median_abs: Some(median),
+            }],
+            score: None,
+        };
+        // `a` fails worse in a few locked-wheel samples (RMSE 3 against 1) but holds twice as
+        // well over the rest of the run (median 1 against 2): `a` wins.
+        let s = [with("a", 1.0, 3.0, 1.0), with("b", 1.0, 1.0, 2.0)];
+        let c = choice_scores(&s);
+        assert_eq!(c, [1.0, 2.0]);
+        // Without medians (older files) the RMSE decides.
+        let mut old = s.clone();
+        old.iter_mut()
+            .for_each(|c| c.held_in_rmse[0].median_abs = None);
+        assert_eq!(choice_scores(&old), [3.0, 1.0]);
+        // A candidate whose estimate was not finite on a held-in log is the worst.
+        let s = [with("a", 1.0, f64::NAN, f64::NAN), with("b", 1.5, 1.0, 1.0)];
+        let c = choice_scores(&s);
+        assert!(c[0].is_infinite() && c[1] == 1.5, "{c:?}");
     }
 
     #[test]
