@@ -66,12 +66,14 @@ shrinking under the lateral load transfer, the term ay*vx; the others have no su
 take greybox or physics), or auto (all of them trained from the same starts, and per
 estimator one kept). Exceptions per estimator or family: --arch mlp,fz=greybox,yaw_rate=auto.
 
-The choice (auto): each candidate's RMSE on the validation blocks and on each held-in log,
-driving that is neither trained on nor a test (by default the extended set's runs that the
-simulated training set lacks: braking and throttle in bends on other roads and loads; with
---data, the logs given with --held-in), each as a ratio to the best candidate's; the
-candidate whose worst ratio is smallest is kept, so it must hold where the training drove
-and on driving it never saw. The summary lists every candidate's validation RMSE and worst
+The choice (auto): each candidate's RMSE on the validation blocks and its median absolute
+error on each held-in log, driving that is neither trained on nor a test (by default the
+extended set's runs that the simulated training set lacks: braking and throttle in bends on
+other roads and loads; with --data, the logs given with --held-in), each as a ratio to the
+best candidate's; the candidate whose worst ratio is smallest is kept, so it must hold where
+the training drove and on driving it never saw. (The median, because locked and spinning
+wheels in a few hundred samples of a held-in run make every estimator fail there, and would
+decide an RMSE.) The summary lists every candidate's validation RMSE and worst
 ratio. With --no-held-in (or no held-in logs) the lowest validation RMSE wins.
 
 Examples:

@@ -31,7 +31,13 @@ pub(super) struct Best {
     pub conditions: Vec<(Condition, Evaluation)>,
     /// The held-in runs the choice was judged on, by name.
     pub held_in: Vec<String>,
+    /// The yaw rate's share of double-lane-change samples within +-2.5 % of its peak, over
+    /// the seeds (the tighter of the two yaw-rate bands; Table 3 has the paper's +-5 %).
+    pub yaw_tight: Option<crate::metrics::SeedStats>,
 }
+
+/// Half-width of the tight yaw-rate band, as a share of the test's peak.
+const YAW_TIGHT: f64 = 0.025;
 
 /// Evaluates the best configuration on every test the paper configuration is judged on;
 /// `None` when the run has no best configuration apart from the paper's.
@@ -74,7 +80,27 @@ pub(super) fn evaluate(
         .iter()
         .map(|(c, r)| Ok((c.clone(), on(r.labelled())?)))
         .collect::<Result<Vec<_>, ReproduceError>>()?;
+    // Each seed's yaw-rate series on the lane change, in the tight band.
+    let band = crate::metrics::Tolerance::Relative {
+        fraction: YAW_TIGHT,
+        floor_fraction: 1.0,
+    };
+    let mut tight = Vec::with_capacity(best.models.len());
+    for (_, m) in &best.models {
+        let e = crate::estimators::evaluate::evaluate(m, reference, logs.dlc.labelled(), &opts)?;
+        if let Some(s) = e.series.iter().find(|s| s.estimator == "yaw_rate") {
+            if let Ok(v) = crate::metrics::within_pct(&s.target, &s.network, band) {
+                tight.push(v);
+            }
+        }
+    }
+    let yaw_tight = if tight.len() == best.models.len() {
+        crate::metrics::seed_stats(&tight)
+    } else {
+        None
+    };
     Ok(Some(Best {
+        yaw_tight,
         models: best.models,
         dlc,
         cease,
@@ -223,13 +249,13 @@ impl Best {
             "Per estimator and seed the candidate with the lowest RMSE on the validation blocks of the training manoeuvres is kept (the training set leaves no held-in run)".to_string()
         } else {
             format!(
-                "Per estimator and seed the candidate is kept whose worst ratio to the best candidate, over the RMSE on the validation blocks of the training manoeuvres and on each of {} held-in runs ({}: the extended training set's runs that this training set lacks, braking and throttle in bends on other roads and with other loads), is smallest: it must hold both where the training drove and on driving it never saw. The validation blocks alone favour the networks, which fit the training manoeuvres 1-5 % closer than the structure alone and can err twice as much in a braked bend",
+                "Per estimator and seed the candidate is kept whose worst ratio to the best candidate, over the RMSE on the validation blocks of the training manoeuvres and the median absolute error on each of {} held-in runs ({}: the extended training set's runs that this training set lacks, braking and throttle in bends on other roads and with other loads), is smallest: it must hold both where the training drove and on driving it never saw. On a held-in run the median, not the RMSE: on friction 0.6 the wheels lock and spin in a few hundred samples, where no estimator of the wheel speeds knows the yaw rate and every candidate errs by 0.05-0.18 rad/s, and those samples decided the RMSE. The validation blocks alone favour the networks, which fit the training manoeuvres 1-5 % closer than the structure alone and can err twice as much in a braked bend",
                 self.held_in.len(),
                 self.held_in.join(", ")
             )
         };
         doc.paragraph(format!(
-            "Every estimator was trained as four candidates from the same starts in the same batch: the paper's plain MLP; a cascade network (direct input-to-output weights beside the hidden layer, MATLAB's cascadeforwardnet; its direct terms read the inputs unclamped, its tanh units clamped to the training range, so that beyond it the estimate continues along a plane); a grey-box estimator (the physical structure, linear in its parameters, fitted by least squares on the training samples: eq. 1's terms 1, ax, ay, ax*ay for Fz, eq. 4's wheel-speed differences for the yaw rate, the single-track model's terms for Fy and beta; a plain network on what it leaves); and that structure alone, without a network (physics). The yaw rate has two more, the grey-box and the structure alone with vx as a fourth input (greybox+vx, physics+vx): eq. 4's wheel speeds turn on a rolling radius that shrinks with each wheel's load, and the lateral load transfer adds a term in ay*vx, whose share grows with the square of the speed in a steady turn, which the paper's inputs cannot tell apart at another speed. Slip has no such structure and has the first two. {judged}; the tests play no part in the choice. What the best configuration holds over the {seeds} seeds: {}. estimators-best.json is the first seed's best configuration.",
+            "Every estimator was trained as up to four candidates from the same starts in the same batch: the paper's plain MLP; a cascade network (direct input-to-output weights beside the hidden layer, MATLAB's cascadeforwardnet; its direct terms read the inputs unclamped, its tanh units clamped to the training range, so that beyond it the estimate continues along a plane); a grey-box estimator (the physical structure, linear in its parameters, fitted by least squares on the training samples: eq. 1's terms 1, ax, ay, ax*ay for Fz, eq. 4's wheel-speed differences for the yaw rate, the single-track model's terms for Fy and beta; a plain network on what it leaves); and that structure alone, without a network (physics). The yaw rate has two more, the grey-box and the structure alone with vx as a fourth input (greybox+vx, physics+vx): eq. 4's wheel speeds turn on a rolling radius that shrinks with each wheel's load, and the lateral load transfer adds a term in ay*vx, whose share grows with the square of the speed in a steady turn, which the paper's inputs cannot tell apart at another speed. Slip has no such structure and has the first two. {judged}; the tests play no part in the choice. What the best configuration holds over the {seeds} seeds: {}. estimators-best.json is the first seed's best configuration.",
             held.join("; ")
         ));
         let (t, [rows, paper_ok, best_ok]) = self.condition_table(paper, out, files)?;
@@ -239,6 +265,16 @@ impl Best {
             ),
             t,
         );
+        if let Some(y) = &self.yaw_tight {
+            doc.paragraph(format!(
+                "The yaw rate within +-{} % of its peak on the double lane change (the tighter yaw band, a target of at least 99 % of the samples): {} [{}-{}] % over the {} seeds, the median and range of each seed's share.",
+                YAW_TIGHT * 100.0,
+                num(y.median),
+                num(y.min),
+                num(y.max),
+                y.seeds
+            ));
+        }
         Ok(())
     }
 }
