@@ -1316,6 +1316,41 @@ pub(crate) mod tests {
         assert!(c[2] > 1.0, "{c:?}");
     }
 
+    /// Every `auto` candidate of the small catalogue's estimators that `keep` selects, trained
+    /// on two logs made by `make` (1500 and 1200 samples) and judged on a third (800), one
+    /// restart for `epochs`, with `seed`.
+    fn auto_on_two_logs_and_one_held_in(
+        make: &dyn Fn(usize, f64) -> Log,
+        epochs: usize,
+        seed: u64,
+        keep: impl Fn(&EstimatorSpec) -> bool,
+    ) -> Vec<Candidates> {
+        let (a, b) = (make(1500, 0.0), make(1200, 2.0));
+        let held = make(800, 5.0);
+        let logs = two_logs(&a, &b);
+        let held_in = [LabelledLog {
+            label: "held",
+            log: &held,
+        }];
+        let specs: Vec<EstimatorSpec> = small_specs().into_iter().filter(keep).collect();
+        let cfg = TrainConfig {
+            epochs,
+            restarts: 1,
+            arch: ArchPlan::all(ArchChoice::Auto),
+            ..TrainConfig::new(seed)
+        };
+        train_candidates_over_seeds(
+            &specs,
+            &logs,
+            &held_in,
+            &cfg,
+            &[seed],
+            &mut CpuEngine::new(),
+            &mut |_| {},
+        )
+        .unwrap()
+    }
+
     #[test]
     fn the_yaw_rate_structure_with_the_speed_input_fits_what_the_loaded_radius_adds() {
         // Free-rolling wheels whose rolling radius shrinks with their load: the left-right
@@ -1339,33 +1374,7 @@ pub(crate) mod tests {
                 .collect();
             Log::from_columns(log.channels().to_vec(), cols).unwrap()
         };
-        let (a, b) = (rolling(1500, 0.0), rolling(1200, 2.0));
-        let held = rolling(800, 5.0);
-        let logs = two_logs(&a, &b);
-        let held_in = [LabelledLog {
-            label: "held",
-            log: &held,
-        }];
-        let specs: Vec<EstimatorSpec> = small_specs()
-            .into_iter()
-            .filter(|s| s.name == "yaw_rate")
-            .collect();
-        let cfg = TrainConfig {
-            epochs: 20,
-            restarts: 1,
-            arch: ArchPlan::all(ArchChoice::Auto),
-            ..TrainConfig::new(3)
-        };
-        let c = train_candidates_over_seeds(
-            &specs,
-            &logs,
-            &held_in,
-            &cfg,
-            &[3],
-            &mut CpuEngine::new(),
-            &mut |_| {},
-        )
-        .unwrap();
+        let c = auto_on_two_logs_and_one_held_in(&rolling, 20, 3, |s| s.name == "yaw_rate");
         let chosen = c[0].chosen().unwrap();
         let scores = &chosen.estimators()[0].training.candidates;
         let names: Vec<&str> = scores.iter().map(|s| s.candidate.as_str()).collect();
@@ -1422,33 +1431,9 @@ pub(crate) mod tests {
 
     #[test]
     fn held_in_logs_take_part_in_the_choice_and_the_physics_candidate_has_no_network() {
-        let (a, b) = (synthetic_log(1500, 0.0), synthetic_log(1200, 2.0));
-        let held = synthetic_log(800, 5.0);
-        let logs = two_logs(&a, &b);
-        let held_in = [LabelledLog {
-            label: "held",
-            log: &held,
-        }];
-        let specs: Vec<EstimatorSpec> = small_specs()
-            .into_iter()
-            .filter(|s| s.variable == crate::estimators::spec::Variable::Fz)
-            .collect();
-        let cfg = TrainConfig {
-            epochs: 30,
-            restarts: 1,
-            arch: ArchPlan::all(ArchChoice::Auto),
-            ..TrainConfig::new(2)
-        };
-        let c = train_candidates_over_seeds(
-            &specs,
-            &logs,
-            &held_in,
-            &cfg,
-            &[2],
-            &mut CpuEngine::new(),
-            &mut |_| {},
-        )
-        .unwrap();
+        let c = auto_on_two_logs_and_one_held_in(&synthetic_log, 30, 2, |s| {
+            s.variable == crate::estimators::spec::Variable::Fz
+        });
         let chosen = c[0].chosen().unwrap();
         for e in chosen.estimators() {
             let scores = &e.training.candidates;

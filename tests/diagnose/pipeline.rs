@@ -23,33 +23,38 @@ pub(super) struct Setup {
     physics: Calibration,
 }
 
+/// The yaw-rate estimator alone, trained as `cfg` says on the built-in car's slalom and
+/// velocity profile.
+pub(super) fn yaw_model(cfg: TrainConfig) -> IntegratedModel {
+    let car = VehicleParams::e30_325i();
+    let sim = |m: &str| simulate(&car, &Manoeuvre::builtin(m).unwrap(), &mut |_| {}).unwrap();
+    let (sl, vp) = (sim("slalom"), sim("velocity_profile"));
+    let specs: Vec<_> = catalogue(&CatalogueConfig::default())
+        .into_iter()
+        .filter(|s| s.name == "yaw_rate")
+        .collect();
+    let logs = [
+        LabelledLog {
+            label: "slalom",
+            log: &sl,
+        },
+        LabelledLog {
+            label: "velocity_profile",
+            log: &vp,
+        },
+    ];
+    train_estimators(&specs, &logs, &cfg, &mut CpuEngine::new(), &mut |_| {}).unwrap()
+}
+
 pub(super) fn setup() -> &'static Setup {
     static S: OnceLock<Setup> = OnceLock::new();
     S.get_or_init(|| {
         let car = VehicleParams::e30_325i();
-        let sim = |m: &str| simulate(&car, &Manoeuvre::builtin(m).unwrap(), &mut |_| {}).unwrap();
-        let (sl, vp) = (sim("slalom"), sim("velocity_profile"));
-        let specs: Vec<_> = catalogue(&CatalogueConfig::default())
-            .into_iter()
-            .filter(|s| s.name == "yaw_rate")
-            .collect();
-        let cfg = TrainConfig {
+        let model = yaw_model(TrainConfig {
             epochs: 150,
             restarts: 2,
             ..TrainConfig::new(5)
-        };
-        let logs = [
-            LabelledLog {
-                label: "slalom",
-                log: &sl,
-            },
-            LabelledLog {
-                label: "velocity_profile",
-                log: &vp,
-            },
-        ];
-        let model =
-            train_estimators(&specs, &logs, &cfg, &mut CpuEngine::new(), &mut |_| {}).unwrap();
+        });
         let cal_logs = calibration_logs(&car).unwrap();
         let cc = CalibrationConfig {
             seed: 3,

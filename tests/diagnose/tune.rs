@@ -12,6 +12,23 @@ use vestim::experiments::study::{TEST, TRAINING};
 use vestim::rng::stream_seed;
 use vestim::vehicle::VehicleParams;
 
+/// Calibration seed 3 and a 2 x 2 grid with one small bias size and two onsets.
+fn small_tuning() -> (CalibrationConfig, TuningGrid) {
+    (
+        CalibrationConfig {
+            seed: 3,
+            ..CalibrationConfig::default()
+        },
+        TuningGrid {
+            windows: vec![10, 50],
+            tolerances: vec![0.5, 2.0],
+            bias_sizes: vec![0.71f64.to_radians()],
+            onsets: 2,
+            ..TuningGrid::default()
+        },
+    )
+}
+
 #[test]
 fn the_tuned_calibration_raises_no_alarm_on_its_held_in_logs_and_keeps_the_grids_best() {
     let s = setup();
@@ -25,17 +42,7 @@ fn the_tuned_calibration_raises_no_alarm_on_its_held_in_logs_and_keeps_the_grids
         }
         assert!(!label.contains("double_lane_change") && !label.contains("cease"));
     }
-    let cfg = CalibrationConfig {
-        seed: 3,
-        ..CalibrationConfig::default()
-    };
-    let grid = TuningGrid {
-        windows: vec![10, 50],
-        tolerances: vec![0.5, 2.0],
-        bias_sizes: vec![0.71f64.to_radians()],
-        onsets: 2,
-        ..TuningGrid::default()
-    };
+    let (cfg, grid) = small_tuning();
     let g = Geometry::from(&car);
     for (set, model) in [
         (ResidualSet::Network, Some(&s.model)),
@@ -103,26 +110,13 @@ fn the_tuned_calibration_raises_no_alarm_on_its_held_in_logs_and_keeps_the_grids
 
 #[test]
 fn the_gyro_sensor_kept_is_the_one_whose_tuning_finds_most_gyro_biases_on_the_held_in_logs() {
-    use vestim::data::dataset::LabelledLog;
-    use vestim::engine::cpu::CpuEngine;
-    use vestim::estimators::spec::{catalogue, ArchChoice, ArchPlan, CatalogueConfig};
-    use vestim::estimators::train::{train_estimators, TrainConfig};
+    use vestim::estimators::spec::{ArchChoice, ArchPlan};
+    use vestim::estimators::train::TrainConfig;
     use vestim::experiments::diagnosis::choose_gyro_sensor_on;
-    use vestim::sim::{simulate, Manoeuvre};
     let s = setup();
     let car = VehicleParams::e30_325i();
     let held = held_in_logs(&car).unwrap();
-    let cfg = CalibrationConfig {
-        seed: 3,
-        ..CalibrationConfig::default()
-    };
-    let grid = TuningGrid {
-        windows: vec![10, 50],
-        tolerances: vec![0.5, 2.0],
-        bias_sizes: vec![0.71f64.to_radians()],
-        onsets: 2,
-        ..TuningGrid::default()
-    };
+    let (cfg, grid) = small_tuning();
     let mlp = s
         .model
         .estimators()
@@ -132,27 +126,10 @@ fn the_gyro_sensor_kept_is_the_one_whose_tuning_finds_most_gyro_biases_on_the_he
         .clone();
     // Eq. 4 with the loaded radius (ay*vx), fitted by least squares on the same training runs
     // as the model's yaw-rate network: it holds at the held-in runs' other speeds.
-    let sim = |m: &str| simulate(&car, &Manoeuvre::builtin(m).unwrap(), &mut |_| {}).unwrap();
-    let (sl, vp) = (sim("slalom"), sim("velocity_profile"));
-    let specs: Vec<_> = catalogue(&CatalogueConfig::default())
-        .into_iter()
-        .filter(|s| s.name == "yaw_rate")
-        .collect();
-    let train = TrainConfig {
+    let m = super::pipeline::yaw_model(TrainConfig {
         arch: ArchPlan::all(ArchChoice::PhysicsSpeed),
         ..TrainConfig::new(5)
-    };
-    let logs = [
-        LabelledLog {
-            label: "slalom",
-            log: &sl,
-        },
-        LabelledLog {
-            label: "velocity_profile",
-            log: &vp,
-        },
-    ];
-    let m = train_estimators(&specs, &logs, &train, &mut CpuEngine::new(), &mut |_| {}).unwrap();
+    });
     let good = m.estimators()[0].clone();
     let bad = mlp;
     let g = Geometry::from(&car);
