@@ -38,6 +38,7 @@ fn main() {
     let grid = TuningGrid {
         windows: vec![w],
         tolerances: vec![tol],
+        envelopes: vec![3.0],
         ..TuningGrid::default()
     };
     let cfg = CalibrationConfig {

@@ -45,6 +45,11 @@ pub struct TuningGrid {
     pub windows: Vec<usize>,
     /// Candidate operating tolerances \[m/s^2\].
     pub tolerances: Vec<f64>,
+    /// Candidate factors of a residual's error envelope while the yaw-rate estimator is
+    /// outside what it learned ([`super::calibrate::CalibrationConfig::envelope`]); the first
+    /// is kept on a tie. Absent in files written before it existed: the calibration's own.
+    #[serde(default)]
+    pub envelopes: Vec<f64>,
     /// Small gyro biases injected on the held-in logs \[rad/s\].
     pub bias_sizes: Vec<f64>,
     /// The gyro bias that must be found within 1 s \[rad/s\].
@@ -62,6 +67,7 @@ impl Default for TuningGrid {
         TuningGrid {
             windows: vec![10, 25, 50, 100, 200],
             tolerances: vec![0.5, 0.75, 1.0, 1.5, 2.0, 3.0],
+            envelopes: vec![3.0, 2.0, 1.0],
             bias_sizes: [0.35f64, 0.5, 0.71, 1.0]
                 .iter()
                 .map(|d| d.to_radians())
@@ -74,6 +80,10 @@ impl Default for TuningGrid {
     }
 }
 
+fn default_envelope() -> f64 {
+    3.0
+}
+
 /// One candidate of the grid, measured on the held-in logs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TuningRow {
@@ -81,6 +91,10 @@ pub struct TuningRow {
     pub window: usize,
     /// Operating tolerance \[m/s^2\].
     pub tolerance: f64,
+    /// The error envelope's factor outside what the estimator learned (absent in files written
+    /// before it was tuned: 3).
+    #[serde(default = "default_envelope")]
+    pub envelope: f64,
     /// The largest fault-free CUSUM statistic per residual on the held-in logs.
     pub held_in_max: [f64; COUNT],
     /// The held-in log of each of those statistics (empty where it is 0).
@@ -224,7 +238,17 @@ pub fn calibrate_tuned(
     // The operating points' distances from the envelope, which neither the window nor the
     // tolerance changes: computed once, for the healthy draws and every fault run.
     let mut distances: Option<(Distances, Distances)> = None;
-    for &w in &grid.windows {
+    // The factor widens only a network's residuals (outside its envelope): without a network
+    // every factor gives the same calibration, and the first stands for all.
+    let envelopes = match (grid.envelopes.first(), set, model) {
+        (None, _, _) => vec![cfg.envelope],
+        (Some(e), ResidualSet::Physics, _) | (Some(e), _, None) => vec![*e],
+        _ => grid.envelopes.clone(),
+    };
+    for (&env, &w) in envelopes
+        .iter()
+        .flat_map(|e| grid.windows.iter().map(move |w| (e, w)))
+    {
         let base = calibrate(
             set,
             model,
@@ -232,6 +256,7 @@ pub fn calibrate_tuned(
             fit_logs,
             &CalibrationConfig {
                 mean_window: w,
+                envelope: env,
                 ..cfg.clone()
             },
         )?;
@@ -309,6 +334,7 @@ pub fn calibrate_tuned(
             rows.push(TuningRow {
                 window: w,
                 tolerance: tol,
+                envelope: env,
                 held_in_max,
                 held_in_worst,
                 fit_thresholds: base.thresholds,

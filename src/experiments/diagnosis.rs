@@ -204,8 +204,10 @@ pub fn choose_gyro_sensor(
 /// ([`tune::calibrate_tuned`]) with each of `candidates` as the model's yaw-rate estimator, and
 /// the index of the one kept: the most 2 deg/s gyro biases found within 1 s on the held-in
 /// logs, then the most small ones, then the most held-in driving tested (the tuning's own
-/// rule); the first on a tie. No test log plays a part. Returns the model with the kept
-/// estimator, its calibration, and each candidate's tuning.
+/// rule); the first on a tie. No test log plays a part. The candidates are compared at the
+/// grid's first envelope factor (a third of the cost of the whole grid); the kept one is then
+/// tuned over every factor. Returns the model with the kept estimator, its calibration over
+/// the whole grid, and each candidate's comparison.
 pub fn choose_gyro_sensor_on(
     model: &IntegratedModel,
     candidates: &[crate::estimators::integrated::TrainedEstimator],
@@ -224,6 +226,11 @@ pub fn choose_gyro_sensor_on(
     // Each candidate's calibration is independent of the others' (in parallel; the choice
     // below is in the order given, so the result does not depend on the threads).
     use rayon::prelude::*;
+    // Compared at the grid's first envelope factor; the kept one is then tuned over all.
+    let compare = TuningGrid {
+        envelopes: grid.envelopes.first().map(|e| vec![*e]).unwrap_or_default(),
+        ..grid.clone()
+    };
     let calibrated: Vec<(IntegratedModel, Calibration, tune::TuningRow)> = candidates
         .par_iter()
         .map(|c| {
@@ -247,7 +254,7 @@ pub fn choose_gyro_sensor_on(
                 fit_logs,
                 held_in,
                 cfg,
-                grid,
+                &compare,
             )?;
             let row = cal
                 .tuning
@@ -279,7 +286,18 @@ pub fn choose_gyro_sensor_on(
             row: row.clone(),
         })
         .collect();
-    let (m, cal, _) = calibrated.into_iter().nth(i).expect("kept is an index");
+    let (m, mut cal, _) = calibrated.into_iter().nth(i).expect("kept is an index");
+    if grid.envelopes.len() > 1 {
+        cal = tune::calibrate_tuned(
+            ResidualSet::Network,
+            Some(&m),
+            geometry,
+            fit_logs,
+            held_in,
+            cfg,
+            grid,
+        )?;
+    }
     Ok((m, cal, rows, i))
 }
 
@@ -800,6 +818,7 @@ pub fn tuning_table(cal: &Calibration) -> Table {
     let mut h: Vec<String> = [
         "window [s]",
         "tolerance [m/s^2]",
+        "envelope factor",
         "held-in tested %",
         "small gyro biases found",
         "2 deg/s within 1 s",
@@ -815,6 +834,7 @@ pub fn tuning_table(cal: &Calibration) -> Table {
             let mut row = vec![
                 format!("{}", r.window as f64 * 0.01),
                 fmt_sig(r.tolerance, 3),
+                fmt_sig(r.envelope, 2),
                 pct(r.tested),
                 format!("{}/{}", r.detected, r.runs),
                 format!("{}/{}", r.target_detected, r.target_runs),
@@ -838,6 +858,7 @@ pub fn gyro_choice_table(study: &Study) -> Table {
         "held-in tested %",
         "window [s]",
         "tolerance [m/s^2]",
+        "envelope factor",
         "threshold yaw_mean",
         "kept",
     ]);
@@ -852,6 +873,7 @@ pub fn gyro_choice_table(study: &Study) -> Table {
                 pct(r.tested),
                 format!("{}", r.window as f64 * 0.01),
                 fmt_sig(r.tolerance, 3),
+                fmt_sig(r.envelope, 2),
                 fmt_sig(r.thresholds[YAW_MEAN], 3),
                 if i == *kept { "yes" } else { "" }.to_string(),
             ])

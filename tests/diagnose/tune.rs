@@ -12,7 +12,8 @@ use vestim::experiments::study::{TEST, TRAINING};
 use vestim::rng::stream_seed;
 use vestim::vehicle::VehicleParams;
 
-/// Calibration seed 3 and a 2 x 2 grid with one small bias size and two onsets.
+/// Calibration seed 3 and a 2 x 2 x 2 grid (windows, tolerances, envelope factors) with one
+/// small bias size and two onsets.
 fn small_tuning() -> (CalibrationConfig, TuningGrid) {
     (
         CalibrationConfig {
@@ -22,6 +23,7 @@ fn small_tuning() -> (CalibrationConfig, TuningGrid) {
         TuningGrid {
             windows: vec![10, 50],
             tolerances: vec![0.5, 2.0],
+            envelopes: vec![3.0, 1.0],
             bias_sizes: vec![0.71f64.to_radians()],
             onsets: 2,
             ..TuningGrid::default()
@@ -50,9 +52,13 @@ fn the_tuned_calibration_raises_no_alarm_on_its_held_in_logs_and_keeps_the_grids
     ] {
         let cal = calibrate_tuned(set, model, g, &s.logs, &held, &cfg, &grid).unwrap();
         let t = cal.tuning.as_ref().expect("a tuning record");
-        assert_eq!(t.rows.len(), 4);
+        // The envelope factor widens only a network's residuals: one factor for the physics set.
+        let factors = if model.is_some() { 2 } else { 1 };
+        assert_eq!(t.rows.len(), 4 * factors);
         let c = t.chosen();
         assert_eq!(cal.coefficients.mean_window, c.window);
+        assert_eq!(cal.config.envelope, c.envelope);
+        assert!(cal.models.iter().all(|m| m.envelope == c.envelope));
         assert_eq!(cal.operating.as_ref().unwrap().tolerance, c.tolerance);
         assert_eq!(cal.config.operating_tolerance, c.tolerance);
         // Each threshold: the fit logs' one, raised to 1.5 x the held-in logs' largest statistic.
@@ -63,6 +69,7 @@ fn the_tuned_calibration_raises_no_alarm_on_its_held_in_logs_and_keeps_the_grids
             &s.logs,
             &CalibrationConfig {
                 mean_window: c.window,
+                envelope: c.envelope,
                 ..cfg.clone()
             },
         )
@@ -172,7 +179,11 @@ fn the_gyro_sensor_kept_is_the_one_whose_tuning_finds_most_gyro_biases_on_the_he
         .find(|e| e.spec.name == "yaw_rate")
         .unwrap();
     assert_eq!(*yaw, [&bad, &good][kept].clone());
-    assert_eq!(cal.tuning.as_ref().unwrap().chosen(), &rows[kept].row);
+    // Compared at the first envelope factor, the kept one then tuned over every factor.
+    assert!(rows.iter().all(|c| c.row.envelope == grid.envelopes[0]));
+    let t = cal.tuning.as_ref().unwrap();
+    assert_eq!(t.rows.len(), 8);
+    assert!(t.rows.contains(&rows[kept].row), "{rows:?}");
     // Two equal candidates: the first.
     let (_, _, _, kept) = choose_gyro_sensor_on(
         &s.model,
