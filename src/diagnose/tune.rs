@@ -5,19 +5,23 @@
 //! choices decide how often a hard manoeuvre the fit logs never drove raises an alarm: each
 //! residual's threshold, the operating envelope's tolerance
 //! ([`super::detect::OperatingEnvelope::tolerance`]) and the window of `yaw_mean`
-//! ([`super::residual::Coefficients::mean_window`]). [`calibrate_tuned`] chooses all three on
+//! ([`super::residual::Coefficients::mean_window`]), and a fourth, the factor that widens the
+//! error envelope while the yaw-rate estimator is outside what it learned
+//! ([`super::calibrate::CalibrationConfig::envelope`]). [`calibrate_tuned`] chooses all four on
 //! *held-in* logs: fault-free logs that are neither fit logs nor test manoeuvres or test
 //! conditions (for the built-in car, the extended training set's runs outside the paper's set:
 //! braking and throttle in bends at 45, 95 and 120 km/h, friction 0.6-1.0, mass x0.8-x1.15;
 //! [`crate::experiments::diagnosis::held_in_logs`]), with the sensors' typical noise. The rule:
 //!
-//! 1. **Thresholds**: for every candidate (window, tolerance), each residual's threshold is the
+//! 1. **Thresholds**: for every candidate (envelope factor, window, tolerance), each residual's
+//!    threshold is the
 //!    largest of the fit logs' threshold and [`super::calibrate::CalibrationConfig::margin`]
 //!    (1.5) times the largest fault-free CUSUM statistic of that residual on the held-in logs
 //!    (samples the envelope leaves untested count 0): the smallest threshold with no false
 //!    alarm on the held-in logs, times the margin.
-//! 2. **Window and tolerance**: every candidate of the grid
-//!    ([`TuningGrid::windows`] x [`TuningGrid::tolerances`]), with its thresholds of step 1,
+//! 2. **Factor, window and tolerance**: every candidate of the grid ([`TuningGrid::envelopes`]
+//!    x [`TuningGrid::windows`] x [`TuningGrid::tolerances`]; one factor for a set without a
+//!    network), with its thresholds of step 1,
 //!    diagnoses gyro biases injected on the held-in logs ([`TuningGrid::onsets`] seeded onsets
 //!    per log, 5 s long): the 2 deg/s ([`TuningGrid::target_size`]), counted when an
 //!    alarm within 1 s names the gyro, and the small ones of [`TuningGrid::bias_sizes`] (below
@@ -25,7 +29,8 @@
 //!    crossing from the onset to 1 s after the end names the gyro, as in the campaign. The
 //!    chosen candidate finds the most 2 deg/s biases within 1 s, counted up to 95 % of them
 //!    (the target: beyond it they no longer decide), then the most small ones, then
-//!    tests the most held-in samples, then has the shorter window.
+//!    tests the most held-in samples, then has the shorter window, then comes first in the grid
+//!    (the factors are tried from 3 down).
 //!
 //! The test manoeuvres' statistics are read by nothing here: the campaign measures the result.
 
