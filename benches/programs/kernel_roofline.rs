@@ -4,15 +4,18 @@
 //! cargo run --release --no-default-features --example kernel_roofline [-- --json FILE]
 //! ```
 //!
-//! 1. Measures this core's fused multiply-add throughput with ten independent chains of 256-bit
-//!    FMAs (enough to cover the latency of two FMA pipes), as FMA instructions per second.
+//! 1. Measures this core's fused multiply-add throughput with ten independent chains of FMAs
+//!    (enough to cover the latency of two FMA pipes), as FMA instructions per second: 256-bit
+//!    and, where the CPU has AVX-512, 512-bit.
 //! 2. Times one loss-and-gradient (and one loss-only) evaluation of the peers' three shapes
-//!    (N = 10000) on one thread, f64 and f32, on the widest path this CPU has.
+//!    (N = 10000) on one thread, f64 and f32, on every instruction-set path this CPU runs
+//!    (AVX2, and AVX-512 where it has it).
 //! 3. Divides each time by the time the FMA pipes alone would need for the kernel's
 //!    FMA-class instructions (the counts in `vestim::engine::cpu::kernel`'s docs, per lane
-//!    vector of (sample, hidden unit) pairs): a ratio of 1 would be the limit.
+//!    vector of (sample, hidden unit) pairs), each width at its own measured rate: a ratio of
+//!    1 would be the limit.
 //!
-//! Only the AVX2 path is modelled (256-bit registers); on another path it says so and stops.
+//! On a CPU without AVX2 and FMA it says so and stops.
 
 use std::time::Instant;
 use vestim::engine::cpu::{CpuEngine, Isa, Precision};
@@ -23,7 +26,7 @@ const N: usize = 10_000;
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn fma_chains(iters: u64) -> f64 {
+unsafe fn fma_chains_256(iters: u64) -> f64 {
     use std::arch::x86_64::*;
     let a = _mm256_set1_pd(0.999_999_9);
     let b = _mm256_set1_pd(1e-9);
@@ -42,48 +45,100 @@ unsafe fn fma_chains(iters: u64) -> f64 {
     out.iter().sum()
 }
 
-/// FMA instructions per second on one core (best of 7).
 #[cfg(target_arch = "x86_64")]
-fn fma_peak() -> f64 {
+#[target_feature(enable = "avx512f")]
+unsafe fn fma_chains_512(iters: u64) -> f64 {
+    use std::arch::x86_64::*;
+    let a = _mm512_set1_pd(0.999_999_9);
+    let b = _mm512_set1_pd(1e-9);
+    let mut acc = [_mm512_set1_pd(1.0); 10];
+    for _ in 0..iters {
+        for v in acc.iter_mut() {
+            *v = _mm512_fmadd_pd(*v, a, b);
+        }
+    }
+    let mut s = _mm512_setzero_pd();
+    for v in acc {
+        s = _mm512_add_pd(s, v);
+    }
+    _mm512_reduce_add_pd(s)
+}
+
+/// FMA instructions per second on one core (best of 7), of 512-bit width when `wide` (the CPU
+/// must have AVX-512F), else 256-bit (it must have AVX2 and FMA).
+#[cfg(target_arch = "x86_64")]
+fn fma_peak(wide: bool) -> f64 {
     let iters = 20_000_000u64;
     let mut best = f64::MAX;
     for _ in 0..7 {
         let t0 = Instant::now();
-        // SAFETY: main checks AVX2 and FMA first.
-        std::hint::black_box(unsafe { fma_chains(iters) });
+        // SAFETY: main checks the features of the width it asks for.
+        std::hint::black_box(unsafe {
+            if wide {
+                fma_chains_512(iters)
+            } else {
+                fma_chains_256(iters)
+            }
+        });
         best = best.min(t0.elapsed().as_secs_f64());
     }
     (iters * 10) as f64 / best
 }
 
-/// FMA-class (FMA, multiply) vector instructions per 256-bit lane vector of pairs, as counted
-/// in `engine::cpu::kernel`'s docs: f64 (4 pairs) `2 I + 14` with the gradient, `I + 12`
-/// without; f32 (8 pairs) `2 I + 10` and `I + 8`.
-fn fma_per_vector(precision: Precision, inputs: usize, gradient: bool) -> usize {
-    match (precision, gradient) {
-        (Precision::F64, true) => 2 * inputs + 14,
-        (Precision::F64, false) => inputs + 12,
-        (Precision::F32, true) => 2 * inputs + 10,
-        (Precision::F32, false) => inputs + 8,
+/// FMA-class (FMA, multiply) vector instructions per lane vector of pairs (64 bytes: 8 f64
+/// pairs, 16 f32 pairs), as counted in `engine::cpu::kernel`'s docs, as (512-bit, 256-bit)
+/// instructions:
+/// - AVX2: two 256-bit registers per lane vector; f64 `2 I + 14` per register with the
+///   gradient, `I + 12` without; f32 `2 I + 10` and `I + 8`.
+/// - AVX-512 f64: one register; the forward sums `I + 1`, the activation 13 (the range
+///   reduction's two multiply-adds, five for the polynomial, `vscalefpd`, `1 + 2^y`, two
+///   Newton steps of two each; `vrcp14pd` and the table permute are not FMA-class), the
+///   backward sums `I + 2`: `2 I + 16` and `I + 14`.
+/// - AVX-512 f32: the sums in one 512-bit register (`2 I + 3` and `I + 1`), the activation the
+///   AVX2 one on two 256-bit halves (7 each).
+fn fma_per_vector(isa: Isa, precision: Precision, inputs: usize, gradient: bool) -> (usize, usize) {
+    let i = inputs;
+    match (isa, precision, gradient) {
+        (Isa::Avx512, Precision::F64, true) => (2 * i + 16, 0),
+        (Isa::Avx512, Precision::F64, false) => (i + 14, 0),
+        (Isa::Avx512, Precision::F32, true) => (2 * i + 3, 14),
+        (Isa::Avx512, Precision::F32, false) => (i + 1, 14),
+        (_, Precision::F64, true) => (0, 2 * (2 * i + 14)),
+        (_, Precision::F64, false) => (0, 2 * (i + 12)),
+        (_, Precision::F32, true) => (0, 2 * (2 * i + 10)),
+        (_, Precision::F32, false) => (0, 2 * (i + 8)),
     }
 }
 
 fn main() {
     let json = std::env::args().skip_while(|a| a != "--json").nth(1);
-    if Isa::detect() != Isa::Avx2 {
+    let paths: Vec<Isa> = [Isa::Avx2, Isa::Avx512]
+        .into_iter()
+        .filter(|i| i.is_supported())
+        .collect();
+    if !paths.contains(&Isa::Avx2) {
         eprintln!(
-            "this CPU's widest path is {}; the model here is for AVX2 (256-bit)",
+            "this CPU's widest path is {}; the model here is for AVX2 and AVX-512",
             Isa::detect().name()
         );
         std::process::exit(2);
     }
     #[cfg(target_arch = "x86_64")]
-    let peak = fma_peak();
+    let peak = (
+        fma_peak(false),
+        paths.contains(&Isa::Avx512).then(|| fma_peak(true)),
+    );
     #[cfg(not(target_arch = "x86_64"))]
-    let peak = f64::NAN;
-    println!("one core: {:.2e} 256-bit FMA instructions per second", peak);
-    println!("| case | precision | kind | us per call (1 thread) | FMA-class instr. per pair | FMA-limit us | ratio to limit |");
-    println!("|---|---|---|---|---|---|---|");
+    let peak = (f64::NAN, None::<f64>);
+    println!(
+        "one core: {:.2e} 256-bit FMA instructions per second",
+        peak.0
+    );
+    if let Some(wide) = peak.1 {
+        println!("one core: {wide:.2e} 512-bit FMA instructions per second");
+    }
+    println!("| case | path | precision | kind | us per call (1 thread) | FMA-class instr. per pair (512 + 256-bit) | FMA-limit us | ratio to limit |");
+    println!("|---|---|---|---|---|---|---|---|");
     let mut rows = Vec::new();
     let mut state = 0x9e37_79b9_7f4a_7c15u64;
     let mut r = move || {
@@ -101,56 +156,70 @@ fn main() {
         let samples = Samples::new(ni, x, y).unwrap();
         let layout = Layout::new(ni, nh).unwrap();
         let p: Vec<f64> = (0..layout.len()).map(|_| 0.8 * r()).collect();
-        for precision in [Precision::F64, Precision::F32] {
-            let mut e = CpuEngine::with_threads(1)
-                .unwrap()
-                .with_precision(precision)
-                .unwrap();
-            let id = e.add_samples(&samples).unwrap();
-            for gradient in [true, false] {
-                let req = [Request {
-                    layout,
-                    samples: id,
-                    params: &p,
-                    gradient,
-                }];
-                for _ in 0..20 {
-                    std::hint::black_box(e.evaluate(&req).unwrap());
-                }
-                let mut best = f64::MAX;
-                for _ in 0..15 {
-                    let t0 = Instant::now();
+        for &isa in &paths {
+            for precision in [Precision::F64, Precision::F32] {
+                let mut e = CpuEngine::with_threads(1)
+                    .unwrap()
+                    .with_precision(precision)
+                    .unwrap();
+                e.set_isa(isa).unwrap();
+                let id = e.add_samples(&samples).unwrap();
+                for gradient in [true, false] {
+                    let req = [Request {
+                        layout,
+                        samples: id,
+                        params: &p,
+                        gradient,
+                    }];
                     for _ in 0..20 {
                         std::hint::black_box(e.evaluate(&req).unwrap());
                     }
-                    best = best.min(t0.elapsed().as_secs_f64() / 20.0);
+                    let mut best = f64::MAX;
+                    for _ in 0..15 {
+                        let t0 = Instant::now();
+                        for _ in 0..20 {
+                            std::hint::black_box(e.evaluate(&req).unwrap());
+                        }
+                        best = best.min(t0.elapsed().as_secs_f64() / 20.0);
+                    }
+                    let pairs_per_vector = if precision == Precision::F64 {
+                        8.0
+                    } else {
+                        16.0
+                    };
+                    let (wide, narrow) = fma_per_vector(isa, precision, ni, gradient);
+                    let per_pair = (wide + narrow) as f64 / pairs_per_vector;
+                    // Each width at its own rate (an AVX-512 path has the 512-bit rate).
+                    let wide_seconds = match peak.1 {
+                        Some(rate) if wide > 0 => wide as f64 / rate,
+                        _ => 0.0,
+                    };
+                    let seconds_per_vector = wide_seconds + narrow as f64 / peak.0;
+                    let pairs = (N * nh) as f64;
+                    let limit = pairs / pairs_per_vector * seconds_per_vector;
+                    let kind = if gradient { "loss+grad" } else { "loss" };
+                    println!(
+                        "| I={ni},H={nh},N={N} | {} | {} | {kind} | {:.1} | {per_pair:.2} | {:.1} | {:.2} |",
+                        isa.name(),
+                        precision.name(),
+                        best * 1e6,
+                        limit * 1e6,
+                        best / limit
+                    );
+                    rows.push(format!(
+                        "{{\"case\":\"I={ni},H={nh},N={N}\",\"path\":\"{}\",\"precision\":\"{}\",\"kind\":\"{kind}\",\"seconds\":{best:e},\"fma_per_pair\":{per_pair},\"limit_seconds\":{limit:e}}}",
+                        isa.name(),
+                        precision.name()
+                    ));
                 }
-                let lanes = if precision == Precision::F64 {
-                    4.0
-                } else {
-                    8.0
-                };
-                let per_pair = fma_per_vector(precision, ni, gradient) as f64 / lanes;
-                let pairs = (N * nh) as f64;
-                let limit = pairs * per_pair / peak;
-                let kind = if gradient { "loss+grad" } else { "loss" };
-                println!(
-                    "| I={ni},H={nh},N={N} | {} | {kind} | {:.1} | {per_pair:.2} | {:.1} | {:.2} |",
-                    precision.name(),
-                    best * 1e6,
-                    limit * 1e6,
-                    best / limit
-                );
-                rows.push(format!(
-                    "{{\"case\":\"I={ni},H={nh},N={N}\",\"precision\":\"{}\",\"kind\":\"{kind}\",\"seconds\":{best:e},\"fma_per_pair\":{per_pair},\"limit_seconds\":{limit:e}}}",
-                    precision.name()
-                ));
             }
         }
     }
     if let Some(path) = json {
+        let wide = peak.1.map_or("null".to_string(), |w| format!("{w:e}"));
         let body = format!(
-            "{{\"fma_per_second\":{peak:e},\"rows\":[{}]}}\n",
+            "{{\"fma_per_second\":{:e},\"fma512_per_second\":{wide},\"rows\":[{}]}}\n",
+            peak.0,
             rows.join(",")
         );
         std::fs::write(&path, body).expect("write the JSON file");

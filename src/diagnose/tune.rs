@@ -63,7 +63,12 @@ pub struct TuningGrid {
     pub onsets: usize,
     /// Fault duration \[s\].
     pub duration: f64,
-    /// Noise draws per held-in log.
+    /// Seeded noise draws per held-in log: the thresholds are 1.5 times the largest
+    /// fault-free statistic over all of them. Three, not one: the largest statistic of one
+    /// noise draw underestimates its tail, and with one draw the grey-box yaw estimator with
+    /// `vx` (`greybox+vx`) got thresholds that the test driving crossed 12.6 times per hour
+    /// (10 on the lane change); with three, 0.97 per hour, and the kept sensor's figures are
+    /// unchanged (`vestim diagnose --campaign`, BENCHMARKS.md).
     pub draws: usize,
 }
 
@@ -80,7 +85,7 @@ impl Default for TuningGrid {
             target_size: 2f64.to_radians(),
             onsets: 5,
             duration: 5.0,
-            draws: 1,
+            draws: 3,
         }
     }
 }

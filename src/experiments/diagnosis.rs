@@ -205,8 +205,8 @@ pub fn choose_gyro_sensor(
 /// the index of the one kept: the most 2 deg/s gyro biases found within 1 s on the held-in
 /// logs, then the most small ones, then the most held-in driving tested (the tuning's own
 /// rule); the first on a tie. No test log plays a part. The candidates are compared at the
-/// grid's first envelope factor (a third of the cost of the whole grid); the kept one is then
-/// tuned over every factor. Returns the model with the kept estimator, its calibration over
+/// grid's first envelope factor and one noise draw per held-in log (a ninth of the cost of the
+/// whole grid at three draws); the kept one is then tuned over every factor and draw. Returns the model with the kept estimator, its calibration over
 /// the whole grid, and each candidate's comparison.
 pub fn choose_gyro_sensor_on(
     model: &IntegratedModel,
@@ -226,9 +226,11 @@ pub fn choose_gyro_sensor_on(
     // Each candidate's calibration is independent of the others' (in parallel; the choice
     // below is in the order given, so the result does not depend on the threads).
     use rayon::prelude::*;
-    // Compared at the grid's first envelope factor; the kept one is then tuned over all.
+    // Compared at the grid's first envelope factor and one noise draw per held-in log; the
+    // kept one is then tuned over all.
     let compare = TuningGrid {
         envelopes: grid.envelopes.first().map(|e| vec![*e]).unwrap_or_default(),
+        draws: 1,
         ..grid.clone()
     };
     let calibrated: Vec<(IntegratedModel, Calibration, tune::TuningRow)> = candidates
@@ -287,7 +289,7 @@ pub fn choose_gyro_sensor_on(
         })
         .collect();
     let (m, mut cal, _) = calibrated.into_iter().nth(i).expect("kept is an index");
-    if grid.envelopes.len() > 1 {
+    if grid.envelopes.len() > 1 || grid.draws > 1 {
         cal = tune::calibrate_tuned(
             ResidualSet::Network,
             Some(&m),
@@ -1255,7 +1257,7 @@ pub fn report_section(
     if let Some((rows, kept)) = &study.gyro_choice {
         items.push(Item::Table {
             caption: format!(
-                "The gyro's virtual sensor: the network set reads one yaw-rate estimator, and this run trained {} of them (the best configuration's candidates, first seed). Each was calibrated and tuned on the held-in logs as above; kept: the one that finds the most 2 deg/s gyro biases within 1 s there, then the most small ones, then tests the most held-in driving ({}; gyro-choice.csv). The tests play no part. The rest of the model is the paper configuration's.",
+                "The gyro's virtual sensor: the network set reads one yaw-rate estimator, and this run trained {} of them (the best configuration's candidates, first seed). Each was calibrated and tuned on the held-in logs as above (compared at the first envelope factor and one noise draw per held-in log; the kept one is then tuned over every factor at three draws); kept: the one that finds the most 2 deg/s gyro biases within 1 s there, then the most small ones, then tests the most held-in driving ({}; gyro-choice.csv). The tests play no part. The rest of the model is the paper configuration's.",
                 rows.len(),
                 rows[*kept].candidate
             ),

@@ -35,7 +35,7 @@
 //!
 //! | path | pairs per register | forward sums | activation | backward sums | gradient | loss only | of which FMA-class (gradient / loss) |
 //! |---|---|---|---|---|---|---|---|
-//! | AVX-512 f64 | 8 | `I + 1` | 18 | `4 + I` | `2 I + 23` | `I + 19` | - |
+//! | AVX-512 f64 | 8 | `I + 1` | 18 | `4 + I` | `2 I + 23` | `I + 19` | `2 I + 16` / `I + 14` |
 //! | AVX2 f64 | 4 | `I + 1` | 18 + `vdivpd` | `4 + I` | `2 I + 24` | `I + 20` | `2 I + 14` / `I + 12` |
 //! | AVX2 f32 | 8 | `I + 1` | 14 + `vdivps` | `4 + I` | `2 I + 20` | `I + 16` | `2 I + 10` / `I + 8` |
 //!
@@ -47,6 +47,12 @@
 //! reduction's add and subtractions, the integer exponent steps and plain adds go to the other
 //! pipes and the division to the divider. Two FMA-class instructions per cycle is therefore the
 //! kernels' limit on AVX2: 2.25 cycles per pair for f64 with `I = 2`, 0.88 cycles for f32.
+//! On AVX-512 (f64: the activation's 13 FMA-class steps are the reduction's two, the
+//! polynomial's five, `vscalefpd`, `1 + 2^y` and two Newton steps of two; `vrcp14pd` and the
+//! table's permute not counted) a Zen 5 core issues 512-bit FMAs as fast as 256-bit ones (7.0e9
+//! per second on one core of the 2026-12-25 host), so the limit per pair halves. The AVX-512
+//! f32 path has the sums in 512-bit registers (`2 I + 3` / `I + 1` FMA-class per 16 pairs) and
+//! the AVX2 f32 activation on each 256-bit half (14 FMA-class).
 //!
 //! How the AVX2 activations got there (each step measured with
 //! `benches/programs/kernel_roofline.rs`, BENCHMARKS.md): a polynomial in Horner's scheme
@@ -549,16 +555,61 @@ pub mod avx512 {
         out
     }
 
-    /// [`half_one_minus_tanh8`] on each lane vector of a block: the activation of the AVX-512
-    /// kernels, which take the argument unscaled (`SCALE = 1`).
+    /// [`half_one_minus_tanh8`] on each lane vector of a block, step for step (so bit for
+    /// bit): the activation of the AVX-512 kernels, which take the argument unscaled (`SCALE =
+    /// 1`). The block's four registers go through each step together, as in
+    /// [`super::avx2::half_one_minus_tanh_block`]: the thirteen dependent steps of one register
+    /// (reduction, Horner's five multiply-adds, the scaled multiply-add, two Newton steps of two)
+    /// have three independent chains beside them. One register at a time, the loss-only kernel
+    /// waited on that chain and was slower than the loss and gradient kernel (132 against 109
+    /// us on `kernel_roofline`'s first case, AMD EPYC with AVX-512).
     ///
     /// # Safety
     /// The CPU must support AVX-512F and AVX-512DQ.
     #[inline]
     #[target_feature(enable = "avx512f,avx512dq")]
     pub unsafe fn half_one_minus_tanh_block(a: &[V; super::BLOCK], q: &mut [V; super::BLOCK]) {
-        for (a, q) in a.iter().zip(q.iter_mut()) {
-            *q = half_one_minus_tanh8(a);
+        const R: usize = super::BLOCK;
+        let src = a.as_ptr() as *const f64;
+        let dst = q.as_mut_ptr() as *mut f64;
+        let one = _mm512_set1_pd(1.0);
+        let c = _mm512_set1_pd(2.0 * LOG2E);
+        let magic = _mm512_set1_pd(ROUND_MAGIC_16);
+        let (hi, lo) = (_mm512_set1_pd(TANH_CLAMP), _mm512_set1_pd(-TANH_CLAMP));
+        let mut kb = [_mm512_setzero_pd(); R];
+        let mut k = [_mm512_setzero_pd(); R];
+        let mut u = [_mm512_setzero_pd(); R];
+        for r in 0..R {
+            // The same clamp as half_one_minus_tanh8 (NaN goes on as NaN).
+            let x = _mm512_max_pd(lo, _mm512_min_pd(hi, _mm512_loadu_pd(src.add(LANES * r))));
+            kb[r] = _mm512_fmadd_pd(x, c, magic);
+            k[r] = _mm512_sub_pd(kb[r], magic);
+            u[r] = _mm512_fmsub_pd(x, c, k[r]);
+        }
+        let mut p = [_mm512_set1_pd(EXP2_32_POLY[5]); R];
+        for coef in EXP2_32_POLY[..5].iter().rev() {
+            let coef = _mm512_set1_pd(*coef);
+            for r in 0..R {
+                p[r] = _mm512_fmadd_pd(p[r], u[r], coef);
+            }
+        }
+        let tlo = _mm512_loadu_pd(EXP2_TABLE.as_ptr());
+        let thi = _mm512_loadu_pd(EXP2_TABLE.as_ptr().add(8));
+        let mut d = [_mm512_setzero_pd(); R];
+        let mut s = [_mm512_setzero_pd(); R];
+        for r in 0..R {
+            let t = _mm512_permutex2var_pd(tlo, _mm512_castpd_si512(kb[r]), thi);
+            d[r] = _mm512_fmadd_pd(_mm512_scalef_pd(t, k[r]), p[r], one);
+            s[r] = _mm512_rcp14_pd(d[r]);
+        }
+        for _ in 0..2 {
+            for r in 0..R {
+                let e = _mm512_fnmadd_pd(d[r], s[r], one);
+                s[r] = _mm512_fmadd_pd(s[r], e, s[r]);
+            }
+        }
+        for (r, s) in s.iter().enumerate() {
+            _mm512_storeu_pd(dst.add(LANES * r), *s);
         }
     }
 
@@ -895,6 +946,45 @@ mod tests {
             let x = (k as f64 - 10_000.0) * 0.002_7;
             assert!(t(x).abs() <= 1.0, "|tanh({x})| > 1");
             assert!(t(x).is_finite());
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx512_block_is_tanh8_lane_for_lane() {
+        if crate::simd::Avx512::detect().is_none() {
+            eprintln!("skipped: this CPU has no AVX-512");
+            return;
+        }
+        // The lock-step block and the one-register function give the same bits on every lane.
+        let values: Vec<f64> = (0..4000)
+            .map(|k| (k as f64 - 2000.0) * 0.011_3)
+            .chain([
+                0.0,
+                -0.0,
+                1e-300,
+                19.1,
+                -19.1,
+                25.0,
+                -1e300,
+                f64::INFINITY,
+                f64::NAN,
+            ])
+            .collect();
+        for chunk in values.chunks(LANES * BLOCK) {
+            let block: [V; BLOCK] = std::array::from_fn(|k| {
+                std::array::from_fn(|l| chunk.get(k * LANES + l).copied().unwrap_or(0.5))
+            });
+            let mut q = [[0.0; LANES]; BLOCK];
+            // SAFETY: the features were detected above.
+            unsafe { avx512::half_one_minus_tanh_block(&block, &mut q) };
+            for k in 0..BLOCK {
+                // SAFETY: as above.
+                let one = unsafe { avx512::half_one_minus_tanh8(&block[k]) };
+                for l in 0..LANES {
+                    assert_eq!(q[k][l].to_bits(), one[l].to_bits(), "x = {}", block[k][l]);
+                }
+            }
         }
     }
 
