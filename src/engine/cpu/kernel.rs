@@ -161,6 +161,20 @@ pub trait Activation<T: Real, const L: usize>: Copy {
     const SCALE: f64;
     /// `s = (1 - tanh(y / SCALE)) / 2` of every lane of the block `y`, written to `s`.
     fn half_one_minus_tanh(self, y: &[[T; L]; BLOCK], s: &mut [[T; L]; BLOCK]);
+
+    /// `out = v s + out` (one fused multiply-add) on every lane of the block: a hidden unit's
+    /// term of the output. The default is the loop over the lanes; the wide paths override it
+    /// with multiply-adds of their width, the same results: LLVM had vectorised that loop in
+    /// 128-bit pieces with shuffles and stack spills there (`perf annotate` of
+    /// `kernel_roofline`; the AVX-512 f64 loss took longer than its loss and gradient).
+    #[inline(always)]
+    fn mul_add_block(self, v: T, s: &[[T; L]; BLOCK], out: &mut [[T; L]; BLOCK]) {
+        for k in 0..BLOCK {
+            for l in 0..L {
+                out[k][l] = v.mul_add(s[k][l], out[k][l]);
+            }
+        }
+    }
 }
 
 /// The portable activation, for any processor: [`tanh`] lane by lane in f64,
@@ -238,11 +252,12 @@ pub fn half_one_minus_tanh_f32(y: f32) -> f32 {
     1.0 / p.mul_add(scale, 1.0)
 }
 
-/// The wide activations, one impl per (token, element type): the token's `SCALE` and the
-/// function of [`avx2`] or [`avx512`] it runs on a block.
+/// The wide activations, one impl per (token, element type): the token's `SCALE`, the
+/// function of [`avx2`] or [`avx512`] it runs on a block, and the block multiply-add of its
+/// width ([`Activation::mul_add_block`]).
 #[cfg(target_arch = "x86_64")]
 macro_rules! wide_activation {
-    ($token:ty, $t:ty, $l:expr, $scale:expr, $run:expr $(,)?) => {
+    ($token:ty, $t:ty, $l:expr, $scale:expr, $run:expr, $mul_add:expr $(,)?) => {
         impl Activation<$t, $l> for $token {
             const SCALE: f64 = $scale;
             #[inline(always)]
@@ -250,6 +265,11 @@ macro_rules! wide_activation {
                 // SAFETY: a token exists only where the features of the function it runs were
                 // detected (an AVX-512 token also proves AVX2 and FMA).
                 unsafe { $run(y, s) }
+            }
+            #[inline(always)]
+            fn mul_add_block(self, v: $t, s: &[[$t; $l]; BLOCK], out: &mut [[$t; $l]; BLOCK]) {
+                // SAFETY: as above.
+                unsafe { $mul_add(v, s, out) }
             }
         }
     };
@@ -262,6 +282,7 @@ wide_activation!(
     LANES,
     1.0,
     avx512::half_one_minus_tanh_block,
+    avx512::mul_add_block,
 );
 #[cfg(target_arch = "x86_64")]
 wide_activation!(
@@ -270,6 +291,7 @@ wide_activation!(
     LANES_F32,
     Y_SCALE,
     avx2::half_one_minus_tanh_block_f32,
+    avx512::mul_add_block_f32,
 );
 #[cfg(target_arch = "x86_64")]
 wide_activation!(
@@ -278,6 +300,7 @@ wide_activation!(
     LANES,
     Y_SCALE,
     avx2::half_one_minus_tanh_block,
+    avx2::mul_add_block,
 );
 #[cfg(target_arch = "x86_64")]
 wide_activation!(
@@ -286,6 +309,7 @@ wide_activation!(
     LANES_F32,
     Y_SCALE,
     avx2::half_one_minus_tanh_block_f32,
+    avx2::mul_add_block_f32,
 );
 
 #[cfg(target_arch = "x86_64")]
@@ -424,6 +448,47 @@ pub mod avx2 {
             let scale = _mm256_castsi256_ps(_mm256_slli_epi32::<23>(e));
             let d = _mm256_fmadd_ps(p[r], scale, one);
             _mm256_storeu_ps(dst.add(8 * r), _mm256_div_ps(one, d));
+        }
+    }
+
+    /// `out = v s + out` on every lane of a block ([`super::Activation::mul_add_block`]): two
+    /// 256-bit fused multiply-adds per lane vector of eight.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn mul_add_block(v: f64, s: &[V; BLOCK], out: &mut [V; BLOCK]) {
+        let v = _mm256_set1_pd(v);
+        for (s, o) in s.iter().zip(out.iter_mut()) {
+            for h in 0..2 {
+                let r = _mm256_fmadd_pd(
+                    v,
+                    _mm256_loadu_pd(s.as_ptr().add(4 * h)),
+                    _mm256_loadu_pd(o.as_ptr().add(4 * h)),
+                );
+                _mm256_storeu_pd(o.as_mut_ptr().add(4 * h), r);
+            }
+        }
+    }
+
+    /// [`mul_add_block`] in f32: two 256-bit fused multiply-adds per lane vector of 16.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn mul_add_block_f32(v: f32, s: &[V32; BLOCK], out: &mut [V32; BLOCK]) {
+        let v = _mm256_set1_ps(v);
+        for (s, o) in s.iter().zip(out.iter_mut()) {
+            for h in 0..2 {
+                let r = _mm256_fmadd_ps(
+                    v,
+                    _mm256_loadu_ps(s.as_ptr().add(8 * h)),
+                    _mm256_loadu_ps(o.as_ptr().add(8 * h)),
+                );
+                _mm256_storeu_ps(o.as_mut_ptr().add(8 * h), r);
+            }
         }
     }
 
@@ -613,6 +678,39 @@ pub mod avx512 {
         }
     }
 
+    /// `out = v s + out` on every lane of a block, one 512-bit fused multiply-add per lane
+    /// vector ([`super::Activation::mul_add_block`]).
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn mul_add_block(v: f64, s: &[V; super::BLOCK], out: &mut [V; super::BLOCK]) {
+        let v = _mm512_set1_pd(v);
+        for (s, o) in s.iter().zip(out.iter_mut()) {
+            let r = _mm512_fmadd_pd(v, _mm512_loadu_pd(s.as_ptr()), _mm512_loadu_pd(o.as_ptr()));
+            _mm512_storeu_pd(o.as_mut_ptr(), r);
+        }
+    }
+
+    /// [`mul_add_block`] in f32: one 512-bit fused multiply-add per lane vector of 16.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F.
+    #[inline]
+    #[target_feature(enable = "avx512f")]
+    pub unsafe fn mul_add_block_f32(
+        v: f32,
+        s: &[super::V32; super::BLOCK],
+        out: &mut [super::V32; super::BLOCK],
+    ) {
+        let v = _mm512_set1_ps(v);
+        for (s, o) in s.iter().zip(out.iter_mut()) {
+            let r = _mm512_fmadd_ps(v, _mm512_loadu_ps(s.as_ptr()), _mm512_loadu_ps(o.as_ptr()));
+            _mm512_storeu_ps(o.as_mut_ptr(), r);
+        }
+    }
+
     /// [`tanh8`] of one value (for tests).
     ///
     /// # Safety
@@ -727,12 +825,7 @@ pub fn gradient_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, 
             for k in 0..BLOCK {
                 tb[k].0 = t[k];
             }
-            let vh = minus_two * vh;
-            for k in 0..BLOCK {
-                for l in 0..L {
-                    out[k][l] = vh.mul_add(t[k][l], out[k][l]);
-                }
-            }
+            act.mul_add_block(minus_two * vh, &t, &mut out);
         }
         let mut e = Aligned([zero; BLOCK]);
         for k in 0..BLOCK {
@@ -826,12 +919,7 @@ pub fn loss_chunk<T: Real, const L: usize, const I: usize, A: Activation<T, L>>(
             let a = Aligned(pre_activation(scale, row, bh, &xv));
             let mut t = Aligned([zero; BLOCK]);
             act.half_one_minus_tanh(&a, &mut t);
-            let vh = minus_two * vh;
-            for k in 0..BLOCK {
-                for l in 0..L {
-                    out[k][l] = vh.mul_add(t[k][l], out[k][l]);
-                }
-            }
+            act.mul_add_block(minus_two * vh, &t, &mut out);
         }
         for k in 0..BLOCK {
             let y: [T; L] = lanes(chunk.y, base, k);
@@ -946,6 +1034,47 @@ mod tests {
             let x = (k as f64 - 10_000.0) * 0.002_7;
             assert!(t(x).abs() <= 1.0, "|tanh({x})| > 1");
             assert!(t(x).is_finite());
+        }
+    }
+
+    /// The wide block multiply-adds against the lane loop, bit for bit, in f64 and f32.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn wide_mul_add_blocks_are_the_lane_loop() {
+        fn check<T: Real, const L: usize, A: Activation<T, L>>(act: A, name: &str) {
+            let val =
+                |k: usize, l: usize, c: f64| T::from_f64(((k * L + l) as f64 * c).sin() * 3.0);
+            let s: [[T; L]; BLOCK] =
+                std::array::from_fn(|k| std::array::from_fn(|l| val(k, l, 0.37)));
+            let start: [[T; L]; BLOCK] =
+                std::array::from_fn(|k| std::array::from_fn(|l| val(k, l, 1.91)));
+            for v in [-2.0, -0.3, 0.0, 1.7] {
+                let v = T::from_f64(v);
+                let (mut wide, mut lanes) = (start, start);
+                act.mul_add_block(v, &s, &mut wide);
+                for k in 0..BLOCK {
+                    for l in 0..L {
+                        lanes[k][l] = v.mul_add(s[k][l], lanes[k][l]);
+                    }
+                }
+                for k in 0..BLOCK {
+                    for l in 0..L {
+                        assert_eq!(
+                            wide[k][l].to_f64().to_bits(),
+                            lanes[k][l].to_f64().to_bits(),
+                            "{name}"
+                        );
+                    }
+                }
+            }
+        }
+        if let Some(t) = crate::simd::Avx2Fma::detect() {
+            check::<f64, LANES, _>(t, "avx2 f64");
+            check::<f32, LANES_F32, _>(t, "avx2 f32");
+        }
+        if let Some(t) = crate::simd::Avx512::detect() {
+            check::<f64, LANES, _>(t, "avx512 f64");
+            check::<f32, LANES_F32, _>(t, "avx512 f32");
         }
     }
 
