@@ -179,11 +179,45 @@ fn the_gyro_sensor_kept_is_the_one_whose_tuning_finds_most_gyro_biases_on_the_he
         .find(|e| e.spec.name == "yaw_rate")
         .unwrap();
     assert_eq!(*yaw, [&bad, &good][kept].clone());
-    // Compared at the first envelope factor, the kept one then tuned over every factor.
+    // Compared at the first envelope factor and one noise draw per held-in log (each draw
+    // injects `onsets` biases per log), the kept one then tuned over every factor and draw.
+    assert!(grid.draws > 1);
     assert!(rows.iter().all(|c| c.row.envelope == grid.envelopes[0]));
+    assert!(rows
+        .iter()
+        .all(|c| c.row.target_runs == grid.onsets * held.len()));
     let t = cal.tuning.as_ref().unwrap();
     assert_eq!(t.rows.len(), 8);
-    assert!(t.rows.contains(&rows[kept].row), "{rows:?}");
+    assert!(t
+        .rows
+        .iter()
+        .all(|r| r.target_runs == grid.onsets * held.len() * grid.draws));
+    assert!(t.rows.iter().any(|r| (r.window, r.tolerance, r.envelope)
+        == (
+            rows[kept].row.window,
+            rows[kept].row.tolerance,
+            rows[kept].row.envelope
+        )));
+    // At one draw the kept candidate's comparison is one of the tuning's own rows.
+    let one = TuningGrid {
+        draws: 1,
+        ..grid.clone()
+    };
+    let (_, cal1, rows1, kept1) = choose_gyro_sensor_on(
+        &s.model,
+        &[bad.clone(), good.clone()],
+        g,
+        &s.logs,
+        &held,
+        &cfg,
+        &one,
+    )
+    .unwrap();
+    assert_eq!((kept1, &rows1), (kept, &rows));
+    assert!(
+        cal1.tuning.unwrap().rows.contains(&rows[kept].row),
+        "{rows:?}"
+    );
     // Two equal candidates: the first.
     let (_, _, _, kept) = choose_gyro_sensor_on(
         &s.model,
