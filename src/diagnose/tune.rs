@@ -11,7 +11,8 @@
 //! *held-in* logs: fault-free logs that are neither fit logs nor test manoeuvres or test
 //! conditions (for the built-in car, the extended training set's runs outside the paper's set:
 //! braking and throttle in bends at 45, 95 and 120 km/h, friction 0.6-1.0, mass x0.8-x1.15;
-//! [`crate::experiments::diagnosis::held_in_logs`]), with the sensors' typical noise. The rule:
+//! [`crate::experiments::diagnosis::held_in_logs`]), with the sensors' typical noise
+//! ([`TuningGrid::draws`] seeded draws per log, three by default). The rule:
 //!
 //! 1. **Thresholds**: for every candidate (envelope factor, window, tolerance), each residual's
 //!    threshold is the
