@@ -6,9 +6,10 @@
 //! 1. fits the physical relations' coefficients ([`super::residual::fit_coefficients`]);
 //! 2. fits each residual's error model ([`super::detect::ErrorModel`]) by least squares of the
 //!    squared residual on the squared excitations (coefficients kept non-negative), its floor
-//!    the calmest quarter's error; while the yaw-rate estimator is outside what it learned the
-//!    yaw residuals' sigma is widened by [`CalibrationConfig::envelope`] and is at least three
-//!    times that estimator's own validation error ([`yaw_validation_sigma`]);
+//!    the calmest quarter's error; while the yaw-rate estimator is outside what it learned
+//!    every residual's sigma is widened by [`CalibrationConfig::envelope`], and the yaw
+//!    residuals' is at least three times that estimator's own validation error
+//!    ([`yaw_validation_sigma`]);
 //! 3. sets each residual's CUSUM threshold to the largest of Siegmund's threshold for the
 //!    stated false-alarm rate ([`super::detect::siegmund_threshold`], shared among the 18
 //!    one-sided sums), [`CalibrationConfig::margin`] times the largest fault-free statistic
