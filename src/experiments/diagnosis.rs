@@ -206,8 +206,9 @@ pub fn choose_gyro_sensor(
 /// logs, then the most small ones, then the most held-in driving tested (the tuning's own
 /// rule); the first on a tie. No test log plays a part. The candidates are compared at the
 /// grid's first envelope factor and one noise draw per held-in log (a ninth of the cost of the
-/// whole grid at three draws); the kept one is then tuned over every factor and draw. Returns the model with the kept estimator, its calibration over
-/// the whole grid, and each candidate's comparison.
+/// whole grid at three draws); the kept one is then tuned over every factor and draw. Returns
+/// the model with the kept estimator, its calibration over the whole grid, and each
+/// candidate's comparison.
 pub fn choose_gyro_sensor_on(
     model: &IntegratedModel,
     candidates: &[crate::estimators::integrated::TrainedEstimator],
@@ -289,7 +290,7 @@ pub fn choose_gyro_sensor_on(
         })
         .collect();
     let (m, mut cal, _) = calibrated.into_iter().nth(i).expect("kept is an index");
-    if grid.envelopes.len() > 1 || grid.draws > 1 {
+    if compare != *grid {
         cal = tune::calibrate_tuned(
             ResidualSet::Network,
             Some(&m),

@@ -625,9 +625,9 @@ pub mod avx512 {
     /// 1`). The block's four registers go through each step together, as in
     /// [`super::avx2::half_one_minus_tanh_block`]: the thirteen dependent steps of one register
     /// (reduction, Horner's five multiply-adds, the scaled multiply-add, two Newton steps of two)
-    /// have three independent chains beside them. One register at a time, the loss-only kernel
-    /// waited on that chain and was slower than the loss and gradient kernel (132 against 109
-    /// us on `kernel_roofline`'s first case, AMD EPYC with AVX-512).
+    /// have three independent chains beside them. Against one register at a time it gained
+    /// 0-11 % (`kernel_roofline`, AMD EPYC Zen 5); why the loss-only kernel was slower than the
+    /// loss and gradient kernel was another thing ([`super::Activation::mul_add_block`]).
     ///
     /// # Safety
     /// The CPU must support AVX-512F and AVX-512DQ.
@@ -1041,7 +1041,10 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn wide_mul_add_blocks_are_the_lane_loop() {
-        fn check<T: Real, const L: usize, A: Activation<T, L>>(act: A, name: &str) {
+        fn check<T: Real, const L: usize, A: Activation<T, L>>(act: A, name: &str)
+        where
+            Portable: Activation<T, L>,
+        {
             let val =
                 |k: usize, l: usize, c: f64| T::from_f64(((k * L + l) as f64 * c).sin() * 3.0);
             let s: [[T; L]; BLOCK] =
@@ -1052,11 +1055,8 @@ mod tests {
                 let v = T::from_f64(v);
                 let (mut wide, mut lanes) = (start, start);
                 act.mul_add_block(v, &s, &mut wide);
-                for k in 0..BLOCK {
-                    for l in 0..L {
-                        lanes[k][l] = v.mul_add(s[k][l], lanes[k][l]);
-                    }
-                }
+                // The trait's default, the lane loop.
+                Portable.mul_add_block(v, &s, &mut lanes);
                 for k in 0..BLOCK {
                     for l in 0..L {
                         assert_eq!(
