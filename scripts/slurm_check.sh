@@ -115,7 +115,10 @@ for _ in $(seq 600); do
     [ "$state" = RUNNING ] && [ "$rows" -ge 1 ] && break
     sleep 0.2
 done
-[ "$state" = RUNNING ] || { say "task 2 never ran long enough to be preempted ($state)"; exit 1; }
+[ "$state" = RUNNING ] || {
+    say "task 2 was not caught running with a network saved (state '${state:-gone}', $rows rows):"
+    say "it must outlast the README's --checkpoint; raise the scan's size there"
+    cat scan-2.log 2>/dev/null || true; squeue || true; tail -5 "$W"/log/slurmd.log || true; exit 1; }
 before=$rows
 say "task 2 running with $before networks saved: scancel --signal=TERM ${job}_2"
 scancel --signal=TERM "${job}_2"
