@@ -25,10 +25,18 @@ With --structure it prints instead, for every test log in --logs, the total and 
 eq. 1's structure alone (1, ax, ay, ax*ay: the grey-box estimator's physical part, without its
 residual network) fitted by least squares on the training manoeuvres.
 
+With --phases it prints, for the --test log, where each wheel's error lies: per segment of the
+test's manoeuvre file (assets/manoeuvres/TEST.toml, segments that end after a time), the RMS
+and mean error and the share of the squared error of eq. 1's structure fitted on the training
+manoeuvres, beside the same structure fitted on the test log itself. A phase that both fits
+miss alike (gear shifts, pitch transients) is beyond any static map of (ax, ay); one that only
+the training fit misses is what the training manoeuvres do not cover.
+
 Compare the networks' figures in out/report.md (Table 3 and Table 5). Reads the logs that
 `vestim reproduce --out OUT` writes:
 
     python3 scripts/fz_static_map_floor.py --logs out/logs [--test cease] [--max] [--seed 1] [--draws 20]
+    python3 scripts/fz_static_map_floor.py --logs out/logs --test cease --phases
 """
 import argparse, csv, os
 
@@ -87,7 +95,7 @@ def eq5(log, rng):
 def structure_table(folder):
     train = [load(os.path.join(folder, n + ".csv")) for n in ["slalom", "velocity_profile"]]
     tests = sorted(f[:-4] for f in os.listdir(folder) if f.endswith(".csv") and f[:-4] not in ("slalom", "velocity_profile"))
-    cols = lambda l: np.column_stack([np.ones_like(l["ax"]), l["ax"] / 10.0, l["ay"] / 10.0, l["ax"] * l["ay"] / 100.0])
+    cols = eq1_columns
     print("wheel test                           total %   max %   [eq. 1's structure fitted on the training logs]")
     for w in WHEELS:
         c = np.linalg.lstsq(np.vstack([cols(l) for l in train]), np.concatenate([l["fz_" + w] for l in train]), rcond=None)[0]
@@ -95,6 +103,53 @@ def structure_table(folder):
             t = load(os.path.join(folder, n + ".csv"))
             e, y = cols(t) @ c, t["fz_" + w]
             print(f"{w:>5} {n:<30} {total_pct(e, y):8.2f} {max_pct(e, y):7.2f}")
+
+
+def eq1_columns(l):
+    return np.column_stack([np.ones_like(l["ax"]), l["ax"] / 10.0, l["ay"] / 10.0, l["ax"] * l["ay"] / 100.0])
+
+
+def segments(test):
+    """(name, start, end) of each segment of assets/manoeuvres/TEST.toml, in s."""
+    import tomllib
+
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "assets", "manoeuvres", test + ".toml")
+    if not os.path.isfile(path):
+        raise SystemExit(f"--phases: no manoeuvre file {path} for --test {test}")
+    with open(path, "rb") as f:
+        m = tomllib.load(f)
+    out, t = [], 0.0
+    for seg in m.get("segment", []):
+        d = seg.get("until", {}).get("time")
+        if d is None:
+            raise SystemExit(f"--phases: segment {seg.get('name')!r} of {path} does not end after a time")
+        out.append((seg.get("name", "?"), t, t + d))
+        t += d
+    return out
+
+
+def phase_table(folder, test):
+    train = [load(os.path.join(folder, n + ".csv")) for n in ["slalom", "velocity_profile"]]
+    log = load(os.path.join(folder, test + ".csv"))
+    t = log["t"]
+    segs = segments(test)
+    print(f"[eq. 1's structure on {test}: fitted on the training manoeuvres (train) and on {test} itself (self); error in N]")
+    for w in WHEELS:
+        y = log["fz_" + w]
+        c = np.linalg.lstsq(np.vstack([eq1_columns(l) for l in train]), np.concatenate([l["fz_" + w] for l in train]), rcond=None)[0]
+        cs = np.linalg.lstsq(eq1_columns(log), y, rcond=None)[0]
+        e, es = eq1_columns(log) @ c - y, eq1_columns(log) @ cs - y
+        print(f"{w}: total error train {total_pct(e + y, y):.2f} %, self {total_pct(es + y, y):.2f} %")
+        print("   from    to  train rms   mean  share   self rms  share   segment")
+        for name, a, b in segs:
+            m = (t >= a - 1e-9) & (t < b - 1e-9)
+            if not m.any():
+                continue
+            rms = lambda v: np.sqrt(np.mean(v[m] ** 2))
+            print(
+                f"  {a:5.1f} {b:5.1f} {rms(e):10.1f} {np.mean(e[m]):6.1f} {np.sum(e[m] ** 2) / np.sum(e ** 2):6.2f}"
+                f" {rms(es):10.1f} {np.sum(es[m] ** 2) / np.sum(es ** 2):6.2f}   {name}"
+            )
 
 
 def main():
@@ -106,7 +161,10 @@ def main():
     ap.add_argument("--test", default="double_lane_change", help="test log to judge (a file name in --logs, without .csv)")
     ap.add_argument("--max", action="store_true", help="also the max error: training fit and minimax fit on the test log")
     ap.add_argument("--structure", action="store_true", help="eq. 1's structure fitted on the training logs, judged on every test log")
+    ap.add_argument("--phases", action="store_true", help="where eq. 1's structure errs on --test, per segment of its manoeuvre file")
     a = ap.parse_args()
+    if a.phases:
+        return phase_table(a.logs, a.test)
     if a.structure:
         return structure_table(a.logs)
     logs = {n: load(os.path.join(a.logs, n + ".csv")) for n in ["slalom", "velocity_profile", a.test]}

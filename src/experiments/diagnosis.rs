@@ -234,6 +234,17 @@ pub fn choose_gyro_sensor_on(
         draws: 1,
         ..grid.clone()
     };
+    let tune_on = |m: &IntegratedModel, g: &TuningGrid| {
+        tune::calibrate_tuned(
+            ResidualSet::Network,
+            Some(m),
+            geometry,
+            fit_logs,
+            held_in,
+            cfg,
+            g,
+        )
+    };
     let calibrated: Vec<(IntegratedModel, Calibration, tune::TuningRow)> = candidates
         .par_iter()
         .map(|c| {
@@ -250,15 +261,7 @@ pub fn choose_gyro_sensor_on(
                 .collect();
             let m = IntegratedModel::new(estimators, model.metadata.clone())
                 .map_err(|e| DiagnoseError::Calibration(e.to_string()))?;
-            let cal = tune::calibrate_tuned(
-                ResidualSet::Network,
-                Some(&m),
-                geometry,
-                fit_logs,
-                held_in,
-                cfg,
-                &compare,
-            )?;
+            let cal = tune_on(&m, &compare)?;
             let row = cal
                 .tuning
                 .as_ref()
@@ -291,15 +294,7 @@ pub fn choose_gyro_sensor_on(
         .collect();
     let (m, mut cal, _) = calibrated.into_iter().nth(i).expect("kept is an index");
     if compare != *grid {
-        cal = tune::calibrate_tuned(
-            ResidualSet::Network,
-            Some(&m),
-            geometry,
-            fit_logs,
-            held_in,
-            cfg,
-            grid,
-        )?;
+        cal = tune_on(&m, grid)?;
     }
     Ok((m, cal, rows, i))
 }
