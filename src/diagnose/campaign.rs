@@ -40,7 +40,10 @@ pub struct CampaignConfig {
     pub kinds: Vec<FaultKind>,
     /// Every other size of the default grid only (the quick campaign).
     pub coarse: bool,
-    /// Noise draws of each fault-free test log.
+    /// Noise draws of each fault-free test log. The full campaign's 150 give 5.2 h of
+    /// fault-free driving per residual set, in which the target of at most 1 false alarm per
+    /// hour allows 5; with 30 draws (1.03 h, the campaign before) one alarm more or less
+    /// decided it.
     pub fault_free_draws: usize,
     /// Threshold scales of the ROC curves (1 = calibrated).
     pub threshold_scales: Vec<f64>,
@@ -58,7 +61,7 @@ impl CampaignConfig {
             sensors: Sensor::ALL.to_vec(),
             kinds: FaultKind::ALL.to_vec(),
             coarse: false,
-            fault_free_draws: 30,
+            fault_free_draws: 150,
             threshold_scales: vec![0.25, 0.35, 0.5, 0.7, 0.85, 1.0, 1.2, 1.5, 2.0, 3.0],
             spike_rate: super::scenario::DEFAULT_SPIKE_RATE,
         }
