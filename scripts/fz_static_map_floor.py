@@ -95,13 +95,12 @@ def eq5(log, rng):
 def structure_table(folder):
     train = [load(os.path.join(folder, n + ".csv")) for n in ["slalom", "velocity_profile"]]
     tests = sorted(f[:-4] for f in os.listdir(folder) if f.endswith(".csv") and f[:-4] not in ("slalom", "velocity_profile"))
-    cols = eq1_columns
     print("wheel test                           total %   max %   [eq. 1's structure fitted on the training logs]")
     for w in WHEELS:
-        c = np.linalg.lstsq(np.vstack([cols(l) for l in train]), np.concatenate([l["fz_" + w] for l in train]), rcond=None)[0]
+        c = np.linalg.lstsq(np.vstack([eq1_columns(l) for l in train]), np.concatenate([l["fz_" + w] for l in train]), rcond=None)[0]
         for n in tests:
             t = load(os.path.join(folder, n + ".csv"))
-            e, y = cols(t) @ c, t["fz_" + w]
+            e, y = eq1_columns(t) @ c, t["fz_" + w]
             print(f"{w:>5} {n:<30} {total_pct(e, y):8.2f} {max_pct(e, y):7.2f}")
 
 
@@ -137,8 +136,9 @@ def phase_table(folder, test):
     for w in WHEELS:
         y = log["fz_" + w]
         c = np.linalg.lstsq(np.vstack([eq1_columns(l) for l in train]), np.concatenate([l["fz_" + w] for l in train]), rcond=None)[0]
-        cs = np.linalg.lstsq(eq1_columns(log), y, rcond=None)[0]
-        e, es = eq1_columns(log) @ c - y, eq1_columns(log) @ cs - y
+        a = eq1_columns(log)
+        cs = np.linalg.lstsq(a, y, rcond=None)[0]
+        e, es = a @ c - y, a @ cs - y
         print(f"{w}: total error train {total_pct(e + y, y):.2f} %, self {total_pct(es + y, y):.2f} %")
         print("   from    to  train rms   mean  share   self rms  share   segment")
         for name, a, b in segs:

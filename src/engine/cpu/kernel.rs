@@ -581,48 +581,22 @@ pub mod avx512 {
 
     /// `q = (1 - tanh x) / 2 = 1 / (1 + 2^y)` for eight lanes: [`tanh8`] without its last
     /// step `1 - 2 q` (18 instructions), which the kernels fold into the output weights.
-    /// `q` is in `[0, 1]`; its absolute error is half that of [`tanh8`].
+    /// `q` is in `[0, 1]`; its absolute error is half that of [`tanh8`]. One register through
+    /// [`half_one_minus_tanh_block`] (for tests: the kernels run whole blocks).
     ///
     /// # Safety
     /// The CPU must support AVX-512F and AVX-512DQ.
     #[inline]
     #[target_feature(enable = "avx512f,avx512dq")]
     pub unsafe fn half_one_minus_tanh8(a: &V) -> V {
-        let x = _mm512_loadu_pd(a.as_ptr());
-        let one = _mm512_set1_pd(1.0);
-        // Clamp to [-19.1, 19.1]; (v)minpd and (v)maxpd return their second operand when one
-        // is NaN, so NaN goes on as NaN. (`vrangepd` would clamp in one instruction, but it
-        // returns the number when one operand is a NaN.)
-        let x = _mm512_min_pd(_mm512_set1_pd(TANH_CLAMP), x);
-        let x = _mm512_max_pd(_mm512_set1_pd(-TANH_CLAMP), x);
-        let c = _mm512_set1_pd(2.0 * LOG2E);
-        let kb = _mm512_fmadd_pd(x, c, _mm512_set1_pd(ROUND_MAGIC_16));
-        // k = K / 16 exactly; u = y - k in [-1/32, 1/32] with one rounding.
-        let k = _mm512_sub_pd(kb, _mm512_set1_pd(ROUND_MAGIC_16));
-        let u = _mm512_fmsub_pd(x, c, k);
-        let mut p = _mm512_set1_pd(EXP2_32_POLY[5]);
-        for c in EXP2_32_POLY[..5].iter().rev() {
-            p = _mm512_fmadd_pd(p, u, _mm512_set1_pd(*c));
-        }
-        // The low four bits of kb's mantissa are j = K mod 16; vpermt2pd reads just those.
-        let lo = _mm512_loadu_pd(EXP2_TABLE.as_ptr());
-        let hi = _mm512_loadu_pd(EXP2_TABLE.as_ptr().add(8));
-        let t = _mm512_permutex2var_pd(lo, _mm512_castpd_si512(kb), hi);
-        // vscalefpd multiplies by 2^floor(k) = 2^n (exactly, as 2^n 2^(j/16) stays normal).
-        let d = _mm512_fmadd_pd(_mm512_scalef_pd(t, k), p, one);
-        let mut q = _mm512_rcp14_pd(d);
-        for _ in 0..2 {
-            let r = _mm512_fnmadd_pd(d, q, one);
-            q = _mm512_fmadd_pd(q, r, q);
-        }
-        let mut out = [0.0; LANES];
-        _mm512_storeu_pd(out.as_mut_ptr(), q);
-        out
+        let mut q = [[0.0; LANES]; super::BLOCK];
+        half_one_minus_tanh_block(&[*a; super::BLOCK], &mut q);
+        q[0]
     }
 
-    /// [`half_one_minus_tanh8`] on each lane vector of a block, step for step (so bit for
-    /// bit): the activation of the AVX-512 kernels, which take the argument unscaled (`SCALE =
-    /// 1`). The block's four registers go through each step together, as in
+    /// The steps of [`tanh8`] without `1 - 2 q` on each lane vector of a block: the activation
+    /// of the AVX-512 kernels, which take the argument unscaled (`SCALE = 1`). The block's four
+    /// registers go through each step together, as in
     /// [`super::avx2::half_one_minus_tanh_block`]: the thirteen dependent steps of one register
     /// (reduction, Horner's five multiply-adds, the scaled multiply-add, two Newton steps of two)
     /// have three independent chains beside them. Against one register at a time it gained
@@ -645,9 +619,12 @@ pub mod avx512 {
         let mut k = [_mm512_setzero_pd(); R];
         let mut u = [_mm512_setzero_pd(); R];
         for r in 0..R {
-            // The same clamp as half_one_minus_tanh8 (NaN goes on as NaN).
+            // Clamp to [-19.1, 19.1]; (v)minpd and (v)maxpd return their second operand when
+            // one is NaN, so NaN goes on as NaN. (`vrangepd` would clamp in one instruction,
+            // but it returns the number when one operand is a NaN.)
             let x = _mm512_max_pd(lo, _mm512_min_pd(hi, _mm512_loadu_pd(src.add(LANES * r))));
             kb[r] = _mm512_fmadd_pd(x, c, magic);
+            // k = K / 16 exactly; u = y - k in [-1/32, 1/32] with one rounding.
             k[r] = _mm512_sub_pd(kb[r], magic);
             u[r] = _mm512_fmsub_pd(x, c, k[r]);
         }
@@ -663,7 +640,9 @@ pub mod avx512 {
         let mut d = [_mm512_setzero_pd(); R];
         let mut s = [_mm512_setzero_pd(); R];
         for r in 0..R {
+            // The low four bits of kb's mantissa are j = K mod 16; vpermt2pd reads just those.
             let t = _mm512_permutex2var_pd(tlo, _mm512_castpd_si512(kb[r]), thi);
+            // vscalefpd multiplies by 2^floor(k) = 2^n (exactly, as 2^n 2^(j/16) stays normal).
             d[r] = _mm512_fmadd_pd(_mm512_scalef_pd(t, k[r]), p[r], one);
             s[r] = _mm512_rcp14_pd(d[r]);
         }
@@ -1085,7 +1064,8 @@ mod tests {
             eprintln!("skipped: this CPU has no AVX-512");
             return;
         }
-        // The lock-step block and the one-register function give the same bits on every lane.
+        // Every lane of a mixed block has the bits its value gets alone, broadcast through the
+        // block (half_one_minus_tanh8): the registers of the lock-step block do not interact.
         let values: Vec<f64> = (0..4000)
             .map(|k| (k as f64 - 2000.0) * 0.011_3)
             .chain([
