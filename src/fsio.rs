@@ -168,6 +168,16 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     if is_stdout(a) || is_stdout(b) || is_special(a) || is_special(b) {
         return false;
     }
+    #[cfg(unix)]
+    {
+        // Hard links: two names, one file.
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(x), Ok(y)) = (fs::metadata(a), fs::metadata(b)) {
+            if x.dev() == y.dev() && x.ino() == y.ino() {
+                return true;
+            }
+        }
+    }
     match (resolve(a), resolve(b)) {
         (Some(x), Some(y)) => x == y,
         _ => false,
@@ -450,13 +460,17 @@ pub fn atomic_write_bytes(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     atomic_write(path, |w| w.write_all(bytes))
 }
 
-/// The temporary sibling used while writing `path`: `.<name>.<pid>.tmp`.
+/// The temporary sibling used while writing `path`: `.<name>.<pid>.<n>.tmp`, with `n` counting
+/// this process's writes, so that two threads writing one path never share a file.
 fn temp_path(path: &Path) -> PathBuf {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static WRITES: AtomicU64 = AtomicU64::new(0);
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+    let n = WRITES.fetch_add(1, Ordering::Relaxed);
+    path.with_file_name(format!(".{name}.{}.{n}.tmp", std::process::id()))
 }
 
 #[cfg(test)]
@@ -476,7 +490,7 @@ mod tests {
         atomic_write_bytes(&p, b"first").unwrap();
         atomic_write_bytes(&p, b"second").unwrap();
         assert_eq!(fs::read(&p).unwrap(), b"second");
-        assert!(!temp_path(&p).exists());
+        assert_eq!(leftovers(&dir), Vec::<String>::new());
     }
 
     #[test]
@@ -490,6 +504,37 @@ mod tests {
         });
         assert!(err.is_err());
         assert_eq!(fs::read(&p).unwrap(), b"old");
-        assert!(!temp_path(&p).exists());
+        assert_eq!(leftovers(&dir), Vec::<String>::new());
+    }
+
+    /// Temporary files left in `dir`.
+    fn leftovers(dir: &Path) -> Vec<String> {
+        fs::read_dir(dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect()
+    }
+
+    #[test]
+    fn temporary_names_differ_per_write() {
+        let p = Path::new("x/a.csv");
+        assert_ne!(temp_path(p), temp_path(p));
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_hard_link_to_an_input_is_the_same_file() {
+        let dir = scratch("link");
+        let a = dir.join("in.csv");
+        let b = dir.join("other-name.csv");
+        let _ = fs::remove_file(&b);
+        atomic_write_bytes(&a, b"t\n").unwrap();
+        fs::hard_link(&a, &b).unwrap();
+        assert!(same_file(&a, &b));
+        let e = refuse_output_over_input("--out", &b, &[("--data", &a)]).unwrap_err();
+        assert!(e.to_string().contains("would replace the input"), "{e}");
+        assert!(!same_file(&a, &dir.join("third.csv")));
     }
 }

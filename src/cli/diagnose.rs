@@ -126,10 +126,43 @@ fn bar(len: u64, what: &str) -> ProgressBar {
 }
 
 pub fn run(args: &Args) -> Result<()> {
-    let model = super::estimate::load_model(&args.model)?;
-    if args.campaign {
-        return campaign(args, &model);
+    // The output folder never holds an input, and is built aside and swapped in whole: a
+    // failed run leaves the old folder as it was, a rerun never mixes two runs' files.
+    let mut inputs: Vec<(&str, &Path)> = vec![("--model", args.model.as_path())];
+    for (opt, p) in [
+        ("--data", &args.data),
+        ("--map", &args.map),
+        ("--faults", &args.faults),
+        ("--calibration", &args.calibration),
+    ] {
+        if let Some(p) = p {
+            inputs.push((opt, p.as_path()));
+        }
     }
+    fsio::refuse_folder_over_input("--out", &args.out, &inputs)?;
+    fsio::check_output_folder(&args.out)?;
+    let model = super::estimate::load_model(&args.model)?;
+    let staged = fsio::OutputDir::begin(&args.out, &[])?;
+    let written = if args.campaign {
+        campaign(args, &model, staged.path())
+    } else {
+        one_log(args, &model, staged.path())
+    };
+    if let Err(e) = written {
+        staged.abort(&[]);
+        return Err(e);
+    }
+    staged.commit()?;
+    note!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// Diagnoses the log of `--data`, writing into `out`.
+fn one_log(
+    args: &Args,
+    model: &vestim::estimators::integrated::IntegratedModel,
+    out: &Path,
+) -> Result<()> {
     let data = args.data.as_ref().expect("clap: --data or --campaign");
     let log = crate::cli::channels::read_log(data, args.map.as_deref())?;
     let label = data.display().to_string();
@@ -195,11 +228,10 @@ pub fn run(args: &Args) -> Result<()> {
                 "calibrating the {} residuals on the simulated training manoeuvres",
                 set.name()
             );
-            diagnosis::calibrate_builtin(set, Some(&model), args.seed)?
+            diagnosis::calibrate_builtin(set, Some(model), args.seed)?
         }
     };
-    let d = calibrate::diagnose(&cal, Some(&model), &signals, 1.0)?;
-    let out = &args.out;
+    let d = calibrate::diagnose(&cal, Some(model), &signals, 1.0)?;
     // Residuals.
     let mut infos = vec![ChannelInfo::new("t", "s", "time")];
     let mut cols = vec![signals.t.clone()];
@@ -274,7 +306,6 @@ pub fn run(args: &Args) -> Result<()> {
             a.time, a.sensor, a.kind, a.kind_time, a.change_time, a.residual
         );
     }
-    note!("wrote {}", out.display());
     Ok(())
 }
 
@@ -323,7 +354,12 @@ fn overview(
     Ok(())
 }
 
-fn campaign(args: &Args, model: &vestim::estimators::integrated::IntegratedModel) -> Result<()> {
+/// Runs the campaign, writing into `out`.
+fn campaign(
+    args: &Args,
+    model: &vestim::estimators::integrated::IntegratedModel,
+    out: &Path,
+) -> Result<()> {
     let cfg = if args.quick {
         CampaignConfig::quick(args.seed)
     } else {
@@ -337,8 +373,8 @@ fn campaign(args: &Args, model: &vestim::estimators::integrated::IntegratedModel
     })?;
     b.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
-    let files = diagnosis::write_tables(&study, &args.out)?;
-    let figs = diagnosis::write_figures(&study, &args.out.join("figures"))?;
+    let files = diagnosis::write_tables(&study, out)?;
+    let figs = diagnosis::write_figures(&study, &out.join("figures"))?;
     let ts = diagnosis::targets(&study);
     outln!("{}", diagnosis::targets_table(&ts).to_markdown());
     outln!(
@@ -354,12 +390,11 @@ fn campaign(args: &Args, model: &vestim::estimators::integrated::IntegratedModel
         diagnosis::confusion_table(&study.campaign, ResidualSet::Network).to_markdown()
     );
     note!(
-        "{} fault runs and {} fault-free logs in {wall:.1} s; wrote {} files and {} figures to {}",
+        "{} fault runs and {} fault-free logs in {wall:.1} s; {} files and {} figures",
         study.campaign.cases.len(),
         study.campaign.fault_free.len(),
         files.len(),
         figs.len(),
-        args.out.display()
     );
     Ok(())
 }

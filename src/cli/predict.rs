@@ -27,11 +27,11 @@ pub struct Args {
 
 pub fn run(args: &Args, backend: crate::cli::BackendArg) -> Result<()> {
     if let Some(out) = &args.out {
-        vestim::fsio::refuse_output_over_input(
-            "--out",
-            out,
-            &[("--model", &args.model), ("--data", &args.data)],
-        )?;
+        let mut inputs = vec![("--model", args.model.as_path()), ("--data", &args.data)];
+        if let Some(m) = &args.map {
+            inputs.push(("--map", m));
+        }
+        vestim::fsio::refuse_output_over_input("--out", out, &inputs)?;
     }
     let model = Model::load(&args.model)?;
     let log = crate::cli::channels::read_table(&args.data, args.map.as_deref())

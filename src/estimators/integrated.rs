@@ -599,6 +599,26 @@ impl IntegratedModel {
                     ));
                 }
             }
+            if e.spec.variable.per_wheel() != e.spec.wheel_index().is_some() {
+                return Err(invalid(
+                    name,
+                    match &e.spec.wheel {
+                        Some(w) if e.spec.variable.per_wheel() => {
+                            format!("its wheel {w:?} is none of fl, fr, rl, rr")
+                        }
+                        Some(w) => {
+                            format!("it names wheel {w:?}, but its variable is not a wheel's")
+                        }
+                        None => {
+                            "it estimates a wheel's variable but names no wheel (fl, fr, rl or rr)"
+                                .into()
+                        }
+                    },
+                ));
+            }
+            if let Some(env) = &e.envelope {
+                env.check(names.len()).map_err(|r| invalid(name, r))?;
+            }
             if let Some(p) = &e.physics {
                 if let Some(i) = p.terms.iter().flatten().find(|&&i| i >= names.len()) {
                     return Err(invalid(
@@ -1115,5 +1135,32 @@ mod tests {
             IntegratedModel::from_json("not json", "x.json"),
             Err(IntegratedError::Parse { .. })
         ));
+        // A wheel's estimator without its wheel, or with one vestim does not know.
+        let fz = v["estimators"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|e| e["spec"]["name"] == "fz_fl")
+            .unwrap();
+        let e = edit(&|w| w["estimators"][fz]["spec"]["wheel"] = serde_json::Value::Null);
+        assert!(e.to_string().contains("names no wheel"), "{e}");
+        let e = edit(&|w| w["estimators"][fz]["spec"]["wheel"] = "FL".into());
+        assert!(
+            e.to_string().contains("\"FL\" is none of fl, fr, rl, rr"),
+            "{e}"
+        );
+        // An envelope that cannot score the estimator's inputs.
+        assert!(v["estimators"][fz]["envelope"].is_object());
+        let e = edit(&|w| w["estimators"][fz]["envelope"]["inputs"] = 0.into());
+        assert!(e.to_string().contains("envelope has 0 inputs"), "{e}");
+        let e = edit(&|w| w["estimators"][fz]["envelope"]["radius"] = (-1.0).into());
+        assert!(e.to_string().contains("radius -1"), "{e}");
+        let e = edit(&|w| {
+            w["estimators"][fz]["envelope"]["points"]
+                .as_array_mut()
+                .unwrap()
+                .pop();
+        });
+        assert!(e.to_string().contains("not a whole number"), "{e}");
     }
 }

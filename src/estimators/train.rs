@@ -801,15 +801,23 @@ pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
     let held = !first.is_empty() && scores.iter().all(|s| labels(s) == first);
     let validated = scores.iter().all(|s| s.validation_rmse.is_some());
     if !held {
+        // A missing or NaN validation error counts as the worst.
         return scores
             .iter()
-            .map(|s| s.validation_rmse.unwrap_or(f64::INFINITY))
+            .map(|s| match s.validation_rmse {
+                Some(v) if !v.is_nan() => v,
+                _ => f64::INFINITY,
+            })
             .collect();
     }
     // a / m, with 0 / 0 = 1 (two exact fits are equally good).
     let ratio = |a: f64, m: f64| if a == m { 1.0 } else { a / m };
     let best = |f: &dyn Fn(&ArchScore) -> f64| scores.iter().map(f).fold(f64::INFINITY, f64::min);
-    let vmin = best(&|s| s.validation_rmse.unwrap_or(f64::INFINITY));
+    let vmin = best(&|s| {
+        s.validation_rmse
+            .filter(|v| !v.is_nan())
+            .unwrap_or(f64::INFINITY)
+    });
     // A held-in error that is not finite counts as the worst.
     let judged = |h: &LogRmse| {
         let v = h.judged();
@@ -827,6 +835,7 @@ pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
         .iter()
         .map(|s| {
             let start = match s.validation_rmse.filter(|_| validated) {
+                Some(v) if v.is_nan() => f64::INFINITY,
                 Some(v) => ratio(v, vmin),
                 None => 1.0,
             };
@@ -1261,6 +1270,13 @@ pub(crate) mod tests {
         let s = [with("a", 1.0, f64::NAN, f64::NAN), with("b", 1.5, 1.0, 1.0)];
         let c = choice_scores(&s);
         assert!(c[0].is_infinite() && c[1] == 1.5, "{c:?}");
+        // So is one whose validation error is NaN, with held-in logs or without (a NaN
+        // computed at run time has its sign bit set on x86, and total_cmp puts it first).
+        let s = [with("a", -f64::NAN, 1.0, 1.0), with("b", 1.5, 1.0, 1.0)];
+        let c = choice_scores(&s);
+        assert!(c[0].is_infinite() && c[1] == 1.0, "{c:?}");
+        let s = [score("a", -f64::NAN, &[]), score("b", 1.5, &[])];
+        assert_eq!(choice_scores(&s), [f64::INFINITY, 1.5]);
     }
 
     #[test]

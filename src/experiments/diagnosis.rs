@@ -269,6 +269,10 @@ pub fn choose_gyro_sensor_on(
                 .ok_or_else(|| DiagnoseError::Calibration("the calibration is not tuned".into()))?;
             Ok((m, cal, row))
         })
+        // Every result first, then the first error in the candidates' order: the same error
+        // whichever thread fails first.
+        .collect::<Vec<Result<_, DiagnoseError>>>()
+        .into_iter()
         .collect::<Result<_, DiagnoseError>>()?;
     let key = |r: &tune::TuningRow| (r.target_detected, r.detected, r.tested);
     let mut kept: Option<usize> = None;

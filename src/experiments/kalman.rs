@@ -190,6 +190,8 @@ impl ComparisonRow {
         ]
         .into_iter()
         .filter_map(|(n, m)| m.map(|m| (n, m.total_error_pct)))
+        // A NaN error (an estimate that is not finite) is never the best.
+        .filter(|(_, e)| !e.is_nan())
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(n, _)| n)
     }

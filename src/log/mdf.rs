@@ -384,6 +384,9 @@ fn plan_column<'a>(
     let bit_off = b.bit_offset as usize;
     let width = (bit_off + bits).div_ceil(8);
     let virtual_channel = b.channel_type == 3 || b.channel_type == 6;
+    if !virtual_channel && bits == 0 {
+        return Err(not_numeric("0-bit values"));
+    }
     if !virtual_channel
         && (off + width > record_size
             || width > 8 && !matches!(b.data_type, DataType::FloatLE | DataType::FloatBE))
@@ -611,6 +614,8 @@ struct Work<'a> {
     columns: Vec<Column<'a>>,
     /// Per channel (columns 1..): its invalidation bit, when it has one.
     invalid_bit: Vec<Option<usize>>,
+    /// Per channel (columns 1..): whether it is flagged as all values invalid.
+    all_invalid: Vec<bool>,
     /// Index of the group's first column in `Signals::data`.
     start: usize,
 }
@@ -710,6 +715,7 @@ fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Signals, Lo
         };
         let mut columns = Vec::new();
         let mut invalid_bit = Vec::new();
+        let mut all_invalid = Vec::new();
         let start = total;
         for ch in channels {
             let b = ch.block();
@@ -733,11 +739,25 @@ fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Signals, Lo
                 columns.push(t);
             }
             let (c, text_table) = plan_column(path, b, record_size, gi, &name)?;
+            if b.flags & 0b10 != 0
+                && cgb.invalidation_size > 0
+                && b.pos_invalidation_bit as usize / 8 >= cgb.invalidation_size as usize
+            {
+                return Err(corrupt(
+                    path,
+                    format!(
+                        "channel {name} (group {gi}): invalidation bit {} lies outside the records' {} invalidation bytes",
+                        b.pos_invalidation_bit, cgb.invalidation_size
+                    ),
+                ));
+            }
             columns.push(c);
             invalid_bit.push(
                 (b.flags & 0b10 != 0 && cgb.invalidation_size > 0)
                     .then_some(b.pos_invalidation_bit as usize),
             );
+            // cn_flags bit 0: every value of the channel is invalid.
+            all_invalid.push(b.flags & 0b1 != 0);
             signals.push(Signal {
                 unit: ch
                     .unit()
@@ -770,6 +790,7 @@ fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Signals, Lo
             n,
             columns,
             invalid_bit,
+            all_invalid,
             start,
         });
     }
@@ -794,10 +815,16 @@ fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Signals, Lo
             s.time = w.start..w.start + w.n;
             s.values = w.start + (c + 1) * w.n..w.start + (c + 2) * w.n;
         }
-        // Invalid samples (invalidation bit set) are left out: they show up as gaps.
+        // Invalid samples (invalidation bit set) are left out: they show up as gaps; a channel
+        // flagged as all invalid has no samples.
         for (c, bit) in w.invalid_bit.iter().enumerate() {
-            let Some(bit) = *bit else { continue };
             let s = &mut signals[next + c];
+            if w.all_invalid[c] {
+                s.values.end = s.values.start;
+                s.own_time = Some(Vec::new());
+                continue;
+            }
+            let Some(bit) = *bit else { continue };
             let valid: Vec<bool> = chunks
                 .iter()
                 .flat_map(|c| c.chunks_exact(w.record_size))

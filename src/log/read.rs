@@ -348,6 +348,10 @@ fn all_finite(v: &[f64]) -> bool {
         .all(|c| c.iter().fold(true, |ok, x| ok & x.is_finite()))
 }
 
+/// How many times more rows than its longest channel has (at least 1000 samples counted) the
+/// grid of [`align`] may have.
+pub const MAX_UPSAMPLING: usize = 1000;
+
 /// Brings series `(name, time, values)` onto one time grid (module documentation).
 /// Returns the grid and one column per series.
 pub fn align(
@@ -392,6 +396,12 @@ pub fn align(
                 v[k]
             )));
         }
+        if let Some(k) = t.iter().position(|x| !x.is_finite()) {
+            return Err(fail(format!(
+                "`{name}` time stamp {k} is {}; logs hold finite times only",
+                t[k]
+            )));
+        }
     }
     let dt = 1.0 / rate_hz;
     if on_one_grid(series, rate_hz) {
@@ -411,7 +421,19 @@ pub fn align(
             "the channels do not overlap in time (the latest starts at {start} s, the earliest ends at {end} s)"
         )));
     }
-    let n = ((end - start) * rate_hz + 1e-9).floor() as usize + 1;
+    // A grid far longer than any channel's samples is a unit or rate mistake (a time channel
+    // in microseconds labelled seconds, a rate of 100 kHz for a 100 Hz logger), and would
+    // only exhaust the memory.
+    let rows = ((end - start) * rate_hz + 1e-9).floor() + 1.0;
+    let most = series.iter().map(|(_, t, _)| t.len()).max().unwrap_or(0);
+    let limit = (MAX_UPSAMPLING * most.max(1000)) as f64;
+    if rows > limit {
+        return Err(fail(format!(
+            "resampling {:.6} s at {rate_hz} Hz would make {rows:.0} rows, more than {MAX_UPSAMPLING} times the longest channel's {most} samples; check the time channel's unit and the map's rate_hz",
+            end - start
+        )));
+    }
+    let n = rows as usize;
     let grid: Vec<f64> = (0..n).map(|k| start + k as f64 * dt).collect();
     let mut in_gap = vec![false; n];
     let mut gap_list: Vec<String> = Vec::new();
@@ -571,5 +593,38 @@ mod tests {
         assert!(!grid.iter().any(|&g| g > 0.075 && g < 0.115));
         assert_eq!(cols[1].len(), 16);
         assert!(r.notes[0].contains("left out 4 of 20"), "{:?}", r.notes);
+    }
+
+    #[test]
+    fn infinite_times_and_absurd_grids_are_errors_not_panics() {
+        let t: Vec<f64> = vec![0.0, 0.01, f64::INFINITY];
+        let v = vec![1.0, 2.0, 3.0];
+        let tb: Vec<f64> = vec![0.0, 0.02];
+        let vb = vec![1.0, 2.0];
+        let mut r = ReadReport::default();
+        let e = align(
+            Path::new("x.mf4"),
+            &[("a", &t, &v), ("b", &tb, &vb)],
+            100.0,
+            GapPolicy::Error,
+            &mut r,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("`a` time stamp 2 is inf"), "{e}");
+        // Microseconds read as seconds: 2 s of a 100 Hz log becomes 2e6 s.
+        let t: Vec<f64> = (0..200).map(|k| k as f64 * 1e4).collect();
+        let t2: Vec<f64> = (0..100).map(|k| k as f64 * 2e4).collect();
+        let (v, v2) = (vec![0.0; 200], vec![0.0; 100]);
+        let e = align(
+            Path::new("x.mf4"),
+            &[("a", &t, &v), ("b", &t2, &v2)],
+            100.0,
+            GapPolicy::Error,
+            &mut r,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("check the time channel's unit"), "{e}");
     }
 }

@@ -141,9 +141,13 @@ pub fn lookup(unit: &str) -> Option<&'static Unit> {
     TABLE.iter().find(|u| u.name == unit).or_else(|| {
         let squash = |s: &str| s.replace(' ', "").to_ascii_lowercase();
         let want = squash(unit);
-        // Case-insensitive only where that is unambiguous (`g` vs `G`, `t` vs `T` are not
-        // asked for, but `KM/H`, `Deg/s`, `RPM` are common).
-        let hits: Vec<&Unit> = TABLE.iter().filter(|u| squash(u.name) == want).collect();
+        // Ignoring case only for spellings of three characters or more (`KM/H`, `Deg/s`,
+        // `RPM`, `DEG` are common): in a short one the case is the unit (`mm` is not `Mm`,
+        // `g` is not `G`, `ms` is not `MS`), so a short spelling must match exactly.
+        let hits: Vec<&Unit> = TABLE
+            .iter()
+            .filter(|u| u.name.chars().count() >= 3 && squash(u.name) == want)
+            .collect();
         (hits.len() == 1).then(|| hits[0])
     })
 }
@@ -233,6 +237,14 @@ mod tests {
         assert_eq!(to_si("%", 50.0, "-").unwrap(), 0.5);
         assert_eq!(to_si("Nm", 2.0, "N m").unwrap(), 2.0);
         assert_eq!(to_si("KM/H", 3.6, "m/s").unwrap(), 1.0);
+        assert_eq!(
+            to_si("RPM", 60.0, "rad/s").unwrap(),
+            to_si("rpm", 60.0, "rad/s").unwrap()
+        );
+        // In a short spelling the case is the unit: Mm (megametre) is not mm, G is not g.
+        for short in ["Mm", "MM", "G", "MS", "KM"] {
+            assert!(lookup(short).is_none(), "{short}");
+        }
         assert_eq!(to_si("degC", 0.0, "K").unwrap(), 273.15);
     }
 

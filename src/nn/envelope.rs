@@ -121,6 +121,41 @@ impl Envelope {
         })
     }
 
+    /// Why an envelope read from a file cannot score inputs of width `inputs`, if it cannot:
+    /// it must have that width, a whole number of finite points (at least one) and a finite,
+    /// non-negative radius ([`Self::fit`] makes only such envelopes).
+    pub fn check(&self, inputs: usize) -> Result<(), String> {
+        if self.inputs != inputs {
+            return Err(format!(
+                "its envelope has {} inputs per point but the estimator has {inputs}",
+                self.inputs
+            ));
+        }
+        if self.inputs == 0
+            || self.points.is_empty()
+            || !self.points.len().is_multiple_of(self.inputs)
+        {
+            return Err(format!(
+                "its envelope has {} values, not a whole number (at least 1) of points of {} inputs",
+                self.points.len(),
+                self.inputs
+            ));
+        }
+        if let Some(k) = self.points.iter().position(|v| !v.is_finite()) {
+            return Err(format!(
+                "its envelope's point {} is not finite",
+                k / self.inputs
+            ));
+        }
+        if !(self.radius.is_finite() && self.radius >= 0.0) {
+            return Err(format!(
+                "its envelope's radius {} is not a finite, non-negative distance",
+                self.radius
+            ));
+        }
+        Ok(())
+    }
+
     /// Number of representative points.
     pub fn len(&self) -> usize {
         self.points.len() / self.inputs.max(1)

@@ -2,6 +2,7 @@
 
 mod adapters;
 mod bad_input;
+mod diagnose;
 mod estimators;
 mod predict;
 mod simulate;

@@ -1,5 +1,5 @@
 //! Diagnosis: fault models, calibration, detection, isolation, the campaign.
 mod faults;
-mod pipeline;
+pub(crate) mod pipeline;
 mod residual;
 mod tune;

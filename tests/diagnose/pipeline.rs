@@ -16,10 +16,10 @@ use vestim::log::channels::Wheel;
 use vestim::sim::{simulate, Manoeuvre};
 use vestim::vehicle::VehicleParams;
 
-pub(super) struct Setup {
-    pub(super) model: IntegratedModel,
-    pub(super) logs: Vec<(String, Signals)>,
-    network: Calibration,
+pub(crate) struct Setup {
+    pub(crate) model: IntegratedModel,
+    pub(crate) logs: Vec<(String, Signals)>,
+    pub(crate) network: Calibration,
     physics: Calibration,
 }
 
@@ -46,7 +46,7 @@ pub(super) fn yaw_model(cfg: TrainConfig) -> IntegratedModel {
     train_estimators(&specs, &logs, &cfg, &mut CpuEngine::new(), &mut |_| {}).unwrap()
 }
 
-pub(super) fn setup() -> &'static Setup {
+pub(crate) fn setup() -> &'static Setup {
     static S: OnceLock<Setup> = OnceLock::new();
     S.get_or_init(|| {
         let car = VehicleParams::e30_325i();
