@@ -1067,4 +1067,51 @@ mod tests {
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
+
+    /// The byte offset of the data section of `bytes`' non-master channel block (`##CN`,
+    /// cn_type 0): after the 24-byte header and the links.
+    fn data_channel_section(bytes: &[u8]) -> usize {
+        let mut at = 0;
+        while let Some(k) = bytes[at..].windows(4).position(|w| w == b"##CN") {
+            let b = at + k;
+            let links = u64::from_le_bytes(bytes[b + 16..b + 24].try_into().unwrap()) as usize;
+            let data = b + 24 + 8 * links;
+            if bytes[data] == 0 {
+                return data;
+            }
+            at = b + 4;
+        }
+        panic!("no data channel block");
+    }
+
+    #[test]
+    fn a_channel_flagged_all_invalid_has_no_samples_and_a_0_bit_one_is_refused() {
+        let mut log = Log::new(vec![
+            ChannelInfo::new("t", "s", "time"),
+            ChannelInfo::new("vx", "m/s", "speed"),
+        ]);
+        for k in 0..50 {
+            log.push_row(&[k as f64 * 0.01, 20.0]);
+        }
+        let dir = std::env::temp_dir().join(format!("vestim-mdf-flags-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("f.mf4");
+        let clean = log.mdf_bytes().unwrap();
+        let data = data_channel_section(&clean);
+        // cn_flags (after type, sync, data type, bit offset, byte offset, bit count): bit 0.
+        let mut bytes = clean.clone();
+        bytes[data + 12] |= 1;
+        std::fs::write(&path, &bytes).unwrap();
+        let all = read_signals(&path, None).unwrap();
+        assert_eq!(all.signals[0].name, "vx");
+        assert!(all.values(&all.signals[0]).is_empty());
+        assert!(all.time(&all.signals[0]).is_empty());
+        // cn_bit_count 0.
+        let mut bytes = clean;
+        bytes[data + 8..data + 12].copy_from_slice(&0u32.to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let e = read_signals(&path, None).unwrap_err().to_string();
+        assert!(e.contains("0-bit values") && e.contains("vx"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
