@@ -109,6 +109,7 @@ pub fn run(args: &Args) -> Result<()> {
     let paths: Vec<(u64, PathBuf)> = match &args.seeds {
         Some(s) => s
             .resolve(args.seed)
+            .map_err(anyhow::Error::msg)?
             .into_iter()
             .map(|seed| (seed, seed_model_path(&args.model, seed)))
             .collect(),

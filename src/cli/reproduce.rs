@@ -133,7 +133,7 @@ pub fn config(args: &Args) -> Result<ReproduceConfig> {
         }
     }
     if let Some(s) = &args.seeds {
-        cfg.seeds = s.resolve(args.seed);
+        cfg.seeds = s.resolve(args.seed).map_err(anyhow::Error::msg)?;
     }
     cfg.estimators = args.estimators.clone();
     let mut names: Vec<String> = vestim::estimators::spec::catalogue(&Default::default())

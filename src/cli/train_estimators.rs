@@ -225,7 +225,12 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     if let Some(v) = &args.vehicle {
         inputs.push(("--vehicle", v));
     }
-    let seeds = args.seeds.as_ref().map(|s| s.resolve(args.seed));
+    let seeds = args
+        .seeds
+        .as_ref()
+        .map(|s| s.resolve(args.seed))
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
     let outs: Vec<PathBuf> = match &seeds {
         Some(seeds) => seeds
             .iter()

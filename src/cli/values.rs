@@ -163,11 +163,21 @@ pub enum Seeds {
 }
 
 impl Seeds {
-    /// The seeds, with `base` the value of `--seed`.
-    pub fn resolve(&self, base: u64) -> Vec<u64> {
+    /// The seeds, with `base` the value of `--seed`; a count that would go past the largest
+    /// seed is an error (it never wraps to 0).
+    pub fn resolve(&self, base: u64) -> Result<Vec<u64>, String> {
         match self {
-            Seeds::Count(k) => (0..*k as u64).map(|i| base.wrapping_add(i)).collect(),
-            Seeds::List(v) => v.clone(),
+            Seeds::Count(k) => (0..*k as u64)
+                .map(|i| {
+                    base.checked_add(i).ok_or_else(|| {
+                        format!(
+                            "--seeds {k} from --seed {base} goes past the largest seed {}; give a smaller --seed or the seeds themselves (--seeds A..B)",
+                            u64::MAX
+                        )
+                    })
+                })
+                .collect(),
+            Seeds::List(v) => Ok(v.clone()),
         }
     }
 }
@@ -300,10 +310,15 @@ mod tests {
     #[test]
     fn seeds_are_a_count_from_the_seed_a_range_or_a_list() {
         assert_eq!(seeds("5").unwrap(), Seeds::Count(5));
-        assert_eq!(seeds("5").unwrap().resolve(3), vec![3, 4, 5, 6, 7]);
-        assert_eq!(seeds("4..6").unwrap().resolve(100), vec![4, 5, 6]);
-        assert_eq!(seeds("9,2,40").unwrap().resolve(1), vec![9, 2, 40]);
-        assert_eq!(seeds("1").unwrap().resolve(u64::MAX), vec![u64::MAX]);
+        assert_eq!(seeds("5").unwrap().resolve(3).unwrap(), vec![3, 4, 5, 6, 7]);
+        assert_eq!(seeds("4..6").unwrap().resolve(100).unwrap(), vec![4, 5, 6]);
+        assert_eq!(seeds("9,2,40").unwrap().resolve(1).unwrap(), vec![9, 2, 40]);
+        assert_eq!(
+            seeds("1").unwrap().resolve(u64::MAX).unwrap(),
+            vec![u64::MAX]
+        );
+        let e = seeds("2").unwrap().resolve(u64::MAX).unwrap_err();
+        assert!(e.contains("goes past the largest seed"), "{e}");
         assert!(seeds("0").unwrap_err().contains("1..=10000"));
         assert!(seeds("6..4").unwrap_err().contains("empty range"));
         assert!(seeds("3,3").unwrap_err().contains("twice"));

@@ -146,6 +146,25 @@ pub struct Calibration {
     /// held-in logs ([`super::tune::calibrate_tuned`]); none for [`calibrate`] alone.
     #[serde(default)]
     pub tuning: Option<super::tune::Tuning>,
+    /// The fingerprint of the yaw-rate estimator the network set was calibrated with
+    /// ([`yaw_fingerprint`]): its error models and thresholds hold for that estimator only.
+    /// None for the physics set, and in files written before it existed.
+    #[serde(default)]
+    pub yaw_estimator: Option<String>,
+}
+
+/// A fingerprint of `model`'s yaw-rate estimator (the only estimator the residuals read): the
+/// 64-bit FNV-1a hash of its JSON, in hex; None without one.
+pub fn yaw_fingerprint(model: &IntegratedModel) -> Option<String> {
+    let e = model
+        .estimators()
+        .iter()
+        .find(|e| e.spec.name == "yaw_rate")?;
+    let json = serde_json::to_string(e).ok()?;
+    let h = json.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    });
+    Some(format!("{h:016x}"))
 }
 
 /// The bias injected on each sensor to measure its signature (SI units): 2 deg/s, 0.5 m/s^2,
@@ -192,6 +211,16 @@ impl Calibration {
         model: Option<&IntegratedModel>,
         signals: &Signals,
     ) -> Result<Residuals, DiagnoseError> {
+        if let (ResidualSet::Network, Some(want), Some(m)) = (self.set, &self.yaw_estimator, model)
+        {
+            let got = yaw_fingerprint(m);
+            if got.as_ref() != Some(want) {
+                return Err(DiagnoseError::Calibration(format!(
+                    "the calibration was made for another yaw-rate estimator (fingerprint {want}, this model's {}): its error models and thresholds do not hold for this one; calibrate for this model (drop --calibration)",
+                    got.as_deref().unwrap_or("none")
+                )));
+            }
+        }
         residuals_of(
             self.set,
             model,
@@ -480,6 +509,10 @@ pub fn calibrate(
         calibrated_on: logs.iter().map(|(l, _)| l.clone()).collect(),
         seconds: draws.iter().map(|d| d.t[d.len() - 1] - d.t[0]).sum::<f64>(),
         tuning: None,
+        yaw_estimator: match set {
+            ResidualSet::Network => model.and_then(yaw_fingerprint),
+            ResidualSet::Physics => None,
+        },
     })
 }
 

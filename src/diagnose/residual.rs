@@ -68,6 +68,10 @@ pub const MEAN_WINDOW: usize = 25;
 pub const PRIMARY: [usize; 8] = [0, 2, 1, 4, 5, 6, 7, 3];
 /// Window of the `ax` residual and of the excitation's derivatives (samples).
 pub const WINDOW: usize = 10;
+/// The sample period the diagnosis runs at \[s\] (100 Hz, as `vestim simulate` logs): its
+/// windows are counted in samples and its calibration is made on such logs, so a log at
+/// another rate, or with a gap, would be read as other driving.
+pub const SAMPLE_PERIOD: f64 = 0.01;
 /// Speed floor of the curvature `ay/vx^2` \[m/s\].
 pub const SPEED_FLOOR: f64 = 10.0;
 
@@ -116,6 +120,33 @@ impl Signals {
             return Err(DiagnoseError::Log {
                 label: label.into(),
                 reason: format!("time does not increase at row {}", k + 1),
+            });
+        }
+        if let Some(k) = t
+            .windows(2)
+            .position(|w| ((w[1] - w[0]) - SAMPLE_PERIOD).abs() > 0.05 * SAMPLE_PERIOD)
+        {
+            let step = t[k + 1] - t[k];
+            return Err(DiagnoseError::Log {
+                label: label.into(),
+                reason: if step > 1.5 * SAMPLE_PERIOD && k > 0 && {
+                    let before = t[k] - t[k - 1];
+                    (before - SAMPLE_PERIOD).abs() <= 0.05 * SAMPLE_PERIOD
+                } {
+                    format!(
+                        "the log has a gap of {step:.3} s after {:.3} s (row {}); the diagnosis reads driving without gaps: cut the log there and diagnose each part",
+                        t[k],
+                        k + 1
+                    )
+                } else {
+                    format!(
+                        "the diagnosis runs at {:.0} Hz (its windows are samples of {SAMPLE_PERIOD} s and its calibration is made at that rate), but the log steps {step:.4} s at row {}; resample it to {:.0} Hz (an MDF 4 file: read it with a channel map whose rate_hz = {:.0}, see `vestim channels --map-template`)",
+                        1.0 / SAMPLE_PERIOD,
+                        k + 1,
+                        1.0 / SAMPLE_PERIOD,
+                        1.0 / SAMPLE_PERIOD
+                    )
+                },
             });
         }
         if t.len() < 2 * WINDOW {

@@ -194,7 +194,7 @@ pub fn template() -> String {
     );
     s.push_str(&units::known_units().join(" "));
     s.push_str(
-        "\n# Use it with --map FILE on train, predict, train-estimators, evaluate, estimate, scan.\n\n\
+        "\n# Use it with --map FILE on train, predict, train-estimators, evaluate, estimate, diagnose, scan.\n\n\
          [resample]\n\
          # Channels logged at other rates are interpolated linearly onto a grid at this rate\n\
          # over the time that all mapped channels cover.\n\

@@ -543,18 +543,35 @@ impl Log {
     }
 
     /// Reads CSV text from any reader; `path` is only used in error messages.
-    pub fn read_csv_from<R: std::io::Read>(reader: R, path: &Path) -> Result<Log, LogError> {
+    pub fn read_csv_from<R: std::io::Read>(mut reader: R, path: &Path) -> Result<Log, LogError> {
         let csv_err = |line: u64, column: usize, message: String| LogError::Csv {
             path: path.to_path_buf(),
             line,
             column,
             message,
         };
+        // The whole text first: a record's line is counted from its byte offset (the csv
+        // crate's own line count is one short after a `\r\n`).
+        let mut text = Vec::new();
+        reader
+            .read_to_end(&mut text)
+            .map_err(|source| LogError::Read {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        let line_at = |byte: u64| {
+            // After a `\r\n` the crate's record starts at the `\n`: skip line ends first.
+            let mut b = (byte as usize).min(text.len());
+            while b < text.len() && matches!(text[b], b'\r' | b'\n') {
+                b += 1;
+            }
+            1 + text[..b].iter().filter(|&&c| c == b'\n').count() as u64
+        };
         let mut rdr = csv::ReaderBuilder::new()
             .has_headers(false)
             .flexible(true)
             .trim(csv::Trim::All)
-            .from_reader(reader);
+            .from_reader(&text[..]);
         let mut records = rdr.records();
         let header = match records.next() {
             None => {
@@ -564,7 +581,7 @@ impl Log {
                     "empty file: expected a header line like `t [s],ax [m/s^2]`".into(),
                 ))
             }
-            Some(r) => r.map_err(|e| from_csv_error(e, path))?,
+            Some(r) => r.map_err(|e| from_csv_error(e, path, &line_at))?,
         };
         let mut channels = Vec::with_capacity(header.len());
         for (i, cell) in header.iter().enumerate() {
@@ -586,8 +603,8 @@ impl Log {
         }
         let mut columns: Vec<Vec<f64>> = vec![Vec::new(); channels.len()];
         for rec in records {
-            let rec = rec.map_err(|e| from_csv_error(e, path))?;
-            let line = rec.position().map_or(0, |p| p.line());
+            let rec = rec.map_err(|e| from_csv_error(e, path, &line_at))?;
+            let line = rec.position().map_or(0, |p| line_at(p.byte()));
             if rec.len() == 1 && rec.get(0) == Some("") {
                 continue; // blank line
             }
@@ -627,8 +644,8 @@ impl Log {
     }
 }
 
-fn from_csv_error(e: csv::Error, path: &Path) -> LogError {
-    let line = e.position().map_or(0, |p| p.line());
+fn from_csv_error(e: csv::Error, path: &Path, line_at: &dyn Fn(u64) -> u64) -> LogError {
+    let line = e.position().map_or(0, |p| line_at(p.byte()));
     match e.into_kind() {
         csv::ErrorKind::Io(source) => LogError::Read {
             path: path.to_path_buf(),
@@ -778,6 +795,31 @@ mod tests {
         let log = Log::from_columns(two(), vec![vec![0.0, 1.0], vec![3.0, 4.0]]).unwrap();
         assert_eq!(log.row(1), Some(vec![1.0, 4.0]));
         assert_eq!(log.slice(1..5).len(), 1);
+    }
+
+    #[test]
+    fn csv_error_lines_count_windows_line_ends_too() {
+        let mut text = String::from("t [s],ax [m/s^2]\r\n");
+        for k in 0..200 {
+            text += &format!(
+                "{},{}\r\n",
+                k as f64 * 0.01,
+                if k == 100 { "NaN" } else { "1" }
+            );
+        }
+        // Data row 100 is line 102 (the header is line 1).
+        let e = read_str(&text).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                LogError::Csv {
+                    line: 102,
+                    column: 2,
+                    ..
+                }
+            ),
+            "{e}"
+        );
     }
 
     #[test]

@@ -104,8 +104,17 @@ fn check_catalogue_units(path: &Path, mut log: Log, mapped: bool) -> Result<Log,
                     channel: c.name.clone(),
                     found: c.unit.clone(),
                     expected: info.unit.clone(),
-                    hint: if mapped {
-                        "the map must convert it".into()
+                    hint: if units::lookup(&c.unit).is_none() {
+                        format!(
+                            "[{}] is not a unit vestim knows (units: {}); write the column's unit as one of them",
+                            c.unit,
+                            units::known_units().join(" ")
+                        )
+                    } else if mapped {
+                        format!(
+                            "the map must convert it: add the line `{0} = {{ vestim = \"{0}\", unit = \"{1}\" }}`",
+                            c.name, c.unit
+                        )
                     } else {
                         format!(
                             "nothing is converted without a map; pass --map FILE with the line `{0} = {{ vestim = \"{0}\", unit = \"{1}\" }}` (`vestim channels --map-template` prints a map)",
@@ -177,6 +186,19 @@ fn map_csv(path: &Path, log: &Log, map: &ChannelMap) -> Result<Log, LogError> {
         units::convert_in_place(&mut v, &e.unit, &e.si).expect("the map checked the unit");
         infos.push(mapped_info(e));
         cols.push(v);
+    }
+    // Columns the map does not name that already carry a vestim channel's name pass as they
+    // are (their unit is checked like any vestim channel's): a map needs only the lines of
+    // the channels it renames or converts.
+    for (i, c) in log.channels().iter().enumerate() {
+        let named = map
+            .entries
+            .iter()
+            .any(|e| e.logger == c.name || e.vestim == c.name);
+        if !named && c.name != channels::T && channels::describe(&c.name).is_some() {
+            infos.push(c.clone());
+            cols.push(log.column_at(i).to_vec());
+        }
     }
     Log::from_columns(infos, cols)
 }
@@ -626,5 +648,31 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("check the time channel's unit"), "{e}");
+    }
+
+    #[test]
+    fn a_csv_map_needs_only_the_lines_of_what_it_converts() {
+        let dir = std::env::temp_dir().join(format!("vestim-read-map-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let csv = dir.join("g.csv");
+        std::fs::write(
+            &csv,
+            "t [s],ax [m/s^2],ay [g],note [-]\n0,1.5,0.5,3\n0.01,1.5,1,3\n",
+        )
+        .unwrap();
+        // Without a map the hint's line is all the map needs.
+        let e = read_any(&csv, None).unwrap_err().to_string();
+        assert!(e.contains("ay = { vestim = \"ay\", unit = \"g\" }"), "{e}");
+        let map = dir.join("map.toml");
+        std::fs::write(&map, "[channels]\nay = { vestim = \"ay\", unit = \"g\" }\n").unwrap();
+        let log = read_any(&csv, Some(&map)).unwrap();
+        assert_eq!(log.names(), ["t", "ay", "ax"]);
+        assert_eq!(log.column("ax").unwrap(), [1.5, 1.5]);
+        assert_eq!(log.column("ay").unwrap(), [0.5 * 9.80665, 9.80665]);
+        // An unknown unit says so, instead of a map line that would fail too.
+        std::fs::write(&csv, "t [s],ay [furlongs]\n0,1\n0.01,1\n").unwrap();
+        let e = read_any(&csv, None).unwrap_err().to_string();
+        assert!(e.contains("[furlongs] is not a unit vestim knows"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -127,4 +127,34 @@ fn an_output_folder_over_an_input_or_foreign_files_is_refused() {
         std::fs::read_to_string(mine.join("notes.txt")).unwrap(),
         "keep"
     );
+    // A calibration made for another yaw-rate estimator (one weight changed).
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    let yaw = v["estimators"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .find(|e| e["spec"]["name"] == "yaw_rate")
+        .unwrap();
+    let b2 = &mut yaw["networks"][0]["weights"]["b2"];
+    *b2 = serde_json::json!(b2.as_f64().unwrap() + 1e-3);
+    let other = dir.join("other").join("yaw.json");
+    std::fs::create_dir_all(other.parent().unwrap()).unwrap();
+    std::fs::write(&other, v.to_string()).unwrap();
+    let out = dir.join("d-other");
+    fails(
+        &[
+            "diagnose",
+            "--model",
+            s(&other),
+            "--calibration",
+            s(&cal),
+            "--data",
+            s(&data),
+            "--out",
+            s(&out),
+        ],
+        &["another yaw-rate estimator", "drop --calibration"],
+    );
+    assert!(!out.exists());
 }
