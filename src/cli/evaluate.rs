@@ -74,8 +74,11 @@ pub struct Args {
     /// `vestim channels --map-template` prints one.
     #[arg(long, value_name = "FILE")]
     pub map: Option<PathBuf>,
-    /// Road friction scale of the simulated test manoeuvres (1 dry, 0.5 wet): the networks were
-    /// trained on a dry road, the baselines assume nothing about friction.
+    /// Road friction scale of the simulated test manoeuvres, at their own speeds (1 dry): the
+    /// networks were trained on a dry road, the baselines assume nothing about friction. Below
+    /// about 0.9 the car spins on the lane change at 80 km/h; for a wet road at a drivable
+    /// speed simulate the log (`vestim simulate double_lane_change --friction 0.5 --speed-scale
+    /// 0.75 --out wet.csv`) and pass it with --data.
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true, value_parser = crate::cli::values::friction)]
     pub friction: f64,
     /// Jerk above which a sample counts as transient [m/s^3].
@@ -102,7 +105,19 @@ pub fn simulate_all(names: &[&str], vehicle: &VehicleParams, friction: f64) -> R
         bar.set_position((1000.0 * fraction) as u64);
     });
     bar.finish_and_clear();
-    Ok(runs?)
+    runs.map_err(|e| {
+        let lost = matches!(
+            &e,
+            vestim::experiments::study::StudyLogError::Simulate { source, .. }
+                if matches!(**source, vestim::sim::SimError::LossOfControl { .. })
+        );
+        let e = anyhow::Error::new(e);
+        if lost {
+            e.context(format!("the test manoeuvres cannot be driven at their speeds with --friction {friction}: simulate a slower one (`vestim simulate double_lane_change --friction {friction} --speed-scale 0.75 --out wet.csv`) and evaluate it with --data wet.csv"))
+        } else {
+            e
+        }
+    })
 }
 
 pub fn run(args: &Args) -> Result<()> {

@@ -47,7 +47,9 @@ pub enum BackendArg {
 #[derive(Debug, Parser)]
 #[command(name = "vestim", version, about, long_about, propagate_version = true)]
 pub struct Cli {
-    /// Engine for training and inference: auto picks a hardware GPU, else the CPU engine.
+    /// Engine for training (train, train-estimators, scan, reproduce) and for predict: auto
+    /// picks a hardware GPU, else the CPU engine. estimate, evaluate, diagnose and export run
+    /// the integrated estimator in f64 on the CPU whatever it says.
     #[arg(long, global = true, value_enum, default_value_t = BackendArg::Auto)]
     pub backend: BackendArg,
 
@@ -152,6 +154,24 @@ impl From<BackendArg> for vestim::engine::Backend {
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let backend = cli.backend;
+    let cpu_only = match &cli.command {
+        Command::Estimate(_) => Some("estimate"),
+        Command::Evaluate(_) => Some("evaluate"),
+        Command::Diagnose(_) => Some("diagnose"),
+        Command::Export(_) => Some("export"),
+        _ => None,
+    };
+    if let (Some(cmd), BackendArg::Gpu | BackendArg::Software | BackendArg::CpuF32) =
+        (cpu_only, backend)
+    {
+        output::note!(
+            "{cmd} runs the integrated estimator in f64 on the CPU; --backend {} applies to training and predict",
+            backend
+                .to_possible_value()
+                .map(|v| v.get_name().to_string())
+                .unwrap_or_default()
+        );
+    }
     let result: anyhow::Result<()> = match cli.command {
         Command::Adapters(args) => adapters::run(&args, backend),
         Command::Estimate(args) => estimate::run(&args),
@@ -173,9 +193,17 @@ pub fn run() -> ExitCode {
         // A closed pipe is how a reader says it has seen enough: exit quietly (as ripgrep).
         Err(e) if output::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            output::write_stderr(format_args!("error: {e}"));
+            let mut shown = e.to_string();
+            output::write_stderr(format_args!("error: {shown}"));
+            // A cause whose text a message above already holds (errors that quote their
+            // source) is not printed twice.
             for cause in e.chain().skip(1) {
-                output::write_stderr(format_args!("  caused by: {cause}"));
+                let text = cause.to_string();
+                if !shown.contains(&text) {
+                    output::write_stderr(format_args!("  caused by: {text}"));
+                    shown.push('\n');
+                    shown.push_str(&text);
+                }
             }
             ExitCode::FAILURE
         }

@@ -38,6 +38,20 @@ pub fn run(args: &Args) -> Result<()> {
             }
             files.extend(found);
         } else {
+            if !input.exists() {
+                bail!(
+                    "{} does not exist; give the folder of a sharded scan or its scan.shard-I-of-N.csv files",
+                    input.display()
+                );
+            }
+            let json = input.with_extension("json");
+            if !json.exists() {
+                bail!(
+                    "{} has no {} beside it: a scan's results are a .csv and a .json of the same name (`vestim scan --out DIR` writes both)",
+                    input.display(),
+                    json.display()
+                );
+            }
             files.push(input.clone());
         }
     }

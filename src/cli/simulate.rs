@@ -22,7 +22,7 @@ pub const LONG_ABOUT: &str = concat!(
     "  vestim simulate slalom --out data/slalom.csv\n",
     "  vestim simulate slalom --out slalom.mf4             # MDF 4 (asammdf, CANape, ... read it)\n",
     "  vestim simulate my_manoeuvre.toml --vehicle my_car.toml\n",
-    "  vestim simulate double_lane_change --friction 0.5 --mass-scale 1.2 --cog-raise 0.05\n",
+    "  vestim simulate double_lane_change --friction 0.5 --speed-scale 0.75 --mass-scale 1.2 --cog-raise 0.05\n",
     "\n",
     "Start your own manoeuvre or car from the built-in files:\n",
     "  vestim manoeuvres --show cease > my_manoeuvre.toml\n",
@@ -40,7 +40,7 @@ pub struct Args {
     pub vehicle: Option<PathBuf>,
 
     /// Output file: CSV, or MDF 4 when it ends in `.mf4`; default: `<manoeuvre name>.csv`;
-    /// `-` for CSV on standard output (`vestim simulate dlc --out - | head`).
+    /// `-` for CSV on standard output (`vestim simulate double_lane_change --out - | head`).
     #[arg(long, short, value_name = "FILE")]
     pub out: Option<PathBuf>,
 
@@ -125,7 +125,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let log = simulate_with(&car, &manoeuvre, &options, &mut |p| {
         bar.set_position((p.fraction() * 1000.0) as u64)
     })
-    .with_context(|| format!("simulating {} failed", manoeuvre.name))?;
+    .map_err(|e| {
+        let hint = if matches!(e, vestim::sim::SimError::LossOfControl { .. }) {
+            " (--speed-scale lowers the speed; --allow-loss-of-control keeps simulating)"
+        } else {
+            ""
+        };
+        anyhow::Error::new(e).context(format!("simulating {} failed{hint}", manoeuvre.name))
+    })?;
     bar.finish_and_clear();
     let elapsed = start.elapsed().as_secs_f64();
     log.write_any(&out).context("cannot write the log")?;

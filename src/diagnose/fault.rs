@@ -189,10 +189,14 @@ pub fn parse_size(text: &str, sensor: Sensor, kind: FaultKind) -> Result<f64, Fa
         .unwrap_or(t.len());
     // An exponent `e` belongs to the number only when digits follow; "2 e" has none.
     let (num, unit) = t.split_at(split);
-    let value: f64 = num
-        .trim()
-        .parse()
-        .map_err(|_| err(format!("\"{}\" is not a number", num.trim())))?;
+    let value: f64 = num.trim().parse().map_err(|_| {
+        err(match t.split_whitespace().next() {
+            Some(first) if !num.trim().is_empty() || first != t => {
+                format!("\"{first}\" is not a number")
+            }
+            _ => "it does not start with a number".into(),
+        })
+    })?;
     if !value.is_finite() {
         return Err(err("the number is not finite".into()));
     }
@@ -256,9 +260,15 @@ impl Fault {
             start,
             end,
         };
-        if !self.onset.is_finite() || self.onset < start || self.onset >= end {
+        if !self.onset.is_finite() || self.onset < start || self.onset > end {
             return Err(time(format!(
                 "its onset {} s is outside the log's time range",
+                self.onset
+            )));
+        }
+        if self.onset == end {
+            return Err(time(format!(
+                "its onset {} s is the log's last sample, so no sample after it would be faulty; give an earlier onset",
                 self.onset
             )));
         }
@@ -349,5 +359,36 @@ mod tests {
         }
         let e = parse_size("3", Sensor::Ax, FaultKind::Bias).unwrap_err();
         assert!(e.to_string().contains("no unit"), "{e}");
+        // The message quotes what is not a number.
+        for (bad, says) in [
+            ("nan deg/s", "\"nan\" is not a number"),
+            ("nanx deg/s", "\"nanx\" is not a number"),
+            ("2.3.4 deg/s", "\"2.3.4\" is not a number"),
+            ("deg/s", "does not start with a number"),
+        ] {
+            let e = parse_size(bad, Sensor::YawRate, FaultKind::Bias)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn an_onset_at_the_last_sample_says_why_it_is_refused() {
+        let f = Fault {
+            sensor: Sensor::YawRate,
+            kind: FaultKind::Bias,
+            onset: 22.99,
+            duration: None,
+            size: Some(0.1),
+            rate: 1.0,
+            seed: 1,
+        };
+        let e = f.validate(0.0, 22.99).unwrap_err().to_string();
+        assert!(e.contains("last sample"), "{e}");
+        assert!(f.validate(0.0, 23.0).is_ok());
+        let late = Fault { onset: 23.5, ..f };
+        let e = late.validate(0.0, 23.0).unwrap_err().to_string();
+        assert!(e.contains("outside the log's time range"), "{e}");
     }
 }

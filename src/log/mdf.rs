@@ -168,8 +168,18 @@ fn open(path: &Path) -> Result<MDF, LogError> {
     // can panic. The panic is caught (silently) and reported as a corrupted file.
     match quiet_catch(|| MDF::from_file(p)) {
         Ok(Ok(m)) => Ok(m),
-        Ok(Err(e)) => Err(corrupt(path, format!("{e:?}"))),
+        Ok(Err(e)) => Err(corrupt(path, reason(&e))),
         Err(e) => Err(corrupt(path, e)),
+    }
+}
+
+/// The MDF crate's error in a user's words (its buffer error names the crate's source file).
+fn reason(e: &mdf4_rs::Error) -> String {
+    match e {
+        mdf4_rs::Error::TooShortBuffer {
+            actual, expected, ..
+        } => format!("a block needs {expected} bytes where the file has {actual}"),
+        other => other.to_string(),
     }
 }
 
@@ -646,7 +656,10 @@ fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Signals, Lo
             Some(ri) => ri,
             None => {
                 let blocks = dg.resolved_data_blocks(g.mmap()).map_err(|e| {
-                    corrupt(path, format!("data blocks of channel group {gi}: {e:?}"))
+                    corrupt(
+                        path,
+                        format!("data blocks of channel group {gi}: {}", reason(&e)),
+                    )
                 })?;
                 let id_size = dg.block.record_id_size as usize;
                 let mut whole = false;
@@ -956,7 +969,7 @@ impl Log {
         let order: Vec<usize> = std::iter::once(t)
             .chain((0..self.channels().len()).filter(|&i| i != t))
             .collect();
-        let fail = |e: mdf4_rs::Error| LogError::MdfWrite(format!("{e:?}"));
+        let fail = |e: mdf4_rs::Error| LogError::MdfWrite(reason(&e));
         let mut w = MdfWriter::in_memory_with_capacity(self.len() * order.len() * 8 + 65536);
         w.init_mdf_file().map_err(fail)?;
         let cg = w.add_channel_group(None, |_| {}).map_err(fail)?;

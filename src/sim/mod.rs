@@ -230,7 +230,7 @@ pub enum SimError {
         speed: f64,
     },
     /// The car left [`ControlLimits`]: it rolled over, spun or ran away from the driver.
-    #[error("the car lost control at t = {t:.2} s: {what}. The log would not show a drivable manoeuvre; lower the speed (--speed-scale) or the centre of gravity, raise the friction, or pass --allow-loss-of-control to keep simulating")]
+    #[error("the car lost control at t = {t:.2} s: {what}. The log would not show a drivable manoeuvre; lower the speed or the centre of gravity, or raise the friction")]
     LossOfControl {
         /// Simulated time \[s\].
         t: f64,

@@ -685,7 +685,12 @@ const CASES: &[Case] = &[
         &["missing.csv"],
     ),
     case("scan --estimator fz_fl --logs empty", FAIL, &["slalom"]),
-    case("scan-merge missing_dir", FAIL, &["missing_dir"]),
+    case(
+        "scan-merge missing_dir",
+        FAIL,
+        &["missing_dir", "does not exist"],
+    ),
+    case("scan-merge d.csv", FAIL, &["d.csv has no d.json beside it"]),
     case("scan-merge empty", FAIL, &["empty", "no shard results"]),
     case(
         "manoeuvres --show no_such",
