@@ -557,8 +557,10 @@ pub fn local_signatures(
             Sensor::Ax => row[2] = 1.0,
             Sensor::Ay => {
                 row[1] = 1.0;
-                row[3] =
-                    -(c.c_delta[0] / vx.abs().max(residual::SPEED_FLOOR).powi(2) + c.c_delta[1]);
+                // The `delta` residual is 0 below the speed floor.
+                if vx.abs() >= residual::SPEED_FLOOR {
+                    row[3] = -(c.c_delta[0] / vx.powi(2) + c.c_delta[1]);
+                }
             }
             Sensor::Wheel(w) => {
                 for i in 0..4 {
@@ -567,7 +569,9 @@ pub fn local_signatures(
                 row[4 + w.index()] += g.r_stat[w.index()];
             }
             Sensor::SteeringWheel => {
-                row[3] = 1.0;
+                if vx.abs() >= residual::SPEED_FLOOR {
+                    row[3] = 1.0;
+                }
                 for w in [Wheel::FL, Wheel::FR] {
                     let h = 1e-4;
                     let dv = (residual::wheel_speed(g, w, vx, psi, d + h)

@@ -19,10 +19,11 @@
 //!   transient, which the accelerometer reads too;
 //! - `ax = mean_N(ax) - k_ax (vx(t) - vx(t - N dt)) / (N dt)`: both averaged over the same
 //!   past window, so the difference has no lag;
-//! - `delta = d - (c1 ay / max(vx, 10 m/s)^2 + c2 ay)`: the single-track steady state (the
-//!   Ackermann term, `c1 = i_s l` from the geometry, and the self-steer gradient `c2`,
-//!   fitted); it reads
-//!   no gyro, so a gyro fault and a steering fault do not share it;
+//! - `delta = d - (c1 ay / vx^2 + c2 ay)`: the single-track steady state (the Ackermann
+//!   term, `c1 = i_s l` from the geometry, and the self-steer gradient `c2`, fitted); it
+//!   reads no gyro, so a gyro fault and a steering fault do not share it. Below 10 m/s
+//!   ([`SPEED_FLOOR`]) it is 0: there the curvature is not seen in `ay` (parking at full lock
+//!   has none), and a steering fault is not tested;
 //! - `wheel_w = r_stat w_w - c_w v_w` (`c_w` fitted, about 1), `v_w` the wheel's longitudinal speed from `vx`, `psi'` and, at
 //!   the front, the road-wheel angle `d / i_s`, less the mean of the four (a change common to
 //!   all wheels, such as a loaded car's smaller rolling radius, is no sensor fault): `(vx -+ psi' b/2) cos(d/i_s) + l_F psi'
@@ -506,8 +507,15 @@ pub fn compute(
         }
         let (mean_ax, dvdt) = ax_window(k, ax_sum, t, vx);
         values[2][k] = mean_ax - c.k_ax * dvdt;
-        let curv = ay[k] / vx[k].abs().max(SPEED_FLOOR).powi(2);
-        values[3][k] = d[k] - (c.c_delta[0] * curv + c.c_delta[1] * ay[k]);
+        // Below the speed floor the steady state does not hold (the Ackermann term would be
+        // taken at the floor: parking at full lock reads as a steering fault), and nothing
+        // else tells the steering: the residual is 0 there, untested.
+        values[3][k] = if vx[k].abs() < SPEED_FLOOR {
+            0.0
+        } else {
+            let curv = ay[k] / vx[k].powi(2);
+            d[k] - (c.c_delta[0] * curv + c.c_delta[1] * ay[k])
+        };
         // Wheels.
         for w in Wheel::ALL {
             let i = w.index();
@@ -646,11 +654,14 @@ pub fn fit_coefficients(logs: &[&Signals], g: &Geometry) -> Coefficients {
                 wxy[i] += g.r_stat[i] * s.sensor(Sensor::Wheel(w))[k] * v;
                 wxx[i] += v * v;
             }
-            let f = [ay[k] / s.vx[k].abs().max(SPEED_FLOOR).powi(2), ay[k]];
-            for i in 0..2 {
-                b[i] += f[i] * d[k];
-                for j in 0..2 {
-                    a[i][j] += f[i] * f[j];
+            // The steering relation holds above the speed floor only (as its residual).
+            if s.vx[k].abs() >= SPEED_FLOOR {
+                let f = [ay[k] / s.vx[k].powi(2), ay[k]];
+                for i in 0..2 {
+                    b[i] += f[i] * d[k];
+                    for j in 0..2 {
+                        a[i][j] += f[i] * f[j];
+                    }
                 }
             }
         }
