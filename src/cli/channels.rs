@@ -35,21 +35,27 @@ pub struct Args {
 /// what was resampled or left out.
 pub fn read_log(path: &Path, map: Option<&Path>) -> anyhow::Result<Log> {
     let read = vestim::log::read_any_report(path, map)?;
-    Ok(noted(path, read))
+    noted(path, read)
 }
 
 /// Reads a table whose columns are the user's own ([`vestim::log::read_table_report`]), and
 /// prints the notes of the read.
 pub fn read_table(path: &Path, map: Option<&Path>) -> anyhow::Result<Log> {
     let read = vestim::log::read_table_report(path, map)?;
-    Ok(noted(path, read))
+    noted(path, read)
 }
 
-fn noted(path: &Path, (log, report): (Log, vestim::log::ReadReport)) -> Log {
+fn noted(path: &Path, (log, report): (Log, vestim::log::ReadReport)) -> anyhow::Result<Log> {
     for note in &report.notes {
         note!("note: {}: {note}", path.display());
     }
-    log
+    if log.is_empty() {
+        anyhow::bail!(
+            "{} has channels but no data rows: there is nothing to read; give a log with samples",
+            path.display()
+        );
+    }
+    Ok(log)
 }
 
 /// Runs the subcommand.

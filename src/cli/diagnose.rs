@@ -189,7 +189,15 @@ fn one_log(
             seed: args.seed,
             faults: vec![spec],
         };
-        s.resolve("the command line's fault", t0, t1)?
+        let faults = s.resolve("the command line's fault", t0, t1)?;
+        if args.spike_rate.is_some()
+            && faults
+                .iter()
+                .any(|f| f.kind != vestim::diagnose::FaultKind::Spikes)
+        {
+            bail!("--spike-rate is the rate of spikes: it applies to --kind spikes only; drop it");
+        }
+        faults
     } else {
         Vec::new()
     };

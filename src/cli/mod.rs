@@ -152,7 +152,22 @@ impl From<BackendArg> for vestim::engine::Backend {
 
 /// Parses the command line, runs it, and prints any error with its causes.
 pub fn run() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // Help, version and usage errors: printed by clap, but a failed write (a full disk
+        // under `vestim --help > file`) is an error, not success; a closed pipe is not.
+        Err(e) => {
+            let code = e.exit_code();
+            return match e.print() {
+                Ok(()) => ExitCode::from(u8::try_from(code).unwrap_or(1)),
+                Err(io) if io.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+                Err(io) => {
+                    output::write_stderr(format_args!("error: cannot write the help: {io}"));
+                    ExitCode::FAILURE
+                }
+            };
+        }
+    };
     let backend = cli.backend;
     let cpu_only = match &cli.command {
         Command::Estimate(_) => Some("estimate"),

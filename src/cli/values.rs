@@ -30,9 +30,7 @@ fn parse_float(s: &str) -> Result<f64, String> {
 fn parse_count(s: &str) -> Result<usize, String> {
     let t = s.trim();
     if t.starts_with('-') {
-        return Err(format!(
-            "`{s}` is negative; a count is a whole number 0 or more"
-        ));
+        return Err(format!("`{s}` is negative"));
     }
     t.parse::<u64>()
         .map_err(|_| format!("`{s}` is not a whole number"))
@@ -188,6 +186,9 @@ pub fn seeds(s: &str) -> Result<Seeds, String> {
     let t = s.trim();
     let how = "expected K (that many seeds from --seed on, 1..=10000), a range A..B or a list A,B,C, e.g. --seeds 5, --seeds 1..5 or --seeds 1,7,42";
     if let Some((a, b)) = t.split_once("..") {
+        if a.trim().is_empty() || b.trim().is_empty() {
+            return Err(format!("`{s}` is a range without both ends; {how}"));
+        }
         let (a, b) = (
             seed(a).map_err(|e| format!("{e}; {how}"))?,
             seed(b).map_err(|e| format!("{e}; {how}"))?,

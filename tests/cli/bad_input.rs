@@ -708,6 +708,12 @@ const CASES: &[Case] = &[
         FAIL,
         &["header.csv", "no data rows"],
     ),
+    // A scan of no rows leaves no folder behind (it used to keep its scan.json).
+    case(
+        "scan --data header.csv --inputs a,b --target y --hidden 1..2 --out sc",
+        FAIL,
+        &["header.csv", "no data rows"],
+    ),
     case(
         "train --data one.csv --inputs a,b --target y --hidden 2",
         FAIL,

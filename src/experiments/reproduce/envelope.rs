@@ -127,6 +127,14 @@ pub(super) fn section(
     let mut csv = String::from(
         "test,estimator,unit,samples,outside_pct,rmse_inside,rmse_outside,spread_inside,spread_outside\n",
     );
+    // An error over no sample (every sample inside, or none) is an empty cell, not NaN.
+    let cell = |v: f64| {
+        if v.is_finite() {
+            v.to_string()
+        } else {
+            String::new()
+        }
+    };
     for r in &rows {
         csv.push_str(&format!(
             "{},{},{},{},{},{},{},{},{}\n",
@@ -135,10 +143,10 @@ pub(super) fn section(
             r.unit,
             r.samples,
             r.outside_pct,
-            r.rmse_inside,
-            r.rmse_outside,
-            r.spread_inside,
-            r.spread_outside
+            cell(r.rmse_inside),
+            cell(r.rmse_outside),
+            cell(r.spread_inside),
+            cell(r.spread_outside)
         ));
     }
     let path = out.join("envelope.csv");
