@@ -460,6 +460,38 @@ pub fn atomic_write_bytes(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     atomic_write(path, |w| w.write_all(bytes))
 }
 
+/// Writes several files as one set: each is written whole beside its path first, and only
+/// when every one is written are they renamed into place. A write that fails (a full disk)
+/// leaves every path as it was and no temporary file.
+pub fn write_all_or_none(files: &[(&Path, &[u8])]) -> Result<(), WriteError> {
+    let staged: Vec<PathBuf> = files.iter().map(|(p, _)| temp_path(p)).collect();
+    let clean = |upto: usize| {
+        for s in &staged[..upto] {
+            let _ = fs::remove_file(s);
+        }
+    };
+    for (k, ((path, bytes), s)) in files.iter().zip(&staged).enumerate() {
+        if let Err(e) = atomic_write_bytes(s, bytes) {
+            clean(k);
+            return Err(WriteError {
+                path: path.to_path_buf(),
+                source: e.source,
+            });
+        }
+    }
+    // Renames within a folder: they do not fail short of the folder vanishing.
+    for ((path, _), s) in files.iter().zip(&staged) {
+        if let Err(source) = fs::rename(s, path) {
+            clean(files.len());
+            return Err(WriteError {
+                path: path.to_path_buf(),
+                source,
+            });
+        }
+    }
+    Ok(())
+}
+
 /// The temporary sibling used while writing `path`: `.<name>.<pid>.<n>.tmp`, with `n` counting
 /// this process's writes, so that two threads writing one path never share a file.
 fn temp_path(path: &Path) -> PathBuf {
@@ -515,6 +547,23 @@ mod tests {
             .map(|e| e.file_name().to_string_lossy().into_owned())
             .filter(|n| n.ends_with(".tmp"))
             .collect()
+    }
+
+    #[test]
+    fn a_set_of_files_is_written_whole_or_not_at_all() {
+        let dir = scratch("set");
+        let (a, b) = (dir.join("m.seed-1.json"), dir.join("m.seed-2.json"));
+        atomic_write_bytes(&a, b"old 1").unwrap();
+        write_all_or_none(&[(&a, b"new 1"), (&b, b"new 2")]).unwrap();
+        assert_eq!(fs::read(&a).unwrap(), b"new 1");
+        assert_eq!(fs::read(&b).unwrap(), b"new 2");
+        // The second cannot be written (its folder is a file): the first keeps its old bytes.
+        let blocked = dir.join("afile");
+        atomic_write_bytes(&blocked, b"x").unwrap();
+        let e = write_all_or_none(&[(&a, b"newer 1"), (&blocked.join("m.json"), b"2")]);
+        assert!(e.is_err());
+        assert_eq!(fs::read(&a).unwrap(), b"new 1");
+        assert_eq!(leftovers(&dir), Vec::<String>::new());
     }
 
     #[test]

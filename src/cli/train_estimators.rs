@@ -374,9 +374,14 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
     )?;
     bar.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
-    for (model, out) in models.iter().zip(&outs) {
-        fsio::atomic_write_bytes(out, model.to_json().as_bytes())?;
-    }
+    // Every seed's file or none: a failed write leaves the last run's set as it was.
+    let texts: Vec<String> = models.iter().map(|m| m.to_json()).collect();
+    let files: Vec<(&Path, &[u8])> = outs
+        .iter()
+        .zip(&texts)
+        .map(|(o, t)| (o.as_path(), t.as_bytes()))
+        .collect();
+    fsio::write_all_or_none(&files)?;
     let networks: usize = specs
         .iter()
         .map(|s| {
