@@ -90,7 +90,8 @@ impl ErrorModel {
 /// a sample whose operating point lies farther than [`OperatingEnvelope::tolerance`] from every
 /// representative calibration point, and the [`OperatingEnvelope::hold`] samples after it (the
 /// transient dies out and `yaw_mean`'s window empties), is not tested ([`ErrorModel::sigma`]
-/// is infinite, `z = 0`). The representative points are a farthest-point sample
+/// is infinite, `z = 0`). Nor is a sample below [`super::residual::MIN_TEST_SPEED`] (and the
+/// hold after it). The representative points are a farthest-point sample
 /// ([`crate::nn::envelope::Envelope`]) of the calibration logs' operating points, in m/s^2.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OperatingEnvelope {
@@ -152,8 +153,12 @@ impl OperatingEnvelope {
     pub fn mark_with(&self, distances: &[f64], r: &mut Residuals) {
         let mut unseen = vec![false; distances.len()];
         let mut left = 0usize;
-        for (u, d) in unseen.iter_mut().zip(distances) {
-            if *d > self.tolerance {
+        for (k, (u, d)) in unseen.iter_mut().zip(distances).enumerate() {
+            let slow = r
+                .speed
+                .get(k)
+                .is_some_and(|v| v.abs() < super::residual::MIN_TEST_SPEED);
+            if *d > self.tolerance || slow {
                 left = self.hold + 1;
             }
             if left > 0 {

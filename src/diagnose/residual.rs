@@ -73,6 +73,11 @@ pub const WINDOW: usize = 10;
 /// windows are counted in samples and its calibration is made on such logs, so a log at
 /// another rate, or with a gap, would be read as other driving.
 pub const SAMPLE_PERIOD: f64 = 0.01;
+/// Speed below which no residual is tested \[m/s\] (18 km/h, about where vehicle
+/// plausibility checks are commonly switched off): at walking pace the wheel-speed relations
+/// lose their resolution and, with the wheels at full lock (parking), their validity (the
+/// front wheels turn 30 degrees and more), and no calibration log drives there.
+pub const MIN_TEST_SPEED: f64 = 5.0;
 /// Speed floor of the curvature `ay/vx^2` \[m/s\].
 pub const SPEED_FLOOR: f64 = 10.0;
 
@@ -440,6 +445,8 @@ pub struct Residuals {
     /// `vx` times eq. 4's yaw rate (one sensor's fault cannot move a median of three
     /// independent readings far), averaged over the window \[m/s^2\].
     pub op_ay: Vec<f64>,
+    /// The reference speed `vx` \[m/s\]: below [`MIN_TEST_SPEED`] nothing is tested.
+    pub speed: Vec<f64>,
     /// Whether the operating point lies outside what the calibration logs covered
     /// ([`super::detect::OperatingEnvelope`]): there the residuals are not tested. Empty
     /// until an envelope marks it.
@@ -572,6 +579,7 @@ pub fn compute(
         outside,
         op_ax,
         op_ay,
+        speed: vx.clone(),
         unseen: Vec::new(),
         estimates: net.cloned(),
     }

@@ -269,21 +269,68 @@ fn braking_in_a_curve_lies_outside_the_calibrations_operating_envelope() {
     let log = simulate(&car, &Manoeuvre::builtin("cease").unwrap(), &mut |_| {}).unwrap();
     let mut sig = Signals::from_log(&log, "cease").unwrap();
     sig.add_noise(&SENSOR_NOISE, 5);
+    // Samples not tested for another reason: below the speed at which nothing is tested, and
+    // the hold after it (the start from rest, the stop).
+    let slow = |sig: &Signals| {
+        let mut left = 0usize;
+        sig.vx
+            .iter()
+            .map(|v| {
+                if v.abs() < vestim::diagnose::residual::MIN_TEST_SPEED {
+                    left = 51;
+                }
+                let s = left > 0;
+                left = left.saturating_sub(1);
+                s
+            })
+            .collect::<Vec<bool>>()
+    };
+    let slow_cease = slow(&sig);
     for (cal, model) in [(&s.network, Some(&s.model)), (&s.physics, None)] {
         let r = cal.residuals(model, &sig).unwrap();
         let unseen_at = |a: f64, b: f64| {
             sig.t
                 .iter()
                 .zip(&r.unseen)
-                .filter(|(t, u)| **t >= a && **t < b && **u)
+                .zip(&slow_cease)
+                .filter(|((t, u), slow)| **t >= a && **t < b && **u && !**slow)
                 .count()
         };
         assert!(unseen_at(26.2, 27.0) > 70, "{}", cal.set.name());
         assert_eq!(unseen_at(0.0, 25.9), 0, "{}", cal.set.name());
-        // Every calibration log (a fresh noise draw) lies inside.
+        // Every calibration log (a fresh noise draw) lies inside, where it is not slow.
         for i in 0..2 {
-            let r = cal.residuals(model, &noisy(i, 31 + i as u64)).unwrap();
-            assert!(r.unseen.iter().all(|u| !u), "{} {}", cal.set.name(), i);
+            let sig = noisy(i, 31 + i as u64);
+            let r = cal.residuals(model, &sig).unwrap();
+            let slow = slow(&sig);
+            assert!(
+                r.unseen.iter().zip(&slow).all(|(u, s)| !u || *s),
+                "{} {}",
+                cal.set.name(),
+                i
+            );
         }
+    }
+}
+
+#[test]
+fn parking_at_full_lock_is_not_tested_and_raises_no_alarm() {
+    // The built-in full-lock manoeuvre: the wheel turned to its stop at a standstill, then
+    // driven at walking pace (at most 3 m/s). The wheel-speed relations do not hold with the
+    // front wheels at 30 degrees and more, and no calibration log drives there: below
+    // MIN_TEST_SPEED nothing is tested (it raised a steering fault at 0.69 s, then a gyro gain).
+    let s = setup();
+    let car = VehicleParams::e30_325i();
+    let log = simulate(&car, &Manoeuvre::builtin("full_lock").unwrap(), &mut |_| {}).unwrap();
+    let mut sig = Signals::from_log(&log, "full_lock").unwrap();
+    assert!(sig
+        .vx
+        .iter()
+        .all(|v| v.abs() < vestim::diagnose::residual::MIN_TEST_SPEED));
+    sig.add_noise(&SENSOR_NOISE, 5);
+    for (cal, model) in [(&s.network, Some(&s.model)), (&s.physics, None)] {
+        let d = calibrate::diagnose(cal, model, &sig, 1.0).unwrap();
+        assert!(d.alarms.is_empty(), "{}: {:?}", cal.set.name(), d.alarms);
+        assert!(d.z.iter().all(|z| z.iter().all(|v| *v == 0.0)));
     }
 }
