@@ -54,6 +54,13 @@ pub fn run(args: &Args, backend: crate::cli::BackendArg) -> Result<()> {
                 c.unit
             );
         }
+        if !unit.is_empty() && c.unit.is_empty() {
+            note!(
+                "note: column `{}` of {} is in [{unit}], but the model records no unit for it (it was trained on a header without units): nothing can check that it is the unit the model learned",
+                c.name,
+                args.data.display()
+            );
+        }
     }
     if let Some(i) = log.index_of(&model.output.name) {
         let unit = &log.channels()[i].unit;
