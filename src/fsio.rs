@@ -372,6 +372,25 @@ impl OutputDir {
         })
     }
 
+    /// Builds `dest` whole: [`Self::begin`], `write` into the staging folder, then
+    /// [`Self::commit`]; when `write` fails the staging folder is given up
+    /// ([`Self::abort`]) and `dest` stays as it was.
+    pub fn build<E>(
+        dest: &Path,
+        keep: &[&str],
+        write: impl FnOnce(&Path) -> Result<(), E>,
+    ) -> Result<PathBuf, E>
+    where
+        E: From<OutputDirError> + From<WriteError>,
+    {
+        let staged = Self::begin(dest, keep)?;
+        if let Err(e) = write(staged.path()) {
+            staged.abort(keep);
+            return Err(e);
+        }
+        Ok(staged.commit()?)
+    }
+
     /// Where the command writes its files.
     pub fn path(&self) -> &Path {
         &self.staging

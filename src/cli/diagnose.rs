@@ -142,17 +142,13 @@ pub fn run(args: &Args) -> Result<()> {
     fsio::refuse_folder_over_input("--out", &args.out, &inputs)?;
     fsio::check_output_folder(&args.out)?;
     let model = super::estimate::load_model(&args.model)?;
-    let staged = fsio::OutputDir::begin(&args.out, &[])?;
-    let written = if args.campaign {
-        campaign(args, &model, staged.path())
-    } else {
-        one_log(args, &model, staged.path())
-    };
-    if let Err(e) = written {
-        staged.abort(&[]);
-        return Err(e);
-    }
-    staged.commit()?;
+    fsio::OutputDir::build(&args.out, &[], |dir| {
+        if args.campaign {
+            campaign(args, &model, dir)
+        } else {
+            one_log(args, &model, dir)
+        }
+    })?;
     note!("wrote {}", args.out.display());
     Ok(())
 }

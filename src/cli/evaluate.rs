@@ -190,13 +190,9 @@ pub fn run(args: &Args) -> Result<()> {
 
     // The folder is built aside and swapped in whole: a failed run leaves the old one, a
     // rerun never leaves files of another run (a dry-road paper.csv beside wet-road tables).
-    let staged = fsio::OutputDir::begin(&args.out, &[])?;
-    let written = write_folder(args, staged.path(), &evals, &paper);
-    if let Err(e) = written {
-        staged.abort(&[]);
-        return Err(e);
-    }
-    staged.commit()?;
+    fsio::OutputDir::build(&args.out, &[], |dir| {
+        write_folder(args, dir, &evals, &paper)
+    })?;
     note!("wrote {}", args.out.display());
     Ok(())
 }
