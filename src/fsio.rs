@@ -278,7 +278,7 @@ pub enum OutputDirError {
     #[error("{} is a file, not a folder; name a folder for the output (or remove the file)", .0.display())]
     NotAFolder(PathBuf),
     /// The folder holds files that vestim did not write.
-    #[error("{} already holds files that vestim did not write (no {OUTPUT_MARKER} in it); the output replaces the whole folder, so name a new or empty folder", .0.display())]
+    #[error("{} already holds files and no {OUTPUT_MARKER} (written by another program, or by an older vestim); the output replaces the whole folder, so name a new or empty folder", .0.display())]
     Foreign(PathBuf),
     /// A file operation failed.
     #[error(transparent)]
@@ -483,6 +483,23 @@ pub fn atomic_write_bytes(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
 /// when every one is written are they renamed into place. A write that fails (a full disk)
 /// leaves every path as it was and no temporary file.
 pub fn write_all_or_none(files: &[(&Path, &[u8])]) -> Result<(), WriteError> {
+    // One file, standard output or a device: written as `atomic_write` writes them.
+    if files.len() == 1 || files.iter().any(|(p, _)| is_stdout(p) || is_special(p)) {
+        for (p, bytes) in files {
+            atomic_write_bytes(p, bytes)?;
+        }
+        return Ok(());
+    }
+    // A destination no file can be renamed over fails before anything is written.
+    if let Some((p, _)) = files.iter().find(|(p, _)| p.is_dir()) {
+        return Err(WriteError {
+            path: p.to_path_buf(),
+            source: io::Error::new(
+                io::ErrorKind::IsADirectory,
+                "a folder is in the way; remove it or choose another output name",
+            ),
+        });
+    }
     let staged: Vec<PathBuf> = files.iter().map(|(p, _)| temp_path(p)).collect();
     let clean = |upto: usize| {
         for s in &staged[..upto] {
@@ -583,6 +600,15 @@ mod tests {
         assert!(e.is_err());
         assert_eq!(fs::read(&a).unwrap(), b"new 1");
         assert_eq!(leftovers(&dir), Vec::<String>::new());
+        // A folder in the way of the second: refused before the first is replaced.
+        let folder = dir.join("m.seed-3.json");
+        fs::create_dir_all(&folder).unwrap();
+        let e = write_all_or_none(&[(&a, b"newest 1"), (&folder, b"3")]).unwrap_err();
+        assert!(e.to_string().contains("folder is in the way"), "{e}");
+        assert_eq!(fs::read(&a).unwrap(), b"new 1");
+        // A device is written in place, never renamed over.
+        write_all_or_none(&[(&a, b"new 1"), (Path::new("/dev/null"), b"x")]).unwrap();
+        assert!(is_special(Path::new("/dev/null")));
     }
 
     #[test]

@@ -29,7 +29,9 @@ over threshold), OUT/alarms.csv and .json (time, sensor, kind), OUT/calibration.
 OUT/signals.csv (the signals diagnosed, faults applied) and OUT/diagnosis.png/.svg.
 
 The log needs t, vx and the sensors yaw_rate, ax, ay, omega_fl, omega_fr, omega_rl,
-omega_rr, delta_sw in SI units (vestim's channel names; `vestim channels`). Sensors are
+omega_rr, delta_sw in SI units (vestim's channel names; `vestim channels`), at 100 Hz
+without gaps. Nothing is tested below 5 m/s (and for 0.5 s after), the steering below
+10 m/s. Sensors are
 yaw_rate (or gyro), ax, ay, omega_fl .. omega_rr, delta_sw; kinds are bias, drift, gain,
 stuck_at, noise, dropout, spikes. Sizes need a unit: 2 deg/s, 0.5 m/s^2, 10 %, 0.1 deg/s/s.
 
@@ -97,7 +99,9 @@ pub struct Args {
     /// Use the physics-only residuals instead of the networks'.
     #[arg(long)]
     pub physics: bool,
-    /// Reuse a calibration.json written by an earlier run instead of calibrating.
+    /// Reuse a calibration.json written by an earlier run instead of calibrating (it may lie
+    /// in --out: the new folder holds it again). It must be this vestim's format and, for the
+    /// network residuals, made for this model's yaw-rate estimator.
     #[arg(long, value_name = "FILE")]
     pub calibration: Option<PathBuf>,
     /// Run the fault campaign over the test manoeuvres instead of diagnosing one log.
@@ -127,13 +131,14 @@ fn bar(len: u64, what: &str) -> ProgressBar {
 
 pub fn run(args: &Args) -> Result<()> {
     // The output folder never holds an input, and is built aside and swapped in whole: a
-    // failed run leaves the old folder as it was, a rerun never mixes two runs' files.
+    // failed run leaves the old folder as it was, a rerun never mixes two runs' files. A
+    // calibration inside it may be reused (`--calibration diag/calibration.json --out diag`):
+    // it is read before the swap, and the new folder holds it again.
     let mut inputs: Vec<(&str, &Path)> = vec![("--model", args.model.as_path())];
     for (opt, p) in [
         ("--data", &args.data),
         ("--map", &args.map),
         ("--faults", &args.faults),
-        ("--calibration", &args.calibration),
     ] {
         if let Some(p) = p {
             inputs.push((opt, p.as_path()));
@@ -216,6 +221,14 @@ fn one_log(
                     p.display()
                 )
             })?;
+            if c.version != calibrate::CALIBRATION_VERSION {
+                bail!(
+                    "{} was written by another vestim (calibration format {}, this one reads {}): its error models and tests differ; drop --calibration to calibrate anew",
+                    p.display(),
+                    c.version,
+                    calibrate::CALIBRATION_VERSION
+                );
+            }
             if c.set != set {
                 bail!(
                     "{} calibrates the {} residuals but this run uses the {} ones; drop --calibration or {}",

@@ -159,8 +159,11 @@ pub fn run() -> ExitCode {
         Err(e) => {
             let code = e.exit_code();
             return match e.print() {
+                // A reader that closed the pipe changes no exit status.
                 Ok(()) => ExitCode::from(u8::try_from(code).unwrap_or(1)),
-                Err(io) if io.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+                Err(io) if io.kind() == std::io::ErrorKind::BrokenPipe => {
+                    ExitCode::from(u8::try_from(code).unwrap_or(1))
+                }
                 Err(io) => {
                     output::write_stderr(format_args!("error: cannot write the help: {io}"));
                     ExitCode::FAILURE

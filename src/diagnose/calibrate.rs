@@ -109,9 +109,17 @@ impl Default for CalibrationConfig {
     }
 }
 
+/// The format of `calibration.json` this vestim writes: 2 since the yaw-rate estimator's
+/// fingerprint, the residuals' speeds and the untested slow samples (files without a version
+/// read as 0).
+pub const CALIBRATION_VERSION: u32 = 2;
+
 /// Everything a diagnosis needs besides the model, saved as `calibration.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Calibration {
+    /// The file format ([`CALIBRATION_VERSION`]; 0 in files written before it existed).
+    #[serde(default)]
+    pub version: u32,
     /// Which residuals.
     pub set: ResidualSet,
     /// The car's geometry.
@@ -359,18 +367,27 @@ pub fn calibrate(
         envelope: cfg.envelope,
         outside_floor: 0.0,
         scale: 1.0,
+        min_speed: 0.0,
     }; COUNT];
     for (i, m) in models.iter_mut().enumerate() {
+        // The samples the residual is tested on: not below its speed.
+        let tested = |r: &Residuals, k: usize| {
+            r.speed[k].abs() >= residual::min_speed(i).max(residual::MIN_TEST_SPEED)
+        };
         let mut vals = Vec::new();
         for r in &res {
-            vals.extend(r.values[i][skip..].iter().copied());
+            vals.extend(
+                (skip..r.jerk.len())
+                    .filter(|&k| tested(r, k))
+                    .map(|k| r.values[i][k]),
+            );
         }
         let mean = vals.iter().sum::<f64>() / vals.len() as f64;
         let y: Vec<f64> = vals.iter().map(|v| (v - mean).powi(2)).collect();
         let mut cols: Vec<Vec<f64>> =
             vec![vec![1.0; y.len()], vec![], vec![], vec![], vec![], vec![]];
         for r in &res {
-            for k in skip..r.jerk.len() {
+            for k in (skip..r.jerk.len()).filter(|&k| tested(r, k)) {
                 cols[1].push(r.jerk[k].powi(2));
                 cols[2].push(r.load_x[k].powi(2));
                 cols[3].push(r.load_y[k].powi(2));
@@ -416,10 +433,11 @@ pub fn calibrate(
                 0.0
             },
             scale: 1.0,
+            min_speed: residual::min_speed(i),
         };
         let mut zs: Vec<f64> = Vec::with_capacity(y.len());
         for r in &res {
-            for k in skip..r.jerk.len() {
+            for k in (skip..r.jerk.len()).filter(|&k| tested(r, k)) {
                 zs.push(((r.values[i][k] - mean) / em.sigma(r, k)).abs());
             }
         }
@@ -495,6 +513,7 @@ pub fn calibrate(
         };
     }
     Ok(Calibration {
+        version: CALIBRATION_VERSION,
         set,
         geometry,
         coefficients,

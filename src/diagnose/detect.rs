@@ -56,6 +56,10 @@ pub struct ErrorModel {
     pub outside_floor: f64,
     /// Scale that puts the calibration's 99.9th percentile of `|r - mean| / sigma` at 1.
     pub scale: f64,
+    /// Speed below which the residual is not tested (infinite sigma) \[m/s\]
+    /// ([`super::residual::min_speed`]; 0 in files written before it existed).
+    #[serde(default)]
+    pub min_speed: f64,
 }
 
 impl ErrorModel {
@@ -68,7 +72,9 @@ impl ErrorModel {
             + (self.steer * r.steer_rate[k]).powi(2)
             + (self.spread * r.spread[k]).powi(2);
         let s = s2.sqrt() * self.scale;
-        if r.unseen.get(k).copied().unwrap_or(false) {
+        if r.unseen.get(k).copied().unwrap_or(false)
+            || r.speed.get(k).is_some_and(|v| v.abs() < self.min_speed)
+        {
             return f64::INFINITY;
         }
         if r.outside[k] {

@@ -55,6 +55,17 @@ pub const UNITS: [&str; COUNT] = [
 ];
 /// Index of `yaw_mean`, the yaw residual's moving mean.
 pub const YAW_MEAN: usize = 8;
+/// Index of the `delta` (steering) residual.
+pub const DELTA: usize = 3;
+/// The speed below which residual `i` is not tested \[m/s\]: the steering relation's
+/// [`SPEED_FLOOR`] for `delta`, none for the others (below [`MIN_TEST_SPEED`] none is).
+pub fn min_speed(i: usize) -> f64 {
+    if i == DELTA {
+        SPEED_FLOOR
+    } else {
+        0.0
+    }
+}
 /// Whether residual `i` is one of the two yaw residuals (the ones the yaw-rate network's
 /// uncertainty speaks for).
 pub fn is_yaw(i: usize) -> bool {
@@ -516,7 +527,8 @@ pub fn compute(
         values[2][k] = mean_ax - c.k_ax * dvdt;
         // Below the speed floor the steady state does not hold (the Ackermann term would be
         // taken at the floor: parking at full lock reads as a steering fault), and nothing
-        // else tells the steering: the residual is 0 there, untested.
+        // else tells the steering: the residual is 0 there and not tested (its error model's
+        // `min_speed`).
         values[3][k] = if vx[k].abs() < SPEED_FLOOR {
             0.0
         } else {

@@ -1102,9 +1102,10 @@ mod tests {
         let mut log = Log::new(vec![
             ChannelInfo::new("t", "s", "time"),
             ChannelInfo::new("vx", "m/s", "speed"),
+            ChannelInfo::new("ax", "m/s^2", "longitudinal acceleration"),
         ]);
         for k in 0..50 {
-            log.push_row(&[k as f64 * 0.01, 20.0]);
+            log.push_row(&[k as f64 * 0.01, 20.0, 0.5]);
         }
         let dir = std::env::temp_dir().join(format!("vestim-mdf-flags-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -1116,15 +1117,32 @@ mod tests {
         bytes[data + 12] |= 1;
         std::fs::write(&path, &bytes).unwrap();
         let all = read_signals(&path, None).unwrap();
-        assert_eq!(all.signals[0].name, "vx");
-        assert!(all.values(&all.signals[0]).is_empty());
-        assert!(all.time(&all.signals[0]).is_empty());
+        let flagged: Vec<&Signal> = all
+            .signals
+            .iter()
+            .filter(|s| all.values(s).is_empty())
+            .collect();
+        assert_eq!(flagged.len(), 1);
+        let (name, other) = if flagged[0].name == "vx" {
+            ("vx", "ax")
+        } else {
+            ("ax", "vx")
+        };
+        assert!(all.time(flagged[0]).is_empty());
+        // Read without a map, the file is read without that channel (and says so).
+        let (log, report) = crate::log::read_any_report(&path, None).unwrap();
+        assert_eq!(log.names(), ["t", other]);
+        assert!(
+            report.notes[0].contains(&format!("`{name}` has no valid sample")),
+            "{:?}",
+            report.notes
+        );
         // cn_bit_count 0.
         let mut bytes = clean;
         bytes[data + 8..data + 12].copy_from_slice(&0u32.to_le_bytes());
         std::fs::write(&path, &bytes).unwrap();
         let e = read_signals(&path, None).unwrap_err().to_string();
-        assert!(e.contains("0-bit values") && e.contains("vx"), "{e}");
+        assert!(e.contains("0-bit values") && e.contains(name), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -604,13 +604,14 @@ impl Log {
         let mut columns: Vec<Vec<f64>> = vec![Vec::new(); channels.len()];
         for rec in records {
             let rec = rec.map_err(|e| from_csv_error(e, path, &line_at))?;
-            let line = rec.position().map_or(0, |p| line_at(p.byte()));
+            // The line is counted only for an error (counting per row is quadratic).
+            let byte = rec.position().map_or(0, |p| p.byte());
             if rec.len() == 1 && rec.get(0) == Some("") {
                 continue; // blank line
             }
             if rec.len() != channels.len() {
                 return Err(csv_err(
-                    line,
+                    line_at(byte),
                     0,
                     format!(
                         "{} fields but the header has {} channels",
@@ -622,14 +623,14 @@ impl Log {
             for (i, cell) in rec.iter().enumerate() {
                 let v: f64 = cell.parse().map_err(|_| {
                     csv_err(
-                        line,
+                        line_at(byte),
                         i + 1,
                         format!("`{cell}` in channel `{}` is not a number", channels[i].name),
                     )
                 })?;
                 if !v.is_finite() {
                     return Err(csv_err(
-                        line,
+                        line_at(byte),
                         i + 1,
                         format!(
                             "`{cell}` in channel `{}` is not finite; logs hold finite numbers only",

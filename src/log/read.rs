@@ -3,8 +3,13 @@
 //!
 //! Rules (the same for every command that reads logs):
 //! - The format is told by the file's first bytes (`MDF     ` is MDF, anything else CSV).
-//! - With a map, only the mapped channels are read, renamed to vestim's names and converted
-//!   from the map's unit to SI. A unit written in the file must agree with the map's.
+//! - With a map, the mapped channels are read, renamed to vestim's names and converted from
+//!   the map's unit to SI; a unit written in the file must agree with the map's. A CSV's
+//!   columns that the map does not name but that carry a vestim channel's name pass as they
+//!   are (the map needs only the lines of what it renames or converts); an MDF file's other
+//!   channels are not read.
+//! - Without a map an MDF channel with no valid sample (flagged all invalid) is left out with
+//!   a note.
 //! - Without a map, channels keep their names; one named like a vestim channel must be in
 //!   vestim's SI unit (or have no unit): `vx [km/h]` is an error that says how to map it.
 //! - MDF channels at different rates, or on different time masters, are interpolated
@@ -96,7 +101,8 @@ fn check_catalogue_units(path: &Path, mut log: Log, mapped: bool) -> Result<Log,
         if c.unit.is_empty() || c.unit == info.unit {
             continue;
         }
-        match units::conversion(&c.unit, &info.unit) {
+        let conversion = units::conversion(&c.unit, &info.unit);
+        match conversion {
             Ok((1.0, 0.0)) => c.unit = info.unit.clone(), // another spelling of the SI unit
             _ => {
                 return Err(LogError::Unit(Box::new(super::UnitMismatch {
@@ -110,6 +116,9 @@ fn check_catalogue_units(path: &Path, mut log: Log, mapped: bool) -> Result<Log,
                             c.unit,
                             units::known_units().join(" ")
                         )
+                    } else if let Err(e) = conversion {
+                        // A unit of another quantity: no map line converts it.
+                        format!("{e}; is the column the channel its name says?")
                     } else if mapped {
                         format!(
                             "the map must convert it: add the line `{0} = {{ vestim = \"{0}\", unit = \"{1}\" }}`",
@@ -121,7 +130,7 @@ fn check_catalogue_units(path: &Path, mut log: Log, mapped: bool) -> Result<Log,
                             c.name, c.unit
                         )
                     },
-                })))
+                })));
             }
         }
     }
@@ -267,6 +276,18 @@ fn read_mdf(
             (infos, picked)
         }
         None => {
+            // Without a map every channel is read: one without samples (flagged all values
+            // invalid by the logger) is left out with a note instead of failing the file.
+            all.retain(|s| {
+                let empty = s.values.is_empty();
+                if empty {
+                    report.notes.push(format!(
+                        "`{}` has no valid sample (the logger flagged every value invalid); left out",
+                        s.name
+                    ));
+                }
+                !empty
+            });
             let infos = all
                 .iter()
                 .map(|s| match channels::describe(&s.name) {
@@ -399,7 +420,9 @@ pub fn align(
             )));
         }
         if t.is_empty() {
-            return Err(fail(format!("`{name}` has no samples")));
+            return Err(fail(format!(
+                "`{name}` has no samples (none logged, or every value flagged invalid)"
+            )));
         }
         if let Some(k) = t
             .windows(2)
@@ -669,10 +692,14 @@ mod tests {
         assert_eq!(log.names(), ["t", "ay", "ax"]);
         assert_eq!(log.column("ax").unwrap(), [1.5, 1.5]);
         assert_eq!(log.column("ay").unwrap(), [0.5 * 9.80665, 9.80665]);
-        // An unknown unit says so, instead of a map line that would fail too.
+        // An unknown unit, or one of another quantity, says so, instead of a map line that
+        // would fail too.
         std::fs::write(&csv, "t [s],ay [furlongs]\n0,1\n0.01,1\n").unwrap();
         let e = read_any(&csv, None).unwrap_err().to_string();
         assert!(e.contains("[furlongs] is not a unit vestim knows"), "{e}");
+        std::fs::write(&csv, "t [s],ay [deg]\n0,1\n0.01,1\n").unwrap();
+        let e = read_any(&csv, None).unwrap_err().to_string();
+        assert!(e.contains("angle") && !e.contains("--map"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -144,10 +144,10 @@ pub fn lookup(unit: &str) -> Option<&'static Unit> {
         // Ignoring case only for spellings of three characters or more (`KM/H`, `Deg/s`,
         // `RPM`, `DEG` are common): in a short one the case is the unit (`mm` is not `Mm`,
         // `g` is not `G`, `ms` is not `MS`), so a short spelling must match exactly.
-        let hits: Vec<&Unit> = TABLE
-            .iter()
-            .filter(|u| u.name.chars().count() >= 3 && squash(u.name) == want)
-            .collect();
+        if want.chars().count() < 3 {
+            return None;
+        }
+        let hits: Vec<&Unit> = TABLE.iter().filter(|u| squash(u.name) == want).collect();
         (hits.len() == 1).then(|| hits[0])
     })
 }
@@ -242,7 +242,7 @@ mod tests {
             to_si("rpm", 60.0, "rad/s").unwrap()
         );
         // In a short spelling the case is the unit: Mm (megametre) is not mm, G is not g.
-        for short in ["Mm", "MM", "G", "MS", "KM"] {
+        for short in ["Mm", "MM", "G", "MS", "KM", "nm", "NM", "n m"] {
             assert!(lookup(short).is_none(), "{short}");
         }
         assert_eq!(to_si("degC", 0.0, "K").unwrap(), 273.15);

@@ -816,7 +816,7 @@ const CASES: &[Case] = &[
     case(
         "evaluate --model m.json --out mine",
         FAIL,
-        &["mine", "did not write"],
+        &["mine", "no .vestim-output"],
     ),
     case(
         "evaluate --model m.json --out afile/ev",
@@ -828,7 +828,7 @@ const CASES: &[Case] = &[
         FAIL,
         &["afile", "is a file, not a folder"],
     ),
-    case("reproduce --out mine", FAIL, &["mine", "did not write"]),
+    case("reproduce --out mine", FAIL, &["mine", "no .vestim-output"]),
     case(
         "train --data d.csv --inputs a,b --target y --hidden 2 --epochs 2 --out afile/m.json",
         FAIL,
@@ -1023,6 +1023,8 @@ fn a_full_device_is_a_clear_error_and_a_full_stderr_is_no_panic() {
         "channels",
         "manoeuvres",
         "simulate double_lane_change -q --out -",
+        "--help",
+        "simulate --help",
     ] {
         let (o, _) = shell("full", &format!("\"$V\" {cmd} >/dev/full"));
         let err = text(&o.stderr);

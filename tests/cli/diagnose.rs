@@ -81,11 +81,33 @@ fn a_gyro_bias_from_the_command_line_is_found_and_the_folder_is_written_whole() 
     std::fs::write(out.join("stale.txt"), "old").unwrap();
     ok(&argv);
     assert!(!out.join("stale.txt").exists());
+    // The calibration the folder holds can be reused into the same folder.
+    let again = out.join("calibration.json");
+    let before_cal = std::fs::read(&again).unwrap();
+    let mut reuse = argv.clone();
+    let at = reuse.iter().position(|a| *a == "--calibration").unwrap();
+    reuse[at + 1] = s(&again);
+    ok(&reuse);
+    assert_eq!(std::fs::read(&again).unwrap(), before_cal);
+    // --spike-rate belongs to spikes.
+    let mut spikes = argv.clone();
+    spikes.extend(["--spike-rate", "2"]);
+    fails(&spikes, &["--spike-rate", "--kind spikes"]);
+    // An older calibration format is refused.
+    let mut old: serde_json::Value = serde_json::from_slice(&before_cal).unwrap();
+    old.as_object_mut().unwrap().remove("version");
+    let old_cal = dir.join("old-calibration.json");
+    std::fs::write(&old_cal, old.to_string()).unwrap();
+    let mut older = argv.clone();
+    older[at + 1] = s(&old_cal);
+    fails(&older, &["calibration format 0", "drop --calibration"]);
     // A failing run leaves the folder as it was, and no staging folder beside it.
     let before = snapshot(&out);
     let bad = run("10", &out);
     let bad: Vec<&str> = bad.iter().map(String::as_str).collect();
-    fails(&bad, &["unit"]);
+    let err = fails(&bad, &["no unit"]);
+    // The cause is quoted in the message: printed once, not again as "caused by".
+    assert_eq!(err.matches("no unit").count(), 1, "{err}");
     assert_eq!(snapshot(&out), before);
     let left: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
