@@ -165,7 +165,9 @@ pub fn run() -> ExitCode {
                     ExitCode::from(u8::try_from(code).unwrap_or(1))
                 }
                 Err(io) => {
-                    output::write_stderr(format_args!("error: cannot write the help: {io}"));
+                    output::write_stderr(format_args!(
+                        "error: cannot write to standard output: {io}"
+                    ));
                     ExitCode::FAILURE
                 }
             };

@@ -3,7 +3,7 @@
 
 use crate::cli::output::{note, outln};
 use crate::cli::BackendArg;
-use anyhow::Result;
+use anyhow::{bail, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use vestim::data::trim::TrimRule;
@@ -231,6 +231,25 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         .map(|s| s.resolve(args.seed))
         .transpose()
         .map_err(anyhow::Error::msg)?;
+    if seeds.is_some() {
+        // One file per seed beside --out's name: it must name a file, not a stream, a device
+        // or a folder.
+        let out = &args.out;
+        let folder = out.is_dir() || out.as_os_str().to_string_lossy().ends_with('/');
+        if fsio::is_stdout(out) || fsio::is_special(out) || folder {
+            bail!(
+                "--out {} with --seeds: each seed is written to its own file beside --out's name (--out m.json writes m.seed-1.json, ...), so --out must name a file, not {}",
+                out.display(),
+                if folder {
+                    "a folder"
+                } else if fsio::is_stdout(out) {
+                    "standard output"
+                } else {
+                    "a device"
+                }
+            );
+        }
+    }
     let outs: Vec<PathBuf> = match &seeds {
         Some(seeds) => seeds
             .iter()

@@ -136,7 +136,11 @@ impl Signals {
         if let Some(k) = t.windows(2).position(|w| w[1] <= w[0]) {
             return Err(DiagnoseError::Log {
                 label: label.into(),
-                reason: format!("time does not increase at row {}", k + 1),
+                reason: format!(
+                    "time does not increase after {} s (data row {}, counted from 1)",
+                    t[k],
+                    k + 2
+                ),
             });
         }
         if let Some(k) = t
@@ -151,13 +155,13 @@ impl Signals {
                     (before - SAMPLE_PERIOD).abs() <= 0.05 * SAMPLE_PERIOD
                 } {
                     format!(
-                        "the log has a gap of {step:.3} s after {:.3} s (row {}); the diagnosis reads driving without gaps: cut the log there and diagnose each part",
+                        "the log has a gap of {step:.3} s after {:.3} s (data row {}, counted from 1); the diagnosis reads driving without gaps: cut the log there and diagnose each part",
                         t[k],
                         k + 1
                     )
                 } else {
                     format!(
-                        "the diagnosis runs at {:.0} Hz (its windows are samples of {SAMPLE_PERIOD} s and its calibration is made at that rate), but the log steps {step:.4} s at row {}; resample it to {:.0} Hz (an MDF 4 file: read it with a channel map whose rate_hz = {:.0}, see `vestim channels --map-template`)",
+                        "the diagnosis runs at {:.0} Hz (its windows are samples of {SAMPLE_PERIOD} s and its calibration is made at that rate), but the log steps {step:.4} s after data row {} (counted from 1); resample it to {:.0} Hz (an MDF 4 file: read it with a channel map whose rate_hz = {:.0}, see `vestim channels --map-template`)",
                         1.0 / SAMPLE_PERIOD,
                         k + 1,
                         1.0 / SAMPLE_PERIOD,

@@ -691,6 +691,22 @@ const CASES: &[Case] = &[
         &["missing_dir", "does not exist"],
     ),
     case("scan-merge d.csv", FAIL, &["d.csv has no d.json beside it"]),
+    // --seeds writes one file per seed beside --out's name: not a stream, device or folder.
+    case(
+        "train-estimators --seeds 2 --out -",
+        FAIL,
+        &["--seeds", "standard output"],
+    ),
+    case(
+        "train-estimators --seeds 2 --out /dev/null",
+        FAIL,
+        &["--seeds", "a device"],
+    ),
+    case(
+        "train-estimators --seeds 2 --out empty",
+        FAIL,
+        &["--seeds", "a folder"],
+    ),
     case("scan-merge empty", FAIL, &["empty", "no shard results"]),
     case(
         "manoeuvres --show no_such",
