@@ -157,13 +157,11 @@ pub fn run() -> ExitCode {
         // Help, version and usage errors: printed by clap, but a failed write (a full disk
         // under `vestim --help > file`) is an error, not success; a closed pipe is not.
         Err(e) => {
-            let code = e.exit_code();
+            let status = ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(1));
             return match e.print() {
+                Ok(()) => status,
                 // A reader that closed the pipe changes no exit status.
-                Ok(()) => ExitCode::from(u8::try_from(code).unwrap_or(1)),
-                Err(io) if io.kind() == std::io::ErrorKind::BrokenPipe => {
-                    ExitCode::from(u8::try_from(code).unwrap_or(1))
-                }
+                Err(io) if io.kind() == std::io::ErrorKind::BrokenPipe => status,
                 Err(io) => {
                     output::write_stderr(format_args!(
                         "error: cannot write to standard output: {io}"

@@ -235,18 +235,19 @@ pub fn run(args: &Args, backend: BackendArg) -> Result<()> {
         // One file per seed beside --out's name: it must name a file, not a stream, a device
         // or a folder.
         let out = &args.out;
-        let folder = out.is_dir() || out.as_os_str().to_string_lossy().ends_with('/');
-        if fsio::is_stdout(out) || fsio::is_special(out) || folder {
+        let not_a_file = if out.is_dir() || out.as_os_str().to_string_lossy().ends_with('/') {
+            Some("a folder")
+        } else if fsio::is_stdout(out) {
+            Some("standard output")
+        } else if fsio::is_special(out) {
+            Some("a device")
+        } else {
+            None
+        };
+        if let Some(what) = not_a_file {
             bail!(
-                "--out {} with --seeds: each seed is written to its own file beside --out's name (--out m.json writes m.seed-1.json, ...), so --out must name a file, not {}",
-                out.display(),
-                if folder {
-                    "a folder"
-                } else if fsio::is_stdout(out) {
-                    "standard output"
-                } else {
-                    "a device"
-                }
+                "--out {} with --seeds: each seed is written to its own file beside --out's name (--out m.json writes m.seed-1.json, ...), so --out must name a file, not {what}",
+                out.display()
             );
         }
     }

@@ -552,6 +552,8 @@ pub fn local_signatures(
     let vx = signals.vx[k];
     let d = signals.sensor(Sensor::SteeringWheel)[k];
     let psi = signals.sensor(Sensor::YawRate)[k];
+    // The `delta` residual is 0 below its speed, and sees no sensor there.
+    let steering = vx.abs() >= residual::min_speed(residual::DELTA);
     let mut j = [[0.0; COUNT]; 8];
     for (si, s) in Sensor::ALL.iter().enumerate() {
         let row = &mut j[si];
@@ -576,9 +578,8 @@ pub fn local_signatures(
             Sensor::Ax => row[2] = 1.0,
             Sensor::Ay => {
                 row[1] = 1.0;
-                // The `delta` residual is 0 below the speed floor.
-                if vx.abs() >= residual::SPEED_FLOOR {
-                    row[3] = -(c.c_delta[0] / vx.powi(2) + c.c_delta[1]);
+                if steering {
+                    row[residual::DELTA] = -(c.c_delta[0] / vx.powi(2) + c.c_delta[1]);
                 }
             }
             Sensor::Wheel(w) => {
@@ -588,8 +589,8 @@ pub fn local_signatures(
                 row[4 + w.index()] += g.r_stat[w.index()];
             }
             Sensor::SteeringWheel => {
-                if vx.abs() >= residual::SPEED_FLOOR {
-                    row[3] = 1.0;
+                if steering {
+                    row[residual::DELTA] = 1.0;
                 }
                 for w in [Wheel::FL, Wheel::FR] {
                     let h = 1e-4;

@@ -143,17 +143,15 @@ impl Signals {
                 ),
             });
         }
-        if let Some(k) = t
-            .windows(2)
-            .position(|w| ((w[1] - w[0]) - SAMPLE_PERIOD).abs() > 0.05 * SAMPLE_PERIOD)
-        {
+        // A step within 5 % of the sample period.
+        let on_period = |step: f64| (step - SAMPLE_PERIOD).abs() <= 0.05 * SAMPLE_PERIOD;
+        if let Some(k) = t.windows(2).position(|w| !on_period(w[1] - w[0])) {
             let step = t[k + 1] - t[k];
+            let hz = 1.0 / SAMPLE_PERIOD;
             return Err(DiagnoseError::Log {
                 label: label.into(),
-                reason: if step > 1.5 * SAMPLE_PERIOD && k > 0 && {
-                    let before = t[k] - t[k - 1];
-                    (before - SAMPLE_PERIOD).abs() <= 0.05 * SAMPLE_PERIOD
-                } {
+                // A long step after steps on the period is a gap; otherwise another rate.
+                reason: if step > 1.5 * SAMPLE_PERIOD && k > 0 && on_period(t[k] - t[k - 1]) {
                     format!(
                         "the log has a gap of {step:.3} s after {:.3} s (data row {}, counted from 1); the diagnosis reads driving without gaps: cut the log there and diagnose each part",
                         t[k],
@@ -161,11 +159,8 @@ impl Signals {
                     )
                 } else {
                     format!(
-                        "the diagnosis runs at {:.0} Hz (its windows are samples of {SAMPLE_PERIOD} s and its calibration is made at that rate), but the log steps {step:.4} s after data row {} (counted from 1); resample it to {:.0} Hz (an MDF 4 file: read it with a channel map whose rate_hz = {:.0}, see `vestim channels --map-template`)",
-                        1.0 / SAMPLE_PERIOD,
+                        "the diagnosis runs at {hz:.0} Hz (its windows are samples of {SAMPLE_PERIOD} s and its calibration is made at that rate), but the log steps {step:.4} s after data row {} (counted from 1); resample it to {hz:.0} Hz (an MDF 4 file: read it with a channel map whose rate_hz = {hz:.0}, see `vestim channels --map-template`)",
                         k + 1,
-                        1.0 / SAMPLE_PERIOD,
-                        1.0 / SAMPLE_PERIOD
                     )
                 },
             });
@@ -533,7 +528,7 @@ pub fn compute(
         // taken at the floor: parking at full lock reads as a steering fault), and nothing
         // else tells the steering: the residual is 0 there and not tested (its error model's
         // `min_speed`).
-        values[3][k] = if vx[k].abs() < SPEED_FLOOR {
+        values[DELTA][k] = if vx[k].abs() < min_speed(DELTA) {
             0.0
         } else {
             let curv = ay[k] / vx[k].powi(2);
@@ -679,7 +674,7 @@ pub fn fit_coefficients(logs: &[&Signals], g: &Geometry) -> Coefficients {
                 wxx[i] += v * v;
             }
             // The steering relation holds above the speed floor only (as its residual).
-            if s.vx[k].abs() >= SPEED_FLOOR {
+            if s.vx[k].abs() >= min_speed(DELTA) {
                 let f = [ay[k] / s.vx[k].powi(2), ay[k]];
                 for i in 0..2 {
                     b[i] += f[i] * d[k];

@@ -752,10 +752,9 @@ fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Signals, Lo
                 columns.push(t);
             }
             let (c, text_table) = plan_column(path, b, record_size, gi, &name)?;
-            if b.flags & 0b10 != 0
-                && cgb.invalidation_size > 0
-                && b.pos_invalidation_bit as usize / 8 >= cgb.invalidation_size as usize
-            {
+            let bit = (b.flags & 0b10 != 0 && cgb.invalidation_size > 0)
+                .then_some(b.pos_invalidation_bit as usize);
+            if bit.is_some_and(|bit| bit / 8 >= cgb.invalidation_size as usize) {
                 return Err(corrupt(
                     path,
                     format!(
@@ -765,10 +764,7 @@ fn decode(path: &Path, mdf: &MDF, wanted: Option<&[&str]>) -> Result<Signals, Lo
                 ));
             }
             columns.push(c);
-            invalid_bit.push(
-                (b.flags & 0b10 != 0 && cgb.invalidation_size > 0)
-                    .then_some(b.pos_invalidation_bit as usize),
-            );
+            invalid_bit.push(bit);
             // cn_flags bit 0: every value of the channel is invalid.
             all_invalid.push(b.flags & 0b1 != 0);
             signals.push(Signal {

@@ -101,16 +101,15 @@ fn check_catalogue_units(path: &Path, mut log: Log, mapped: bool) -> Result<Log,
         if c.unit.is_empty() || c.unit == info.unit {
             continue;
         }
-        let conversion = units::conversion(&c.unit, &info.unit);
-        match conversion {
+        match units::conversion(&c.unit, &info.unit) {
             Ok((1.0, 0.0)) => c.unit = info.unit.clone(), // another spelling of the SI unit
-            _ => {
+            conversion => {
                 return Err(LogError::Unit(Box::new(super::UnitMismatch {
                     path: path.to_path_buf(),
                     channel: c.name.clone(),
                     found: c.unit.clone(),
                     expected: info.unit.clone(),
-                    hint: if units::lookup(&c.unit).is_none() {
+                    hint: if let Err(units::UnitError::Unknown { .. }) = conversion {
                         format!(
                             "[{}] is not a unit vestim knows (units: {}); write the column's unit as one of them",
                             c.unit,
