@@ -111,6 +111,11 @@ pub struct TrainingSummary {
     /// unit, where training chose between candidates with held-in logs.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub held_in_rmse: Vec<LogRmse>,
+    /// The range of the target over the training and validation samples (full scale), in the
+    /// target's unit, where training chose between candidates: errors below
+    /// [`crate::estimators::train::RESOLUTION`] of it are not told apart.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub full_scale: Option<f64>,
 }
 
 /// An estimate's error on one log.

@@ -611,6 +611,7 @@ pub fn train_candidates_over_seeds(
                 let held = if cand.speed { held_speed } else { held_base };
                 t.training.validation_rmse = validation_rmse(&t, &validation[*raw])?;
                 t.training.held_in_rmse = held_in_rmse(&t, held)?;
+                t.training.full_scale = Some(full_scale(workspace.set(*raw)));
                 kept.push(t);
             }
             estimators.push(kept);
@@ -689,6 +690,39 @@ fn held_in_rmse(
         .collect()
 }
 
+/// The share of an estimator's full scale below which the choice between candidates does not
+/// tell errors apart ([`choice_scores`]): 0.1 %, a fiftieth of the paper's tightest band
+/// (5 % of the peak) and of the yaw rate's 2.5 % band.
+///
+/// Why a floor at all: on a held-in run that drives straight (the velocity profile on friction
+/// 0.7) the yaw rate and the sideslip are near 0, and every candidate's median error there is
+/// 2e-5 to 3e-4 rad/s (0.001-0.02 deg/s, far below any gyro's resolution), while the others
+/// are 1e-3 to 2e-2 rad/s. The ratio to the smallest of those near-zeros was up to 7 and
+/// decided the yaw rate's choice on seeds 2-5 (`vestim --backend cpu train-estimators --arch
+/// auto --seeds 5`: the structure with vx kept on 3 seeds, the grey-box with vx on 2, each
+/// choice flipped by a few 1e-5 rad/s of straight driving). With the floor the structure with
+/// vx is kept on every seed, the sideslip's choice moves on two seeds, and every Fz, Fy and
+/// slip choice is the same as without it; the same choices hold for a floor from 0.05 % to
+/// 0.2 % (at 0.5 % the floor is above most held-in errors and flattens what they tell).
+pub const RESOLUTION: f64 = 1e-3;
+
+/// The range of the target over a set's training and validation samples (0 without any).
+fn full_scale(set: &crate::data::TrainingSet) -> f64 {
+    let (lo, hi) = set
+        .train
+        .y
+        .iter()
+        .chain(&set.validation.y)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
+            (lo.min(*y), hi.max(*y))
+        });
+    if hi >= lo {
+        hi - lo
+    } else {
+        0.0
+    }
+}
+
 /// The physical structure alone as an estimator: no network, the raw set `set`'s channels
 /// and normalisation, and the envelope of its training and validation inputs.
 fn physics_estimator(
@@ -736,6 +770,7 @@ fn physics_estimator(
             candidates: Vec::new(),
             validation_rmse: None,
             held_in_rmse: Vec::new(),
+            full_scale: None,
         },
         physics: Some(p),
         channels: Some(EstimatorChannels {
@@ -764,7 +799,12 @@ fn choose_candidate(mut kept: Vec<TrainedEstimator>) -> TrainedEstimator {
             score: None,
         })
         .collect();
-    let loss = choice_scores(&scores);
+    let scale = kept
+        .iter()
+        .filter_map(|t| t.training.full_scale)
+        .filter(|s| s.is_finite())
+        .fold(0.0, f64::max);
+    let loss = choice_scores(&scores, RESOLUTION * scale);
     for (s, l) in scores.iter_mut().zip(&loss) {
         s.score = l.is_finite().then_some(*l);
     }
@@ -794,7 +834,10 @@ fn choose_candidate(mut kept: Vec<TrainedEstimator>) -> TrainedEstimator {
 /// those few hundred samples. Which candidate fails least there (a clamped network) said
 /// nothing about how it holds on the rest of the run, and decided the choice. The median
 /// judges the bulk of each run; the validation RMSE still judges every training sample.
-pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
+///
+/// Errors below `floor` (in the target's unit, [`RESOLUTION`] of its full scale; 0 for none)
+/// count as `floor`: two candidates that both err less than that are equally good there.
+pub(crate) fn choice_scores(scores: &[ArchScore], floor: f64) -> Vec<f64> {
     let labels =
         |s: &ArchScore| -> Vec<String> { s.held_in_rmse.iter().map(|h| h.log.clone()).collect() };
     let first = scores.first().map(labels).unwrap_or_default();
@@ -818,11 +861,11 @@ pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
             .filter(|v| !v.is_nan())
             .unwrap_or(f64::INFINITY)
     });
-    // A held-in error that is not finite counts as the worst.
+    // A held-in error that is not finite counts as the worst; one below the floor as it.
     let judged = |h: &LogRmse| {
         let v = h.judged();
         if v.is_finite() {
-            v
+            v.max(floor)
         } else {
             f64::INFINITY
         }
@@ -836,7 +879,7 @@ pub(crate) fn choice_scores(scores: &[ArchScore]) -> Vec<f64> {
         .map(|s| {
             let start = match s.validation_rmse.filter(|_| validated) {
                 Some(v) if v.is_nan() => f64::INFINITY,
-                Some(v) => ratio(v, vmin),
+                Some(v) => ratio(v.max(floor), vmin.max(floor)),
                 None => 1.0,
             };
             let r = s
@@ -950,6 +993,7 @@ fn kept_estimator(
             candidates: Vec::new(),
             validation_rmse: None,
             held_in_rmse: Vec::new(),
+            full_scale: None,
         },
         physics: None,
         channels: None,
@@ -1259,42 +1303,42 @@ pub(crate) mod tests {
         // `a` fails worse in a few locked-wheel samples (RMSE 3 against 1) but holds twice as
         // well over the rest of the run (median 1 against 2): `a` wins.
         let s = [with("a", 1.0, 3.0, 1.0), with("b", 1.0, 1.0, 2.0)];
-        let c = choice_scores(&s);
+        let c = choice_scores(&s, 0.0);
         assert_eq!(c, [1.0, 2.0]);
         // Without medians (older files) the RMSE decides.
         let mut old = s.clone();
         old.iter_mut()
             .for_each(|c| c.held_in_rmse[0].median_abs = None);
-        assert_eq!(choice_scores(&old), [3.0, 1.0]);
+        assert_eq!(choice_scores(&old, 0.0), [3.0, 1.0]);
         // A candidate whose estimate was not finite on a held-in log is the worst.
         let s = [with("a", 1.0, f64::NAN, f64::NAN), with("b", 1.5, 1.0, 1.0)];
-        let c = choice_scores(&s);
+        let c = choice_scores(&s, 0.0);
         assert!(c[0].is_infinite() && c[1] == 1.5, "{c:?}");
         // So is one whose validation error is NaN, with held-in logs or without (a NaN
         // computed at run time has its sign bit set on x86, and total_cmp puts it first).
         let s = [with("a", -f64::NAN, 1.0, 1.0), with("b", 1.5, 1.0, 1.0)];
-        let c = choice_scores(&s);
+        let c = choice_scores(&s, 0.0);
         assert!(c[0].is_infinite() && c[1] == 1.0, "{c:?}");
         let s = [score("a", -f64::NAN, &[]), score("b", 1.5, &[])];
-        assert_eq!(choice_scores(&s), [f64::INFINITY, 1.5]);
+        assert_eq!(choice_scores(&s, 0.0), [f64::INFINITY, 1.5]);
     }
 
     #[test]
     fn the_choice_with_held_in_logs_takes_the_smallest_worst_ratio() {
         // Validation alone: the lowest validation RMSE.
         let s = [score("a", 1.0, &[]), score("b", 1.02, &[])];
-        assert_eq!(choice_scores(&s), [1.0, 1.02]);
+        assert_eq!(choice_scores(&s, 0.0), [1.0, 1.02]);
         // A candidate 2 % worse on validation but best held-in (by 12 %) wins: ratios
         // max(1, 1.12) against max(1.02, 1).
         let s = [score("a", 1.0, &[1.12]), score("b", 1.02, &[1.0])];
-        let c = choice_scores(&s);
+        let c = choice_scores(&s, 0.0);
         assert!(
             (c[0] - 1.12).abs() < 1e-12 && (c[1] - 1.02).abs() < 1e-12,
             "{c:?}"
         );
         // One that is best held-in but four times worse on validation loses.
         let s = [score("a", 1.0, &[1.5]), score("b", 4.0, &[1.0])];
-        let c = choice_scores(&s);
+        let c = choice_scores(&s, 0.0);
         assert!(c[0] < c[1], "{c:?}");
         // Each log counts on its own: a log where both err alike (a car heavier than any
         // estimator of ax and ay can see) does not hide one where `a` errs twice as much.
@@ -1302,7 +1346,7 @@ pub(crate) mod tests {
             score("a", 1.0, &[2.0, 640.0]),
             score("b", 1.03, &[1.0, 641.0]),
         ];
-        let c = choice_scores(&s);
+        let c = choice_scores(&s, 0.0);
         assert!(
             (c[0] - 2.0).abs() < 1e-12 && (c[1] - 1.03).abs() < 1e-12,
             "{c:?}"
@@ -1313,23 +1357,51 @@ pub(crate) mod tests {
             score("a", k, &[2.0 * k, 640.0 * k]),
             score("b", 1.03 * k, &[k, 641.0 * k]),
         ];
-        assert_eq!(choice_scores(&t), c);
+        assert_eq!(choice_scores(&t, 0.0), c);
         // A candidate without held-in figures: validation alone for all.
         let s = [score("a", 1.0, &[3.0]), score("b", 2.0, &[])];
-        assert_eq!(choice_scores(&s), [1.0, 2.0]);
+        assert_eq!(choice_scores(&s, 0.0), [1.0, 2.0]);
         // Without validation data (`--validation 0`) the held-in logs alone decide.
         let mut s = [score("a", 1.0, &[3.0]), score("b", 2.0, &[1.0])];
         s.iter_mut().for_each(|c| c.validation_rmse = None);
-        assert_eq!(choice_scores(&s), [3.0, 1.0]);
+        assert_eq!(choice_scores(&s, 0.0), [3.0, 1.0]);
         // Two exact fits: equally good, and better than any other.
         let s = [
             score("a", 0.0, &[0.0]),
             score("b", 0.0, &[0.0]),
             score("c", 1.0, &[1.0]),
         ];
-        let c = choice_scores(&s);
+        let c = choice_scores(&s, 0.0);
         assert_eq!(&c[..2], [1.0, 1.0]);
         assert!(c[2] > 1.0, "{c:?}");
+    }
+
+    #[test]
+    fn errors_below_the_floor_are_not_told_apart() {
+        // A straight held-in run where the target is near 0: `b` errs 7 times less there
+        // (2e-5 against 1.4e-4), `a` is better on validation and on a bend.
+        let s = [
+            score("a", 0.0025, &[1.2e-3, 1.4e-4]),
+            score("b", 0.0015, &[3.3e-3, 2e-5]),
+        ];
+        let c = choice_scores(&s, 0.0);
+        assert!(c[0] > c[1], "the near-zeros decide: {c:?}");
+        // With a floor above both near-zeros, what the other logs tell decides.
+        let c = choice_scores(&s, 7.5e-4);
+        assert!((c[0] - 0.0025 / 0.0015).abs() < 1e-12, "{c:?}");
+        assert!((c[1] - 3.3e-3 / 1.2e-3).abs() < 1e-12, "{c:?}");
+        assert!(c[0] < c[1], "{c:?}");
+        // Both below it on every log: equal; a NaN is still the worst whatever the floor.
+        let s = [score("a", 1e-5, &[1e-6]), score("b", 2e-5, &[3e-6])];
+        assert_eq!(choice_scores(&s, 1e-3), [1.0, 1.0]);
+        let s = [score("a", f64::NAN, &[1e-6]), score("b", 2e-5, &[3e-6])];
+        assert_eq!(choice_scores(&s, 1e-3), [f64::INFINITY, 1.0]);
+        // A floor of 0 is the rule without one; the floor scales with the unit.
+        let s = [score("a", 1.0, &[2.0]), score("b", 1.5, &[1.0])];
+        assert_eq!(choice_scores(&s, 0.0), choice_scores(&s, 0.5));
+        let k = 1000.0;
+        let t = [score("a", k, &[2.0 * k]), score("b", 1.5 * k, &[k])];
+        assert_eq!(choice_scores(&t, 0.5 * k), choice_scores(&s, 0.5));
     }
 
     /// Every `auto` candidate of the small catalogue's estimators that `keep` selects, trained
@@ -1460,7 +1532,12 @@ pub(crate) mod tests {
                     .all(|s| s.held_in_rmse.len() == 1 && s.held_in_rmse[0].log == "held"),
                 "{scores:?}"
             );
-            let best = choice_scores(scores)
+            let scale = e
+                .training
+                .full_scale
+                .expect("a chosen candidate's full scale");
+            assert!(scale > 0.0, "{scale}");
+            let best = choice_scores(scores, RESOLUTION * scale)
                 .iter()
                 .enumerate()
                 .min_by(|a, b| a.1.total_cmp(b.1))

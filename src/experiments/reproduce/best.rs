@@ -249,9 +249,10 @@ impl Best {
             "Per estimator and seed the candidate with the lowest RMSE on the validation blocks of the training manoeuvres is kept (the training set leaves no held-in run)".to_string()
         } else {
             format!(
-                "Per estimator and seed the candidate is kept whose worst ratio to the best candidate, over the RMSE on the validation blocks of the training manoeuvres and the median absolute error on each of {} held-in runs ({}: the extended training set's runs that this training set lacks, braking and throttle in bends on other roads and with other loads), is smallest: it must hold both where the training drove and on driving it never saw. On a held-in run the median, not the RMSE: on friction 0.6 the wheels lock and spin in a few hundred samples, where no estimator of the wheel speeds knows the yaw rate and every candidate errs by 0.05-0.18 rad/s, and those samples decided the RMSE. The validation blocks alone favour the networks, which fit the training manoeuvres 1-5 % closer than the structure alone and can err twice as much in a braked bend",
+                "Per estimator and seed the candidate is kept whose worst ratio to the best candidate, over the RMSE on the validation blocks of the training manoeuvres and the median absolute error on each of {} held-in runs ({}: the extended training set's runs that this training set lacks, braking and throttle in bends on other roads and with other loads), is smallest: it must hold both where the training drove and on driving it never saw. On a held-in run the median, not the RMSE: on friction 0.6 the wheels lock and spin in a few hundred samples, where no estimator of the wheel speeds knows the yaw rate and every candidate errs by 0.05-0.18 rad/s, and those samples decided the RMSE. Errors below {resolution} % of the target's training range count as equal: on the straight held-in run the yaw rate and the sideslip are near 0, and the ratios of their near-zero errors (2e-5 against 1.4e-4 rad/s) decided the choice. The validation blocks alone favour the networks, which fit the training manoeuvres 1-5 % closer than the structure alone and can err twice as much in a braked bend",
                 self.held_in.len(),
-                self.held_in.join(", ")
+                self.held_in.join(", "),
+                resolution = crate::estimators::train::RESOLUTION * 100.0,
             )
         };
         doc.paragraph(format!(
