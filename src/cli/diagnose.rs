@@ -38,8 +38,9 @@ stuck_at, noise, dropout, spikes. Sizes need a unit: 2 deg/s, 0.5 m/s^2, 10 %, 0
 The campaign (--campaign) runs every sensor x kind x size x onset over the double lane
 change, the cease manoeuvre and the double lane change at 60 km/h, loaded and wet, plus
 fault-free runs, for the network and the physics-only residuals, and writes summary.csv,
-cases.csv, false-alarms.csv, smallest-detectable.csv, confusion-*.csv, targets.csv,
-tuning-*.csv (the held-in tuning's candidates), campaign.json and the figures (PNG and SVG).
+cases.csv, false-alarms.csv, smallest-detectable.csv, smallest-by-scale.csv (both sets at
+each threshold scale: the same false-alarm rate), confusion-*.csv, targets.csv, tuning-*.csv
+(the held-in tuning's candidates), campaign.json and the figures (PNG and SVG).
 
 The network residuals read the model's yaw-rate estimator as the gyro's virtual sensor. The
 one that finds gyro faults best on the held-in logs is eq. 4 with the loaded radius

@@ -597,6 +597,75 @@ impl Campaign {
         best
     }
 
+    /// Per threshold scale of the ROC curves (in the order of
+    /// [`CampaignConfig::threshold_scales`]): the scale, the false alarms per hour of
+    /// fault-free test driving in `set` at it, and the smallest size of `kind` on `sensor`
+    /// from which on every size of the grid is detected in at least `rate` of the runs at it
+    /// ([`Campaign::smallest_detectable`] at that threshold). What each set detects at the
+    /// same false-alarm rate is read from it: the thresholds each set is calibrated to give
+    /// each its own rate on the test driving.
+    pub fn smallest_detectable_by_scale(
+        &self,
+        set: ResidualSet,
+        sensor: Sensor,
+        kind: FaultKind,
+        rate: f64,
+    ) -> Vec<(f64, f64, Option<f64>)> {
+        let roc_hours: f64 = self
+            .fault_free
+            .iter()
+            .filter(|f| f.set == set)
+            .map(|f| f.seconds)
+            .sum::<f64>()
+            / 3600.0;
+        let cs: Vec<&Case> = self
+            .cases
+            .iter()
+            .filter(|c| c.set == set && c.fault.sensor == sensor && c.fault.kind == kind)
+            .collect();
+        let mut sizes: Vec<u64> = cs
+            .iter()
+            .filter_map(|c| c.fault.size.map(f64::to_bits))
+            .collect();
+        sizes.sort_by(|a, b| f64::from_bits(*a).total_cmp(&f64::from_bits(*b)));
+        sizes.dedup();
+        self.config
+            .threshold_scales
+            .iter()
+            .enumerate()
+            .map(|(j, scale)| {
+                let alarms: usize = self
+                    .fault_free
+                    .iter()
+                    .filter(|f| f.set == set)
+                    .map(|f| f.alarms_at_scale[j])
+                    .sum();
+                let per_hour = if roc_hours > 0.0 {
+                    alarms as f64 / roc_hours
+                } else {
+                    0.0
+                };
+                let mut best = None;
+                for size in sizes.iter().rev() {
+                    let runs: Vec<&&Case> = cs
+                        .iter()
+                        .filter(|c| c.fault.size.map(f64::to_bits) == Some(*size))
+                        .collect();
+                    let found = runs
+                        .iter()
+                        .filter(|c| c.delay_at_scale[j].is_some())
+                        .count();
+                    if !runs.is_empty() && found as f64 / runs.len() as f64 >= rate {
+                        best = Some(f64::from_bits(*size));
+                    } else {
+                        break;
+                    }
+                }
+                (*scale, per_hour, best)
+            })
+            .collect()
+    }
+
     /// ROC of `sensor` in `set`: `(false alarms per hour, detection rate)` per threshold scale.
     pub fn roc(&self, set: ResidualSet, sensor: Sensor) -> Vec<(f64, f64)> {
         let hours: f64 = self

@@ -534,6 +534,45 @@ pub fn smallest_table(c: &Campaign) -> Table {
     t
 }
 
+/// The smallest gyro bias detected in at least 95 % of the runs at each threshold scale of
+/// the ROC curves, with the false alarms per hour of fault-free test driving there, both sets
+/// (`smallest-by-scale.csv`): what each set detects at the same false-alarm rate.
+pub fn smallest_by_scale_table(c: &Campaign) -> Table {
+    let mut t = Table::new([
+        "set",
+        "threshold scale",
+        "false alarms per hour",
+        "smallest gyro bias (deg/s)",
+    ]);
+    for set in [ResidualSet::Network, ResidualSet::Physics] {
+        for (scale, per_hour, size) in
+            c.smallest_detectable_by_scale(set, Sensor::YawRate, FaultKind::Bias, 0.95)
+        {
+            t.push_row([
+                set.name().to_string(),
+                fmt_sig(scale, 3),
+                format!("{per_hour:.2}"),
+                opt(size, |x| fmt_sig(x.to_degrees(), 3)),
+            ])
+            .expect("4 cells");
+        }
+    }
+    t
+}
+
+/// What the physics set detects at a false-alarm rate on the test driving no higher than the
+/// network set's at its calibrated thresholds: the smallest gyro bias found in 95 % of the
+/// runs over the threshold scales where the physics set's rate is at most the network set's,
+/// with that scale and rate (`None` where no scale of the grid qualifies or none detects).
+pub fn physics_at_network_rate(c: &Campaign) -> Option<(f64, f64, f64)> {
+    let network = c.false_alarms_per_hour(ResidualSet::Network).2;
+    c.smallest_detectable_by_scale(ResidualSet::Physics, Sensor::YawRate, FaultKind::Bias, 0.95)
+        .into_iter()
+        .filter(|(_, rate, _)| *rate <= network)
+        .filter_map(|(scale, rate, size)| size.map(|s| (s, scale, rate)))
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(b.1.total_cmp(&a.1)))
+}
+
 /// One target and what was measured.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Target {
@@ -656,8 +695,40 @@ pub fn targets(study: &Study) -> Vec<Target> {
             "no size of the grid is detected in 95 % of runs".into(),
         ),
     };
+    // At the same false-alarm rate: the thresholds each set is calibrated to (on the held-in
+    // driving) give each its own rate on the test driving; the ROC's threshold scales compare
+    // them where the physics set raises no more false alarms there than the network set.
+    let network_rate = c.false_alarms_per_hour(ResidualSet::Network).2;
+    let (met, measured, note) = match (n, physics_at_network_rate(c)) {
+        (Some(a), Some((m, scale, rate))) => {
+            let ok = a <= 0.5 * m;
+            let measured = format!(
+                "{measured}; at the same false-alarm rate on the test driving (network {network_rate:.2} per hour at its thresholds, physics {rate:.2} at {}x its thresholds) physics {:.3} deg/s (ratio {:.2})",
+                fmt_sig(scale, 3),
+                m.to_degrees(),
+                a / m
+            );
+            let note = if ok {
+                note
+            } else {
+                let why = format!(
+                    "at the same false-alarm rate on the test driving the ratio is {:.2}: the physics set raises {rate:.2} false alarms per hour there at {}x its thresholds and finds {:.3} deg/s. Each set's thresholds are what the held-in driving needs for no false alarm (braking and throttle in bends at other speeds, on other friction and with other loads), which no test log drives; the physics set's are far above what the test driving needs, so the comparison at the calibrated thresholds credits the networks with that margin",
+                    a / m,
+                    fmt_sig(scale, 3),
+                    m.to_degrees()
+                );
+                if note.is_empty() {
+                    why
+                } else {
+                    format!("{note}; {why}")
+                }
+            };
+            (met && ok, measured, note)
+        }
+        _ => (met, measured, note),
+    };
     out.push(Target {
-        target: "smallest detectable gyro bias with network residuals <= half the physics-only one"
+        target: "smallest detectable gyro bias with network residuals <= half the physics-only one at the same false-alarm rate"
             .into(),
         measured,
         met,
@@ -1187,6 +1258,7 @@ pub fn write_tables(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, StudyErro
     put("summary.csv", summary_table(c).to_csv())?;
     put("false-alarms.csv", false_alarm_table(c).to_csv())?;
     put("smallest-detectable.csv", smallest_table(c).to_csv())?;
+    put("smallest-by-scale.csv", smallest_by_scale_table(c).to_csv())?;
     for set in [ResidualSet::Network, ResidualSet::Physics] {
         put(
             &format!("confusion-{}.csv", set.name()),

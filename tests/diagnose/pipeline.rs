@@ -214,6 +214,41 @@ fn the_campaign_is_deterministic_per_seed() {
             "{c:?}"
         );
     }
+    // Per threshold scale: at the calibrated one (1) the smallest detectable sizes and the
+    // false alarms are the campaign's own.
+    for set in [ResidualSet::Network, ResidualSet::Physics] {
+        for (sensor, kind) in [
+            (Sensor::YawRate, FaultKind::Bias),
+            (Sensor::YawRate, FaultKind::Noise),
+            (Sensor::Wheel(Wheel::RL), FaultKind::Bias),
+        ] {
+            let by = a.smallest_detectable_by_scale(set, sensor, kind, 0.95);
+            let scales: Vec<f64> = by.iter().map(|b| b.0).collect();
+            assert_eq!(scales, [0.5, 1.0, 2.0]);
+            assert_eq!(
+                by[1].2,
+                a.smallest_detectable(set, sensor, kind, 0.95, None)
+            );
+            assert_eq!(by[1].1, a.false_alarms_per_hour(set).2);
+        }
+    }
+    // The physics set at the network set's false-alarm rate: the smallest gyro bias over the
+    // scales where it raises no more false alarms than the network set at its thresholds.
+    let network_rate = a.false_alarms_per_hour(ResidualSet::Network).2;
+    let qualifying: Vec<(f64, f64, f64)> = a
+        .smallest_detectable_by_scale(ResidualSet::Physics, Sensor::YawRate, FaultKind::Bias, 0.95)
+        .into_iter()
+        .filter(|b| b.1 <= network_rate)
+        .filter_map(|(scale, rate, size)| size.map(|s| (s, scale, rate)))
+        .collect();
+    match vestim::experiments::diagnosis::physics_at_network_rate(&a) {
+        Some((size, scale, rate)) => {
+            assert!(rate <= network_rate);
+            assert!(qualifying.contains(&(size, scale, rate)), "{qualifying:?}");
+            assert!(qualifying.iter().all(|q| q.0 >= size), "{qualifying:?}");
+        }
+        None => assert!(qualifying.is_empty(), "{qualifying:?}"),
+    }
 }
 
 #[test]
