@@ -47,6 +47,9 @@ pub struct CampaignConfig {
     pub fault_free_draws: usize,
     /// Threshold scales of the ROC curves (1 = calibrated).
     pub threshold_scales: Vec<f64>,
+    /// Noise draws of each log of other fault-free driving ([`Campaign::other_fault_free`]).
+    #[serde(default)]
+    pub other_draws: usize,
     /// Spikes per second.
     pub spike_rate: f64,
 }
@@ -63,6 +66,7 @@ impl CampaignConfig {
             coarse: false,
             fault_free_draws: 150,
             threshold_scales: vec![0.25, 0.35, 0.5, 0.7, 0.85, 1.0, 1.2, 1.5, 2.0, 3.0],
+            other_draws: 10,
             spike_rate: super::scenario::DEFAULT_SPIKE_RATE,
         }
     }
@@ -74,6 +78,7 @@ impl CampaignConfig {
             onsets: 1,
             coarse: true,
             fault_free_draws: 4,
+            other_draws: 1,
             ..Self::full(seed)
         }
     }
@@ -193,6 +198,11 @@ pub struct Campaign {
     pub cases: Vec<Case>,
     /// Fault-free runs.
     pub fault_free: Vec<FaultFree>,
+    /// Fault-free runs of other driving than the tests, the calibration and the tuning
+    /// ([`fault_free_runs`]; none unless the caller adds them): hard driving on which both
+    /// sets' false alarms are counted apart from the test driving's.
+    #[serde(default)]
+    pub other_fault_free: Vec<FaultFree>,
 }
 
 /// Every crossing sample in `from..until` with CUSUMs restarting after each, thresholds
@@ -277,33 +287,18 @@ pub fn run(
         for (label, base) in logs {
             let (t0, t1) = (base.t[0], base.t[base.len() - 1]);
             // Fault-free draws.
-            let mut ff = FaultFree {
-                set: cal.set,
-                log: label.clone(),
-                seconds: 0.0,
-                alarms: 0,
-                alarms_at_scale: vec![0; cfg.threshold_scales.len()],
-                alarm_sensors: Vec::new(),
-            };
-            for d in 0..cfg.fault_free_draws {
-                let mut s = base.clone();
-                s.add_noise(
-                    &noise,
-                    stream_seed(cfg.seed, &format!("fault-free {label} {d}")),
-                );
-                let r = cal.residuals(model, &s)?;
-                let z = normalise(&r, &cal.models);
-                for (j, sc) in cfg.threshold_scales.iter().enumerate() {
-                    ff.alarms_at_scale[j] += alarm_samples(&z, cal, *sc, 0, s.len(), true).len();
-                }
-                let dg = diagnose_residuals(cal, &s, r, 1.0);
-                ff.alarms += dg.alarms.len();
-                ff.alarm_sensors.extend(dg.alarms.iter().map(|a| a.sensor));
-                ff.seconds += t1 - t0;
-                done += 1;
-                progress(done, total);
-            }
-            fault_free.push(ff);
+            fault_free.push(fault_free_log(
+                cfg,
+                model,
+                cal,
+                label,
+                base,
+                cfg.fault_free_draws,
+                &mut || {
+                    done += 1;
+                    progress(done, total);
+                },
+            )?);
             // Fault runs.
             for j in 0..cfg.onsets {
                 let cell_seed = stream_seed(cfg.seed, &format!("{label} onset {j}"));
@@ -332,7 +327,81 @@ pub fn run(
         config: cfg.clone(),
         cases,
         fault_free,
+        other_fault_free: Vec::new(),
     })
+}
+
+/// `draws` seeded noise draws of one fault-free log under `cal`: its alarms at the calibrated
+/// threshold and at each threshold scale. `tick` is called after each draw.
+#[allow(clippy::too_many_arguments)]
+fn fault_free_log(
+    cfg: &CampaignConfig,
+    model: Option<&IntegratedModel>,
+    cal: &Calibration,
+    label: &str,
+    base: &Signals,
+    draws: usize,
+    tick: &mut dyn FnMut(),
+) -> Result<FaultFree, DiagnoseError> {
+    let (t0, t1) = (base.t[0], base.t[base.len() - 1]);
+    let mut ff = FaultFree {
+        set: cal.set,
+        log: label.to_string(),
+        seconds: 0.0,
+        alarms: 0,
+        alarms_at_scale: vec![0; cfg.threshold_scales.len()],
+        alarm_sensors: Vec::new(),
+    };
+    for d in 0..draws {
+        let mut s = base.clone();
+        s.add_noise(
+            &cal.config.noise,
+            stream_seed(cfg.seed, &format!("fault-free {label} {d}")),
+        );
+        let r = cal.residuals(model, &s)?;
+        let z = normalise(&r, &cal.models);
+        for (j, sc) in cfg.threshold_scales.iter().enumerate() {
+            ff.alarms_at_scale[j] += alarm_samples(&z, cal, *sc, 0, s.len(), true).len();
+        }
+        let dg = diagnose_residuals(cal, &s, r, 1.0);
+        ff.alarms += dg.alarms.len();
+        ff.alarm_sensors.extend(dg.alarms.iter().map(|a| a.sensor));
+        ff.seconds += t1 - t0;
+        tick();
+    }
+    Ok(ff)
+}
+
+/// Fault-free runs of `logs` (`(label, noise-free signals)`) under each calibration, with
+/// [`CampaignConfig::other_draws`] noise draws each: the false alarms of driving other than the
+/// test logs ([`Campaign::other_fault_free`]).
+pub fn fault_free_runs(
+    cfg: &CampaignConfig,
+    model: Option<&IntegratedModel>,
+    cals: &[&Calibration],
+    logs: &[(String, Signals)],
+    progress: Progress<'_>,
+) -> Result<Vec<FaultFree>, DiagnoseError> {
+    let total = cals.len() * logs.len() * cfg.other_draws;
+    let mut done = 0usize;
+    let mut out = Vec::new();
+    for cal in cals {
+        for (label, base) in logs {
+            out.push(fault_free_log(
+                cfg,
+                model,
+                cal,
+                label,
+                base,
+                cfg.other_draws,
+                &mut || {
+                    done += 1;
+                    progress(done, total);
+                },
+            )?);
+        }
+    }
+    Ok(out)
 }
 
 /// Whether a fault on `sensor` changes what the networks read (the yaw-rate network reads
@@ -534,6 +603,40 @@ impl Campaign {
         )
     }
 
+    /// False alarms on the other fault-free driving in `set` ([`Campaign::other_fault_free`]):
+    /// `(alarms, hours, per hour)`, zeros without any.
+    pub fn other_false_alarms_per_hour(&self, set: ResidualSet) -> (usize, f64, f64) {
+        let (n, s) = self
+            .other_fault_free
+            .iter()
+            .filter(|f| f.set == set)
+            .fold((0, 0.0), |(n, s), f| (n + f.alarms, s + f.seconds));
+        let hours = s / 3600.0;
+        (n, hours, if s > 0.0 { n as f64 / hours } else { 0.0 })
+    }
+
+    /// False alarms per hour in `set` at each threshold scale over the test driving and, with
+    /// `other`, the other fault-free driving too (pooled: all alarms over all hours).
+    pub fn false_alarms_at_scales(&self, set: ResidualSet, other: bool) -> Vec<f64> {
+        let runs: Vec<&FaultFree> = self
+            .fault_free
+            .iter()
+            .chain(self.other_fault_free.iter().filter(|_| other))
+            .filter(|f| f.set == set)
+            .collect();
+        let hours: f64 = runs.iter().map(|f| f.seconds).sum::<f64>() / 3600.0;
+        (0..self.config.threshold_scales.len())
+            .map(|j| {
+                let alarms: usize = runs.iter().map(|f| f.alarms_at_scale[j]).sum();
+                if hours > 0.0 {
+                    alarms as f64 / hours
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
     /// Confusion matrix of the isolation in `set`: `m[true][isolated]` over detected runs.
     pub fn confusion(&self, set: ResidualSet) -> [[usize; 8]; 8] {
         let mut m = [[0; 8]; 8];
@@ -611,13 +714,7 @@ impl Campaign {
         kind: FaultKind,
         rate: f64,
     ) -> Vec<(f64, f64, Option<f64>)> {
-        let roc_hours: f64 = self
-            .fault_free
-            .iter()
-            .filter(|f| f.set == set)
-            .map(|f| f.seconds)
-            .sum::<f64>()
-            / 3600.0;
+        let rates = self.false_alarms_at_scales(set, false);
         let cs: Vec<&Case> = self
             .cases
             .iter()
@@ -634,17 +731,7 @@ impl Campaign {
             .iter()
             .enumerate()
             .map(|(j, scale)| {
-                let alarms: usize = self
-                    .fault_free
-                    .iter()
-                    .filter(|f| f.set == set)
-                    .map(|f| f.alarms_at_scale[j])
-                    .sum();
-                let per_hour = if roc_hours > 0.0 {
-                    alarms as f64 / roc_hours
-                } else {
-                    0.0
-                };
+                let per_hour = rates[j];
                 let mut best = None;
                 for size in sizes.iter().rev() {
                     let runs: Vec<&&Case> = cs

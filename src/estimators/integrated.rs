@@ -112,7 +112,8 @@ pub struct TrainingSummary {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub held_in_rmse: Vec<LogRmse>,
     /// The range of the target over the training and validation samples (full scale), in the
-    /// target's unit, where training chose between candidates: errors below
+    /// target's unit (recorded for every trained estimator; absent in older files): where
+    /// training chooses between candidates, errors below
     /// [`crate::estimators::train::RESOLUTION`] of it are not told apart.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub full_scale: Option<f64>,

@@ -692,7 +692,8 @@ fn held_in_rmse(
 
 /// The share of an estimator's full scale below which the choice between candidates does not
 /// tell errors apart ([`choice_scores`]): 0.1 %, a fiftieth of the paper's tightest band
-/// (5 % of the peak) and of the yaw rate's 2.5 % band.
+/// (5 % of the peak) and a twenty-fifth of the yaw rate's 2.5 % band (both of the peak, which
+/// is about half the range).
 ///
 /// Why a floor at all: on a held-in run that drives straight (the velocity profile on friction
 /// 0.7) the yaw rate and the sideslip are near 0, and every candidate's median error there is
@@ -836,7 +837,9 @@ fn choose_candidate(mut kept: Vec<TrainedEstimator>) -> TrainedEstimator {
 /// judges the bulk of each run; the validation RMSE still judges every training sample.
 ///
 /// Errors below `floor` (in the target's unit, [`RESOLUTION`] of its full scale; 0 for none)
-/// count as `floor`: two candidates that both err less than that are equally good there.
+/// count as `floor`: two candidates that both err less than that are equally good there. The
+/// floor applies to the ratios only: without held-in logs the validation RMSE decides as it
+/// is.
 pub(crate) fn choice_scores(scores: &[ArchScore], floor: f64) -> Vec<f64> {
     let labels =
         |s: &ArchScore| -> Vec<String> { s.held_in_rmse.iter().map(|h| h.log.clone()).collect() };
@@ -1396,7 +1399,7 @@ pub(crate) mod tests {
         assert_eq!(choice_scores(&s, 1e-3), [1.0, 1.0]);
         let s = [score("a", f64::NAN, &[1e-6]), score("b", 2e-5, &[3e-6])];
         assert_eq!(choice_scores(&s, 1e-3), [f64::INFINITY, 1.0]);
-        // A floor of 0 is the rule without one; the floor scales with the unit.
+        // A floor below every error changes nothing; the floor scales with the unit.
         let s = [score("a", 1.0, &[2.0]), score("b", 1.5, &[1.0])];
         assert_eq!(choice_scores(&s, 0.0), choice_scores(&s, 0.5));
         let k = 1000.0;

@@ -88,6 +88,34 @@ pub fn held_in_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, Diagn
         .collect()
 }
 
+/// Speed factors of the other fault-free driving ([`other_driving_logs`]).
+pub const OTHER_SPEEDS: [f64; 2] = [0.8, 1.1];
+
+/// Fault-free driving that neither the calibration, the tuning nor the tests saw: each
+/// held-in run ([`held_in_logs`]: braking and throttle in bends, the velocity profile; their
+/// roads, friction and loads) driven at each of [`OTHER_SPEEDS`] times its speed. The campaign
+/// counts both sets' false alarms on it apart from the test driving's
+/// ([`Campaign::other_fault_free`]): hard driving at speeds the tuning did not see.
+pub fn other_driving_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, DiagnoseError> {
+    let mut out = Vec::new();
+    for r in &TrainingSet::paper().held_in().runs {
+        for k in OTHER_SPEEDS {
+            let name = format!("{} at {k}x speed", r.name);
+            let options = SimOptions {
+                speed_scale: r.speed_scale * k,
+                ..r.options()
+            };
+            let log = sim::simulate_with(&r.vehicle(car), &r.manoeuvre, &options, &mut |_| {})
+                .map_err(|e| DiagnoseError::Simulate {
+                    name: name.clone(),
+                    reason: e.to_string(),
+                })?;
+            out.push((name.clone(), Signals::from_log(&log, &name)?));
+        }
+    }
+    Ok(out)
+}
+
 /// The test logs: the double lane change, the cease manoeuvre and the double lane change at
 /// 60 km/h, loaded and wet ([`robustness::conditions`]).
 pub fn test_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, DiagnoseError> {
@@ -323,7 +351,16 @@ pub fn run_study(
     let model = &model;
     let physics = calibrate_builtin(ResidualSet::Physics, None, cfg.seed)?;
     let logs = test_logs(&car)?;
-    let campaign = campaign::run(cfg, Some(model), &[&network, &physics], &logs, progress)?;
+    let mut campaign = campaign::run(cfg, Some(model), &[&network, &physics], &logs, progress)?;
+    if cfg.other_draws > 0 {
+        campaign.other_fault_free = campaign::fault_free_runs(
+            cfg,
+            Some(model),
+            &[&network, &physics],
+            &other_driving_logs(&car)?,
+            progress,
+        )?;
+    }
     // Examples on the double lane change: a 2 deg/s gyro bias and a dropout of omega_rl.
     let mut examples = Vec::new();
     let (label, base) = &logs[0];
@@ -470,7 +507,7 @@ pub fn kind_table(c: &Campaign, set: ResidualSet) -> Table {
 /// Fault-free alarms per test log and set.
 pub fn false_alarm_table(c: &Campaign) -> Table {
     let mut t = Table::new(["set", "log", "hours", "alarms", "per hour", "sensors named"]);
-    for f in &c.fault_free {
+    for f in c.fault_free.iter().chain(&c.other_fault_free) {
         let mut names: Vec<&str> = f.alarm_sensors.iter().map(|s| s.name()).collect();
         names.dedup();
         t.push_row([
@@ -484,10 +521,22 @@ pub fn false_alarm_table(c: &Campaign) -> Table {
         .expect("6 cells");
     }
     for set in [ResidualSet::Network, ResidualSet::Physics] {
+        if !c.other_fault_free.is_empty() {
+            let (n, h, r) = c.other_false_alarms_per_hour(set);
+            t.push_row([
+                set.name().to_string(),
+                "all other driving (not judged)".into(),
+                format!("{h:.3}"),
+                n.to_string(),
+                format!("{r:.2}"),
+                String::new(),
+            ])
+            .expect("6 cells");
+        }
         let (n, h, r) = c.false_alarms_per_hour(set);
         t.push_row([
             set.name().to_string(),
-            "all".into(),
+            "all test driving".into(),
             format!("{h:.3}"),
             n.to_string(),
             format!("{r:.2}"),
@@ -535,42 +584,81 @@ pub fn smallest_table(c: &Campaign) -> Table {
 }
 
 /// The smallest gyro bias detected in at least 95 % of the runs at each threshold scale of
-/// the ROC curves, with the false alarms per hour of fault-free test driving there, both sets
-/// (`smallest-by-scale.csv`): what each set detects at the same false-alarm rate.
+/// the ROC curves, with the false alarms per hour there on the test driving and on the test
+/// and other driving together, both sets (`smallest-by-scale.csv`): what each set detects at
+/// the same false-alarm rate.
 pub fn smallest_by_scale_table(c: &Campaign) -> Table {
     let mut t = Table::new([
         "set",
         "threshold scale",
-        "false alarms per hour",
+        "false alarms per hour, test driving",
+        "false alarms per hour, test and other driving",
         "smallest gyro bias (deg/s)",
     ]);
     for set in [ResidualSet::Network, ResidualSet::Physics] {
-        for (scale, per_hour, size) in
-            c.smallest_detectable_by_scale(set, Sensor::YawRate, FaultKind::Bias, 0.95)
+        let all = c.false_alarms_at_scales(set, true);
+        for ((scale, per_hour, size), all) in c
+            .smallest_detectable_by_scale(set, Sensor::YawRate, FaultKind::Bias, 0.95)
+            .into_iter()
+            .zip(all)
         {
             t.push_row([
                 set.name().to_string(),
                 fmt_sig(scale, 3),
                 format!("{per_hour:.2}"),
+                format!("{all:.2}"),
                 opt(size, |x| fmt_sig(x.to_degrees(), 3)),
             ])
-            .expect("4 cells");
+            .expect("5 cells");
         }
     }
     t
 }
 
-/// What the physics set detects at a false-alarm rate on the test driving no higher than the
-/// network set's at its calibrated thresholds: the smallest gyro bias found in 95 % of the
-/// runs over the threshold scales where the physics set's rate is at most the network set's,
-/// with that scale and rate (`None` where no scale of the grid qualifies or none detects).
-pub fn physics_at_network_rate(c: &Campaign) -> Option<(f64, f64, f64)> {
-    let network = c.false_alarms_per_hour(ResidualSet::Network).2;
-    c.smallest_detectable_by_scale(ResidualSet::Physics, Sensor::YawRate, FaultKind::Bias, 0.95)
+/// The physics set compared with the network set at the same false-alarm rate
+/// ([`physics_at_network_rate`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AtRate {
+    /// The network set's false alarms per hour at its calibrated thresholds (scale 1, counted
+    /// as the ROC counts every scale).
+    pub network_rate: f64,
+    /// Threshold scales at which the physics set raises no more false alarms than that.
+    pub scales: usize,
+    /// Over those scales, the smallest gyro bias the physics set finds in 95 % of the runs
+    /// \[rad/s\], with the scale (the largest one for that size) and its rate there; `None`
+    /// where it finds none of the grid there.
+    pub physics: Option<(f64, f64, f64)>,
+}
+
+/// What the physics set detects at a false-alarm rate no higher than the network set's at its
+/// calibrated thresholds, over the test driving (and, with `other`, the other fault-free
+/// driving as well): see [`AtRate`]. Both rates are counted alike, at every threshold scale of
+/// the ROC curves; `None` where the grid has no calibrated scale (1).
+pub fn physics_at_network_rate(c: &Campaign, other: bool) -> Option<AtRate> {
+    let calibrated = c.config.threshold_scales.iter().position(|s| *s == 1.0)?;
+    let network_rate = c.false_alarms_at_scales(ResidualSet::Network, other)[calibrated];
+    let rates = c.false_alarms_at_scales(ResidualSet::Physics, other);
+    let sizes = c.smallest_detectable_by_scale(
+        ResidualSet::Physics,
+        Sensor::YawRate,
+        FaultKind::Bias,
+        0.95,
+    );
+    let qualifying: Vec<(f64, f64, Option<f64>)> = sizes
         .into_iter()
-        .filter(|(_, rate, _)| *rate <= network)
-        .filter_map(|(scale, rate, size)| size.map(|s| (s, scale, rate)))
-        .min_by(|a, b| a.0.total_cmp(&b.0).then(b.1.total_cmp(&a.1)))
+        .zip(rates)
+        .filter(|(_, rate)| *rate <= network_rate)
+        .map(|((scale, _, size), rate)| (scale, rate, size))
+        .collect();
+    let physics = qualifying
+        .iter()
+        .filter_map(|(scale, rate, size)| size.map(|s| (s, *scale, *rate)))
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(b.1.total_cmp(&a.1)));
+    Some(AtRate {
+        network_rate,
+        scales: qualifying.len(),
+        physics,
+    })
 }
 
 /// One target and what was measured.
@@ -600,7 +688,13 @@ pub fn targets(study: &Study) -> Vec<Target> {
         .join(", ");
     out.push(Target {
         target: "at most 1 false alarm per hour of fault-free driving (network set)".into(),
-        measured: format!("{n} alarms in {h:.2} h = {r:.2} per hour"),
+        measured: if c.other_fault_free.is_empty() {
+            format!("{n} alarms in {h:.2} h = {r:.2} per hour")
+        } else {
+            let (on, oh, or) = c.other_false_alarms_per_hour(ResidualSet::Network);
+            let (pn, _, pr) = c.other_false_alarms_per_hour(ResidualSet::Physics);
+            format!("{n} alarms in {h:.2} h = {r:.2} per hour; on {oh:.2} h of other hard driving (not judged: the held-in runs at {} times their speed) {on} = {or:.2} per hour, the physics set {pn} = {pr:.2} per hour", OTHER_SPEEDS.map(|k| k.to_string()).join(" and "))
+        },
         met: r <= 1.0,
         note: if r <= 1.0 {
             String::new()
@@ -697,36 +791,68 @@ pub fn targets(study: &Study) -> Vec<Target> {
     };
     // At the same false-alarm rate: the thresholds each set is calibrated to (on the held-in
     // driving) give each its own rate on the test driving; the ROC's threshold scales compare
-    // them where the physics set raises no more false alarms there than the network set.
-    let network_rate = c.false_alarms_per_hour(ResidualSet::Network).2;
-    let (met, measured, note) = match (n, physics_at_network_rate(c)) {
-        (Some(a), Some((m, scale, rate))) => {
-            let ok = a <= 0.5 * m;
-            let measured = format!(
-                "{measured}; at the same false-alarm rate on the test driving (network {network_rate:.2} per hour at its thresholds, physics {rate:.2} at {}x its thresholds) physics {:.3} deg/s (ratio {:.2})",
-                fmt_sig(scale, 3),
-                m.to_degrees(),
-                a / m
-            );
-            let note = if ok {
-                note
-            } else {
-                let why = format!(
-                    "at the same false-alarm rate on the test driving the ratio is {:.2}: the physics set raises {rate:.2} false alarms per hour there at {}x its thresholds and finds {:.3} deg/s. Each set's thresholds are what the held-in driving needs for no false alarm (braking and throttle in bends at other speeds, on other friction and with other loads), which no test log drives; the physics set's are far above what the test driving needs, so the comparison at the calibrated thresholds credits the networks with that margin",
-                    a / m,
+    // them where the physics set raises no more false alarms there than the network set. The
+    // target is judged on the test driving (where the false-alarm target counts); the same
+    // comparison over the test and the other driving is reported beside it.
+    let calibrated_ok = met;
+    let at_rate = |at: Option<AtRate>, over: &str| -> (bool, String, Option<(f64, f64)>) {
+        match (n, at) {
+            (_, None) => (
+                false,
+                format!("not compared at the same rate {over}: the threshold scales have no 1"),
+                None,
+            ),
+            (None, Some(_)) => (false, String::new(), None),
+            (Some(_), Some(AtRate { network_rate, scales: 0, .. })) => (
+                calibrated_ok,
+                format!("{over} the physics set raises more false alarms than the network set's {network_rate:.2} per hour at every threshold scale"),
+                None,
+            ),
+            (Some(a), Some(AtRate { network_rate, physics: None, .. })) => (
+                true,
+                format!("{over} (network {network_rate:.2} per hour at its thresholds, network {:.3} deg/s) the physics set finds no size of the grid", a.to_degrees()),
+                None,
+            ),
+            (Some(a), Some(AtRate { network_rate, physics: Some((m, scale, rate)), .. })) => (
+                a <= 0.5 * m,
+                format!(
+                    "{over} (network {network_rate:.2} per hour at its thresholds, physics {rate:.2} at {}x its thresholds) physics {:.3} deg/s (ratio {:.2})",
                     fmt_sig(scale, 3),
-                    m.to_degrees()
-                );
-                if note.is_empty() {
-                    why
-                } else {
-                    format!("{note}; {why}")
-                }
-            };
-            (met && ok, measured, note)
+                    m.to_degrees(),
+                    a / m
+                ),
+                Some((a / m, scale)),
+            ),
         }
-        _ => (met, measured, note),
     };
+    let (ok, on_test, ratio) = at_rate(
+        physics_at_network_rate(c, false),
+        "at the same false-alarm rate on the test driving",
+    );
+    let (_, on_all, _) = at_rate(
+        physics_at_network_rate(c, true).filter(|_| !c.other_fault_free.is_empty()),
+        "over the test and the other driving",
+    );
+    let mut measured = format!("{measured}; {on_test}");
+    if !c.other_fault_free.is_empty() {
+        measured = format!("{measured}; {on_all}");
+    }
+    let note = match ratio {
+        Some((r, scale)) if calibrated_ok && !ok && scale < 1.0 => {
+            let why = format!(
+                "at the same false-alarm rate on the test driving the ratio is {r:.2}: the physics set finds the network set's size at {}x its thresholds. Each set's thresholds are what the held-in driving needs for no false alarm (braking and throttle in bends at other speeds, on other friction and with other loads), which no test log drives; the physics set's are far above what the test driving needs, so the comparison at the calibrated thresholds credits the networks with that margin",
+                fmt_sig(scale, 3)
+            );
+            if note.is_empty() {
+                why
+            } else {
+                format!("{note}; {why}")
+            }
+        }
+        _ if !ok && note.is_empty() => on_test.clone(),
+        _ => note,
+    };
+    let met = calibrated_ok && ok;
     out.push(Target {
         target: "smallest detectable gyro bias with network residuals <= half the physics-only one at the same false-alarm rate"
             .into(),
@@ -1279,6 +1405,7 @@ pub fn write_tables(study: &Study, dir: &Path) -> Result<Vec<PathBuf>, StudyErro
         "config": c.config,
         "summary": c.summary(),
         "false_alarms": c.fault_free,
+        "other_false_alarms": c.other_fault_free,
         "targets": targets(study),
         "confusion_network": c.confusion(ResidualSet::Network),
         "confusion_physics": c.confusion(ResidualSet::Physics),

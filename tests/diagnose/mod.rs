@@ -1,4 +1,5 @@
 //! Diagnosis: fault models, calibration, detection, isolation, the campaign.
+mod campaign;
 mod faults;
 pub(crate) mod pipeline;
 mod residual;

@@ -232,23 +232,6 @@ fn the_campaign_is_deterministic_per_seed() {
             assert_eq!(by[1].1, a.false_alarms_per_hour(set).2);
         }
     }
-    // The physics set at the network set's false-alarm rate: the smallest gyro bias over the
-    // scales where it raises no more false alarms than the network set at its thresholds.
-    let network_rate = a.false_alarms_per_hour(ResidualSet::Network).2;
-    let qualifying: Vec<(f64, f64, f64)> = a
-        .smallest_detectable_by_scale(ResidualSet::Physics, Sensor::YawRate, FaultKind::Bias, 0.95)
-        .into_iter()
-        .filter(|b| b.1 <= network_rate)
-        .filter_map(|(scale, rate, size)| size.map(|s| (s, scale, rate)))
-        .collect();
-    match vestim::experiments::diagnosis::physics_at_network_rate(&a) {
-        Some((size, scale, rate)) => {
-            assert!(rate <= network_rate);
-            assert!(qualifying.contains(&(size, scale, rate)), "{qualifying:?}");
-            assert!(qualifying.iter().all(|q| q.0 >= size), "{qualifying:?}");
-        }
-        None => assert!(qualifying.is_empty(), "{qualifying:?}"),
-    }
 }
 
 #[test]
