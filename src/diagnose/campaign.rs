@@ -587,32 +587,13 @@ impl Campaign {
 
     /// False alarms per hour of fault-free driving in `set` (all test logs).
     pub fn false_alarms_per_hour(&self, set: ResidualSet) -> (usize, f64, f64) {
-        let (n, s) = self
-            .fault_free
-            .iter()
-            .filter(|f| f.set == set)
-            .fold((0, 0.0), |(n, s), f| (n + f.alarms, s + f.seconds));
-        (
-            n,
-            s / 3600.0,
-            if s > 0.0 {
-                n as f64 / (s / 3600.0)
-            } else {
-                0.0
-            },
-        )
+        alarms_per_hour(&self.fault_free, set)
     }
 
     /// False alarms on the other fault-free driving in `set` ([`Campaign::other_fault_free`]):
     /// `(alarms, hours, per hour)`, zeros without any.
     pub fn other_false_alarms_per_hour(&self, set: ResidualSet) -> (usize, f64, f64) {
-        let (n, s) = self
-            .other_fault_free
-            .iter()
-            .filter(|f| f.set == set)
-            .fold((0, 0.0), |(n, s), f| (n + f.alarms, s + f.seconds));
-        let hours = s / 3600.0;
-        (n, hours, if s > 0.0 { n as f64 / hours } else { 0.0 })
+        alarms_per_hour(&self.other_fault_free, set)
     }
 
     /// False alarms per hour in `set` at each threshold scale over the test driving and, with
@@ -677,7 +658,7 @@ impl Campaign {
             .into_iter()
             .filter(|r| r.set == set && r.sensor == sensor && r.kind == kind)
             .collect();
-        let mut sizes: Vec<(f64, f64)> = rows
+        let sizes: Vec<(f64, f64)> = rows
             .iter()
             .filter_map(|r| {
                 let d = if within.is_some() {
@@ -688,16 +669,7 @@ impl Campaign {
                 r.size.map(|s| (s, d))
             })
             .collect();
-        sizes.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut best = None;
-        for (s, d) in sizes.iter().rev() {
-            if *d >= rate {
-                best = Some(*s);
-            } else {
-                break;
-            }
-        }
-        best
+        smallest_from_the_top(sizes, rate)
     }
 
     /// Per threshold scale of the ROC curves (in the order of
@@ -724,65 +696,76 @@ impl Campaign {
             .iter()
             .filter_map(|c| c.fault.size.map(f64::to_bits))
             .collect();
-        sizes.sort_by(|a, b| f64::from_bits(*a).total_cmp(&f64::from_bits(*b)));
+        sizes.sort_unstable();
         sizes.dedup();
         self.config
             .threshold_scales
             .iter()
+            .zip(rates)
             .enumerate()
-            .map(|(j, scale)| {
-                let per_hour = rates[j];
-                let mut best = None;
-                for size in sizes.iter().rev() {
-                    let runs: Vec<&&Case> = cs
-                        .iter()
-                        .filter(|c| c.fault.size.map(f64::to_bits) == Some(*size))
-                        .collect();
-                    let found = runs
-                        .iter()
-                        .filter(|c| c.delay_at_scale[j].is_some())
-                        .count();
-                    if !runs.is_empty() && found as f64 / runs.len() as f64 >= rate {
-                        best = Some(f64::from_bits(*size));
-                    } else {
-                        break;
-                    }
-                }
-                (*scale, per_hour, best)
+            .map(|(j, (scale, per_hour))| {
+                // Each size's detection rate at this threshold, as the summary's at 1.
+                let detected: Vec<(f64, f64)> = sizes
+                    .iter()
+                    .map(|size| {
+                        let runs: Vec<&&Case> = cs
+                            .iter()
+                            .filter(|c| c.fault.size.map(f64::to_bits) == Some(*size))
+                            .collect();
+                        let found = runs
+                            .iter()
+                            .filter(|c| c.delay_at_scale[j].is_some())
+                            .count();
+                        (f64::from_bits(*size), found as f64 / runs.len() as f64)
+                    })
+                    .collect();
+                (*scale, per_hour, smallest_from_the_top(detected, rate))
             })
             .collect()
     }
 
     /// ROC of `sensor` in `set`: `(false alarms per hour, detection rate)` per threshold scale.
     pub fn roc(&self, set: ResidualSet, sensor: Sensor) -> Vec<(f64, f64)> {
-        let hours: f64 = self
-            .fault_free
-            .iter()
-            .filter(|f| f.set == set)
-            .map(|f| f.seconds)
-            .sum::<f64>()
-            / 3600.0;
         let cs: Vec<&Case> = self
             .cases
             .iter()
             .filter(|c| c.set == set && c.fault.sensor == sensor)
             .collect();
-        (0..self.config.threshold_scales.len())
-            .map(|j| {
-                let fa: usize = self
-                    .fault_free
-                    .iter()
-                    .filter(|f| f.set == set)
-                    .map(|f| f.alarms_at_scale[j])
-                    .sum();
+        self.false_alarms_at_scales(set, false)
+            .into_iter()
+            .enumerate()
+            .map(|(j, per_hour)| {
                 let det = cs.iter().filter(|c| c.delay_at_scale[j].is_some()).count();
-                (
-                    if hours > 0.0 { fa as f64 / hours } else { 0.0 },
-                    det as f64 / cs.len().max(1) as f64,
-                )
+                (per_hour, det as f64 / cs.len().max(1) as f64)
             })
             .collect()
     }
+}
+
+/// `(alarms, hours, per hour)` of `set`'s runs among `runs` (zeros without any).
+fn alarms_per_hour(runs: &[FaultFree], set: ResidualSet) -> (usize, f64, f64) {
+    let (n, s) = runs
+        .iter()
+        .filter(|f| f.set == set)
+        .fold((0, 0.0), |(n, s), f| (n + f.alarms, s + f.seconds));
+    let hours = s / 3600.0;
+    (n, hours, if s > 0.0 { n as f64 / hours } else { 0.0 })
+}
+
+/// The smallest detectable size from `(size, detection rate)` pairs: counting down from the
+/// largest size, the last one detected in at least `rate` of its runs before the first that is
+/// not ([`Campaign::smallest_detectable`]).
+fn smallest_from_the_top(mut sizes: Vec<(f64, f64)>, rate: f64) -> Option<f64> {
+    sizes.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut best = None;
+    for (s, d) in sizes.iter().rev() {
+        if *d >= rate {
+            best = Some(*s);
+        } else {
+            break;
+        }
+    }
+    best
 }
 
 fn row(

@@ -611,7 +611,11 @@ pub fn train_candidates_over_seeds(
                 let held = if cand.speed { held_speed } else { held_base };
                 t.training.validation_rmse = validation_rmse(&t, &validation[*raw])?;
                 t.training.held_in_rmse = held_in_rmse(&t, held)?;
-                t.training.full_scale = Some(full_scale(workspace.set(*raw)));
+                // The target's range over the training and validation samples: what its
+                // normalisation was fitted on.
+                t.training.full_scale = workspace
+                    .normalization(*raw)
+                    .map(|n| n.output.max - n.output.min);
                 kept.push(t);
             }
             estimators.push(kept);
@@ -706,23 +710,6 @@ fn held_in_rmse(
 /// slip choice is the same as without it; the same choices hold for a floor from 0.05 % to
 /// 0.2 % (at 0.5 % the floor is above most held-in errors and flattens what they tell).
 pub const RESOLUTION: f64 = 1e-3;
-
-/// The range of the target over a set's training and validation samples (0 without any).
-fn full_scale(set: &crate::data::TrainingSet) -> f64 {
-    let (lo, hi) = set
-        .train
-        .y
-        .iter()
-        .chain(&set.validation.y)
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
-            (lo.min(*y), hi.max(*y))
-        });
-    if hi >= lo {
-        hi - lo
-    } else {
-        0.0
-    }
-}
 
 /// The physical structure alone as an estimator: no network, the raw set `set`'s channels
 /// and normalisation, and the envelope of its training and validation inputs.

@@ -77,19 +77,35 @@ pub fn held_in_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>, Diagn
         .held_in()
         .runs
         .iter()
-        .map(|r| {
-            let log = sim::simulate_with(&r.vehicle(car), &r.manoeuvre, &r.options(), &mut |_| {})
-                .map_err(|e| DiagnoseError::Simulate {
-                    name: r.name.clone(),
-                    reason: e.to_string(),
-                })?;
-            Ok((r.name.clone(), Signals::from_log(&log, &r.name)?))
-        })
+        .map(|r| simulate_run(car, r, &r.options(), r.name.clone()))
         .collect()
+}
+
+/// One run of a training set simulated on `car` with `options`, its signals labelled `name`.
+fn simulate_run(
+    car: &VehicleParams,
+    r: &crate::experiments::training_set::TrainingRun,
+    options: &SimOptions,
+    name: String,
+) -> Result<(String, Signals), DiagnoseError> {
+    let log =
+        sim::simulate_with(&r.vehicle(car), &r.manoeuvre, options, &mut |_| {}).map_err(|e| {
+            DiagnoseError::Simulate {
+                name: name.clone(),
+                reason: e.to_string(),
+            }
+        })?;
+    let signals = Signals::from_log(&log, &name)?;
+    Ok((name, signals))
 }
 
 /// Speed factors of the other fault-free driving ([`other_driving_logs`]).
 pub const OTHER_SPEEDS: [f64; 2] = [0.8, 1.1];
+
+/// [`OTHER_SPEEDS`] in words: "0.8 and 1.1".
+fn other_speeds() -> String {
+    OTHER_SPEEDS.map(|k| k.to_string()).join(" and ")
+}
 
 /// Fault-free driving that neither the calibration, the tuning nor the tests saw: each
 /// held-in run ([`held_in_logs`]: braking and throttle in bends, the velocity profile; their
@@ -100,17 +116,16 @@ pub fn other_driving_logs(car: &VehicleParams) -> Result<Vec<(String, Signals)>,
     let mut out = Vec::new();
     for r in &TrainingSet::paper().held_in().runs {
         for k in OTHER_SPEEDS {
-            let name = format!("{} at {k}x speed", r.name);
             let options = SimOptions {
                 speed_scale: r.speed_scale * k,
                 ..r.options()
             };
-            let log = sim::simulate_with(&r.vehicle(car), &r.manoeuvre, &options, &mut |_| {})
-                .map_err(|e| DiagnoseError::Simulate {
-                    name: name.clone(),
-                    reason: e.to_string(),
-                })?;
-            out.push((name.clone(), Signals::from_log(&log, &name)?));
+            out.push(simulate_run(
+                car,
+                r,
+                &options,
+                format!("{} at {k}x speed", r.name),
+            )?);
         }
     }
     Ok(out)
@@ -521,11 +536,20 @@ pub fn false_alarm_table(c: &Campaign) -> Table {
         .expect("6 cells");
     }
     for set in [ResidualSet::Network, ResidualSet::Physics] {
+        let mut totals = vec![("all test driving", c.false_alarms_per_hour(set))];
         if !c.other_fault_free.is_empty() {
-            let (n, h, r) = c.other_false_alarms_per_hour(set);
+            totals.insert(
+                0,
+                (
+                    "all other driving (not judged)",
+                    c.other_false_alarms_per_hour(set),
+                ),
+            );
+        }
+        for (label, (n, h, r)) in totals {
             t.push_row([
                 set.name().to_string(),
-                "all other driving (not judged)".into(),
+                label.into(),
                 format!("{h:.3}"),
                 n.to_string(),
                 format!("{r:.2}"),
@@ -533,16 +557,6 @@ pub fn false_alarm_table(c: &Campaign) -> Table {
             ])
             .expect("6 cells");
         }
-        let (n, h, r) = c.false_alarms_per_hour(set);
-        t.push_row([
-            set.name().to_string(),
-            "all test driving".into(),
-            format!("{h:.3}"),
-            n.to_string(),
-            format!("{r:.2}"),
-            String::new(),
-        ])
-        .expect("6 cells");
     }
     t
 }
@@ -693,7 +707,7 @@ pub fn targets(study: &Study) -> Vec<Target> {
         } else {
             let (on, oh, or) = c.other_false_alarms_per_hour(ResidualSet::Network);
             let (pn, _, pr) = c.other_false_alarms_per_hour(ResidualSet::Physics);
-            format!("{n} alarms in {h:.2} h = {r:.2} per hour; on {oh:.2} h of other hard driving (not judged: the held-in runs at {} times their speed) {on} = {or:.2} per hour, the physics set {pn} = {pr:.2} per hour", OTHER_SPEEDS.map(|k| k.to_string()).join(" and "))
+            format!("{n} alarms in {h:.2} h = {r:.2} per hour; on {oh:.2} h of other hard driving (not judged: the held-in runs at {} times their speed) {on} = {or:.2} per hour, the physics set {pn} = {pr:.2} per hour", other_speeds())
         },
         met: r <= 1.0,
         note: if r <= 1.0 {
@@ -1440,15 +1454,17 @@ pub fn report_section(
     let study = run_study(model, gyro_candidates, &cfg, &mut |_, _| {})?;
     let figs = write_figures(&study, fig_dir)?;
     let c = &study.campaign;
+    let other_network = c.other_false_alarms_per_hour(ResidualSet::Network);
     let mut items = vec![
         Item::Heading(2, "Diagnosis: sensor faults found by the virtual sensors".into()),
         Item::Paragraph(format!(
-            "The paper proposes its estimators as inputs of a vehicle supervision system. Here they serve as analytical redundancy: residuals between each measured signal (gyro, accelerometers, wheel speeds, steering-wheel angle) and what the networks and simple physical relations say it should be, a CUSUM per residual with error models fitted on the fault-free training logs (with sensor noise), thresholds at least Siegmund's for {} false alarm per hour and raised to what held-in fault-free logs (the extended training set's bends and low-friction runs, neither training logs of the networks nor tests; three sensor-noise draws of each) need for no false alarm, with the operating tolerance, yaw_mean's window and the error envelope's factor outside the yaw estimator's envelope chosen on gyro biases injected on those held-in logs (table below), and isolation by the direction of the residuals' response (the fault signature matrix below). A quick campaign ({} fault runs per residual set over the double lane change, the cease manoeuvre and the double lane change at 60 km/h, loaded and wet; {:.2} h of fault-free driving per set) compares the network residuals with physics-only ones (eq. 4 with the static radius for the gyro, the static radius for the wheels), at each set's calibrated thresholds and at the same false-alarm rate (the threshold scales of the ROC curves). It also drives each held-in run fault-free at 0.8 and 1.1 times its speed ({:.2} h per set): hard driving that neither the calibration, the tuning nor the tests saw, whose false alarms are counted apart and not judged ({} in the network set, {} in the physics set; table below). `vestim diagnose --campaign` runs the full grid.",
+            "The paper proposes its estimators as inputs of a vehicle supervision system. Here they serve as analytical redundancy: residuals between each measured signal (gyro, accelerometers, wheel speeds, steering-wheel angle) and what the networks and simple physical relations say it should be, a CUSUM per residual with error models fitted on the fault-free training logs (with sensor noise), thresholds at least Siegmund's for {} false alarm per hour and raised to what held-in fault-free logs (the extended training set's bends and low-friction runs, neither training logs of the networks nor tests; three sensor-noise draws of each) need for no false alarm, with the operating tolerance, yaw_mean's window and the error envelope's factor outside the yaw estimator's envelope chosen on gyro biases injected on those held-in logs (table below), and isolation by the direction of the residuals' response (the fault signature matrix below). A quick campaign ({} fault runs per residual set over the double lane change, the cease manoeuvre and the double lane change at 60 km/h, loaded and wet; {:.2} h of fault-free driving per set) compares the network residuals with physics-only ones (eq. 4 with the static radius for the gyro, the static radius for the wheels), at each set's calibrated thresholds and at the same false-alarm rate (the threshold scales of the ROC curves). It also drives each held-in run fault-free at {} times its speed ({:.2} h per set): hard driving that neither the calibration, the tuning nor the tests saw, whose false alarms are counted apart and not judged ({} in the network set, {} in the physics set; table below). `vestim diagnose --campaign` runs the full grid.",
             study.network.config.false_alarms_per_hour,
             c.cases.len() / 2,
             c.false_alarms_per_hour(ResidualSet::Network).1,
-            c.other_false_alarms_per_hour(ResidualSet::Network).1,
-            c.other_false_alarms_per_hour(ResidualSet::Network).0,
+            other_speeds(),
+            other_network.1,
+            other_network.0,
             c.other_false_alarms_per_hour(ResidualSet::Physics).0,
         )),
         Item::Table {
