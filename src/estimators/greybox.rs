@@ -86,6 +86,13 @@ impl LinearPhysics {
                 vec![vec![], vec![0], vec![1], vec![2, 3]],
                 "eq. 4 terms with the loaded radius: 1, omega_fl-omega_fr, omega_fl-omega_rl, ay*vx",
             )),
+            // ax, ay and their low-passed copies (EstimatorSpec::with_dynamics): eq. 1's terms
+            // for the load that follows the accelerations at once, and the lagged part that
+            // follows the sprung body.
+            (Variable::Fz, 4) => Some((
+                vec![vec![], vec![0], vec![1], vec![0, 1], vec![2], vec![3]],
+                "eq. 1 terms with the body's lag: 1, ax, ay, ax*ay, lowpass(ax), lowpass(ay)",
+            )),
             // ay, yaw_rate/vx, delta_sw.
             (Variable::Beta, 3) => Some((
                 vec![vec![], vec![0], vec![1], vec![2]],
@@ -179,9 +186,108 @@ fn term_value(term: &[usize], x: &[f64]) -> f64 {
     term.iter().map(|&i| x[i]).product()
 }
 
+/// The natural frequencies \[rad/s\] tried for each low-passed acceleration of
+/// [`crate::estimators::spec::EstimatorSpec::with_dynamics`]: 1 to 6.4 Hz, from a car body's
+/// pitch and roll (1-2 Hz) to the faster part of the load's response that the tires and
+/// the dampers give.
+pub const LOW_PASS_FREQUENCIES: [f64; 9] = [6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 40.0];
+/// The damping ratios tried with each frequency.
+pub const LOW_PASS_DAMPINGS: [f64; 6] = [0.1, 0.2, 0.3, 0.5, 0.7, 1.0];
+
+/// Every `(natural frequency, damping)` of the grid, frequency-major.
+pub fn low_pass_grid() -> Vec<(f64, f64)> {
+    LOW_PASS_FREQUENCIES
+        .iter()
+        .flat_map(|&w| LOW_PASS_DAMPINGS.iter().map(move |&z| (w, z)))
+        .collect()
+}
+
+/// The pair `(i, j)` for which the least-squares fit of `y` on the columns `fixed`, `a[i]`
+/// and `b[j]` leaves the smallest sum of squares (the first such pair on a tie), `None`
+/// where no pair gives a finite fit. The fits are solved on the normal equations of the
+/// columns scaled to unit norm (one Gram matrix of every column, then a small solve per
+/// pair): the filters of two inputs are chosen jointly by the same least squares that fits
+/// the coefficients, a separable nonlinear fit by exhaustive search over the grid.
+pub fn best_pair(
+    fixed: &[Vec<f64>],
+    a: &[Vec<f64>],
+    b: &[Vec<f64>],
+    y: &[f64],
+) -> Option<(usize, usize)> {
+    let cols: Vec<&Vec<f64>> = fixed.iter().chain(a).chain(b).collect();
+    let m = cols.len();
+    let norm: Vec<f64> = cols
+        .iter()
+        .map(|c| {
+            c.iter()
+                .map(|v| v * v)
+                .sum::<f64>()
+                .sqrt()
+                .max(f64::MIN_POSITIVE)
+        })
+        .collect();
+    let mut gram = vec![0.0; m * m];
+    for p in 0..m {
+        for q in p..m {
+            let d: f64 = cols[p].iter().zip(cols[q]).map(|(u, v)| u * v).sum();
+            gram[p * m + q] = d / (norm[p] * norm[q]);
+            gram[q * m + p] = gram[p * m + q];
+        }
+    }
+    let gy: Vec<f64> = cols
+        .iter()
+        .zip(&norm)
+        .map(|(c, n)| c.iter().zip(y).map(|(u, v)| u * v).sum::<f64>() / n)
+        .collect();
+    let yy: f64 = y.iter().map(|v| v * v).sum();
+    let f = fixed.len();
+    let mut best: Option<(f64, usize, usize)> = None;
+    for i in 0..a.len() {
+        for j in 0..b.len() {
+            let idx: Vec<usize> = (0..f).chain([f + i, f + a.len() + j]).collect();
+            let k = idx.len();
+            let g = DMatrix::from_fn(k, k, |r, c| gram[idx[r] * m + idx[c]]);
+            let rhs = DVector::from_fn(k, |r, _| gy[idx[r]]);
+            let Some(sol) = g.cholesky().map(|c| c.solve(&rhs)) else {
+                continue;
+            };
+            // The residual sum of squares of the least-squares solution: y'y - x'X'y.
+            let ss = yy - sol.dot(&rhs);
+            if ss.is_finite() && best.is_none_or(|(b, _, _)| ss < b) {
+                best = Some((ss, i, j));
+            }
+        }
+    }
+    best.map(|(_, i, j)| (i, j))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_best_pair_is_the_one_that_made_the_data() {
+        // y = 2 + 3 a[1] - b[2] exactly: that pair leaves no residual; every other leaves some.
+        let n = 200;
+        let col = |f: &dyn Fn(f64) -> f64| -> Vec<f64> { (0..n).map(|k| f(k as f64)).collect() };
+        let fixed = vec![col(&|_| 1.0)];
+        let a = vec![
+            col(&|k| (k * 0.1).sin()),
+            col(&|k| (k * 0.13).cos()),
+            col(&|k| k * 0.01),
+        ];
+        let b = vec![
+            col(&|k| (k * 0.07).sin()),
+            col(&|k| (k * 0.3).sin()),
+            col(&|k| (k * 0.05).cos()),
+        ];
+        let y: Vec<f64> = (0..n).map(|k| 2.0 + 3.0 * a[1][k] - b[2][k]).collect();
+        assert_eq!(best_pair(&fixed, &a, &b, &y), Some((1, 2)));
+        assert_eq!(
+            low_pass_grid().len(),
+            LOW_PASS_FREQUENCIES.len() * LOW_PASS_DAMPINGS.len()
+        );
+    }
     use crate::rng::Rng;
 
     #[test]

@@ -251,13 +251,17 @@ impl TrainedEstimator {
     /// What the estimator is: "mlp", "cascade", "greybox" (a physical structure with a plain
     /// network on its residual) or "physics" (the structure alone), the last two with "+vx"
     /// where the estimator reads the speed its structure needs beyond the paper's inputs
-    /// ([`super::spec::EstimatorSpec::with_speed`]); the name of its
+    /// ([`super::spec::EstimatorSpec::with_speed`]) and "+lp" where it reads its inputs'
+    /// low-passed copies ([`super::spec::EstimatorSpec::with_dynamics`]); the name of its
     /// [`super::spec::Candidate`].
     pub fn structure(&self) -> &'static str {
         let speed = self.spec.has_speed();
+        let dynamics = self.spec.has_dynamics();
         match (&self.physics, self.networks.is_empty()) {
             (Some(_), true) if speed => "physics+vx",
             (Some(_), false) if speed => "greybox+vx",
+            (Some(_), true) if dynamics => "physics+lp",
+            (Some(_), false) if dynamics => "greybox+lp",
             (Some(_), true) => "physics",
             (Some(_), false) => "greybox",
             (None, _) => self.spec.arch.name(),

@@ -158,6 +158,15 @@ pub enum ArchChoice {
     /// it where an estimator has none.
     #[serde(rename = "physics+vx")]
     PhysicsSpeed,
+    /// [`ArchChoice::GreyBox`] on the structure with the body's dynamics
+    /// ([`EstimatorSpec::with_dynamics`]: Fz's accelerations through the sprung body's
+    /// low-pass); the grey-box without it where an estimator has none.
+    #[serde(rename = "greybox+lp")]
+    GreyBoxDynamic,
+    /// [`ArchChoice::Physics`] on the structure with the body's dynamics; the structure
+    /// without it where an estimator has none.
+    #[serde(rename = "physics+lp")]
+    PhysicsDynamic,
     /// Every candidate (plain, cascade and, where there is a structure, grey-box and physics,
     /// with and without the speed input)
     /// trained from the same starts; the one that validates best is kept, on the validation
@@ -182,6 +191,9 @@ pub struct Candidate {
     /// paper's ([`EstimatorSpec::with_speed`]: the yaw rate's `vx`, for the load-dependent
     /// rolling radius); only with `greybox`.
     pub speed: bool,
+    /// Whether the estimator reads, beside its inputs, their low-passed copies
+    /// ([`EstimatorSpec::with_dynamics`]: Fz's body dynamics); only with `greybox`.
+    pub dynamics: bool,
 }
 
 impl Candidate {
@@ -191,6 +203,7 @@ impl Candidate {
         greybox: false,
         network: true,
         speed: false,
+        dynamics: false,
     };
     /// A cascade network.
     pub const CASCADE: Self = Self {
@@ -198,6 +211,7 @@ impl Candidate {
         greybox: false,
         network: true,
         speed: false,
+        dynamics: false,
     };
     /// A physical structure with a plain network on the residual.
     pub const GREYBOX: Self = Self {
@@ -205,6 +219,7 @@ impl Candidate {
         greybox: true,
         network: true,
         speed: false,
+        dynamics: false,
     };
     /// The physical structure alone.
     pub const PHYSICS: Self = Self {
@@ -212,6 +227,7 @@ impl Candidate {
         greybox: true,
         network: false,
         speed: false,
+        dynamics: false,
     };
     /// The grey-box candidate on the structure with the speed input
     /// ([`EstimatorSpec::with_speed`]).
@@ -224,16 +240,42 @@ impl Candidate {
         speed: true,
         ..Self::PHYSICS
     };
+    /// The grey-box candidate on the structure with the body's dynamics
+    /// ([`EstimatorSpec::with_dynamics`]).
+    pub const GREYBOX_DYNAMIC: Self = Self {
+        dynamics: true,
+        ..Self::GREYBOX
+    };
+    /// The structure with the body's dynamics alone.
+    pub const PHYSICS_DYNAMIC: Self = Self {
+        dynamics: true,
+        ..Self::PHYSICS
+    };
 
-    /// "mlp", "cascade", "greybox", "physics", "greybox+vx" or "physics+vx".
+    /// Whether the candidate reads inputs beyond the paper's (the speed or the low-passed
+    /// accelerations): it trains on the extended spec's samples.
+    pub fn extended(self) -> bool {
+        self.speed || self.dynamics
+    }
+
+    /// "mlp", "cascade", "greybox", "physics", "greybox+vx", "physics+vx", "greybox+lp" or
+    /// "physics+lp".
     pub fn name(self) -> &'static str {
-        match (self.greybox, self.network, self.speed, self.arch) {
-            (true, false, false, _) => "physics",
-            (true, true, false, _) => "greybox",
-            (true, false, true, _) => "physics+vx",
-            (true, true, true, _) => "greybox+vx",
-            (false, _, _, Arch::Mlp) => "mlp",
-            (false, _, _, Arch::Cascade) => "cascade",
+        match (
+            self.greybox,
+            self.network,
+            self.speed,
+            self.dynamics,
+            self.arch,
+        ) {
+            (true, false, true, _, _) => "physics+vx",
+            (true, true, true, _, _) => "greybox+vx",
+            (true, false, false, true, _) => "physics+lp",
+            (true, true, false, true, _) => "greybox+lp",
+            (true, false, false, false, _) => "physics",
+            (true, true, false, false, _) => "greybox",
+            (false, _, _, _, Arch::Mlp) => "mlp",
+            (false, _, _, _, Arch::Cascade) => "cascade",
         }
     }
 }
@@ -248,6 +290,8 @@ impl ArchChoice {
             ArchChoice::Physics => &[Candidate::PHYSICS],
             ArchChoice::GreyBoxSpeed => &[Candidate::GREYBOX_SPEED],
             ArchChoice::PhysicsSpeed => &[Candidate::PHYSICS_SPEED],
+            ArchChoice::GreyBoxDynamic => &[Candidate::GREYBOX_DYNAMIC],
+            ArchChoice::PhysicsDynamic => &[Candidate::PHYSICS_DYNAMIC],
             ArchChoice::Auto => &[
                 Candidate::MLP,
                 Candidate::CASCADE,
@@ -255,6 +299,8 @@ impl ArchChoice {
                 Candidate::PHYSICS,
                 Candidate::GREYBOX_SPEED,
                 Candidate::PHYSICS_SPEED,
+                Candidate::GREYBOX_DYNAMIC,
+                Candidate::PHYSICS_DYNAMIC,
             ],
         }
     }
@@ -264,17 +310,20 @@ impl ArchChoice {
     /// physical structure
     /// ([`crate::estimators::greybox::LinearPhysics::structure`]: slip), the speed candidates
     /// replaced by the same without the speed where it has no speed input to add
-    /// ([`EstimatorSpec::with_speed`]), and repeats dropped. `spec` may be the paper's or the one with the speed input: both have the same
-    /// candidates.
+    /// ([`EstimatorSpec::with_speed`]), the dynamic ones by the same without the dynamics
+    /// where it has none ([`EstimatorSpec::with_dynamics`]), and repeats dropped. `spec` may
+    /// be the paper's or an extended one: both have the same candidates.
     pub fn candidates_for(self, spec: &EstimatorSpec) -> Vec<Candidate> {
-        let base = spec.without_speed();
+        let base = spec.without_extension();
         let spec = &base;
         let structured = crate::estimators::greybox::LinearPhysics::structure(spec).is_some();
         let speed = spec.with_speed().is_some();
+        let dynamics = spec.takes_dynamics();
         let mut out: Vec<Candidate> = Vec::new();
         for &c in self.candidates() {
             let c = Candidate {
                 speed: c.speed && speed,
+                dynamics: c.dynamics && dynamics,
                 ..c
             };
             let c = if c.greybox && !structured {
@@ -298,6 +347,8 @@ impl ArchChoice {
             ArchChoice::Physics => "physics",
             ArchChoice::GreyBoxSpeed => "greybox+vx",
             ArchChoice::PhysicsSpeed => "physics+vx",
+            ArchChoice::GreyBoxDynamic => "greybox+lp",
+            ArchChoice::PhysicsDynamic => "physics+lp",
             ArchChoice::Auto => "auto",
         }
     }
@@ -310,6 +361,8 @@ impl ArchChoice {
             ArchChoice::Physics,
             ArchChoice::GreyBoxSpeed,
             ArchChoice::PhysicsSpeed,
+            ArchChoice::GreyBoxDynamic,
+            ArchChoice::PhysicsDynamic,
             ArchChoice::Auto,
         ]
         .into_iter()
@@ -345,12 +398,14 @@ impl ArchPlan {
         }
     }
 
-    /// Parses `mlp`, `cascade`, `greybox`, `physics`, `greybox+vx`, `physics+vx`, `auto` or a
+    /// Parses `mlp`, `cascade`, `greybox`, `physics`, `greybox+vx`, `physics+vx`,
+    /// `greybox+lp`, `physics+lp`, `auto` or a
     /// comma-separated list of those and `NAME=CHOICE`
     /// (at most one bare choice: the default, `mlp` when none is given); `names` are the
     /// estimator and family names an exception may use.
     pub fn parse(s: &str, names: &[String]) -> Result<Self, String> {
-        let choices = "mlp, cascade, greybox, physics, greybox+vx, physics+vx or auto";
+        let choices =
+            "mlp, cascade, greybox, physics, greybox+vx, physics+vx, greybox+lp, physics+lp or auto";
         let mut plan = Self::default();
         let mut bare = false;
         for part in s.split(',').map(str::trim) {
@@ -448,12 +503,56 @@ impl EstimatorSpec {
             && self.inputs.last() == Some(&Feature::channel(SPEED_INPUT))
     }
 
-    /// The estimator without the speed input of [`Self::with_speed`] (itself where it has
-    /// none).
-    pub fn without_speed(&self) -> EstimatorSpec {
+    /// Whether the estimator has a dynamic form ([`Self::with_dynamics`]): a vertical force
+    /// from `ax` and `ay`.
+    pub fn takes_dynamics(&self) -> bool {
+        self.variable == Variable::Fz
+            && self.inputs == [Feature::channel("ax"), Feature::channel("ay")]
+    }
+
+    /// The vertical-force estimator with its accelerations' low-passed copies as two more
+    /// inputs (`ax` through `(wn, zeta) = ax_filter`, `ay` through `ay_filter`), `None` where
+    /// it has no dynamic form ([`Self::takes_dynamics`]). A wheel's load follows the
+    /// accelerations along two paths (Milliken and Milliken, "Race Car Vehicle Dynamics",
+    /// 1995, §18.4): at once through the roll and pitch centres and the unsprung masses, and
+    /// through the springs as the sprung body rolls and pitches, a second-order lag of the
+    /// acceleration. A static map of `(ax, ay)` has the sum of the two at rest, and misses the
+    /// second in every transient (gear shifts, the pitch as the car brakes to a stop, the
+    /// slalom's roll); the structure of [`crate::estimators::greybox`] then holds both.
+    pub fn with_dynamics(&self, ax_filter: (f64, f64), ay_filter: (f64, f64)) -> Option<Self> {
+        if !self.takes_dynamics() {
+            return None;
+        }
+        let mut s = self.clone();
+        s.inputs
+            .push(Feature::low_pass("ax", ax_filter.0, ax_filter.1));
+        s.inputs
+            .push(Feature::low_pass("ay", ay_filter.0, ay_filter.1));
+        Some(s)
+    }
+
+    /// Whether this is an estimator with the low-passed inputs of [`Self::with_dynamics`].
+    pub fn has_dynamics(&self) -> bool {
+        self.variable == Variable::Fz
+            && self.inputs.len() == 4
+            && self.inputs[..2] == [Feature::channel("ax"), Feature::channel("ay")]
+            && self.inputs[2..].iter().all(Feature::is_dynamic)
+    }
+
+    /// Whether the estimator reads inputs beyond the paper's ([`Self::with_speed`],
+    /// [`Self::with_dynamics`]).
+    pub fn is_extended(&self) -> bool {
+        self.has_speed() || self.has_dynamics()
+    }
+
+    /// The estimator without the inputs of [`Self::with_speed`] or [`Self::with_dynamics`]
+    /// (itself where it has none).
+    pub fn without_extension(&self) -> EstimatorSpec {
         let mut s = self.clone();
         if s.has_speed() {
             s.inputs.pop();
+        } else if s.has_dynamics() {
+            s.inputs.truncate(2);
         }
         s
     }
@@ -648,14 +747,37 @@ mod tests {
     use super::*;
 
     #[test]
+    fn only_the_vertical_forces_get_the_low_passed_inputs() {
+        let specs = catalogue(&CatalogueConfig::default());
+        let fz = find(&specs, "fz_rl").unwrap();
+        let dynamic = fz.with_dynamics((12.0, 0.3), (15.0, 0.2)).unwrap();
+        assert!(dynamic.has_dynamics() && dynamic.is_extended() && !fz.has_dynamics());
+        assert_eq!(dynamic.inputs[2], Feature::low_pass("ax", 12.0, 0.3));
+        assert_eq!(dynamic.inputs[3], Feature::low_pass("ay", 15.0, 0.2));
+        assert_eq!(dynamic.without_extension(), *fz);
+        // Once is enough, and no other estimator has it.
+        assert!(dynamic.with_dynamics((12.0, 0.3), (15.0, 0.2)).is_none());
+        for s in specs.iter().filter(|s| !s.name.starts_with("fz_")) {
+            assert!(!s.takes_dynamics() && s.with_dynamics((10.0, 0.5), (10.0, 0.5)).is_none());
+        }
+        // Both versions have the same candidates, and the dynamic structure has six terms.
+        assert_eq!(
+            ArchChoice::Auto.candidates_for(fz),
+            ArchChoice::Auto.candidates_for(&dynamic)
+        );
+        let (terms, _) = crate::estimators::greybox::LinearPhysics::structure(&dynamic).unwrap();
+        assert_eq!(terms.len(), 6);
+    }
+
+    #[test]
     fn only_the_yaw_rate_gets_the_speed_input_and_its_candidates() {
         let specs = catalogue(&CatalogueConfig::default());
         let yaw = find(&specs, "yaw_rate").unwrap();
         let fast = yaw.with_speed().unwrap();
         assert!(fast.has_speed() && !yaw.has_speed());
         assert_eq!(fast.inputs.last().unwrap().name(), "vx");
-        assert_eq!(fast.without_speed(), *yaw);
-        assert_eq!(yaw.without_speed(), *yaw);
+        assert_eq!(fast.without_extension(), *yaw);
+        assert_eq!(yaw.without_extension(), *yaw);
         assert!(fast.with_speed().is_none());
         for s in specs.iter().filter(|s| s.name != "yaw_rate") {
             assert!(s.with_speed().is_none() && !s.has_speed(), "{}", s.name);
@@ -678,7 +800,19 @@ mod tests {
         let fz = find(&specs, "fz_fl").unwrap();
         assert_eq!(
             names(ArchChoice::Auto.candidates_for(fz)),
-            ["mlp", "cascade", "greybox", "physics"]
+            [
+                "mlp",
+                "cascade",
+                "greybox",
+                "physics",
+                "greybox+lp",
+                "physics+lp"
+            ]
+        );
+        // The yaw rate has no dynamic form: asked for, the structure without it.
+        assert_eq!(
+            names(ArchChoice::PhysicsDynamic.candidates_for(yaw)),
+            ["physics"]
         );
         // Asked for where there is no speed input: the structure without it.
         assert_eq!(
@@ -691,6 +825,8 @@ mod tests {
             ["mlp"]
         );
         let all: Vec<String> = specs.iter().map(|s| s.name.clone()).collect();
+        let plan = ArchPlan::parse("auto,fz_fl=physics+lp", &all).unwrap();
+        assert_eq!(plan.choice(fz), ArchChoice::PhysicsDynamic);
         let plan = ArchPlan::parse("auto,yaw_rate=physics+vx", &all).unwrap();
         assert_eq!(plan.choice(yaw), ArchChoice::PhysicsSpeed);
         assert_eq!(plan.describe(), "auto,yaw_rate=physics+vx");

@@ -380,21 +380,25 @@ pub fn train_candidates_over_seeds(
         })
         .collect();
     // The raw sets: seed x estimator (set `j * specs.len() + k`), then, where the plan's
-    // candidates read the speed input ([`EstimatorSpec::with_speed`]), the same samples with
-    // it, appended; `set_spec` and `speed_set` say which is which.
+    // candidates read inputs beyond the paper's (the speed, [`EstimatorSpec::with_speed`], or
+    // the low-passed accelerations, [`EstimatorSpec::with_dynamics`], whose filters are fitted
+    // on each seed's training samples), the same samples with them, appended; `set_spec` and
+    // `extended_set` say which is which.
     let mut sets = Vec::with_capacity(seeds.len() * specs.len());
     let mut reports = Vec::with_capacity(sets.capacity());
     let mut fingerprints = Vec::with_capacity(sets.capacity());
     let mut set_spec: Vec<EstimatorSpec> = Vec::with_capacity(sets.capacity());
-    let speed_spec = |spec: &EstimatorSpec| {
-        cfg.arch
-            .choice(spec)
-            .candidates_for(spec)
-            .iter()
-            .any(|c| c.speed)
-            .then(|| spec.with_speed())
-            .flatten()
-    };
+    let extension =
+        |spec: &EstimatorSpec, c: &TrainConfig| -> Result<Option<EstimatorSpec>, TrainError> {
+            let cands = cfg.arch.choice(spec).candidates_for(spec);
+            if cands.iter().any(|c| c.speed) {
+                Ok(spec.with_speed())
+            } else if cands.iter().any(|c| c.dynamics) {
+                dynamic_spec(spec, logs, &c.dataset).map(Some)
+            } else {
+                Ok(None)
+            }
+        };
     let mut extra: Vec<(usize, EstimatorSpec)> = Vec::new();
     for c in &configs {
         let built = specs
@@ -407,7 +411,7 @@ pub fn train_candidates_over_seeds(
             ));
         }
         for (d, spec) in built.into_iter().zip(specs) {
-            if let Some(s) = speed_spec(spec) {
+            if let Some(s) = extension(spec, c)? {
                 extra.push((sets.len(), s));
             }
             fingerprints.push(fingerprint(d.set.width(), &d.set.train.x, &d.set.train.y));
@@ -416,16 +420,16 @@ pub fn train_candidates_over_seeds(
             set_spec.push(spec.clone());
         }
     }
-    let mut speed_set: Vec<Option<usize>> = vec![None; sets.len()];
-    for (base, spec) in extra {
+    let mut extended_set: Vec<Option<usize>> = vec![None; sets.len()];
+    for (base, spec) in &extra {
         let c = &configs[base / specs.len()];
-        let d = dataset::build(&spec, logs, &c.dataset)?;
-        speed_set[base] = Some(sets.len());
+        let d = dataset::build(spec, logs, &c.dataset)?;
+        extended_set[*base] = Some(sets.len());
         fingerprints.push(fingerprint(d.set.width(), &d.set.train.x, &d.set.train.y));
         sets.push(d.set);
         reports.push(d.report);
-        set_spec.push(spec);
-        speed_set.push(None);
+        set_spec.push(spec.clone());
+        extended_set.push(None);
     }
     // Grey-box candidates: the physical structure fitted by least squares on the training
     // samples, and a set whose targets are what it leaves (appended after the raw sets).
@@ -434,13 +438,13 @@ pub fn train_candidates_over_seeds(
     let mut physics: Vec<Option<(Option<usize>, LinearPhysics)>> = vec![None; raw_sets];
     for set in 0..raw_sets {
         let spec = &set_spec[set];
-        let speed = spec.has_speed();
+        let extended = spec.is_extended();
         let candidates: Vec<Candidate> = cfg
             .arch
             .choice(spec)
             .candidates_for(spec)
             .into_iter()
-            .filter(|c| c.speed == speed)
+            .filter(|c| c.extended() == extended)
             .collect();
         let wanted = candidates.iter().any(|c| c.greybox);
         let residual_wanted = candidates.iter().any(|c| c.greybox && c.network);
@@ -469,8 +473,8 @@ pub fn train_candidates_over_seeds(
         physics[set] = Some((Some(sets.len()), p));
         sets.push(residual);
     }
-    // Per estimator (and its version with the speed input), its samples of each held-in log
-    // (only where there is a choice to make).
+    // Per estimator, its samples of each held-in log, and per raw set with an extended
+    // version, that version's (only where there is a choice to make).
     let held_in_of = |spec: &EstimatorSpec| -> Result<Vec<HeldInSamples>, DatasetError> {
         let mut sets = Vec::new();
         if !cfg.arch.leaves_choice(spec) {
@@ -487,16 +491,14 @@ pub fn train_candidates_over_seeds(
         }
         Ok(sets)
     };
-    let held_in_sets: Vec<(Vec<HeldInSamples>, Vec<HeldInSamples>)> = specs
+    let held_base: Vec<Vec<HeldInSamples>> = specs
         .iter()
-        .map(|spec| {
-            let speed = match speed_spec(spec) {
-                Some(s) => held_in_of(&s)?,
-                None => Vec::new(),
-            };
-            Ok((held_in_of(spec)?, speed))
-        })
+        .map(held_in_of)
         .collect::<Result<_, DatasetError>>()?;
+    let mut held_extended: Vec<Vec<HeldInSamples>> = vec![Vec::new(); extended_set.len()];
+    for (base, spec) in &extra {
+        held_extended[*base] = held_in_of(spec)?;
+    }
     let validation: Vec<crate::data::Part> = sets[..raw_sets]
         .iter()
         .map(|s| s.validation.clone())
@@ -522,7 +524,7 @@ pub fn train_candidates_over_seeds(
             let stream = stream_seed(c.seed, &spec.name);
             let mut group: Group = Vec::new();
             for cand in cfg.arch.choice(spec).candidates_for(spec) {
-                let raw = match (cand.speed, speed_set[base]) {
+                let raw = match (cand.extended(), extended_set[base]) {
                     (true, Some(s)) => s,
                     (true, None) => continue,
                     (false, _) => base,
@@ -582,7 +584,7 @@ pub fn train_candidates_over_seeds(
     let mut models = Vec::with_capacity(seeds.len());
     for (j, c) in configs.iter().enumerate() {
         let mut estimators = Vec::with_capacity(specs.len());
-        for (k, (held_base, held_speed)) in held_in_sets.iter().enumerate() {
+        for (k, held_base) in held_base.iter().enumerate() {
             let set = j * specs.len() + k;
             let mut kept: Vec<TrainedEstimator> = Vec::new();
             for (cand, raw, on, p, range) in &candidates[set] {
@@ -608,7 +610,11 @@ pub fn train_candidates_over_seeds(
                         t
                     }
                 };
-                let held = if cand.speed { held_speed } else { held_base };
+                let held = if cand.extended() {
+                    &held_extended[set]
+                } else {
+                    held_base
+                };
                 t.training.validation_rmse = validation_rmse(&t, &validation[*raw])?;
                 t.training.held_in_rmse = held_in_rmse(&t, held)?;
                 // The target's range over the training and validation samples: what its
@@ -710,6 +716,65 @@ fn held_in_rmse(
 /// slip choice is the same as without it; the same choices hold for a floor from 0.05 % to
 /// 0.2 % (at 0.5 % the floor is above most held-in errors and flattens what they tell).
 pub const RESOLUTION: f64 = 1e-3;
+
+/// `spec` with the low-passed accelerations of [`EstimatorSpec::with_dynamics`], each filter
+/// chosen from [`super::greybox::low_pass_grid`] (the frequencies that every training log's
+/// time step allows) as the pair whose structure
+/// ([`LinearPhysics::structure`]) fits the training samples of `dataset` (its training
+/// blocks, untrimmed: never the validation blocks, which judge the candidates) by least
+/// squares best ([`super::greybox::best_pair`]).
+fn dynamic_spec(
+    spec: &EstimatorSpec,
+    logs: &[LabelledLog<'_>],
+    dataset: &DatasetConfig,
+) -> Result<EstimatorSpec, TrainError> {
+    use crate::data::features::{Feature, LOW_PASS_STEP_LIMIT};
+    let fail = |reason: String| TrainError::Data {
+        estimator: spec.name.clone(),
+        reason,
+    };
+    let step = logs
+        .iter()
+        .filter_map(|l| l.log.column("t").ok())
+        .flat_map(|t| t.windows(2).map(|w| w[1] - w[0]))
+        .fold(0.0, f64::max);
+    let grid: Vec<(f64, f64)> = super::greybox::low_pass_grid()
+        .into_iter()
+        .filter(|(w, _)| step * w <= LOW_PASS_STEP_LIMIT)
+        .collect();
+    if grid.is_empty() {
+        return Err(fail(format!(
+            "the training logs step by up to {step} s, too long for the body's low-pass filters \
+             (at most {:.4} s); resample them, or train without `+lp`",
+            LOW_PASS_STEP_LIMIT / super::greybox::LOW_PASS_FREQUENCIES[0]
+        )));
+    }
+    let mut wide = spec.clone();
+    for channel in ["ax", "ay"] {
+        for &(w, z) in &grid {
+            wide.inputs.push(Feature::low_pass(channel, w, z));
+        }
+    }
+    let untrimmed = DatasetConfig {
+        trim: None,
+        ..dataset.clone()
+    };
+    let d = dataset::build(&wide, logs, &untrimmed)?;
+    let width = wide.inputs.len();
+    let part = &d.set.train;
+    let column = |k: usize| -> Vec<f64> { part.x.chunks_exact(width).map(|r| r[k]).collect() };
+    let (ax, ay) = (column(0), column(1));
+    let axay: Vec<f64> = ax.iter().zip(&ay).map(|(a, b)| a * b).collect();
+    let fixed = vec![vec![1.0; ax.len()], ax, ay, axay];
+    let g = grid.len();
+    let a: Vec<Vec<f64>> = (0..g).map(|i| column(2 + i)).collect();
+    let b: Vec<Vec<f64>> = (0..g).map(|j| column(2 + g + j)).collect();
+    let (i, j) = super::greybox::best_pair(&fixed, &a, &b, &part.y)
+        .ok_or_else(|| fail("no low-pass pair gives a finite least-squares fit".into()))?;
+    Ok(spec
+        .with_dynamics(grid[i], grid[j])
+        .expect("dynamic_spec is called for estimators that take dynamics"))
+}
 
 /// The physical structure alone as an estimator: no network, the raw set `set`'s channels
 /// and normalisation, and the envelope of its training and validation inputs.
@@ -1220,7 +1285,7 @@ pub(crate) mod tests {
                 .zip(cascade.estimators())
             {
                 assert!(
-                    ["greybox", "physics"].contains(&e.structure()),
+                    ["greybox", "physics", "greybox+lp", "physics+lp"].contains(&e.structure()),
                     "{}: {}",
                     e.spec.name,
                     e.structure()
@@ -1233,7 +1298,17 @@ pub(crate) mod tests {
                     .iter()
                     .map(|s| s.candidate.as_str())
                     .collect();
-                assert_eq!(names, ["mlp", "cascade", "greybox", "physics"]);
+                assert_eq!(
+                    names,
+                    [
+                        "mlp",
+                        "cascade",
+                        "greybox",
+                        "physics",
+                        "greybox+lp",
+                        "physics+lp"
+                    ]
+                );
                 // Without held-in logs nothing is judged on them.
                 assert!(e
                     .training
@@ -1515,7 +1590,7 @@ pub(crate) mod tests {
         let chosen = c[0].chosen().unwrap();
         for e in chosen.estimators() {
             let scores = &e.training.candidates;
-            assert_eq!(scores.len(), 4);
+            assert_eq!(scores.len(), 6);
             assert!(
                 scores
                     .iter()

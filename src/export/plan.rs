@@ -31,6 +31,14 @@ pub enum PlanError {
     /// A name is both an input and an output.
     #[error("{0} is both an input and an output of the model; exports need distinct names")]
     NameClash(String),
+    /// An input that depends on earlier samples, which the exports do not carry.
+    #[error("{estimator} reads {feature}, a filtered input with a state between samples, which the exports do not carry yet; retrain it with a static structure (e.g. `--arch auto,fz=physics`) to export it")]
+    Dynamic {
+        /// The estimator.
+        estimator: String,
+        /// Its dynamic input.
+        feature: String,
+    },
     /// The export name is not a C identifier.
     #[error("export name {0:?} is not usable: it must be a C identifier (letters, digits and _, not starting with a digit), e.g. vestim")]
     BadName(String),
@@ -377,6 +385,12 @@ impl Plan {
                             denominator: c,
                             floor: *floor,
                         }))
+                    }
+                    Feature::LowPass { .. } => {
+                        return Err(PlanError::Dynamic {
+                            estimator: e.spec.name.clone(),
+                            feature: f.name(),
+                        })
                     }
                     Feature::Estimated { estimator, .. } => {
                         let d = all
