@@ -326,6 +326,11 @@ impl LowPass {
         Self { wn, zeta }
     }
 
+    /// The step's two gains `(wn^2, 2 zeta wn)`, as every export writes them.
+    pub fn gains(&self) -> (f64, f64) {
+        (self.wn * self.wn, 2.0 * self.zeta * self.wn)
+    }
+
     /// The largest time step it takes \[s\].
     pub fn max_step(&self) -> f64 {
         LOW_PASS_STEP_LIMIT / self.wn
@@ -344,15 +349,26 @@ impl LowPass {
             }
             Some(last) => {
                 let dt = t - last;
-                if !(dt > 0.0 && dt <= self.max_step()) {
+                if !self.takes(dt) {
                     return Err(dt);
                 }
-                s.v += dt * (self.wn * self.wn * (x - s.y) - 2.0 * self.zeta * self.wn * s.v);
-                s.y += dt * s.v;
+                self.advance(s, x, dt);
                 s.t = Some(t);
             }
         }
         Ok(s.y)
+    }
+
+    /// Whether it steps by `dt`: `0 < dt <= max_step`.
+    pub fn takes(&self, dt: f64) -> bool {
+        dt > 0.0 && dt <= self.max_step()
+    }
+
+    /// One step of `dt` on input `x` from a started state, unchecked.
+    pub fn advance(&self, s: &mut LowPassState, x: f64, dt: f64) {
+        let (k1, k2) = self.gains();
+        s.v += dt * (k1 * (x - s.y) - k2 * s.v);
+        s.y += dt * s.v;
     }
 }
 

@@ -218,9 +218,20 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
     h.push_str(&format!(
         " *\n * Arithmetic: {t}. C99, no heap, no global state, only <math.h> and <stdint.h>;\n * link with -lm.\n\
          *\n * Use (one call per sample, units as in the field comments):\n\
-         *\n *     {pre}_inputs in = {{0}};\n *     {pre}_outputs out;\n\
-         *     in.{} = ...;  (every input)\n *     if ({pre}_estimate(&in, &out) != 0) {{ ... a NaN or infinite input ... }}\n */\n",
-        plan.inputs[0].ident
+         *\n *     {pre}_inputs in = {{0}};\n *     {pre}_outputs out;\n{}\
+         *     in.{} = ...;  (every input)\n *     if ({pre}_estimate({}&in, &out) != 0) {{ ... {} ... }}\n */\n",
+        if plan.is_dynamic() {
+            format!(" *     {pre}_state st;\n *     {pre}_reset(&st);  (once, before the first sample)\n")
+        } else {
+            String::new()
+        },
+        plan.inputs[0].ident,
+        if plan.is_dynamic() { "&st, " } else { "" },
+        if plan.is_dynamic() {
+            "a NaN or infinite input, or a time step refused"
+        } else {
+            "a NaN or infinite input"
+        }
     ));
     h.push_str(&format!(
         "#ifndef {upper}_H\n#define {upper}_H\n\n#ifdef __cplusplus\nextern \"C\" {{\n#endif\n\n"
@@ -256,12 +267,32 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
         ));
     }
     h.push_str(&format!("}} {pre}_outputs;\n\n"));
-    h.push_str(&format!(
-        "/**\n * Estimates every output of one sample from `in` into `out`. Reentrant: it reads\n\
-         * only its arguments and constant tables.\n *\n\
-         * Returns 0, or k + 1 when input k (in field order) is NaN or infinite; the outputs are\n\
-         * then not meaningful.\n */\nint {pre}_estimate(const {pre}_inputs *in, {pre}_outputs *out);\n\n"
-    ));
+    let state = plan.state_size();
+    if state == 0 {
+        h.push_str(&format!(
+            "/**\n * Estimates every output of one sample from `in` into `out`. Reentrant: it reads\n\
+             * only its arguments and constant tables.\n *\n\
+             * Returns 0, or k + 1 when input k (in field order) is NaN or infinite; the outputs are\n\
+             * then not meaningful.\n */\nint {pre}_estimate(const {pre}_inputs *in, {pre}_outputs *out);\n\n"
+        ));
+    } else {
+        h.push_str(&format!(
+            "/** Number of values of the state between samples. */\n#define {upper}_STATE_SIZE {state}\n\n\
+             /**\n * The state between samples: the last sample's time, whether a sample was seen,\n\
+             * then each low-pass filter's output and rate. All zeros ({pre}_reset) before the\n\
+             * first sample; one state per stream of samples.\n */\n\
+             typedef struct {{\n    {t} s[{upper}_STATE_SIZE];\n}} {pre}_state;\n\n\
+             /** Sets `st` to the state before the first sample. */\nvoid {pre}_reset({pre}_state *st);\n\n\
+             /**\n * Estimates every output of one sample from `in` into `out` and advances `st`\n\
+             * past it. Reentrant: it reads only its arguments and constant tables. Some inputs\n\
+             * pass through low-pass filters stepped on the input `t`: call it once per sample,\n\
+             * in time order.\n *\n\
+             * Returns 0; k + 1 when input k (in field order) is NaN or infinite (the outputs are\n\
+             * then not meaningful and `st` is left as it was); or -1 when `t` does not increase\n\
+             * or steps further than a filter takes (`st` and `out` are left as they were).\n */\n\
+             int {pre}_estimate({pre}_state *st, const {pre}_inputs *in, {pre}_outputs *out);\n\n"
+        ));
+    }
     h.push_str(&format!(
         "#ifdef __cplusplus\n}}\n#endif\n\n#endif /* {upper}_H */\n"
     ));
@@ -421,13 +452,31 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
             lit(0.0)
         ));
     }
-    c.push_str(&format!(
-        "int {pre}_estimate(const {pre}_inputs *in, {pre}_outputs *out)\n{{\n\
-         \x20   {t} f[{}]; /* features */\n    {t} e[{}]; /* estimates, in run order */\n\
-         \x20   {t} x[MAX_INPUTS];\n    int status = 0;\n",
-        plan.features.len(),
-        plan.estimators.len()
-    ));
+    if state > 0 {
+        c.push_str(&format!(
+            "void {pre}_reset({pre}_state *st)\n{{\n    int i;\n    for (i = 0; i < {upper}_STATE_SIZE; ++i) {{\n        st->s[i] = {};\n    }}\n}}\n\n",
+            lit(0.0)
+        ));
+        c.push_str(&format!(
+            "int {pre}_estimate({pre}_state *st, const {pre}_inputs *in, {pre}_outputs *out)\n{{\n\
+             \x20   {t} f[{}]; /* features */\n    {t} e[{}]; /* estimates, in run order */\n\
+             \x20   {t} x[MAX_INPUTS];\n    {t} next[{upper}_STATE_SIZE]; /* the state after this sample */\n\
+             \x20   {t} dt = in->{} - st->s[0];\n    int started = st->s[1] != {};\n    int status = 0;\n    int i;\n\
+             \x20   for (i = 0; i < {upper}_STATE_SIZE; ++i) {{\n        next[i] = st->s[i];\n    }}\n",
+            plan.features.len(),
+            plan.estimators.len(),
+            plan.inputs[plan.time_input().expect("a dynamic plan has a time input")].ident,
+            lit(0.0)
+        ));
+    } else {
+        c.push_str(&format!(
+            "int {pre}_estimate(const {pre}_inputs *in, {pre}_outputs *out)\n{{\n\
+             \x20   {t} f[{}]; /* features */\n    {t} e[{}]; /* estimates, in run order */\n\
+             \x20   {t} x[MAX_INPUTS];\n    int status = 0;\n",
+            plan.features.len(),
+            plan.estimators.len()
+        ));
+    }
     for (k, s) in plan.inputs.iter().enumerate() {
         c.push_str(&format!(
             "    if (status == 0 && !isfinite(in->{})) {{\n        status = {};\n    }}\n",
@@ -436,8 +485,37 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
         ));
     }
     let input = |a: usize| format!("in->{}", plan.inputs[a].ident);
+    let mut lp = 0;
     for (k, f) in plan.features.iter().enumerate() {
+        if let FeatureExpr::LowPass {
+            input: a, filter, ..
+        } = *f
+        {
+            // The step of vestim::data::features::LowPass, term by term.
+            let (y, v) = (2 + 2 * lp, 3 + 2 * lp);
+            lp += 1;
+            let (k1, k2) = filter.gains();
+            c.push_str(&format!(
+                "    /* {}: low-pass, natural frequency {} rad/s, damping {} */\n\
+                 \x20   if (started) {{\n        if (status == 0 && !(dt > {} && dt <= {})) {{\n            return -1;\n        }}\n\
+                 \x20       next[{v}] += dt * ({} * ({} - next[{y}]) - {} * next[{v}]);\n\
+                 \x20       next[{y}] += dt * next[{v}];\n    }} else {{\n\
+                 \x20       next[{y}] = {};\n        next[{v}] = {};\n    }}\n    f[{k}] = next[{y}];\n",
+                comment(&plan.inputs[a].name),
+                filter.wn,
+                filter.zeta,
+                lit(0.0),
+                lit(filter.max_step()),
+                lit(k1),
+                input(a),
+                lit(k2),
+                input(a),
+                lit(0.0)
+            ));
+            continue;
+        }
         let expr = match *f {
+            FeatureExpr::LowPass { .. } => unreachable!("written above"),
             FeatureExpr::Input(a) => input(a),
             FeatureExpr::Difference(a, b) => format!("{} - {}", input(a), input(b)),
             FeatureExpr::Ratio {
@@ -505,6 +583,14 @@ pub fn generate(plan: &Plan, p: Precision, origin: &str) -> CCode {
             ),
         };
         c.push_str(&format!("    out->{} = {v};\n", o.signal.ident));
+    }
+    if state > 0 {
+        c.push_str(&format!(
+            "    if (status == 0) {{\n        next[0] = in->{};\n        next[1] = {};\n\
+             \x20       for (i = 0; i < {upper}_STATE_SIZE; ++i) {{\n            st->s[i] = next[i];\n        }}\n    }}\n",
+            plan.inputs[plan.time_input().expect("a dynamic plan has a time input")].ident,
+            lit(1.0)
+        ));
     }
     c.push_str("    return status;\n}\n");
     CCode {

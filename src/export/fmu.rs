@@ -253,7 +253,12 @@ pub fn wrapper_source(plan: &Plan, c: &CCode, guid: &str) -> String {
     s.push_str(&format!(
         "typedef struct {{\n    fmi2CallbackLogger logger;\n    fmi2CallbackFreeMemory free_memory;\n\
          \x20   fmi2ComponentEnvironment environment;\n    char *name;\n    int logging;\n\
-         \x20   {pre}_inputs in;\n    {pre}_outputs out;\n    int dirty;\n    int status;\n    fmi2Real time;\n}} instance;\n\n"
+         \x20   {pre}_inputs in;\n    {pre}_outputs out;\n    int dirty;\n    int status;\n    fmi2Real time;\n{}}} instance;\n\n",
+        if plan.is_dynamic() {
+            format!("    {pre}_state state; /* after the last step */\n    {pre}_state next; /* after the inputs set now */\n")
+        } else {
+            String::new()
+        }
     ));
     // Value reference -> field.
     s.push_str(
@@ -272,6 +277,10 @@ pub fn wrapper_source(plan: &Plan, c: &CCode, guid: &str) -> String {
         ));
     }
     s.push_str("    default: return NULL;\n    }\n}\n\n");
+    s.push_str(&format!(
+        "#define DYNAMIC {}\n\n",
+        u8::from(plan.is_dynamic())
+    ));
     s.push_str(&WRAPPER_BODY.replace("PREFIX", pre));
     s
 }
@@ -323,12 +332,30 @@ const WRAPPER_BODY: &str = r#"static void say(const instance *m, fmi2Status stat
     }
 }
 
+/* The outputs of the inputs set now. A dynamic estimator (low-pass filters on the input t)
+ * computes them from the state after the last step, and fmi2DoStep keeps the state they
+ * lead to. */
 static void update(instance *m)
 {
     if (m->dirty) {
+#if DYNAMIC
+        m->next = m->state;
+        m->status = PREFIX_estimate(&m->next, &m->in, &m->out);
+#else
         m->status = PREFIX_estimate(&m->in, &m->out);
+#endif
         m->dirty = 0;
     }
+}
+
+static void reset_state(instance *m)
+{
+#if DYNAMIC
+    PREFIX_reset(&m->state);
+    m->next = m->state;
+#else
+    (void)m;
+#endif
 }
 
 static fmi2Status refuse(fmi2Component c, const char *what)
@@ -397,6 +424,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     m->environment = functions->componentEnvironment;
     m->logging = loggingOn;
     memset(&m->in, 0, sizeof m->in);
+    reset_state(m);
     m->dirty = 1;
     m->time = 0.0;
     update(m);
@@ -447,6 +475,7 @@ fmi2Status fmi2Reset(fmi2Component c)
 {
     instance *m = (instance *)c;
     memset(&m->in, 0, sizeof m->in);
+    reset_state(m);
     m->dirty = 1;
     m->time = 0.0;
     update(m);
@@ -624,11 +653,19 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     (void)noSetFMUStatePriorToCurrentPoint;
     update(m);
     m->time = currentCommunicationPoint + communicationStepSize;
+    if (m->status < 0) {
+        say(m, fmi2Warning, "logStatusWarning",
+            "time step refused (the input t must increase, by at most what the low-pass filters take); the state is kept", "");
+        return fmi2Warning;
+    }
     if (m->status != 0) {
         say(m, fmi2Warning, "logStatusWarning", "NaN or infinite input: ",
             input_names[m->status - 1]);
         return fmi2Warning;
     }
+#if DYNAMIC
+    m->state = m->next;
+#endif
     return fmi2OK;
 }
 

@@ -238,6 +238,12 @@ pub struct Manifest {
     pub outputs: Vec<ManifestSignal>,
     /// Number of network parameters.
     pub parameters: usize,
+    /// Values of the state carried between samples ([`plan::Plan::state_size`]); 0 (and
+    /// absent) for a static export, whose every sample stands alone. A dynamic export filters
+    /// some inputs over time on the input `t`: the C `NAME_state`, the ONNX `state` input and
+    /// `state_next` output, the FMU's own state, stepped once per sample in time order.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub state_size: usize,
     /// Bytes of the C export's constant tables, `double` then `float` (C only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub c_table_bytes: Option<[usize; 2]>,
@@ -247,6 +253,10 @@ pub struct Manifest {
     /// FMU GUID (FMU only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fmu_guid: Option<String>,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// Files rendered in memory: (file name, bytes).
@@ -274,6 +284,7 @@ pub fn render(plan: &Plan, format: Format, origin: &str) -> Result<(Files, Manif
             .map(|o| ManifestSignal::from(&o.signal))
             .collect(),
         parameters: plan.parameter_count(),
+        state_size: plan.state_size(),
         c_table_bytes: None,
         onnx_opset: None,
         fmu_guid: None,

@@ -31,14 +31,6 @@ pub enum PlanError {
     /// A name is both an input and an output.
     #[error("{0} is both an input and an output of the model; exports need distinct names")]
     NameClash(String),
-    /// An input that depends on earlier samples, which the exports do not carry.
-    #[error("{estimator} reads {feature}, a filtered input with a state between samples, which the exports do not carry yet; retrain it with a static structure (e.g. `--arch auto,fz=physics`) to export it")]
-    Dynamic {
-        /// The estimator.
-        estimator: String,
-        /// Its dynamic input.
-        feature: String,
-    },
     /// The export name is not a C identifier.
     #[error("export name {0:?} is not usable: it must be a C identifier (letters, digits and _, not starting with a digit), e.g. vestim")]
     BadName(String),
@@ -72,6 +64,16 @@ pub enum FeatureExpr {
         denominator: usize,
         /// Smallest magnitude of the denominator.
         floor: f64,
+    },
+    /// Input `input` through the low-pass [`crate::data::features::LowPass`], stepped on the
+    /// time input `time`; its state is the plan's state ([`Plan::state_size`]).
+    LowPass {
+        /// The input filtered.
+        input: usize,
+        /// The time input \[s\].
+        time: usize,
+        /// The filter.
+        filter: crate::data::features::LowPass,
     },
 }
 
@@ -386,11 +388,21 @@ impl Plan {
                             floor: *floor,
                         }))
                     }
-                    Feature::LowPass { .. } => {
-                        return Err(PlanError::Dynamic {
-                            estimator: e.spec.name.clone(),
-                            feature: f.name(),
-                        })
+                    Feature::LowPass {
+                        channel,
+                        natural_frequency,
+                        damping,
+                    } => {
+                        let a = b.input(channel, Some(unit))?;
+                        let time = b.input("t", Some("s"))?;
+                        Source::Feature(b.feature(FeatureExpr::LowPass {
+                            input: a,
+                            time,
+                            filter: crate::data::features::LowPass::new(
+                                *natural_frequency,
+                                *damping,
+                            ),
+                        }))
                     }
                     Feature::Estimated { estimator, .. } => {
                         let d = all
@@ -563,6 +575,9 @@ impl Plan {
                             numerator: a,
                             denominator: b,
                             ..
+                        }
+                        | FeatureExpr::LowPass {
+                            input: a, time: b, ..
                         } => out.extend([a, b]),
                     },
                 }
@@ -587,14 +602,60 @@ impl Plan {
             .sum()
     }
 
-    /// Runs the plan on one sample of raw inputs (in [`Plan::inputs`] order) in f64 with
-    /// `std`'s `tanh`, the operations every export performs: the outputs in
-    /// [`Plan::outputs`] order.
-    pub fn evaluate(&self, x: &[f64]) -> Vec<f64> {
-        let f: Vec<f64> = self
-            .features
+    /// The low-pass features, in [`Plan::features`] order: each holds two values of the state.
+    pub fn low_passes(&self) -> Vec<(usize, crate::data::features::LowPass)> {
+        self.features
             .iter()
-            .map(|g| match *g {
+            .filter_map(|f| match *f {
+                FeatureExpr::LowPass { input, filter, .. } => Some((input, filter)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Whether an output depends on earlier samples (a low-pass feature): the exports then
+    /// carry a state between samples.
+    pub fn is_dynamic(&self) -> bool {
+        !self.low_passes().is_empty()
+    }
+
+    /// Number of values of the state between samples, 0 for a static plan: the last sample's
+    /// time, whether a sample was seen (0 or 1), then each low-pass's output and its rate
+    /// ([`crate::data::features::LowPassState`]), in feature order. Every export lays its
+    /// state out so (the C `state` array, the ONNX `state` input and output); all zeros is
+    /// the state before the first sample.
+    pub fn state_size(&self) -> usize {
+        match self.low_passes().len() {
+            0 => 0,
+            n => 2 + 2 * n,
+        }
+    }
+
+    /// Runs a static plan on one sample of raw inputs (in [`Plan::inputs`] order) in f64 with
+    /// `std`'s `tanh`, the operations every export performs: the outputs in
+    /// [`Plan::outputs`] order. A dynamic plan gets the outputs of a first sample (each
+    /// low-pass at rest on its input); use [`Plan::step`] to run it over a log.
+    pub fn evaluate(&self, x: &[f64]) -> Vec<f64> {
+        let mut state = vec![0.0; self.state_size()];
+        self.step(&mut state, x)
+            .expect("a first sample steps from rest")
+    }
+
+    /// Runs the plan on one sample of raw inputs, advancing `state` (of
+    /// [`Plan::state_size`] values, all zeros before the first sample). `Err` with the
+    /// refused time step when the time does not increase or steps further than a low-pass
+    /// takes ([`crate::data::features::LowPass::max_step`]); the state is then left as it was.
+    /// A sample with a NaN or infinite input gets its outputs (not meaningful) and leaves the
+    /// state as it was too, so that one bad sample does not poison every later one.
+    pub fn step(&self, state: &mut [f64], x: &[f64]) -> Result<Vec<f64>, f64> {
+        assert_eq!(state.len(), self.state_size(), "the plan's state size");
+        let finite = x.iter().all(|v| v.is_finite());
+        let mut next = state.to_vec();
+        let started = state.get(1).is_some_and(|&s| s != 0.0);
+        let mut lp = 0;
+        let mut f: Vec<f64> = Vec::with_capacity(self.features.len());
+        for g in &self.features {
+            f.push(match *g {
                 FeatureExpr::Input(a) => x[a],
                 FeatureExpr::Difference(a, b) => x[a] - x[b],
                 FeatureExpr::Ratio {
@@ -602,8 +663,39 @@ impl Plan {
                     denominator,
                     floor,
                 } => x[numerator] / x[denominator].abs().max(floor),
-            })
-            .collect();
+                FeatureExpr::LowPass {
+                    input,
+                    time,
+                    filter,
+                } => {
+                    let (y, v) = (2 + 2 * lp, 3 + 2 * lp);
+                    lp += 1;
+                    if started {
+                        let dt = x[time] - state[0];
+                        if finite && !filter.takes(dt) {
+                            return Err(dt);
+                        }
+                        let mut s = crate::data::features::LowPassState {
+                            y: state[y],
+                            v: state[v],
+                            t: Some(state[0]),
+                        };
+                        filter.advance(&mut s, x[input], dt);
+                        next[y] = s.y;
+                        next[v] = s.v;
+                    } else {
+                        next[y] = x[input];
+                        next[v] = 0.0;
+                    }
+                    next[y]
+                }
+            });
+        }
+        if let (true, Some(time)) = (finite, self.time_input()) {
+            next[0] = x[time];
+            next[1] = 1.0;
+            state.copy_from_slice(&next);
+        }
         let mut e: Vec<f64> = Vec::with_capacity(self.estimators.len());
         for est in &self.estimators {
             let xs: Vec<f64> = est
@@ -627,7 +719,8 @@ impl Plan {
             };
             e.push(mean + physics);
         }
-        self.outputs
+        Ok(self
+            .outputs
             .iter()
             .map(|o| match o.kind {
                 OutputKind::Estimator(k) => e[k],
@@ -635,7 +728,15 @@ impl Plan {
                     f64::from(u8::from(x[input].abs() >= threshold))
                 }
             })
-            .collect()
+            .collect())
+    }
+
+    /// The time input the low-passes step on (`None` for a static plan).
+    pub fn time_input(&self) -> Option<usize> {
+        self.features.iter().find_map(|f| match *f {
+            FeatureExpr::LowPass { time, .. } => Some(time),
+            _ => None,
+        })
     }
 }
 

@@ -44,16 +44,22 @@ fn driver(m: &Manifest, prefix: &str, real: &str) -> String {
     let mut c = format!(
         "#include <stdio.h>\n#include \"{prefix}.h\"\n\nint main(void)\n{{\n\
          \x20   char header[4096];\n    double v[{ni}];\n    {prefix}_inputs in;\n    {prefix}_outputs out;\n\
-         \x20   if (fgets(header, sizeof header, stdin) == NULL) {{\n        return 1;\n    }}\n\
+         \x20   {}if (fgets(header, sizeof header, stdin) == NULL) {{\n        return 1;\n    }}\n\
          \x20   printf(\"{}\\n\");\n    while (scanf(\"{scan}\", {}) == {ni}) {{\n",
+        if m.state_size > 0 {
+            format!("{prefix}_state st;\n    {prefix}_reset(&st);\n    ")
+        } else {
+            String::new()
+        },
         header.join(","),
         args.join(", ")
     );
     for (k, i) in m.inputs.iter().enumerate() {
         c.push_str(&format!("        in.{} = ({real})v[{k}];\n", i.c_name));
     }
+    let state = if m.state_size > 0 { "&st, " } else { "" };
     c.push_str(&format!(
-        "        if ({prefix}_estimate(&in, &out) != 0) {{\n            return 2;\n        }}\n"
+        "        if ({prefix}_estimate({state}&in, &out) != 0) {{\n            return 2;\n        }}\n"
     ));
     let fmt = vec!["%.17g"; m.outputs.len()].join(",");
     let outs: Vec<String> = m

@@ -89,9 +89,10 @@ pub fn fixture() -> &'static Fixture {
             // Plain, cascade, grey-box and physics-only estimators side by side, so that
             // every export is checked on each (a cascade's unclamped direct terms, a
             // grey-box's structure, the yaw rate's with the speed input, a structure
-            // without networks).
+            // without networks, the vertical forces' low-passed inputs with the state they
+            // carry between samples).
             "--arch",
-            "mlp,fz=cascade,slip=cascade,fy=greybox,yaw_rate=greybox+vx,beta=physics",
+            "mlp,fz=cascade,fz_fl=physics+lp,fz_fr=greybox+lp,slip=cascade,fy=greybox,yaw_rate=greybox+vx,beta=physics",
             "--out",
             s(&model),
         ]);
@@ -299,13 +300,22 @@ fn the_test_log_exercises_clamping_wiring_and_ensembles() {
         .iter()
         .map(|i| fx.log.column(&i.name).unwrap())
         .collect();
-    let rows = |p: &Plan| -> Vec<Vec<f64>> {
+    // Sample by sample in time order, the state carried (Plan::step); with `fresh`, each
+    // sample from the state before the first (what an export that dropped the state would do).
+    let run = |p: &Plan, fresh: bool| -> Vec<Vec<f64>> {
+        let mut state = vec![0.0; p.state_size()];
         (0..fx.log.len())
-            .map(|r| p.evaluate(&cols.iter().map(|c| c[r]).collect::<Vec<_>>()))
+            .map(|r| {
+                let x: Vec<f64> = cols.iter().map(|c| c[r]).collect();
+                if fresh {
+                    p.evaluate(&x)
+                } else {
+                    p.step(&mut state, &x).unwrap()
+                }
+            })
             .collect()
     };
-    let biggest_change = |p: &Plan| -> f64 {
-        let a = rows(p);
+    let change = |a: Vec<Vec<f64>>| -> f64 {
         let mut worst = 0.0f64;
         for (k, o) in plan.outputs.iter().enumerate() {
             let want = fx.estimate.column(&o.signal.name).unwrap();
@@ -322,11 +332,15 @@ fn the_test_log_exercises_clamping_wiring_and_ensembles() {
         }
         worst
     };
+    let biggest_change = |p: &Plan| change(run(p, false));
     // The turning flag switches on the test log.
     let turning = fx.estimate.column("turning").unwrap();
     assert!(turning.contains(&0.0) && turning.contains(&1.0));
     // The plan itself matches the estimate.
     assert!(biggest_change(&plan) <= TOL_F64);
+    // An export that dropped the low-passes' state would fail: two estimators read them.
+    assert!(plan.is_dynamic() && plan.state_size() == 2 + 2 * 2);
+    assert!(change(run(&plan, true)) > 100.0 * TOL_F32);
     // An export that left out a cascade's direct terms would fail.
     let mut no_direct = plan.clone();
     let mut cascades = 0;
@@ -348,11 +362,11 @@ fn the_test_log_exercises_clamping_wiring_and_ensembles() {
         .iter_mut()
         .filter_map(|e| e.physics.take())
         .count();
-    assert_eq!(greyboxes, 6, "the fixture holds grey-box estimators");
+    assert_eq!(greyboxes, 8, "the fixture holds grey-box estimators");
     assert_eq!(
         plan.estimators.iter().filter(|e| e.nets.is_empty()).count(),
-        1,
-        "the fixture holds the structure alone (beta)"
+        2,
+        "the fixture holds the structure alone (beta, fz_fl)"
     );
     assert!(biggest_change(&no_physics) > 100.0 * TOL_F32);
     let mut unclamped = plan.clone();

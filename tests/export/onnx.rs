@@ -24,14 +24,27 @@ onnx.checker.check_model(model, full_check=True)
 meta = {p.key: p.value for p in model.metadata_props}
 for s in manifest["inputs"] + manifest["outputs"]:
     assert meta["unit:" + s["name"]] == s["unit"], s
-assert [i.name for i in model.graph.input] == [s["name"] for s in manifest["inputs"]]
-assert [o.name for o in model.graph.output] == [s["name"] for s in manifest["outputs"]]
+state = manifest.get("state_size", 0)
+extra_in, extra_out = (["state"], ["state_next"]) if state else ([], [])
+assert [i.name for i in model.graph.input] == [s["name"] for s in manifest["inputs"]] + extra_in
+assert [o.name for o in model.graph.output] == [s["name"] for s in manifest["outputs"]] + extra_out
 assert model.opset_import[0].version == manifest["onnx_opset"]
 session = ort.InferenceSession(path, providers=["CPUExecutionProvider"])
 data = np.loadtxt(inputs_csv, delimiter=",", skiprows=1, dtype=np.float64, ndmin=2)
-feed = {s["name"]: data[:, k].astype(dtype) for k, s in enumerate(manifest["inputs"])}
 names = [s["name"] for s in manifest["outputs"]]
-outs = session.run(names, feed)
+if state:
+    # One stream, one sample per call in time order, the state fed back.
+    st = np.zeros((1, state), dtype=dtype)
+    rows = []
+    for r in range(data.shape[0]):
+        feed = {s["name"]: data[r:r + 1, k].astype(dtype) for k, s in enumerate(manifest["inputs"])}
+        feed["state"] = st
+        *o, st = session.run(names + ["state_next"], feed)
+        rows.append([v[0] for v in o])
+    outs = [np.array(c) for c in zip(*rows)]
+else:
+    feed = {s["name"]: data[:, k].astype(dtype) for k, s in enumerate(manifest["inputs"])}
+    outs = session.run(names, feed)
 print(",".join(names))
 for row in zip(*outs):
     print(",".join(repr(float(v)) for v in row))

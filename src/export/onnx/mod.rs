@@ -78,6 +78,18 @@ impl Graph {
         output.to_string()
     }
 
+    /// A constant `int64` scalar.
+    fn index(&mut self, name: &str, value: i64) -> String {
+        self.init.push(TensorProto {
+            dims: vec![],
+            data_type: Some(INT64),
+            name: Some(name.into()),
+            raw_data: Some(value.to_le_bytes().to_vec()),
+            doc_string: None,
+        });
+        name.to_string()
+    }
+
     /// A constant tensor of the export's element type.
     fn constant(&mut self, name: &str, dims: &[usize], values: &[f64]) -> String {
         let raw: Vec<u8> = match self.elem {
@@ -117,6 +129,36 @@ fn value_info(s: &Signal, elem: Elem) -> ValueInfoProto {
     }
 }
 
+/// The name of a dynamic plan's state input (`[N, S]`, [`Plan::state_size`]) and output.
+pub const STATE_IN: &str = "state";
+/// The state after the sample, to feed back as [`STATE_IN`] with the next one.
+pub const STATE_OUT: &str = "state_next";
+
+fn state_info(name: &str, size: usize, elem: Elem, doc: &str) -> ValueInfoProto {
+    ValueInfoProto {
+        name: Some(name.into()),
+        r#type: Some(TypeProto {
+            tensor_type: Some(TensorTypeProto {
+                elem_type: Some(elem.code()),
+                shape: Some(TensorShapeProto {
+                    dim: vec![
+                        Dimension {
+                            dim_value: None,
+                            dim_param: Some("N".into()),
+                        },
+                        Dimension {
+                            dim_value: Some(size as i64),
+                            dim_param: None,
+                        },
+                    ],
+                }),
+            }),
+        }),
+        doc_string: Some(doc.into()),
+        metadata_props: vec![],
+    }
+}
+
 fn entry(k: &str, v: &str) -> StringStringEntryProto {
     StringStringEntryProto {
         key: Some(k.into()),
@@ -140,10 +182,77 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
         doc_string: None,
     });
     let input = |a: usize| plan.inputs[a].name.clone();
+    // A dynamic plan's state: each row of `state` is one stream's (Plan::state_size's layout).
+    let state_size = plan.state_size();
+    let mut next_state: Vec<String> = Vec::new();
+    let mut started = String::new();
+    let mut dt = String::new();
+    if let Some(time) = plan.time_input() {
+        let column = |g: &mut Graph, k: usize, name: &str| {
+            let i = g.index(&format!("state:index{k}"), k as i64);
+            g.node_attr("Gather", &[STATE_IN, &i], name, Some(("axis", 1)))
+        };
+        let t_last = column(&mut g, 0, "state:t");
+        let seen = column(&mut g, 1, "state:seen");
+        started = g.node_attr(
+            "Cast",
+            &[&seen],
+            "state:started",
+            Some(("to", i64::from(BOOL))),
+        );
+        dt = g.node("Sub", &[&input(time), &t_last], "state:dt");
+        let shape = g.node("Shape", &[&input(time)], "state:shape");
+        let one = g.constant("state:one", &[], &[1.0]);
+        let ones = g.node("Expand", &[&one, &shape], "state:ones");
+        next_state.push(input(time));
+        next_state.push(ones);
+    }
+    let mut lp = 0;
     // Features, each a [N] tensor.
     let mut features: Vec<String> = Vec::new();
     for f in &plan.features {
         let name = match *f {
+            FeatureExpr::LowPass {
+                input: a, filter, ..
+            } => {
+                // The step of vestim::data::features::LowPass; at a stream's first sample the
+                // filter starts at rest on its input. No step is refused here: feed samples in
+                // time order, at most LowPass::max_step apart.
+                let at = format!("feature:lowpass{lp}({})", input(a));
+                let (y_at, v_at) = (2 + 2 * lp, 3 + 2 * lp);
+                lp += 1;
+                let iy = g.index(&format!("{at}:index_y"), y_at as i64);
+                let iv = g.index(&format!("{at}:index_v"), v_at as i64);
+                let y = g.node_attr(
+                    "Gather",
+                    &[STATE_IN, &iy],
+                    &format!("{at}:y"),
+                    Some(("axis", 1)),
+                );
+                let v = g.node_attr(
+                    "Gather",
+                    &[STATE_IN, &iv],
+                    &format!("{at}:v"),
+                    Some(("axis", 1)),
+                );
+                let (k1, k2) = filter.gains();
+                let k1 = g.constant(&format!("{at}:k1"), &[], &[k1]);
+                let k2 = g.constant(&format!("{at}:k2"), &[], &[k2]);
+                let e = g.node("Sub", &[&input(a), &y], &format!("{at}:error"));
+                let p = g.node("Mul", &[&k1, &e], &format!("{at}:spring"));
+                let d = g.node("Mul", &[&k2, &v], &format!("{at}:damper"));
+                let acc = g.node("Sub", &[&p, &d], &format!("{at}:rate_change"));
+                let inc = g.node("Mul", &[&dt, &acc], &format!("{at}:rate_step"));
+                let v1 = g.node("Add", &[&v, &inc], &format!("{at}:rate_stepped"));
+                let dy = g.node("Mul", &[&dt, &v1], &format!("{at}:step"));
+                let y1 = g.node("Add", &[&y, &dy], &format!("{at}:stepped"));
+                let zero = g.constant(&format!("{at}:zero"), &[], &[0.0]);
+                let v_out = g.node("Where", &[&started, &v1, &zero], &format!("{at}:rate_next"));
+                let y_out = g.node("Where", &[&started, &y1, &input(a)], &format!("{at}"));
+                next_state.push(y_out.clone());
+                next_state.push(v_out);
+                y_out
+            }
             FeatureExpr::Input(a) => input(a),
             FeatureExpr::Difference(a, b) => {
                 let out = format!("feature:{}-{}", input(a), input(b));
@@ -162,6 +271,15 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
             }
         };
         features.push(name);
+    }
+    if state_size > 0 {
+        let cols: Vec<String> = next_state
+            .iter()
+            .enumerate()
+            .map(|(k, c)| g.node("Unsqueeze", &[c, "axis_1"], &format!("state:next{k}")))
+            .collect();
+        let refs: Vec<&str> = cols.iter().map(String::as_str).collect();
+        g.node_attr("Concat", &refs, STATE_OUT, Some(("axis", 1)));
     }
     // Estimators, each a [N, 1] tensor.
     let mut estimates: Vec<String> = Vec::new();
@@ -352,11 +470,31 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
             name: Some(plan.name.clone()),
             initializer: g.init,
             doc_string: Some(plan.description.clone()),
-            input: plan.inputs.iter().map(|s| value_info(s, elem)).collect(),
+            input: plan
+                .inputs
+                .iter()
+                .map(|s| value_info(s, elem))
+                .chain((state_size > 0).then(|| {
+                    state_info(
+                        STATE_IN,
+                        state_size,
+                        elem,
+                        "the state before this sample, one row per stream: all zeros before a stream's first sample, then the last call's state_next",
+                    )
+                }))
+                .collect(),
             output: plan
                 .outputs
                 .iter()
                 .map(|o| value_info(&o.signal, elem))
+                .chain((state_size > 0).then(|| {
+                    state_info(
+                        STATE_OUT,
+                        state_size,
+                        elem,
+                        "the state after this sample: feed it back as state with the stream's next sample (in time order, t increasing)",
+                    )
+                }))
                 .collect(),
         }),
         metadata_props: metadata,
