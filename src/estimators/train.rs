@@ -757,7 +757,7 @@ fn dynamic_spec(
     }
     let untrimmed = DatasetConfig {
         trim: None,
-        ..dataset.clone()
+        ..*dataset
     };
     let d = dataset::build(&wide, logs, &untrimmed)?;
     let width = wide.inputs.len();

@@ -774,6 +774,84 @@ mod tests {
     use crate::data::dataset::LabelledLog;
     use crate::estimators::train::tests::small_model;
 
+    /// A plan whose one output is `ax` through a low-pass.
+    fn low_pass_plan() -> Plan {
+        let signal = |n: &str| Signal {
+            name: n.into(),
+            ident: n.into(),
+            unit: String::new(),
+            description: String::new(),
+        };
+        Plan {
+            name: "lp".into(),
+            description: String::new(),
+            kind: ModelKind::Integrated,
+            inputs: vec![signal("ax"), signal("t")],
+            features: vec![FeatureExpr::LowPass {
+                input: 0,
+                time: 1,
+                filter: crate::data::features::LowPass::new(10.0, 0.5),
+            }],
+            estimators: vec![Estimator {
+                name: "e".into(),
+                sources: vec![Source::Feature(0)],
+                source_names: vec!["lowpass(ax)".into()],
+                nets: vec![],
+                clamp: true,
+                physics: Some(LinearPhysics {
+                    describe: "x".into(),
+                    terms: vec![vec![0]],
+                    coef: vec![1.0],
+                }),
+            }],
+            outputs: vec![Output {
+                signal: signal("e_est"),
+                kind: OutputKind::Estimator(0),
+            }],
+        }
+    }
+
+    #[test]
+    fn a_dynamic_plan_steps_like_the_feature_and_keeps_its_state_on_bad_samples() {
+        use crate::data::features::Feature;
+        use crate::log::{ChannelInfo, Log};
+        let plan = low_pass_plan();
+        assert!(plan.is_dynamic() && plan.state_size() == 4 && plan.time_input() == Some(1));
+        let ax: Vec<f64> = (0..300).map(|k| (k as f64 * 0.05).sin() + 0.3).collect();
+        let t: Vec<f64> = (0..300).map(|k| k as f64 * 0.01).collect();
+        let log = Log::from_columns(
+            vec![
+                ChannelInfo::new("t", "s", ""),
+                ChannelInfo::new("ax", "m/s^2", ""),
+            ],
+            vec![t.clone(), ax.clone()],
+        )
+        .unwrap();
+        let want = Feature::low_pass("ax", 10.0, 0.5)
+            .evaluate(&log, "x")
+            .unwrap();
+        let mut state = vec![0.0; 4];
+        for k in 0..300 {
+            // A NaN sample between two good ones changes nothing that follows.
+            if k == 100 {
+                let before = state.clone();
+                assert!(plan.step(&mut state, &[f64::NAN, t[k]]).unwrap()[0].is_nan());
+                assert_eq!(state, before);
+            }
+            assert_eq!(
+                plan.step(&mut state, &[ax[k], t[k]]).unwrap(),
+                vec![want[k]]
+            );
+        }
+        // A time that goes back, or steps too far, is refused and leaves the state alone.
+        let before = state.clone();
+        assert_eq!(plan.step(&mut state, &[0.0, t[299]]), Err(0.0));
+        assert!(plan.step(&mut state, &[0.0, t[299] + 0.2]).is_err());
+        assert_eq!(state, before);
+        // evaluate is the first sample: at rest on its input.
+        assert_eq!(plan.evaluate(&[2.5, 7.0]), vec![2.5]);
+    }
+
     #[test]
     fn identifiers_are_made_safe_and_unique() {
         assert_eq!(c_ident("omega_fl-omega_fr", &[]), "omega_fl_omega_fr");

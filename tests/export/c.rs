@@ -219,3 +219,47 @@ fn the_c_export_of_one_network_equals_vestim_predict() {
     let (want, log) = (&fx.predict_f32, &fx.log_f32);
     compare_outputs("C network float", &m, &float, want, log, TOL_F32, 0.0);
 }
+
+#[test]
+fn the_c_export_refuses_a_time_step_its_filters_cannot_take_and_keeps_its_state() {
+    let test = "the_c_export_refuses_a_time_step_its_filters_cannot_take_and_keeps_its_state";
+    if !cc_or_skip(test) {
+        return;
+    }
+    let fx = fixture();
+    let dir = scratch_dir("export-c-time").join("c");
+    ok(&[
+        "export",
+        "--model",
+        s(&fx.model),
+        "--format",
+        "c",
+        "--out",
+        s(&dir),
+    ]);
+    let m = manifest(&dir);
+    assert!(
+        m.state_size > 0,
+        "the fixture's Fz low-passes carry a state"
+    );
+    // From rest at t = 1; t = 0.5 goes back and t = 2 steps too far (-1, state kept); t = 1.01
+    // then steps from the state of t = 1, as a second sample does from a fresh start.
+    let driver = "#include <stdio.h>\n#include <string.h>\n#include \"vestim.h\"\n\n\
+        int main(void)\n{\n    vestim_state st, fresh;\n    vestim_inputs in;\n    vestim_outputs a, b;\n\
+        \x20   memset(&in, 0, sizeof in);\n    in.ax = 2.0;\n    vestim_reset(&st);\n\
+        \x20   in.t = 1.0;\n    if (vestim_estimate(&st, &in, &a) != 0) return 1;\n\
+        \x20   fresh = st;\n    in.t = 0.5;\n    if (vestim_estimate(&st, &in, &a) != -1) return 2;\n\
+        \x20   in.t = 2.0;\n    if (vestim_estimate(&st, &in, &a) != -1) return 3;\n\
+        \x20   if (memcmp(&st, &fresh, sizeof st) != 0) return 4;\n\
+        \x20   in.t = 1.01;\n    in.ax = 3.0;\n    if (vestim_estimate(&st, &in, &a) != 0) return 5;\n\
+        \x20   if (vestim_estimate(&fresh, &in, &b) != 0) return 6;\n\
+        \x20   if (a.fz_fl_est != b.fz_fl_est) return 7;\n    printf(\"ok\\n\");\n    return 0;\n}\n";
+    std::fs::write(dir.join("time.c"), driver).unwrap();
+    cc(&dir, &["time.c", "vestim.c", "-o", "time", "-lm"]);
+    let out = Command::new(dir.join("time")).output().unwrap();
+    assert!(
+        out.status.success(),
+        "the driver exited with {}",
+        out.status
+    );
+}

@@ -248,7 +248,7 @@ pub fn generate(plan: &Plan, elem: Elem, origin: &str) -> Vec<u8> {
                 let y1 = g.node("Add", &[&y, &dy], &format!("{at}:stepped"));
                 let zero = g.constant(&format!("{at}:zero"), &[], &[0.0]);
                 let v_out = g.node("Where", &[&started, &v1, &zero], &format!("{at}:rate_next"));
-                let y_out = g.node("Where", &[&started, &y1, &input(a)], &format!("{at}"));
+                let y_out = g.node("Where", &[&started, &y1, &input(a)], &at);
                 next_state.push(y_out.clone());
                 next_state.push(v_out);
                 y_out
