@@ -63,7 +63,11 @@ squares on the training samples, with a plain network on the residual; slip has 
 structure and stays plain), physics (that structure alone, no network), greybox+vx and
 physics+vx (the yaw rate's structure with vx as a fourth input: eq. 4 with the rolling radius
 shrinking under the lateral load transfer, the term ay*vx; the others have no such input and
-take greybox or physics), or auto (all of them trained from the same starts, and per
+take greybox or physics), greybox+lp and physics+lp (Fz's structure with ax and ay also
+through a second-order low-pass, the load that follows the sprung body's pitch and roll:
+1, ax, ay, ax*ay, lowpass(ax), lowpass(ay), each filter chosen from a grid by least squares
+on the training blocks; stepped on the log's time t, which the exports then read too; the
+others take greybox or physics), or auto (all of them trained from the same starts, and per
 estimator one kept). Exceptions per estimator or family: --arch mlp,fz=greybox,yaw_rate=auto.
 
 The choice (auto): each candidate's RMSE on the validation blocks and its median absolute

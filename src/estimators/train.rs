@@ -42,6 +42,15 @@
 //! network's 0.0093; worst held-in ratio 2.39 against 6.32). On a held-in run with a heavier
 //! or lighter car every Fz candidate errs alike (ax and ay cannot show the load), so its
 //! ratios are near 1 and it decides nothing: each log is judged on its own, not pooled.
+//!
+//! With the body's dynamics (`physics+lp`, `greybox+lp`: eq. 1's terms and `ax`, `ay` through
+//! a second-order low-pass, [`EstimatorSpec::with_dynamics`]) the rule keeps one of the two for
+//! every Fz estimator of seeds 1-5, and the double lane change's max error falls to 3.50 %, the
+//! cease manoeuvre's total error to 1.24 % and the lane change's under eq. 5 noise to 1.29 %
+//! (rear left, medians over seeds 1-5, `vestim --backend cpu reproduce`; 4.93, 2.12 and 2.32 %
+//! with the static structure): the gear shifts, the pitch as the car brakes to a stop and the
+//! slalom's roll that a static map of `(ax, ay)` misses are the sprung body's lag, and the
+//! filter also passes less of the inputs' white noise.
 
 use super::greybox::LinearPhysics;
 use super::integrated::ArchScore;

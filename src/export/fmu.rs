@@ -4,11 +4,14 @@
 //! The archive holds `modelDescription.xml` (every input and output with its unit, the units
 //! declared with their SI base units where vestim knows them, and the model structure: which
 //! inputs each output depends on), `sources/` (the `double` C export and `fmu.c`, the FMI
-//! 2.0 functions around it) and `binaries/linux64/<name>.so`. The estimator is a static map
-//! with direct feed-through: the outputs are computed from the inputs last set, whenever they
-//! are read (a co-simulation master that reads them after `fmi2DoStep(t, h)` gets the
-//! estimate of the inputs it set at `t`). `fmi2DoStep` returns `fmi2Warning` (and logs the
-//! input) when an input is NaN or infinite.
+//! 2.0 functions around it) and `binaries/linux64/<name>.so`. The outputs have direct
+//! feed-through: they are computed from the inputs last set, whenever they are read (a
+//! co-simulation master that reads them after `fmi2DoStep(t, h)` gets the estimate of the
+//! inputs it set at `t`). A dynamic estimator (low-pass filters on the input `t`,
+//! [`super::plan::Plan::is_dynamic`]) computes them from the state after the last step, and
+//! `fmi2DoStep` keeps the state they lead to: one step per sample, `t` increasing.
+//! `fmi2DoStep` returns `fmi2Warning` (and logs the input) when an input is NaN or infinite,
+//! or when a time step is refused (the state is then kept).
 //!
 //! [`model_description`] and [`wrapper_source`] are pure; [`build_binary`] runs the compiler.
 

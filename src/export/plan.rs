@@ -1,6 +1,8 @@
 //! What an export computes, once, for every format: the raw inputs (with units), the features
 //! computed from them, the networks in the order they run (each with its normalisation, its
-//! clamping and its ensemble), and the outputs in `vestim estimate`'s order.
+//! clamping and its ensemble), and the outputs in `vestim estimate`'s order. A plan with
+//! low-pass features also carries a state between samples ([`Plan::state_size`], stepped by
+//! [`Plan::step`]), which every export lays out the same way.
 //!
 //! The C, ONNX and FMU writers only translate a [`Plan`]; none of them looks at a model file.
 //! [`Plan::evaluate`] runs a plan in Rust (sample by sample, `std`'s `tanh`), so the plan itself

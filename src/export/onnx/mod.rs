@@ -11,6 +11,14 @@
 //! `Add`, the output's denormalisation, `Sum`/`Div` for an ensemble's mean, and the slip
 //! networks read the Fz networks' outputs.
 //!
+//! A dynamic plan (low-pass features, [`Plan::is_dynamic`]) has one more input, `state`
+//! (`[N, S]`, [`Plan::state_size`]'s layout), and one more output, `state_next`: each of the
+//! `N` rows is one stream of samples (one car), fed one sample per call in time order with
+//! the last call's `state_next` (all zeros before a stream's first sample). The filter's step
+//! is `Gather`, `Sub`, `Mul`, `Add`, and `Where` at a stream's first sample; a graph cannot
+//! refuse a time step, so the caller keeps `t` increasing by at most each filter's
+//! [`crate::data::features::LowPass::max_step`] (the C export and the FMU refuse it).
+//!
 //! Encoded with prost from the messages in [`proto`]. Pure: returns bytes.
 
 pub mod proto;
