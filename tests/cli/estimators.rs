@@ -403,7 +403,14 @@ fn auto_chooses_on_held_in_logs_and_can_keep_the_structure_alone() {
             let names: Vec<&str> = c.iter().map(|s| s.candidate.as_str()).collect();
             assert_eq!(
                 names,
-                ["mlp", "cascade", "greybox", "physics"],
+                [
+                    "mlp",
+                    "cascade",
+                    "greybox",
+                    "physics",
+                    "greybox+lp",
+                    "physics+lp"
+                ],
                 "{}",
                 e.spec.name
             );
