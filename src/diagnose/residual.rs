@@ -376,15 +376,26 @@ fn find<'a>(model: &'a IntegratedModel, name: &str) -> Result<&'a TrainedEstimat
 /// [`crate::nn::envelope::INSIDE`]) and the envelope score, per sample.
 type EstimatorRun = (Vec<f64>, Vec<f64>, Vec<bool>, Vec<f64>);
 
-/// Runs one estimator's networks over a log ([`TrainedEstimator::assess`]).
-fn run_estimator(e: &TrainedEstimator, log: &Log) -> Result<EstimatorRun, DiagnoseError> {
+/// Runs one estimator's networks over a log ([`TrainedEstimator::assess`]). An input that
+/// another estimator provides at run time ([`Feature::Estimated`]: the yaw rate's front loads)
+/// is that estimator's estimate over the same log, as in the integrated estimator: the
+/// diagnosis reads no simulated force.
+fn run_estimator(
+    model: &IntegratedModel,
+    e: &TrainedEstimator,
+    log: &Log,
+) -> Result<EstimatorRun, DiagnoseError> {
     let cols = e
         .spec
         .inputs
         .iter()
-        .map(|f: &Feature| f.evaluate(log, "signals"))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|err| DiagnoseError::Calibration(err.to_string()))?;
+        .map(|f: &Feature| match f.run_time_estimator() {
+            Some(dep) => run_estimator(model, find(model, dep)?, log).map(|r| r.0),
+            None => f
+                .evaluate(log, "signals")
+                .map_err(|err| DiagnoseError::Calibration(err.to_string())),
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let n = log.len();
     let ni = cols.len();
     let mut x = Vec::with_capacity(n * ni);
@@ -415,7 +426,7 @@ impl NetworkEstimates {
     pub fn compute(model: &IntegratedModel, signals: &Signals) -> Result<Self, DiagnoseError> {
         let log = signals.to_log();
         let (yaw, yaw_spread, yaw_outside, yaw_envelope) =
-            run_estimator(find(model, "yaw_rate")?, &log)?;
+            run_estimator(model, find(model, "yaw_rate")?, &log)?;
         Ok(NetworkEstimates {
             yaw,
             yaw_spread,

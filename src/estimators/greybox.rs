@@ -93,6 +93,12 @@ impl LinearPhysics {
                 vec![vec![], vec![0], vec![1], vec![0, 1], vec![2], vec![3]],
                 "eq. 1 terms with the body's lag: 1, ax, ay, ax*ay, lowpass(ax), lowpass(ay)",
             )),
+            // The same, vx and the front Fz estimates (EstimatorSpec::with_loads): each front
+            // wheel's rolling radius at its load, times the wheels' speed.
+            (Variable::YawRate, 6) => Some((
+                vec![vec![], vec![0], vec![1], vec![3, 4], vec![3, 5]],
+                "eq. 4 terms with the radii at the front loads: 1, omega_fl-omega_fr, omega_fl-omega_rl, vx*fz_fl, vx*fz_fr",
+            )),
             // ay, yaw_rate/vx, delta_sw.
             (Variable::Beta, 3) => Some((
                 vec![vec![], vec![0], vec![1], vec![2]],

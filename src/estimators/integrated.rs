@@ -257,11 +257,14 @@ impl TrainedEstimator {
     pub fn structure(&self) -> &'static str {
         let speed = self.spec.has_speed();
         let dynamics = self.spec.has_dynamics();
+        let loads = self.spec.has_loads();
         match (&self.physics, self.networks.is_empty()) {
             (Some(_), true) if speed => "physics+vx",
             (Some(_), false) if speed => "greybox+vx",
             (Some(_), true) if dynamics => "physics+lp",
             (Some(_), false) if dynamics => "greybox+lp",
+            (Some(_), true) if loads => "physics+fz",
+            (Some(_), false) if loads => "greybox+fz",
             (Some(_), true) => "physics",
             (Some(_), false) => "greybox",
             (None, _) => self.spec.arch.name(),

@@ -167,6 +167,15 @@ pub enum ArchChoice {
     /// without it where an estimator has none.
     #[serde(rename = "physics+lp")]
     PhysicsDynamic,
+    /// [`ArchChoice::GreyBox`] on the structure with the wheel loads
+    /// ([`EstimatorSpec::with_loads`]: the yaw rate's rolling radii at the front Fz estimates);
+    /// the grey-box without it where an estimator has none.
+    #[serde(rename = "greybox+fz")]
+    GreyBoxLoads,
+    /// [`ArchChoice::Physics`] on the structure with the wheel loads; the structure without
+    /// it where an estimator has none.
+    #[serde(rename = "physics+fz")]
+    PhysicsLoads,
     /// Every candidate (plain, cascade and, where there is a structure, grey-box and physics,
     /// with and without the speed input)
     /// trained from the same starts; the one that validates best is kept, on the validation
@@ -194,6 +203,20 @@ pub struct Candidate {
     /// Whether the estimator reads, beside its inputs, their low-passed copies
     /// ([`EstimatorSpec::with_dynamics`]: Fz's body dynamics); only with `greybox`.
     pub dynamics: bool,
+    /// Whether the estimator reads the front wheels' vertical forces from the Fz estimators
+    /// ([`EstimatorSpec::with_loads`]: the yaw rate's rolling radii); only with `greybox`.
+    pub loads: bool,
+}
+
+/// Which inputs beyond the paper's an estimator reads (at most one kind per estimator spec).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Extension {
+    /// The speed `vx` ([`EstimatorSpec::with_speed`]).
+    Speed,
+    /// The low-passed accelerations ([`EstimatorSpec::with_dynamics`]).
+    Dynamics,
+    /// The speed and the front wheels' Fz estimates ([`EstimatorSpec::with_loads`]).
+    Loads,
 }
 
 impl Candidate {
@@ -204,6 +227,7 @@ impl Candidate {
         network: true,
         speed: false,
         dynamics: false,
+        loads: false,
     };
     /// A cascade network.
     pub const CASCADE: Self = Self {
@@ -212,6 +236,7 @@ impl Candidate {
         network: true,
         speed: false,
         dynamics: false,
+        loads: false,
     };
     /// A physical structure with a plain network on the residual.
     pub const GREYBOX: Self = Self {
@@ -220,6 +245,7 @@ impl Candidate {
         network: true,
         speed: false,
         dynamics: false,
+        loads: false,
     };
     /// The physical structure alone.
     pub const PHYSICS: Self = Self {
@@ -228,6 +254,7 @@ impl Candidate {
         network: false,
         speed: false,
         dynamics: false,
+        loads: false,
     };
     /// The grey-box candidate on the structure with the speed input
     /// ([`EstimatorSpec::with_speed`]).
@@ -251,31 +278,51 @@ impl Candidate {
         dynamics: true,
         ..Self::PHYSICS
     };
+    /// The grey-box candidate on the structure with the wheel loads
+    /// ([`EstimatorSpec::with_loads`]).
+    pub const GREYBOX_LOADS: Self = Self {
+        loads: true,
+        ..Self::GREYBOX
+    };
+    /// The structure with the wheel loads alone.
+    pub const PHYSICS_LOADS: Self = Self {
+        loads: true,
+        ..Self::PHYSICS
+    };
 
-    /// Whether the candidate reads inputs beyond the paper's (the speed or the low-passed
-    /// accelerations): it trains on the extended spec's samples.
-    pub fn extended(self) -> bool {
-        self.speed || self.dynamics
+    /// Which inputs beyond the paper's the candidate reads (`None`: the paper's): it trains on
+    /// that extended spec's samples.
+    pub fn extension(self) -> Option<Extension> {
+        if self.speed {
+            Some(Extension::Speed)
+        } else if self.dynamics {
+            Some(Extension::Dynamics)
+        } else if self.loads {
+            Some(Extension::Loads)
+        } else {
+            None
+        }
     }
 
-    /// "mlp", "cascade", "greybox", "physics", "greybox+vx", "physics+vx", "greybox+lp" or
-    /// "physics+lp".
+    /// Whether the candidate reads inputs beyond the paper's.
+    pub fn extended(self) -> bool {
+        self.extension().is_some()
+    }
+
+    /// "mlp", "cascade", "greybox", "physics", "greybox+vx", "physics+vx", "greybox+lp",
+    /// "physics+lp", "greybox+fz" or "physics+fz".
     pub fn name(self) -> &'static str {
-        match (
-            self.greybox,
-            self.network,
-            self.speed,
-            self.dynamics,
-            self.arch,
-        ) {
-            (true, false, true, _, _) => "physics+vx",
-            (true, true, true, _, _) => "greybox+vx",
-            (true, false, false, true, _) => "physics+lp",
-            (true, true, false, true, _) => "greybox+lp",
-            (true, false, false, false, _) => "physics",
-            (true, true, false, false, _) => "greybox",
-            (false, _, _, _, Arch::Mlp) => "mlp",
-            (false, _, _, _, Arch::Cascade) => "cascade",
+        match (self.greybox, self.network, self.extension(), self.arch) {
+            (true, false, Some(Extension::Speed), _) => "physics+vx",
+            (true, true, Some(Extension::Speed), _) => "greybox+vx",
+            (true, false, Some(Extension::Dynamics), _) => "physics+lp",
+            (true, true, Some(Extension::Dynamics), _) => "greybox+lp",
+            (true, false, Some(Extension::Loads), _) => "physics+fz",
+            (true, true, Some(Extension::Loads), _) => "greybox+fz",
+            (true, false, None, _) => "physics",
+            (true, true, None, _) => "greybox",
+            (false, _, _, Arch::Mlp) => "mlp",
+            (false, _, _, Arch::Cascade) => "cascade",
         }
     }
 }
@@ -292,6 +339,8 @@ impl ArchChoice {
             ArchChoice::PhysicsSpeed => &[Candidate::PHYSICS_SPEED],
             ArchChoice::GreyBoxDynamic => &[Candidate::GREYBOX_DYNAMIC],
             ArchChoice::PhysicsDynamic => &[Candidate::PHYSICS_DYNAMIC],
+            ArchChoice::GreyBoxLoads => &[Candidate::GREYBOX_LOADS],
+            ArchChoice::PhysicsLoads => &[Candidate::PHYSICS_LOADS],
             ArchChoice::Auto => &[
                 Candidate::MLP,
                 Candidate::CASCADE,
@@ -301,6 +350,8 @@ impl ArchChoice {
                 Candidate::PHYSICS_SPEED,
                 Candidate::GREYBOX_DYNAMIC,
                 Candidate::PHYSICS_DYNAMIC,
+                Candidate::GREYBOX_LOADS,
+                Candidate::PHYSICS_LOADS,
             ],
         }
     }
@@ -319,11 +370,13 @@ impl ArchChoice {
         let structured = crate::estimators::greybox::LinearPhysics::structure(spec).is_some();
         let speed = spec.with_speed().is_some();
         let dynamics = spec.takes_dynamics();
+        let loads = spec.with_loads().is_some();
         let mut out: Vec<Candidate> = Vec::new();
         for &c in self.candidates() {
             let c = Candidate {
                 speed: c.speed && speed,
                 dynamics: c.dynamics && dynamics,
+                loads: c.loads && loads,
                 ..c
             };
             let c = if c.greybox && !structured {
@@ -349,6 +402,8 @@ impl ArchChoice {
             ArchChoice::PhysicsSpeed => "physics+vx",
             ArchChoice::GreyBoxDynamic => "greybox+lp",
             ArchChoice::PhysicsDynamic => "physics+lp",
+            ArchChoice::GreyBoxLoads => "greybox+fz",
+            ArchChoice::PhysicsLoads => "physics+fz",
             ArchChoice::Auto => "auto",
         }
     }
@@ -363,6 +418,8 @@ impl ArchChoice {
             ArchChoice::PhysicsSpeed,
             ArchChoice::GreyBoxDynamic,
             ArchChoice::PhysicsDynamic,
+            ArchChoice::GreyBoxLoads,
+            ArchChoice::PhysicsLoads,
             ArchChoice::Auto,
         ]
         .into_iter()
@@ -399,13 +456,13 @@ impl ArchPlan {
     }
 
     /// Parses `mlp`, `cascade`, `greybox`, `physics`, `greybox+vx`, `physics+vx`,
-    /// `greybox+lp`, `physics+lp`, `auto` or a
+    /// `greybox+lp`, `physics+lp`, `greybox+fz`, `physics+fz`, `auto` or a
     /// comma-separated list of those and `NAME=CHOICE`
     /// (at most one bare choice: the default, `mlp` when none is given); `names` are the
     /// estimator and family names an exception may use.
     pub fn parse(s: &str, names: &[String]) -> Result<Self, String> {
-        let choices =
-            "mlp, cascade, greybox, physics, greybox+vx, physics+vx, greybox+lp, physics+lp or auto";
+        let choices = "mlp, cascade, greybox, physics, greybox+vx, physics+vx, greybox+lp, \
+                       physics+lp, greybox+fz, physics+fz or auto";
         let mut plan = Self::default();
         let mut bare = false;
         for part in s.split(',').map(str::trim) {
@@ -539,20 +596,71 @@ impl EstimatorSpec {
             && self.inputs[2..].iter().all(Feature::is_dynamic)
     }
 
-    /// Whether the estimator reads inputs beyond the paper's ([`Self::with_speed`],
-    /// [`Self::with_dynamics`]).
-    pub fn is_extended(&self) -> bool {
-        self.has_speed() || self.has_dynamics()
+    /// The yaw-rate estimator with the speed and the front wheels' vertical forces as three
+    /// more inputs (`vx`, then `fz_fl` and `fz_fr` from their estimators at run time,
+    /// [`Feature::Estimated`]), `None` for every other estimator or where they are there. The
+    /// rolling radius of each front wheel shrinks with its load, so the wheel-speed yaw rate
+    /// is `r_0 (omega_fr - omega_fl) / b` plus terms in `vx Fz_fl` and `vx Fz_fr`
+    /// ([`Self::with_speed`] has them through `ay`, which leads the load transfer by the body's
+    /// roll; the Fz estimators with the body's dynamics follow the load itself). In training
+    /// the loads are the Fz structures' estimates on the training logs
+    /// ([`crate::estimators::train`]), so that the fit and the choice see what the estimator
+    /// reads at run time.
+    pub fn with_loads(&self) -> Option<EstimatorSpec> {
+        let base = [
+            Feature::difference("omega_fl", "omega_fr"),
+            Feature::difference("omega_fl", "omega_rl"),
+            Feature::channel("ay"),
+        ];
+        if self.variable != Variable::YawRate || self.inputs != base {
+            return None;
+        }
+        let mut s = self.clone();
+        s.inputs.push(Feature::channel(SPEED_INPUT));
+        s.inputs.push(Feature::estimated("fz_fl", "fz_fl"));
+        s.inputs.push(Feature::estimated("fz_fr", "fz_fr"));
+        Some(s)
     }
 
-    /// The estimator without the inputs of [`Self::with_speed`] or [`Self::with_dynamics`]
-    /// (itself where it has none).
+    /// Whether this is an estimator with the inputs of [`Self::with_loads`].
+    pub fn has_loads(&self) -> bool {
+        self.variable == Variable::YawRate
+            && self.inputs.len() == 6
+            && self.inputs[3] == Feature::channel(SPEED_INPUT)
+            && self.inputs[4] == Feature::estimated("fz_fl", "fz_fl")
+            && self.inputs[5] == Feature::estimated("fz_fr", "fz_fr")
+    }
+
+    /// Which inputs beyond the paper's the estimator reads ([`Self::with_speed`],
+    /// [`Self::with_dynamics`], [`Self::with_loads`]).
+    pub fn extension(&self) -> Option<Extension> {
+        if self.has_speed() {
+            Some(Extension::Speed)
+        } else if self.has_dynamics() {
+            Some(Extension::Dynamics)
+        } else if self.has_loads() {
+            Some(Extension::Loads)
+        } else {
+            None
+        }
+    }
+
+    /// Whether the estimator reads inputs beyond the paper's.
+    pub fn is_extended(&self) -> bool {
+        self.extension().is_some()
+    }
+
+    /// The estimator without the inputs of [`Self::with_speed`], [`Self::with_dynamics`] or
+    /// [`Self::with_loads`] (itself where it has none).
     pub fn without_extension(&self) -> EstimatorSpec {
         let mut s = self.clone();
-        if s.has_speed() {
-            s.inputs.pop();
-        } else if s.has_dynamics() {
-            s.inputs.truncate(2);
+        match s.extension() {
+            Some(Extension::Speed) => {
+                s.inputs.pop();
+            }
+            Some(Extension::Dynamics) => s.inputs.truncate(2),
+            Some(Extension::Loads) => s.inputs.truncate(3),
+            None => {}
         }
         s
     }

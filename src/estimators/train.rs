@@ -58,7 +58,7 @@ use super::integrated::{
     EstimatorChannels, IntegratedError, IntegratedModel, LogRmse, TrainedEstimator,
     TrainingMetadata, TrainingSummary,
 };
-use super::spec::{ArchChoice, ArchPlan, Candidate, EstimatorSpec};
+use super::spec::{ArchChoice, ArchPlan, Candidate, EstimatorSpec, Extension};
 use crate::data::dataset::{self, DatasetConfig, DatasetError, DatasetReport, LabelledLog};
 use crate::engine::{EngineError, GradientEngine, Samples};
 use crate::nn::model::fingerprint;
@@ -389,26 +389,42 @@ pub fn train_candidates_over_seeds(
         })
         .collect();
     // The raw sets: seed x estimator (set `j * specs.len() + k`), then, where the plan's
-    // candidates read inputs beyond the paper's (the speed, [`EstimatorSpec::with_speed`], or
-    // the low-passed accelerations, [`EstimatorSpec::with_dynamics`], whose filters are fitted
-    // on each seed's training samples), the same samples with them, appended; `set_spec` and
-    // `extended_set` say which is which.
+    // candidates read inputs beyond the paper's (the speed, [`EstimatorSpec::with_speed`]; the
+    // low-passed accelerations, [`EstimatorSpec::with_dynamics`], whose filters are fitted on
+    // each seed's training samples; the front loads, [`EstimatorSpec::with_loads`], read from
+    // the Fz structures fitted on them), the same samples with them, appended; `set_spec` and
+    // `extended_sets` say which is which.
     let mut sets = Vec::with_capacity(seeds.len() * specs.len());
     let mut reports = Vec::with_capacity(sets.capacity());
     let mut fingerprints = Vec::with_capacity(sets.capacity());
     let mut set_spec: Vec<EstimatorSpec> = Vec::with_capacity(sets.capacity());
-    let extension =
-        |spec: &EstimatorSpec, c: &TrainConfig| -> Result<Option<EstimatorSpec>, TrainError> {
-            let cands = cfg.arch.choice(spec).candidates_for(spec);
-            if cands.iter().any(|c| c.speed) {
-                Ok(spec.with_speed())
-            } else if cands.iter().any(|c| c.dynamics) {
-                dynamic_spec(spec, logs, &c.dataset).map(Some)
-            } else {
-                Ok(None)
-            }
-        };
-    let mut extra: Vec<(usize, EstimatorSpec)> = Vec::new();
+    // The front Fz estimators, whose structures give the yaw rate's loads (both or neither).
+    let front: Option<[&EstimatorSpec; 2]> = ["fz_fl", "fz_fr"]
+        .map(|n| specs.iter().find(|s| s.name == n && s.takes_dynamics()))
+        .into_iter()
+        .collect::<Option<Vec<_>>>()
+        .map(|v| [v[0], v[1]]);
+    let extensions = |spec: &EstimatorSpec,
+                      c: &TrainConfig|
+     -> Result<Vec<(Extension, EstimatorSpec)>, TrainError> {
+        let cands = cfg.arch.choice(spec).candidates_for(spec);
+        let wants = |k: Extension| cands.iter().any(|c| c.extension() == Some(k));
+        let mut out = Vec::new();
+        if let Some(s) = spec.with_speed().filter(|_| wants(Extension::Speed)) {
+            out.push((Extension::Speed, s));
+        }
+        if spec.takes_dynamics() && wants(Extension::Dynamics) {
+            out.push((Extension::Dynamics, dynamic_spec(spec, logs, &c.dataset)?));
+        }
+        if let Some(s) = spec
+            .with_loads()
+            .filter(|_| wants(Extension::Loads) && front.is_some())
+        {
+            out.push((Extension::Loads, s));
+        }
+        Ok(out)
+    };
+    let mut extra: Vec<(usize, Extension, EstimatorSpec)> = Vec::new();
     for c in &configs {
         let built = specs
             .iter()
@@ -420,8 +436,8 @@ pub fn train_candidates_over_seeds(
             ));
         }
         for (d, spec) in built.into_iter().zip(specs) {
-            if let Some(s) = extension(spec, c)? {
-                extra.push((sets.len(), s));
+            for (k, s) in extensions(spec, c)? {
+                extra.push((sets.len(), k, s));
             }
             fingerprints.push(fingerprint(d.set.width(), &d.set.train.x, &d.set.train.y));
             sets.push(d.set);
@@ -429,16 +445,43 @@ pub fn train_candidates_over_seeds(
             set_spec.push(spec.clone());
         }
     }
-    let mut extended_set: Vec<Option<usize>> = vec![None; sets.len()];
-    for (base, spec) in &extra {
+    // The extended sets of each raw set, and their samples of each held-in log. The loads
+    // spec reads the training and held-in logs with the front Fz structures' estimates in
+    // place of the simulated forces: the fit and the choice see what it reads at run time.
+    let mut extended_sets: Vec<Vec<(Extension, usize)>> = vec![Vec::new(); sets.len()];
+    let mut held_extended: Vec<Vec<(Extension, Vec<HeldInSamples>)>> = vec![Vec::new(); sets.len()];
+    for (base, kind, spec) in &extra {
         let c = &configs[base / specs.len()];
-        let d = dataset::build(spec, logs, &c.dataset)?;
-        extended_set[*base] = Some(sets.len());
+        let (d, held) = if *kind == Extension::Loads {
+            let [fl, fr] = front.expect("loads are asked for only with both front Fz estimators");
+            let (train_logs, held_logs) =
+                logs_with_loads(spec, [fl, fr], logs, held_in, &c.dataset)?;
+            let train: Vec<LabelledLog<'_>> = train_logs
+                .iter()
+                .map(|(label, log)| LabelledLog { label, log })
+                .collect();
+            let held: Vec<LabelledLog<'_>> = held_logs
+                .iter()
+                .map(|(label, log)| LabelledLog { label, log })
+                .collect();
+            (
+                dataset::build(spec, &train, &c.dataset)?,
+                held_in_of(&cfg.arch, spec, &held)?,
+            )
+        } else {
+            (
+                dataset::build(spec, logs, &c.dataset)?,
+                held_in_of(&cfg.arch, spec, held_in)?,
+            )
+        };
+        extended_sets[*base].push((*kind, sets.len()));
+        held_extended[*base].push((*kind, held));
         fingerprints.push(fingerprint(d.set.width(), &d.set.train.x, &d.set.train.y));
         sets.push(d.set);
         reports.push(d.report);
         set_spec.push(spec.clone());
-        extended_set.push(None);
+        extended_sets.push(Vec::new());
+        held_extended.push(Vec::new());
     }
     // Grey-box candidates: the physical structure fitted by least squares on the training
     // samples, and a set whose targets are what it leaves (appended after the raw sets).
@@ -447,13 +490,13 @@ pub fn train_candidates_over_seeds(
     let mut physics: Vec<Option<(Option<usize>, LinearPhysics)>> = vec![None; raw_sets];
     for set in 0..raw_sets {
         let spec = &set_spec[set];
-        let extended = spec.is_extended();
+        let extension = spec.extension();
         let candidates: Vec<Candidate> = cfg
             .arch
             .choice(spec)
             .candidates_for(spec)
             .into_iter()
-            .filter(|c| c.extended() == extended)
+            .filter(|c| c.extension() == extension)
             .collect();
         let wanted = candidates.iter().any(|c| c.greybox);
         let residual_wanted = candidates.iter().any(|c| c.greybox && c.network);
@@ -482,32 +525,11 @@ pub fn train_candidates_over_seeds(
         physics[set] = Some((Some(sets.len()), p));
         sets.push(residual);
     }
-    // Per estimator, its samples of each held-in log, and per raw set with an extended
-    // version, that version's (only where there is a choice to make).
-    let held_in_of = |spec: &EstimatorSpec| -> Result<Vec<HeldInSamples>, DatasetError> {
-        let mut sets = Vec::new();
-        if !cfg.arch.leaves_choice(spec) {
-            return Ok(sets);
-        }
-        for log in held_in {
-            // A held-in log may have none of an estimator's samples (no steering on a
-            // straight run for Fy): it then says nothing about that estimator.
-            match dataset::extract(spec, *log) {
-                Ok(e) => sets.push((log.label.to_string(), e.sample_major(), e.target)),
-                Err(DatasetError::NoSamples { .. }) => {}
-                Err(e) => return Err(e),
-            }
-        }
-        Ok(sets)
-    };
+    // Per estimator, its samples of each held-in log (only where there is a choice to make).
     let held_base: Vec<Vec<HeldInSamples>> = specs
         .iter()
-        .map(held_in_of)
+        .map(|s| held_in_of(&cfg.arch, s, held_in))
         .collect::<Result<_, DatasetError>>()?;
-    let mut held_extended: Vec<Vec<HeldInSamples>> = vec![Vec::new(); extended_set.len()];
-    for (base, spec) in &extra {
-        held_extended[*base] = held_in_of(spec)?;
-    }
     let validation: Vec<crate::data::Part> = sets[..raw_sets]
         .iter()
         .map(|s| s.validation.clone())
@@ -533,10 +555,12 @@ pub fn train_candidates_over_seeds(
             let stream = stream_seed(c.seed, &spec.name);
             let mut group: Group = Vec::new();
             for cand in cfg.arch.choice(spec).candidates_for(spec) {
-                let raw = match (cand.extended(), extended_set[base]) {
-                    (true, Some(s)) => s,
-                    (true, None) => continue,
-                    (false, _) => base,
+                let raw = match cand.extension() {
+                    None => base,
+                    Some(k) => match extended_sets[base].iter().find(|(e, _)| *e == k) {
+                        Some(&(_, s)) => s,
+                        None => continue,
+                    },
                 };
                 let (on, p) = match (cand.greybox, &physics[raw]) {
                     (true, Some((residual, p))) => (residual.unwrap_or(raw), Some(p.clone())),
@@ -619,11 +643,17 @@ pub fn train_candidates_over_seeds(
                         t
                     }
                 };
-                let held = if cand.extended() {
-                    &held_extended[set]
-                } else {
-                    held_base
-                };
+                let held =
+                    match cand.extension() {
+                        None => held_base,
+                        Some(k) => &held_extended[set]
+                            .iter()
+                            .find(|(e, _)| *e == k)
+                            .expect(
+                                "a candidate trained on an extended set has its held-in samples",
+                            )
+                            .1,
+                    };
                 t.training.validation_rmse = validation_rmse(&t, &validation[*raw])?;
                 t.training.held_in_rmse = held_in_rmse(&t, held)?;
                 // The target's range over the training and validation samples: what its
@@ -725,6 +755,117 @@ fn held_in_rmse(
 /// slip choice is the same as without it; the same choices hold for a floor from 0.05 % to
 /// 0.2 % (at 0.5 % the floor is above most held-in errors and flattens what they tell).
 pub const RESOLUTION: f64 = 1e-3;
+
+/// An estimator's samples of each held-in log, where `arch` leaves it a choice (none
+/// otherwise). A held-in log may have none of an estimator's samples (no steering on a
+/// straight run for Fy): it then says nothing about that estimator.
+fn held_in_of(
+    arch: &ArchPlan,
+    spec: &EstimatorSpec,
+    held_in: &[LabelledLog<'_>],
+) -> Result<Vec<HeldInSamples>, DatasetError> {
+    let mut sets = Vec::new();
+    if !arch.leaves_choice(spec) {
+        return Ok(sets);
+    }
+    for log in held_in {
+        match dataset::extract(spec, *log) {
+            Ok(e) => sets.push((log.label.to_string(), e.sample_major(), e.target)),
+            Err(DatasetError::NoSamples { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(sets)
+}
+
+/// The training and held-in logs as the loads spec ([`EstimatorSpec::with_loads`]) reads them
+/// at run time: its channels, with `fz_fl` and `fz_fr` the estimates of the front Fz
+/// structures with the body's dynamics ([`dynamic_spec`], fitted by least squares on the
+/// training blocks of `dataset`, the same split the estimators train on) instead of the
+/// simulated forces. The yaw rate's fit then weighs the loads as the Fz estimators give
+/// them, and its validation blocks and held-in runs judge it so; at run time it reads the Fz
+/// estimators the integrated model holds. (Labels and logs, owned.)
+type OwnedLogs = Vec<(String, crate::log::Log)>;
+
+fn logs_with_loads(
+    spec: &EstimatorSpec,
+    front: [&EstimatorSpec; 2],
+    logs: &[LabelledLog<'_>],
+    held_in: &[LabelledLog<'_>],
+    dataset: &DatasetConfig,
+) -> Result<(OwnedLogs, OwnedLogs), TrainError> {
+    let mut fits = Vec::with_capacity(2);
+    for fz in front {
+        let dynamic = dynamic_spec(fz, logs, dataset)?;
+        let d = dataset::build(&dynamic, logs, dataset)?;
+        let (terms, describe) =
+            LinearPhysics::structure(&dynamic).expect("the dynamic Fz spec has a structure");
+        let p = LinearPhysics::fit(
+            describe,
+            terms,
+            d.set.width(),
+            &d.set.train.x,
+            &d.set.train.y,
+        )
+        .map_err(|e| TrainError::Data {
+            estimator: fz.name.clone(),
+            reason: e.to_string(),
+        })?;
+        fits.push((dynamic, p));
+    }
+    let mut channels = spec.channels();
+    if !channels.iter().any(|c| c == "t") {
+        channels.push("t".into());
+    }
+    let convert = |l: &LabelledLog<'_>| -> Result<(String, crate::log::Log), TrainError> {
+        let mut infos = Vec::with_capacity(channels.len());
+        let mut cols = Vec::with_capacity(channels.len());
+        for c in &channels {
+            let info = l
+                .log
+                .channels()
+                .iter()
+                .find(|i| i.name == *c)
+                .cloned()
+                .ok_or_else(|| DatasetError::Feature {
+                    estimator: spec.name.clone(),
+                    source: Box::new(crate::data::features::FeatureError::MissingChannel {
+                        source_label: l.label.into(),
+                        channel: c.clone(),
+                        feature: c.clone(),
+                        available: crate::data::features::channel_list(l.log),
+                    }),
+                })?;
+            let col = match fits.iter().find(|(d, _)| d.target == *c) {
+                Some((dynamic, p)) => {
+                    let inputs: Vec<Vec<f64>> = dynamic
+                        .inputs
+                        .iter()
+                        .map(|f| f.evaluate(l.log, l.label))
+                        .collect::<Result<_, _>>()
+                        .map_err(|e| DatasetError::Feature {
+                            estimator: dynamic.name.clone(),
+                            source: Box::new(e),
+                        })?;
+                    (0..l.log.len())
+                        .map(|r| p.value(&inputs.iter().map(|v| v[r]).collect::<Vec<_>>()))
+                        .collect()
+                }
+                None => l.log.column(c).expect("the channel is listed").to_vec(),
+            };
+            infos.push(info);
+            cols.push(col);
+        }
+        let log = crate::log::Log::from_columns(infos, cols).map_err(|e| TrainError::Data {
+            estimator: spec.name.clone(),
+            reason: e.to_string(),
+        })?;
+        Ok((l.label.to_string(), log))
+    };
+    let train = logs.iter().map(convert).collect::<Result<_, _>>()?;
+    let held = held_in.iter().map(convert).collect::<Result<_, _>>()?;
+    Ok((train, held))
+}
 
 /// `spec` with the low-passed accelerations of [`EstimatorSpec::with_dynamics`], each filter
 /// chosen from [`super::greybox::low_pass_grid`] (the frequencies that every training log's
