@@ -125,6 +125,21 @@ fn run(dir: &Path, m: &Manifest, prefix: &str, real: &str, log: &Log) -> Vec<(St
     table
 }
 
+/// `vestim export --format c` of `model` into a new scratch folder named after `scratch`.
+fn export_model(model: &Path, scratch: &str) -> std::path::PathBuf {
+    let dir = scratch_dir(scratch).join("c");
+    ok(&[
+        "export",
+        "--model",
+        s(model),
+        "--format",
+        "c",
+        "--out",
+        s(&dir),
+    ]);
+    dir
+}
+
 /// Static constant tables and functions only: no heap, no mutable global, only <math.h>.
 fn assert_self_contained(source: &str, prefix: &str) {
     for line in source.lines() {
@@ -151,16 +166,7 @@ fn the_c_export_equals_vestim_estimate_in_double_and_float() {
         return;
     }
     let fx = fixture();
-    let dir = scratch_dir("export-c").join("c");
-    ok(&[
-        "export",
-        "--model",
-        s(&fx.model),
-        "--format",
-        "c",
-        "--out",
-        s(&dir),
-    ]);
+    let dir = export_model(&fx.model, "export-c");
     let m = manifest(&dir);
     assert_eq!(m.outputs.len(), 16, "14 estimators and 2 flags");
     for prefix in ["vestim", "vestim_f32"] {
@@ -227,16 +233,7 @@ fn the_c_export_refuses_a_time_step_its_filters_cannot_take_and_keeps_its_state(
         return;
     }
     let fx = fixture();
-    let dir = scratch_dir("export-c-time").join("c");
-    ok(&[
-        "export",
-        "--model",
-        s(&fx.model),
-        "--format",
-        "c",
-        "--out",
-        s(&dir),
-    ]);
+    let dir = export_model(&fx.model, "export-c-time");
     let m = manifest(&dir);
     assert!(
         m.state_size > 0,
