@@ -1514,6 +1514,63 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn the_dynamic_structure_finds_the_lag_of_a_sprung_load() {
+        use crate::data::features::Feature;
+        // A front-left load with a part that follows ay through the body's low-pass (12 rad/s,
+        // damping 0.3, a point of the grid), and ay with a fast component that shows the lag:
+        // the dynamic structure finds that filter and fits what the static one cannot.
+        let lagged = |n: usize, phase: f64| {
+            let log = synthetic_log(n, phase);
+            let replace = |log: &Log, name: &str, col: Vec<f64>| {
+                let cols = (0..log.channels().len())
+                    .map(|i| {
+                        if log.channels()[i].name == name {
+                            col.clone()
+                        } else {
+                            log.column_at(i).to_vec()
+                        }
+                    })
+                    .collect();
+                Log::from_columns(log.channels().to_vec(), cols).unwrap()
+            };
+            let t = log.column("t").unwrap().to_vec();
+            let ay: Vec<f64> = log
+                .column("ay")
+                .unwrap()
+                .iter()
+                .zip(&t)
+                .map(|(a, t)| a + 1.5 * (8.0 * t + phase).sin())
+                .collect();
+            let log = replace(&log, "ay", ay);
+            let lp = Feature::low_pass("ay", 12.0, 0.3)
+                .evaluate(&log, "x")
+                .unwrap();
+            let (ax, ay) = (log.column("ax").unwrap(), log.column("ay").unwrap());
+            let fz: Vec<f64> = (0..n)
+                .map(|r| 3200.0 - 250.0 * ax[r] - 200.0 * ay[r] - 150.0 * lp[r])
+                .collect();
+            replace(&log, "fz_fl", fz)
+        };
+        let c = auto_on_two_logs_and_one_held_in(&lagged, 10, 1, |s| s.name == "fz_fl");
+        let chosen = c[0].chosen().unwrap();
+        let e = &chosen.estimators()[0];
+        assert!(e.spec.has_dynamics(), "{}", e.structure());
+        assert_eq!(e.spec.inputs[3], Feature::low_pass("ay", 12.0, 0.3));
+        let rmse = |name: &str| {
+            e.training
+                .candidates
+                .iter()
+                .find(|s| s.candidate == name)
+                .unwrap()
+                .validation_rmse
+                .unwrap()
+        };
+        // The lagged part is 150 N times the lag of a 1.5 m/s^2 swing at 8 rad/s.
+        assert!(rmse("physics+lp") < 1e-6 * 3200.0, "{}", rmse("physics+lp"));
+        assert!(rmse("physics") > 10.0, "{}", rmse("physics"));
+    }
+
+    #[test]
     fn the_yaw_rate_structure_with_the_speed_input_fits_what_the_loaded_radius_adds() {
         // Free-rolling wheels whose rolling radius shrinks with their load: the left-right
         // wheel-speed difference carries a term in ay vx beside the yaw rate, which the
