@@ -67,7 +67,10 @@ take greybox or physics), greybox+lp and physics+lp (Fz's structure with ax and 
 through a second-order low-pass, the load that follows the sprung body's pitch and roll:
 1, ax, ay, ax*ay, lowpass(ax), lowpass(ay), each filter chosen from a grid by least squares
 on the training blocks; stepped on the log's time t, which the exports then read too; the
-others take greybox or physics), or auto (all of them trained from the same starts, and per
+others take greybox or physics), greybox+fz and physics+fz (the yaw rate's structure with each
+front wheel's rolling radius at its load, vx*fz_fl and vx*fz_fr, the loads read from the Fz
+estimators at run time and from the Fz structures with the body's dynamics in training; only
+with fz_fl and fz_fr in the model), or auto (all of them trained from the same starts, and per
 estimator one kept). Exceptions per estimator or family: --arch mlp,fz=greybox,yaw_rate=auto.
 
 The choice (auto): each candidate's RMSE on the validation blocks and its median absolute

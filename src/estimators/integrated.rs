@@ -144,7 +144,8 @@ impl LogRmse {
 /// One candidate's validation error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ArchScore {
-    /// The candidate: "mlp", "cascade", "greybox", "physics", "greybox+vx" or "physics+vx".
+    /// The candidate: "mlp", "cascade", "greybox", "physics", "greybox+vx", "physics+vx",
+    /// "greybox+lp", "physics+lp", "greybox+fz" or "physics+fz".
     pub candidate: String,
     /// RMSE of its estimate on the validation samples, in the target's unit, if there was
     /// validation data.

@@ -891,8 +891,19 @@ mod tests {
             assert!(s.with_speed().is_none() && !s.has_speed(), "{}", s.name);
         }
         let names = |c: Vec<Candidate>| c.iter().map(|c| c.name()).collect::<Vec<_>>();
-        // Auto: the same candidates for either version of the yaw rate.
-        for s in [yaw, &fast] {
+        // Auto: the same candidates for every version of the yaw rate.
+        let loaded = yaw.with_loads().unwrap();
+        assert!(loaded.has_loads() && !loaded.has_speed() && loaded.is_extended());
+        assert_eq!(loaded.without_extension(), *yaw);
+        assert!(loaded.with_loads().is_none() && fast.with_loads().is_none());
+        assert_eq!(
+            loaded.inputs[4].run_time_estimator(),
+            Some("fz_fl"),
+            "the front loads come from the Fz estimators at run time"
+        );
+        let (terms, _) = crate::estimators::greybox::LinearPhysics::structure(&loaded).unwrap();
+        assert_eq!(terms, [vec![], vec![0], vec![1], vec![3, 4], vec![3, 5]]);
+        for s in [yaw, &fast, &loaded] {
             assert_eq!(
                 names(ArchChoice::Auto.candidates_for(s)),
                 [
@@ -901,9 +912,14 @@ mod tests {
                     "greybox",
                     "physics",
                     "greybox+vx",
-                    "physics+vx"
+                    "physics+vx",
+                    "greybox+fz",
+                    "physics+fz"
                 ]
             );
+        }
+        for s in specs.iter().filter(|s| s.name != "yaw_rate") {
+            assert!(s.with_loads().is_none() && !s.has_loads(), "{}", s.name);
         }
         let fz = find(&specs, "fz_fl").unwrap();
         assert_eq!(

@@ -465,7 +465,14 @@ pub fn train_candidates_over_seeds(
                 .map(|(label, log)| LabelledLog { label, log })
                 .collect();
             (
-                dataset::build(spec, &train, &c.dataset)?,
+                dataset::build(
+                    spec,
+                    &train,
+                    &DatasetConfig {
+                        trim: None,
+                        ..c.dataset
+                    },
+                )?,
                 held_in_of(&cfg.arch, spec, &held)?,
             )
         } else {

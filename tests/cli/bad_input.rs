@@ -904,7 +904,7 @@ const CASES: &[Case] = &[
         &[
             "--arch",
             "`rnn` is not an architecture",
-            "mlp, cascade, greybox, physics, greybox+vx, physics+vx, greybox+lp, physics+lp or auto",
+            "mlp, cascade, greybox, physics, greybox+vx, physics+vx, greybox+lp, physics+lp, greybox+fz, physics+fz or auto",
         ],
     ),
     case(

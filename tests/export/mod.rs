@@ -88,11 +88,11 @@ pub fn fixture() -> &'static Fixture {
             "6",
             // Plain, cascade, grey-box and physics-only estimators side by side, so that
             // every export is checked on each (a cascade's unclamped direct terms, a
-            // grey-box's structure, the yaw rate's with the speed input, a structure
+            // grey-box's structure, the yaw rate's with the front Fz estimates, a structure
             // without networks, the vertical forces' low-passed inputs with the state they
             // carry between samples).
             "--arch",
-            "mlp,fz=cascade,fz_fl=physics+lp,fz_fr=greybox+lp,slip=cascade,fy=greybox,yaw_rate=greybox+vx,beta=physics",
+            "mlp,fz=cascade,fz_fl=physics+lp,fz_fr=greybox+lp,slip=cascade,fy=greybox,yaw_rate=greybox+fz,beta=physics",
             "--out",
             s(&model),
         ]);
