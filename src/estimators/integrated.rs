@@ -144,7 +144,8 @@ impl LogRmse {
 /// One candidate's validation error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ArchScore {
-    /// The candidate: "mlp", "cascade", "greybox", "physics", "greybox+vx" or "physics+vx".
+    /// The candidate: "mlp", "cascade", "greybox", "physics", "greybox+vx", "physics+vx",
+    /// "greybox+lp", "physics+lp", "greybox+fz" or "physics+fz".
     pub candidate: String,
     /// RMSE of its estimate on the validation samples, in the target's unit, if there was
     /// validation data.
@@ -257,11 +258,14 @@ impl TrainedEstimator {
     pub fn structure(&self) -> &'static str {
         let speed = self.spec.has_speed();
         let dynamics = self.spec.has_dynamics();
+        let loads = self.spec.has_loads();
         match (&self.physics, self.networks.is_empty()) {
             (Some(_), true) if speed => "physics+vx",
             (Some(_), false) if speed => "greybox+vx",
             (Some(_), true) if dynamics => "physics+lp",
             (Some(_), false) if dynamics => "greybox+lp",
+            (Some(_), true) if loads => "physics+fz",
+            (Some(_), false) if loads => "greybox+fz",
             (Some(_), true) => "physics",
             (Some(_), false) => "greybox",
             (None, _) => self.spec.arch.name(),
