@@ -196,16 +196,11 @@ pub struct Candidate {
     /// Whether networks are trained (on the target, or on the structure's residual); `false`
     /// only with `greybox`: the structure alone.
     pub network: bool,
-    /// Whether the estimator reads the further input its physical structure needs beyond the
-    /// paper's ([`EstimatorSpec::with_speed`]: the yaw rate's `vx`, for the load-dependent
-    /// rolling radius); only with `greybox`.
-    pub speed: bool,
-    /// Whether the estimator reads, beside its inputs, their low-passed copies
-    /// ([`EstimatorSpec::with_dynamics`]: Fz's body dynamics); only with `greybox`.
-    pub dynamics: bool,
-    /// Whether the estimator reads the front wheels' vertical forces from the Fz estimators
-    /// ([`EstimatorSpec::with_loads`]: the yaw rate's rolling radii); only with `greybox`.
-    pub loads: bool,
+    /// Which inputs beyond the paper's the estimator reads, if any: the speed
+    /// ([`EstimatorSpec::with_speed`]), the low-passed accelerations
+    /// ([`EstimatorSpec::with_dynamics`]) or the front loads ([`EstimatorSpec::with_loads`]);
+    /// only with `greybox`.
+    pub extension: Option<Extension>,
 }
 
 /// Which inputs beyond the paper's an estimator reads (at most one kind per estimator spec).
@@ -225,94 +220,67 @@ impl Candidate {
         arch: Arch::Mlp,
         greybox: false,
         network: true,
-        speed: false,
-        dynamics: false,
-        loads: false,
+        extension: None,
     };
     /// A cascade network.
     pub const CASCADE: Self = Self {
         arch: Arch::Cascade,
         greybox: false,
         network: true,
-        speed: false,
-        dynamics: false,
-        loads: false,
+        extension: None,
     };
     /// A physical structure with a plain network on the residual.
     pub const GREYBOX: Self = Self {
         arch: Arch::Mlp,
         greybox: true,
         network: true,
-        speed: false,
-        dynamics: false,
-        loads: false,
+        extension: None,
     };
     /// The physical structure alone.
     pub const PHYSICS: Self = Self {
         arch: Arch::Mlp,
         greybox: true,
         network: false,
-        speed: false,
-        dynamics: false,
-        loads: false,
+        extension: None,
     };
     /// The grey-box candidate on the structure with the speed input
     /// ([`EstimatorSpec::with_speed`]).
     pub const GREYBOX_SPEED: Self = Self {
-        speed: true,
+        extension: Some(Extension::Speed),
         ..Self::GREYBOX
     };
     /// The structure with the speed input alone.
     pub const PHYSICS_SPEED: Self = Self {
-        speed: true,
+        extension: Some(Extension::Speed),
         ..Self::PHYSICS
     };
     /// The grey-box candidate on the structure with the body's dynamics
     /// ([`EstimatorSpec::with_dynamics`]).
     pub const GREYBOX_DYNAMIC: Self = Self {
-        dynamics: true,
+        extension: Some(Extension::Dynamics),
         ..Self::GREYBOX
     };
     /// The structure with the body's dynamics alone.
     pub const PHYSICS_DYNAMIC: Self = Self {
-        dynamics: true,
+        extension: Some(Extension::Dynamics),
         ..Self::PHYSICS
     };
     /// The grey-box candidate on the structure with the wheel loads
     /// ([`EstimatorSpec::with_loads`]).
     pub const GREYBOX_LOADS: Self = Self {
-        loads: true,
+        extension: Some(Extension::Loads),
         ..Self::GREYBOX
     };
     /// The structure with the wheel loads alone.
     pub const PHYSICS_LOADS: Self = Self {
-        loads: true,
+        extension: Some(Extension::Loads),
         ..Self::PHYSICS
     };
-
-    /// Which inputs beyond the paper's the candidate reads (`None`: the paper's): it trains on
-    /// that extended spec's samples.
-    pub fn extension(self) -> Option<Extension> {
-        if self.speed {
-            Some(Extension::Speed)
-        } else if self.dynamics {
-            Some(Extension::Dynamics)
-        } else if self.loads {
-            Some(Extension::Loads)
-        } else {
-            None
-        }
-    }
-
-    /// Whether the candidate reads inputs beyond the paper's.
-    pub fn extended(self) -> bool {
-        self.extension().is_some()
-    }
 
     /// "mlp", "cascade", "greybox", "physics", "greybox+vx", "physics+vx", "greybox+lp",
     /// "physics+lp", "greybox+fz" or "physics+fz".
     pub fn name(self) -> &'static str {
-        match (self.greybox, self.network, self.extension(), self.arch) {
+        match (self.greybox, self.network, self.extension, self.arch) {
             (true, false, Some(Extension::Speed), _) => "physics+vx",
             (true, true, Some(Extension::Speed), _) => "greybox+vx",
             (true, false, Some(Extension::Dynamics), _) => "physics+lp",
@@ -368,15 +336,10 @@ impl ArchChoice {
         let base = spec.without_extension();
         let spec = &base;
         let structured = crate::estimators::greybox::LinearPhysics::structure(spec).is_some();
-        let speed = spec.with_speed().is_some();
-        let dynamics = spec.takes_dynamics();
-        let loads = spec.with_loads().is_some();
         let mut out: Vec<Candidate> = Vec::new();
         for &c in self.candidates() {
             let c = Candidate {
-                speed: c.speed && speed,
-                dynamics: c.dynamics && dynamics,
-                loads: c.loads && loads,
+                extension: c.extension.filter(|&k| spec.takes(k)),
                 ..c
             };
             let c = if c.greybox && !structured {
@@ -558,6 +521,16 @@ impl EstimatorSpec {
         self.variable == Variable::YawRate
             && self.inputs.len() == 4
             && self.inputs.last() == Some(&Feature::channel(SPEED_INPUT))
+    }
+
+    /// Whether the estimator has the extended form `k`: [`Self::with_speed`],
+    /// [`Self::with_dynamics`] ([`Self::takes_dynamics`]) or [`Self::with_loads`].
+    pub fn takes(&self, k: Extension) -> bool {
+        match k {
+            Extension::Speed => self.with_speed().is_some(),
+            Extension::Dynamics => self.takes_dynamics(),
+            Extension::Loads => self.with_loads().is_some(),
+        }
     }
 
     /// Whether the estimator has a dynamic form ([`Self::with_dynamics`]): a vertical force

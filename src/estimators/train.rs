@@ -408,7 +408,7 @@ pub fn train_candidates_over_seeds(
                       c: &TrainConfig|
      -> Result<Vec<(Extension, EstimatorSpec)>, TrainError> {
         let cands = cfg.arch.choice(spec).candidates_for(spec);
-        let wants = |k: Extension| cands.iter().any(|c| c.extension() == Some(k));
+        let wants = |k: Extension| cands.iter().any(|c| c.extension == Some(k));
         let mut out = Vec::new();
         if let Some(s) = spec.with_speed().filter(|_| wants(Extension::Speed)) {
             out.push((Extension::Speed, s));
@@ -445,17 +445,34 @@ pub fn train_candidates_over_seeds(
             set_spec.push(spec.clone());
         }
     }
-    // The extended sets of each raw set, and their samples of each held-in log. The loads
-    // spec reads the training and held-in logs with the front Fz structures' estimates in
-    // place of the simulated forces: the fit and the choice see what it reads at run time.
-    let mut extended_sets: Vec<Vec<(Extension, usize)>> = vec![Vec::new(); sets.len()];
-    let mut held_extended: Vec<Vec<(Extension, Vec<HeldInSamples>)>> = vec![Vec::new(); sets.len()];
+    // Per raw set, its extended sets: the kind, the set's index and its samples of each
+    // held-in log. The loads spec reads the training and held-in logs with the front Fz
+    // structures' estimates in place of the simulated forces: the fit and the choice see what
+    // it reads at run time.
+    let mut extended: Vec<Vec<(Extension, usize, Vec<HeldInSamples>)>> =
+        vec![Vec::new(); sets.len()];
     for (base, kind, spec) in &extra {
-        let c = &configs[base / specs.len()];
+        let j = base / specs.len();
+        let c = &configs[j];
         let (d, held) = if *kind == Extension::Loads {
+            // The front Fz estimators' dynamic specs: this seed's, where its Fz candidates
+            // chose them already, else chosen now by the same rule.
+            let dynamic = |fz: &EstimatorSpec| -> Result<EstimatorSpec, TrainError> {
+                match extra.iter().find(|(b, k, s)| {
+                    b / specs.len() == j && *k == Extension::Dynamics && s.name == fz.name
+                }) {
+                    Some((_, _, s)) => Ok(s.clone()),
+                    None => dynamic_spec(fz, logs, &c.dataset),
+                }
+            };
             let [fl, fr] = front.expect("loads are asked for only with both front Fz estimators");
-            let (train_logs, held_logs) =
-                logs_with_loads(spec, [fl, fr], logs, held_in, &c.dataset)?;
+            let (train_logs, held_logs) = logs_with_loads(
+                spec,
+                [dynamic(fl)?, dynamic(fr)?],
+                logs,
+                held_in,
+                &c.dataset,
+            )?;
             let train: Vec<LabelledLog<'_>> = train_logs
                 .iter()
                 .map(|(label, log)| LabelledLog { label, log })
@@ -481,14 +498,11 @@ pub fn train_candidates_over_seeds(
                 held_in_of(&cfg.arch, spec, held_in)?,
             )
         };
-        extended_sets[*base].push((*kind, sets.len()));
-        held_extended[*base].push((*kind, held));
+        extended[*base].push((*kind, sets.len(), held));
         fingerprints.push(fingerprint(d.set.width(), &d.set.train.x, &d.set.train.y));
         sets.push(d.set);
         reports.push(d.report);
         set_spec.push(spec.clone());
-        extended_sets.push(Vec::new());
-        held_extended.push(Vec::new());
     }
     // Grey-box candidates: the physical structure fitted by least squares on the training
     // samples, and a set whose targets are what it leaves (appended after the raw sets).
@@ -503,7 +517,7 @@ pub fn train_candidates_over_seeds(
             .choice(spec)
             .candidates_for(spec)
             .into_iter()
-            .filter(|c| c.extension() == extension)
+            .filter(|c| c.extension == extension)
             .collect();
         let wanted = candidates.iter().any(|c| c.greybox);
         let residual_wanted = candidates.iter().any(|c| c.greybox && c.network);
@@ -562,10 +576,10 @@ pub fn train_candidates_over_seeds(
             let stream = stream_seed(c.seed, &spec.name);
             let mut group: Group = Vec::new();
             for cand in cfg.arch.choice(spec).candidates_for(spec) {
-                let raw = match cand.extension() {
+                let raw = match cand.extension {
                     None => base,
-                    Some(k) => match extended_sets[base].iter().find(|(e, _)| *e == k) {
-                        Some(&(_, s)) => s,
+                    Some(k) => match extended[base].iter().find(|(e, ..)| *e == k) {
+                        Some(&(_, s, _)) => s,
                         None => continue,
                     },
                 };
@@ -651,15 +665,15 @@ pub fn train_candidates_over_seeds(
                     }
                 };
                 let held =
-                    match cand.extension() {
+                    match cand.extension {
                         None => held_base,
-                        Some(k) => &held_extended[set]
+                        Some(k) => &extended[set]
                             .iter()
-                            .find(|(e, _)| *e == k)
+                            .find(|(e, ..)| *e == k)
                             .expect(
                                 "a candidate trained on an extended set has its held-in samples",
                             )
-                            .1,
+                            .2,
                     };
                 t.training.validation_rmse = validation_rmse(&t, &validation[*raw])?;
                 t.training.held_in_rmse = held_in_rmse(&t, held)?;
@@ -785,25 +799,26 @@ fn held_in_of(
     Ok(sets)
 }
 
-/// The training and held-in logs as the loads spec ([`EstimatorSpec::with_loads`]) reads them
-/// at run time: its channels, with `fz_fl` and `fz_fr` the estimates of the front Fz
-/// structures with the body's dynamics ([`dynamic_spec`], fitted by least squares on the
-/// training blocks of `dataset`, the same split the estimators train on) instead of the
-/// simulated forces. The yaw rate's fit then weighs the loads as the Fz estimators give
-/// them, and its validation blocks and held-in runs judge it so; at run time it reads the Fz
-/// estimators the integrated model holds. (Labels and logs, owned.)
+/// Labelled logs, owned.
 type OwnedLogs = Vec<(String, crate::log::Log)>;
 
+/// The training and held-in logs as the loads spec ([`EstimatorSpec::with_loads`]) reads them
+/// at run time: its channels, with `fz_fl` and `fz_fr` the estimates of the front Fz
+/// structures with the body's dynamics (`front`: their specs from [`dynamic_spec`], the
+/// structures fitted here by least squares on the training blocks of `dataset`, the same
+/// split the estimators train on) instead of the simulated forces. The yaw rate's fit then
+/// weighs the loads as the Fz estimators give them, and its validation blocks and held-in runs
+/// judge it so; at run time it reads the Fz estimators the integrated model holds.
 fn logs_with_loads(
     spec: &EstimatorSpec,
-    front: [&EstimatorSpec; 2],
+    front: [EstimatorSpec; 2],
     logs: &[LabelledLog<'_>],
     held_in: &[LabelledLog<'_>],
     dataset: &DatasetConfig,
 ) -> Result<(OwnedLogs, OwnedLogs), TrainError> {
+    use crate::data::features::{column, Feature};
     let mut fits = Vec::with_capacity(2);
-    for fz in front {
-        let dynamic = dynamic_spec(fz, logs, dataset)?;
+    for dynamic in front {
         let d = dataset::build(&dynamic, logs, dataset)?;
         let (terms, describe) =
             LinearPhysics::structure(&dynamic).expect("the dynamic Fz spec has a structure");
@@ -815,7 +830,7 @@ fn logs_with_loads(
             &d.set.train.y,
         )
         .map_err(|e| TrainError::Data {
-            estimator: fz.name.clone(),
+            estimator: dynamic.name.clone(),
             reason: e.to_string(),
         })?;
         fits.push((dynamic, p));
@@ -824,43 +839,37 @@ fn logs_with_loads(
     if !channels.iter().any(|c| c == "t") {
         channels.push("t".into());
     }
+    let feature_err = |estimator: &str| {
+        let estimator = estimator.to_string();
+        move |e| DatasetError::Feature {
+            estimator,
+            source: Box::new(e),
+        }
+    };
     let convert = |l: &LabelledLog<'_>| -> Result<(String, crate::log::Log), TrainError> {
         let mut infos = Vec::with_capacity(channels.len());
         let mut cols = Vec::with_capacity(channels.len());
         for c in &channels {
-            let info = l
-                .log
-                .channels()
-                .iter()
-                .find(|i| i.name == *c)
-                .cloned()
-                .ok_or_else(|| DatasetError::Feature {
-                    estimator: spec.name.clone(),
-                    source: Box::new(crate::data::features::FeatureError::MissingChannel {
-                        source_label: l.label.into(),
-                        channel: c.clone(),
-                        feature: c.clone(),
-                        available: crate::data::features::channel_list(l.log),
-                    }),
-                })?;
+            let logged =
+                column(l.log, c, &Feature::channel(c), l.label).map_err(feature_err(&spec.name))?;
             let col = match fits.iter().find(|(d, _)| d.target == *c) {
                 Some((dynamic, p)) => {
+                    // The structure on the log's inputs, sample-major.
                     let inputs: Vec<Vec<f64>> = dynamic
                         .inputs
                         .iter()
                         .map(|f| f.evaluate(l.log, l.label))
                         .collect::<Result<_, _>>()
-                        .map_err(|e| DatasetError::Feature {
-                            estimator: dynamic.name.clone(),
-                            source: Box::new(e),
-                        })?;
-                    (0..l.log.len())
-                        .map(|r| p.value(&inputs.iter().map(|v| v[r]).collect::<Vec<_>>()))
-                        .collect()
+                        .map_err(feature_err(&dynamic.name))?;
+                    let x: Vec<f64> = (0..l.log.len())
+                        .flat_map(|r| inputs.iter().map(move |v| v[r]))
+                        .collect();
+                    p.values(&x, inputs.len())
                 }
-                None => l.log.column(c).expect("the channel is listed").to_vec(),
+                None => logged.to_vec(),
             };
-            infos.push(info);
+            let k = l.log.index_of(c).expect("the column was found");
+            infos.push(l.log.channels()[k].clone());
             cols.push(col);
         }
         let log = crate::log::Log::from_columns(infos, cols).map_err(|e| TrainError::Data {
